@@ -1,0 +1,71 @@
+"""Atomic writes: a reader never sees a half-written file or folder, and nothing foreign is replaced."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+from uwmarl_cli.errors import OutputError
+
+MANIFEST_NAME = "manifest.json"
+
+
+def write_bytes(path: Path, data: bytes) -> None:
+    """Write `data` to `path` through a temporary file in the same folder and a rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def write_text(path: Path, text: str) -> None:
+    """Write UTF-8 `text` to `path` atomically."""
+    write_bytes(path, text.encode("utf-8"))
+
+
+def check_replaceable_dir(path: Path) -> None:
+    """Raise `OutputError` unless `path` is absent, empty, or a folder this tool wrote (has a manifest)."""
+    if not path.exists():
+        return
+    if not path.is_dir():
+        raise OutputError(f"{path}: exists and is not a folder; choose another output")
+    if any(path.iterdir()) and not (path / MANIFEST_NAME).is_file():
+        raise OutputError(
+            f"{path}: folder holds files that uwmarl did not write; choose an empty or new folder"
+        )
+
+
+@contextlib.contextmanager
+def replace_dir(path: Path) -> Iterator[Path]:
+    """Yield a fresh temporary folder; on success it atomically takes the place of `path`.
+
+    The caller writes every file (including `manifest.json`) into the yielded folder. If the
+    block raises, `path` is left exactly as it was.
+    """
+    check_replaceable_dir(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    old = None
+    if path.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))
+        os.replace(path, old / path.name)
+    os.replace(tmp, path)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)

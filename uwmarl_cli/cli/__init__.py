@@ -1,0 +1,50 @@
+"""The `uwmarl` command: each subcommand parses, validates, calls one library function, reports.
+
+Heavy libraries (pandas, numpy, matplotlib, scipy, pyproj) are imported inside the commands,
+never at module level, so `uwmarl --help` starts instantly. Every command is wrapped by
+`reports_errors`, which turns a `UwmarlError` into one `error: …` line and exit code 1.
+"""
+
+from __future__ import annotations
+
+import typer
+
+from uwmarl_cli import __version__
+from uwmarl_cli.cli import ingest as _ingest
+from uwmarl_cli.cli._common import reports_errors
+
+app = typer.Typer(
+    name="uwmarl",
+    help="From a folder of underwater-vehicle logs to variance maps, learned policies and missions.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+_COMMANDS = {
+    "ingest": _ingest.ingest,
+    "inspect": _ingest.inspect,
+}
+for _name, _func in _COMMANDS.items():
+    app.command(_name)(reports_errors(_func))
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"uwmarl {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
+    ),
+) -> None:
+    """From a folder of underwater-vehicle logs to variance maps, learned policies and missions."""
+
+
+def main() -> None:
+    """Entry point of the `uwmarl` console script."""
+    app()

@@ -1,0 +1,33 @@
+"""What every subcommand shares: turning the project's errors into one line and exit code 1."""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import ParamSpec, TypeVar
+
+import typer
+
+from uwmarl_cli.errors import UwmarlError
+
+P = ParamSpec("P")
+R = TypeVar("R")
+
+
+def fail(message: str) -> typer.Exit:
+    """Print `error: message` on stderr and return the exit to raise."""
+    typer.echo(f"error: {message}", err=True)
+    return typer.Exit(code=1)
+
+
+def reports_errors(func: Callable[P, R]) -> Callable[P, R]:
+    """Wrap a command so a `UwmarlError` prints as `error: …` and exits 1, with no traceback."""
+
+    @functools.wraps(func)
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+        try:
+            return func(*args, **kwargs)
+        except UwmarlError as exc:
+            raise fail(str(exc)) from None
+
+    return wrapper

@@ -1,0 +1,80 @@
+"""Provenance: every artifact records the tool version, its parameters and its inputs' hashes."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from uwmarl_cli import __version__
+from uwmarl_cli._atomic import MANIFEST_NAME, write_text
+from uwmarl_cli.errors import ArtifactError
+
+_CHUNK = 1 << 20
+
+
+def sha256_file(path: Path) -> str:
+    """Return the hex SHA-256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with path.open("rb") as fh:
+        while chunk := fh.read(_CHUNK):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def build(
+    stage: str,
+    parameters: Mapping[str, Any],
+    inputs: Iterable[Path],
+    base: Path | None = None,
+) -> dict[str, Any]:
+    """Return a manifest for `stage`: version, parameters and the SHA-256 of each input file.
+
+    Input paths are recorded relative to `base` when given (so a moved campaign still matches),
+    and sorted, so the same run gives the same bytes.
+    """
+    records = []
+    for p in inputs:
+        name = p.name if base is None else _relative(p, base)
+        records.append({"path": name, "sha256": sha256_file(p), "bytes": p.stat().st_size})
+    records.sort(key=lambda r: r["path"])
+    return {
+        "tool": "uwmarl",
+        "version": __version__,
+        "stage": stage,
+        "parameters": dict(parameters),
+        "inputs": records,
+    }
+
+
+def _relative(path: Path, base: Path) -> str:
+    try:
+        return path.resolve().relative_to(base.resolve()).as_posix()
+    except ValueError:
+        return path.resolve().as_posix()
+
+
+def dumps(obj: Any) -> str:
+    """Serialise JSON the one way every artifact uses: sorted keys, two-space indent, newline."""
+    return json.dumps(obj, indent=2, sort_keys=True, allow_nan=False) + "\n"
+
+
+def write(folder: Path, manifest: Mapping[str, Any]) -> None:
+    """Write `manifest.json` into `folder` atomically."""
+    write_text(folder / MANIFEST_NAME, dumps(manifest))
+
+
+def read(folder: Path) -> dict[str, Any]:
+    """Read a stage folder's manifest, or raise `ArtifactError` naming what is missing."""
+    path = folder / MANIFEST_NAME
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ArtifactError(f"{folder}: no {MANIFEST_NAME}; run the stage that writes it first") from None
+    except (OSError, ValueError) as exc:
+        raise ArtifactError(f"{path}: unreadable manifest ({exc})") from None
+    if not isinstance(data, dict) or data.get("tool") != "uwmarl":
+        raise ArtifactError(f"{path}: not a uwmarl manifest")
+    return data
