@@ -1,0 +1,1 @@
+"""MAVLink: the tlog reader and writer and the mission protocol; the only importer of pymavlink."""
