@@ -1,0 +1,29 @@
+"""Mission plans: the typed record, ArduSub's rules, and the `.plan` and `QGC WPL 110` formats."""
+
+from uwmarl_cli.mission.files import read_mission
+from uwmarl_cli.mission.model import (
+    ARDUSUB_AUTO_COMMANDS,
+    MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    Mission,
+    MissionItem,
+    waypoint,
+)
+from uwmarl_cli.mission.qgc_plan import plan_json, write_plan
+from uwmarl_cli.mission.rules import Region, inside, validate_ardusub
+from uwmarl_cli.mission.waypoints import waypoints_text, write_waypoints
+
+__all__ = [
+    "ARDUSUB_AUTO_COMMANDS",
+    "MAV_FRAME_GLOBAL_RELATIVE_ALT",
+    "Mission",
+    "MissionItem",
+    "Region",
+    "inside",
+    "plan_json",
+    "read_mission",
+    "validate_ardusub",
+    "waypoint",
+    "waypoints_text",
+    "write_plan",
+    "write_waypoints",
+]
