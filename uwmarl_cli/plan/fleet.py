@@ -1,0 +1,345 @@
+"""The fleet file (`fleet.toml`): the vehicles, where they start and how much energy they have.
+
+Format (TOML; every key but `sysid` is optional and falls back to `[defaults]`, then to the
+BlueROV2 defaults in `BLUEROV2_DEFAULTS`)::
+
+    [defaults]
+    cruise_speed_m_s = 0.5
+
+    [vehicles.sys1]
+    sysid = 1
+    start = "logs"                      # or start_lat_deg = 40.1 and start_lon_deg = -74.2
+    energy_pct = 80                     # or energy_wh = 200, or energy = "logs"
+
+    [vehicles.sys2]
+    sysid = 2
+    start_lat_deg = 40.1
+    start_lon_deg = -74.2
+    energy_wh = 150.0
+
+`start = "logs"` takes the vehicle's last position in `samples.parquet` (rows whose `vehicle`
+label before the `@` is the vehicle id or `sys<sysid>`). `energy = "logs"` takes the last
+`battery_remaining_pct` in the samples table as a percentage of `capacity_wh`; ingest must have
+recorded that column (from BATTERY_STATUS), otherwise planning stops with an error saying so.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import tomllib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from uwmarl_cli.errors import ConfigError, InputError, NoDataError
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+#: Documented defaults for a BlueROV2 (heavy or standard) on the Blue Robotics 14.8 V, 18 Ah
+#: Li-ion battery: survey speed well under its ~1.5 m/s maximum, an average electrical draw
+#: that gives the 2-4 h endurance Blue Robotics quotes, the paper's ~6 s per cell, and the
+#: ~700 mission items ArduSub can store on a Pixhawk-class autopilot.
+BLUEROV2_DEFAULTS: dict[str, float] = {
+    "capacity_wh": 266.4,
+    "energy_pct": 100.0,
+    "reserve_pct": 20.0,
+    "cruise_speed_m_s": 0.5,
+    "power_w": 100.0,
+    "time_per_cell_s": 6.0,
+    "reward_threshold": 0.0,
+    "sampling_depth_m": 1.0,
+    "max_mission_items": 700,
+}
+
+#: The battery column `energy = "logs"` reads from the samples table.
+BATTERY_COLUMN = "battery_remaining_pct"
+
+_FROM_LOGS = "logs"
+# Vehicle ids name the mission files, so they must be safe file names.
+_ID_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+_NUMBER_KEYS = (
+    "capacity_wh",
+    "reserve_pct",
+    "cruise_speed_m_s",
+    "power_w",
+    "time_per_cell_s",
+    "reward_threshold",
+    "sampling_depth_m",
+)
+_ENERGY_KEYS = frozenset({"energy_wh", "energy_pct", "energy"})
+_VEHICLE_KEYS = frozenset(
+    {
+        "sysid",
+        "start",
+        "start_lat_deg",
+        "start_lon_deg",
+        "max_mission_items",
+        *_NUMBER_KEYS,
+        *_ENERGY_KEYS,
+    }
+)
+_DEFAULT_KEYS = _VEHICLE_KEYS - {"sysid", "start_lat_deg", "start_lon_deg"}
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    """One vehicle as the fleet file gives it; start and energy may still say "from the logs"."""
+
+    id: str
+    sysid: int
+    start_lat_deg: float | None  # None: the last position in the logs
+    start_lon_deg: float | None
+    energy_wh: float | None  # None: from BATTERY_STATUS in the logs
+    capacity_wh: float
+    reserve_pct: float
+    cruise_speed_m_s: float
+    power_w: float
+    time_per_cell_s: float
+    reward_threshold: float
+    sampling_depth_m: float
+    max_mission_items: int
+
+    @property
+    def start_from_logs(self) -> bool:
+        """Whether the start position is the vehicle's last position in the samples table."""
+        return self.start_lat_deg is None
+
+    @property
+    def energy_from_logs(self) -> bool:
+        """Whether the remaining energy comes from the battery column of the samples table."""
+        return self.energy_wh is None
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """A vehicle ready to plan with: start and energy resolved to numbers."""
+
+    id: str
+    sysid: int
+    start_lat_deg: float
+    start_lon_deg: float
+    energy_wh: float
+    capacity_wh: float
+    reserve_pct: float
+    cruise_speed_m_s: float
+    power_w: float
+    time_per_cell_s: float
+    reward_threshold: float
+    sampling_depth_m: float
+    max_mission_items: int
+
+    @property
+    def usable_energy_wh(self) -> float:
+        """Energy the plan may spend: what is left above the reserve kept for recovery."""
+        return max(0.0, self.energy_wh - self.reserve_pct / 100.0 * self.capacity_wh)
+
+    def energy_for_wh(self, travel_m: float, cells: int) -> float:
+        """Energy to travel `travel_m` at cruise speed and to hold on `cells` cells."""
+        return self.power_w * self.time_for_s(travel_m, cells) / 3600.0
+
+    def time_for_s(self, travel_m: float, cells: int) -> float:
+        """Time to travel `travel_m` at cruise speed and to hold on `cells` cells."""
+        return travel_m / self.cruise_speed_m_s + cells * self.time_per_cell_s
+
+
+def load_fleet(path: Path) -> tuple[VehicleSpec, ...]:
+    """Read and validate a fleet file; vehicles come back in the file's order.
+
+    Raises:
+        InputError: the file is missing or is not TOML.
+        ConfigError: a key is unknown, missing, of the wrong type or out of range (the message
+            names the file, the vehicle and the key).
+    """
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(path, "fleet file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(path, f"cannot read fleet file ({exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(path, f"not valid TOML ({exc})") from None
+    unknown = sorted(set(raw) - {"defaults", "vehicles"})
+    if unknown:
+        raise ConfigError(
+            f"{path}: unknown top-level key(s) {unknown}; expected [defaults] and [vehicles.<id>]"
+        )
+    defaults = _table(raw.get("defaults", {}), path, "[defaults]")
+    _check_keys(defaults, _DEFAULT_KEYS, path, "[defaults]")
+    vehicles = _table(raw.get("vehicles", {}), path, "[vehicles]")
+    if not vehicles:
+        raise ConfigError(f"{path}: no vehicles; add at least one [vehicles.<id>] table")
+    specs = [
+        _vehicle(vid, _table(table, path, f"vehicle {vid!r}"), defaults, path)
+        for vid, table in vehicles.items()
+    ]
+    seen: dict[int, str] = {}
+    for spec in specs:
+        if spec.sysid in seen:
+            raise ConfigError(
+                f"{path}: vehicle {spec.id!r}: key 'sysid' = {spec.sysid} "
+                f"is also used by {seen[spec.sysid]!r}"
+            )
+        seen[spec.sysid] = spec.id
+    return tuple(specs)
+
+
+def resolve_fleet(
+    specs: Sequence[VehicleSpec], samples: pd.DataFrame, samples_path: Path
+) -> tuple[Vehicle, ...]:
+    """Turn "from the logs" starts and energies into numbers using the samples table.
+
+    Raises:
+        NoDataError: a vehicle asks for its start or energy from the logs and the samples table
+            has no rows for it, or no battery column.
+    """
+    return tuple(_resolve(spec, samples, samples_path) for spec in specs)
+
+
+def _resolve(spec: VehicleSpec, samples: pd.DataFrame, samples_path: Path) -> Vehicle:
+    lat, lon, energy = spec.start_lat_deg, spec.start_lon_deg, spec.energy_wh
+    if lat is None or lon is None or energy is None:
+        rows = _vehicle_rows(spec, samples, samples_path)
+        if lat is None or lon is None:
+            located = rows[rows["lat_deg"].notna() & rows["lon_deg"].notna()]
+            if located.empty:
+                raise NoDataError(
+                    samples_path, f'vehicle {spec.id!r}: no position in the logs for start = "logs"'
+                )
+            lat, lon = float(located["lat_deg"].iloc[-1]), float(located["lon_deg"].iloc[-1])
+        if energy is None:
+            if BATTERY_COLUMN not in rows.columns:
+                raise NoDataError(
+                    samples_path,
+                    f'vehicle {spec.id!r}: energy = "logs" needs a {BATTERY_COLUMN!r} column '
+                    "(BATTERY_STATUS) and ingest did not record one; give energy_wh or energy_pct",
+                )
+            battery = rows[BATTERY_COLUMN].dropna()
+            if battery.empty:
+                raise NoDataError(samples_path, f"vehicle {spec.id!r}: no {BATTERY_COLUMN} value in the logs")
+            energy = min(100.0, max(0.0, float(battery.iloc[-1]))) / 100.0 * spec.capacity_wh
+    fields = {f.name: getattr(spec, f.name) for f in dataclasses.fields(spec)}
+    return Vehicle(**{**fields, "start_lat_deg": lat, "start_lon_deg": lon, "energy_wh": energy})
+
+
+def _vehicle_rows(spec: VehicleSpec, samples: pd.DataFrame, samples_path: Path) -> pd.DataFrame:
+    # Log vehicles are labelled "<name>@<file>"; a fleet vehicle owns the rows whose name is its
+    # id or its MAVLink "sys<sysid>".
+    names = samples["vehicle"].astype(str).str.split("@", n=1).str[0]
+    rows = samples[names.isin({spec.id, f"sys{spec.sysid}"})].sort_values("time_ns", kind="stable")
+    if rows.empty:
+        raise NoDataError(
+            samples_path,
+            f"vehicle {spec.id!r}: no samples from a vehicle named {spec.id!r} or "
+            f"'sys{spec.sysid}' to take its start or energy from; give them in the fleet file",
+        )
+    return rows
+
+
+def _table(value: Any, path: Path, where: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ConfigError(f"{path}: {where} must be a table")
+    return value
+
+
+def _check_keys(table: dict[str, Any], allowed: frozenset[str], path: Path, where: str) -> None:
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise ConfigError(f"{path}: {where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+
+
+def _vehicle(vid: str, table: dict[str, Any], defaults: dict[str, Any], path: Path) -> VehicleSpec:
+    where = f"{path}: vehicle {vid!r}"
+    if not _ID_PATTERN.fullmatch(vid):
+        raise ConfigError(f"{where}: the id must be letters, digits, '_', '-' or '.' (it names files)")
+    _check_keys(table, _VEHICLE_KEYS, path, f"vehicle {vid!r}")
+    if "sysid" not in table:
+        raise ConfigError(f"{where}: missing key 'sysid' (its MAVLink system id, 1-255)")
+    sysid = table["sysid"]
+    if not _is_int(sysid) or not 1 <= sysid <= 255:
+        raise ConfigError(f"{where}: key 'sysid' must be an integer 1-255, got {sysid!r}")
+    merged = {**defaults, **table}
+    capacity = _number(merged, "capacity_wh", where, 0.0, low_open=True)
+    reserve = _number(merged, "reserve_pct", where, 0.0)
+    if reserve >= 100.0:
+        raise ConfigError(f"{where}: key 'reserve_pct' must be < 100, got {reserve:g}")
+    items = merged.get("max_mission_items", BLUEROV2_DEFAULTS["max_mission_items"])
+    if not _is_int(items) or items < 2:
+        raise ConfigError(f"{where}: key 'max_mission_items' must be an integer >= 2, got {items!r}")
+    start_lat, start_lon = _start(table, merged, where)
+    return VehicleSpec(
+        id=vid,
+        sysid=sysid,
+        start_lat_deg=start_lat,
+        start_lon_deg=start_lon,
+        # A vehicle's own energy key replaces any energy key in [defaults].
+        energy_wh=_energy(table if _ENERGY_KEYS & table.keys() else defaults, capacity, where),
+        capacity_wh=capacity,
+        reserve_pct=reserve,
+        cruise_speed_m_s=_number(merged, "cruise_speed_m_s", where, 0.0, low_open=True),
+        power_w=_number(merged, "power_w", where, 0.0),
+        time_per_cell_s=_number(merged, "time_per_cell_s", where, 0.0),
+        reward_threshold=_number(merged, "reward_threshold", where, -math.inf),
+        sampling_depth_m=_number(merged, "sampling_depth_m", where, 0.0),
+        max_mission_items=int(items),
+    )
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _number(source: dict[str, Any], key: str, where: str, low: float, low_open: bool = False) -> float:
+    value = source.get(key, BLUEROV2_DEFAULTS.get(key))
+    if not isinstance(value, int | float) or isinstance(value, bool) or not math.isfinite(value):
+        raise ConfigError(f"{where}: key {key!r} must be a number, got {value!r}")
+    if value < low or (low_open and value == low):
+        raise ConfigError(f"{where}: key {key!r} must be {'>' if low_open else '>='} {low:g}, got {value!r}")
+    return float(value)
+
+
+def _start(table: dict[str, Any], merged: dict[str, Any], where: str) -> tuple[float | None, float | None]:
+    has_latlon = "start_lat_deg" in table or "start_lon_deg" in table
+    if "start" in table and has_latlon:
+        raise ConfigError(f"{where}: give either key 'start' or 'start_lat_deg'/'start_lon_deg', not both")
+    if has_latlon:
+        lat = _number(table, "start_lat_deg", where, -90.0)
+        lon = _number(table, "start_lon_deg", where, -180.0)
+        if lat > 90.0 or lon > 180.0:
+            raise ConfigError(
+                f"{where}: start_lat_deg/start_lon_deg = {lat:g}/{lon:g} is not a position on Earth"
+            )
+        return lat, lon
+    start = merged.get("start", _FROM_LOGS)
+    if start != _FROM_LOGS:
+        raise ConfigError(
+            f"{where}: key 'start' must be \"logs\", got {start!r}; or give start_lat_deg/start_lon_deg"
+        )
+    return None, None
+
+
+def _energy(source: dict[str, Any], capacity_wh: float, where: str) -> float | None:
+    given = sorted(_ENERGY_KEYS & source.keys())
+    if len(given) > 1:
+        raise ConfigError(f"{where}: give one of {sorted(_ENERGY_KEYS)}, not {given}")
+    if given == ["energy"]:
+        if source["energy"] != _FROM_LOGS:
+            raise ConfigError(
+                f"{where}: key 'energy' must be \"logs\", got {source['energy']!r}; "
+                "or give energy_wh/energy_pct"
+            )
+        return None
+    if given == ["energy_wh"]:
+        energy_wh = _number(source, "energy_wh", where, 0.0)
+        if energy_wh > capacity_wh:
+            raise ConfigError(
+                f"{where}: key 'energy_wh' = {energy_wh:g} exceeds capacity_wh = {capacity_wh:g}"
+            )
+        return energy_wh
+    pct = _number(source, "energy_pct", where, 0.0)
+    if pct > 100.0:
+        raise ConfigError(f"{where}: key 'energy_pct' must be <= 100, got {pct:g}")
+    return pct / 100.0 * capacity_wh
