@@ -35,11 +35,11 @@ def build(
     Input paths are recorded relative to `base` when given (so a moved campaign still matches),
     and sorted, so the same run gives the same bytes.
     """
-    records = []
+    records: list[dict[str, Any]] = []
     for p in inputs:
         name = p.name if base is None else _relative(p, base)
         records.append({"path": name, "sha256": sha256_file(p), "bytes": p.stat().st_size})
-    records.sort(key=lambda r: r["path"])
+    records.sort(key=lambda r: str(r["path"]))
     return {
         "tool": "uwmarl",
         "version": __version__,

@@ -7,15 +7,104 @@ from typing import Annotated
 
 import typer
 
+VariableOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--variable",
+        help="Variable to read: temperature_c (default), SOURCE or COLUMN=SOURCE, "
+        "e.g. do_mg_l=NAMED_VALUE_FLOAT:DO. Repeat for several.",
+    ),
+]
+
+
+def _options(variable: list[str] | None, **kwargs: object):  # type: ignore[no-untyped-def]
+    from uwmarl_cli.ingest import IngestOptions, parse_variable
+
+    variables = tuple(parse_variable(v) for v in variable) if variable else IngestOptions().variables
+    return IngestOptions(variables=variables, **kwargs)  # type: ignore[arg-type]
+
 
 def ingest(
-    logs: Annotated[list[Path], typer.Argument(help="Log files or folders to read.")],
+    logs: Annotated[list[Path], typer.Argument(help="Log files or folders (searched recursively).")],
     output: Annotated[Path, typer.Option("-o", "--output", help="Campaign folder to write.")],
+    variable: VariableOpt = None,
+    tolerance_s: Annotated[
+        float, typer.Option(help="Join a reading to a position fix at most this far away in time (s).")
+    ] = 1.0,
+    water: Annotated[
+        str, typer.Option(help="Water density for depth from pressure: fresh or sea.")
+    ] = "fresh",
+    surface_pressure_hpa: Annotated[
+        float | None, typer.Option(help="Surface pressure (hPa); default: the lowest reading of each log.")
+    ] = None,
+    jobs: Annotated[int, typer.Option(help="Files read in parallel (processes).")] = 1,
+    strict: Annotated[
+        bool, typer.Option(help="Fail on any damage or dropped data instead of reporting it.")
+    ] = False,
 ) -> None:
     """Read logs into one table of samples (time, vehicle, position, depth, value)."""
-    raise NotImplementedError
+    from rich.progress import BarColumn, DownloadColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from uwmarl_cli.ingest import collect_inputs
+    from uwmarl_cli.ingest import ingest as run_ingest
+
+    options = _options(
+        variable,
+        tolerance_s=tolerance_s,
+        water=water,
+        surface_pressure_hpa=surface_pressure_hpa,
+        jobs=jobs,
+        strict=strict,
+    )
+    files, _ = collect_inputs(logs)
+    total = sum(p.stat().st_size for p in files)
+    with Progress(
+        TextColumn("ingest"), BarColumn(), DownloadColumn(), TimeRemainingColumn(),
+        transient=True, disable=total < (8 << 20),
+    ) as bar:  # fmt: skip
+        task = bar.add_task("ingest", total=total)
+        result = run_ingest(logs, output, options, progress=lambda _p, n: bar.advance(task, n))
+    report = result.report
+    typer.echo(f"{report['samples']} samples from {len(report['files'])} file(s) -> {output}")
+    for vehicle, info in report["vehicles"].items():
+        sources = ", ".join(f"{k} {v}" for k, v in info["position_sources"].items())
+        typer.echo(f"  {vehicle}: {info['samples']} samples ({sources})")
+    for warning in result.warnings:
+        typer.echo(f"warning: {warning}", err=True)
 
 
-def inspect(log: Annotated[Path, typer.Argument(help="One log file.")]) -> None:
+def inspect(
+    log: Annotated[Path, typer.Argument(help="One log file.")],
+    variable: VariableOpt = None,
+) -> None:
     """Print what a log holds: time span, message counts, position sources and variables."""
-    raise NotImplementedError
+    import datetime as dt
+
+    from uwmarl_cli.ingest import inspect_log
+
+    summary = inspect_log(log, _options(variable))
+
+    def when(ns: int | None) -> str:
+        if ns is None:
+            return "?"
+        return dt.datetime.fromtimestamp(ns / 1e9, dt.UTC).isoformat(timespec="seconds")
+
+    typer.echo(f"{summary.path} ({summary.format})")
+    if summary.start_ns is not None and summary.end_ns is not None:
+        span = (summary.end_ns - summary.start_ns) / 1e9
+        typer.echo(f"  time: {when(summary.start_ns)} .. {when(summary.end_ns)} ({span:.1f} s)")
+    typer.echo("  contents: " + ", ".join(f"{k} {v}" for k, v in summary.contents.items()))
+    for vehicle, info in summary.vehicles.items():
+        typer.echo(f"  {vehicle}:")
+        typer.echo("    position: " + ", ".join(f"{k} {v}" for k, v in info["position_sources"].items()))
+        typer.echo("    variables: " + ", ".join(f"{k} {v}" for k, v in info["variables"].items()))
+        if info["depth_sources"]:
+            typer.echo("    depth: " + ", ".join(f"{k} {v}" for k, v in info["depth_sources"].items()))
+        for note in info["notes"]:
+            typer.echo(f"    missing: {note}")
+    for problem in summary.problems:
+        typer.echo(f"  missing: {problem}")
+    for damage in summary.damage:
+        typer.echo(f"  {damage}")
+    if summary.hints:
+        typer.echo("  other variables (--variable): " + ", ".join(summary.hints))

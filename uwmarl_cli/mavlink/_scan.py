@@ -6,6 +6,8 @@ failure it slides one byte at a time until the next position that holds a comple
 with a known message id and a correct CRC, so a valid frame next to garbage is never lost.
 """
 
+# numba compiles these with its own integer types; numpy scalars where mypy expects int are fine.
+# mypy: disable-error-code="return-value,arg-type,assignment,call-overload"
 from __future__ import annotations
 
 import numpy as np

@@ -105,9 +105,7 @@ def decode_tlog(buf: np.ndarray, path: str | Path, types: Iterable[str] | None =
                 wanted[dialect.layout(name).msgid] = True
             except KeyError:
                 raise InputError(path, f"unknown MAVLink message type {name!r}") from None
-    rec, stamp, ids, meta, counts, stats = _scan.scan(
-        buf, dialect.known, dialect.crc_extra, wanted
-    )
+    rec, stamp, ids, meta, counts, stats = _scan.scan(buf, dialect.known, dialect.crc_extra, wanted)
     good_bytes, bad_crc, unknown, tail, frames = (int(x) for x in stats)
     if frames == 0:
         raise LogFormatError(path, "not a tlog: no valid MAVLink frame found")

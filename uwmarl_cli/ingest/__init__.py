@@ -1,0 +1,30 @@
+"""Ingest: logs of every format into one samples table (DESIGN §3–§4)."""
+
+from uwmarl_cli.ingest.inspect import LogSummary, inspect_log
+from uwmarl_cli.ingest.options import WATER_TEMPERATURE, IngestOptions, Variable, parse_variable
+from uwmarl_cli.ingest.registry import Adapter, FileResult, adapter_for, adapters
+from uwmarl_cli.ingest.samples import SCHEMA, JoinCounts, join
+from uwmarl_cli.ingest.stage import IngestResult, collect_inputs, ingest, read_file, read_samples
+from uwmarl_cli.ingest.streams import Streams
+
+__all__ = [
+    "SCHEMA",
+    "WATER_TEMPERATURE",
+    "Adapter",
+    "FileResult",
+    "IngestOptions",
+    "IngestResult",
+    "JoinCounts",
+    "LogSummary",
+    "Streams",
+    "Variable",
+    "adapter_for",
+    "adapters",
+    "collect_inputs",
+    "ingest",
+    "inspect_log",
+    "join",
+    "parse_variable",
+    "read_file",
+    "read_samples",
+]

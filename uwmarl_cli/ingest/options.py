@@ -1,0 +1,98 @@
+"""What the user chooses for ingest: the variables, the join tolerance, the water."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from uwmarl_cli.errors import ConfigError
+
+WATER_DENSITY_KG_M3 = {"fresh": 997.0, "sea": 1025.0}
+GRAVITY_M_S2 = 9.80665
+_COLUMN = re.compile(r"^[a-z][a-z0-9_]*$")
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One measured quantity: its column in the samples table and where a log keeps it.
+
+    `source` is read by each adapter in its own terms (`SCALED_PRESSURE2.temperature` or
+    `NAMED_VALUE_FLOAT:DO` for MAVLink, a topic and field for ROS, a column for CSV); None
+    means the format's water temperature. `scale` multiplies the raw value.
+    """
+
+    column: str
+    source: str | None = None
+    scale: float = 1.0
+
+
+WATER_TEMPERATURE = Variable("temperature_c")
+
+
+def parse_variable(text: str) -> Variable:
+    """Parse `--variable`: `temperature_c`, `SOURCE`, or `COLUMN=SOURCE` (e.g. `do_mg_l=NAMED_VALUE_FLOAT:DO`)."""
+    text = text.strip()
+    if text == WATER_TEMPERATURE.column:
+        return WATER_TEMPERATURE
+    column, sep, source = text.partition("=")
+    if not sep:
+        source = text
+        column = re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")
+    column = column.strip()
+    source = source.strip()
+    if not source or not _COLUMN.match(column):
+        raise ConfigError(
+            f"--variable {text!r}: expected temperature_c, SOURCE or COLUMN=SOURCE "
+            "(COLUMN in lower_snake_case, e.g. do_mg_l=NAMED_VALUE_FLOAT:DO)"
+        )
+    return Variable(column=column, source=source)
+
+
+@dataclass(frozen=True)
+class IngestOptions:
+    """Parameters of one ingest; all of them are recorded in the manifest."""
+
+    variables: tuple[Variable, ...] = (WATER_TEMPERATURE,)
+    tolerance_s: float = 1.0
+    water: str = "fresh"
+    surface_pressure_hpa: float | None = None
+    jobs: int = 1
+    strict: bool = False
+
+    def __post_init__(self) -> None:
+        if self.water not in WATER_DENSITY_KG_M3:
+            raise ConfigError(f"--water {self.water!r}: expected one of {', '.join(WATER_DENSITY_KG_M3)}")
+        if not self.tolerance_s > 0:
+            raise ConfigError(f"--tolerance-s {self.tolerance_s}: must be positive")
+        if self.jobs < 1:
+            raise ConfigError(f"--jobs {self.jobs}: must be at least 1")
+        if not self.variables:
+            raise ConfigError("at least one --variable is needed")
+
+    @property
+    def density_kg_m3(self) -> float:
+        """Water density used to turn pressure into depth."""
+        return WATER_DENSITY_KG_M3[self.water]
+
+    @property
+    def tolerance_ns(self) -> int:
+        """Join tolerance in nanoseconds."""
+        return round(self.tolerance_s * 1e9)
+
+    def as_dict(self) -> dict[str, object]:
+        """The options as plain JSON values, for manifests."""
+        return {
+            "variables": [{"column": v.column, "source": v.source, "scale": v.scale} for v in self.variables],
+            "tolerance_s": self.tolerance_s,
+            "water": self.water,
+            "density_kg_m3": self.density_kg_m3,
+            "surface_pressure_hpa": self.surface_pressure_hpa,
+            "strict": self.strict,
+        }
+
+
+def depth_from_pressure_m(press_abs_hpa: np.ndarray, surface_hpa: float, density_kg_m3: float) -> np.ndarray:
+    """Depth (m, positive down) from absolute pressure: (p − p_surface) / (ρ g)."""
+    return (np.asarray(press_abs_hpa, np.float64) - surface_hpa) * 100.0 / (density_kg_m3 * GRAVITY_M_S2)

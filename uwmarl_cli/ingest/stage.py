@@ -1,0 +1,247 @@
+"""The ingest stage: a folder of logs in, one samples table and a report out."""
+
+from __future__ import annotations
+
+import concurrent.futures
+import io
+import os
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from uwmarl_cli import layout, manifest
+from uwmarl_cli._atomic import check_replaceable_dir, write_bytes, write_text
+from uwmarl_cli.errors import InputError, NoDataError, UwmarlError
+from uwmarl_cli.ingest.options import IngestOptions
+from uwmarl_cli.ingest.registry import FileResult, adapter_for
+from uwmarl_cli.ingest.samples import JoinCounts, check_schema, empty_samples, join
+from uwmarl_cli.ingest.streams import Streams
+
+ProgressCallback = Callable[[Path, int], None]
+
+
+@dataclass(frozen=True)
+class IngestResult:
+    """What an ingest wrote and found; `report` is the JSON written to `ingest.json`."""
+
+    campaign: Path
+    samples: pd.DataFrame
+    report: dict[str, Any]
+
+    @property
+    def warnings(self) -> list[str]:
+        """Damage and data problems a user should read."""
+        return list(self.report["warnings"])
+
+
+def collect_inputs(paths: Sequence[Path]) -> tuple[list[Path], list[Path]]:
+    """Expand folders recursively into their files; return (files to read, files not recognised).
+
+    A file named on the command line must be a readable log; inside a folder, files that no
+    adapter recognises (notes, videos) are set aside and counted.
+    """
+    chosen: list[Path] = []
+    ignored: list[Path] = []
+    for path in paths:
+        if path.is_dir():
+            for found in sorted(p for p in path.rglob("*") if p.is_file() and not _hidden(p, path)):
+                try:
+                    adapter_for(found)
+                except InputError:
+                    ignored.append(found)
+                else:
+                    chosen.append(found)
+        else:
+            adapter_for(path)  # raises with the file's name when it is not a log
+            chosen.append(path)
+    if not chosen:
+        names = ", ".join(str(p) for p in paths)
+        raise InputError(names, "no log file uwmarl can read was found")
+    return chosen, ignored
+
+
+def _hidden(path: Path, root: Path) -> bool:
+    return any(part.startswith(".") for part in path.relative_to(root).parts)
+
+
+def read_file(path: Path, options: IngestOptions) -> FileResult:
+    """Read one log with the adapter that recognises it."""
+    return adapter_for(path).read(path, options)
+
+
+def _read_all(
+    files: list[Path], options: IngestOptions, progress: ProgressCallback | None
+) -> list[FileResult]:
+    if options.jobs == 1 or len(files) == 1:
+        results = []
+        for path in files:
+            results.append(read_file(path, options))
+            if progress:
+                progress(path, path.stat().st_size)
+        return results
+    with concurrent.futures.ProcessPoolExecutor(max_workers=options.jobs) as pool:
+        futures = {pool.submit(read_file, p, options): p for p in files}
+        done: dict[Path, FileResult] = {}
+        for future in concurrent.futures.as_completed(futures):
+            path = futures[future]
+            done[path] = future.result()
+            if progress:
+                progress(path, path.stat().st_size)
+    return [done[p] for p in files]
+
+
+def _vehicle_summary(samples: pd.DataFrame, streams: Iterable[Streams]) -> dict[str, Any]:
+    summary: dict[str, Any] = {}
+    energy = {s.vehicle: s.energy for s in streams}
+    for vehicle, rows in samples.groupby("vehicle", sort=True):
+        last = rows.iloc[-1]
+        info: dict[str, Any] = {
+            "samples": len(rows),
+            "first_time_ns": int(rows["time_ns"].iloc[0]),
+            "last_time_ns": int(last["time_ns"]),
+            "last_lat_deg": float(last["lat_deg"]),
+            "last_lon_deg": float(last["lon_deg"]),
+            "position_sources": {
+                str(k): int(v) for k, v in rows["position_source"].value_counts().sort_index().items()
+            },
+            "depth_m_range": _range(rows["depth_m"]),
+        }
+        e = energy.get(str(vehicle))
+        if e is not None and not e.empty:
+            pct = e["battery_remaining_pct"].dropna()
+            wh = e["energy_consumed_wh"].dropna()
+            info["battery_remaining_pct"] = float(pct.iloc[-1]) if len(pct) else None
+            info["energy_consumed_wh"] = float(wh.iloc[-1]) if len(wh) else None
+        summary[str(vehicle)] = info
+    return summary
+
+
+def _range(values: pd.Series) -> list[float] | None:
+    v = values.dropna()
+    return [float(v.min()), float(v.max())] if len(v) else None
+
+
+def damage_warnings(result: FileResult) -> list[str]:
+    """One line saying what in a file was damaged and skipped, or nothing when it was clean."""
+    r = result.report
+    parts = []
+    if r.get("bytes_skipped"):
+        parts.append(f"{r['bytes_skipped']} bytes skipped")
+    if r.get("bad_crc"):
+        parts.append(f"{r['bad_crc']} frames with bad CRC")
+    if r.get("unknown_ids"):
+        parts.append(f"{r['unknown_ids']} frames of unknown message ids")
+    if r.get("truncated_tail_bytes"):
+        parts.append(f"cut off at the end ({r['truncated_tail_bytes']} bytes of a partial record)")
+    parts.extend(str(w) for w in r.get("warnings", ()))
+    return [f"{result.path}: damaged: {', '.join(parts)}"] if parts else []
+
+
+def ingest(
+    inputs: Sequence[Path],
+    output: Path,
+    options: IngestOptions | None = None,
+    progress: ProgressCallback | None = None,
+) -> IngestResult:
+    """Read every log under `inputs` into `output/samples.parquet` and `output/ingest.json`.
+
+    Raises `InputError`/`NoDataError` (nothing written) when no input yields a sample, and
+    `OutputError` when `output` holds files uwmarl did not write.
+    """
+    options = options or IngestOptions()
+    check_replaceable_dir(output)
+    files, ignored = collect_inputs(inputs)
+    results = _read_all(files, options, progress)
+
+    frames: list[pd.DataFrame] = []
+    per_file: list[dict[str, Any]] = []
+    warnings: list[str] = []
+    problems: list[str] = []
+    for result in results:
+        warnings.extend(damage_warnings(result))
+        problems.extend(f"{result.path}: {p}" for p in result.problems)
+        joined: dict[str, JoinCounts] = {}
+        for streams in result.streams:
+            samples, counts = join(streams, options.tolerance_ns)
+            frames.append(samples)
+            joined[streams.vehicle] = counts
+            if counts.no_position:
+                warnings.append(
+                    f"{result.path}: {streams.vehicle}: {counts.no_position} of {counts.readings} readings "
+                    f"dropped: no position within {options.tolerance_s:g} s"
+                )
+        per_file.append(
+            {
+                "path": str(result.path),
+                "format": result.format,
+                "report": result.report,
+                "vehicles": {v: vars(c) for v, c in joined.items()},
+                "problems": list(result.problems),
+            }
+        )
+    variables = [v.column for v in options.variables]
+    samples = pd.concat(frames, ignore_index=True) if frames else empty_samples(variables)
+    if samples.empty:
+        raise NoDataError(
+            ", ".join(str(f) for f in files),
+            "no samples: " + ("; ".join(problems) if problems else "no reading had a position"),
+        )
+    samples = samples.sort_values(["vehicle", "time_ns"], kind="stable", ignore_index=True)
+    check_schema(samples, variables)
+    warnings.extend(problems)
+    if options.strict and warnings:
+        raise UwmarlError(
+            f"--strict: {warnings[0]}" + (f" (and {len(warnings) - 1} more)" if len(warnings) > 1 else "")
+        )
+
+    stage_manifest = manifest.build("ingest", options.as_dict(), files, base=_common_root(inputs))
+    report = {
+        **stage_manifest,
+        "variables": variables,
+        "samples": len(samples),
+        "vehicles": _vehicle_summary(samples, (s for r in results for s in r.streams)),
+        "files": per_file,
+        "ignored_files": [str(p) for p in ignored],
+        "warnings": warnings,
+    }
+    check_replaceable_dir(output)
+    output.mkdir(parents=True, exist_ok=True)
+    write_bytes(output / layout.SAMPLES, _parquet_bytes(samples, stage_manifest))
+    write_text(output / layout.INGEST_REPORT, manifest.dumps(report))
+    manifest.write(output, {**stage_manifest, "outputs": [layout.SAMPLES, layout.INGEST_REPORT]})
+    return IngestResult(campaign=output, samples=samples, report=report)
+
+
+def _common_root(inputs: Sequence[Path]) -> Path:
+    dirs = [p if p.is_dir() else p.parent for p in inputs]
+    return Path(os.path.commonpath([d.resolve() for d in dirs]))
+
+
+def _parquet_bytes(samples: pd.DataFrame, stage_manifest: dict[str, Any]) -> bytes:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(samples, preserve_index=False)
+    meta = dict(table.schema.metadata or {})
+    meta[b"uwmarl"] = manifest.dumps(stage_manifest).encode()
+    table = table.replace_schema_metadata(meta)
+    buf = io.BytesIO()
+    pq.write_table(table, buf, compression="zstd")
+    return buf.getvalue()
+
+
+def read_samples(campaign: Path) -> pd.DataFrame:
+    """Read a campaign's samples table, or raise `ArtifactError` when ingest has not run."""
+    from uwmarl_cli.errors import ArtifactError
+
+    path = campaign / layout.SAMPLES
+    if not path.is_file():
+        raise ArtifactError(f"{path}: not found; run `uwmarl ingest LOG... -o {campaign}` first")
+    frame = pd.read_parquet(path)
+    for column, dtype in (("time_ns", np.int64), ("position_dt_ns", np.int64)):
+        frame[column] = frame[column].astype(dtype)
+    return frame
