@@ -1,0 +1,357 @@
+"""The Phase-1 batch engine: many independent Q-learning runs at once, compiled with numba.
+
+Vectorised across runs (`prange` over runs), never across the agents of one step: the agents
+of a run act one after another on the shared Q-table, each seeing the updates before it.
+
+Exactness contract (the reference in the tests relies on it): run `i` draws one uniform per
+agent-step from `np.random.default_rng(seed)`, step-major then agent-minor, and turns it into
+an action by inverse-CDF sampling of the max-subtracted softmax, summing the four weights in
+action order. Blocks of uniforms are drawn up front per run, which gives the same stream as
+one draw per agent-step. Random start cells come from a separate generator (`random_starts`),
+so choosing start cells never shifts the exploration stream.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.marl.params import (
+    UNOBSERVED_REWARD,
+    VALUE_TOL,
+    WINDOW,
+    RunSpec,
+    Schedule,
+    radioactive_decay,
+)
+
+#: Upper bound on the uniforms held in memory at once (doubles), whatever the batch size.
+_UNIFORM_BUDGET = 1 << 22
+_RUN_CHUNK = 256
+_EXP_UNDERFLOW = -746.0
+#: Kernel sentinel for "not converged"; it never leaves this module (results use None).
+_NEVER = -1
+
+_decay = njit(cache=True, error_model="numpy")(radioactive_decay)
+
+
+@njit(cache=True, error_model="numpy")
+def _weight(x: float) -> float:
+    """Return exp(x) for x <= 0, skipping the call where its result is exactly 1 or exactly 0."""
+    if x == 0.0:
+        return 1.0
+    # Below ln(smallest subnormal) ≈ −745.13 every correctly rounded exp is 0.0: skipping the
+    # call changes no bit, and late in training (T → 0.01) most weights are there.
+    if x < _EXP_UNDERFLOW:
+        return 0.0
+    return math.exp(x)
+
+
+@njit(cache=True, error_model="numpy")
+def boltzmann_action(q: np.ndarray, s: int, temperature: float, u: float) -> int:
+    """Return the action whose softmax CDF interval holds `u` (max subtracted, so no overflow)."""
+    m = max(max(q[s, 0], q[s, 1]), max(q[s, 2], q[s, 3]))
+    w0 = _weight((q[s, 0] - m) / temperature)
+    w1 = _weight((q[s, 1] - m) / temperature)
+    w2 = _weight((q[s, 2] - m) / temperature)
+    w3 = _weight((q[s, 3] - m) / temperature)
+    x = u * (((w0 + w1) + w2) + w3)
+    c = w0
+    if x < c:
+        return 0
+    c = c + w1
+    if x < c:
+        return 1
+    c = c + w2
+    if x < c:
+        return 2
+    return 3
+
+
+@njit(cache=True, error_model="numpy")
+def move(s: int, a: int, rows: int, cols: int) -> int:
+    """Return the cell reached from `s` by action `a`; a move off the grid stays in `s`."""
+    r = s // cols
+    c = s - r * cols
+    if a == 0 and c > 0:
+        return s - 1
+    if a == 1 and c < cols - 1:
+        return s + 1
+    if a == 2 and r > 0:
+        return s - cols
+    if a == 3 and r < rows - 1:
+        return s + cols
+    return s
+
+
+@njit(cache=True)
+def greedy_action(q: np.ndarray, s: int) -> int:
+    """Return argmax_a Q(s, a), ties broken by the lowest action index."""
+    best = 0
+    for a in range(1, 4):
+        if q[s, a] > q[s, best]:
+            best = a
+    return best
+
+
+@njit(cache=True, error_model="numpy")
+def shared_update(
+    q: np.ndarray, s: int, a: int, s_next: int, reward: float, alpha: float, gamma: float
+) -> float:
+    """Apply Q(s,a) += α[r + γ max Q(s',·) − Q(s,a)] to the shared table; return |ΔQ|.
+
+    This is the one place a run reads and writes the table another agent sees.
+    """
+    best = max(max(q[s_next, 0], q[s_next, 1]), max(q[s_next, 2], q[s_next, 3]))
+    old = q[s, a]
+    new = old + alpha * ((reward + gamma * best) - old)
+    q[s, a] = new
+    return abs(new - old)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _advance(
+    q: np.ndarray,
+    pos: np.ndarray,
+    policy: np.ndarray,
+    rewards: np.ndarray,
+    reward_of_run: np.ndarray,
+    n_agents: np.ndarray,
+    t_half: np.ndarray,
+    a_half: np.ndarray,
+    gamma: np.ndarray,
+    value_tol: np.ndarray,
+    schedule: np.ndarray,
+    rows: int,
+    cols: int,
+    t0: int,
+    uniforms: np.ndarray,
+    n_steps: int,
+    window: int,
+    visits: np.ndarray,
+    curve: np.ndarray,
+    actions: np.ndarray,
+    conv: np.ndarray,
+) -> None:
+    """Advance every run by `n_steps` steps from step `t0` (state arrays updated in place).
+
+    `conv[i]` holds (last policy change, policy convergence, last big ΔQ, value convergence).
+    """
+    t_min, t_max, a_min, a_max = schedule[0], schedule[1], schedule[2], schedule[3]
+    record_curve = curve.shape[1] > 0
+    record_actions = actions.shape[1] > 0
+    for i in prange(q.shape[0]):
+        qi = q[i]
+        rew = rewards[reward_of_run[i]]
+        k_run = n_agents[i]
+        touched = np.empty(k_run, dtype=np.int64)
+        for j in range(n_steps):
+            t = t0 + j
+            temperature = _decay(t_min, t_max, t_half[i], t)
+            alpha = _decay(a_min, a_max, a_half[i], t)
+            step_dq = 0.0
+            collected = 0.0
+            for k in range(k_run):
+                s = pos[i, k]
+                a = boltzmann_action(qi, s, temperature, uniforms[i, j, k])
+                s_next = move(s, a, rows, cols)
+                dq = shared_update(qi, s, a, s_next, rew[s], alpha, gamma[i])
+                step_dq = max(step_dq, dq)
+                collected += rew[s]
+                visits[i, s] += 1
+                touched[k] = s
+                pos[i, k] = s_next
+                if record_actions:
+                    actions[i, t, k] = a
+            _end_step(qi, policy[i], touched, t + 1, window, step_dq < value_tol[i], conv[i])
+            if record_curve:
+                curve[i, t] = collected / k_run
+
+
+@njit(cache=True, error_model="numpy")
+def _end_step(
+    q: np.ndarray,
+    policy: np.ndarray,
+    touched: np.ndarray,
+    n: int,
+    window: int,
+    small_dq: bool,
+    conv: np.ndarray,
+) -> None:
+    """Close step `n` of one run: refresh its greedy policy and both convergence clocks."""
+    # Compare greedy policies at step boundaries: only the cells updated this step can have
+    # changed, and a flip undone by a later agent of the same step is no change.
+    changed = False
+    for s in touched:
+        g = greedy_action(q, s)
+        if g != policy[s]:
+            policy[s] = g
+            changed = True
+    if changed:
+        conv[0] = n
+    if conv[1] == _NEVER and n - conv[0] >= window:
+        conv[1] = conv[0]
+    if not small_dq:
+        conv[2] = n
+    if conv[3] == _NEVER and n - conv[2] >= window:
+        conv[3] = conv[2]
+
+
+def random_starts(seed: int, agents: int, n_cells: int) -> tuple[int, ...]:
+    """Return `agents` start cells drawn uniformly from a generator seeded with [seed, 1]."""
+    rng = np.random.default_rng([seed, 1])
+    return tuple(int(c) for c in rng.integers(0, n_cells, size=agents))
+
+
+def prepare_reward(reward: np.ndarray, name: str) -> np.ndarray:
+    """Return the reward as a contiguous float64 grid, unobserved (NaN) cells paid `UNOBSERVED_REWARD`."""
+    arr = np.asarray(reward, dtype=np.float64)
+    if arr.ndim != 2 or arr.size == 0:
+        raise ConfigError(f"reward {name!r}: need a non-empty (rows, cols) array, got shape {arr.shape}")
+    if np.isinf(arr).any():
+        raise ConfigError(f"reward {name!r}: holds infinite values; use the raw reward or rescale")
+    return np.ascontiguousarray(np.where(np.isnan(arr), UNOBSERVED_REWARD, arr))
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """What a batch learned and measured, one row per run in the order the runs were given.
+
+    Convergence steps count completed steps; `None` means the run never converged within
+    its `steps` (never a number).
+    """
+
+    runs: tuple[RunSpec, ...]
+    steps: int
+    window: int
+    starts: tuple[tuple[int, ...], ...]
+    q: np.ndarray  # (runs, cells, 4) float64
+    policy: np.ndarray  # (runs, cells) int8, greedy action after the last step
+    visits: np.ndarray  # (runs, cells) int64, all agents
+    policy_steps: tuple[int | None, ...]
+    value_steps: tuple[int | None, ...]
+    policy_last_change: tuple[int, ...]
+    curve: np.ndarray | None  # (runs, steps) mean reward collected per agent, if recorded
+    actions: np.ndarray | None  # (runs, steps, max agents) int8, −1 past a run's agents
+
+
+def run_batch(
+    rewards: Mapping[str, np.ndarray],
+    runs: Sequence[RunSpec],
+    steps: int,
+    *,
+    schedule: Schedule | None = None,
+    window: int = WINDOW,
+    value_tol: float = VALUE_TOL,
+    record_curve: bool = False,
+    record_actions: bool = False,
+    jobs: int | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> BatchResult:
+    """Run every `RunSpec` for `steps` steps on its reward grid (`rewards[spec.reward]`).
+
+    Args:
+        rewards: reward grids by kind, all (rows, cols), NaN for unobserved cells.
+        runs: the runs; each names its reward kind, agents, half-lives, γ, seed, starts.
+        steps: steps per run (every agent acts once per step).
+        jobs: threads for the compiled kernel (default: numba's default).
+        progress: called with the number of runs just finished.
+
+    Raises:
+        ConfigError: a reward kind is missing, a start cell is off the grid, or a
+            count is not positive.
+    """
+    schedule = schedule or Schedule()
+    if steps < 1 or window < 1:
+        raise ConfigError(f"steps = {steps}, window = {window}: both must be >= 1")
+    if not runs:
+        raise ConfigError("no runs to do")
+    kinds = sorted({spec.reward for spec in runs})
+    missing = [k for k in kinds if k not in rewards]
+    if missing:
+        raise ConfigError(f"reward {missing[0]!r} requested by a run but not given")
+    grids = [prepare_reward(rewards[k], k) for k in kinds]
+    if len({g.shape for g in grids}) != 1:
+        raise ConfigError(f"reward grids differ in shape: {[g.shape for g in grids]}")
+    rows, cols = grids[0].shape
+    n_cells = rows * cols
+    stacked = np.ascontiguousarray(np.stack(grids).reshape(len(grids), n_cells))
+    tol_of_kind = [value_tol * (float(np.abs(g).max()) or 1.0) for g in grids]
+    starts = tuple(
+        random_starts(spec.seed, spec.agents, n_cells) if spec.starts is None else spec.starts
+        for spec in runs
+    )
+    for cells in starts:
+        bad = [c for c in cells if not 0 <= c < n_cells]
+        if bad:
+            raise ConfigError(f"start cell {bad[0]} is off the {rows} × {cols} grid")
+    if jobs is not None:
+        numba.set_num_threads(max(1, min(jobs, numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
+
+    n_runs = len(runs)
+    k_max = max(spec.agents for spec in runs)
+    q = np.zeros((n_runs, n_cells, 4))
+    policy = np.zeros((n_runs, n_cells), dtype=np.int8)
+    visits = np.zeros((n_runs, n_cells), dtype=np.int64)
+    conv = np.full((n_runs, 4), _NEVER, dtype=np.int64)
+    conv[:, 0] = 0
+    conv[:, 2] = 0
+    curve = np.zeros((n_runs, steps if record_curve else 0))
+    actions = np.full((n_runs, steps if record_actions else 0, k_max), -1, dtype=np.int8)
+    sched = np.array([schedule.t_min, schedule.t_max, schedule.a_min, schedule.a_max])
+
+    # Chunks of runs with similar agent counts keep the uniform buffer small and dense.
+    order = sorted(range(n_runs), key=lambda i: runs[i].agents)
+    for lo in range(0, n_runs, _RUN_CHUNK):
+        idx = np.array(order[lo : lo + _RUN_CHUNK])
+        chunk = [runs[i] for i in idx]
+        k_chunk = max(spec.agents for spec in chunk)
+        block = max(1, min(steps, _UNIFORM_BUDGET // (len(chunk) * k_chunk)))
+        gens = [np.random.default_rng(spec.seed) for spec in chunk]
+        pos = np.zeros((len(chunk), k_chunk), dtype=np.int64)
+        for row, i in enumerate(idx):
+            pos[row, : runs[i].agents] = starts[i]
+        q_c, pol_c, vis_c, conv_c = q[idx], policy[idx], visits[idx], conv[idx]
+        curve_c, act_c = curve[idx], actions[idx]
+        args = (
+            np.array([kinds.index(s.reward) for s in chunk], dtype=np.int64),
+            np.array([s.agents for s in chunk], dtype=np.int64),
+            np.array([s.t_half for s in chunk], dtype=np.float64),
+            np.array([s.a_half for s in chunk], dtype=np.float64),
+            np.array([s.gamma for s in chunk], dtype=np.float64),
+            np.array([tol_of_kind[kinds.index(s.reward)] for s in chunk]),
+        )
+        uniforms = np.zeros((len(chunk), block, k_chunk))
+        for t0 in range(0, steps, block):
+            n = min(block, steps - t0)
+            for row, (spec, gen) in enumerate(zip(chunk, gens, strict=True)):
+                uniforms[row, :n, : spec.agents] = gen.random((n, spec.agents))
+            _advance(
+                q_c, pos, pol_c, stacked, *args, sched, rows, cols, t0, uniforms, n, window,
+                vis_c, curve_c, act_c, conv_c,
+            )
+        q[idx], policy[idx], visits[idx], conv[idx] = q_c, pol_c, vis_c, conv_c
+        curve[idx], actions[idx] = curve_c, act_c
+        if progress is not None:
+            progress(len(chunk))
+
+    return BatchResult(
+        runs=tuple(runs),
+        steps=steps,
+        window=window,
+        starts=starts,
+        q=q,
+        policy=policy,
+        visits=visits,
+        policy_steps=tuple(None if c == _NEVER else int(c) for c in conv[:, 1]),
+        value_steps=tuple(None if c == _NEVER else int(c) for c in conv[:, 3]),
+        policy_last_change=tuple(int(c) for c in conv[:, 0]),
+        curve=curve if record_curve else None,
+        actions=actions if record_actions else None,
+    )
