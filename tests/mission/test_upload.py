@@ -1,0 +1,221 @@
+"""Mission upload over loopback UDP against a vehicle-side peer that behaves like ArduPilot."""
+
+from __future__ import annotations
+
+import socket
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from mission.vehicle_peer import PeerConfig, VehiclePeer
+from uwmarl_cli.errors import ConfigError, InputError, MissionError, UploadError
+from uwmarl_cli.mavlink.upload import read_signing_key, upload, upload_file
+from uwmarl_cli.mission import Mission, MissionItem, waypoint, write_waypoints
+
+KEY = bytes(range(32))
+# Step timeout 1.5 × the peer's re-request period, as with ArduPilot (1.5 s against 1 s).
+FAST = {"timeout_s": 0.15, "retries": 8}
+
+
+def _mission(n: int = 8) -> Mission:
+    items = [waypoint(40.4850 + 1e-5 * i, -74.4360 + 2e-5 * i, 1.0 + 0.25 * i, hold_s=6) for i in range(n)]
+    items.insert(2, MissionItem(command=178, frame=2, param1=1, param2=0.6, param3=-1))
+    return Mission(home_lat_deg=40.4850, home_lon_deg=-74.4360, items=tuple(items))
+
+
+def _assert_vehicle_holds(peer: VehiclePeer, mission: Mission) -> None:
+    """The peer's stored items are the mission's, field by field (item 0 is the vehicle's home)."""
+    assert len(peer.stored) == len(mission.items) + 1
+    for seq, item in enumerate(mission.items, start=1):
+        got = peer.stored[seq]
+        assert (got.seq, got.command, got.frame, got.autocontinue) == (seq, item.command, item.frame, 1)
+        assert (got.x, got.y) == (round(item.lat_deg * 1e7), round(item.lon_deg * 1e7))
+        assert got.z == pytest.approx(item.alt_m, abs=1e-6)
+        assert (got.param1, got.param2, got.param3, got.param4) == pytest.approx(item.params[:4], abs=1e-6)
+
+
+@pytest.fixture
+def silent_port() -> Iterator[int]:
+    """A bound loopback UDP port where nothing ever answers."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    yield sock.getsockname()[1]
+    sock.close()
+
+
+def test_clean_upload_reads_back_identical() -> None:
+    mission = _mission()
+    with VehiclePeer() as peer:
+        report = upload(mission, peer.gcs_connect, **FAST)
+    assert report.ack == "MAV_MISSION_ACCEPTED"
+    assert report.items == len(mission.items) + 1
+    assert (report.target_system, report.target_component) == (1, 1)
+    assert report.vehicle_home == pytest.approx(PeerConfig().home)  # ArduPilot keeps its own home
+    assert peer.completed_uploads == 1
+    _assert_vehicle_holds(peer, mission)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_twenty_percent_loss_both_ways_still_completes_identical(seed: int) -> None:
+    mission = _mission()
+    with VehiclePeer(PeerConfig(loss=0.2, seed=seed)) as peer:
+        report = upload(mission, peer.gcs_connect, **FAST)
+    assert report.ack in ("MAV_MISSION_ACCEPTED", "lost")
+    assert report.timeouts > 0  # the loss was real
+    assert peer.completed_uploads >= 1
+    _assert_vehicle_holds(peer, mission)
+
+
+def test_vehicle_that_uses_mission_request_gets_mission_item_int() -> None:
+    mission = _mission(3)
+    with VehiclePeer(PeerConfig(use_mission_request=True)) as peer:
+        report = upload(mission, peer.gcs_connect, **FAST)
+    assert report.ack == "MAV_MISSION_ACCEPTED"
+    _assert_vehicle_holds(peer, mission)
+
+
+def test_lost_final_ack_is_decided_by_the_read_back() -> None:
+    mission = _mission(3)
+    with VehiclePeer(PeerConfig(drop_final_ack=True)) as peer:
+        report = upload(mission, peer.gcs_connect, timeout_s=0.15, retries=2)
+    assert report.ack == "lost"
+    _assert_vehicle_holds(peer, mission)
+
+
+def test_denial_names_the_mission_result() -> None:
+    with (
+        VehiclePeer(PeerConfig(deny=True)) as peer,
+        pytest.raises(UploadError, match="MAV_MISSION_DENIED") as info,
+    ):
+        upload(_mission(), peer.gcs_connect, **FAST)
+    assert "refused the mission" in str(info.value)
+    assert peer.stored[1:] == []
+
+
+def test_too_many_items_is_no_space() -> None:
+    with (
+        VehiclePeer(PeerConfig(max_items=4)) as peer,
+        pytest.raises(UploadError, match="MAV_MISSION_NO_SPACE"),
+    ):
+        upload(_mission(), peer.gcs_connect, **FAST)
+
+
+def test_no_heartbeat_is_a_clear_error(silent_port: int) -> None:
+    with pytest.raises(UploadError, match=r"no HEARTBEAT from system 1 within 0\.4 s"):
+        upload(_mission(), f"udpout:127.0.0.1:{silent_port}", timeout_s=0.1, retries=3)
+
+
+def test_wrong_system_id_says_which_systems_were_heard() -> None:
+    with (
+        VehiclePeer() as peer,
+        pytest.raises(UploadError, match=r"no HEARTBEAT from system 7 .*heard only systems \[1\]"),
+    ):
+        upload(_mission(), peer.gcs_connect, target_system=7, timeout_s=0.1, retries=3)
+
+
+def test_corrupted_read_back_is_a_mismatch_naming_item_and_field() -> None:
+    with (
+        VehiclePeer(PeerConfig(corrupt_readback_item=4)) as peer,
+        pytest.raises(
+            UploadError,
+            match=r"read-back mismatch at item 4: param1 is 7\.0 on the vehicle, 6\.0 in the mission",
+        ),
+    ):
+        upload(_mission(), peer.gcs_connect, **FAST)
+
+
+def test_link_dying_mid_upload_is_a_timeout_naming_the_item_never_success() -> None:
+    with (
+        VehiclePeer(PeerConfig(silent_after_item=4)) as peer,
+        pytest.raises(UploadError, match=r"did not request item 5 of 10 .*the mission is not uploaded"),
+    ):
+        upload(_mission(), peer.gcs_connect, timeout_s=0.1, retries=3)
+    assert peer.completed_uploads == 0
+
+
+def test_vehicle_cancelling_after_silence_is_reported() -> None:
+    # The uplink dies after item 2: the vehicle keeps asking for item 3, hears nothing, and cancels.
+    with (
+        VehiclePeer(PeerConfig(deaf_after_item=2)) as peer,
+        pytest.raises(UploadError, match="cancelled the upload waiting for item 3 of 10"),
+    ):
+        upload(_mission(), peer.gcs_connect, **FAST)
+    assert peer.completed_uploads == 0
+
+
+def test_signed_upload_is_accepted_with_the_right_key() -> None:
+    mission = _mission(3)
+    with VehiclePeer(PeerConfig(signing_key=KEY)) as peer:
+        report = upload(mission, peer.gcs_connect, signing_key=KEY, **FAST)
+    assert report.signed
+    _assert_vehicle_holds(peer, mission)
+
+
+@pytest.mark.parametrize("key", [None, bytes(32)], ids=["unsigned", "wrong-key"])
+def test_vehicle_requiring_signing_refuses_unsigned_and_wrong_key(key: bytes | None) -> None:
+    with (
+        VehiclePeer(PeerConfig(signing_key=KEY)) as peer,
+        pytest.raises(UploadError, match=r"did not request item 0 .*signing"),
+    ):
+        upload(_mission(3), peer.gcs_connect, signing_key=key, timeout_s=0.1, retries=2)
+    assert peer.rejected > 0
+    assert peer.completed_uploads == 0
+
+
+def test_ground_station_can_listen_with_udpin() -> None:
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    mission = _mission(2)
+    with VehiclePeer(listen=f"udpout:127.0.0.1:{port}") as peer:
+        report = upload(mission, f"udpin:127.0.0.1:{port}", **FAST)
+    assert report.ack == "MAV_MISSION_ACCEPTED"
+    _assert_vehicle_holds(peer, mission)
+
+
+def test_invalid_mission_is_refused_before_anything_is_sent() -> None:
+    bad = Mission(
+        40.485, -74.436, items=(MissionItem(command=16, lat_deg=40.485, lon_deg=-74.436, alt_m=3.0),)
+    )
+    with VehiclePeer() as peer, pytest.raises(MissionError, match=r"item 1 \(NAV_WAYPOINT\): altitude 3.0 m"):
+        upload(bad, peer.gcs_connect, **FAST)
+    assert peer.completed_uploads == 0
+
+
+@pytest.mark.parametrize(
+    ("connect", "message"),
+    [
+        ("udp:127.0.0.1:14550", "expected udpout:HOST:PORT, udpin:HOST:PORT"),
+        ("udpout:127.0.0.1", "expected udpout:HOST:PORT with a port in 1..65535"),
+        ("tcp:host:99999", "expected tcp:HOST:PORT"),
+        ("serial:/dev/ttyACM0,fast", "baud rate 'fast'"),
+    ],
+)
+def test_bad_connection_strings_are_config_errors(connect: str, message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        upload(_mission(1), connect)
+
+
+def test_upload_file_reads_the_mission_and_a_hex_key(tmp_path: Path) -> None:
+    mission = _mission(2)
+    write_waypoints(tmp_path / "sys1.waypoints", mission)
+    (tmp_path / "key.hex").write_text(KEY.hex() + "\n")
+    with VehiclePeer(PeerConfig(signing_key=KEY)) as peer:
+        report = upload_file(
+            tmp_path / "sys1.waypoints", peer.gcs_connect, signing_key_path=tmp_path / "key.hex", **FAST
+        )
+    assert report.signed and report.items == len(mission.items) + 1
+    _assert_vehicle_holds(peer, mission)
+
+
+def test_signing_key_files(tmp_path: Path) -> None:
+    (tmp_path / "raw").write_bytes(KEY)
+    (tmp_path / "hex").write_text(KEY.hex().upper())
+    (tmp_path / "bad").write_text("not a key")
+    assert read_signing_key(tmp_path / "raw") == read_signing_key(tmp_path / "hex") == KEY
+    with pytest.raises(InputError, match="32 raw bytes or 64 hex characters, this file has 9 bytes"):
+        read_signing_key(tmp_path / "bad")
+    with pytest.raises(InputError, match="cannot read signing key"):
+        read_signing_key(tmp_path / "absent")
