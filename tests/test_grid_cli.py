@@ -1,0 +1,137 @@
+"""`uwmarl grid` end to end: a campaign folder in, `CAMPAIGN/grid/` out, errors as one line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from test_grid import LAT0, LON0, l_shape, site_samples
+from typer.testing import CliRunner
+
+from uwmarl_cli.cli import app
+from uwmarl_cli.errors import ArtifactError
+from uwmarl_cli.grid import GridOptions, grid_samples, load_grid
+
+OUTPUTS = {
+    "cells.parquet",
+    "grid.json",
+    "cells.geojson",
+    "manifest.json",
+    "mean.png",
+    "var.png",
+    "reward_expanded.png",
+    "count.png",
+}
+
+
+@pytest.fixture
+def campaign(tmp_path: Path) -> Path:
+    """A campaign folder holding a small samples table."""
+    folder = tmp_path / "campaign"
+    folder.mkdir()
+    site_samples(3000, seed=21).to_parquet(folder / "samples.parquet")
+    return folder
+
+
+def test_grid_writes_tables_geojson_heatmaps_and_a_manifest(cli: CliRunner, campaign: Path) -> None:
+    result = cli.invoke(app, ["grid", str(campaign)])
+    assert result.exit_code == 0, result.output
+    assert "grid: 4 x 4 cells" in result.stdout and "CRS EPSG:32618" in result.stdout
+    assert "3000 inside, 0 outside the region" in result.stdout
+    assert "16/16 cells observed; highest variance" in result.stdout
+    grid = campaign / "grid"
+    assert {p.name for p in grid.iterdir()} == OUTPUTS
+    doc = json.loads((grid / "grid.json").read_text())
+    assert doc["spec"]["rows"] == 4 and doc["ddof"] == 1 and doc["min_samples"] == 5
+    assert doc["manifest"]["inputs"][0]["path"] == "samples.parquet"
+    cells = pd.read_parquet(grid / "cells.parquet")
+    assert len(cells) == 16 and int(cells["count"].sum()) == 3000
+    for png in ("mean.png", "var.png", "reward_expanded.png", "count.png"):
+        assert (grid / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_rerunning_gives_the_same_bytes(cli: CliRunner, campaign: Path) -> None:
+    assert cli.invoke(app, ["grid", str(campaign), "--rows", "3", "--cols", "2"]).exit_code == 0
+    first = {p.name: p.read_bytes() for p in (campaign / "grid").iterdir()}
+    assert cli.invoke(app, ["grid", str(campaign), "--rows", "3", "--cols", "2"]).exit_code == 0
+    assert {p.name: p.read_bytes() for p in (campaign / "grid").iterdir()} == first
+
+
+def test_load_grid_reads_back_what_was_computed(cli: CliRunner, campaign: Path) -> None:
+    assert (
+        cli.invoke(app, ["grid", str(campaign), "--depth-layers", "0,2", "--min-samples", "3"]).exit_code == 0
+    )
+    samples = pd.read_parquet(campaign / "samples.parquet")
+    expected = grid_samples(samples, GridOptions(depth_layers=(0.0, 2.0), min_samples=3)).maps[0]
+    loaded = load_grid(campaign, layer=0)
+    assert loaded.spec == expected.spec
+    assert loaded.layer == (0.0, 2.0) and loaded.ddof == 1 and loaded.min_samples == 3
+    for field in ("count", "mean", "var", "std", "min", "max", "observed", "reward_raw", "reward_expanded"):
+        assert np.array_equal(
+            getattr(loaded, field),
+            getattr(expected, field),
+            equal_nan=field != "observed" and field != "count",
+        ), field
+    assert load_grid(campaign, layer=1).count.sum() == 0  # every sample is 1 m deep
+    with pytest.raises(ArtifactError, match="no layer 2"):
+        load_grid(campaign, layer=2)
+
+
+def test_load_grid_without_a_grid_is_an_artifact_error(tmp_path: Path) -> None:
+    with pytest.raises(ArtifactError, match="run the stage that writes it first"):
+        load_grid(tmp_path)
+
+
+def test_region_polygon_excludes_cells_and_records_the_file(
+    cli: CliRunner, campaign: Path, tmp_path: Path
+) -> None:
+    ring = l_shape(0.0001)
+    region = tmp_path / "l-shape.geojson"
+    region.write_text(json.dumps({"type": "Polygon", "coordinates": [ring]}))
+    result = cli.invoke(app, ["grid", str(campaign), "--region", str(region), "--projection", "aeqd"])
+    assert result.exit_code == 0, result.output
+    assert "+proj=aeqd" in result.stdout
+    doc = json.loads((campaign / "grid" / "grid.json").read_text())
+    assert doc["excluded_cells"] == [[0, 2], [0, 3], [1, 2], [1, 3]]
+    assert doc["manifest"]["parameters"]["region_file"] == "l-shape.geojson"
+    assert doc["samples"]["outside_region"] > 0
+    assert len(json.loads((campaign / "grid" / "cells.geojson").read_text())["features"]) == 12
+
+
+def bad_region(tmp_path: Path) -> str:
+    path = tmp_path / "bad.geojson"
+    path.write_text(json.dumps({"type": "LineString", "coordinates": [[0, 0], [1, 1]]}))
+    return str(path)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--bbox", f"{LAT0},{LON0},{LAT0},{LON0 + 0.001}"], "empty region"),
+        (["--bbox", f"{LAT0 + 1},{LON0},{LAT0 + 1.001},{LON0 + 0.001}"], "no samples inside the region"),
+        (["--bbox", "1,2,3"], "expected four numbers"),
+        (["--cell-size-m", "100"], "smaller than one 100 m cell"),
+        (["--variable", "turbidity_ntu"], "no variable column 'turbidity_ntu'; it has temperature_c"),
+        (["--depth-layers", "0,x"], "--depth-layers '0,x': expected comma-separated numbers"),
+        (["--region", "BAD"], "geometry type 'LineString'"),
+    ],
+)
+def test_errors_are_one_line_exit_1_and_write_nothing(
+    cli: CliRunner, campaign: Path, tmp_path: Path, args: list[str], message: str
+) -> None:
+    args = [bad_region(tmp_path) if a == "BAD" else a for a in args]
+    result = cli.invoke(app, ["grid", str(campaign), *args])
+    assert result.exit_code == 1
+    assert result.stderr.startswith("error: ") and message in result.stderr
+    assert result.stderr.count("\n") == 1
+    assert not (campaign / "grid").exists()
+
+
+def test_a_campaign_without_samples_is_an_error(cli: CliRunner, tmp_path: Path) -> None:
+    result = cli.invoke(app, ["grid", str(tmp_path)])
+    assert result.exit_code == 1
+    assert "samples.parquet: no samples table; run `uwmarl ingest` first" in result.stderr
+    assert not (tmp_path / "grid").exists()

@@ -1,0 +1,85 @@
+"""`uwmarl grid`: put a campaign's samples on a metric grid and write its per-cell maps."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from uwmarl_cli import layout
+from uwmarl_cli.errors import ConfigError
+
+
+def grid(
+    campaign: Annotated[Path, typer.Argument(help="Campaign folder holding samples.parquet.")],
+    rows: Annotated[int | None, typer.Option(help="Rows of cells (default 4, the paper's 4 x 4).")] = None,
+    cols: Annotated[int | None, typer.Option(help="Columns of cells (default 4).")] = None,
+    cell_size_m: Annotated[
+        float | None, typer.Option(help="Square cells of this size in metres, instead of --rows/--cols.")
+    ] = None,
+    region: Annotated[
+        Path | None, typer.Option(help="GeoJSON Polygon/MultiPolygon; cells centred outside it are excluded.")
+    ] = None,
+    bbox: Annotated[
+        str | None, typer.Option(help="Region as two corners: LAT1,LON1,LAT2,LON2 (degrees).")
+    ] = None,
+    projection: Annotated[
+        str, typer.Option(help="utm (the region's UTM zone) or aeqd (azimuthal equidistant, centred).")
+    ] = "utm",
+    variable: Annotated[str, typer.Option(help="The samples column to map.")] = "temperature_c",
+    ddof: Annotated[int, typer.Option(help="Delta degrees of freedom of the variance (1: sample).")] = 1,
+    min_samples: Annotated[int, typer.Option(help="Cells with fewer samples are unobserved.")] = 5,
+    depth_layers: Annotated[
+        str | None, typer.Option(help="Depth bounds in m, e.g. 0,1,2: layers [0,1), [1,2), [2,inf).")
+    ] = None,
+) -> None:
+    """Grid the samples: per-cell count, mean, variance and the paper's rewards, with heatmaps."""
+    from uwmarl_cli.grid import GridOptions, grid_campaign, highest_variance_cell
+
+    box = _numbers(bbox, "--bbox") if bbox is not None else None
+    if box is not None and len(box) != 4:
+        raise ConfigError(f"--bbox {bbox}: expected four numbers LAT1,LON1,LAT2,LON2")
+    options = GridOptions(
+        rows=rows,
+        cols=cols,
+        cell_size_m=cell_size_m,
+        bbox=(box[0], box[1], box[2], box[3]) if box is not None else None,
+        region_file=str(region) if region is not None else None,
+        projection=projection,
+        variable=variable,
+        ddof=ddof,
+        min_samples=min_samples,
+        depth_layers=_numbers(depth_layers, "--depth-layers") if depth_layers is not None else (),
+    )
+    result = grid_campaign(campaign, options)
+    spec = result.spec
+    typer.echo(
+        f"grid: {spec.rows} x {spec.cols} cells of {spec.cell_width_m:.2f} m x {spec.cell_height_m:.2f} m, "
+        f"CRS {spec.crs}"
+    )
+    typer.echo(
+        f"samples: {result.samples_inside} inside, {result.samples_outside_region} outside the region, "
+        f"{result.samples_no_position} without position, {result.samples_no_value} without {variable}, "
+        f"{result.samples_no_layer} outside the depth layers"
+    )
+    for index, maps in enumerate(result.maps):
+        depth = "all depths" if maps.layer is None else f"{maps.layer[0]:g}-{maps.layer[1]:g} m"
+        line = f"layer {index} ({depth}): {int(maps.observed.sum())}/{int(result.in_region.sum())} cells observed"
+        cell = highest_variance_cell(maps)
+        if cell is not None:
+            lat, lon = spec.cell_center_latlon(*cell)
+            line += (
+                f"; highest variance {float(maps.var[cell]):.4g} at row {cell[0]}, col {cell[1]} "
+                f"({float(lat):.6f}, {float(lon):.6f})"
+            )
+        typer.echo(line)
+    typer.echo(f"wrote {campaign / layout.GRID_DIR}")
+
+
+def _numbers(text: str, option: str) -> tuple[float, ...]:
+    """Parse a comma-separated list of numbers given to `option`."""
+    try:
+        return tuple(float(part) for part in text.split(","))
+    except ValueError:
+        raise ConfigError(f"{option} {text!r}: expected comma-separated numbers") from None

@@ -1,0 +1,43 @@
+"""The grid stage: samples on a metric grid, per-cell statistics and the paper's reward maps."""
+
+from uwmarl_cli.grid.artifact import cells_geojson, grid_campaign, load_grid
+from uwmarl_cli.grid.maps import (
+    DEFAULT_DDOF,
+    DEFAULT_MIN_SAMPLES,
+    DEFAULT_SHAPE,
+    GridMaps,
+    GridOptions,
+    GridResult,
+    expand_reward,
+    grid_samples,
+    highest_variance_cell,
+    make_spec,
+)
+from uwmarl_cli.grid.region import Region, bbox_region, read_region_geojson
+from uwmarl_cli.grid.spec import GridSpec, aeqd_crs, project, utm_crs
+from uwmarl_cli.grid.stats import CellStats, cell_stats
+
+__all__ = [
+    "DEFAULT_DDOF",
+    "DEFAULT_MIN_SAMPLES",
+    "DEFAULT_SHAPE",
+    "CellStats",
+    "GridMaps",
+    "GridOptions",
+    "GridResult",
+    "GridSpec",
+    "Region",
+    "aeqd_crs",
+    "bbox_region",
+    "cell_stats",
+    "cells_geojson",
+    "expand_reward",
+    "grid_campaign",
+    "grid_samples",
+    "highest_variance_cell",
+    "load_grid",
+    "make_spec",
+    "project",
+    "read_region_geojson",
+    "utm_crs",
+]

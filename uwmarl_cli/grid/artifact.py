@@ -1,0 +1,212 @@
+"""The grid stage's folder: read the samples, grid them, write `CAMPAIGN/grid/`, read it back."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uwmarl_cli import layout, manifest
+from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
+from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
+from uwmarl_cli.grid.maps import GridMaps, GridOptions, GridResult, grid_samples, highest_variance_cell
+from uwmarl_cli.grid.region import Region, bbox_region, read_region_geojson
+from uwmarl_cli.grid.spec import GridSpec
+
+CELLS = "cells.parquet"
+GRID_JSON = "grid.json"
+CELLS_GEOJSON = "cells.geojson"
+#: Columns every samples table has besides its value columns (the ingest contract).
+SAMPLE_COLUMNS = (
+    "time_ns",
+    "vehicle",
+    "source_file",
+    "lat_deg",
+    "lon_deg",
+    "depth_m",
+    "position_source",
+    "depth_source",
+    "position_dt_ns",
+)
+_NEEDED = ("time_ns", "vehicle", "lat_deg", "lon_deg", "depth_m")
+_STATS = ("mean", "var", "std", "min", "max", "reward_raw", "reward_expanded")
+#: 8 decimals of a degree is about 1 mm: finer digits would only be noise in the file.
+_COORD_DECIMALS = 8
+
+
+def grid_campaign(campaign: Path, options: GridOptions) -> GridResult:
+    """Grid `CAMPAIGN/samples.parquet` and write `CAMPAIGN/grid/` (tables, GeoJSON, heatmaps)."""
+    import pyarrow.parquet as pq
+
+    from uwmarl_cli.grid.figures import save_heatmaps
+
+    samples_path = campaign / layout.SAMPLES
+    if not samples_path.is_file():
+        raise ArtifactError(f"{samples_path}: no samples table; run `uwmarl ingest` first")
+    try:
+        columns = pq.read_schema(samples_path).names
+    except (OSError, ValueError) as exc:
+        raise InputError(samples_path, f"not a readable parquet file ({exc})") from None
+    missing = [c for c in _NEEDED if c not in columns]
+    if missing:
+        raise InputError(samples_path, f"missing column(s) {', '.join(missing)} of the samples table")
+    if options.variable not in columns:
+        values = [c for c in columns if c not in SAMPLE_COLUMNS]
+        raise ConfigError(
+            f"{samples_path}: no variable column {options.variable!r}; it has {', '.join(values) or 'none'}"
+        )
+    samples = pq.read_table(samples_path, columns=[*_NEEDED, options.variable]).to_pandas()
+    region, inputs = _region(campaign, options)
+    result = grid_samples(samples, options, region)
+    params = options.parameters()
+    if options.region_file is not None:
+        params["region_file"] = Path(options.region_file).name
+    stage = manifest.build("grid", params, [samples_path, *inputs], base=campaign)
+    with replace_dir(campaign / layout.GRID_DIR) as out:
+        write_bytes(out / CELLS, _cells_parquet(result))
+        write_text(out / CELLS_GEOJSON, manifest.dumps(cells_geojson(result)))
+        figures = save_heatmaps(result, samples, out)
+        write_text(out / GRID_JSON, manifest.dumps(_grid_json(result, figures, stage)))
+        manifest.write(out, stage)
+    return result
+
+
+def load_grid(campaign: Path, layer: int = 0) -> GridMaps:
+    """Read one depth layer's maps back from `CAMPAIGN/grid/`."""
+    import pyarrow.parquet as pq
+
+    folder = campaign / layout.GRID_DIR
+    manifest.read(folder)
+    try:
+        doc = json.loads((folder / GRID_JSON).read_text(encoding="utf-8"))
+        spec = GridSpec(**doc["spec"])
+        layers = doc["layers"]
+        table = pq.read_table(folder / CELLS).to_pandas()
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ArtifactError(f"{folder}: unreadable grid artifact ({exc}); rerun `uwmarl grid`") from None
+    if not 0 <= layer < len(layers):
+        raise ArtifactError(f"{folder / GRID_JSON}: no layer {layer}; it has {len(layers)} layer(s)")
+    cells = table[table["layer"] == layer].sort_values(["row", "col"])
+    shape = (spec.rows, spec.cols)
+    if len(cells) != spec.rows * spec.cols:
+        raise ArtifactError(f"{folder / CELLS}: layer {layer} has {len(cells)} cells, expected {shape}")
+
+    def grid(name: str, dtype: type) -> np.ndarray:
+        return cells[name].to_numpy(dtype=dtype).reshape(shape)
+
+    bounds = layers[layer]
+    return GridMaps(
+        spec=spec,
+        variable=doc["variable"],
+        ddof=doc["ddof"],
+        min_samples=doc["min_samples"],
+        layer=None if bounds is None else (bounds[0], math.inf if bounds[1] is None else bounds[1]),
+        count=grid("count", np.int64),
+        observed=grid("observed", np.bool_),
+        **{name: grid(name, np.float64) for name in _STATS},
+    )
+
+
+def _region(campaign: Path, options: GridOptions) -> tuple[Region | None, list[Path]]:
+    """The region the options name, and the files to hash for it."""
+    if options.bbox is not None:
+        return bbox_region(options.bbox), []
+    if options.region_file is not None:
+        path = Path(options.region_file)
+        return read_region_geojson(path), [path]
+    return None, []
+
+
+def _cells_parquet(result: GridResult) -> bytes:
+    """One row per (layer, row, col) with the cell centre, its statistics and flags."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    spec = result.spec
+    row, col = (a.ravel() for a in np.indices((spec.rows, spec.cols)))
+    lat, lon = spec.cell_center_latlon(row, col)
+    n_layers = len(result.maps)
+    columns: dict[str, Any] = {
+        "layer": np.repeat(np.arange(n_layers, dtype=np.int64), row.size),
+        "row": np.tile(row, n_layers),
+        "col": np.tile(col, n_layers),
+        "center_lat_deg": np.tile(lat, n_layers),
+        "center_lon_deg": np.tile(lon, n_layers),
+        "count": np.concatenate([m.count.ravel() for m in result.maps]),
+    }
+    for name in _STATS:
+        columns[name] = np.concatenate([getattr(m, name).ravel() for m in result.maps])
+    columns["observed"] = np.concatenate([m.observed.ravel() for m in result.maps])
+    columns["in_region"] = np.tile(result.in_region.ravel(), n_layers)
+    sink = pa.BufferOutputStream()
+    pq.write_table(pa.table(columns), sink)
+    return bytes(sink.getvalue().to_pybytes())
+
+
+def cells_geojson(result: GridResult) -> dict[str, Any]:
+    """An RFC 7946 FeatureCollection: one polygon (lon, lat; counter-clockwise) per cell in the region."""
+    spec = result.spec
+    row, col = np.nonzero(result.in_region)
+    # Corners in projected metres walked south-west, south-east, north-east, north-west: with x
+    # east and y north that is counter-clockwise, and the projection keeps the orientation.
+    x0 = spec.west_m + col * spec.cell_width_m
+    y0 = spec.north_m - (row + 1) * spec.cell_height_m
+    xs = np.stack([x0, x0 + spec.cell_width_m, x0 + spec.cell_width_m, x0, x0], axis=1)
+    ys = np.stack([y0, y0, y0 + spec.cell_height_m, y0 + spec.cell_height_m, y0], axis=1)
+    lat, lon = spec.to_latlon(xs, ys)
+    lat = np.round(lat, _COORD_DECIMALS)
+    lon = np.round(lon, _COORD_DECIMALS)
+    features = []
+    for index, maps in enumerate(result.maps):
+        for i, (r, c) in enumerate(zip(row.tolist(), col.tolist(), strict=True)):
+            ring = [[float(a), float(b)] for a, b in zip(lon[i], lat[i], strict=True)]
+            properties: dict[str, Any] = {"layer": index, "row": r, "col": c, "count": int(maps.count[r, c])}
+            properties.update({name: _json_number(getattr(maps, name)[r, c]) for name in _STATS})
+            properties["observed"] = bool(maps.observed[r, c])
+            features.append(
+                {
+                    "type": "Feature",
+                    "geometry": {"type": "Polygon", "coordinates": [ring]},
+                    "properties": properties,
+                }
+            )
+    return {"type": "FeatureCollection", "features": features}
+
+
+def _json_number(value: float) -> float | None:
+    """JSON has no NaN or infinity: unobserved (or overflowing) values become null."""
+    return float(value) if math.isfinite(value) else None
+
+
+def _grid_json(result: GridResult, figures: list[dict[str, Any]], stage: dict[str, Any]) -> dict[str, Any]:
+    """The grid's description: spec, variable, layers, where the samples went, and the manifest."""
+    first = result.maps[0]
+    layers = [None if m.layer is None else [m.layer[0], _json_number(m.layer[1])] for m in result.maps]
+    hottest = []
+    for index, maps in enumerate(result.maps):
+        cell = highest_variance_cell(maps)
+        if cell is not None:
+            hottest.append({"layer": index, "row": cell[0], "col": cell[1], "var": float(maps.var[cell])})
+    return {
+        "spec": result.spec.to_dict(),
+        "orientation": "row 0 is the north edge, column 0 the west edge; Up = north = row - 1",
+        "variable": first.variable,
+        "ddof": first.ddof,
+        "min_samples": first.min_samples,
+        "layers": layers,
+        "excluded_cells": [[int(r), int(c)] for r, c in zip(*np.nonzero(~result.in_region), strict=True)],
+        "samples": {
+            "total": result.samples_total,
+            "inside": result.samples_inside,
+            "outside_region": result.samples_outside_region,
+            "no_position": result.samples_no_position,
+            "no_value": result.samples_no_value,
+            "no_layer": result.samples_no_layer,
+        },
+        "highest_variance": hottest,
+        "figures": figures,
+        "manifest": stage,
+    }

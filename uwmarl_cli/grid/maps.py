@@ -1,0 +1,289 @@
+"""From a samples table to one set of per-cell maps per depth layer (DESIGN section 5)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.grid.region import Region
+from uwmarl_cli.grid.spec import GridSpec, aeqd_crs, project, project_bounds, utm_crs
+from uwmarl_cli.grid.stats import CellStats, cell_stats
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+#: The paper's grid: 4 x 4 cells over the surveyed area.
+DEFAULT_SHAPE = 4
+#: Cells with fewer samples are unobserved; five keeps a variance from resting on two or three points.
+DEFAULT_MIN_SAMPLES = 5
+#: Sample variance (n - 1 in the denominator): the cell's samples estimate the water around them.
+DEFAULT_DDOF = 1
+DEFAULT_VARIABLE = "temperature_c"
+PROJECTIONS = ("utm", "aeqd")
+#: A guard against a typo in --cell-size-m allocating gigabytes.
+MAX_CELLS = 1_000_000
+
+
+@dataclass(frozen=True)
+class GridOptions:
+    """How to grid: shape or cell size, region, projection, variable and what counts as observed."""
+
+    rows: int | None = None  # with cols: the number of cells; default 4 x 4 (the paper)
+    cols: int | None = None
+    cell_size_m: float | None = None  # square cells of this size instead of a cell count
+    bbox: tuple[float, float, float, float] | None = None  # LAT1, LON1, LAT2, LON2
+    region_file: str | None = None  # a GeoJSON (Multi)Polygon
+    projection: str = "utm"  # "utm" (the region's zone) or "aeqd" (centred on the region)
+    variable: str = DEFAULT_VARIABLE
+    ddof: int = DEFAULT_DDOF
+    min_samples: int = DEFAULT_MIN_SAMPLES
+    depth_layers: tuple[float, ...] = ()  # bounds b0 < ... < bk: [b0, b1), ..., [bk, inf)
+
+    def __post_init__(self) -> None:
+        for name in ("rows", "cols"):
+            value = getattr(self, name)
+            if value is not None and value < 1:
+                raise ConfigError(f"--{name} {value}: must be at least 1")
+        if self.cell_size_m is not None:
+            if self.rows is not None or self.cols is not None:
+                raise ConfigError("--cell-size-m cannot be combined with --rows/--cols")
+            if not (math.isfinite(self.cell_size_m) and self.cell_size_m > 0):
+                raise ConfigError(f"--cell-size-m {self.cell_size_m}: must be a positive number of metres")
+        if self.bbox is not None and self.region_file is not None:
+            raise ConfigError("--bbox and --region are exclusive: give one region")
+        if self.projection not in PROJECTIONS:
+            raise ConfigError(f"--projection {self.projection!r}: expected one of {', '.join(PROJECTIONS)}")
+        if self.ddof < 0:
+            raise ConfigError(f"--ddof {self.ddof}: must be 0 or more")
+        if self.min_samples < max(1, self.ddof + 1):
+            raise ConfigError(
+                f"--min-samples {self.min_samples}: must exceed --ddof {self.ddof} so every observed "
+                "cell has a variance"
+            )
+        bounds = self.depth_layers
+        if not all(math.isfinite(b) for b in bounds) or any(b >= a for b, a in itertools.pairwise(bounds)):
+            raise ConfigError(
+                f"--depth-layers {','.join(f'{b:g}' for b in bounds)}: bounds must be finite and increasing"
+            )
+
+    @property
+    def layers(self) -> tuple[tuple[float, float] | None, ...]:
+        """The depth bounds of each layer in metres; one `None` layer (all depths) without layers."""
+        bounds = self.depth_layers
+        if not bounds:
+            return (None,)
+        return tuple(zip(bounds, (*bounds[1:], math.inf), strict=True))
+
+    def parameters(self) -> dict[str, Any]:
+        """The options as manifest parameters (JSON-ready)."""
+        return {
+            "rows": self.rows,
+            "cols": self.cols,
+            "cell_size_m": self.cell_size_m,
+            "bbox": list(self.bbox) if self.bbox is not None else None,
+            "region_file": self.region_file,
+            "projection": self.projection,
+            "variable": self.variable,
+            "ddof": self.ddof,
+            "min_samples": self.min_samples,
+            "depth_layers": list(self.depth_layers),
+        }
+
+
+@dataclass(frozen=True)
+class GridMaps:
+    """One depth layer's per-cell maps, each (rows, cols); stats are NaN where unobserved."""
+
+    spec: GridSpec
+    variable: str
+    ddof: int
+    min_samples: int
+    layer: tuple[float, float] | None  # depth bounds in m, None = all depths
+    count: np.ndarray  # int64
+    mean: np.ndarray
+    var: np.ndarray
+    std: np.ndarray
+    min: np.ndarray
+    max: np.ndarray
+    observed: np.ndarray  # bool: count >= min_samples (and the cell is in the region)
+    reward_raw: np.ndarray  # = var
+    reward_expanded: np.ndarray  # = 100 ** sqrt(var)
+
+
+@dataclass(frozen=True)
+class GridResult:
+    """The grid, its per-layer maps, which cells the region keeps, and where the samples went."""
+
+    spec: GridSpec
+    maps: tuple[GridMaps, ...]
+    in_region: np.ndarray  # (rows, cols) bool: cell centre inside the region's polygon
+    samples_total: int
+    samples_inside: int
+    samples_outside_region: int
+    samples_no_position: int
+    samples_no_value: int
+    samples_no_layer: int
+
+
+def highest_variance_cell(maps: GridMaps) -> tuple[int, int] | None:
+    """Return the (row, col) of the observed cell with the largest variance, or None."""
+    if not maps.observed.any():
+        return None
+    flat = int(np.nanargmax(np.where(maps.observed, maps.var, -np.inf)))
+    return divmod(flat, maps.spec.cols)
+
+
+def expand_reward(var: np.ndarray) -> np.ndarray:
+    """The paper's expanded reward 100 ** sqrt(var), which widens gaps between small variances."""
+    with np.errstate(over="ignore"):
+        return np.power(100.0, np.sqrt(var))
+
+
+def grid_samples(samples: pd.DataFrame, options: GridOptions, region: Region | None = None) -> GridResult:
+    """Put samples (the samples-table schema) on a metric grid and compute each cell's maps.
+
+    Without a region the grid spans the samples' extent. A sample is inside when it falls in a
+    cell of the grid whose centre is in the region; the others are counted, not used.
+    """
+    if options.variable not in samples.columns:
+        raise ConfigError(f"samples have no column {options.variable!r}")
+    lat = samples["lat_deg"].to_numpy(dtype=np.float64)
+    lon = samples["lon_deg"].to_numpy(dtype=np.float64)
+    values = samples[options.variable].to_numpy(dtype=np.float64, na_value=np.nan)
+    has_position = np.isfinite(lat) & np.isfinite(lon)
+    has_value = has_position & np.isfinite(values)
+    if not has_value.any():
+        raise ConfigError(
+            f"no samples with a position and a {options.variable} value (of {len(samples)} samples)"
+        )
+    spec = make_spec(options, region, lat[has_value], lon[has_value])
+    in_region = region_mask(spec, region)
+    x, y = spec.to_xy(lat, lon)
+    row, col = spec.cell_of(x, y)
+    n_cells = spec.rows * spec.cols
+    cell = np.where(row >= 0, row * spec.cols + col, 0)
+    in_cell = has_value & (row >= 0) & in_region.ravel()[cell]
+    layers = options.layers
+    if options.depth_layers:
+        depth = samples["depth_m"].to_numpy(dtype=np.float64, na_value=np.nan)
+        layer = np.searchsorted(np.asarray(options.depth_layers), depth, side="right") - 1
+        layer[~np.isfinite(depth)] = -1
+    else:
+        layer = np.zeros(len(samples), dtype=np.int64)
+    used = in_cell & (layer >= 0)
+    flat = np.where(used, layer * n_cells + cell, -1)
+    stats = cell_stats(flat, values, n_cells * len(layers), options.ddof)
+    maps = tuple(_layer_maps(spec, options, bounds, stats, i, in_region) for i, bounds in enumerate(layers))
+    total = len(samples)
+    result = GridResult(
+        spec=spec,
+        maps=maps,
+        in_region=in_region,
+        samples_total=total,
+        samples_inside=int(used.sum()),
+        samples_outside_region=int((has_value & ~in_cell).sum()),
+        samples_no_position=int((~has_position).sum()),
+        samples_no_value=int((has_position & ~has_value).sum()),
+        samples_no_layer=int((in_cell & (layer < 0)).sum()),
+    )
+    if result.samples_inside == 0:
+        raise ConfigError(
+            f"no samples inside the region (of {total} samples: {result.samples_outside_region} "
+            f"outside it, {result.samples_no_layer} outside the depth layers)"
+        )
+    return result
+
+
+def make_spec(
+    options: GridOptions, region: Region | None, lat_deg: np.ndarray, lon_deg: np.ndarray
+) -> GridSpec:
+    """Choose the CRS and lay the grid over the region, or over the samples' extent without one."""
+    if region is not None:
+        center_lat, center_lon = region.center_latlon
+    else:
+        center_lat = (float(lat_deg.min()) + float(lat_deg.max())) / 2.0
+        center_lon = (float(lon_deg.min()) + float(lon_deg.max())) / 2.0
+    crs = utm_crs(center_lat, center_lon) if options.projection == "utm" else aeqd_crs(center_lat, center_lon)
+    if region is not None:
+        x_min, y_min, x_max, y_max = project_bounds(
+            crs, region.south_deg, region.west_deg, region.north_deg, region.east_deg
+        )
+        what = "the region"
+    else:
+        x, y = project(crs, lat_deg, lon_deg)
+        x_min, x_max, y_min, y_max = float(x.min()), float(x.max()), float(y.min()), float(y.max())
+        what = "the samples' extent"
+    width, height = x_max - x_min, y_max - y_min
+    if not (width > 0 and height > 0):
+        raise ConfigError(f"empty region: {what} is {width:.3f} m x {height:.3f} m; give --bbox or --region")
+    if options.cell_size_m is not None:
+        size = options.cell_size_m
+        if width < size and height < size:
+            raise ConfigError(
+                f"{what} ({width:.2f} m x {height:.2f} m) is smaller than one {size:g} m cell; "
+                "choose a smaller --cell-size-m"
+            )
+        # The grid starts at the north-west corner and grows east and south to cover the region.
+        cols = max(1, math.ceil(width / size - 1e-9))
+        rows = max(1, math.ceil(height / size - 1e-9))
+        cell_width = cell_height = size
+    else:
+        rows = options.rows or DEFAULT_SHAPE
+        cols = options.cols or DEFAULT_SHAPE
+        cell_width, cell_height = width / cols, height / rows
+    if rows * cols > MAX_CELLS:
+        raise ConfigError(f"a {rows} x {cols} grid has more than {MAX_CELLS} cells; choose larger cells")
+    return GridSpec(rows, cols, cell_width, cell_height, crs, x_min, y_max)
+
+
+def region_mask(spec: GridSpec, region: Region | None) -> np.ndarray:
+    """Return (rows, cols) bool: the cells whose centre lies in the region's polygons (all for a box)."""
+    if region is None or not region.polygons:
+        return np.ones((spec.rows, spec.cols), dtype=bool)
+    row, col = np.indices((spec.rows, spec.cols))
+    mask = region.contains(*spec.cell_center_latlon(row, col))
+    if not mask.any():
+        raise ConfigError("no cell centre lies inside the region's polygon; choose smaller cells")
+    return mask
+
+
+def _layer_maps(
+    spec: GridSpec,
+    options: GridOptions,
+    layer: tuple[float, float] | None,
+    stats: CellStats,
+    index: int,
+    in_region: np.ndarray,
+) -> GridMaps:
+    """Slice layer `index` out of the flat per-(layer, cell) statistics and mask unobserved cells."""
+    n = spec.rows * spec.cols
+    part = slice(index * n, (index + 1) * n)
+    shape = (spec.rows, spec.cols)
+    count = stats.count[part].reshape(shape)
+    observed = (count >= options.min_samples) & in_region
+
+    def masked(a: np.ndarray) -> np.ndarray:
+        return np.where(observed, a[part].reshape(shape), np.nan)
+
+    var = masked(stats.var)
+    return GridMaps(
+        spec=spec,
+        variable=options.variable,
+        ddof=options.ddof,
+        min_samples=options.min_samples,
+        layer=layer,
+        count=count,
+        mean=masked(stats.mean),
+        var=var,
+        std=np.sqrt(var),
+        min=masked(stats.min),
+        max=masked(stats.max),
+        observed=observed,
+        reward_raw=var.copy(),
+        reward_expanded=expand_reward(var),
+    )

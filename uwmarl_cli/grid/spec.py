@@ -1,0 +1,159 @@
+"""The grid's geometry: a projected CRS in metres and an M x N lattice of equal cells.
+
+Orientation: row 0 is the north edge, column 0 the west edge; "Up" (north) is row - 1 and
+"Right" (east) is column + 1. Every stage uses this one convention.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from pyproj import Transformer
+
+#: Samples within a micrometre outside the lattice still count as inside, so a grid spanning
+#: exactly the samples' extent keeps the extreme samples despite rounding (UTM northings near
+#: 10^7 m carry about 2e-9 m of rounding).
+EDGE_TOLERANCE_M = 1e-6
+
+_WGS84 = "EPSG:4326"
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """An M x N lattice of equal cells in a projected CRS, row 0 north and column 0 west."""
+
+    rows: int
+    cols: int
+    cell_width_m: float  # east-west extent of a cell
+    cell_height_m: float  # north-south extent of a cell
+    crs: str  # pyproj CRS: "EPSG:326zz"/"EPSG:327zz" (UTM) or an aeqd proj string
+    west_m: float  # projected x of the west edge
+    north_m: float  # projected y of the north edge
+
+    @property
+    def east_m(self) -> float:
+        """Projected x of the east edge."""
+        return self.west_m + self.cols * self.cell_width_m
+
+    @property
+    def south_m(self) -> float:
+        """Projected y of the south edge."""
+        return self.north_m - self.rows * self.cell_height_m
+
+    def to_xy(self, lat_deg: Any, lon_deg: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Project WGS 84 latitude/longitude to this grid's (x east, y north) in metres."""
+        return project(self.crs, lat_deg, lon_deg)
+
+    def to_latlon(self, x_m: Any, y_m: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Unproject (x east, y north) metres to WGS 84 (latitude, longitude) in degrees."""
+        x = np.asarray(x_m, dtype=np.float64)
+        y = np.asarray(y_m, dtype=np.float64)
+        _, inverse = _transformers(self.crs)
+        lon, lat = _transform_runs(inverse, x, y)
+        return lat, lon
+
+    def cell_of(self, x_m: Any, y_m: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Return the (row, col) of each point; both are -1 for points outside the lattice.
+
+        Cells are half-open towards the east and south, except that the east and south edges of
+        the lattice belong to the last column and row, so every point of the closed rectangle
+        lands in exactly one cell.
+        """
+        u = (np.asarray(x_m, dtype=np.float64) - self.west_m) / self.cell_width_m
+        v = (self.north_m - np.asarray(y_m, dtype=np.float64)) / self.cell_height_m
+        tol_u = EDGE_TOLERANCE_M / self.cell_width_m
+        tol_v = EDGE_TOLERANCE_M / self.cell_height_m
+        inside = (u >= -tol_u) & (u <= self.cols + tol_u) & (v >= -tol_v) & (v <= self.rows + tol_v)
+        col = np.clip(np.floor(np.where(inside, u, 0.0)), 0, self.cols - 1).astype(np.int64)
+        row = np.clip(np.floor(np.where(inside, v, 0.0)), 0, self.rows - 1).astype(np.int64)
+        return np.where(inside, row, -1), np.where(inside, col, -1)
+
+    def cell_center_xy(self, row: Any, col: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Return the projected (x, y) of the centre of each (row, col)."""
+        r = np.asarray(row, dtype=np.float64)
+        c = np.asarray(col, dtype=np.float64)
+        return self.west_m + (c + 0.5) * self.cell_width_m, self.north_m - (r + 0.5) * self.cell_height_m
+
+    def cell_center_latlon(self, row: Any, col: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Return the (latitude, longitude) in degrees of the centre of each (row, col)."""
+        return self.to_latlon(*self.cell_center_xy(row, col))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the spec as JSON-ready fields."""
+        return {
+            "rows": self.rows,
+            "cols": self.cols,
+            "cell_width_m": self.cell_width_m,
+            "cell_height_m": self.cell_height_m,
+            "crs": self.crs,
+            "west_m": self.west_m,
+            "north_m": self.north_m,
+        }
+
+
+def project(crs: str, lat_deg: Any, lon_deg: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Project WGS 84 latitude/longitude to (x east, y north) metres in `crs`."""
+    forward, _ = _transformers(crs)
+    return _transform_runs(
+        forward, np.asarray(lon_deg, dtype=np.float64), np.asarray(lat_deg, dtype=np.float64)
+    )
+
+
+def project_bounds(
+    crs: str, south_deg: float, west_deg: float, north_deg: float, east_deg: float
+) -> tuple[float, float, float, float]:
+    """Return (x_min, y_min, x_max, y_max) in `crs` covering a whole latitude/longitude box."""
+    forward, _ = _transformers(crs)
+    x_min, y_min, x_max, y_max = forward.transform_bounds(
+        west_deg, south_deg, east_deg, north_deg, densify_pts=21
+    )
+    return float(x_min), float(y_min), float(x_max), float(y_max)
+
+
+def utm_crs(lat_deg: float, lon_deg: float) -> str:
+    """Return the EPSG code of the UTM zone (standard 6-degree zones) that holds a point."""
+    zone = min(math.floor((lon_deg + 180.0) / 6.0) + 1, 60)
+    return f"EPSG:{(32600 if lat_deg >= 0 else 32700) + zone}"
+
+
+def aeqd_crs(lat_deg: float, lon_deg: float) -> str:
+    """Return an azimuthal-equidistant CRS on WGS 84 centred on a point."""
+    return f"+proj=aeqd +lat_0={lat_deg:.7f} +lon_0={lon_deg:.7f} +datum=WGS84 +units=m +no_defs"
+
+
+@functools.lru_cache(maxsize=16)
+def _transformers(crs: str) -> tuple[Transformer, Transformer]:
+    """Build the forward and inverse transformers of a CRS once (they are costly to create)."""
+    from pyproj import Transformer
+
+    forward = Transformer.from_crs(_WGS84, crs, always_xy=True)
+    inverse = Transformer.from_crs(crs, _WGS84, always_xy=True)
+    return forward, inverse
+
+
+def _transform_runs(transformer: Transformer, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Transform (a, b) pairs, projecting each run of consecutive repeated pairs only once.
+
+    Samples are joined to the nearest position fix, so a sensor running faster than the fix
+    repeats the same position many times in a row; projection dominates gridding time.
+    """
+    a, b = np.broadcast_arrays(a, b)
+    shape = a.shape
+    a = a.ravel()
+    b = b.ravel()
+    # NaN != NaN, so runs of unknown positions are split: harmless, they stay NaN.
+    starts = np.ones(a.size, dtype=bool)
+    starts[1:] = (a[1:] != a[:-1]) | (b[1:] != b[:-1])
+    head = np.flatnonzero(starts)
+    pa, pb = transformer.transform(a[head], b[head])
+    run = np.cumsum(starts) - 1
+    return (
+        np.asarray(pa, dtype=np.float64)[run].reshape(shape),
+        np.asarray(pb, dtype=np.float64)[run].reshape(shape),
+    )
