@@ -10,6 +10,7 @@ from __future__ import annotations
 import typer
 
 from uwmarl_cli import __version__
+from uwmarl_cli.cli import grid as _grid
 from uwmarl_cli.cli import ingest as _ingest
 from uwmarl_cli.cli._common import reports_errors
 
@@ -25,6 +26,7 @@ app = typer.Typer(
 _COMMANDS = {
     "ingest": _ingest.ingest,
     "inspect": _ingest.inspect,
+    "grid": _grid.grid,
 }
 for _name, _func in _COMMANDS.items():
     app.command(_name)(reports_errors(_func))
