@@ -1,0 +1,161 @@
+"""Refined region grids and greedy rollouts on hand-made maps with known answers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from uwmarl_cli.grid import GridMaps, GridSpec, expand_reward
+from uwmarl_cli.plan.fleet import Vehicle
+from uwmarl_cli.plan.route import RoiGrid, SearchedCells, greedy_routes, refine_roi
+
+WEST, NORTH = 500_000.0, 4_500_000.0
+LEFT, RIGHT, UP, DOWN = range(4)
+
+
+def _maps(var: np.ndarray, cell_m: float = 10.0) -> GridMaps:
+    rows, cols = var.shape
+    spec = GridSpec(rows, cols, cell_m, cell_m, "EPSG:32618", WEST, NORTH)
+    observed = np.isfinite(var)
+    nan = np.full(var.shape, np.nan)
+    return GridMaps(
+        spec=spec,
+        variable="temperature_c",
+        ddof=1,
+        min_samples=2,
+        layer=None,
+        count=np.where(observed, 10, 0),
+        mean=nan,
+        var=var,
+        std=np.sqrt(var),
+        min=nan,
+        max=nan,
+        observed=observed,
+        reward_raw=var,
+        reward_expanded=expand_reward(var),
+    )
+
+
+def _vehicle(vid: str, usable_wh: float = 1e6, threshold: float = 0.0, items: int = 100) -> Vehicle:
+    # 1 m/s at 3600 W: one Wh per metre and per second of hold; one second per cell.
+    return Vehicle(
+        id=vid,
+        sysid=1,
+        start_lat_deg=0.0,
+        start_lon_deg=0.0,
+        energy_wh=usable_wh,
+        capacity_wh=max(usable_wh, 1.0),
+        reserve_pct=0.0,
+        cruise_speed_m_s=1.0,
+        power_w=3600.0,
+        time_per_cell_s=1.0,
+        reward_threshold=threshold,
+        sampling_depth_m=2.0,
+        max_mission_items=items,
+    )
+
+
+def test_refined_reward_comes_from_the_samples_in_each_sub_cell_and_gaps_inherit_the_parent() -> None:
+    var = np.array([[4.0, 1.0], [1.0, 1.0]])
+    maps = _maps(var)
+    # Sub-cells of (0, 0) are 5 m: north-west gets values 1, 3 (var 2), north-east 10, 10, 13
+    # (var 3), south-west a single sample (too few), south-east none.
+    x = np.array([WEST + 2, WEST + 3, WEST + 7, WEST + 8, WEST + 6, WEST + 1, WEST + 15])
+    y = np.array([NORTH - 2, NORTH - 3, NORTH - 1, NORTH - 2, NORTH - 4, NORTH - 7, NORTH - 2])
+    values = np.array([1.0, 3.0, 10.0, 10.0, 13.0, 5.0, 99.0])
+    grid = refine_roi(maps, [(0, 0)], 2, x, y, values, "raw")
+    assert (grid.spec.rows, grid.spec.cols, grid.spec.cell_width_m) == (2, 2, 5.0)
+    assert (grid.spec.west_m, grid.spec.north_m) == (WEST, NORTH)
+    assert grid.count.tolist() == [[2, 3], [1, 0]]
+    np.testing.assert_allclose(grid.reward, [[2.0, 3.0], [4.0, 4.0]])
+    expanded = refine_roi(maps, [(0, 0)], 2, x, y, values, "expanded")
+    np.testing.assert_allclose(expanded.reward, expand_reward(np.array([[2.0, 3.0], [4.0, 4.0]])))
+
+
+def test_refined_grid_covers_the_bounding_box_and_marks_cells_outside_the_region() -> None:
+    maps = _maps(np.ones((3, 3)))
+    grid = refine_roi(maps, [(1, 1), (1, 2), (2, 2)], 2, np.array([]), np.array([]), np.array([]), "raw")
+    assert (grid.spec.rows, grid.spec.cols, grid.row0, grid.col0) == (4, 4, 2, 2)
+    assert (grid.spec.west_m, grid.spec.north_m) == (WEST + 10.0, NORTH - 10.0)
+    assert grid.in_roi.tolist() == [
+        [True] * 4,
+        [True] * 4,
+        [False, False, True, True],
+        [False, False, True, True],
+    ]
+    assert np.isnan(grid.reward[~grid.in_roi]).all()
+    assert (grid.reward[grid.in_roi] == 1.0).all()
+
+
+def _strip(reward: list[float]) -> RoiGrid:
+    """A 1 × n region of 1 m cells."""
+    n = len(reward)
+    spec = GridSpec(1, n, 1.0, 1.0, "EPSG:32618", WEST, NORTH)
+    return RoiGrid(spec, 1, 0, 0, np.ones((1, n), dtype=bool), np.zeros((1, n)), np.array([reward]))
+
+
+def _q_prefer(n: int, action: int) -> np.ndarray:
+    q = np.zeros((n, 4))
+    q[:, action] = 1.0
+    return q
+
+
+START = (WEST - 0.5, NORTH - 0.5)  # 1 m west of the first cell's centre
+
+
+def test_rollout_follows_the_policy_and_skips_cells_below_the_threshold() -> None:
+    grid = _strip([5.0, 5.0, 0.5, 5.0])
+    (route,) = greedy_routes(1, grid, _q_prefer(4, RIGHT), [_vehicle("a", threshold=1.0)], [START], {})
+    assert route.cells == ((0, 0), (0, 1), (0, 3))
+    assert route.below_threshold == 1
+    assert route.end == "no eligible cell left in the region"
+    assert route.x_m == (WEST + 0.5, WEST + 1.5, WEST + 3.5)
+    # 1 m in, 3 m along, 4 m back; three 1 s holds; 1 Wh per metre and per second.
+    assert route.travel_m == pytest.approx(8.0)
+    assert route.time_s == pytest.approx(11.0)
+    assert route.energy_wh == pytest.approx(11.0)
+
+
+def test_vehicles_share_the_searched_cells_table_and_never_sample_a_cell_twice() -> None:
+    grid = _strip([1.0] * 6)
+    east = (WEST + 6.5, NORTH - 0.5)
+    searched: SearchedCells = {(0, 9): "elsewhere"}
+    q = _q_prefer(6, RIGHT)
+    west_route, east_route = greedy_routes(
+        2, grid, q, [_vehicle("w"), _vehicle("e")], [START, east], searched
+    )
+    # "w" goes east by the policy; "e" enters at the cell nearest its start, finds its policy
+    # neighbour off the grid and falls back to the nearest free cell, walking west.
+    assert west_route.cells == ((0, 0), (0, 1), (0, 2))
+    assert east_route.cells == ((0, 5), (0, 4), (0, 3))
+    assert searched == {(0, 9): "elsewhere"} | {(0, c): "w" for c in range(3)} | {
+        (0, c): "e" for c in (3, 4, 5)
+    }
+
+
+def test_rollout_stops_when_the_next_cell_and_the_way_home_exceed_the_energy() -> None:
+    grid = _strip([1.0] * 5)
+    # n cells in a row cost (1 + (n - 1) + n) m plus n s: 3n Wh. 6.5 Wh allows two.
+    (route,) = greedy_routes(1, grid, _q_prefer(5, RIGHT), [_vehicle("a", usable_wh=6.5)], [START], {})
+    assert route.cells == ((0, 0), (0, 1))
+    assert route.energy_wh == pytest.approx(6.0)
+    assert route.end.startswith("energy budget")
+
+
+def test_rollout_respects_the_mission_item_limit_counting_home() -> None:
+    grid = _strip([1.0] * 5)
+    (route,) = greedy_routes(1, grid, _q_prefer(5, RIGHT), [_vehicle("a", items=3)], [START], {})
+    assert len(route.cells) == 2
+    assert route.end.startswith("mission item limit")
+
+
+def test_rollout_prefers_the_neighbour_of_highest_q() -> None:
+    spec = GridSpec(3, 3, 1.0, 1.0, "EPSG:32618", WEST, NORTH)
+    grid = RoiGrid(spec, 1, 0, 0, np.ones((3, 3), dtype=bool), np.zeros((3, 3)), np.ones((3, 3)))
+    q = _q_prefer(9, DOWN)
+    q[6, RIGHT] = 2.0  # at the south-west corner, turn east
+    q[7, UP] = 3.0
+    centre_nw = (WEST + 0.5, NORTH - 0.5)
+    (route,) = greedy_routes(1, grid, q, [_vehicle("a")], [centre_nw], {})
+    assert route.cells[:5] == ((0, 0), (1, 0), (2, 0), (2, 1), (1, 1))
+    assert len(set(route.cells)) == 9

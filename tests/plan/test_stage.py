@@ -1,0 +1,204 @@
+"""The plan stage end to end on a small synthetic campaign built in tmp_path, and `uwmarl plan`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from pymavlink import mavwp
+from typer.testing import CliRunner
+
+from uwmarl_cli import layout
+from uwmarl_cli.cli import app
+from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.grid import GridOptions, grid_campaign
+from uwmarl_cli.mission import read_mission
+from uwmarl_cli.plan.stage import PlanOptions, plan_campaign
+
+LAT0, LON0 = 40.0, -74.0
+M_PER_DEG_LAT = 111_000.0
+M_PER_DEG_LON = 111_000.0 * np.cos(np.radians(LAT0))
+
+
+def _campaign(tmp_path: Path) -> Path:
+    """A 40 m x 40 m lawnmower survey; the water is noisiest in the north-east quarter."""
+    rng = np.random.default_rng(7)
+    east, north = np.meshgrid(np.arange(0.0, 40.0, 0.5), np.arange(0.25, 40.0, 2.0))
+    east, north = east.ravel(), north.ravel()
+    spread = np.where((east > 20) & (north > 20), 0.6, 0.05)
+    vehicle = np.where(north < 20, "sys1@dive1.tlog", "sys2@dive2.tlog")
+    samples = pd.DataFrame(
+        {
+            "time_ns": np.arange(east.size, dtype=np.int64) * 1_000_000_000,
+            "vehicle": vehicle,
+            "source_file": [v.split("@")[1] for v in vehicle],
+            "lat_deg": LAT0 + north / M_PER_DEG_LAT,
+            "lon_deg": LON0 + east / M_PER_DEG_LON,
+            "depth_m": np.full(east.size, 1.0),
+            "position_source": "global_position_int",
+            "depth_source": "scaled_pressure2",
+            "position_dt_ns": np.zeros(east.size, dtype=np.int64),
+            "temperature_c": 28.5 + rng.normal(0.0, spread),
+        }
+    )
+    campaign = tmp_path / "campaign"
+    campaign.mkdir()
+    samples.to_parquet(campaign / layout.SAMPLES)
+    grid_campaign(campaign, GridOptions())
+    return campaign
+
+
+FLEET = """
+[defaults]
+cruise_speed_m_s = 0.5
+
+[vehicles.sys1]
+sysid = 1
+start = "logs"
+energy_pct = 90
+
+[vehicles.sys2]
+sysid = 2
+start_lat_deg = 40.0004
+start_lon_deg = -73.9996
+energy_wh = 150
+sampling_depth_m = 2.5
+"""
+
+
+@pytest.fixture(scope="module")
+def planned(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    tmp_path = tmp_path_factory.mktemp("plan")
+    campaign = _campaign(tmp_path)
+    fleet = tmp_path / "fleet.toml"
+    fleet.write_text(FLEET, encoding="utf-8")
+    plan_campaign(campaign, fleet, PlanOptions(steps=500, seed=3))
+    return campaign, fleet
+
+
+def test_plan_writes_every_artifact(planned: tuple[Path, Path]) -> None:
+    campaign, _ = planned
+    names = sorted(p.name for p in (campaign / "plan").iterdir())
+    assert names == sorted(
+        [
+            "assignment.json",
+            "final_map.parquet",
+            "final_map.png",
+            "manifest.json",
+            "plan.png",
+            "rois.geojson",
+            "sys1.plan",
+            "sys1.waypoints",
+            "sys2.plan",
+            "sys2.waypoints",
+        ]
+    )
+
+
+def test_the_noisy_quarter_is_the_region_and_both_vehicles_serve_it(planned: tuple[Path, Path]) -> None:
+    campaign, _ = planned
+    doc = json.loads((campaign / "plan" / "assignment.json").read_text())
+    (roi,) = doc["rois"]
+    # p75 of 16 cells keeps the 4 highest-variance cells: the north-east 2 x 2 block.
+    assert sorted(map(tuple, roi["cells"])) == [(0, 2), (0, 3), (1, 2), (1, 3)]
+    assert roi["slots"] == 2
+    for mode in ("paper", "optimal"):
+        decisions = doc["assignments"][mode]["decisions"]
+        assert [(d["vehicle"], d["roi"], d["decision"]) for d in decisions] == [
+            ("sys1", 1, "assigned"),
+            ("sys2", 1, "assigned"),
+        ]
+    assert {p["vehicle"] for p in doc["pairs"]} == {"sys1", "sys2"}
+    assert all(p["feasible"] for p in doc["pairs"])
+
+
+def test_routes_cover_the_refined_region_once_within_energy(planned: tuple[Path, Path]) -> None:
+    campaign, _ = planned
+    doc = json.loads((campaign / "plan" / "assignment.json").read_text())
+    routes = doc["routes"]
+    sampled = [tuple(c) for r in routes for c in r["cells"]]
+    # 4 cells split 2 x 2 = 16 sub-cells, each searched by exactly one vehicle.
+    assert len(sampled) == len(set(sampled)) == 16
+    assert len(doc["searched_cells"]) == 16
+    usable = {v["id"]: v["usable_energy_wh"] for v in doc["vehicles"]}
+    for route in routes:
+        assert 0 < route["energy_wh"] <= usable[route["vehicle"]]
+
+
+def test_missions_hold_one_waypoint_per_route_cell_at_the_sampling_depth(planned: tuple[Path, Path]) -> None:
+    campaign, _ = planned
+    doc = json.loads((campaign / "plan" / "assignment.json").read_text())
+    cells = {r["vehicle"]: len(r["cells"]) for r in doc["routes"]}
+    for vid, depth in (("sys1", 1.0), ("sys2", 2.5)):
+        plan = read_mission(campaign / "plan" / f"{vid}.plan")
+        waypoints = read_mission(campaign / "plan" / f"{vid}.waypoints")
+        # QGC WPL 110 has no cruise speed; everything else matches.
+        assert (plan.home_lat_deg, plan.home_lon_deg, plan.items) == (
+            waypoints.home_lat_deg,
+            waypoints.home_lon_deg,
+            waypoints.items,
+        )
+        assert plan.cruise_speed_m_s == 0.5
+        assert len(plan.items) == cells[vid]
+        assert {(i.command, i.frame, i.alt_m, i.param1) for i in plan.items} == {(16, 3, -depth, 6.0)}
+        loader = mavwp.MAVWPLoader()
+        assert loader.load(str(campaign / "plan" / f"{vid}.waypoints")) == cells[vid] + 1
+
+
+def test_rois_geojson_and_final_map(planned: tuple[Path, Path]) -> None:
+    campaign, _ = planned
+    rois = json.loads((campaign / "plan" / "rois.geojson").read_text())
+    (feature,) = rois["features"]
+    assert feature["geometry"]["type"] == "MultiPolygon"
+    assert len(feature["geometry"]["coordinates"]) == 4
+    assert feature["properties"]["vehicles"] == ["sys1", "sys2"]
+    surface = pd.read_parquet(campaign / "plan" / "final_map.parquet")
+    assert list(surface.columns) == ["x_m", "y_m", "lat_deg", "lon_deg", "temperature_c"]
+    inside = surface["temperature_c"].dropna()
+    assert len(inside) > 0.8 * len(surface)
+    assert 27.0 < inside.mean() < 30.0
+
+
+def test_same_inputs_give_the_same_bytes(planned: tuple[Path, Path], tmp_path: Path) -> None:
+    campaign, fleet = planned
+    before = {p.name: p.read_bytes() for p in (campaign / "plan").iterdir()}
+    plan_campaign(campaign, fleet, PlanOptions(steps=500, seed=3))
+    after = {p.name: p.read_bytes() for p in (campaign / "plan").iterdir()}
+    assert before == after
+
+
+def test_left_out_vehicle_gets_no_mission_and_a_reason(tmp_path: Path) -> None:
+    campaign = _campaign(tmp_path)
+    fleet = tmp_path / "fleet.toml"
+    fleet.write_text(FLEET.replace("energy_wh = 150", "energy_wh = 50"), encoding="utf-8")
+    result = plan_campaign(campaign, fleet, PlanOptions(steps=200, assign="optimal"))
+    assert result.missions == ("sys1",)
+    left = result.assignment.optimal.decisions[1]
+    assert left.roi is None
+    assert "no usable energy" in left.reason
+    assert not (campaign / "plan" / "sys2.plan").exists()
+
+
+def test_plan_options_are_checked() -> None:
+    with pytest.raises(ConfigError, match="--refine 0"):
+        PlanOptions(refine=0)
+    with pytest.raises(ConfigError, match="--assign 'best'"):
+        PlanOptions(assign="best")  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="--roi 'hot'"):
+        PlanOptions(roi="hot")
+
+
+def test_cli_plan_summarises_and_reports_errors(planned: tuple[Path, Path], cli: CliRunner) -> None:
+    campaign, fleet = planned
+    result = cli.invoke(
+        app, ["plan", str(campaign), "--fleet", str(fleet), "--steps", "300", "--assign", "optimal"]
+    )
+    assert result.exit_code == 0, result.output
+    assert "1 region(s) of interest, assignment optimal" in result.output
+    assert "sys1: RoI 1" in result.output
+    bad = cli.invoke(app, ["plan", str(campaign), "--fleet", str(fleet), "--roi", "variance>=2"])
+    assert bad.exit_code == 1
+    assert "error: --roi 'variance>=2'" in bad.output

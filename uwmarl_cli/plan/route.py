@@ -1,0 +1,251 @@
+"""Per-region routes: the region gridded finer, then a greedy rollout of the policy learned on it.
+
+Refinement: each cell of the region is split into k × k sub-cells over the region's bounding
+box; a sub-cell's reward comes from the samples inside it (the grid's own statistics), and a
+sub-cell of the region with too few samples takes its parent cell's reward (the region is
+worth sampling there; it is just not measured finely yet). Sub-cells outside the region are
+NaN: Phase 1 crosses them at no reward and no vehicle samples them.
+
+Rollout: the vehicles of a region take turns, one cell each, on one shared table of searched
+cells. A vehicle enters at the eligible cell nearest its start; from its cell it takes the
+action of highest Q whose neighbour is eligible, and when no neighbour is, goes to the nearest
+eligible cell. A cell is eligible for a vehicle when it is in the region, not yet searched by
+anyone, and its reward is at least the vehicle's threshold. A vehicle stops when no cell is
+eligible, when its mission would exceed its item limit (home counts as one item), or when the
+next cell plus the way back to its start would exceed its usable energy.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from uwmarl_cli.grid import GridMaps, GridSpec, cell_stats, expand_reward
+from uwmarl_cli.marl.params import ACTION_DCOL, ACTION_DROW
+from uwmarl_cli.plan.fleet import Vehicle
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+#: The shared searched-cells table: refined (row, col) over the whole grid → the vehicle's id.
+SearchedCells = dict[tuple[int, int], str]
+
+
+@dataclass(frozen=True)
+class RoiGrid:
+    """A region gridded k times finer over its bounding box."""
+
+    spec: GridSpec
+    refine: int
+    row0: int  # the bounding box's first row and column on the refined whole-grid lattice
+    col0: int
+    in_roi: np.ndarray  # (rows, cols) bool
+    count: np.ndarray  # (rows, cols) samples per sub-cell
+    reward: np.ndarray  # (rows, cols) float64, NaN outside the region
+
+
+@dataclass(frozen=True)
+class Route:
+    """One vehicle's cells in visiting order, with the mission's time and energy estimates."""
+
+    vehicle: str
+    roi: int
+    cells: tuple[tuple[int, int], ...]  # (row, col) on the region's refined grid
+    x_m: tuple[float, ...]  # cell centres in the grid's projected CRS
+    y_m: tuple[float, ...]
+    travel_m: float  # start → cells → back to start
+    time_s: float
+    energy_wh: float
+    below_threshold: int  # region cells this vehicle skips as not worth its time
+    end: str  # why the route ends
+
+
+def layer_samples(samples: pd.DataFrame, maps: GridMaps) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Projected positions and values of the samples in the grid's depth layer."""
+    lat = samples["lat_deg"].to_numpy(dtype=np.float64)
+    lon = samples["lon_deg"].to_numpy(dtype=np.float64)
+    values = samples[maps.variable].to_numpy(dtype=np.float64, na_value=np.nan)
+    if maps.layer is not None:
+        depth = samples["depth_m"].to_numpy(dtype=np.float64, na_value=np.nan)
+        with np.errstate(invalid="ignore"):
+            outside = ~((depth >= maps.layer[0]) & (depth < maps.layer[1]))
+        values = np.where(outside, np.nan, values)
+    x, y = maps.spec.to_xy(lat, lon)
+    return x, y, values
+
+
+def refine_roi(
+    maps: GridMaps,
+    cells: Sequence[tuple[int, int]],
+    refine: int,
+    x_m: np.ndarray,
+    y_m: np.ndarray,
+    values: np.ndarray,
+    reward_kind: str,
+) -> RoiGrid:
+    """Grid one region `refine` times finer from the samples at projected (`x_m`, `y_m`)."""
+    rows = np.array([r for r, _ in cells])
+    cols = np.array([c for _, c in cells])
+    r0, c0 = int(rows.min()), int(cols.min())
+    parent = maps.spec
+    spec = GridSpec(
+        rows=(int(rows.max()) - r0 + 1) * refine,
+        cols=(int(cols.max()) - c0 + 1) * refine,
+        cell_width_m=parent.cell_width_m / refine,
+        cell_height_m=parent.cell_height_m / refine,
+        crs=parent.crs,
+        west_m=parent.west_m + c0 * parent.cell_width_m,
+        north_m=parent.north_m - r0 * parent.cell_height_m,
+    )
+    sub_row, sub_col = spec.cell_of(x_m, y_m)
+    flat = np.where((sub_row >= 0) & np.isfinite(values), sub_row * spec.cols + sub_col, -1)
+    stats = cell_stats(flat, values, spec.rows * spec.cols, maps.ddof)
+    shape = (spec.rows, spec.cols)
+    count = stats.count.reshape(shape)
+    var = np.where(count >= maps.min_samples, stats.var.reshape(shape), np.nan)
+    fine = var if reward_kind == "raw" else expand_reward(var)
+    parent_reward = maps.reward_raw if reward_kind == "raw" else maps.reward_expanded
+    grid_r, grid_c = np.indices(shape)
+    parent_r, parent_c = grid_r // refine + r0, grid_c // refine + c0
+    member = np.zeros((parent.rows, parent.cols), dtype=bool)
+    member[rows, cols] = True
+    in_roi = member[parent_r, parent_c]
+    inherited = np.where(np.isfinite(fine), fine, parent_reward[parent_r, parent_c])
+    return RoiGrid(
+        spec=spec,
+        refine=refine,
+        row0=r0 * refine,
+        col0=c0 * refine,
+        in_roi=in_roi,
+        count=count,
+        reward=np.where(in_roi, inherited, np.nan),
+    )
+
+
+def greedy_routes(
+    roi: int,
+    grid: RoiGrid,
+    q: np.ndarray,
+    vehicles: Sequence[Vehicle],
+    starts_xy: Sequence[tuple[float, float]],
+    searched: SearchedCells,
+) -> tuple[Route, ...]:
+    """Roll out the learned policy `q` ((cells, 4), action order Left, Right, Up, Down) per vehicle.
+
+    `searched` is updated in place with every cell the routes sample.
+    """
+    spec = grid.spec
+    centre_x, centre_y = spec.cell_center_xy(*np.indices((spec.rows, spec.cols)))
+    walkers = [
+        _Walker(v, start, grid, centre_x, centre_y) for v, start in zip(vehicles, starts_xy, strict=True)
+    ]
+    active = list(walkers)
+    while active:
+        for walker in list(active):
+            if not walker.step(q, searched):
+                active.remove(walker)
+    return tuple(w.route(roi) for w in walkers)
+
+
+class _Walker:
+    """One vehicle's rollout state: where it is, what it has spent, which cells it sampled."""
+
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        start_xy: tuple[float, float],
+        grid: RoiGrid,
+        centre_x: np.ndarray,
+        centre_y: np.ndarray,
+    ) -> None:
+        self.vehicle = vehicle
+        self.start = start_xy
+        self.grid = grid
+        self.centre_x = centre_x
+        self.centre_y = centre_y
+        with np.errstate(invalid="ignore"):
+            self.worthy = grid.in_roi & (grid.reward >= vehicle.reward_threshold)
+        self.cells: list[tuple[int, int]] = []
+        self.travel_m = 0.0
+        self.end = ""
+
+    def _here(self) -> tuple[float, float]:
+        if not self.cells:
+            return self.start
+        r, c = self.cells[-1]
+        return float(self.centre_x[r, c]), float(self.centre_y[r, c])
+
+    def _eligible(self, r: int, c: int, searched: SearchedCells) -> bool:
+        g = self.grid
+        return bool(self.worthy[r, c]) and (g.row0 + r, g.col0 + c) not in searched
+
+    def _next(self, q: np.ndarray, searched: SearchedCells) -> tuple[int, int] | None:
+        spec = self.grid.spec
+        if self.cells:
+            r, c = self.cells[-1]
+            values = q[r * spec.cols + c]
+            # Highest Q first; a stable sort keeps the lowest action index on ties.
+            for a in np.argsort(-values, kind="stable"):
+                nr, nc = r + ACTION_DROW[a], c + ACTION_DCOL[a]
+                if 0 <= nr < spec.rows and 0 <= nc < spec.cols and self._eligible(nr, nc, searched):
+                    return nr, nc
+        open_cells = [
+            (r, c) for r, c in zip(*np.nonzero(self.worthy), strict=True) if self._eligible(r, c, searched)
+        ]
+        if not open_cells:
+            return None
+        hx, hy = self._here()
+        # Nearest first; then the higher reward, then row-major order.
+        return min(
+            ((int(r), int(c)) for r, c in open_cells),
+            key=lambda rc: (
+                round(math.hypot(self.centre_x[rc] - hx, self.centre_y[rc] - hy), 6),
+                -self.grid.reward[rc],
+                rc,
+            ),
+        )
+
+    def step(self, q: np.ndarray, searched: SearchedCells) -> bool:
+        """Sample one more cell if the rules allow it; False once the vehicle has stopped."""
+        v = self.vehicle
+        if len(self.cells) + 1 >= v.max_mission_items:
+            self.end = f"mission item limit ({v.max_mission_items} items with home)"
+            return False
+        nxt = self._next(q, searched)
+        if nxt is None:
+            self.end = "no eligible cell left in the region"
+            return False
+        hx, hy = self._here()
+        cx, cy = float(self.centre_x[nxt]), float(self.centre_y[nxt])
+        leg = math.hypot(cx - hx, cy - hy)
+        home = math.hypot(cx - self.start[0], cy - self.start[1])
+        if v.energy_for_wh(self.travel_m + leg + home, len(self.cells) + 1) > v.usable_energy_wh:
+            self.end = f"energy budget ({v.usable_energy_wh:.1f} Wh usable)"
+            return False
+        self.travel_m += leg
+        self.cells.append(nxt)
+        searched[(self.grid.row0 + nxt[0], self.grid.col0 + nxt[1])] = v.id
+        return True
+
+    def route(self, roi: int) -> Route:
+        """The finished route, closed by the way back to the start."""
+        v = self.vehicle
+        hx, hy = self._here()
+        travel = self.travel_m + math.hypot(hx - self.start[0], hy - self.start[1])
+        n = len(self.cells)
+        return Route(
+            vehicle=v.id,
+            roi=roi,
+            cells=tuple(self.cells),
+            x_m=tuple(float(self.centre_x[rc]) for rc in self.cells),
+            y_m=tuple(float(self.centre_y[rc]) for rc in self.cells),
+            travel_m=travel,
+            time_s=v.time_for_s(travel, n),
+            energy_wh=v.energy_for_wh(travel, n),
+            below_threshold=int(np.count_nonzero(self.grid.in_roi & ~self.worthy)),
+            end=self.end,
+        )
