@@ -12,7 +12,7 @@ import typer
 from uwmarl_cli import __version__
 from uwmarl_cli.cli import grid as _grid
 from uwmarl_cli.cli import ingest as _ingest
-from uwmarl_cli.cli import plan as _plan
+from uwmarl_cli.cli import upload as _upload
 from uwmarl_cli.cli._common import reports_errors
 
 app = typer.Typer(
@@ -27,8 +27,8 @@ app = typer.Typer(
 _COMMANDS = {
     "ingest": _ingest.ingest,
     "inspect": _ingest.inspect,
-    "plan": _plan.plan,
     "grid": _grid.grid,
+    "upload": _upload.upload,
 }
 for _name, _func in _COMMANDS.items():
     app.command(_name)(reports_errors(_func))
