@@ -133,6 +133,8 @@ def damage_warnings(result: FileResult) -> list[str]:
         parts.append(f"{r['bytes_skipped']} bytes skipped")
     if r.get("bad_crc"):
         parts.append(f"{r['bad_crc']} frames with bad CRC")
+    if r.get("bad_timestamps"):
+        parts.append(f"{r['bad_timestamps']} records with a damaged timestamp")
     if r.get("unknown_ids"):
         parts.append(f"{r['unknown_ids']} frames of unknown message ids")
     if r.get("truncated_tail_bytes"):

@@ -20,6 +20,7 @@ _HEADER_V2 = 10  # stx, len, incompat, compat, seq, sysid, compid, msgid (3 byte
 _SIGNATURE = 13
 _SIGNED = 0x01
 _STAMP = 8
+_MAX_GAP_US = 3 * 24 * 3600 * 1_000_000
 
 # Outcomes of looking for a frame at one position.
 VALID = 0
@@ -75,6 +76,14 @@ def _frame_at(buf: np.ndarray, p: int, known: np.ndarray, crc_extra: np.ndarray)
     return VALID, flen, msgid
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _stamp_at(buf: np.ndarray, i: int) -> int:
+    t = np.int64(0)
+    for b in range(_STAMP):
+        t = (t << 8) | np.int64(buf[i + b])
+    return t
+
+
 @njit(cache=True, nogil=True)
 def scan(
     buf: np.ndarray, known: np.ndarray, crc_extra: np.ndarray, wanted: np.ndarray
@@ -84,7 +93,8 @@ def scan(
     Returns, for the valid frames whose msgid is `wanted`, in file order: record offsets,
     timestamps (µs), msgids and `meta` rows (sysid, compid, header length, payload length);
     then `counts[msgid]` of every valid frame, and `stats` = (bytes in valid records,
-    bad CRCs, unknown ids, bytes of a cut-off last record, valid frames).
+    bad CRCs, unknown ids, bytes of a cut-off last record, valid frames, records dropped for a
+    damaged timestamp).
     """
     n = buf.shape[0]
     cap = n // (_STAMP + 8) + 1
@@ -96,22 +106,44 @@ def scan(
     k = 0
     good_bytes = 0
     bad_crc = 0
+    bad_time = 0
     unknown = 0
     frames = 0
     i = 0
     last_end = 0
+    last_t = np.int64(0)
     in_sync = True
+    # Where the record after a damaged one would start if the damaged one's length is right:
+    # the scanner still slides through every byte in between (trusting no length), but a
+    # damaged frame found there is counted too.
+    expect = -1
     while i + _STAMP < n:
+        if i == expect:
+            in_sync = True
         outcome, flen, msgid = _frame_at(buf, i + _STAMP, known, crc_extra)
         if outcome == VALID:
+            t = _stamp_at(buf, i)
+            if frames > 0 and abs(t - last_t) > _MAX_GAP_US:
+                if not in_sync:
+                    # Noise holds a CRC-valid MAVLink 1 frame every few MB; while resynchronising
+                    # a frame also needs a timestamp near the last good one (pymavlink's rule too).
+                    outcome = NO_MAGIC
+                else:
+                    # The timestamp is outside the CRC. A real clock jump (a ground station
+                    # syncing its clock) is confirmed by the next record; a damaged one is not.
+                    nxt = i + _STAMP + flen
+                    o2, _, _ = _frame_at(buf, nxt + _STAMP, known, crc_extra)
+                    if o2 != VALID or abs(_stamp_at(buf, nxt) - t) > _MAX_GAP_US:
+                        bad_time += 1
+                        i = nxt
+                        continue
+        if outcome == VALID:
             p = i + _STAMP
+            last_t = t
             counts[msgid] += 1
             frames += 1
             good_bytes += _STAMP + flen
             if wanted[msgid]:
-                t = 0
-                for b in range(_STAMP):
-                    t = (t << 8) | np.int64(buf[i + b])
                 rec[k] = i
                 stamp[k] = t
                 ids[k] = msgid
@@ -132,8 +164,10 @@ def scan(
         if in_sync:
             if outcome == BAD_CRC:
                 bad_crc += 1
+                expect = i + _STAMP + flen
             elif outcome == UNKNOWN_ID:
                 unknown += 1
+                expect = i + _STAMP + flen
         in_sync = False
         i += 1
     # What follows the last valid record is a cut-off record when it begins like one.
@@ -142,7 +176,7 @@ def scan(
         outcome, flen, msgid = _frame_at(buf, last_end + _STAMP, known, crc_extra)
         if outcome == INCOMPLETE:
             tail = n - last_end
-    stats = np.array([good_bytes, bad_crc, unknown, tail, frames], np.int64)
+    stats = np.array([good_bytes, bad_crc, unknown, tail, frames, bad_time], np.int64)
     return rec[:k].copy(), stamp[:k].copy(), ids[:k].copy(), meta[:k].copy(), counts, stats
 
 

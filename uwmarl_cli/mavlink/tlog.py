@@ -28,6 +28,7 @@ class TlogReport:
     frames_by_type: dict[str, int]
     bytes_skipped: int
     bad_crc: int
+    bad_timestamps: int
     unknown_ids: int
     truncated_tail_bytes: int
 
@@ -106,7 +107,7 @@ def decode_tlog(buf: np.ndarray, path: str | Path, types: Iterable[str] | None =
             except KeyError:
                 raise InputError(path, f"unknown MAVLink message type {name!r}") from None
     rec, stamp, ids, meta, counts, stats = _scan.scan(buf, dialect.known, dialect.crc_extra, wanted)
-    good_bytes, bad_crc, unknown, tail, frames = (int(x) for x in stats)
+    good_bytes, bad_crc, unknown, tail, frames, bad_time = (int(x) for x in stats)
     if frames == 0:
         raise LogFormatError(path, "not a tlog: no valid MAVLink frame found")
     present = np.flatnonzero(counts)
@@ -117,6 +118,7 @@ def decode_tlog(buf: np.ndarray, path: str | Path, types: Iterable[str] | None =
         frames_by_type={dialect.by_id[int(m)].name: int(counts[m]) for m in present},
         bytes_skipped=int(buf.size) - good_bytes - tail,
         bad_crc=bad_crc,
+        bad_timestamps=bad_time,
         unknown_ids=unknown,
         truncated_tail_bytes=tail,
     )
