@@ -1,0 +1,109 @@
+"""Writing MCAP logs the way BlueOS and rosbag2 record them: test data and sample campaigns.
+
+`write_blueos_mcap` lays MAVLink messages out as BlueOS 1.5+ does: one JSON channel per
+`mavlink/<sysid>/<compid>/<MESSAGE>`, mavlink2rest payloads, and (optionally) every message
+again on the firehose topic `mavlink/out`. `write_ros2_mcap` writes CDR `sensor_msgs` bags.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from uwmarl_cli._atomic import write_bytes
+from uwmarl_cli.mavlink.json_tables import message_to_json
+from uwmarl_cli.mavlink.writer import Message
+
+FIREHOSE_TOPIC = "mavlink/out"
+
+#: rosbag2 message definitions (with their dependencies) of the sensor types ingest reads.
+_TIME = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
+_HEADER = "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
+_SEP = "=" * 80 + "\n"
+ROS2_MSGDEFS: dict[str, str] = {
+    "sensor_msgs/msg/NavSatFix": (
+        "std_msgs/Header header\nNavSatStatus status\nfloat64 latitude\nfloat64 longitude\n"
+        "float64 altitude\nfloat64[9] position_covariance\nuint8 position_covariance_type\n"
+        f"{_SEP}{_HEADER}{_SEP}{_TIME}{_SEP}MSG: sensor_msgs/NavSatStatus\nint8 status\nuint16 service\n"
+    ),
+    "sensor_msgs/msg/Temperature": (
+        f"std_msgs/Header header\nfloat64 temperature\nfloat64 variance\n{_SEP}{_HEADER}{_SEP}{_TIME}"
+    ),
+    "sensor_msgs/msg/FluidPressure": (
+        f"std_msgs/Header header\nfloat64 fluid_pressure\nfloat64 variance\n{_SEP}{_HEADER}{_SEP}{_TIME}"
+    ),
+}
+
+
+def encode_blueos_mcap(
+    records: Iterable[tuple[int, Message]],
+    firehose: bool = True,
+    chunk_size: int = 256 * 1024,
+) -> bytes:
+    """Return the bytes of a BlueOS-style MCAP of `records` ((log_time ns, Message) pairs, time order)."""
+    from mcap.writer import CompressionType, Writer
+
+    buf = io.BytesIO()
+    writer = Writer(buf, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+    writer.start(profile="", library="uwmarl")
+    channels: dict[str, int] = {}
+    sequence: dict[tuple[int, int], int] = {}
+
+    def channel(topic: str) -> int:
+        if topic not in channels:
+            channels[topic] = writer.register_channel(topic=topic, message_encoding="json", schema_id=0)
+        return channels[topic]
+
+    for log_time_ns, message in records:
+        key = (message.system_id, message.component_id)
+        seq = sequence.get(key, 0)
+        sequence[key] = (seq + 1) % 256
+        name = message.name.upper()
+        payload = message_to_json(name, message.fields, message.system_id, message.component_id, seq)
+        data = json.dumps(payload, separators=(",", ":")).encode()
+        topics = [f"mavlink/{message.system_id}/{message.component_id}/{name}"]
+        if firehose:
+            topics.append(FIREHOSE_TOPIC)
+        for topic in topics:
+            writer.add_message(
+                channel_id=channel(topic),
+                log_time=log_time_ns,
+                data=data,
+                publish_time=log_time_ns,
+                sequence=seq,
+            )
+    writer.finish()
+    return buf.getvalue()
+
+
+def write_blueos_mcap(path: Path, records: Iterable[tuple[int, Message]], firehose: bool = True) -> None:
+    """Write a BlueOS-style MCAP (see `encode_blueos_mcap`) to `path` atomically."""
+    write_bytes(path, encode_blueos_mcap(records, firehose))
+
+
+def write_ros2_mcap(
+    path: Path, topics: Mapping[str, tuple[str, Sequence[tuple[int, Mapping[str, Any]]]]]
+) -> None:
+    """Write a rosbag2-style CDR MCAP: `topics` maps a topic to (datatype, [(log_time ns, message)]).
+
+    A message is a dict of the type's fields; its `header.stamp` is taken from the log time.
+    """
+    from mcap_ros2.writer import Writer
+
+    buf = io.BytesIO()
+    writer = Writer(buf)
+    schemas = {t: writer.register_msgdef(t, ROS2_MSGDEFS[t]) for t in sorted({d for d, _ in topics.values()})}
+    merged = sorted(
+        (log_time, topic, message) for topic, (_, rows) in topics.items() for log_time, message in rows
+    )
+    for seq, (log_time, topic, message) in enumerate(merged):
+        stamp = {"sec": log_time // 1_000_000_000, "nanosec": log_time % 1_000_000_000}
+        body = {"header": {"stamp": stamp, "frame_id": "base_link"}, **message}
+        writer.write_message(
+            topic, schemas[topics[topic][0]], body, log_time=log_time, publish_time=log_time, sequence=seq
+        )
+    writer.finish()
+    write_bytes(path, buf.getvalue())
