@@ -169,7 +169,7 @@ class Vehicle:
 
     @property
     def file_name(self) -> str:
-        """The vehicle's tlog name in its site folder."""
+        """The vehicle's part of its tlog name (the site key goes first, so names stay unique)."""
         return f"{self.name}-{'surface' if self.gps else 'dvl'}.tlog"
 
 
@@ -946,7 +946,7 @@ def write_sample_campaign(folder: Path, seed: int = 2019) -> dict[str, Any]:
     }
     files: dict[str, bytes] = {}
     for survey, encoded, data, hurt in sample_campaign(seed):
-        rel = f"{survey.site.key}/{survey.vehicle.file_name}"
+        rel = f"{survey.site.key}/{survey.site.key}-{survey.vehicle.file_name}"
         origin_stream = next(s for s in survey.streams if s.name == "GPS_GLOBAL_ORIGIN")
         origin = {
             "lat": int(np.asarray(origin_stream.fields["latitude"]).ravel()[0]) / 1e7,
