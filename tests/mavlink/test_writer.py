@@ -190,12 +190,11 @@ def _one_by_one(streams: list[Stream], version: int) -> bytes:
 
 
 @settings(max_examples=25, deadline=None)
-@given(
-    names=st.lists(st.sampled_from(_V1_NAMES), min_size=1, max_size=4),
-    seed=st.integers(0, 2**32 - 1),
-    version=st.sampled_from([1, 2]),
-)
-def test_bulk_encoding_gives_pymavlink_bytes(names: list[str], seed: int, version: int) -> None:
+@given(data=st.data(), seed=st.integers(0, 2**32 - 1), version=st.sampled_from([1, 2]))
+def test_bulk_encoding_gives_pymavlink_bytes(data: st.DataObject, seed: int, version: int) -> None:
+    names = data.draw(
+        st.lists(st.sampled_from(_V2_NAMES if version == 2 else _V1_NAMES), min_size=1, max_size=4)
+    )
     rng = np.random.default_rng(seed)
     module = v20 if version == 2 else v10
     streams = []
@@ -232,5 +231,7 @@ def test_bulk_encoding_refuses_values_a_field_cannot_hold(fields: dict[str, Any]
 
 def test_bulk_encoding_refuses_names_that_do_not_fit_a_char_field() -> None:
     stream = Stream("NAMED_VALUE_FLOAT", np.array([T0_US]), {"name": np.array(["ElevenChars"])})
-    with pytest.raises(ConfigError, match=re.escape("NAMED_VALUE_FLOAT.name: strings longer than 10 characters")):
+    with pytest.raises(
+        ConfigError, match=re.escape("NAMED_VALUE_FLOAT.name: strings longer than 10 characters")
+    ):
         encode_streams([stream])
