@@ -1,0 +1,165 @@
+"""`uwmarl train` and `uwmarl sweep` end to end on a tiny campaign, and the findings' verdicts."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from uwmarl_cli.cli import app
+from uwmarl_cli.grid import load_grid
+from uwmarl_cli.marl.findings import MIXED, NOT_REPRODUCED, REPRODUCED, findings
+from uwmarl_cli.marl.sweep import SweepConfig, planned_runs
+
+LAT0, LON0 = 40.0, -74.0
+TRAIN_OUTPUTS = {"q_table.npy", "actions.npy", "cells.parquet", "convergence.json", "learning_curve.csv",
+                 "q_policy.png", "visits_vs_reward.png", "learning_curve.png", "manifest.json"}
+
+
+def _samples(n: int = 2000, seed: int = 4) -> pd.DataFrame:
+    """Two vehicles over ~40 m × 40 m; the water is warm and patchy in the north-east corner."""
+    rng = np.random.default_rng(seed)
+    north, east = rng.uniform(0, 40, n), rng.uniform(0, 40, n)
+    patch = (north > 30) & (east > 30)
+    temperature = 15.0 + rng.normal(0, 0.05, n) + np.where(patch, rng.normal(2.0, 1.0, n), 0.0)
+    return pd.DataFrame({
+        "time_ns": np.arange(n, dtype=np.int64) * 1_000_000_000,
+        "vehicle": np.where(np.arange(n) % 2 == 0, "sys1@a.tlog", "sys2@b.tlog"),
+        "source_file": "a.tlog",
+        "lat_deg": LAT0 + north / 111_000.0,
+        "lon_deg": LON0 + east / (111_000.0 * np.cos(np.radians(LAT0))),
+        "depth_m": np.full(n, 1.0),
+        "position_source": "global_position_int",
+        "depth_source": "scaled_pressure2",
+        "position_dt_ns": np.zeros(n, dtype=np.int64),
+        "temperature_c": temperature,
+    })
+
+
+@pytest.fixture(scope="module")
+def gridded(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A gridded 4 × 4 campaign, made once per module."""
+    folder = tmp_path_factory.mktemp("gridded") / "campaign"
+    folder.mkdir()
+    _samples().to_parquet(folder / "samples.parquet")
+    result = CliRunner().invoke(app, ["grid", str(folder)])
+    assert result.exit_code == 0, result.output
+    return folder
+
+
+@pytest.fixture
+def campaign(gridded: Path, tmp_path: Path) -> Path:
+    """A fresh copy of the gridded campaign for one test."""
+    return Path(shutil.copytree(gridded, tmp_path / "campaign"))
+
+
+def test_train_writes_tables_convergence_figures_and_reruns_to_the_same_bytes(
+    cli: CliRunner, campaign: Path
+) -> None:
+    args = ["train", str(campaign), "--agents", "3", "--steps", "1500", "--seed", "2"]
+    result = cli.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert "policy: converged after" in result.stdout
+    out = campaign / "train"
+    assert {p.name for p in out.iterdir()} == TRAIN_OUTPUTS
+    first = {p.name: p.read_bytes() for p in out.iterdir()}
+    doc = json.loads(first["convergence.json"])
+    assert doc["policy_converged_at_step"] <= 1500 - doc["window"]
+    cells = pd.read_parquet(out / "cells.parquet")
+    assert int(cells["visits"].sum()) == 3 * 1500
+    assert np.load(out / "q_table.npy").shape == (4, 4, 4)
+    # The warm, patchy north-east corner is the highest-reward cell, and agents go there most.
+    assert cells.loc[cells["reward"].idxmax(), ["row", "col"]].tolist() == [0, 3]
+    assert cells.loc[cells["visits"].idxmax(), ["row", "col"]].tolist() == [0, 3]
+    assert cli.invoke(app, args).exit_code == 0
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == first
+
+
+def test_train_starts_from_the_vehicles_last_logged_cells(cli: CliRunner, campaign: Path) -> None:
+    result = cli.invoke(app, ["train", str(campaign), "--agents", "2", "--steps", "200", "--start", "logs"])
+    assert result.exit_code == 0, result.output
+    spec = load_grid(campaign).spec
+    samples = _samples()
+    expected = []
+    for vehicle in ("sys1@a.tlog", "sys2@b.tlog"):
+        last = samples[samples["vehicle"] == vehicle].iloc[-1]
+        row, col = spec.cell_of(*spec.to_xy(np.array([last["lat_deg"]]), np.array([last["lon_deg"]])))
+        expected.append([int(row[0]), int(col[0])])
+    doc = json.loads((campaign / "train" / "convergence.json").read_text())
+    assert doc["start_cells"] == expected
+
+
+def test_train_takes_given_start_cells_and_names_bad_ones(cli: CliRunner, campaign: Path) -> None:
+    ok = cli.invoke(app, ["train", str(campaign), "--agents", "2", "--steps", "50", "--start", "0,0;3,2"])
+    assert ok.exit_code == 0, ok.output
+    doc = json.loads((campaign / "train" / "convergence.json").read_text())
+    assert doc["start_cells"] == [[0, 0], [3, 2]]
+    assert doc["policy_converged_at_step"] is None  # 50 steps cannot fill a 100-step window
+    bad = cli.invoke(app, ["train", str(campaign), "--agents", "1", "--start", "4,0"])
+    assert bad.exit_code == 1 and "error: start cell 4,0 is off the 4 × 4 grid" in bad.stderr
+    wrong = cli.invoke(app, ["train", str(campaign), "--agents", "3", "--start", "0,0"])
+    assert wrong.exit_code == 1 and "1 cells given for 3 agents" in wrong.stderr
+
+
+def test_train_without_a_grid_says_which_stage_to_run(cli: CliRunner, tmp_path: Path) -> None:
+    result = cli.invoke(app, ["train", str(tmp_path)])
+    assert result.exit_code == 1
+    assert "no manifest.json; run the stage that writes it first" in result.stderr
+
+
+def test_sweep_writes_the_runs_table_figures_and_findings(cli: CliRunner, campaign: Path) -> None:
+    args = ["sweep", str(campaign), "--agents", "1,5", "--a-half", "50,200", "--t-half", "50,200",
+            "--seeds", "3", "--steps", "800", "--jobs", "1"]
+    result = cli.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    out = campaign / "sweep"
+    table = pd.read_parquet(out / "runs.parquet")
+    config = SweepConfig(agents=(1, 5), a_half=(50.0, 200.0), t_half=(50.0, 200.0), seeds=3, steps=800)
+    assert len(table) == len(planned_runs(config)) == 2 * (4 + 3) * 3
+    assert table["policy_steps"].dropna().le(800 - 100).all()
+    assert len(pd.read_csv(out / "runs.csv")) == len(table)
+    assert np.load(out / "visits.npy").sum() == (table["agents"] * 800).sum()
+    text = (out / "findings.md").read_text()
+    assert text.count("- Verdict: **") == 7
+    assert {p.name for p in out.glob("*.png")} >= {"steps_vs_t_half_1_agent.png", "steps_vs_agents_by_a_half.png",
+                                                   "visits_1_vs_5_agents.png", "steps_raw_vs_expanded.png"}
+
+
+def test_sweep_too_short_to_converge_reports_na_not_numbers(cli: CliRunner, campaign: Path) -> None:
+    args = ["sweep", str(campaign), "--agents", "1", "--a-half", "50", "--t-half", "50", "--seeds", "2",
+            "--steps", "60"]
+    assert cli.invoke(app, args).exit_code == 0
+    table = pd.read_parquet(campaign / "sweep" / "runs.parquet")
+    assert table["policy_steps"].isna().all()
+    assert set(pd.read_csv(campaign / "sweep" / "runs.csv", keep_default_na=False)["policy_steps"]) == {"NA"}
+
+
+def _table(raw_steps: float, expanded_steps: float) -> pd.DataFrame:
+    rows = []
+    for kind, base in (("raw", raw_steps), ("expanded", expanded_steps)):
+        for seed in range(4):
+            rows.append({"reward": kind, "agents": 1, "t_half": 200.0, "a_half": 200.0, "seed": seed,
+                         "policy_steps": base + seed, "visit_reward_corr": 0.5,
+                         "most_visited_is_top_reward": True})
+    table = pd.DataFrame(rows)
+    table["policy_steps"] = table["policy_steps"].astype("Int64")
+    return table
+
+
+@pytest.mark.parametrize(("raw", "expanded", "verdict"), [(900, 300, REPRODUCED), (300, 900, NOT_REPRODUCED)])
+def test_expanded_reward_verdict_follows_the_table(raw: float, expanded: float, verdict: str) -> None:
+    config = SweepConfig(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=4)
+    first = findings(_table(raw, expanded), config)[0]
+    assert "expanded" in first.claim and first.verdict == verdict
+    assert f"expanded {expanded + 1.5:.0f} vs raw {raw + 1.5:.0f}" in first.ours
+
+
+def test_findings_without_the_needed_runs_say_mixed_not_reproduced() -> None:
+    config = SweepConfig(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=4)
+    by_claim = {f.claim: f for f in findings(_table(500, 400), config)}
+    assert by_claim["tHalf = 50 is bad: the most visited state is not the highest-variance one."].verdict == MIXED

@@ -1,0 +1,101 @@
+"""`uwmarl train` and `uwmarl sweep`: Phase-1 Q-learning on the campaign's reward map."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from uwmarl_cli import layout
+from uwmarl_cli.cli.grid import _numbers as numbers
+from uwmarl_cli.errors import ConfigError
+
+_Campaign = Annotated[Path, typer.Argument(help="Campaign folder holding grid/ (run `uwmarl grid` first).")]
+_Reward = Annotated[str, typer.Option(help="raw (the cell variance) or expanded (100 ** sqrt variance).")]
+_Gamma = Annotated[float, typer.Option(help="Discount factor γ (the paper gives none; 0.9 looks ~10 cells ahead).")]
+_Window = Annotated[int, typer.Option(help="Steps the greedy policy must stay unchanged to count as converged.")]
+
+
+def train(
+    campaign: _Campaign,
+    agents: Annotated[int, typer.Option(help="Number of agents sharing one Q-table.")] = 5,
+    t_half: Annotated[float, typer.Option(help="Half-life of the temperature, in steps.")] = 200.0,
+    a_half: Annotated[float, typer.Option(help="Half-life of the learning rate, in steps.")] = 200.0,
+    steps: Annotated[int, typer.Option(help="Steps to run (every agent acts once per step).")] = 3000,
+    seed: Annotated[int, typer.Option(help="Seed of the run's random numbers.")] = 0,
+    reward: _Reward = "expanded",
+    gamma: _Gamma = 0.9,
+    start: Annotated[
+        str, typer.Option(help="random, logs (vehicles' last positions) or cells R,C;R,C (row 0 north).")
+    ] = "random",
+    window: _Window = 100,
+    layer: Annotated[int, typer.Option(help="Depth layer of the grid to learn on.")] = 0,
+) -> None:
+    """Learn where sampling pays with the paper's multi-agent Q-learning; write train/."""
+    from uwmarl_cli.marl.params import ACTIONS
+    from uwmarl_cli.marl.train import TrainConfig
+    from uwmarl_cli.marl.train import train as train_stage
+
+    config = TrainConfig(agents=agents, t_half=t_half, a_half=a_half, steps=steps, seed=seed, reward=reward,
+                         gamma=gamma, start=start, window=window, layer=layer)
+    result = train_stage(campaign, config)
+    converged = result.run.policy_steps[0]
+    value = result.run.value_steps[0]
+    typer.echo(
+        f"policy: {'converged after ' + str(converged) + ' steps' if converged is not None else 'did not converge'}"
+        f" (window {window}); values: {'converged after ' + str(value) if value is not None else 'not converged'}"
+    )
+    best = int(result.visits.argmax())
+    cols = result.maps.spec.cols
+    r = result.visit_reward_correlation
+    typer.echo(
+        f"most visited cell: row {best // cols}, col {best % cols} "
+        f"(greedy action there: {ACTIONS[int(result.policy.flat[best])]}); "
+        f"visits vs reward r = {'n/a' if r is None else f'{r:.2f}'}"
+    )
+    typer.echo(f"wrote {campaign / layout.TRAIN_DIR}")
+
+
+def sweep(
+    campaign: _Campaign,
+    agents: Annotated[str, typer.Option(help="Agent counts, comma-separated.")] = "1,2,5,10,20,50",
+    a_half: Annotated[str, typer.Option(help="Learning-rate half-lives, comma-separated.")] = "50,100,200,500,1000",
+    t_half: Annotated[str, typer.Option(help="Temperature half-lives, comma-separated.")] = "50,100,200,500,1000",
+    seeds: Annotated[int, typer.Option(help="Seeds per parameter combination (0 .. N-1).")] = 20,
+    steps: Annotated[int, typer.Option(help="Steps per run.")] = 5000,
+    jobs: Annotated[int | None, typer.Option(help="Threads for the compiled engine (default: all cores).")] = None,
+    gamma: _Gamma = 0.9,
+    window: _Window = 100,
+    layer: Annotated[int, typer.Option(help="Depth layer of the grid to learn on.")] = 0,
+) -> None:
+    """Run the paper's parameter study over seeds; write sweep/ (table, figures, findings.md)."""
+    from rich.progress import Progress
+
+    from uwmarl_cli.marl.sweep import SweepConfig, planned_runs
+    from uwmarl_cli.marl.sweep import sweep as sweep_stage
+
+    config = SweepConfig(
+        agents=tuple(int(v) for v in _positive(agents, "--agents")),
+        a_half=_positive(a_half, "--a-half"),
+        t_half=_positive(t_half, "--t-half"),
+        seeds=seeds, steps=steps, gamma=gamma, window=window, layer=layer, jobs=jobs,
+    )
+    with Progress(transient=True) as progress:
+        task = progress.add_task("runs", total=len(planned_runs(config)))
+        result = sweep_stage(campaign, config, progress=lambda n: progress.advance(task, n))
+    table = result.table
+    typer.echo(
+        f"{len(table)} runs of {steps} steps; {int(table['policy_steps'].isna().sum())} never converged"
+    )
+    for line in result.verdicts:
+        typer.echo(line)
+    typer.echo(f"wrote {campaign / layout.SWEEP_DIR}")
+
+
+def _positive(text: str, option: str) -> tuple[float, ...]:
+    """Parse a comma-separated list of positive numbers given to `option`."""
+    values = numbers(text, option)
+    if min(values) <= 0:
+        raise ConfigError(f"{option} {text!r}: every value must be > 0")
+    return values

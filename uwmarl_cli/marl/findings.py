@@ -1,0 +1,171 @@
+"""`findings.md`: each result the paper reports (DESIGN §6) against our sweep, with a verdict.
+
+A verdict is computed from the runs table, never written by hand: "reproduced", "not
+reproduced on this data" or "mixed". Steps are steps to policy convergence; medians leave out
+runs that never converged, and every count of those is reported.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from uwmarl_cli.marl.sweep import SweepConfig, SweepResult
+
+REPRODUCED = "reproduced"
+NOT_REPRODUCED = "not reproduced on this data"
+MIXED = "mixed"
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One claim of the paper, what our runs show, and the verdict."""
+
+    claim: str
+    ours: str
+    verdict: str
+
+
+def _median(table: pd.DataFrame) -> float:
+    """Median steps over converged runs (NaN if none converged)."""
+    steps = table["policy_steps"].dropna()
+    return float(steps.median()) if len(steps) else float("nan")
+
+
+def _trend(table: pd.DataFrame, x: str) -> tuple[float, str]:
+    """Spearman ρ of median steps against `x`, and the medians as text."""
+    medians = table.dropna(subset=["policy_steps"]).groupby(x)["policy_steps"].median().astype(float)
+    text = ", ".join(f"{k:g}: {v:.0f}" for k, v in medians.items())
+    if len(medians) < 2 or medians.nunique() < 2:
+        return float("nan"), text
+    rho = float(medians.index.to_series().rank().corr(medians.rank()))
+    return rho, text
+
+
+def _by_sign(value: float, strong: float) -> str:
+    """Reproduced when `value` ≥ `strong`, not reproduced when ≤ 0 (or undefined), mixed between."""
+    if not np.isfinite(value) or value <= 0:
+        return NOT_REPRODUCED
+    return REPRODUCED if value >= strong else MIXED
+
+
+def findings(table: pd.DataFrame, config: SweepConfig) -> list[Finding]:
+    """Evaluate every finding of DESIGN §6 on the sweep's table."""
+    t_ref, a_ref = config.ref_t_half, config.ref_a_half
+    at_ref = table[(table["t_half"] == t_ref) & (table["a_half"] == a_ref)]
+    expanded = table[table["reward"] == "expanded"]
+    one = expanded[expanded["agents"] == 1]
+    out = []
+
+    raw, exp_ = (table[table["reward"] == k].set_index(["agents", "t_half", "a_half", "seed"])["policy_steps"]
+                 for k in ("raw", "expanded"))
+    paired = (exp_ - raw).dropna()
+    share = float((paired < 0).mean()) if len(paired) else float("nan")
+    m_raw, m_exp = _median(table[table["reward"] == "raw"]), _median(expanded)
+    faster = m_exp < m_raw
+    out.append(Finding(
+        "Convergence is faster on the expanded variance than on the raw variance.",
+        f"median steps expanded {m_exp:.0f} vs raw {m_raw:.0f}; expanded faster in {share:.0%} of "
+        f"{len(paired)} paired runs (same agents, half-lives, seed)",
+        REPRODUCED if faster and share > 0.5 else (MIXED if faster or share > 0.5 else NOT_REPRODUCED),
+    ))
+
+    for x, label in (("t_half", "tHalf"), ("a_half", "aHalf")):
+        rho, text = _trend(one, x)
+        out.append(Finding(
+            f"With one agent, a lower {label} needs fewer steps.",
+            f"one agent, expanded reward, median steps by {label} (pooled over the other half-life): {text}; "
+            f"Spearman ρ = {rho:.2f}",
+            _by_sign(rho, 0.7),
+        ))
+
+    by_agents = at_ref[at_ref["reward"] == "expanded"].dropna(subset=["policy_steps"])
+    medians = by_agents.groupby("agents")["policy_steps"].median().astype(float)
+    text = ", ".join(f"{k}: {v:.0f}" for k, v in medians.items())
+    if len(medians) >= 3:
+        knee = min(medians.index, key=lambda k: (abs(k - 20), k))
+        first, mid, last = medians.iloc[0], medians[knee], medians.iloc[-1]
+        early_drop, late_drop = 1 - mid / first, 1 - last / mid
+        ours = (f"tHalf = {t_ref:g}, aHalf = {a_ref:g}, expanded reward, median steps by agents: {text}; "
+                f"drop {medians.index[0]}→{knee}: {early_drop:.0%}, {knee}→{medians.index[-1]}: {late_drop:.0%}")
+        verdict = (REPRODUCED if early_drop >= 0.5 and late_drop < early_drop / 2
+                   else MIXED if early_drop > 0 else NOT_REPRODUCED)
+    else:
+        ours, verdict = f"too few agent counts to judge ({text})", MIXED
+    out.append(Finding("Steps to convergence fall sharply from 1 to ~20 agents and little after.", ours, verdict))
+
+    corr = at_ref[at_ref["reward"] == "expanded"].groupby("agents")["visit_reward_corr"].mean()
+    if 1 in corr.index and 5 in corr.index:
+        c1, c5 = float(corr[1]), float(corr[5])
+        out.append(Finding(
+            "With one agent the visit heatmap resembles the reward heatmap more than with five.",
+            f"mean correlation of visits and reward: 1 agent {c1:.2f}, 5 agents {c5:.2f}",
+            _by_sign(c1 - c5, 0.05),
+        ))
+    else:
+        out.append(Finding("With one agent the visit heatmap resembles the reward heatmap more than with five.",
+                           "the sweep has no 1- or 5-agent runs", MIXED))
+
+    fifty = expanded[(expanded["t_half"] == 50) & (expanded["a_half"] == a_ref)]
+    ref = expanded[(expanded["t_half"] == t_ref) & (expanded["a_half"] == a_ref)]
+    if len(fifty) and t_ref != 50:
+        hit50, hit_ref = float(fifty["most_visited_is_top_reward"].mean()), float(ref["most_visited_is_top_reward"].mean())
+        out.append(Finding(
+            "tHalf = 50 is bad: the most visited state is not the highest-variance one.",
+            f"most visited cell is the top-reward cell in {hit50:.0%} of runs at tHalf = 50 "
+            f"vs {hit_ref:.0%} at tHalf = {t_ref:g} (aHalf = {a_ref:g}, all agent counts)",
+            REPRODUCED if hit50 < 0.5 and hit50 < hit_ref else (MIXED if hit50 < hit_ref else NOT_REPRODUCED),
+        ))
+    else:
+        out.append(Finding("tHalf = 50 is bad: the most visited state is not the highest-variance one.",
+                           "the sweep has no tHalf = 50 runs", MIXED))
+
+    grid_one = one.dropna(subset=["policy_steps"]).groupby(["t_half", "a_half"])["policy_steps"].median()
+    best_t, best_a = grid_one.idxmin() if len(grid_one) else (float("nan"), float("nan"))
+    knee_agents = _knee(medians)
+    near = all(100 <= v <= 500 for v in (best_t, best_a))
+    out.append(Finding(
+        "The paper's pick: fewer than 10 agents, aHalf and tHalf around 200.",
+        f"fastest one-agent pair: tHalf = {best_t:g}, aHalf = {best_a:g} ({grid_one.min():.0f} steps); "
+        f"more agents stop paying (< 10 % fewer steps per step up) from {knee_agents} agents",
+        REPRODUCED if near and knee_agents is not None and knee_agents < 10
+        else (MIXED if near or (knee_agents is not None and knee_agents < 10) else NOT_REPRODUCED),
+    ))
+    return out
+
+
+def _knee(medians: pd.Series) -> int | None:
+    """The first agent count after which the next count saves less than 10 % of the steps."""
+    counts = list(medians.index)
+    for here, nxt in itertools.pairwise(counts):
+        if medians[nxt] > 0.9 * medians[here]:
+            return int(here)
+    return int(counts[-1]) if counts else None
+
+
+def verdicts(table: pd.DataFrame, config: SweepConfig) -> tuple[str, ...]:
+    """One line per finding: the verdict and the claim."""
+    return tuple(f"{f.verdict}: {f.claim}" for f in findings(table, config))
+
+
+def findings_markdown(result: SweepResult, config: SweepConfig) -> str:
+    """The sweep's `findings.md`: setup, each finding with our numbers and its verdict."""
+    table = result.table
+    never = int(table["policy_steps"].isna().sum())
+    lines = [
+        "# Phase 1 findings: the paper's results on this campaign",
+        "",
+        f"{len(table)} runs of {config.steps} steps, {config.seeds} seeds per setting, γ = {config.gamma:g}, "
+        f"policy convergence window {config.window} steps. {never} runs never converged; they are left out "
+        "of the medians. Steps count iterations (every agent acts once per step).",
+        "",
+    ]
+    for f in findings(table, config):
+        lines += [f"## {f.claim}", "", f"- Ours: {f.ours}.", f"- Verdict: **{f.verdict}**.", ""]
+    return "\n".join(lines)

@@ -1,0 +1,170 @@
+"""The `sweep` stage: the paper's parameter studies over seeds, written to `CAMPAIGN/sweep/`.
+
+Runs planned (both rewards, seeds 0 … N−1, random seeded start cells): with one agent every
+(tHalf, aHalf) pair (Fig. 4c, 5a); with every other agent count the aHalf values at the
+reference tHalf and the tHalf values at the reference aHalf (Fig. 5b, 5c). The reference is
+the listed value closest to the paper's pick, 200.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from uwmarl_cli import layout, manifest
+from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
+from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.marl.engine import BatchResult, run_batch
+from uwmarl_cli.marl.params import GAMMA, REWARD_KINDS, VALUE_TOL, WINDOW, RunSpec
+from uwmarl_cli.marl.train import correlation, reward_map
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from uwmarl_cli.grid import GridMaps
+
+TABLE = "runs"
+VISITS = "visits.npy"
+FINDINGS = "findings.md"
+PAPER_PICK = 200.0
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """The grid of parameters and seeds a sweep runs (defaults: the paper's study, ≤ 60 s on 4 × 4)."""
+
+    agents: tuple[int, ...] = (1, 2, 5, 10, 20, 50)
+    a_half: tuple[float, ...] = (50.0, 100.0, 200.0, 500.0, 1000.0)
+    t_half: tuple[float, ...] = (50.0, 100.0, 200.0, 500.0, 1000.0)
+    seeds: int = 20
+    steps: int = 5000
+    gamma: float = GAMMA
+    window: int = WINDOW
+    value_tol: float = VALUE_TOL
+    layer: int = 0
+    jobs: int | None = None
+
+    def __post_init__(self) -> None:
+        """Reject empty lists and counts, naming the parameter."""
+        if not (self.agents and self.a_half and self.t_half):
+            raise ConfigError("sweep: agents, a_half and t_half each need at least one value")
+        if self.seeds < 1 or self.steps < 1:
+            raise ConfigError(f"seeds = {self.seeds}, steps = {self.steps}: both must be >= 1")
+
+    @property
+    def ref_t_half(self) -> float:
+        """The tHalf held fixed while other parameters vary."""
+        return _closest(self.t_half, PAPER_PICK)
+
+    @property
+    def ref_a_half(self) -> float:
+        """The aHalf held fixed while other parameters vary."""
+        return _closest(self.a_half, PAPER_PICK)
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """The tidy table (one row per run) and the verdict lines of `findings.md`."""
+
+    table: pd.DataFrame
+    visits: np.ndarray  # (runs, rows, cols), in table order
+    verdicts: tuple[str, ...]
+
+
+def _closest(values: tuple[float, ...], target: float) -> float:
+    return min(values, key=lambda v: (abs(v - target), v))
+
+
+def planned_runs(config: SweepConfig) -> list[RunSpec]:
+    """Every run of the sweep, in table order."""
+    combos = []
+    for agents in sorted(set(config.agents)):
+        for t_half in sorted(set(config.t_half)):
+            for a_half in sorted(set(config.a_half)):
+                if agents == 1 or t_half == config.ref_t_half or a_half == config.ref_a_half:
+                    combos.append((agents, t_half, a_half))
+    return [
+        RunSpec(agents=k, t_half=t, a_half=a, seed=seed, reward=kind, gamma=config.gamma)
+        for kind in REWARD_KINDS
+        for k, t, a in combos
+        for seed in range(config.seeds)
+    ]
+
+
+def run_sweep(
+    maps: GridMaps, config: SweepConfig, progress: Callable[[int], None] | None = None
+) -> SweepResult:
+    """Run every planned run on `maps` and tabulate steps to convergence and visit measures."""
+    from uwmarl_cli.marl.findings import verdicts
+
+    runs = planned_runs(config)
+    rewards = {kind: reward_map(maps, kind) for kind in REWARD_KINDS}
+    batch = run_batch(rewards, runs, config.steps, window=config.window, value_tol=config.value_tol,
+                      jobs=config.jobs, progress=progress)
+    table = _table(batch, rewards, config)
+    visits = batch.visits.reshape(len(runs), maps.spec.rows, maps.spec.cols)
+    return SweepResult(table, visits, verdicts(table, config))
+
+
+def _table(batch: BatchResult, rewards: dict[str, np.ndarray], config: SweepConfig) -> pd.DataFrame:
+    import pandas as pd
+
+    top_reward = {k: int(np.nanargmax(r)) if np.isfinite(r).any() else -1 for k, r in rewards.items()}
+    records = []
+    for i, spec in enumerate(batch.runs):
+        visits = batch.visits[i]
+        reward = rewards[spec.reward].ravel()
+        records.append({
+            "reward": spec.reward,
+            "agents": spec.agents,
+            "t_half": spec.t_half,
+            "a_half": spec.a_half,
+            "gamma": spec.gamma,
+            "seed": spec.seed,
+            "steps": config.steps,
+            "policy_steps": batch.policy_steps[i],
+            "value_steps": batch.value_steps[i],
+            "policy_last_change": batch.policy_last_change[i],
+            "most_visited_cell": int(visits.argmax()),
+            "most_visited_is_top_reward": int(visits.argmax()) == top_reward[spec.reward],
+            "visit_reward_corr": correlation(visits, reward),
+        })
+    table = pd.DataFrame.from_records(records)
+    for column in ("policy_steps", "value_steps"):
+        table[column] = table[column].astype("Int64")  # NA where a run never converged
+    table["visit_reward_corr"] = table["visit_reward_corr"].astype("Float64")
+    return table
+
+
+def sweep(campaign: Path, config: SweepConfig, progress: Callable[[int], None] | None = None) -> SweepResult:
+    """Sweep on `CAMPAIGN/grid/` and write `CAMPAIGN/sweep/` (runs table, figures, findings.md)."""
+    from uwmarl_cli.figures import save_png
+    from uwmarl_cli.grid import load_grid
+    from uwmarl_cli.grid.artifact import CELLS as GRID_CELLS
+    from uwmarl_cli.grid.artifact import GRID_JSON
+    from uwmarl_cli.marl.figures import sweep_figures
+    from uwmarl_cli.marl.findings import findings_markdown
+
+    maps = load_grid(campaign, config.layer)
+    result = run_sweep(maps, config, progress)
+    grid_dir = campaign / layout.GRID_DIR
+    params = {k: v for k, v in asdict(config).items() if k != "jobs"}  # threads do not change results
+    stage = manifest.build("sweep", params, [grid_dir / GRID_CELLS, grid_dir / GRID_JSON], base=campaign)
+    with replace_dir(campaign / layout.SWEEP_DIR) as out:
+        buf = io.BytesIO()
+        result.table.to_parquet(buf, index=False)
+        write_bytes(out / f"{TABLE}.parquet", buf.getvalue())
+        write_text(out / f"{TABLE}.csv", result.table.to_csv(index=False, na_rep="NA"))
+        buf = io.BytesIO()
+        np.save(buf, result.visits, allow_pickle=False)
+        write_bytes(out / VISITS, buf.getvalue())
+        for name, fig in sweep_figures(result, maps, config):
+            save_png(fig, out / name)
+        write_text(out / FINDINGS, findings_markdown(result, config))
+        manifest.write(out, stage)
+    return result

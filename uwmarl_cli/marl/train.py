@@ -1,0 +1,285 @@
+"""The `train` stage: one Phase-1 run on the campaign's reward map, written to `CAMPAIGN/train/`."""
+
+from __future__ import annotations
+
+import io
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from uwmarl_cli import layout, manifest
+from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
+from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
+from uwmarl_cli.marl.engine import BatchResult, random_starts, run_batch
+from uwmarl_cli.marl.params import (
+    ACTIONS,
+    GAMMA,
+    REWARD_KINDS,
+    VALUE_TOL,
+    WINDOW,
+    RunSpec,
+    Schedule,
+    radioactive_decay,
+)
+
+if TYPE_CHECKING:
+    from uwmarl_cli.grid import GridMaps, GridSpec
+
+Q_TABLE = "q_table.npy"
+ACTIONS_FILE = "actions.npy"
+CELLS = "cells.parquet"
+CONVERGENCE = "convergence.json"
+CURVE = "learning_curve.csv"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """The parameters of one `train` run (the paper's pick by default: aHalf = tHalf = 200)."""
+
+    agents: int = 5
+    t_half: float = 200.0
+    a_half: float = 200.0
+    steps: int = 3000
+    seed: int = 0
+    reward: str = "expanded"
+    gamma: float = GAMMA
+    start: str = "random"  # "random", "logs", or cells "R,C;R,C" (row 0 north, col 0 west)
+    window: int = WINDOW
+    value_tol: float = VALUE_TOL
+    layer: int = 0
+
+    def __post_init__(self) -> None:
+        """Reject counts the run cannot use, naming the parameter."""
+        if self.steps < 1 or self.window < 1:
+            raise ConfigError(f"steps = {self.steps}, window = {self.window}: both must be >= 1")
+        if self.reward not in REWARD_KINDS:
+            raise ConfigError(f"reward = {self.reward!r}: choose one of {', '.join(REWARD_KINDS)}")
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """One learned run on a reward map, in grid shape (row 0 north, column 0 west)."""
+
+    config: TrainConfig
+    maps: GridMaps
+    run: BatchResult
+    snapshot_step: int  # the earlier of the two policy snapshots (convergence, or a tenth of the run)
+    snapshot_q: np.ndarray  # (rows, cols, 4) Q after `snapshot_step` steps
+
+    @property
+    def q(self) -> np.ndarray:
+        """Q after the last step, (rows, cols, 4) in action order Left, Right, Up, Down."""
+        return self.run.q[0].reshape(self.maps.spec.rows, self.maps.spec.cols, 4)
+
+    @property
+    def policy(self) -> np.ndarray:
+        """The greedy action per cell after the last step (ties to the lowest index)."""
+        return self.run.policy[0].reshape(self.maps.spec.rows, self.maps.spec.cols)
+
+    @property
+    def visits(self) -> np.ndarray:
+        """Visits per cell, all agents together."""
+        return self.run.visits[0].reshape(self.maps.spec.rows, self.maps.spec.cols)
+
+    @property
+    def reward(self) -> np.ndarray:
+        """The reward map the run learned on (NaN where unobserved)."""
+        return reward_map(self.maps, self.config.reward)
+
+    @property
+    def visit_reward_correlation(self) -> float | None:
+        """Pearson correlation of visit share and reward over observed cells (None if undefined)."""
+        return correlation(self.visits, self.reward)
+
+
+def reward_map(maps: GridMaps, kind: str) -> np.ndarray:
+    """Return the raw (variance) or expanded (100 ** sqrt variance) reward grid of `maps`."""
+    return np.asarray(maps.reward_raw if kind == "raw" else maps.reward_expanded, dtype=np.float64)
+
+
+def correlation(visits: np.ndarray, reward: np.ndarray) -> float | None:
+    """Pearson r between visits and reward over cells with a finite reward; None when either is flat."""
+    mask = np.isfinite(reward)
+    v, r = visits[mask].astype(np.float64), reward[mask]
+    if v.size < 2 or np.ptp(v) == 0 or np.ptp(r) == 0:
+        return None
+    return float(np.corrcoef(v, r)[0, 1])
+
+
+def parse_cells(text: str, spec: GridSpec) -> tuple[int, ...]:
+    """Parse "R,C;R,C" into flat cell indices of `spec`, refusing cells off the grid."""
+    cells = []
+    for part in text.split(";"):
+        try:
+            row, col = (int(v) for v in part.split(","))
+        except ValueError:
+            raise ConfigError(f"start {text!r}: write cells as R,C;R,C (e.g. 0,0;3,3)") from None
+        if not (0 <= row < spec.rows and 0 <= col < spec.cols):
+            raise ConfigError(f"start cell {row},{col} is off the {spec.rows} × {spec.cols} grid")
+        cells.append(row * spec.cols + col)
+    return tuple(cells)
+
+
+def log_starts(samples_path: Path, spec: GridSpec) -> dict[str, int]:
+    """Return each vehicle's last logged position as a flat cell of `spec`, by vehicle name."""
+    import pandas as pd
+
+    try:
+        samples = pd.read_parquet(samples_path, columns=["time_ns", "vehicle", "lat_deg", "lon_deg"])
+    except (OSError, ValueError) as exc:
+        raise InputError(samples_path, f"cannot read vehicle positions ({exc}); run `uwmarl ingest`") from None
+    samples = samples.dropna(subset=["lat_deg", "lon_deg"])
+    if samples.empty:
+        raise InputError(samples_path, "no sample has a position to start from")
+    last = samples.sort_values(["vehicle", "time_ns"]).groupby("vehicle", sort=True).tail(1)
+    rows, cols = spec.cell_of(*spec.to_xy(last["lat_deg"].to_numpy(), last["lon_deg"].to_numpy()))
+    cells = {}
+    for vehicle, row, col in zip(last["vehicle"], rows, cols, strict=True):
+        if row < 0 or col < 0:
+            raise ConfigError(f"{samples_path}: vehicle {vehicle}'s last position is outside the grid")
+        cells[str(vehicle)] = int(row) * spec.cols + int(col)
+    return cells
+
+
+def resolve_starts(config: TrainConfig, spec: GridSpec, samples_path: Path | None) -> tuple[int, ...]:
+    """Return one start cell per agent: random (seeded), each vehicle's last logged cell, or given cells.
+
+    With "logs", agent i starts where vehicle i (in name order, cycling) was last logged.
+    """
+    if config.start == "random":
+        return random_starts(config.seed, config.agents, spec.rows * spec.cols)
+    if config.start == "logs":
+        if samples_path is None:
+            raise ConfigError("start = 'logs' needs the campaign's samples table")
+        by_vehicle = list(log_starts(samples_path, spec).values())
+        return tuple(by_vehicle[i % len(by_vehicle)] for i in range(config.agents))
+    cells = parse_cells(config.start, spec)
+    if len(cells) != config.agents:
+        raise ConfigError(f"start {config.start!r}: {len(cells)} cells given for {config.agents} agents")
+    return cells
+
+
+def learn(maps: GridMaps, config: TrainConfig, starts: tuple[int, ...]) -> TrainResult:
+    """Run Phase-1 Q-learning once on `maps` from `starts` (one flat cell per agent)."""
+    spec = RunSpec(
+        agents=config.agents,
+        t_half=config.t_half,
+        a_half=config.a_half,
+        seed=config.seed,
+        reward=config.reward,
+        gamma=config.gamma,
+        starts=starts,
+    )
+    rewards = {config.reward: reward_map(maps, config.reward)}
+    common: dict[str, Any] = {"window": config.window, "value_tol": config.value_tol}
+    run = run_batch(rewards, [spec], config.steps, record_curve=True, record_actions=True, **common)
+    converged = run.policy_steps[0]
+    # Runs are deterministic prefixes of each other: a shorter run with the same seed is the
+    # exact state of this one after that many steps.
+    snapshot_step = converged if converged is not None and converged > 0 else max(1, config.steps // 10)
+    early = run_batch(rewards, [spec], snapshot_step, **common)
+    grid = (maps.spec.rows, maps.spec.cols, 4)
+    return TrainResult(config, maps, run, snapshot_step, early.q[0].reshape(grid))
+
+
+def train(campaign: Path, config: TrainConfig) -> TrainResult:
+    """Learn on `CAMPAIGN/grid/` and write `CAMPAIGN/train/` (tables, convergence, figures, manifest)."""
+    from uwmarl_cli.figures import save_png
+    from uwmarl_cli.grid import load_grid
+    from uwmarl_cli.grid.artifact import CELLS as GRID_CELLS
+    from uwmarl_cli.grid.artifact import GRID_JSON
+    from uwmarl_cli.marl.figures import learning_curve_figure, policy_figure, visits_figure
+
+    maps = load_grid(campaign, config.layer)
+    grid_dir = campaign / layout.GRID_DIR
+    inputs = [grid_dir / GRID_CELLS, grid_dir / GRID_JSON]
+    samples_path = campaign / layout.SAMPLES
+    if config.start == "logs":
+        if not samples_path.is_file():
+            raise ArtifactError(f"{samples_path}: no samples table to take start positions from")
+        inputs.append(samples_path)
+    starts = resolve_starts(config, maps.spec, samples_path)
+    result = learn(maps, config, starts)
+    stage = manifest.build("train", {**asdict(config), "starts": list(starts)}, inputs, base=campaign)
+    with replace_dir(campaign / layout.TRAIN_DIR) as out:
+        write_bytes(out / Q_TABLE, _npy(result.q))
+        assert result.run.actions is not None  # recorded by `learn`
+        write_bytes(out / ACTIONS_FILE, _npy(result.run.actions[0]))
+        write_bytes(out / CELLS, _cells_parquet(result))
+        write_text(out / CURVE, _curve_csv(result))
+        write_text(out / CONVERGENCE, manifest.dumps({**convergence_summary(result), "manifest": stage}))
+        save_png(policy_figure(result), out / "q_policy.png")
+        save_png(visits_figure(result), out / "visits_vs_reward.png")
+        save_png(learning_curve_figure(result), out / "learning_curve.png")
+        manifest.write(out, stage)
+    return result
+
+
+def convergence_summary(result: TrainResult) -> dict[str, Any]:
+    """The run's convergence measures as JSON-ready values (null = never converged)."""
+    run, config = result.run, result.config
+    spec = result.maps.spec
+    return {
+        "steps": config.steps,
+        "window": config.window,
+        "value_tol": config.value_tol,
+        "policy_converged_at_step": run.policy_steps[0],
+        "value_converged_at_step": run.value_steps[0],
+        "policy_last_changed_at_step": run.policy_last_change[0],
+        "visit_reward_correlation": result.visit_reward_correlation,
+        "start_cells": [[s // spec.cols, s % spec.cols] for s in run.starts[0]],
+        "final_temperature": schedule_at(config, config.steps - 1)[0],
+        "final_learning_rate": schedule_at(config, config.steps - 1)[1],
+    }
+
+
+def schedule_at(config: TrainConfig, t: int) -> tuple[float, float]:
+    """Return (temperature, learning rate) of `config` at step index `t` (0 = first step)."""
+    s = Schedule()
+    return (
+        radioactive_decay(s.t_min, s.t_max, config.t_half, t),
+        radioactive_decay(s.a_min, s.a_max, config.a_half, t),
+    )
+
+
+def _npy(array: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    np.save(buf, array, allow_pickle=False)
+    return buf.getvalue()
+
+
+def _cells_parquet(result: TrainResult) -> bytes:
+    """One row per cell: reward, Q per action, greedy action, visits and visit share."""
+    import pandas as pd
+
+    spec = result.maps.spec
+    rows, cols = np.divmod(np.arange(spec.rows * spec.cols), spec.cols)
+    q = result.q.reshape(-1, 4)
+    visits = result.visits.ravel()
+    table = pd.DataFrame(
+        {
+            "row": rows.astype(np.int64),
+            "col": cols.astype(np.int64),
+            "observed": np.asarray(result.maps.observed).ravel(),
+            "reward": result.reward.ravel(),
+            **{f"q_{name.lower()}": q[:, a] for a, name in enumerate(ACTIONS)},
+            "policy": [ACTIONS[a] for a in result.policy.ravel()],
+            "visits": visits,
+            "visit_share": visits / visits.sum(),
+        }
+    )
+    buf = io.BytesIO()
+    table.to_parquet(buf, index=False)
+    return buf.getvalue()
+
+
+def _curve_csv(result: TrainResult) -> str:
+    """Per step: temperature, learning rate and the mean reward collected per agent."""
+    assert result.run.curve is not None  # recorded by `learn`
+    lines = ["step,temperature,learning_rate,mean_reward"]
+    for t, value in enumerate(result.run.curve[0]):
+        temperature, alpha = schedule_at(result.config, t)
+        lines.append(f"{t + 1},{temperature!r},{alpha!r},{float(value)!r}")
+    return "\n".join(lines) + "\n"
