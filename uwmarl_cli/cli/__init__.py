@@ -12,6 +12,7 @@ import typer
 from uwmarl_cli import __version__
 from uwmarl_cli.cli import grid as _grid
 from uwmarl_cli.cli import ingest as _ingest
+from uwmarl_cli.cli import train as _train
 from uwmarl_cli.cli import upload as _upload
 from uwmarl_cli.cli._common import reports_errors
 
@@ -28,6 +29,8 @@ _COMMANDS = {
     "ingest": _ingest.ingest,
     "inspect": _ingest.inspect,
     "grid": _grid.grid,
+    "train": _train.train,
+    "sweep": _train.sweep,
     "upload": _upload.upload,
 }
 for _name, _func in _COMMANDS.items():
