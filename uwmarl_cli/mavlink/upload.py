@@ -162,6 +162,10 @@ class _Link:
             )
         except (OSError, ValueError) as exc:
             raise UploadError(f"cannot open {connect}: {exc}") from None
+        except ImportError:  # pymavlink opens serial ports through the optional pyserial package
+            raise UploadError(
+                f"cannot open {connect}: serial links need the pyserial package installed"
+            ) from None
         # Always MAVLink 2 (signing, mission_type): replace the parser pymavlink chose from the
         # environment, and stop it from swapping parsers on the first frame it sees.
         self.conn.mav = ardupilotmega.MAVLink(self.conn, srcSystem=_GCS_SYSTEM, srcComponent=_GCS_COMPONENT)
