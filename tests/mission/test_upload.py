@@ -62,7 +62,7 @@ def test_twenty_percent_loss_both_ways_still_completes_identical(seed: int) -> N
     with VehiclePeer(PeerConfig(loss=0.2, seed=seed)) as peer:
         report = upload(mission, peer.gcs_connect, **FAST)
     assert report.ack in ("MAV_MISSION_ACCEPTED", "lost")
-    assert report.timeouts > 0  # the loss was real
+    assert peer.dropped > 0  # the loss was real
     assert peer.completed_uploads >= 1
     _assert_vehicle_holds(peer, mission)
 

@@ -66,6 +66,7 @@ class VehiclePeer:
         self.stored: list[Any] = [home]
         self.completed_uploads = 0
         self.rejected = 0  # messages refused for their signature
+        self.dropped = 0  # messages lost to the simulated packet loss, both directions
         self._receiving: list[Any | None] | None = None
         self._expected = 0
         self._sender = (0, 0)
@@ -97,8 +98,13 @@ class VehiclePeer:
             0, 0, seq, frame, command, 0, 1, p1, p2, p3, p4, round(lat * 1e7), round(lon * 1e7), alt, MISSION
         )
 
+    def _lost(self) -> bool:
+        lost = bool(self.rng.random() < self.config.loss)
+        self.dropped += lost
+        return lost
+
     def _send(self, msg: Any) -> None:
-        if self._silent or self.rng.random() < self.config.loss:
+        if self._silent or self._lost():
             return
         self.conn.mav.send(msg)
 
@@ -126,7 +132,7 @@ class VehiclePeer:
             if msg.get_type() == "BAD_DATA":
                 self.rejected += "signature" in str(getattr(msg, "reason", ""))
                 continue
-            if self._silent or self._deaf or self.rng.random() < self.config.loss:
+            if self._silent or self._deaf or self._lost():
                 continue
             if getattr(msg, "target_system", self.config.system_id) != self.config.system_id:
                 continue
