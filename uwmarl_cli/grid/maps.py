@@ -161,23 +161,25 @@ def grid_samples(samples: pd.DataFrame, options: GridOptions, region: Region | N
         raise ConfigError(
             f"no samples with a position and a {options.variable} value (of {len(samples)} samples)"
         )
-    spec = make_spec(options, region, lat[has_value], lon[has_value])
+    crs = grid_crs(options, region, lat[has_value], lon[has_value])
+    x, y = project(crs, lat, lon)
+    spec = make_spec(options, region, crs, x[has_value], y[has_value])
     in_region = region_mask(spec, region)
-    x, y = spec.to_xy(lat, lon)
-    row, col = spec.cell_of(x, y)
     n_cells = spec.rows * spec.cols
-    cell = np.where(row >= 0, row * spec.cols + col, 0)
-    in_cell = has_value & (row >= 0) & in_region.ravel()[cell]
+    cell = spec.cell_index(x, y)
+    del x, y  # 160 MB per 10 M samples
+    in_cell = has_value & (cell >= 0)
+    in_cell[in_cell] = in_region.ravel()[cell[in_cell]]
     layers = options.layers
+    used = in_cell
     if options.depth_layers:
         depth = samples["depth_m"].to_numpy(dtype=np.float64, na_value=np.nan)
         layer = np.searchsorted(np.asarray(options.depth_layers), depth, side="right") - 1
         layer[~np.isfinite(depth)] = -1
-    else:
-        layer = np.zeros(len(samples), dtype=np.int64)
-    used = in_cell & (layer >= 0)
-    flat = np.where(used, layer * n_cells + cell, -1)
-    stats = cell_stats(flat, values, n_cells * len(layers), options.ddof)
+        used = in_cell & (layer >= 0)
+        cell += layer * n_cells  # layers are stacked one grid after another
+    cell[~used] = -1
+    stats = cell_stats(cell, values, n_cells * len(layers), options.ddof)
     maps = tuple(_layer_maps(spec, options, bounds, stats, i, in_region) for i, bounds in enumerate(layers))
     total = len(samples)
     result = GridResult(
@@ -189,7 +191,7 @@ def grid_samples(samples: pd.DataFrame, options: GridOptions, region: Region | N
         samples_outside_region=int((has_value & ~in_cell).sum()),
         samples_no_position=int((~has_position).sum()),
         samples_no_value=int((has_position & ~has_value).sum()),
-        samples_no_layer=int((in_cell & (layer < 0)).sum()),
+        samples_no_layer=int(in_cell.sum()) - int(used.sum()),
     )
     if result.samples_inside == 0:
         raise ConfigError(
@@ -199,24 +201,29 @@ def grid_samples(samples: pd.DataFrame, options: GridOptions, region: Region | N
     return result
 
 
-def make_spec(
-    options: GridOptions, region: Region | None, lat_deg: np.ndarray, lon_deg: np.ndarray
-) -> GridSpec:
-    """Choose the CRS and lay the grid over the region, or over the samples' extent without one."""
+def grid_crs(options: GridOptions, region: Region | None, lat_deg: np.ndarray, lon_deg: np.ndarray) -> str:
+    """The projected CRS: UTM zone or aeqd centred on the region, or on the samples' extent."""
     if region is not None:
         center_lat, center_lon = region.center_latlon
     else:
         center_lat = (float(lat_deg.min()) + float(lat_deg.max())) / 2.0
         center_lon = (float(lon_deg.min()) + float(lon_deg.max())) / 2.0
-    crs = utm_crs(center_lat, center_lon) if options.projection == "utm" else aeqd_crs(center_lat, center_lon)
+    return (
+        utm_crs(center_lat, center_lon) if options.projection == "utm" else aeqd_crs(center_lat, center_lon)
+    )
+
+
+def make_spec(
+    options: GridOptions, region: Region | None, crs: str, x_m: np.ndarray, y_m: np.ndarray
+) -> GridSpec:
+    """Lay the grid over the region, or over the extent of the samples' projected (x, y)."""
     if region is not None:
         x_min, y_min, x_max, y_max = project_bounds(
             crs, region.south_deg, region.west_deg, region.north_deg, region.east_deg
         )
         what = "the region"
     else:
-        x, y = project(crs, lat_deg, lon_deg)
-        x_min, x_max, y_min, y_max = float(x.min()), float(x.max()), float(y.min()), float(y.max())
+        x_min, x_max, y_min, y_max = float(x_m.min()), float(x_m.max()), float(y_m.min()), float(y_m.max())
         what = "the samples' extent"
     width, height = x_max - x_min, y_max - y_min
     if not (width > 0 and height > 0):

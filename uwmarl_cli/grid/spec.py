@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from uwmarl_cli.grid._kernels import cell_index
+
 if TYPE_CHECKING:
     from pyproj import Transformer
 
@@ -65,14 +67,24 @@ class GridSpec:
         the lattice belong to the last column and row, so every point of the closed rectangle
         lands in exactly one cell.
         """
-        u = (np.asarray(x_m, dtype=np.float64) - self.west_m) / self.cell_width_m
-        v = (self.north_m - np.asarray(y_m, dtype=np.float64)) / self.cell_height_m
-        tol_u = EDGE_TOLERANCE_M / self.cell_width_m
-        tol_v = EDGE_TOLERANCE_M / self.cell_height_m
-        inside = (u >= -tol_u) & (u <= self.cols + tol_u) & (v >= -tol_v) & (v <= self.rows + tol_v)
-        col = np.clip(np.floor(np.where(inside, u, 0.0)), 0, self.cols - 1).astype(np.int64)
-        row = np.clip(np.floor(np.where(inside, v, 0.0)), 0, self.rows - 1).astype(np.int64)
-        return np.where(inside, row, -1), np.where(inside, col, -1)
+        flat = self.cell_index(x_m, y_m)
+        return np.where(flat >= 0, flat // self.cols, -1), np.where(flat >= 0, flat % self.cols, -1)
+
+    def cell_index(self, x_m: Any, y_m: Any) -> np.ndarray:
+        """Return the flat cell index row * cols + col of each point, -1 outside the lattice."""
+        x, y = np.broadcast_arrays(np.asarray(x_m, dtype=np.float64), np.asarray(y_m, dtype=np.float64))
+        flat = cell_index(
+            np.ascontiguousarray(x).ravel(),
+            np.ascontiguousarray(y).ravel(),
+            self.west_m,
+            self.north_m,
+            self.cell_width_m,
+            self.cell_height_m,
+            self.rows,
+            self.cols,
+            EDGE_TOLERANCE_M,
+        )
+        return flat.reshape(x.shape)
 
     def cell_center_xy(self, row: Any, col: Any) -> tuple[np.ndarray, np.ndarray]:
         """Return the projected (x, y) of the centre of each (row, col)."""
@@ -152,8 +164,8 @@ def _transform_runs(transformer: Transformer, a: np.ndarray, b: np.ndarray) -> t
     starts[1:] = (a[1:] != a[:-1]) | (b[1:] != b[:-1])
     head = np.flatnonzero(starts)
     pa, pb = transformer.transform(a[head], b[head])
-    run = np.cumsum(starts) - 1
+    lengths = np.diff(head, append=a.size)
     return (
-        np.asarray(pa, dtype=np.float64)[run].reshape(shape),
-        np.asarray(pb, dtype=np.float64)[run].reshape(shape),
+        np.repeat(np.asarray(pa, dtype=np.float64), lengths).reshape(shape),
+        np.repeat(np.asarray(pb, dtype=np.float64), lengths).reshape(shape),
     )

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uwmarl_cli.grid._kernels import moments
+
 
 @dataclass(frozen=True)
 class CellStats:
@@ -26,24 +28,14 @@ def cell_stats(cell: np.ndarray, values: np.ndarray, n_cells: int, ddof: int) ->
     correction term for the rounding of that mean. A one-pass sum of squares would cancel
     catastrophically for values such as 28.123 degC that vary in the fourth decimal.
     """
-    keep = cell >= 0
-    k = cell[keep]
-    v = np.asarray(values, dtype=np.float64)[keep]
-    count = np.bincount(k, minlength=n_cells).astype(np.int64)
-    seen = count > 0
+    count, first_mean, sum_dev, sum_sq, low, high = moments(
+        np.ascontiguousarray(cell, dtype=np.int64), np.ascontiguousarray(values, dtype=np.float64), n_cells
+    )
     with np.errstate(invalid="ignore", divide="ignore"):
-        first_mean = np.bincount(k, weights=v, minlength=n_cells) / count
-        deviation = v - first_mean[k]
-        sum_dev = np.bincount(k, weights=deviation, minlength=n_cells)
-        sum_sq = np.bincount(k, weights=deviation * deviation, minlength=n_cells)
         mean = first_mean + sum_dev / count
         var = np.maximum(sum_sq - sum_dev * sum_dev / count, 0.0) / (count - ddof)
     var[count <= ddof] = np.nan
-    low = np.full(n_cells, np.inf)
-    high = np.full(n_cells, -np.inf)
-    np.minimum.at(low, k, v)
-    np.maximum.at(high, k, v)
-    mean[~seen] = np.nan
-    low[~seen] = np.nan
-    high[~seen] = np.nan
+    unseen = count == 0
+    low[unseen] = np.nan
+    high[unseen] = np.nan
     return CellStats(count=count, mean=mean, var=var, min=low, max=high)

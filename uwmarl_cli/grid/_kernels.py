@@ -1,0 +1,78 @@
+"""The gridding hot loops, compiled with numba: one pass per job, no large temporaries.
+
+On 10 M samples, numpy's chain of whole-array expressions spends most of its time allocating
+and filling temporaries; these loops touch each sample once or twice.
+"""
+
+# numba compiles these with its own integer types; numpy scalars where mypy expects int are fine.
+# mypy: disable-error-code="return-value,arg-type,assignment"
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def cell_index(
+    x: np.ndarray,
+    y: np.ndarray,
+    west: float,
+    north: float,
+    width: float,
+    height: float,
+    rows: int,
+    cols: int,
+    tolerance: float,
+) -> np.ndarray:
+    """Flat cell (row * cols + col) of each point, -1 outside the closed lattice (or NaN)."""
+    n = x.shape[0]
+    out = np.empty(n, dtype=np.int64)
+    tol_u = tolerance / width
+    tol_v = tolerance / height
+    for i in range(n):
+        u = (x[i] - west) / width
+        v = (north - y[i]) / height
+        # Written so that NaN fails every comparison and lands outside.
+        if u >= -tol_u and u <= cols + tol_u and v >= -tol_v and v <= rows + tol_v:
+            col = min(max(math.floor(u), 0), cols - 1)
+            row = min(max(math.floor(v), 0), rows - 1)
+            out[i] = row * cols + col
+        else:
+            out[i] = -1
+    return out
+
+
+@njit(cache=True, nogil=True)
+def moments(
+    cell: np.ndarray, values: np.ndarray, n_cells: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per-cell count, first-pass mean, sum and sum of squares of deviations from it, min, max."""
+    count = np.zeros(n_cells, dtype=np.int64)
+    total = np.zeros(n_cells)
+    low = np.full(n_cells, np.inf)
+    high = np.full(n_cells, -np.inf)
+    for i in range(cell.shape[0]):
+        k = cell[i]
+        if k < 0:
+            continue
+        v = values[i]
+        count[k] += 1
+        total[k] += v
+        low[k] = min(low[k], v)
+        high[k] = max(high[k], v)
+    mean = np.full(n_cells, np.nan)
+    for k in range(n_cells):
+        if count[k] > 0:
+            mean[k] = total[k] / count[k]
+    sum_dev = np.zeros(n_cells)
+    sum_sq = np.zeros(n_cells)
+    for i in range(cell.shape[0]):
+        k = cell[i]
+        if k < 0:
+            continue
+        d = values[i] - mean[k]
+        sum_dev[k] += d
+        sum_sq[k] += d * d
+    return count, mean, sum_dev, sum_sq, low, high
