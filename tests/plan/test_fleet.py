@@ -103,36 +103,44 @@ def test_unreadable_fleet_is_an_input_error(tmp_path: Path) -> None:
         load_fleet(_fleet(tmp_path, "[vehicles.sys1\n"))
 
 
-def _samples(**extra: list[float]) -> pd.DataFrame:
+def _samples() -> pd.DataFrame:
     return pd.DataFrame(
         {
             "time_ns": [3, 1, 2, 5],
             "vehicle": ["sys1@a.tlog", "sys1@a.tlog", "sys1@b.tlog", "sys2@c.tlog"],
             "lat_deg": [40.3, 40.1, 40.2, 41.0],
             "lon_deg": [-74.3, -74.1, -74.2, -75.0],
-            **extra,
         }
     )
 
 
-def test_start_and_energy_from_logs_take_the_last_value_of_that_vehicle(tmp_path: Path) -> None:
+#: The "vehicles" summary of an ingest report: each log's last battery level.
+INGEST = {
+    "sys1@a.tlog": {"last_time_ns": 3, BATTERY_COLUMN: 60.0},
+    "sys1@b.tlog": {"last_time_ns": 2, BATTERY_COLUMN: 90.0},
+    "sys2@c.tlog": {"last_time_ns": 5, BATTERY_COLUMN: None},
+}
+
+
+def test_start_and_energy_from_logs_take_the_vehicles_latest_values(tmp_path: Path) -> None:
     path = _fleet(tmp_path, "[vehicles.sys1]\nsysid = 1\nenergy = 'logs'\ncapacity_wh = 200\n")
-    (vehicle,) = resolve_fleet(load_fleet(path), _samples(**{BATTERY_COLUMN: [60.0, 90.0, 75.0, 10.0]}), path)
+    (vehicle,) = resolve_fleet(load_fleet(path), _samples(), path, INGEST, tmp_path / "ingest.json")
     assert (vehicle.start_lat_deg, vehicle.start_lon_deg) == (40.3, -74.3)
-    assert vehicle.energy_wh == pytest.approx(120.0)
+    assert vehicle.energy_wh == pytest.approx(120.0)  # 60 % of the latest log (a.tlog)
     assert vehicle.usable_energy_wh == pytest.approx(120.0 - 0.2 * 200.0)
 
 
-def test_energy_from_logs_without_battery_column_says_ingest_did_not_record_it(tmp_path: Path) -> None:
+def test_energy_from_logs_without_a_battery_level_says_ingest_recorded_none(tmp_path: Path) -> None:
     path = _fleet(tmp_path, "[vehicles.sys2]\nsysid = 2\nenergy = 'logs'\n")
-    with pytest.raises(NoDataError, match="needs a 'battery_remaining_pct' column"):
-        resolve_fleet(load_fleet(path), _samples(), tmp_path / "samples.parquet")
+    with pytest.raises(NoDataError, match=r"needs a battery level .* ingest recorded none") as err:
+        resolve_fleet(load_fleet(path), _samples(), path, INGEST, tmp_path / "ingest.json")
+    assert "ingest.json" in str(err.value)
 
 
 def test_start_from_logs_for_a_vehicle_absent_from_the_logs_is_an_error(tmp_path: Path) -> None:
     path = _fleet(tmp_path, "[vehicles.scout]\nsysid = 9\n")
-    with pytest.raises(NoDataError, match="no samples from a vehicle named 'scout' or 'sys9'"):
-        resolve_fleet(load_fleet(path), _samples(), tmp_path / "samples.parquet")
+    with pytest.raises(NoDataError, match="no position from a vehicle named 'scout' or 'sys9'"):
+        resolve_fleet(load_fleet(path), _samples(), tmp_path / "samples.parquet", {}, tmp_path / "i.json")
 
 
 def test_time_and_energy_estimates_follow_speed_power_and_hold_time(tmp_path: Path) -> None:
@@ -141,7 +149,7 @@ def test_time_and_energy_estimates_follow_speed_power_and_hold_time(tmp_path: Pa
         "[vehicles.v]\nsysid = 1\nstart_lat_deg = 0\nstart_lon_deg = 0\n"
         "cruise_speed_m_s = 0.5\npower_w = 360\ntime_per_cell_s = 10\n",
     )
-    (vehicle,) = resolve_fleet(load_fleet(path), _samples(), path)
+    (vehicle,) = resolve_fleet(load_fleet(path), _samples(), path, {}, path)
     # 100 m at 0.5 m/s is 200 s, plus 4 cells of 10 s: 240 s at 360 W is 24 Wh.
     assert vehicle.time_for_s(100.0, 4) == pytest.approx(240.0)
     assert vehicle.energy_for_wh(100.0, 4) == pytest.approx(24.0)

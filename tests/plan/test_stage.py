@@ -202,3 +202,28 @@ def test_cli_plan_summarises_and_reports_errors(planned: tuple[Path, Path], cli:
     bad = cli.invoke(app, ["plan", str(campaign), "--fleet", str(fleet), "--roi", "variance>=2"])
     assert bad.exit_code == 1
     assert "error: --roi 'variance>=2'" in bad.output
+
+
+def test_phase1_visits_come_from_the_train_stage_when_it_exists(tmp_path: Path) -> None:
+    from uwmarl_cli.marl.train import TrainConfig, train
+
+    campaign = _campaign(tmp_path)
+    fleet = tmp_path / "fleet.toml"
+    fleet.write_text(FLEET, encoding="utf-8")
+    trained = train(campaign, TrainConfig(agents=2, steps=300, seed=5))
+    plan_campaign(campaign, fleet, PlanOptions(steps=200))
+    doc = json.loads((campaign / "plan" / "assignment.json").read_text())
+    assert doc["phase1_visits_from"] == "train/"
+    (roi,) = doc["rois"]
+    visits = trained.visits
+    expected = sum(visits[r, c] for r, c in roi["cells"]) / visits.sum()
+    assert roi["phase1_visit_share"] == pytest.approx(expected)
+    assert "train/cells.parquet" in {i["path"] for i in doc["manifest"]["inputs"]}
+
+
+def test_the_bundled_example_fleet_is_valid() -> None:
+    from uwmarl_cli.plan.fleet import load_fleet
+
+    one, two = load_fleet(layout.DATASETS_DIR / "fleet.toml")
+    assert (one.id, one.sysid, one.start_from_logs, one.energy_from_logs) == ("sys1", 1, True, True)
+    assert (two.id, two.sysid, two.energy_from_logs) == ("sys2", 2, False)

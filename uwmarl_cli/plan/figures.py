@@ -135,10 +135,11 @@ def save_plan_map(
         member = np.zeros(reward.shape, dtype=float)
         for r, c in roi.cells:
             member[r, c] = 1.0
-        # Contour at 0.5 of the membership mask, upsampled so the outline follows cell edges.
-        fine = np.kron(member, np.ones((8, 8)))
-        fx = (np.arange(fine.shape[1]) + 0.5) * width / fine.shape[1]
-        fy = height - (np.arange(fine.shape[0]) + 0.5) * height / fine.shape[0]
+        # Contour at 0.5 of the membership mask, upsampled so the outline follows cell edges and
+        # padded with a ring of zeros so regions on the grid's edge are closed too.
+        fine = np.pad(np.kron(member, np.ones((8, 8))), 1)
+        fx = (np.arange(-1, fine.shape[1] - 1) + 0.5) * width / (fine.shape[1] - 2)
+        fy = height - (np.arange(-1, fine.shape[0] - 1) + 0.5) * height / (fine.shape[0] - 2)
         ax.contour(fx, fy, fine, levels=[0.5], colors="cyan", linewidths=1.5)
         r, c = roi.cells[0]
         ax.annotate(
@@ -175,6 +176,8 @@ def save_plan_map(
         )
     ax.set_xlabel("east of the grid's west edge (m)")
     ax.set_ylabel("north of the grid's south edge (m)")
+    ax.set_xlim(0.0, width)
+    ax.set_ylim(0.0, height)
     ax.set_aspect("equal")
     ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.1), fontsize="small", ncols=2)
     ax.set_title(

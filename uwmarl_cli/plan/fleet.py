@@ -18,9 +18,9 @@ BlueROV2 defaults in `BLUEROV2_DEFAULTS`)::
     energy_wh = 150.0
 
 `start = "logs"` takes the vehicle's last position in `samples.parquet` (rows whose `vehicle`
-label before the `@` is the vehicle id or `sys<sysid>`). `energy = "logs"` takes the last
-`battery_remaining_pct` in the samples table as a percentage of `capacity_wh`; ingest must have
-recorded that column (from BATTERY_STATUS), otherwise planning stops with an error saying so.
+label before the `@` is the vehicle id or `sys<sysid>`). `energy = "logs"` takes the battery
+percentage (BATTERY_STATUS / SYS_STATUS) of that vehicle's latest log from the ingest report
+`ingest.json`, as a share of `capacity_wh`; a log without one stops planning with an error.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import dataclasses
 import math
 import re
 import tomllib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -55,7 +55,7 @@ BLUEROV2_DEFAULTS: dict[str, float] = {
     "max_mission_items": 700,
 }
 
-#: The battery column `energy = "logs"` reads from the samples table.
+#: The key under which the ingest report gives each log vehicle's last battery level.
 BATTERY_COLUMN = "battery_remaining_pct"
 
 _FROM_LOGS = "logs"
@@ -188,55 +188,73 @@ def load_fleet(path: Path) -> tuple[VehicleSpec, ...]:
 
 
 def resolve_fleet(
-    specs: Sequence[VehicleSpec], samples: pd.DataFrame, samples_path: Path
+    specs: Sequence[VehicleSpec],
+    samples: pd.DataFrame,
+    samples_path: Path,
+    ingest_vehicles: Mapping[str, Mapping[str, Any]],
+    ingest_path: Path,
 ) -> tuple[Vehicle, ...]:
-    """Turn "from the logs" starts and energies into numbers using the samples table.
+    """Turn "from the logs" starts and energies into numbers.
+
+    Starts come from the samples table; energies from the per-vehicle summary of the ingest
+    report (`ingest.json` "vehicles"), where ingest records the last BATTERY_STATUS or
+    SYS_STATUS battery percentage of each log.
 
     Raises:
-        NoDataError: a vehicle asks for its start or energy from the logs and the samples table
-            has no rows for it, or no battery column.
+        NoDataError: a vehicle asks for its start or energy from the logs and the logs hold none.
     """
-    return tuple(_resolve(spec, samples, samples_path) for spec in specs)
+    return tuple(_resolve(s, samples, samples_path, ingest_vehicles, ingest_path) for s in specs)
 
 
-def _resolve(spec: VehicleSpec, samples: pd.DataFrame, samples_path: Path) -> Vehicle:
+def _resolve(
+    spec: VehicleSpec,
+    samples: pd.DataFrame,
+    samples_path: Path,
+    ingest_vehicles: Mapping[str, Mapping[str, Any]],
+    ingest_path: Path,
+) -> Vehicle:
     lat, lon, energy = spec.start_lat_deg, spec.start_lon_deg, spec.energy_wh
-    if lat is None or lon is None or energy is None:
-        rows = _vehicle_rows(spec, samples, samples_path)
-        if lat is None or lon is None:
-            located = rows[rows["lat_deg"].notna() & rows["lon_deg"].notna()]
-            if located.empty:
-                raise NoDataError(
-                    samples_path, f'vehicle {spec.id!r}: no position in the logs for start = "logs"'
-                )
-            lat, lon = float(located["lat_deg"].iloc[-1]), float(located["lon_deg"].iloc[-1])
-        if energy is None:
-            if BATTERY_COLUMN not in rows.columns:
-                raise NoDataError(
-                    samples_path,
-                    f'vehicle {spec.id!r}: energy = "logs" needs a {BATTERY_COLUMN!r} column '
-                    "(BATTERY_STATUS) and ingest did not record one; give energy_wh or energy_pct",
-                )
-            battery = rows[BATTERY_COLUMN].dropna()
-            if battery.empty:
-                raise NoDataError(samples_path, f"vehicle {spec.id!r}: no {BATTERY_COLUMN} value in the logs")
-            energy = min(100.0, max(0.0, float(battery.iloc[-1]))) / 100.0 * spec.capacity_wh
+    if lat is None or lon is None:
+        labels = samples["vehicle"].astype(str)
+        owned = [label for label in labels.unique() if _owns(spec, label)]
+        rows = samples[labels.isin(owned)].sort_values("time_ns", kind="stable")
+        located = rows[rows["lat_deg"].notna() & rows["lon_deg"].notna()]
+        if located.empty:
+            raise NoDataError(
+                samples_path,
+                f"vehicle {spec.id!r}: no position from a vehicle named {spec.id!r} or "
+                f"'sys{spec.sysid}' for start = \"logs\"; give start_lat_deg/start_lon_deg",
+            )
+        lat, lon = float(located["lat_deg"].iloc[-1]), float(located["lon_deg"].iloc[-1])
+    if energy is None:
+        energy = _battery_pct(spec, ingest_vehicles, ingest_path) / 100.0 * spec.capacity_wh
     fields = {f.name: getattr(spec, f.name) for f in dataclasses.fields(spec)}
     return Vehicle(**{**fields, "start_lat_deg": lat, "start_lon_deg": lon, "energy_wh": energy})
 
 
-def _vehicle_rows(spec: VehicleSpec, samples: pd.DataFrame, samples_path: Path) -> pd.DataFrame:
-    # Log vehicles are labelled "<name>@<file>"; a fleet vehicle owns the rows whose name is its
-    # id or its MAVLink "sys<sysid>".
-    names = samples["vehicle"].astype(str).str.split("@", n=1).str[0]
-    rows = samples[names.isin({spec.id, f"sys{spec.sysid}"})].sort_values("time_ns", kind="stable")
-    if rows.empty:
+def _owns(spec: VehicleSpec, label: str) -> bool:
+    # Log vehicles are labelled "<name>@<file>"; a fleet vehicle owns the labels whose name is
+    # its id or its MAVLink "sys<sysid>".
+    return label.split("@", 1)[0] in {spec.id, f"sys{spec.sysid}"}
+
+
+def _battery_pct(
+    spec: VehicleSpec, ingest_vehicles: Mapping[str, Mapping[str, Any]], ingest_path: Path
+) -> float:
+    """The battery percentage of the vehicle's most recent log that reported one."""
+    reported = [
+        (ingest_vehicles[label].get("last_time_ns", 0), float(pct))
+        for label in sorted(ingest_vehicles)
+        if _owns(spec, label) and (pct := ingest_vehicles[label].get(BATTERY_COLUMN)) is not None
+    ]
+    if not reported:
         raise NoDataError(
-            samples_path,
-            f"vehicle {spec.id!r}: no samples from a vehicle named {spec.id!r} or "
-            f"'sys{spec.sysid}' to take its start or energy from; give them in the fleet file",
+            ingest_path,
+            f'vehicle {spec.id!r}: energy = "logs" needs a battery level (BATTERY_STATUS or '
+            f"SYS_STATUS) from a vehicle named {spec.id!r} or 'sys{spec.sysid}', and ingest "
+            "recorded none; give energy_wh or energy_pct",
         )
-    return rows
+    return min(100.0, max(0.0, max(reported)[1]))
 
 
 def _table(value: Any, path: Path, where: str) -> dict[str, Any]:

@@ -1,7 +1,7 @@
 """The `plan` stage: grid + fleet → regions, assignment, routes and missions in `CAMPAIGN/plan/`.
 
-Phase 1 on the whole grid gives each region the share of all agents' visits it drew (recorded,
-not used for ranking); each region then learns on its own refined grid with its vehicles as
+Phase 1 on the whole grid (`CAMPAIGN/train/` when it learned on the same reward, else a run
+here) gives each region the share of all agents' visits it drew (recorded, not used to rank); each region then learns on its own refined grid with its vehicles as
 agents (seed S + region id, start cells = each vehicle's entry cell), and the routes are the
 greedy rollouts of those policies. Distances d_ij run from the vehicle's start to the nearest
 cell centre of the region, in the grid's projected metres.
@@ -9,6 +9,7 @@ cell centre of the region, in the grid's projected metres.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,8 +21,11 @@ from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
 from uwmarl_cli.grid import GridMaps, GridSpec, load_grid
+from uwmarl_cli.grid.artifact import CELLS as GRID_CELLS
+from uwmarl_cli.grid.artifact import GRID_JSON
 from uwmarl_cli.marl.engine import run_batch
 from uwmarl_cli.marl.params import REWARD_KINDS, RunSpec
+from uwmarl_cli.marl.train import CELLS as TRAIN_CELLS
 from uwmarl_cli.mission import Mission, validate_ardusub, waypoint, write_plan, write_waypoints
 from uwmarl_cli.plan.assign import ASSIGN_MODES, AssignmentReport, AssignMode, assign_vehicles
 from uwmarl_cli.plan.fleet import Vehicle, load_fleet, resolve_fleet
@@ -116,7 +120,9 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
         raise InputError(samples_path, f"not a readable parquet file ({exc})") from None
     if maps.variable not in samples.columns:
         raise ArtifactError(f"{samples_path}: no column {maps.variable!r}, which the grid was made from")
-    vehicles = resolve_fleet(load_fleet(fleet_path), samples, samples_path)
+    ingest_path = campaign / layout.INGEST_REPORT
+    ingest_vehicles = _ingest_vehicles(ingest_path)
+    vehicles = resolve_fleet(load_fleet(fleet_path), samples, samples_path, ingest_vehicles, ingest_path)
     spec = maps.spec
     criterion = parse_criterion(options.roi)
     mask, threshold = criterion_mask(criterion, maps.mean, maps.var, maps.observed)
@@ -124,7 +130,7 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
     rois = detect_rois(
         mask, reward, spec.cell_width_m * spec.cell_height_m, options.mu, options.beta, options.connectivity
     )
-    visits = _phase1_visits(reward, options, len(vehicles))
+    visits, visits_from_train = _phase1_visits(campaign, reward, options, len(vehicles))
 
     start_x, start_y = spec.to_xy([v.start_lat_deg for v in vehicles], [v.start_lon_deg for v in vehicles])
     distance = np.zeros((len(rois), len(vehicles)))
@@ -169,12 +175,12 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
     for vid, mission in missions.items():
         validate_ardusub(mission, max_items=by_id[vid].max_mission_items, region=region)
 
-    inputs = [
-        samples_path,
-        campaign / layout.GRID_DIR / "grid.json",
-        campaign / layout.GRID_DIR / "cells.parquet",
-        fleet_path,
-    ]
+    grid_dir, train_cells = campaign / layout.GRID_DIR, campaign / layout.TRAIN_DIR / TRAIN_CELLS
+    inputs = [samples_path, grid_dir / GRID_JSON, grid_dir / GRID_CELLS, fleet_path]
+    if ingest_path.is_file():
+        inputs.append(ingest_path)
+    if visits_from_train:
+        inputs.append(train_cells)
     stage = manifest.build("plan", options.parameters(), inputs, base=campaign)
     surface = final_map(samples, maps)
     with replace_dir(campaign / layout.PLAN_DIR) as out:
@@ -190,6 +196,7 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
         doc = _assignment_json(
             rois, report, options, str(criterion), threshold, visits, vehicles, routes, searched
         )
+        doc["phase1_visits_from"] = "train/" if visits_from_train else "a Phase-1 run of the plan stage"
         write_text(out / ASSIGNMENT, manifest.dumps({**doc, "manifest": stage}))
         manifest.write(out, stage)
     return PlanResult(
@@ -202,10 +209,37 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
     )
 
 
-def _phase1_visits(reward: np.ndarray, options: PlanOptions, agents: int) -> np.ndarray:
-    """Phase 1 on the whole grid: every agent's visits per cell, (rows, cols)."""
+def _ingest_vehicles(path: Path) -> dict[str, Any]:
+    """The per-vehicle summary of the ingest report; empty when there is no report."""
+    if not path.is_file():
+        return {}
+    try:
+        vehicles = json.loads(path.read_text(encoding="utf-8")).get("vehicles", {})
+    except (OSError, ValueError, AttributeError) as exc:
+        raise ArtifactError(f"{path}: unreadable ingest report ({exc}); rerun `uwmarl ingest`") from None
+    return vehicles if isinstance(vehicles, dict) else {}
+
+
+def _phase1_visits(
+    campaign: Path, reward: np.ndarray, options: PlanOptions, agents: int
+) -> tuple[np.ndarray, bool]:
+    """Phase-1 visits per cell, (rows, cols), and whether they come from `CAMPAIGN/train/`.
+
+    A train stage that learned on the same reward kind and grid shape is reused; otherwise
+    this stage runs Phase 1 itself with one agent per vehicle.
+    """
+    import pandas as pd
+
+    folder = campaign / layout.TRAIN_DIR
+    if (folder / TRAIN_CELLS).is_file():
+        trained = manifest.read(folder)
+        cells = pd.read_parquet(folder / TRAIN_CELLS, columns=["row", "col", "visits"])
+        if trained["parameters"].get("reward") == options.reward and len(cells) == reward.size:
+            visits = np.zeros(reward.shape, dtype=np.int64)
+            visits[cells["row"].to_numpy(), cells["col"].to_numpy()] = cells["visits"].to_numpy()
+            return visits, True
     run = RunSpec(max(1, agents), HALF_LIFE, HALF_LIFE, options.seed, reward=options.reward)
-    return run_batch({options.reward: reward}, [run], options.steps).visits[0].reshape(reward.shape)
+    return run_batch({options.reward: reward}, [run], options.steps).visits[0].reshape(reward.shape), False
 
 
 def _nearest_cell(centre_xy: Any, in_roi: np.ndarray, x: float, y: float) -> int:
