@@ -73,33 +73,18 @@ def _damage_types() -> tuple[type[BaseException], ...]:
 
 
 def list_channels(path: Path) -> list[Channel]:
-    """The channels of an MCAP: from its summary, or (no summary) those before the first message."""
+    """The channels of an MCAP: from its summary, or (a cut-off file has none) from a pass over it."""
     from mcap.reader import make_reader
-    from mcap.records import Channel as ChannelRecord
-    from mcap.records import Message
-    from mcap.records import Schema as SchemaRecord
 
-    damage = _damage_types()
     try:
         with path.open("rb") as fh:
             summary = make_reader(fh).get_summary()
-    except damage:
+    except _damage_types():
         summary = None
     if summary is not None and summary.channels:
         return [_channel(c, summary.schemas.get(c.schema_id)) for c in summary.channels.values()]
-    schemas: dict[int, SchemaRecord] = {}
-    found: list[Channel] = []
-    try:
-        for record in _records(path, emit_chunks=False):
-            if isinstance(record, SchemaRecord):
-                schemas[record.id] = record
-            elif isinstance(record, Message):
-                break
-            elif isinstance(record, ChannelRecord):
-                found.append(_channel(record, schemas.get(record.schema_id)))
-    except damage:
-        pass
-    return found
+    # Writers register a channel when its first message comes, anywhere in the file.
+    return list(scan_mcap(path, lambda _c: False).channels.values())
 
 
 def _channel(record: Any, schema: Any) -> Channel:

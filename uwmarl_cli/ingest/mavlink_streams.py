@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from uwmarl_cli.errors import ConfigError
-from uwmarl_cli.ingest.options import IngestOptions, Variable, depth_from_pressure_m
+from uwmarl_cli.ingest.options import IngestOptions, Variable, depth_from_pressure_m, surface_hpa
 from uwmarl_cli.ingest.registry import FileResult
 from uwmarl_cli.ingest.streams import DEPTH_COLUMNS, ENERGY_COLUMNS, POSITION_COLUMNS, Streams, empty_frame
 from uwmarl_cli.mavlink._dialect import ardupilotmega
@@ -145,9 +145,7 @@ def _depths(tables: Tables, sysid: int, options: IngestOptions) -> pd.DataFrame:
     press = _one_component(tables.get(WATER_MESSAGE), sysid)
     if press is not None:
         p = press["press_abs"].astype(np.float64)
-        # Without a given surface pressure, the dive's lowest reading stands for the surface.
-        surface = options.surface_pressure_hpa if options.surface_pressure_hpa is not None else float(p.min())
-        depth = depth_from_pressure_m(p, surface, options.density_kg_m3)
+        depth = depth_from_pressure_m(p, surface_hpa(p, options), options.density_kg_m3)
         source = "scaled_pressure2"
         t = _ns(press)
     else:

@@ -85,7 +85,9 @@ def write_blueos_mcap(path: Path, records: Iterable[tuple[int, Message]], fireho
 
 
 def write_ros2_mcap(
-    path: Path, topics: Mapping[str, tuple[str, Sequence[tuple[int, Mapping[str, Any]]]]]
+    path: Path,
+    topics: Mapping[str, tuple[str, Sequence[tuple[int, Mapping[str, Any]]]]],
+    chunk_size: int = 1024 * 1024,
 ) -> None:
     """Write a rosbag2-style CDR MCAP: `topics` maps a topic to (datatype, [(log_time ns, message)]).
 
@@ -94,7 +96,7 @@ def write_ros2_mcap(
     from mcap_ros2.writer import Writer
 
     buf = io.BytesIO()
-    writer = Writer(buf)
+    writer = Writer(buf, chunk_size=chunk_size)
     schemas = {t: writer.register_msgdef(t, ROS2_MSGDEFS[t]) for t in sorted({d for d, _ in topics.values()})}
     merged = sorted(
         (log_time, topic, message) for topic, (_, rows) in topics.items() for log_time, message in rows

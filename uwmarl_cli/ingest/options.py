@@ -60,6 +60,7 @@ class IngestOptions:
     surface_pressure_hpa: float | None = None
     jobs: int = 1
     strict: bool = False
+    position_topic: str | None = None  # ROS 2: the NavSatFix topic, when a bag has several
 
     def __post_init__(self) -> None:
         if self.water not in WATER_DENSITY_KG_M3:
@@ -90,7 +91,16 @@ class IngestOptions:
             "density_kg_m3": self.density_kg_m3,
             "surface_pressure_hpa": self.surface_pressure_hpa,
             "strict": self.strict,
+            "position_topic": self.position_topic,
         }
+
+
+def surface_hpa(press_abs_hpa: np.ndarray, options: IngestOptions) -> float:
+    """The surface pressure depth is measured from: the one given, else the log's lowest reading."""
+    if options.surface_pressure_hpa is not None:
+        return options.surface_pressure_hpa
+    # Without a given surface pressure, the dive's lowest reading stands for the surface.
+    return float(np.min(press_abs_hpa))
 
 
 def depth_from_pressure_m(press_abs_hpa: np.ndarray, surface_hpa: float, density_kg_m3: float) -> np.ndarray:

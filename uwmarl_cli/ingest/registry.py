@@ -46,6 +46,7 @@ class Adapter(Protocol):
 #: Adapter modules, each exposing `ADAPTER`; tried in this order (the most specific sniff first).
 ADAPTER_MODULES: list[str] = [
     "uwmarl_cli.ingest.blueos_mcap_adapter",
+    "uwmarl_cli.ingest.ros2_mcap_adapter",
     "uwmarl_cli.ingest.tlog_adapter",
 ]
 

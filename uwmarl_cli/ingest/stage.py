@@ -165,7 +165,8 @@ def ingest(
     problems: list[str] = []
     for result in results:
         warnings.extend(damage_warnings(result))
-        problems.extend(f"{result.path}: {p}" for p in result.problems)
+        # A lone file is already named by the error; several need each problem to say whose it is.
+        problems.extend(p if len(files) == 1 else f"{result.path}: {p}" for p in result.problems)
         joined: dict[str, JoinCounts] = {}
         for streams in result.streams:
             samples, counts = join(streams, options.tolerance_ns)
