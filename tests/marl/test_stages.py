@@ -15,6 +15,7 @@ from uwmarl_cli.cli import app
 from uwmarl_cli.grid import load_grid
 from uwmarl_cli.marl.findings import MIXED, NOT_REPRODUCED, REPRODUCED, findings
 from uwmarl_cli.marl.sweep import SweepConfig, planned_runs
+from uwmarl_cli.marl.train import correlation
 
 LAT0, LON0 = 40.0, -74.0
 TRAIN_OUTPUTS = {"q_table.npy", "actions.npy", "cells.parquet", "convergence.json", "learning_curve.csv",
@@ -144,7 +145,7 @@ def _table(raw_steps: float, expanded_steps: float) -> pd.DataFrame:
     for kind, base in (("raw", raw_steps), ("expanded", expanded_steps)):
         for seed in range(4):
             rows.append({"reward": kind, "agents": 1, "t_half": 200.0, "a_half": 200.0, "seed": seed,
-                         "policy_steps": base + seed, "visit_reward_corr": 0.5,
+                         "policy_steps": base + seed, "visit_reward_corr": 0.5, "visit_reward_rank_corr": 0.5,
                          "most_visited_is_top_reward": True})
     table = pd.DataFrame(rows)
     table["policy_steps"] = table["policy_steps"].astype("Int64")
@@ -163,3 +164,13 @@ def test_findings_without_the_needed_runs_say_mixed_not_reproduced() -> None:
     config = SweepConfig(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=4)
     by_claim = {f.claim: f for f in findings(_table(500, 400), config)}
     assert by_claim["tHalf = 50 is bad: the most visited state is not the highest-variance one."].verdict == MIXED
+
+
+def test_rank_correlation_follows_cell_order_where_pearson_follows_the_top_cell() -> None:
+    visits = np.array([[100, 0], [1, 2]])
+    reward = np.array([[10.0, 3.0], [2.0, np.nan]])  # the unobserved cell is left out
+    pearson = correlation(visits, reward)
+    spearman = correlation(visits, reward, rank=True)
+    assert pearson is not None and pearson > 0.9
+    assert spearman == pytest.approx(0.5)
+    assert correlation(np.ones((2, 2)), reward) is None

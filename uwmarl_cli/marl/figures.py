@@ -74,18 +74,17 @@ def visits_figure(result: TrainResult) -> Figure:
     cell_map(fig, fig.add_subplot(1, 2, 1), share, spec, "Visits (all agents)", "visits (% of all)")
     cell_map(fig, fig.add_subplot(1, 2, 2), result.reward, spec, f"{config.reward} reward",
              f"{config.reward} reward ({result.maps.variable} variance based)")
-    r = result.visit_reward_correlation
+    r, rho = result.visit_reward_correlation, result.visit_reward_rank_correlation
     fig.suptitle(
         f"{config.agents} agent(s), {config.steps} steps: correlation of visits and reward "
-        + ("undefined" if r is None else f"r = {r:.2f}")
+        + ("undefined" if r is None or rho is None else f"Pearson r = {r:.2f}, Spearman ρ = {rho:.2f}")
     )
     return fig
 
 
 def learning_curve_figure(result: TrainResult) -> Figure:
     """Mean reward collected per agent and step, raw and smoothed over the convergence window."""
-    assert result.run.curve is not None  # recorded by `learn`
-    curve = result.run.curve[0]
+    curve = result.curve
     steps = np.arange(1, curve.size + 1)
     width = min(result.config.window, curve.size)
     smooth = np.convolve(curve, np.ones(width) / width, mode="valid")
@@ -120,6 +119,9 @@ def steps_figure(
         ax.fill_between(stats.index, stats["q1"], stats["q3"], color=line.get_color(), alpha=0.2)
     if table["policy_steps"].notna().any():
         ax.set_xscale("log" if x != "agents" or table[x].max() > 10 else "linear")
+        ticks = sorted(set(table[x]))
+        ax.set_xticks(ticks, [f"{v:g}" for v in ticks])
+        ax.minorticks_off()
     else:
         ax.text(0.5, 0.5, "no run converged", transform=ax.transAxes, ha="center")
     ax.set_xlabel(x_label)

@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from uwmarl_cli.marl.params import T_MIN
+
 if TYPE_CHECKING:
     import pandas as pd
 
@@ -100,17 +102,21 @@ def findings(table: pd.DataFrame, config: SweepConfig) -> list[Finding]:
         ours, verdict = f"too few agent counts to judge ({text})", MIXED
     out.append(Finding("Steps to convergence fall sharply from 1 to ~20 agents and little after.", ours, verdict))
 
-    corr = at_ref[at_ref["reward"] == "expanded"].groupby("agents")["visit_reward_corr"].mean()
-    if 1 in corr.index and 5 in corr.index:
-        c1, c5 = float(corr[1]), float(corr[5])
+    ref_expanded = at_ref[at_ref["reward"] == "expanded"].groupby("agents")
+    pearson = ref_expanded["visit_reward_corr"].mean()
+    spearman = ref_expanded["visit_reward_rank_corr"].mean()
+    claim = "With one agent the visit heatmap resembles the reward heatmap more than with five."
+    if 1 in pearson.index and 5 in pearson.index:
+        more = [float(c[1]) > float(c[5]) for c in (pearson, spearman)]
         out.append(Finding(
-            "With one agent the visit heatmap resembles the reward heatmap more than with five.",
-            f"mean correlation of visits and reward: 1 agent {c1:.2f}, 5 agents {c5:.2f}",
-            _by_sign(c1 - c5, 0.05),
+            claim,
+            f"mean correlation of visits and reward over seeds (tHalf = {t_ref:g}, aHalf = {a_ref:g}): "
+            f"Pearson 1 agent {pearson[1]:.2f} vs 5 agents {pearson[5]:.2f}; "
+            f"Spearman (rank) 1 agent {spearman[1]:.2f} vs 5 agents {spearman[5]:.2f}",
+            REPRODUCED if all(more) else (MIXED if any(more) else NOT_REPRODUCED),
         ))
     else:
-        out.append(Finding("With one agent the visit heatmap resembles the reward heatmap more than with five.",
-                           "the sweep has no 1- or 5-agent runs", MIXED))
+        out.append(Finding(claim, "the sweep has no 1- or 5-agent runs", MIXED))
 
     fifty = expanded[(expanded["t_half"] == 50) & (expanded["a_half"] == a_ref)]
     ref = expanded[(expanded["t_half"] == t_ref) & (expanded["a_half"] == a_ref)]
@@ -133,7 +139,7 @@ def findings(table: pd.DataFrame, config: SweepConfig) -> list[Finding]:
     out.append(Finding(
         "The paper's pick: fewer than 10 agents, aHalf and tHalf around 200.",
         f"fastest one-agent pair: tHalf = {best_t:g}, aHalf = {best_a:g} ({grid_one.min():.0f} steps); "
-        f"more agents stop paying (< 10 % fewer steps per step up) from {knee_agents} agents",
+        f"more agents stop paying (< 10 % fewer steps per step up) from {knee_agents} agent(s)",
         REPRODUCED if near and knee_agents is not None and knee_agents < 10
         else (MIXED if near or (knee_agents is not None and knee_agents < 10) else NOT_REPRODUCED),
     ))
@@ -166,6 +172,19 @@ def findings_markdown(result: SweepResult, config: SweepConfig) -> str:
         "of the medians. Steps count iterations (every agent acts once per step).",
         "",
     ]
+    lines += _exploration_note(result.reward_spread)
     for f in findings(table, config):
         lines += [f"## {f.claim}", "", f"- Ours: {f.ours}.", f"- Verdict: **{f.verdict}**.", ""]
     return "\n".join(lines)
+
+
+def _exploration_note(spread: dict[str, float]) -> list[str]:
+    """How far Boltzmann exploration can ever exploit each reward: its Q spread against T_min."""
+    lines = ["## Context: reward scale against the temperature", ""]
+    for kind, width in sorted(spread.items()):
+        lines.append(
+            f"- {kind}: rewards span {width:.3g} (highest − lowest observed cell), i.e. {width / T_MIN:.3g} × "
+            f"T_min = {T_MIN:g}. Boltzmann exploration only favours the better actions once T falls to "
+            "about this span; below ~1 it stays close to uniformly random for the whole run."
+        )
+    return [*lines, ""]

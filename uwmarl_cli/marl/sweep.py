@@ -74,6 +74,7 @@ class SweepResult:
     table: pd.DataFrame
     visits: np.ndarray  # (runs, rows, cols), in table order
     verdicts: tuple[str, ...]
+    reward_spread: dict[str, float]  # per reward kind: highest − lowest observed reward
 
 
 def _closest(values: tuple[float, ...], target: float) -> float:
@@ -108,7 +109,9 @@ def run_sweep(
                       jobs=config.jobs, progress=progress)
     table = _table(batch, rewards, config)
     visits = batch.visits.reshape(len(runs), maps.spec.rows, maps.spec.cols)
-    return SweepResult(table, visits, verdicts(table, config))
+    spread = {kind: float(np.nanmax(r) - np.nanmin(r)) if np.isfinite(r).any() else 0.0
+              for kind, r in rewards.items()}
+    return SweepResult(table, visits, verdicts(table, config), spread)
 
 
 def _table(batch: BatchResult, rewards: dict[str, np.ndarray], config: SweepConfig) -> pd.DataFrame:
@@ -133,11 +136,13 @@ def _table(batch: BatchResult, rewards: dict[str, np.ndarray], config: SweepConf
             "most_visited_cell": int(visits.argmax()),
             "most_visited_is_top_reward": int(visits.argmax()) == top_reward[spec.reward],
             "visit_reward_corr": correlation(visits, reward),
+            "visit_reward_rank_corr": correlation(visits, reward, rank=True),
         })
     table = pd.DataFrame.from_records(records)
     for column in ("policy_steps", "value_steps"):
         table[column] = table[column].astype("Int64")  # NA where a run never converged
-    table["visit_reward_corr"] = table["visit_reward_corr"].astype("Float64")
+    for column in ("visit_reward_corr", "visit_reward_rank_corr"):
+        table[column] = table[column].astype("Float64")  # NA where visits or reward are flat
     return table
 
 

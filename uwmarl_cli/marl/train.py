@@ -67,6 +67,8 @@ class TrainResult:
     run: BatchResult
     snapshot_step: int  # the earlier of the two policy snapshots (convergence, or a tenth of the run)
     snapshot_q: np.ndarray  # (rows, cols, 4) Q after `snapshot_step` steps
+    curve: np.ndarray  # (steps,) mean reward collected per agent
+    actions: np.ndarray  # (steps, agents) int8 action of each agent at each step
 
     @property
     def q(self) -> np.ndarray:
@@ -93,18 +95,32 @@ class TrainResult:
         """Pearson correlation of visit share and reward over observed cells (None if undefined)."""
         return correlation(self.visits, self.reward)
 
+    @property
+    def visit_reward_rank_correlation(self) -> float | None:
+        """Spearman (rank) correlation of visits and reward over observed cells (None if undefined)."""
+        return correlation(self.visits, self.reward, rank=True)
+
 
 def reward_map(maps: GridMaps, kind: str) -> np.ndarray:
     """Return the raw (variance) or expanded (100 ** sqrt variance) reward grid of `maps`."""
     return np.asarray(maps.reward_raw if kind == "raw" else maps.reward_expanded, dtype=np.float64)
 
 
-def correlation(visits: np.ndarray, reward: np.ndarray) -> float | None:
-    """Pearson r between visits and reward over cells with a finite reward; None when either is flat."""
+def correlation(visits: np.ndarray, reward: np.ndarray, rank: bool = False) -> float | None:
+    """Pearson r (of ranks, i.e. Spearman, if `rank`) of visits and reward over cells with a finite
+    reward; None when either is flat.
+
+    Pearson is dominated by the single most visited cell; ranks say whether the order of the
+    cells by visits follows their order by reward (the paper's "resembles").
+    """
+    from scipy.stats import rankdata
+
     mask = np.isfinite(reward)
     v, r = visits[mask].astype(np.float64), reward[mask]
     if v.size < 2 or np.ptp(v) == 0 or np.ptp(r) == 0:
         return None
+    if rank:
+        v, r = rankdata(v), rankdata(r)
     return float(np.corrcoef(v, r)[0, 1])
 
 
@@ -181,7 +197,11 @@ def learn(maps: GridMaps, config: TrainConfig, starts: tuple[int, ...]) -> Train
     snapshot_step = converged if converged is not None and converged > 0 else max(1, config.steps // 10)
     early = run_batch(rewards, [spec], snapshot_step, **common)
     grid = (maps.spec.rows, maps.spec.cols, 4)
-    return TrainResult(config, maps, run, snapshot_step, early.q[0].reshape(grid))
+    if run.curve is None or run.actions is None:
+        raise AssertionError("run_batch dropped the recorded curve or actions")
+    return TrainResult(
+        config, maps, run, snapshot_step, early.q[0].reshape(grid), run.curve[0], run.actions[0, :, : config.agents]
+    )
 
 
 def train(campaign: Path, config: TrainConfig) -> TrainResult:
@@ -205,8 +225,7 @@ def train(campaign: Path, config: TrainConfig) -> TrainResult:
     stage = manifest.build("train", {**asdict(config), "starts": list(starts)}, inputs, base=campaign)
     with replace_dir(campaign / layout.TRAIN_DIR) as out:
         write_bytes(out / Q_TABLE, _npy(result.q))
-        assert result.run.actions is not None  # recorded by `learn`
-        write_bytes(out / ACTIONS_FILE, _npy(result.run.actions[0]))
+        write_bytes(out / ACTIONS_FILE, _npy(result.actions))
         write_bytes(out / CELLS, _cells_parquet(result))
         write_text(out / CURVE, _curve_csv(result))
         write_text(out / CONVERGENCE, manifest.dumps({**convergence_summary(result), "manifest": stage}))
@@ -229,6 +248,7 @@ def convergence_summary(result: TrainResult) -> dict[str, Any]:
         "value_converged_at_step": run.value_steps[0],
         "policy_last_changed_at_step": run.policy_last_change[0],
         "visit_reward_correlation": result.visit_reward_correlation,
+        "visit_reward_rank_correlation": result.visit_reward_rank_correlation,
         "start_cells": [[s // spec.cols, s % spec.cols] for s in run.starts[0]],
         "final_temperature": schedule_at(config, config.steps - 1)[0],
         "final_learning_rate": schedule_at(config, config.steps - 1)[1],
@@ -277,9 +297,8 @@ def _cells_parquet(result: TrainResult) -> bytes:
 
 def _curve_csv(result: TrainResult) -> str:
     """Per step: temperature, learning rate and the mean reward collected per agent."""
-    assert result.run.curve is not None  # recorded by `learn`
     lines = ["step,temperature,learning_rate,mean_reward"]
-    for t, value in enumerate(result.run.curve[0]):
+    for t, value in enumerate(result.curve):
         temperature, alpha = schedule_at(result.config, t)
         lines.append(f"{t + 1},{temperature!r},{alpha!r},{float(value)!r}")
     return "\n".join(lines) + "\n"

@@ -1,0 +1,54 @@
+"""Phase-1 engine speed: agent-steps/s of the numba batch engine vs the pure-Python reference.
+
+4 × 4 grid, 5 agents, the paper's pick tHalf = aHalf = 200, expanded reward. JIT compile time
+is excluded (a warm-up call compiles first). Also times the default sweep's learning runs.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from tests.marl.reference import reference_run
+from uwmarl_cli.marl import RunSpec, run_batch
+from uwmarl_cli.marl.sweep import SweepConfig, planned_runs
+
+ROWS = COLS = 4
+AGENTS = 5
+STEPS = 4000
+
+
+def _rewards() -> dict[str, np.ndarray]:
+    var = np.random.default_rng(1).gamma(1.0, 0.05, (ROWS, COLS))
+    var[0, 3], var[1, 3] = 0.6, 0.3  # one high-variance patch, as on a real site
+    return {"raw": var, "expanded": 100.0 ** np.sqrt(var)}
+
+
+def run() -> None:
+    """Print engine and reference agent-steps/s (one run each way) and the default sweep's time."""
+    rewards = _rewards()
+    runs = [RunSpec(agents=AGENTS, t_half=200, a_half=200, seed=s) for s in range(512)]
+    run_batch(rewards, runs[:2], 10)  # compile (cached on disk after the first time)
+    start = time.perf_counter()
+    run_batch(rewards, runs, STEPS)
+    engine_rate = len(runs) * STEPS * AGENTS / (time.perf_counter() - start)
+
+    spec = runs[0]
+    ref_steps = 2000
+    start = time.perf_counter()
+    reference_run(rewards["expanded"], [0, 5, 10, 15, 3], ref_steps, spec.t_half, spec.a_half, spec.gamma,
+                  spec.seed, 100, 1e-4)
+    reference_rate = ref_steps * AGENTS / (time.perf_counter() - start)
+
+    print(f"engine    {engine_rate / 1e6:8.1f} M agent-steps/s  ({len(runs)} runs × {STEPS} steps, "
+          f"{ROWS} × {COLS}, {AGENTS} agents, JIT excluded)")
+    print(f"reference {reference_rate / 1e6:8.2f} M agent-steps/s  (pure Python, one run)")
+    print(f"speed-up  {engine_rate / reference_rate:8.0f} ×")
+
+    config = SweepConfig()
+    planned = planned_runs(config)
+    start = time.perf_counter()
+    run_batch(rewards, planned, config.steps, window=config.window)
+    print(f"default sweep: {len(planned)} runs × {config.steps} steps learned in "
+          f"{time.perf_counter() - start:.1f} s (figures and files not included)")
