@@ -112,6 +112,7 @@ def scan(
     i = 0
     last_end = 0
     last_t = np.int64(0)
+    have_ref = False
     in_sync = True
     # Where the record after a damaged one would start if the damaged one's length is right:
     # the scanner still slides through every byte in between (trusting no length), but a
@@ -123,23 +124,34 @@ def scan(
         outcome, flen, msgid = _frame_at(buf, i + _STAMP, known, crc_extra)
         if outcome == VALID:
             t = _stamp_at(buf, i)
-            if frames > 0 and abs(t - last_t) > _MAX_GAP_US:
-                if not in_sync:
-                    # Noise holds a CRC-valid MAVLink 1 frame every few MB; while resynchronising
-                    # a frame also needs a timestamp near the last good one (pymavlink's rule too).
-                    outcome = NO_MAGIC
+            confirmed = have_ref and abs(t - last_t) <= _MAX_GAP_US
+            if not confirmed:
+                # The timestamp lies outside the CRC, and noise holds a CRC-valid MAVLink 1
+                # frame every few MB: a time far from the last trusted one must be confirmed
+                # by the next record, as a real clock jump is. Until a time is trusted (at
+                # the start of a file) a record stands unless the next two agree against it.
+                nxt = i + _STAMP + flen
+                o2, flen2, _ = _frame_at(buf, nxt + _STAMP, known, crc_extra)
+                confirmed = o2 == VALID and abs(_stamp_at(buf, nxt) - t) <= _MAX_GAP_US
+                if have_ref:
+                    odd = not confirmed
                 else:
-                    # The timestamp is outside the CRC. A real clock jump (a ground station
-                    # syncing its clock) is confirmed by the next record; a damaged one is not.
-                    nxt = i + _STAMP + flen
-                    o2, _, _ = _frame_at(buf, nxt + _STAMP, known, crc_extra)
-                    if o2 != VALID or abs(_stamp_at(buf, nxt) - t) > _MAX_GAP_US:
+                    odd = False
+                    if o2 == VALID and not confirmed:
+                        nn = nxt + _STAMP + flen2
+                        o3, _, _ = _frame_at(buf, nn + _STAMP, known, crc_extra)
+                        odd = o3 == VALID and abs(_stamp_at(buf, nn) - _stamp_at(buf, nxt)) <= _MAX_GAP_US
+                if odd:
+                    if in_sync:
                         bad_time += 1
                         i = nxt
                         continue
+                    outcome = NO_MAGIC
         if outcome == VALID:
             p = i + _STAMP
-            last_t = t
+            if confirmed:
+                last_t = t
+                have_ref = True
             counts[msgid] += 1
             frames += 1
             good_bytes += _STAMP + flen
