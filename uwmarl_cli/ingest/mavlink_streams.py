@@ -242,6 +242,33 @@ def _hints(tables: Tables, contents: Mapping[str, int]) -> tuple[str, ...]:
     return tuple(hints)
 
 
+#: Messages that carry the autopilot's boot clock beside the log's UTC stamp.
+_BOOT_CLOCK = ("SCALED_PRESSURE2", "GLOBAL_POSITION_INT")
+
+
+def boot_clocks(tables: Tables) -> dict[str, dict[str, Any]]:
+    """Per system id: UTC ns at boot (median of log time − time_boot_ms) and the boot-clock span covered.
+
+    This is what puts a DataFlash log of the same vehicle and boot (TimeUS since boot) on UTC.
+    """
+    out: dict[str, dict[str, Any]] = {}
+    for sysid in _vehicle_sysids(tables):
+        offsets, boot = [], []
+        for name in _BOOT_CLOCK:
+            table = _one_component(tables.get(name), sysid)
+            if table is not None and len(table):
+                boot_ns = table["time_boot_ms"].astype(np.int64) * 1_000_000
+                offsets.append(_ns(table) - boot_ns)
+                boot.append(boot_ns)
+        if offsets:
+            every = np.concatenate(boot)
+            out[str(sysid)] = {
+                "utc_at_boot_ns": int(np.median(np.concatenate(offsets))),
+                "boot_span_ns": [int(every.min()), int(every.max())],
+            }
+    return out
+
+
 def wanted_types(options: IngestOptions) -> list[str]:
     """The MAVLink message types a reader must decode for these options, sorted."""
     types = set(BASE_TYPES)
@@ -288,7 +315,7 @@ def mavlink_result(
         path=path,
         format=format_name,
         streams=tuple(streams),
-        report=report,
+        report={**report, "boot_clocks": boot_clocks(tables)},
         contents=dict(contents),
         problems=tuple(problems),
         hints=_hints(tables, contents),

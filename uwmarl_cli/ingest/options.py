@@ -61,6 +61,7 @@ class IngestOptions:
     jobs: int = 1
     strict: bool = False
     position_topic: str | None = None  # ROS 2: the NavSatFix topic, when a bag has several
+    time_offset_s: float | None = None  # DataFlash without GPS time: UTC (s since the epoch) at boot
 
     def __post_init__(self) -> None:
         if self.water not in WATER_DENSITY_KG_M3:
@@ -92,6 +93,7 @@ class IngestOptions:
             "surface_pressure_hpa": self.surface_pressure_hpa,
             "strict": self.strict,
             "position_topic": self.position_topic,
+            "time_offset_s": self.time_offset_s,
         }
 
 

@@ -47,6 +47,7 @@ class Adapter(Protocol):
 ADAPTER_MODULES: list[str] = [
     "uwmarl_cli.ingest.blueos_mcap_adapter",
     "uwmarl_cli.ingest.ros2_mcap_adapter",
+    "uwmarl_cli.ingest.dataflash_adapter",
     "uwmarl_cli.ingest.tlog_adapter",
 ]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import concurrent.futures
 import io
 import os
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,6 +20,7 @@ from uwmarl_cli.ingest.options import IngestOptions
 from uwmarl_cli.ingest.registry import FileResult, adapter_for
 from uwmarl_cli.ingest.samples import JoinCounts, check_schema, empty_samples, join
 from uwmarl_cli.ingest.streams import Streams
+from uwmarl_cli.ingest.timeline import Piece, group_of, merge, place_boot_clocks
 
 ProgressCallback = Callable[[Path, int], None]
 
@@ -148,18 +149,22 @@ def ingest(
     output: Path,
     options: IngestOptions | None = None,
     progress: ProgressCallback | None = None,
+    vehicle_names: Mapping[Path, str] | None = None,
 ) -> IngestResult:
     """Read every log under `inputs` into `output/samples.parquet` and `output/ingest.json`.
 
+    Files are merged onto one timeline per vehicle with no duplicated samples (see
+    `uwmarl_cli.ingest.timeline`); `vehicle_names` maps files to the vehicle a campaign file names.
     Raises `InputError`/`NoDataError` (nothing written) when no input yields a sample, and
     `OutputError` when `output` holds files uwmarl did not write.
     """
     options = options or IngestOptions()
     check_replaceable_dir(output)
     files, ignored = collect_inputs(inputs)
-    results = _read_all(files, options, progress)
+    results = place_boot_clocks(_read_all(files, options, progress), options.time_offset_s is not None)
+    named = {Path(p).resolve(): v for p, v in (vehicle_names or {}).items()}
 
-    frames: list[pd.DataFrame] = []
+    pieces: list[Piece] = []
     per_file: list[dict[str, Any]] = []
     warnings: list[str] = []
     problems: list[str] = []
@@ -170,7 +175,9 @@ def ingest(
         joined: dict[str, JoinCounts] = {}
         for streams in result.streams:
             samples, counts = join(streams, options.tolerance_ns)
-            frames.append(samples)
+            pieces.append(
+                Piece(samples, result.path, result.format, group_of(result.path, streams.vehicle, named))
+            )
             joined[streams.vehicle] = counts
             if counts.no_position:
                 warnings.append(
@@ -186,6 +193,8 @@ def ingest(
                 "problems": list(result.problems),
             }
         )
+    merged, timelines = merge(pieces, options.tolerance_ns, named)
+    frames = [merged] if len(merged) else []
     variables = [v.column for v in options.variables]
     samples = pd.concat(frames, ignore_index=True) if frames else empty_samples(variables)
     if samples.empty:
@@ -208,6 +217,7 @@ def ingest(
         "samples": len(samples),
         "vehicles": _vehicle_summary(samples, (s for r in results for s in r.streams)),
         "files": per_file,
+        "timelines": timelines,
         "ignored_files": [str(p) for p in ignored],
         "warnings": warnings,
     }
