@@ -62,6 +62,9 @@ class IngestOptions:
     strict: bool = False
     position_topic: str | None = None  # ROS 2: the NavSatFix topic, when a bag has several
     time_offset_s: float | None = None  # DataFlash without GPS time: UTC (s since the epoch) at boot
+    csv_columns: tuple[
+        tuple[str, str], ...
+    ] = ()  # CSV: (key, header name), key in time/lat/lon/depth/vehicle
 
     def __post_init__(self) -> None:
         if self.water not in WATER_DENSITY_KG_M3:
@@ -94,6 +97,7 @@ class IngestOptions:
             "strict": self.strict,
             "position_topic": self.position_topic,
             "time_offset_s": self.time_offset_s,
+            "csv_columns": dict(self.csv_columns),
         }
 
 

@@ -49,6 +49,7 @@ ADAPTER_MODULES: list[str] = [
     "uwmarl_cli.ingest.ros2_mcap_adapter",
     "uwmarl_cli.ingest.dataflash_adapter",
     "uwmarl_cli.ingest.tlog_adapter",
+    "uwmarl_cli.ingest.csv_adapter",  # last: any text with a header row
 ]
 
 

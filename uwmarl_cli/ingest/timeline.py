@@ -11,7 +11,7 @@ The rules, in order:
    `csv`). The merged vehicle is named after its earliest file (`sys1@dive3.tlog`).
 3. **Duplicates.** Within one vehicle, files are taken in order of samples (most first,
    then tlog, BlueOS MCAP, DataFlash, ROS 2 MCAP, CSV, then path); each keeps only its
-   samples outside the time ranges of the files taken before it — so when a dive arrives
+   samples outside the time ranges (± `SEAM_NS`) of the files taken before it — so when a dive arrives
    twice (tlog and MCAP), one source serves each time range and no sample is counted twice.
    Two files that overlap in time but whose positions disagree (median more than
    `SAME_PLACE_M` apart) are two vehicles with the same id, not a duplicate: both are kept,
@@ -34,6 +34,9 @@ from uwmarl_cli.ingest.registry import FileResult
 from uwmarl_cli.ingest.streams import Streams
 
 SAME_PLACE_M = 10.0
+#: How far past a kept file's first/last sample its time range reaches: two recorders' stamps of
+#: one message differ by a little, while a dive split over files must lose nothing at the seam.
+SEAM_NS = 50_000_000
 FORMAT_RANK = {"tlog": 0, "blueos-mcap": 1, "dataflash": 2, "ros2-mcap": 3, "csv": 4}
 _EARTH_RADIUS_M = 6_371_000.0
 _TIME_OFFSET_HELP = (
@@ -138,12 +141,15 @@ def merge(
         # Each entry: (vehicle name, claimed [start, end] ranges, kept pieces' samples)
         vehicles: list[tuple[str, list[tuple[int, int]], list[pd.DataFrame]]] = []
         order = sorted(members, key=lambda p: (-len(p.samples), FORMAT_RANK.get(p.format, 9), str(p.path)))
-        earliest = min(members, key=lambda p: (int(p.samples["time_ns"].min()), str(p.path)))
+        earliest = min(
+            members,
+            key=lambda p: (int(p.samples["time_ns"].min()), FORMAT_RANK.get(p.format, 9), str(p.path)),
+        )
         for piece in order:
             t = piece.samples["time_ns"].to_numpy(np.int64)
             home = None
             for vehicle in vehicles:
-                overlap = _inside(t, vehicle[1], tolerance_ns)
+                overlap = _inside(t, vehicle[1])
                 if not overlap.any() or _same_place(piece.samples[overlap], vehicle[2], tolerance_ns):
                     home = vehicle
                     break
@@ -155,7 +161,7 @@ def merge(
                 name = first if not vehicles else label if label not in taken else f"{label}+{len(vehicles)}"
                 home = (name, [], [])
                 vehicles.append(home)
-            keep = ~_inside(t, home[1], tolerance_ns)
+            keep = ~_inside(t, home[1])
             kept = piece.samples[keep].copy()
             kept["vehicle"] = pd.array([home[0]] * len(kept), dtype="string")
             if len(kept):
@@ -170,10 +176,10 @@ def merge(
     return merged, report
 
 
-def _inside(t: np.ndarray, ranges: list[tuple[int, int]], tolerance_ns: int) -> np.ndarray:
+def _inside(t: np.ndarray, ranges: list[tuple[int, int]]) -> np.ndarray:
     inside = np.zeros(t.shape, np.bool_)
     for start, end in ranges:
-        inside |= (t >= start - tolerance_ns) & (t <= end + tolerance_ns)
+        inside |= (t >= start - SEAM_NS) & (t <= end + SEAM_NS)
     return inside
 
 

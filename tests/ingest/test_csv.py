@@ -1,0 +1,108 @@
+"""CSV ingest: survey tables with named columns round-trip exactly; unmapped columns are named back."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from uwmarl_cli.errors import ConfigError, NoDataError
+from uwmarl_cli.ingest import IngestOptions, ingest, parse_variable
+from uwmarl_cli.ingest.csv_adapter import write_survey_csv
+from uwmarl_cli.mavlink.writer import Message, write_tlog
+
+T0_US = 1_563_285_600_000_000
+
+
+def _tlog(path: Path, n: int = 30) -> None:
+    records = []
+    for k in range(n):
+        t = T0_US + k * 200_000
+        records.append(
+            (t, Message("GLOBAL_POSITION_INT", {"lat": 405_200_000 + 11 * k, "lon": -745_300_000 + 3 * k}))
+        )
+        records.append(
+            (t + 50, Message("SCALED_PRESSURE2", {"press_abs": 1013.0 + k, "temperature": 1250 + 3 * k}))
+        )
+    write_tlog(path, records)
+
+
+def test_samples_written_as_csv_read_back_identically(tmp_path: Path) -> None:
+    _tlog(tmp_path / "dive.tlog")
+    original = ingest([tmp_path / "dive.tlog"], tmp_path / "a").samples
+    write_survey_csv(tmp_path / "survey.csv", original, ["temperature_c"])
+    again = ingest([tmp_path / "survey.csv"], tmp_path / "b").samples
+    columns = ["time_ns", "lat_deg", "lon_deg", "depth_m", "temperature_c"]
+    pd.testing.assert_frame_equal(again[columns], original[columns])
+    assert set(again["position_source"]) == {"csv"}
+    assert set(again["vehicle"]) == {"csv@survey.csv"}
+
+
+def test_columns_are_mapped_by_name_with_iso_times_and_a_vehicle_column(tmp_path: Path) -> None:
+    (tmp_path / "s.csv").write_text(
+        "GPS Time;Boat;Latitude N;Longitude E;Depth (m);DO (mg/L)\n"
+        "2019-07-16T14:00:00Z;ROV-A;40.52;-74.53;1.5;7.25\n"
+        "2019-07-16T14:00:01.5;ROV-A;40.5201;-74.5301;2.0;7.5\n"
+        "2019-07-16T14:00:00+01:00;ROV-B;40.6;-74.6;;8.0\n"
+    )
+    options = IngestOptions(
+        variables=(parse_variable("do_mg_l=DO (mg/L)"),),
+        csv_columns=(
+            ("time", "GPS Time"),
+            ("lat", "Latitude N"),
+            ("lon", "Longitude E"),
+            ("depth", "Depth (m)"),
+            ("vehicle", "Boat"),
+        ),
+    )
+    samples = ingest([tmp_path / "s.csv"], tmp_path / "c", options).samples
+    a = samples[samples["vehicle"] == "ROV-A@s.csv"]
+    b = samples[samples["vehicle"] == "ROV-B@s.csv"]
+    assert a["time_ns"].tolist() == [1_563_285_600_000_000_000, 1_563_285_601_500_000_000]
+    assert a["do_mg_l"].tolist() == [7.25, 7.5]
+    assert a["depth_m"].tolist() == [1.5, 2.0]
+    assert b["time_ns"].tolist() == [1_563_285_600_000_000_000 - 3_600_000_000_000]
+    assert b["depth_m"].isna().all()
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    seconds=st.floats(1e9, 2e9, allow_nan=False), unit=st.sampled_from([1, 1_000, 1_000_000, 1_000_000_000])
+)
+def test_epoch_numbers_in_any_unit_become_the_same_instant(tmp_path: Path, seconds: float, unit: int) -> None:
+    ns = round(seconds * 1e3) * 1_000_000  # whole ms, so every unit below holds it
+    value = ns // (1_000_000_000 // unit) if unit < 1_000_000_000 else ns
+    text = f"time,lat,lon,temperature_c\n{value if unit > 1 else f'{ns / 1e9:.3f}'},40.5,-74.5,12.0\n"
+    (tmp_path / f"e{unit}.csv").write_text(text)
+    samples = ingest([tmp_path / f"e{unit}.csv"], tmp_path / f"o{unit}").samples
+    assert samples["time_ns"].iloc[0] == pytest.approx(ns, abs=1_000)
+
+
+def test_missing_columns_are_named_with_the_header_and_how_to_map_them(tmp_path: Path) -> None:
+    (tmp_path / "s.csv").write_text("when,y,x,t\n1563285600,40.5,-74.5,12\n")
+    with pytest.raises(
+        NoDataError,
+        match=r"no column for time, lat, lon, temperature_c; the header has when, y, x, t; map them with --csv-column",
+    ):
+        ingest([tmp_path / "s.csv"], tmp_path / "c")
+    options = IngestOptions(
+        variables=(parse_variable("temperature_c=t"),),
+        csv_columns=(("time", "when"), ("lat", "y"), ("lon", "x")),
+    )
+    assert len(ingest([tmp_path / "s.csv"], tmp_path / "d", options).samples) == 1
+
+
+def test_a_mapped_column_absent_from_the_header_is_a_config_error(tmp_path: Path) -> None:
+    (tmp_path / "s.csv").write_text("time,lat,lon,temperature_c\n1563285600,40.5,-74.5,12\n")
+    with pytest.raises(ConfigError, match=r"s\.csv: csv column lat='Lat' is not in the header"):
+        ingest([tmp_path / "s.csv"], tmp_path / "c", IngestOptions(csv_columns=(("lat", "Lat"),)))
+
+
+def test_text_without_a_header_row_is_not_taken_for_a_csv(tmp_path: Path) -> None:
+    (tmp_path / "notes.txt").write_text("1,2,3\n4,5,6\n")
+    _tlog(tmp_path / "dive.tlog")
+    result = ingest([tmp_path], tmp_path / "out")
+    assert [Path(p).name for p in result.report["ignored_files"]] == ["notes.txt"]

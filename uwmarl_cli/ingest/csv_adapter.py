@@ -1,0 +1,195 @@
+"""Survey CSVs: one row per reading with time, lat, lon, (depth) and the variable, columns mapped by name.
+
+Columns are found by common names (`time`/`timestamp`/`time_utc`, `lat`/`latitude`/`lat_deg`,
+`lon`/`lng`/`longitude`/`lon_deg`, `depth`/`depth_m`, `vehicle`) or mapped by the user
+(`--csv-column time=GPS Time`, or `[csv]` in campaign.toml); a variable's source is its
+column (`--variable do_mg_l=DO (mg/L)`); the water temperature's default is `temperature_c`,
+`temperature`, `temp_c`, `water_temp_c` or `temp`. Time is ISO 8601 (UTC when no zone is
+given) or a number of seconds, ms, µs or ns since the Unix epoch (told apart by size).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from uwmarl_cli.errors import ConfigError, InputError
+from uwmarl_cli.ingest.options import IngestOptions
+from uwmarl_cli.ingest.registry import FileResult
+from uwmarl_cli.ingest.streams import DEPTH_COLUMNS, ENERGY_COLUMNS, Streams, empty_frame
+
+CSV_KEYS = ("time", "lat", "lon", "depth", "vehicle")
+_DEFAULT_NAMES = {
+    "time": ("time_utc", "timestamp", "time", "datetime", "time_ns", "time_s"),
+    "lat": ("lat_deg", "latitude", "lat"),
+    "lon": ("lon_deg", "longitude", "lon", "lng", "long"),
+    "depth": ("depth_m", "depth"),
+    "vehicle": ("vehicle",),
+}
+_TEMPERATURE_NAMES = ("temperature_c", "temperature", "temp_c", "water_temp_c", "temp")
+_DELIMITERS = ",;\t"
+
+
+def _find(header: list[str], names: tuple[str, ...]) -> str | None:
+    lowered = {h.strip().lower(): h for h in header}
+    return next((lowered[n] for n in names if n in lowered), None)
+
+
+def _to_utc_ns(values: pd.Series, where: str) -> np.ndarray:
+    numeric = pd.to_numeric(values, errors="coerce")
+    if numeric.notna().all():
+        x = numeric.to_numpy(np.float64)
+        # Epoch numbers are told apart by size: s ~1e9, ms ~1e12, µs ~1e15, ns ~1e18 in this century.
+        magnitude = np.nanmedian(np.abs(x))
+        scale = 1e9 if magnitude < 1e11 else 1e6 if magnitude < 1e14 else 1e3 if magnitude < 1e17 else 1.0
+        return np.round(x * scale).astype(np.int64)
+    try:
+        stamps = pd.to_datetime(values, utc=True, format="ISO8601")
+    except (ValueError, TypeError):
+        raise InputError(where, "times are neither ISO 8601 nor numbers since the Unix epoch") from None
+    return stamps.dt.as_unit("ns").astype("int64").to_numpy(np.int64)
+
+
+class CsvAdapter:
+    """Text tables with a header row, as survey tools and spreadsheets export them."""
+
+    name = "csv"
+
+    def sniff(self, path: Path, head: bytes) -> bool:
+        """Text whose first line is a header of at least three names split by `,`, `;` or a tab."""
+        if b"\x00" in head:
+            return False
+        try:
+            first = head.decode("utf-8").lstrip("\ufeff").splitlines()[0]
+        except (UnicodeDecodeError, IndexError):
+            return False
+        for delimiter in _DELIMITERS:
+            fields = [f.strip() for f in next(csv.reader([first], delimiter=delimiter))]
+            if len(fields) >= 3 and all(f and not _is_number(f) for f in fields):
+                return True
+        return False
+
+    def read(self, path: Path, options: IngestOptions) -> FileResult:
+        """Read the mapped columns; rows without a position or a time are dropped and counted."""
+        text = path.read_text(encoding="utf-8-sig", errors="replace")
+        first = text.splitlines()[0] if text else ""
+        delimiter = max(_DELIMITERS, key=first.count)
+        table = pd.read_csv(io.StringIO(text), sep=delimiter, dtype=str, keep_default_na=True)
+        header = list(table.columns)
+        mapped = dict(options.csv_columns)
+        unknown = set(mapped) - set(CSV_KEYS)
+        if unknown:
+            raise ConfigError(f"csv column key(s) {sorted(unknown)}: expected {', '.join(CSV_KEYS)}")
+        columns: dict[str, str | None] = {}
+        for key in CSV_KEYS:
+            given = mapped.get(key)
+            if given is not None and given not in header:
+                raise ConfigError(
+                    f"{path}: csv column {key}={given!r} is not in the header ({', '.join(header)})"
+                )
+            columns[key] = given if given is not None else _find(header, _DEFAULT_NAMES[key])
+        variables: dict[str, str | None] = {}
+        for v in options.variables:
+            source = v.source if v.source is not None else _find(header, _TEMPERATURE_NAMES)
+            variables[v.column] = source if source in header else None
+        missing = [k for k in ("time", "lat", "lon") if columns[k] is None]
+        missing += [
+            f"{c} (column {v.source!r})" if v.source else c
+            for c, v in zip(variables, options.variables, strict=True)
+            if variables[c] is None
+        ]
+        if missing:
+            problem = (
+                f"no column for {', '.join(missing)}; the header has {', '.join(header)}; "
+                "map them with --csv-column KEY=NAME (time, lat, lon, depth, vehicle) and --variable COLUMN=NAME"
+            )
+            return FileResult(
+                path=path, format=self.name, streams=(), report={"rows": len(table)}, problems=(problem,)
+            )
+        t = _to_utc_ns(table[columns["time"]], str(path))
+        lat = pd.to_numeric(table[columns["lat"]], errors="coerce").to_numpy(np.float64)
+        lon = pd.to_numeric(table[columns["lon"]], errors="coerce").to_numpy(np.float64)
+        placed = np.isfinite(lat) & np.isfinite(lon) & ((lat != 0) | (lon != 0))
+        who = (
+            table[columns["vehicle"]].fillna("csv").astype(str).to_numpy()
+            if columns["vehicle"]
+            else np.full(len(table), "csv")
+        )
+        streams = []
+        for name in sorted(set(who)):
+            rows = who == name
+            good = rows & placed
+            frame = {"time_ns": t[rows]}
+            for column, source in variables.items():
+                frame[column] = pd.to_numeric(table[source], errors="coerce").to_numpy(np.float64)[rows]
+            n = int(good.sum())
+            depths = empty_frame(DEPTH_COLUMNS)
+            if columns["depth"]:
+                depth = pd.to_numeric(table[columns["depth"]], errors="coerce").to_numpy(np.float64)
+                keep = rows & np.isfinite(depth)
+                depths = pd.DataFrame(
+                    {
+                        "time_ns": t[keep],
+                        "depth_m": depth[keep],
+                        "depth_source": pd.array(["csv"] * int(keep.sum()), dtype="string"),
+                    }
+                )
+            streams.append(
+                Streams(
+                    vehicle=f"{name}@{path.name}",
+                    source_file=path.name,
+                    positions=pd.DataFrame(
+                        {
+                            "time_ns": t[good],
+                            "lat_deg": lat[good],
+                            "lon_deg": lon[good],
+                            "position_source": pd.array(["csv"] * n, dtype="string"),
+                            "position_rank": np.zeros(n, np.int64),
+                        }
+                    ),
+                    variables=pd.DataFrame(frame),
+                    depths=depths,
+                    energy=empty_frame(ENERGY_COLUMNS),
+                )
+            )
+        return FileResult(
+            path=path,
+            format=self.name,
+            streams=tuple(s for s in streams if len(s.positions)),
+            report={"rows": len(table), "rows_without_position": int((~placed).sum())},
+            contents={c: int(table[c].notna().sum()) for c in header},
+            problems=() if placed.any() else ("no row has a position (lat/lon empty or 0,0)",),
+            span_ns=(int(t.min()), int(t.max())) if len(t) else None,
+        )
+
+
+def write_survey_csv(path: Path, samples: pd.DataFrame, variables: list[str]) -> None:
+    """Write samples as a survey CSV this adapter reads back: ISO 8601 UTC times (ns), lat, lon, depth."""
+    from uwmarl_cli._atomic import write_text
+
+    stamps = np.datetime_as_string(samples["time_ns"].to_numpy(np.int64).astype("datetime64[ns]"), unit="ns")
+    out = pd.DataFrame(
+        {
+            "time_utc": np.char.add(stamps.astype(str), "Z"),
+            "lat_deg": samples["lat_deg"].map(repr),
+            "lon_deg": samples["lon_deg"].map(repr),
+            "depth_m": samples["depth_m"].map(repr),
+            **{v: samples[v].map(repr) for v in variables},
+        }
+    )
+    write_text(path, out.to_csv(index=False, lineterminator="\n"))
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+ADAPTER = CsvAdapter()
