@@ -15,12 +15,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from uwmarl_cli._atomic import write_bytes
 from uwmarl_cli.errors import ConfigError
 from uwmarl_cli.mavlink._dialect import MessageLayout, ardupilotmega
-from uwmarl_cli.mavlink._scan import _crc_accumulate
+from uwmarl_cli.mavlink._scan import crc_rows
 
 _STAMP = 8
 _HEADER = {1: 6, 2: 10}  # bytes from the magic byte to the payload
@@ -227,18 +226,6 @@ def _payloads(stream: Stream, layout: MessageLayout) -> np.ndarray:
     return rows.view(np.uint8).reshape(n, layout.dtype.itemsize)
 
 
-@njit(cache=True, nogil=True)
-def _crcs(frames: np.ndarray, end: np.ndarray, crc_extra: int) -> np.ndarray:
-    """X.25 CRC of each row from byte 1 (after the magic) up to `end`, then CRC_EXTRA."""
-    out = np.empty(frames.shape[0], np.uint16)
-    for i in range(frames.shape[0]):
-        crc = 0xFFFF
-        for j in range(1, end[i]):
-            crc = _crc_accumulate(frames[i, j], crc)
-        out[i] = _crc_accumulate(crc_extra, crc)
-    return out
-
-
 def _encode_stream(stream: Stream, seq: np.ndarray, mavlink_version: int) -> tuple[np.ndarray, np.ndarray]:
     """Return one padded row per record (timestamp + frame) and each row's used length."""
     layout = _layout(stream.name)
@@ -272,7 +259,7 @@ def _encode_stream(stream: Stream, seq: np.ndarray, mavlink_version: int) -> tup
         frame[:, 5] = layout.msgid
     frame[:, header : header + width] = payload
     end = header + plen
-    crc = _crcs(frame, end, layout.crc_extra)
+    crc = crc_rows(frame, end, layout.crc_extra)
     # Bytes past a truncated payload are zeros; the CRC overwrites the first two of them.
     index = np.arange(n)
     frame[index, end] = crc & 0xFF
