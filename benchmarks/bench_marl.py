@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 
+import numba
 import numpy as np
 
 from tests.marl.reference import reference_run
@@ -30,9 +31,12 @@ def run() -> None:
     rewards = _rewards()
     runs = [RunSpec(agents=AGENTS, t_half=200, a_half=200, seed=s) for s in range(512)]
     run_batch(rewards, runs[:2], 10)  # compile (cached on disk after the first time)
-    start = time.perf_counter()
-    run_batch(rewards, runs, STEPS)
-    engine_rate = len(runs) * STEPS * AGENTS / (time.perf_counter() - start)
+    rates = {}
+    for jobs in (1, numba.config.NUMBA_NUM_THREADS):
+        start = time.perf_counter()
+        run_batch(rewards, runs, STEPS, jobs=jobs)
+        rates[jobs] = len(runs) * STEPS * AGENTS / (time.perf_counter() - start)
+    engine_rate = max(rates.values())
 
     spec = runs[0]
     ref_steps = 2000
@@ -41,8 +45,9 @@ def run() -> None:
                   spec.seed, 100, 1e-4)
     reference_rate = ref_steps * AGENTS / (time.perf_counter() - start)
 
-    print(f"engine    {engine_rate / 1e6:8.1f} M agent-steps/s  ({len(runs)} runs × {STEPS} steps, "
-          f"{ROWS} × {COLS}, {AGENTS} agents, JIT excluded)")
+    for jobs, rate in rates.items():
+        print(f"engine    {rate / 1e6:8.1f} M agent-steps/s  ({jobs} thread(s), {len(runs)} runs × {STEPS} steps, "
+              f"{ROWS} × {COLS}, {AGENTS} agents, JIT excluded)")
     print(f"reference {reference_rate / 1e6:8.2f} M agent-steps/s  (pure Python, one run)")
     print(f"speed-up  {engine_rate / reference_rate:8.0f} ×")
 

@@ -41,7 +41,7 @@ _NEVER = -1
 _decay = njit(cache=True, error_model="numpy")(radioactive_decay)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _weight(x: float) -> float:
     """Return exp(x) for x <= 0, skipping the call where its result is exactly 1 or exactly 0."""
     if x == 0.0:
@@ -53,7 +53,7 @@ def _weight(x: float) -> float:
     return math.exp(x)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def boltzmann_action(q: np.ndarray, s: int, temperature: float, u: float) -> int:
     """Return the action whose softmax CDF interval holds `u` (max subtracted, so no overflow)."""
     m = max(max(q[s, 0], q[s, 1]), max(q[s, 2], q[s, 3]))
@@ -62,19 +62,15 @@ def boltzmann_action(q: np.ndarray, s: int, temperature: float, u: float) -> int
     w2 = _weight((q[s, 2] - m) / temperature)
     w3 = _weight((q[s, 3] - m) / temperature)
     x = u * (((w0 + w1) + w2) + w3)
-    c = w0
-    if x < c:
-        return 0
-    c = c + w1
-    if x < c:
-        return 1
-    c = c + w2
-    if x < c:
-        return 2
-    return 3
+    # The first action whose cumulative weight exceeds x is the count of cumulative weights
+    # at or below it (they never decrease): branch-free, so random actions cost no mispredicts.
+    c0 = w0
+    c1 = c0 + w1
+    c2 = c1 + w2
+    return int(x >= c0) + int(x >= c1) + int(x >= c2)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def move(s: int, a: int, rows: int, cols: int) -> int:
     """Return the cell reached from `s` by action `a`; a move off the grid stays in `s`."""
     r = s // cols
@@ -90,7 +86,7 @@ def move(s: int, a: int, rows: int, cols: int) -> int:
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def greedy_action(q: np.ndarray, s: int) -> int:
     """Return argmax_a Q(s, a), ties broken by the lowest action index."""
     best = 0
@@ -100,7 +96,7 @@ def greedy_action(q: np.ndarray, s: int) -> int:
     return best
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def shared_update(
     q: np.ndarray, s: int, a: int, s_next: int, reward: float, alpha: float, gamma: float
 ) -> float:
@@ -174,7 +170,7 @@ def _advance(
                 curve[i, t] = collected / k_run
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _end_step(
     q: np.ndarray,
     policy: np.ndarray,
