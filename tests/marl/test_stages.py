@@ -174,3 +174,17 @@ def test_rank_correlation_follows_cell_order_where_pearson_follows_the_top_cell(
     assert pearson is not None and pearson > 0.9
     assert spearman == pytest.approx(0.5)
     assert correlation(np.ones((2, 2)), reward) is None
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "message"),
+    [("--agents", "1,0", "every value must be > 0"), ("--agents", "1.5", "expected whole numbers"),
+     ("--t-half", "50,x", "expected comma-separated numbers")],
+)
+def test_sweep_rejects_bad_lists_naming_the_option(
+    cli: CliRunner, campaign: Path, option: str, value: str, message: str
+) -> None:
+    result = cli.invoke(app, ["sweep", str(campaign), option, value])
+    assert result.exit_code == 1
+    assert f"error: {option} '{value}': {message}" in result.stderr
+    assert not (campaign / "sweep").exists()

@@ -76,7 +76,7 @@ def sweep(
     from uwmarl_cli.marl.sweep import sweep as sweep_stage
 
     config = SweepConfig(
-        agents=tuple(int(v) for v in _positive(agents, "--agents")),
+        agents=_counts(agents, "--agents"),
         a_half=_positive(a_half, "--a-half"),
         t_half=_positive(t_half, "--t-half"),
         seeds=seeds, steps=steps, gamma=gamma, window=window, layer=layer, jobs=jobs,
@@ -99,3 +99,11 @@ def _positive(text: str, option: str) -> tuple[float, ...]:
     if min(values) <= 0:
         raise ConfigError(f"{option} {text!r}: every value must be > 0")
     return values
+
+
+def _counts(text: str, option: str) -> tuple[int, ...]:
+    """Parse a comma-separated list of positive whole numbers given to `option`."""
+    values = _positive(text, option)
+    if any(v != int(v) for v in values):
+        raise ConfigError(f"{option} {text!r}: expected whole numbers")
+    return tuple(int(v) for v in values)

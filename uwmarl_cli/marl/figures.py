@@ -98,7 +98,7 @@ def learning_curve_figure(result: TrainResult) -> Figure:
     ax.set_xlabel("step (iteration)")
     ax.set_ylabel(f"mean {result.config.reward} reward per agent (reward units)")
     ax.set_title(f"Learning curve, {result.config.agents} agent(s)")
-    ax.legend(loc="lower right")
+    ax.legend(loc="best")
     return fig
 
 
