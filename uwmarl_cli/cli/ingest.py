@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Annotated
 
@@ -17,15 +18,24 @@ VariableOpt = Annotated[
 ]
 
 
-def _options(variable: list[str] | None, **kwargs: object):  # type: ignore[no-untyped-def]
+def _options(variable: list[str] | None, csv_column: list[str] | None = None, **kwargs: object):  # type: ignore[no-untyped-def]
+    from uwmarl_cli.errors import ConfigError
     from uwmarl_cli.ingest import IngestOptions, parse_variable
 
     variables = tuple(parse_variable(v) for v in variable) if variable else IngestOptions().variables
-    return IngestOptions(variables=variables, **kwargs)  # type: ignore[arg-type]
+    pairs = []
+    for text in csv_column or ():
+        key, sep, name = text.partition("=")
+        if not sep or not key.strip() or not name.strip():
+            raise ConfigError(f"--csv-column {text!r}: expected KEY=NAME, e.g. time='GPS Time'")
+        pairs.append((key.strip(), name.strip()))
+    return IngestOptions(variables=variables, csv_columns=tuple(pairs), **kwargs)  # type: ignore[arg-type]
 
 
 def ingest(
-    logs: Annotated[list[Path], typer.Argument(help="Log files or folders (searched recursively).")],
+    logs: Annotated[
+        list[Path], typer.Argument(help="Log files or folders (searched recursively), or one campaign.toml.")
+    ],
     output: Annotated[Path, typer.Option("-o", "--output", help="Campaign folder to write.")],
     variable: VariableOpt = None,
     tolerance_s: Annotated[
@@ -37,38 +47,69 @@ def ingest(
     surface_pressure_hpa: Annotated[
         float | None, typer.Option(help="Surface pressure (hPa); default: the lowest reading of each log.")
     ] = None,
+    position_topic: Annotated[
+        str | None,
+        typer.Option(help="ROS 2 bags: the sensor_msgs/NavSatFix topic to use when there are several."),
+    ] = None,
+    time_offset: Annotated[
+        float | None,
+        typer.Option(help="DataFlash logs without GPS time: UTC at boot, in seconds since the Unix epoch."),
+    ] = None,
+    csv_column: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="CSV column by header name: KEY=NAME, KEY one of time, lat, lon, depth, vehicle. Repeat."
+        ),
+    ] = None,
     jobs: Annotated[int, typer.Option(help="Files read in parallel (processes).")] = 1,
     strict: Annotated[
         bool, typer.Option(help="Fail on any damage or dropped data instead of reporting it.")
     ] = False,
 ) -> None:
-    """Read logs into one table of samples (time, vehicle, position, depth, value)."""
+    """Read logs (tlog, BlueOS/ROS 2 MCAP, DataFlash, CSV) or a campaign.toml into one samples table."""
     from rich.progress import BarColumn, DownloadColumn, Progress, TextColumn, TimeRemainingColumn
 
+    from uwmarl_cli.campaign import Campaign, ingest_campaign, load_campaign
+    from uwmarl_cli.errors import ConfigError
     from uwmarl_cli.ingest import collect_inputs
-    from uwmarl_cli.ingest import ingest as run_ingest
 
-    options = _options(
-        variable,
-        tolerance_s=tolerance_s,
-        water=water,
-        surface_pressure_hpa=surface_pressure_hpa,
-        jobs=jobs,
-        strict=strict,
-    )
-    files, _ = collect_inputs(logs)
+    if len(logs) == 1 and logs[0].suffix == ".toml":
+        flags = (variable, surface_pressure_hpa, position_topic, time_offset, csv_column)
+        if any(f is not None for f in flags) or (tolerance_s, water, strict) != (1.0, "fresh", False):
+            raise ConfigError(
+                f"{logs[0]}: give ingest options in the campaign file, not also on the command line"
+            )
+        campaign = load_campaign(logs[0])
+        if jobs != 1:
+            campaign = dataclasses.replace(campaign, options=dataclasses.replace(campaign.options, jobs=jobs))
+    else:
+        options = _options(
+            variable,
+            csv_column,
+            tolerance_s=tolerance_s,
+            water=water,
+            surface_pressure_hpa=surface_pressure_hpa,
+            position_topic=position_topic,
+            time_offset_s=time_offset,
+            jobs=jobs,
+            strict=strict,
+        )
+        campaign = Campaign(inputs=tuple(logs), options=options)
+    files, _ = collect_inputs(list(campaign.inputs))
     total = sum(p.stat().st_size for p in files)
     with Progress(
         TextColumn("ingest"), BarColumn(), DownloadColumn(), TimeRemainingColumn(),
         transient=True, disable=total < (8 << 20),
     ) as bar:  # fmt: skip
         task = bar.add_task("ingest", total=total)
-        result = run_ingest(logs, output, options, progress=lambda _p, n: bar.advance(task, n))
+        result = ingest_campaign(campaign, output, progress=lambda _p, n: bar.advance(task, n))
     report = result.report
     typer.echo(f"{report['samples']} samples from {len(report['files'])} file(s) -> {output}")
     for vehicle, info in report["vehicles"].items():
         sources = ", ".join(f"{k} {v}" for k, v in info["position_sources"].items())
-        typer.echo(f"  {vehicle}: {info['samples']} samples ({sources})")
+        dropped = report["timelines"].get(vehicle, {}).get("duplicates_dropped", 0)
+        duplicates = f"; {dropped} duplicate samples dropped" if dropped else ""
+        typer.echo(f"  {vehicle}: {info['samples']} samples ({sources}){duplicates}")
     for warning in result.warnings:
         typer.echo(f"warning: {warning}", err=True)
 

@@ -57,6 +57,7 @@ class IngestOptions:
     variables: tuple[Variable, ...] = (WATER_TEMPERATURE,)
     tolerance_s: float = 1.0
     water: str = "fresh"
+    water_density_kg_m3: float | None = None  # overrides `water` when given
     surface_pressure_hpa: float | None = None
     jobs: int = 1
     strict: bool = False
@@ -69,6 +70,10 @@ class IngestOptions:
     def __post_init__(self) -> None:
         if self.water not in WATER_DENSITY_KG_M3:
             raise ConfigError(f"--water {self.water!r}: expected one of {', '.join(WATER_DENSITY_KG_M3)}")
+        if self.water_density_kg_m3 is not None and not 900.0 <= self.water_density_kg_m3 <= 1100.0:
+            raise ConfigError(
+                f"water_density_kg_m3 {self.water_density_kg_m3}: expected 900–1100 (fresh 997, sea 1025)"
+            )
         if not self.tolerance_s > 0:
             raise ConfigError(f"--tolerance-s {self.tolerance_s}: must be positive")
         if self.jobs < 1:
@@ -79,6 +84,8 @@ class IngestOptions:
     @property
     def density_kg_m3(self) -> float:
         """Water density used to turn pressure into depth."""
+        if self.water_density_kg_m3 is not None:
+            return float(self.water_density_kg_m3)
         return WATER_DENSITY_KG_M3[self.water]
 
     @property

@@ -59,6 +59,8 @@ def collect_inputs(paths: Sequence[Path]) -> tuple[list[Path], list[Path]]:
         else:
             adapter_for(path)  # raises with the file's name when it is not a log
             chosen.append(path)
+    # A file named twice (on its own and inside a folder given too) is read once.
+    chosen = list({p.resolve(): p for p in chosen}.values())
     if not chosen:
         names = ", ".join(str(p) for p in paths)
         raise InputError(names, "no log file uwmarl can read was found")
@@ -210,7 +212,12 @@ def ingest(
             f"--strict: {warnings[0]}" + (f" (and {len(warnings) - 1} more)" if len(warnings) > 1 else "")
         )
 
-    stage_manifest = manifest.build("ingest", options.as_dict(), files, base=_common_root(inputs))
+    root = _common_root(inputs)
+    parameters = {
+        **options.as_dict(),
+        "vehicles": {Path(os.path.relpath(p, root)).as_posix(): v for p, v in sorted(named.items())},
+    }
+    stage_manifest = manifest.build("ingest", parameters, files, base=root)
     report = {
         **stage_manifest,
         "variables": variables,
