@@ -125,6 +125,8 @@ def test_sweep_writes_the_runs_table_figures_and_findings(cli: CliRunner, campai
     assert table["policy_steps"].dropna().le(800 - 100).all()
     assert len(pd.read_csv(out / "runs.csv")) == len(table)
     assert np.load(out / "visits.npy").sum() == (table["agents"] * 800).sum()
+    recorded = json.loads((out / "manifest.json").read_text())["parameters"]
+    assert SweepConfig.from_parameters(recorded) == config
     text = (out / "findings.md").read_text()
     assert text.count("- Verdict: **") == 7
     assert {p.name for p in out.glob("*.png")} >= {"steps_vs_t_half_1_agent.png", "steps_vs_agents_by_a_half.png",

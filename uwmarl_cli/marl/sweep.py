@@ -9,16 +9,16 @@ the listed value closest to the paper's pick, 200.
 from __future__ import annotations
 
 import io
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
-from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.errors import ArtifactError, ConfigError
 from uwmarl_cli.marl.engine import BatchResult, run_batch
 from uwmarl_cli.marl.params import GAMMA, REWARD_KINDS, VALUE_TOL, WINDOW, RunSpec
 from uwmarl_cli.marl.train import correlation, reward_map
@@ -55,6 +55,24 @@ class SweepConfig:
             raise ConfigError("sweep: agents, a_half and t_half each need at least one value")
         if self.seeds < 1 or self.steps < 1:
             raise ConfigError(f"seeds = {self.seeds}, steps = {self.steps}: both must be >= 1")
+
+    @classmethod
+    def from_parameters(cls, parameters: Mapping[str, Any]) -> SweepConfig:
+        """Rebuild the config a sweep recorded in its manifest's `parameters` (JSON lists → tuples)."""
+        try:
+            return cls(
+                agents=tuple(int(v) for v in parameters["agents"]),
+                a_half=tuple(float(v) for v in parameters["a_half"]),
+                t_half=tuple(float(v) for v in parameters["t_half"]),
+                seeds=int(parameters["seeds"]),
+                steps=int(parameters["steps"]),
+                gamma=float(parameters["gamma"]),
+                window=int(parameters["window"]),
+                value_tol=float(parameters["value_tol"]),
+                layer=int(parameters["layer"]),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ArtifactError(f"sweep manifest parameters unreadable ({exc!r}); rerun `uwmarl sweep`") from None
 
     @property
     def ref_t_half(self) -> float:
