@@ -17,6 +17,7 @@ from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import check_replaceable_dir, write_bytes, write_text
 from uwmarl_cli.errors import InputError, NoDataError, UwmarlError
 from uwmarl_cli.ingest.options import IngestOptions
+from uwmarl_cli.ingest.quality import drop_frozen_fixes
 from uwmarl_cli.ingest.registry import FileResult, adapter_for
 from uwmarl_cli.ingest.samples import JoinCounts, check_schema, empty_samples, join
 from uwmarl_cli.ingest.streams import Streams
@@ -175,7 +176,16 @@ def ingest(
         # A lone file is already named by the error; several need each problem to say whose it is.
         problems.extend(p if len(files) == 1 else f"{result.path}: {p}" for p in result.problems)
         joined: dict[str, JoinCounts] = {}
-        for streams in result.streams:
+        frozen: dict[str, dict[str, int]] = {}
+        for raw in result.streams:
+            streams, dropped = drop_frozen_fixes(raw)
+            if dropped:
+                frozen[streams.vehicle] = dropped
+                what = ", ".join(f"{n} {source}" for source, n in sorted(dropped.items()))
+                warnings.append(
+                    f"{result.path}: {streams.vehicle}: dropped frozen position fixes ({what}): "
+                    "the same lat/lon for 10 s or more while the vehicle moved (a UGPS without lock)"
+                )
             samples, counts = join(streams, options.tolerance_ns)
             pieces.append(
                 Piece(samples, result.path, result.format, group_of(result.path, streams.vehicle, named))
@@ -192,6 +202,7 @@ def ingest(
                 "format": result.format,
                 "report": result.report,
                 "vehicles": {v: vars(c) for v, c in joined.items()},
+                "frozen_fixes_dropped": frozen,
                 "problems": list(result.problems),
             }
         )
