@@ -39,7 +39,7 @@ def test_frozen_ugps_fix_while_moving_is_dropped_and_the_next_source_used(tmp_pa
     assert any("dropped frozen position fixes (80 global_position_int)" in w for w in result.warnings)
     # Every sample lies within a second's travel (0.55 m) of the truth; the frozen fix was up to 17 m off.
     truth = (LAT0 + 20 * samples.index.to_numpy()) / 1e7
-    assert ((samples["lat_deg"] - truth).abs() <= 80e-7).all()
+    assert ((samples["lat_deg"] - truth).abs() <= 80e-7 + 1e-12).all()
 
 
 def test_a_short_repeat_is_not_a_frozen_fix(tmp_path: Path) -> None:
