@@ -14,6 +14,7 @@ from uwmarl_cli.cli import grid as _grid
 from uwmarl_cli.cli import ingest as _ingest
 from uwmarl_cli.cli import train as _train
 from uwmarl_cli.cli import upload as _upload
+from uwmarl_cli.cli import run as _run
 from uwmarl_cli.cli._common import reports_errors
 
 app = typer.Typer(
@@ -32,6 +33,8 @@ _COMMANDS = {
     "train": _train.train,
     "sweep": _train.sweep,
     "upload": _upload.upload,
+    "run": _run.run,
+    "report": _run.report,
 }
 for _name, _func in _COMMANDS.items():
     app.command(_name)(reports_errors(_func))

@@ -1,0 +1,216 @@
+"""`uwmarl run` end to end on the sample campaign: every artifact, their consistency, and reuse."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from uwmarl_cli.cli import app
+from uwmarl_cli.grid import load_grid
+from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR
+from uwmarl_cli.mission import read_mission
+from uwmarl_cli.run import SAMPLE_FLEET
+
+SITES = ("carnegie", "raritan")
+# Small learning runs keep the whole chain of two sites to a few seconds.
+FAST = ["--steps", "300"]
+STATUS = re.compile(r"^(\w+): (\w+)\s+(reused|computed|skipped)", re.MULTILINE)
+
+
+class Tables(HTMLParser):
+    """Every `<table id=...>` of a page as rows of cell texts, and every link's href."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.tables: dict[str, list[list[str]]] = {}
+        self.links: list[str] = []
+        self.ids: dict[str, str] = {}
+        self._table: str | None = None
+        self._cell: list[str] | None = None
+        self._span: str | None = None
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        a = dict(attrs)
+        if tag == "table":
+            self._table = a.get("id") or ""
+            self.tables[self._table] = []
+        elif tag == "tr" and self._table is not None:
+            self.tables[self._table].append([])
+        elif tag in ("td", "th") and self._table is not None:
+            self._cell = []
+        elif tag == "a" and a.get("href"):
+            self.links.append(str(a["href"]))
+        elif tag == "span" and a.get("id"):
+            self._span = str(a["id"])
+            self.ids[self._span] = ""
+
+    def handle_endtag(self, tag: str) -> None:
+        if tag == "table":
+            self._table = None
+        elif tag in ("td", "th") and self._cell is not None and self._table is not None:
+            self.tables[self._table][-1].append("".join(self._cell).strip())
+            self._cell = None
+        elif tag == "span":
+            self._span = None
+
+    def handle_data(self, data: str) -> None:
+        if self._cell is not None:
+            self._cell.append(data)
+        if self._span is not None:
+            self.ids[self._span] += data
+
+
+def parse(page: Path) -> Tables:
+    parser = Tables()
+    parser.feed(page.read_text(encoding="utf-8"))
+    return parser
+
+
+def body(tables: Tables, table_id: str) -> list[list[str]]:
+    """The rows of a table without its header row."""
+    return tables.tables[table_id][1:]
+
+
+def shown(text: str, value: float) -> bool:
+    """A number as the page shows it (four significant digits) equals the artifact's value."""
+    return bool(np.isclose(float(text), value, rtol=1e-3, atol=0))
+
+
+def statuses(output: str) -> dict[tuple[str, str], str]:
+    return {(site, stage): status for site, stage, status in STATUS.findall(output)}
+
+
+@pytest.fixture(scope="module")
+def campaign_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A copy of the sample campaign with a campaign file naming its two sites."""
+    root = tmp_path_factory.mktemp("sample") / "sample-campaign"
+    shutil.copytree(SAMPLE_CAMPAIGN_DIR, root)
+    toml = root / "campaign.toml"
+    toml.write_text("".join(f'[[sites]]\nname = "{s}"\nfolder = "{s}"\n\n' for s in SITES), encoding="utf-8")
+    return toml
+
+
+@pytest.fixture(scope="module")
+def first_run(campaign_file: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    """One `uwmarl run` over both sites; returns the output folder and what it printed."""
+    out = tmp_path_factory.mktemp("run") / "demo"
+    result = CliRunner().invoke(
+        app, ["run", "--campaign", str(campaign_file), "-o", str(out), "--fleet", str(SAMPLE_FLEET), *FAST]
+    )
+    assert result.exit_code == 0, result.output
+    return out, result.stdout
+
+
+def rerun(campaign_file: Path, out: Path, *extra: str) -> dict[tuple[str, str], str]:
+    args = ["run", "--campaign", str(campaign_file), "-o", str(out), "--fleet", str(SAMPLE_FLEET), *FAST, *extra]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    return statuses(result.stdout)
+
+
+def test_first_run_computes_every_stage_and_says_where_the_report_is(first_run: tuple[Path, str]) -> None:
+    out, printed = first_run
+    done = statuses(printed)
+    for site in SITES:
+        for stage in ("ingest", "grid", "train", "plan", "report"):
+            assert done[(site, stage)] == "computed"
+        assert done[(site, "sweep")] == "skipped"
+    assert printed.strip().endswith(f"report: {out / 'index.html'}")
+
+
+def test_every_artifact_of_every_site_exists(first_run: tuple[Path, str]) -> None:
+    out, _ = first_run
+    for site in SITES:
+        c = out / site
+        expected = [
+            "manifest.json", "samples.parquet", "ingest.json",
+            "grid/manifest.json", "grid/cells.parquet", "grid/grid.json", "grid/var.png",
+            "train/manifest.json", "train/q_table.npy", "train/convergence.json", "train/learning_curve.png",
+            "plan/manifest.json", "plan/assignment.json", "plan/rois.geojson", "plan/plan.png",
+            "report/manifest.json", "report/index.html",
+        ]  # fmt: skip
+        missing = [name for name in expected if not (c / name).is_file()]
+        assert not missing, f"{site}: {missing}"
+    index = parse(out / "index.html")
+    assert sorted(index.links) == [f"{s}/report/index.html" for s in SITES]
+
+
+def test_report_numbers_equal_the_artifacts(first_run: tuple[Path, str]) -> None:
+    out, _ = first_run
+    for site in SITES:
+        c = out / site
+        page = parse(c / "report" / "index.html")
+        ingest = json.loads((c / "ingest.json").read_text())
+        assert int(page.ids["samples-total"]) == ingest["samples"]
+        assert {r[0] for r in body(page, "vehicles")} == set(ingest["vehicles"])
+        doc = json.loads((c / "plan" / "assignment.json").read_text())
+        rois = {int(r[0]): r for r in body(page, "rois")}
+        assert set(rois) == {r["id"] for r in doc["rois"]} and rois
+        for r in doc["rois"]:
+            row = rois[r["id"]]
+            assert row[1] == " ".join(f"({a},{b})" for a, b in r["cells"])
+            assert shown(row[2], r["D_area_m2"]) and shown(row[3], r["Gamma_mean_reward"])
+            assert shown(row[4], r["Lambda_priority"]) and int(row[5]) == r["slots"]
+        routes = body(page, "routes")
+        assert len(routes) == len(doc["routes"]) > 0
+        for row, r in zip(routes, doc["routes"], strict=True):
+            assert (row[0], int(row[1]), int(row[2])) == (r["vehicle"], r["roi"], r["waypoints"])
+            assert shown(row[3], r["travel_m"]) and shown(row[4], r["time_s"]) and shown(row[5], r["energy_wh"])
+        for href in page.links:
+            assert (c / "report" / href).resolve().is_file(), href
+
+
+def test_each_mission_visits_the_region_the_report_assigns_it(first_run: tuple[Path, str]) -> None:
+    out, _ = first_run
+    for site in SITES:
+        c = out / site
+        page = parse(c / "report" / "index.html")
+        spec = load_grid(c).spec
+        cells_of = {
+            int(r[0]): {tuple(int(v) for v in m) for m in re.findall(r"\((\d+),(\d+)\)", r[1])}
+            for r in body(page, "rois")
+        }
+        for row in body(page, "routes"):
+            vehicle, roi, waypoints = row[0], int(row[1]), int(row[2])
+            mission = read_mission(c / "plan" / f"{vehicle}.plan")
+            assert len(mission.items) == waypoints
+            lat = np.array([i.lat_deg for i in mission.items])
+            lon = np.array([i.lon_deg for i in mission.items])
+            rows, cols = spec.cell_of(*spec.to_xy(lat, lon))
+            visited = set(zip(rows.tolist(), cols.tolist(), strict=True))
+            assert visited <= cells_of[roi], f"{site}: {vehicle} leaves RoI {roi}: {visited - cells_of[roi]}"
+            assigned = next(r for r in body(page, "rois") if int(r[0]) == roi)[6]
+            assert vehicle in assigned.split(", ")
+
+
+def test_second_run_with_unchanged_inputs_recomputes_nothing(
+    first_run: tuple[Path, str], campaign_file: Path
+) -> None:
+    out, _ = first_run
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    done = rerun(campaign_file, out)
+    assert {s for (_, stage), s in done.items() if stage != "sweep"} == {"reused"}
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
+def test_a_changed_parameter_recomputes_its_stage_and_the_later_ones_only(
+    first_run: tuple[Path, str], campaign_file: Path
+) -> None:
+    out, _ = first_run
+    done = rerun(campaign_file, out, "--roi", "variance>p50")
+    for site in SITES:
+        assert [done[(site, s)] for s in ("ingest", "grid", "train", "plan", "report")] == [
+            "reused", "reused", "reused", "computed", "computed"
+        ]  # fmt: skip
+    done = rerun(campaign_file, out, "--roi", "variance>p50", "--agents", "3")
+    for site in SITES:
+        assert [done[(site, s)] for s in ("ingest", "grid", "train", "plan", "report")] == [
+            "reused", "reused", "computed", "computed", "computed"
+        ]  # fmt: skip

@@ -1,0 +1,82 @@
+"""`uwmarl run` (the whole chain, reusing unchanged stages) and `uwmarl report`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+
+from uwmarl_cli.errors import ConfigError
+
+if TYPE_CHECKING:
+    from uwmarl_cli.run import StageOutcome
+
+
+def run(
+    output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write the campaign(s) into.")],
+    inputs: Annotated[
+        list[Path] | None,
+        typer.Argument(help="Log files or folders of one site; none: the bundled sample campaign (two sites)."),
+    ] = None,
+    campaign: Annotated[
+        Path | None, typer.Option(help="Campaign file (TOML) naming the sites and their logs.")
+    ] = None,
+    fleet: Annotated[
+        Path | None, typer.Option(help="Fleet file (TOML) for the plan; without one the plan is skipped.")
+    ] = None,
+    rows: Annotated[int | None, typer.Option(help="Grid rows (default 4).")] = None,
+    cols: Annotated[int | None, typer.Option(help="Grid columns (default 4).")] = None,
+    cell_size_m: Annotated[float | None, typer.Option(help="Square cells of this size (m) instead.")] = None,
+    min_samples: Annotated[int, typer.Option(help="Cells with fewer samples are unobserved.")] = 5,
+    agents: Annotated[int, typer.Option(help="Phase-1 agents sharing one Q-table.")] = 5,
+    steps: Annotated[int, typer.Option(help="Phase-1 learning steps of train and of each plan region.")] = 3000,
+    reward: Annotated[str, typer.Option(help="expanded (100 ** sqrt variance) or raw (variance).")] = "expanded",
+    seed: Annotated[int, typer.Option(help="Seed of every learning run.")] = 0,
+    sweep: Annotated[bool, typer.Option(help="Also run the parameter study (slower).")] = False,
+    sweep_seeds: Annotated[int, typer.Option(help="Seeds per parameter setting of the study.")] = 20,
+    sweep_steps: Annotated[int, typer.Option(help="Steps per run of the study.")] = 5000,
+    roi: Annotated[str, typer.Option(help="Region criterion: variance>p75, variance>X, mean>X or mean<X.")] = (
+        "variance>p75"
+    ),
+    assign: Annotated[str, typer.Option(help="paper (the paper's sorting) or optimal.")] = "paper",
+) -> None:
+    """Run ingest, grid, train, (sweep), plan and report, reusing stages whose inputs are unchanged."""
+    from uwmarl_cli.grid import GridOptions
+    from uwmarl_cli.ingest import IngestOptions
+    from uwmarl_cli.marl.sweep import SweepConfig
+    from uwmarl_cli.marl.train import TrainConfig
+    from uwmarl_cli.plan.stage import PlanOptions
+    from uwmarl_cli.run import RunOptions, Site, campaign_sites, run_pipeline, sample_sites
+
+    ingest = IngestOptions()
+    if campaign is not None:
+        if inputs:
+            raise ConfigError(f"--campaign {campaign}: give either a campaign file or logs, not both")
+        sites, ingest = campaign_sites(campaign, fleet)
+    elif inputs:
+        sites = (Site(output.resolve().name, tuple(inputs), fleet),)
+    else:
+        sites = tuple(Site(s.name, s.inputs, fleet or s.fleet) for s in sample_sites())
+    options = RunOptions(
+        ingest=ingest,
+        grid=GridOptions(rows=rows, cols=cols, cell_size_m=cell_size_m, min_samples=min_samples),
+        train=TrainConfig(agents=agents, steps=steps, seed=seed, reward=reward),
+        sweep=SweepConfig(seeds=sweep_seeds, steps=sweep_steps) if sweep else None,
+        plan=PlanOptions(roi=roi, assign=assign, seed=seed, reward=reward, steps=steps),  # type: ignore[arg-type]
+    )
+
+    def show(outcome: StageOutcome) -> None:
+        typer.echo(f"{outcome.site}: {outcome.stage:<7} {outcome.status}" + (f" ({outcome.note})" if outcome.note else ""))
+
+    result = run_pipeline(sites, output, options, on_stage=show)
+    typer.echo(f"report: {result.report}")
+
+
+def report(
+    campaign: Annotated[Path, typer.Argument(help="Campaign folder (holding ingest.json and the stage folders).")],
+) -> None:
+    """Write CAMPAIGN/report/index.html: one self-contained page with every figure and table."""
+    from uwmarl_cli.report import build_report
+
+    typer.echo(f"wrote {build_report(campaign)}")

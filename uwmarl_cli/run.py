@@ -1,0 +1,320 @@
+"""The whole chain in one call: ingest → grid → train → (sweep) → plan → report, per site.
+
+A stage is reused when the manifest in its folder records exactly what this run would record
+(tool version, stage, parameters, and the SHA-256 of every input file); otherwise it is
+recomputed. Because each stage's inputs include the artifacts of the stages before it, a
+changed parameter recomputes its stage and, through the changed hashes, the stages after it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+from uwmarl_cli import layout, manifest
+from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
+
+if TYPE_CHECKING:
+    from uwmarl_cli.grid import GridOptions
+    from uwmarl_cli.ingest import IngestOptions
+    from uwmarl_cli.marl.sweep import SweepConfig
+    from uwmarl_cli.marl.train import TrainConfig
+    from uwmarl_cli.plan.stage import PlanOptions
+
+#: The example fleet of the two BlueROV2s that recorded the bundled sample campaign.
+SAMPLE_FLEET = layout.DATASETS_DIR / "fleet.toml"
+#: The page across sites that a run over several sites writes at the top of its output.
+INDEX_HTML = "index.html"
+
+Status = Literal["reused", "computed", "skipped"]
+
+
+@dataclass(frozen=True)
+class Site:
+    """One place surveyed: its logs, the fleet file that plans its next survey (None: no plan), and
+    the vehicle a campaign file names for some of the files."""
+
+    name: str
+    inputs: tuple[Path, ...]
+    fleet: Path | None = None
+    vehicle_names: Mapping[Path, str] = field(default_factory=dict)
+
+
+def _default_ingest() -> IngestOptions:
+    from uwmarl_cli.ingest import IngestOptions
+
+    return IngestOptions()
+
+
+def _default_grid() -> GridOptions:
+    from uwmarl_cli.grid import GridOptions
+
+    return GridOptions()
+
+
+def _default_train() -> TrainConfig:
+    from uwmarl_cli.marl.train import TrainConfig
+
+    return TrainConfig()
+
+
+def _default_plan() -> PlanOptions:
+    from uwmarl_cli.plan.stage import PlanOptions
+
+    return PlanOptions()
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """Every stage's parameters; `sweep` None leaves the (slow) parameter study out."""
+
+    ingest: IngestOptions = field(default_factory=_default_ingest)
+    grid: GridOptions = field(default_factory=_default_grid)
+    train: TrainConfig = field(default_factory=_default_train)
+    sweep: SweepConfig | None = None
+    plan: PlanOptions = field(default_factory=_default_plan)
+
+
+@dataclass(frozen=True)
+class StageOutcome:
+    """What the run did with one stage of one site."""
+
+    site: str
+    stage: str
+    status: Status
+    folder: Path
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """Every site's campaign folder and stage outcomes, and the page to open."""
+
+    output: Path
+    campaigns: dict[str, Path]  # site name → campaign folder
+    outcomes: tuple[StageOutcome, ...]
+    report: Path  # the site's report, or the index across sites
+
+
+def sample_sites() -> tuple[Site, ...]:
+    """The bundled sample campaign: one site per sub-folder, planned with the example fleet."""
+    folder = layout.SAMPLE_CAMPAIGN_DIR
+    if not folder.is_dir():
+        raise InputError(folder, "the bundled sample campaign is not here (it ships with a source checkout)")
+    sites = tuple(
+        Site(p.name, (p,), SAMPLE_FLEET) for p in sorted(folder.iterdir()) if p.is_dir() and p.name[0] != "."
+    )
+    if not sites:
+        raise InputError(folder, "the sample campaign holds no site folder")
+    return sites
+
+
+def campaign_sites(path: Path, fleet: Path | None) -> tuple[tuple[Site, ...], IngestOptions]:
+    """The sites of a campaign file (one site when it names none) and its ingest options.
+
+    A site's inputs are its folder and the files of the vehicles that name it.
+    """
+    from uwmarl_cli.campaign import load_campaign
+
+    campaign = load_campaign(path)
+    source = campaign.source or path
+    if not campaign.sites:
+        name = campaign.name or source.parent.resolve().name
+        return (Site(name, campaign.inputs, fleet, campaign.vehicle_names),), campaign.options
+    sites = []
+    for site in campaign.sites:
+        vehicles = [v for v in campaign.vehicles if v.site == site.name]
+        files = [f for v in vehicles for f in v.files]
+        inputs = ([site.folder] if site.folder is not None else []) + files
+        if not inputs:
+            raise ConfigError(f"{source}: site {site.name!r} has no folder and no vehicle's files")
+        names = {f: v.name for v in vehicles for f in v.files}
+        sites.append(Site(site.name, tuple(inputs), fleet, names))
+    homeless = [v.name for v in campaign.vehicles if v.site is None]
+    if homeless:
+        raise ConfigError(f"{source}: vehicle(s) {', '.join(homeless)} name no site; add site = \"...\"")
+    return tuple(sites), campaign.options
+
+
+def run_pipeline(
+    sites: Sequence[Site],
+    output: Path,
+    options: RunOptions | None = None,
+    on_stage: Callable[[StageOutcome], None] | None = None,
+) -> RunResult:
+    """Run every stage for every site, reusing unchanged artifacts; return where everything went.
+
+    One site is written to `output` itself; several go to `output/<site>/`, with an index page
+    `output/index.html` across them.
+    """
+    from uwmarl_cli.report import REPORT_HTML, build_index
+
+    options = options or RunOptions()
+    names = [s.name for s in sites]
+    if not sites:
+        raise ConfigError("run: no site to process")
+    if len(set(names)) != len(names):
+        raise ConfigError(f"run: site names must be unique, got {', '.join(names)}")
+    outcomes: list[StageOutcome] = []
+    campaigns: dict[str, Path] = {}
+    for site in sites:
+        campaign = output if len(sites) == 1 else output / site.name
+        campaigns[site.name] = campaign
+        for outcome in _run_site(site, campaign, options):
+            outcomes.append(outcome)
+            if on_stage is not None:
+                on_stage(outcome)
+    if len(sites) == 1:
+        report = campaigns[sites[0].name] / layout.REPORT_DIR / REPORT_HTML
+    else:
+        report = build_index(output / INDEX_HTML, campaigns)
+    return RunResult(output=output, campaigns=campaigns, outcomes=tuple(outcomes), report=report)
+
+
+@dataclass(frozen=True)
+class _Step:
+    """A stage as the pipeline sees it: its folder, what it would record, and how to compute it."""
+
+    name: str
+    folder: Path
+    expected: Callable[[], dict[str, Any]]
+    compute: Callable[[], object]
+    skipped: str = ""  # why the options leave this stage out; empty when it runs
+
+
+def _run_site(site: Site, campaign: Path, options: RunOptions) -> list[StageOutcome]:
+    outcomes = []
+    for step in _steps(site, campaign, options):
+        status: Status
+        if step.skipped:
+            status = "skipped"
+        elif is_current(step.folder, step.expected()):
+            status = "reused"
+        else:
+            step.compute()
+            status = "computed"
+        outcomes.append(StageOutcome(site.name, step.name, status, step.folder, step.skipped))
+    return outcomes
+
+
+def _never() -> Any:
+    raise AssertionError("a skipped stage was asked for its manifest or to compute")
+
+
+def _steps(site: Site, campaign: Path, options: RunOptions) -> list[_Step]:
+    """The site's stages in order, those the options leave out marked as skipped."""
+    from uwmarl_cli.grid import grid_campaign
+    from uwmarl_cli.ingest import ingest
+    from uwmarl_cli.marl.sweep import sweep
+    from uwmarl_cli.marl.train import train
+    from uwmarl_cli.plan.stage import plan_campaign
+    from uwmarl_cli.report import build_report
+
+    sweep_config, fleet = options.sweep, site.fleet
+    return [
+        _Step("ingest", campaign, lambda: _ingest_manifest(site, options.ingest),
+              lambda: ingest(site.inputs, campaign, options.ingest, vehicle_names=site.vehicle_names)),
+        _Step("grid", campaign / layout.GRID_DIR, lambda: _grid_manifest(campaign, options.grid),
+              lambda: grid_campaign(campaign, options.grid)),
+        _Step("train", campaign / layout.TRAIN_DIR, lambda: _train_manifest(campaign, options.train),
+              lambda: train(campaign, options.train)),
+        _Step("sweep", campaign / layout.SWEEP_DIR, _never, _never, "no --sweep") if sweep_config is None
+        else _Step("sweep", campaign / layout.SWEEP_DIR, lambda: _sweep_manifest(campaign, sweep_config),
+                   lambda: sweep(campaign, sweep_config)),
+        _Step("plan", campaign / layout.PLAN_DIR, _never, _never, "no fleet file") if fleet is None
+        else _Step("plan", campaign / layout.PLAN_DIR, lambda: _plan_manifest(campaign, fleet, options.plan),
+                   lambda: plan_campaign(campaign, fleet, options.plan)),
+        _Step("report", campaign / layout.REPORT_DIR, lambda: _report_manifest(campaign),
+              lambda: build_report(campaign)),
+    ]  # fmt: skip
+
+
+def is_current(folder: Path, expected: dict[str, Any]) -> bool:
+    """True when `folder`'s manifest records exactly the version, stage, parameters and inputs of `expected`."""
+    try:
+        recorded = manifest.read(folder)
+    except ArtifactError:
+        return False
+    # Through JSON, so tuples compare equal to the lists a manifest holds.
+    wanted = json.loads(manifest.dumps(expected))
+    return all(recorded.get(key) == value for key, value in wanted.items())
+
+
+# What each stage records in its manifest, computed the way the stage computes it.
+
+
+def _ingest_manifest(site: Site, options: IngestOptions) -> dict[str, Any]:
+    from uwmarl_cli.ingest import collect_inputs
+    from uwmarl_cli.ingest.stage import _common_root  # the base ingest records its input paths against
+
+    files, _ = collect_inputs(site.inputs)
+    root = _common_root(site.inputs)
+    named = sorted((Path(p).resolve(), v) for p, v in site.vehicle_names.items())
+    vehicles = {Path(os.path.relpath(p, root)).as_posix(): v for p, v in named}
+    return manifest.build("ingest", {**options.as_dict(), "vehicles": vehicles}, files, base=root)
+
+
+def _grid_manifest(campaign: Path, options: GridOptions) -> dict[str, Any]:
+    params = options.parameters()
+    inputs = [campaign / layout.SAMPLES]
+    if options.region_file is not None:
+        params["region_file"] = Path(options.region_file).name
+        inputs.append(Path(options.region_file))
+    return manifest.build("grid", params, inputs, base=campaign)
+
+
+def _grid_inputs(campaign: Path) -> list[Path]:
+    from uwmarl_cli.grid.artifact import CELLS, GRID_JSON
+
+    return [campaign / layout.GRID_DIR / CELLS, campaign / layout.GRID_DIR / GRID_JSON]
+
+
+def _train_manifest(campaign: Path, config: TrainConfig) -> dict[str, Any]:
+    from uwmarl_cli.grid import load_grid
+    from uwmarl_cli.marl.train import resolve_starts
+
+    samples = campaign / layout.SAMPLES
+    starts = resolve_starts(config, load_grid(campaign, config.layer).spec, samples)
+    inputs = _grid_inputs(campaign) + ([samples] if config.start == "logs" else [])
+    return manifest.build("train", {**asdict(config), "starts": list(starts)}, inputs, base=campaign)
+
+
+def _sweep_manifest(campaign: Path, config: SweepConfig) -> dict[str, Any]:
+    params = {k: v for k, v in asdict(config).items() if k != "jobs"}
+    return manifest.build("sweep", params, _grid_inputs(campaign), base=campaign)
+
+
+def _plan_manifest(campaign: Path, fleet: Path, options: PlanOptions) -> dict[str, Any]:
+    inputs = [campaign / layout.SAMPLES, *_grid_inputs(campaign), fleet]
+    if (campaign / layout.INGEST_REPORT).is_file():
+        inputs.append(campaign / layout.INGEST_REPORT)
+    if _plan_uses_train(campaign, options):
+        from uwmarl_cli.marl.train import CELLS
+
+        inputs.append(campaign / layout.TRAIN_DIR / CELLS)
+    return manifest.build("plan", options.parameters(), inputs, base=campaign)
+
+
+def _plan_uses_train(campaign: Path, options: PlanOptions) -> bool:
+    """Whether the plan stage takes its Phase-1 visits from `train/`: same reward, same grid size."""
+    import pyarrow.parquet as pq
+
+    from uwmarl_cli.grid import load_grid
+    from uwmarl_cli.marl.train import CELLS
+
+    folder = campaign / layout.TRAIN_DIR
+    if not (folder / CELLS).is_file():
+        return False
+    spec = load_grid(campaign, options.layer).spec
+    same_reward = manifest.read(folder)["parameters"].get("reward") == options.reward
+    return same_reward and pq.read_metadata(folder / CELLS).num_rows == spec.rows * spec.cols
+
+
+def _report_manifest(campaign: Path) -> dict[str, Any]:
+    from uwmarl_cli.report import REPORT_PARAMETERS, report_inputs
+
+    return manifest.build("report", REPORT_PARAMETERS, report_inputs(campaign), base=campaign)
