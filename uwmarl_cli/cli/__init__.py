@@ -7,14 +7,17 @@ never at module level, so `uwmarl --help` starts instantly. Every command is wra
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import typer
 
 from uwmarl_cli import __version__
 from uwmarl_cli.cli import grid as _grid
 from uwmarl_cli.cli import ingest as _ingest
+from uwmarl_cli.cli import plan as _plan
+from uwmarl_cli.cli import run as _run
 from uwmarl_cli.cli import train as _train
 from uwmarl_cli.cli import upload as _upload
-from uwmarl_cli.cli import run as _run
 from uwmarl_cli.cli._common import reports_errors
 
 app = typer.Typer(
@@ -26,12 +29,14 @@ app = typer.Typer(
     rich_markup_mode=None,
 )
 
-_COMMANDS = {
+# In pipeline order: `uwmarl --help` lists them so.
+_COMMANDS: dict[str, Callable[..., None]] = {
     "ingest": _ingest.ingest,
     "inspect": _ingest.inspect,
     "grid": _grid.grid,
     "train": _train.train,
     "sweep": _train.sweep,
+    "plan": _plan.plan,
     "upload": _upload.upload,
     "run": _run.run,
     "report": _run.report,
