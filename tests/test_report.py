@@ -1,0 +1,153 @@
+"""The campaign report: self-contained, escaped, consistent with the artifacts, and it renders in Chromium."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+from test_run import body, parse
+from typer.testing import CliRunner
+
+from uwmarl_cli.cli import app
+from uwmarl_cli.ingest import ingest
+from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR
+from uwmarl_cli.marl.sweep import SweepConfig
+from uwmarl_cli.marl.train import TrainConfig
+from uwmarl_cli.plan.stage import PlanOptions
+from uwmarl_cli.report import build_report
+from uwmarl_cli.run import SAMPLE_FLEET, RunOptions, Site, run_pipeline
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_FLAGS = (
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+)  # fmt: skip
+# Injected first into <head>: collects every error (scripts and failed resources, which do not
+# bubble but are seen in the capture phase) and, once the page has loaded, writes whether each
+# image decoded into the DOM that --dump-dom prints.
+PROBE = """<script>
+window.__errors = [];
+addEventListener("error", function (e) {
+  __errors.push(e.message || ("failed to load " + String((e.target && e.target.src) || "?").slice(0, 60)));
+}, true);
+addEventListener("load", function () {
+  var images = Array.prototype.map.call(document.images, function (i) { return i.complete && i.naturalWidth > 0; });
+  var out = document.createElement("pre");
+  out.id = "probe";
+  out.textContent = JSON.stringify({errors: __errors, images: images});
+  document.body.appendChild(out);
+});
+</script>"""
+
+
+@pytest.fixture(scope="session")
+def chromium() -> Path:
+    """Debian's Chromium, installed with apt when it is missing and we are root (as on CI)."""
+    if not CHROMIUM.exists():
+        if os.geteuid() != 0:
+            pytest.fail(f"{CHROMIUM} is missing and only root can install it: apt-get install -y chromium")
+        env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
+        subprocess.run(["apt-get", "update", "-q"], check=True, env=env, capture_output=True)
+        subprocess.run(["apt-get", "install", "-y", "-q", "chromium"], check=True, env=env, capture_output=True)
+    return CHROMIUM
+
+
+def render(chromium: Path, page: Path, tmp: Path) -> dict[str, list[object]]:
+    """Load `page` (with the probe) in headless Chromium; return the probe's errors and images."""
+    probed = page.with_name(f"probed-{page.name}")
+    probed.write_text(page.read_text(encoding="utf-8").replace("<head>", "<head>" + PROBE, 1), encoding="utf-8")
+    done = subprocess.run(
+        [str(chromium), *CHROMIUM_FLAGS, f"--user-data-dir={tmp / 'chromium-profile'}",
+         "--virtual-time-budget=20000", "--dump-dom", probed.as_uri()],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    found = re.search(r'<pre id="probe">(.*?)</pre>', done.stdout, re.DOTALL)
+    assert found, f"the page never finished loading: {done.stderr[-2000:]}"
+    result: dict[str, list[object]] = json.loads(found.group(1).replace("&quot;", '"').replace("&amp;", "&"))
+    return result
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One sample site run through every stage, the parameter study included (small)."""
+    logs = tmp_path_factory.mktemp("logs") / "raritan"
+    shutil.copytree(SAMPLE_CAMPAIGN_DIR / "raritan", logs)
+    out = tmp_path_factory.mktemp("campaign") / "raritan"
+    options = RunOptions(
+        train=TrainConfig(steps=300),
+        sweep=SweepConfig(agents=(1, 5), a_half=(50.0, 200.0), t_half=(50.0, 200.0), seeds=2, steps=400),
+        plan=PlanOptions(steps=300),
+    )
+    run_pipeline([Site("raritan", (logs,), SAMPLE_FLEET)], out, options)
+    return out
+
+
+def test_report_loads_in_chromium_without_errors_and_every_image_decodes(
+    chromium: Path, campaign: Path, tmp_path: Path
+) -> None:
+    page = campaign / "report" / "index.html"
+    images = len(re.findall(r"<img ", page.read_text(encoding="utf-8")))
+    result = render(chromium, page, tmp_path)
+    assert result["errors"] == []
+    assert len(result["images"]) == images >= 10
+    assert all(result["images"])
+
+
+def test_the_browser_check_catches_an_image_that_does_not_decode(chromium: Path, tmp_path: Path) -> None:
+    page = tmp_path / "broken.html"
+    page.write_text('<!DOCTYPE html><html><head></head><body><img src="data:image/png;base64,AAAA"></body></html>')
+    result = render(chromium, page, tmp_path)
+    assert result["images"] == [False]
+
+
+def test_report_is_self_contained(campaign: Path) -> None:
+    text = (campaign / "report" / "index.html").read_text(encoding="utf-8")
+    sources = re.findall(r'src="([^"]*)"', text)
+    assert sources and all(s.startswith("data:image/png;base64,") for s in sources)
+    markup = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", text)
+    assert "<script" not in markup and "<link" not in markup and "http" not in markup
+
+
+def test_findings_table_carries_the_verdicts_of_findings_md(campaign: Path) -> None:
+    page = parse(campaign / "report" / "index.html")
+    verdicts = re.findall(r"- Verdict: \*\*(.+?)\*\*\.", (campaign / "sweep" / "findings.md").read_text())
+    rows = body(page, "findings")
+    assert [r[2] for r in rows] == verdicts and len(rows) == 7
+
+
+def test_provenance_lists_each_stage_inputs_with_their_hashes(campaign: Path) -> None:
+    page = parse(campaign / "report" / "index.html")
+    for stage in ("ingest", "grid", "train", "sweep", "plan"):
+        folder = campaign if stage == "ingest" else campaign / stage
+        recorded = json.loads((folder / "manifest.json").read_text())["inputs"]
+        assert [(r[0], r[2]) for r in body(page, f"inputs-{stage}")] == [(i["path"], i["sha256"]) for i in recorded]
+
+
+def test_text_from_the_logs_is_escaped(campaign: Path, tmp_path: Path) -> None:
+    copy = tmp_path / "hostile"
+    shutil.copytree(campaign, copy)
+    report = json.loads((copy / "ingest.json").read_text())
+    report["warnings"] = ['<script>alert("x")</script> & <img src=x onerror=alert(1)>']
+    (copy / "ingest.json").write_text(json.dumps(report))
+    text = build_report(copy).read_text(encoding="utf-8")
+    assert "<script>" not in text and "<img src=x" not in text
+    assert "&lt;script&gt;alert(&quot;x&quot;)&lt;/script&gt; &amp; &lt;img src=x onerror=alert(1)&gt;" in text
+
+
+def test_stages_not_run_are_named_with_the_command_that_runs_them(tmp_path: Path) -> None:
+    out = tmp_path / "only-ingest"
+    ingest([SAMPLE_CAMPAIGN_DIR / "carnegie"], out)
+    text = build_report(out).read_text(encoding="utf-8")
+    for command in ("uwmarl grid CAMPAIGN", "uwmarl train CAMPAIGN", "uwmarl plan CAMPAIGN --fleet FLEET"):
+        assert f"Not run: <code>{command}</code>" in text
+
+
+def test_report_command_without_an_ingest_says_what_is_missing(cli: CliRunner, tmp_path: Path) -> None:
+    result = cli.invoke(app, ["report", str(tmp_path)])
+    assert result.exit_code == 1
+    assert result.stderr.strip() == f"error: {tmp_path / 'ingest.json'}: not found; run `uwmarl ingest` first"
