@@ -114,7 +114,8 @@ def steps_figure(
     for value, part in table.groupby(series, sort=True):
         stats = _spread(part, x)
         never = int(part["policy_steps"].isna().sum())
-        label = f"{series_label} = {value:g}" + (f" ({never} runs never converged)" if never else "")
+        name = f"{series_label} = {value:g}" if isinstance(value, int | float) else f"{value} {series_label}"
+        label = name + (f" ({never} runs never converged)" if never else "")
         (line,) = ax.plot(stats.index, stats["median"], marker="o", label=label)
         ax.fill_between(stats.index, stats["q1"], stats["q3"], color=line.get_color(), alpha=0.2)
     if table["policy_steps"].notna().any():
@@ -170,11 +171,9 @@ def sweep_figures(result: SweepResult, maps: GridMaps, config: SweepConfig) -> l
          steps_figure(at_a, "agents", "t_half", f"aHalf = {a_ref:g}, expanded reward (Fig. 5c)",
                       "number of agents", "tHalf")),
     ]
-    both = table[(table["t_half"] == t_ref) & (table["a_half"] == a_ref)].assign(
-        kind=lambda d: (d["reward"] == "expanded").astype(float)
-    )
-    fig = steps_figure(both, "agents", "kind", f"Raw (0) vs expanded (1) reward, tHalf = {t_ref:g}, "
-                       f"aHalf = {a_ref:g}", "number of agents", "expanded")
+    both = table[(table["t_half"] == t_ref) & (table["a_half"] == a_ref)]
+    fig = steps_figure(both, "agents", "reward", f"Raw vs expanded reward, tHalf = {t_ref:g}, aHalf = {a_ref:g}",
+                       "number of agents", "reward")
     figures.append(("steps_raw_vs_expanded.png", fig))
 
     def mean_visits(mask: pd.Series) -> np.ndarray:
