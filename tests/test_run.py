@@ -16,7 +16,7 @@ from uwmarl_cli.cli import app
 from uwmarl_cli.grid import load_grid
 from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR
 from uwmarl_cli.mission import read_mission
-from uwmarl_cli.run import SAMPLE_FLEET
+from uwmarl_cli.run import SAMPLE_FLEET, sample_sites
 
 SITES = ("carnegie", "raritan")
 # Small learning runs keep the whole chain of two sites to a few seconds.
@@ -214,3 +214,40 @@ def test_a_changed_parameter_recomputes_its_stage_and_the_later_ones_only(
         assert [done[(site, s)] for s in ("ingest", "grid", "train", "plan", "report")] == [
             "reused", "reused", "computed", "computed", "computed"
         ]  # fmt: skip
+
+
+def test_the_bundled_sample_is_two_sites_planned_with_the_example_fleet() -> None:
+    sites = sample_sites()
+    assert [s.name for s in sites] == list(SITES)
+    assert all(s.inputs == (SAMPLE_CAMPAIGN_DIR / s.name,) and s.fleet == SAMPLE_FLEET for s in sites)
+
+
+def test_logs_without_a_fleet_skip_the_plan_and_the_report_says_so(cli: CliRunner, tmp_path: Path) -> None:
+    logs = tmp_path / "logs"
+    shutil.copytree(SAMPLE_CAMPAIGN_DIR / "carnegie", logs)
+    out = tmp_path / "lake"
+    result = cli.invoke(app, ["run", str(logs), "-o", str(out), *FAST])
+    assert result.exit_code == 0, result.output
+    done = statuses(result.stdout)
+    assert done[("lake", "plan")] == "skipped" and "plan    skipped (no fleet file)" in result.stdout
+    assert done[("lake", "report")] == "computed" and not (out / "plan").exists()
+    assert "Not run: <code>uwmarl plan CAMPAIGN --fleet FLEET</code>" in (out / "report" / "index.html").read_text()
+    assert result.stdout.strip().endswith(f"report: {out / 'report' / 'index.html'}")
+
+
+def test_logs_and_a_campaign_file_together_are_refused(cli: CliRunner, tmp_path: Path) -> None:
+    result = cli.invoke(app, ["run", "x.tlog", "--campaign", "c.toml", "-o", str(tmp_path)])
+    assert result.exit_code == 1
+    assert result.stderr.strip() == "error: --campaign c.toml: give either a campaign file or logs, not both"
+
+
+def test_an_output_folder_uwmarl_did_not_write_is_left_alone(cli: CliRunner, tmp_path: Path) -> None:
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("field notes")
+    result = cli.invoke(app, ["run", str(SAMPLE_CAMPAIGN_DIR / "carnegie"), "-o", str(out), *FAST])
+    assert result.exit_code == 1
+    assert result.stderr.strip() == (
+        f"error: {out}: folder holds files that uwmarl did not write; choose an empty or new folder"
+    )
+    assert [p.name for p in out.iterdir()] == ["notes.txt"]
