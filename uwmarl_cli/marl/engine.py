@@ -119,11 +119,12 @@ def _advance(
     rewards: np.ndarray,
     reward_of_run: np.ndarray,
     n_agents: np.ndarray,
-    t_half: np.ndarray,
-    a_half: np.ndarray,
+    t_idx: np.ndarray,
+    a_idx: np.ndarray,
     gamma: np.ndarray,
     value_tol: np.ndarray,
-    schedule: np.ndarray,
+    temperatures: np.ndarray,
+    alphas: np.ndarray,
     rows: int,
     cols: int,
     t0: int,
@@ -137,9 +138,10 @@ def _advance(
 ) -> None:
     """Advance every run by `n_steps` steps from step `t0` (state arrays updated in place).
 
-    `conv[i]` holds (last policy change, policy convergence, last big ΔQ, value convergence).
+    `conv[i]` holds (last policy change, policy convergence, last big ΔQ, value convergence);
+    run i reads its temperature and learning rate at block step j from row `t_idx[i]` of
+    `temperatures` and row `a_idx[i]` of `alphas` (see `_schedule_table`).
     """
-    t_min, t_max, a_min, a_max = schedule[0], schedule[1], schedule[2], schedule[3]
     record_curve = curve.shape[1] > 0
     record_actions = actions.shape[1] > 0
     for i in prange(q.shape[0]):
@@ -149,8 +151,8 @@ def _advance(
         touched = np.empty(k_run, dtype=np.int64)
         for j in range(n_steps):
             t = t0 + j
-            temperature = _decay(t_min, t_max, t_half[i], t)
-            alpha = _decay(a_min, a_max, a_half[i], t)
+            temperature = temperatures[t_idx[i], j]
+            alpha = alphas[a_idx[i], j]
             step_dq = 0.0
             collected = 0.0
             for k in range(k_run):
@@ -197,6 +199,17 @@ def _end_step(
         conv[2] = n
     if conv[3] == _NEVER and n - conv[2] >= window:
         conv[3] = conv[2]
+
+
+@njit(cache=True, error_model="numpy")
+def _schedule_table(v_min: float, v_max: float, halves: np.ndarray, t0: int, n: int) -> np.ndarray:
+    """Return the decayed value for each half-life (rows) at steps t0 … t0 + n − 1 (columns)."""
+    # Runs of a batch share a handful of half-lives: one table per block, not two exps per run-step.
+    out = np.empty((halves.size, n))
+    for h in range(halves.size):
+        for j in range(n):
+            out[h, j] = _decay(v_min, v_max, halves[h], t0 + j)
+    return out
 
 
 def random_starts(seed: int, agents: int, n_cells: int) -> tuple[int, ...]:
@@ -300,7 +313,8 @@ def run_batch(
     conv[:, 2] = 0
     curve = np.zeros((n_runs, steps if record_curve else 0))
     actions = np.full((n_runs, steps if record_actions else 0, k_max), -1, dtype=np.int8)
-    sched = np.array([schedule.t_min, schedule.t_max, schedule.a_min, schedule.a_max])
+    t_halves = np.unique([spec.t_half for spec in runs]).astype(np.float64)
+    a_halves = np.unique([spec.a_half for spec in runs]).astype(np.float64)
 
     # Chunks of runs with similar agent counts keep the uniform buffer small and dense.
     order = sorted(range(n_runs), key=lambda i: runs[i].agents)
@@ -318,8 +332,8 @@ def run_batch(
         args = (
             np.array([kinds.index(s.reward) for s in chunk], dtype=np.int64),
             np.array([s.agents for s in chunk], dtype=np.int64),
-            np.array([s.t_half for s in chunk], dtype=np.float64),
-            np.array([s.a_half for s in chunk], dtype=np.float64),
+            np.searchsorted(t_halves, [s.t_half for s in chunk]).astype(np.int64),
+            np.searchsorted(a_halves, [s.a_half for s in chunk]).astype(np.int64),
             np.array([s.gamma for s in chunk], dtype=np.float64),
             np.array([tol_of_kind[kinds.index(s.reward)] for s in chunk]),
         )
@@ -329,7 +343,10 @@ def run_batch(
             for row, (spec, gen) in enumerate(zip(chunk, gens, strict=True)):
                 uniforms[row, :n, : spec.agents] = gen.random((n, spec.agents))
             _advance(
-                q_c, pos, pol_c, stacked, *args, sched, rows, cols, t0, uniforms, n, window,
+                q_c, pos, pol_c, stacked, *args,
+                _schedule_table(schedule.t_min, schedule.t_max, t_halves, t0, n),
+                _schedule_table(schedule.a_min, schedule.a_max, a_halves, t0, n),
+                rows, cols, t0, uniforms, n, window,
                 vis_c, curve_c, act_c, conv_c,
             )
         q[idx], policy[idx], visits[idx], conv[idx] = q_c, pol_c, vis_c, conv_c
