@@ -14,6 +14,7 @@ from test_run import body, parse
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
+from uwmarl_cli.grid import GridOptions, grid_campaign
 from uwmarl_cli.ingest import ingest
 from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR
 from uwmarl_cli.marl.sweep import SweepConfig
@@ -151,3 +152,14 @@ def test_report_command_without_an_ingest_says_what_is_missing(cli: CliRunner, t
     result = cli.invoke(app, ["report", str(tmp_path)])
     assert result.exit_code == 1
     assert result.stderr.strip() == f"error: {tmp_path / 'ingest.json'}: not found; run `uwmarl ingest` first"
+
+
+def test_stages_whose_inputs_changed_since_they_ran_are_marked_out_of_date(campaign: Path, tmp_path: Path) -> None:
+    copy = tmp_path / "regridded"
+    shutil.copytree(campaign, copy)
+    assert 'id="stale-' not in build_report(copy).read_text(encoding="utf-8")
+    grid_campaign(copy, GridOptions(rows=2, cols=2))
+    page = build_report(copy).read_text(encoding="utf-8")
+    stale = set(re.findall(r'id="stale-(\w+)"', page))
+    assert stale == {"train", "sweep", "plan"}
+    assert "Out of date: grid/cells.parquet, grid/grid.json changed since this stage ran" in page

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 from uwmarl_cli import layout, manifest
+from uwmarl_cli._atomic import MANIFEST_NAME
 from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
 
 if TYPE_CHECKING:
@@ -186,19 +187,18 @@ class _Step:
     skipped: str = ""  # why the options leave this stage out; empty when it runs
 
 
-def _run_site(site: Site, campaign: Path, options: RunOptions) -> list[StageOutcome]:
-    outcomes = []
+def _run_site(site: Site, campaign: Path, options: RunOptions) -> Iterator[StageOutcome]:
+    """Run the site's stages in order, yielding each outcome as soon as it is known."""
     for step in _steps(site, campaign, options):
-        status: Status
         if step.skipped:
-            status = "skipped"
+            # An earlier run's folder stays: the report marks it if its inputs have changed since.
+            kept = "; the folder of an earlier run is kept" if (step.folder / MANIFEST_NAME).is_file() else ""
+            yield StageOutcome(site.name, step.name, "skipped", step.folder, step.skipped + kept)
         elif is_current(step.folder, step.expected()):
-            status = "reused"
+            yield StageOutcome(site.name, step.name, "reused", step.folder)
         else:
             step.compute()
-            status = "computed"
-        outcomes.append(StageOutcome(site.name, step.name, status, step.folder, step.skipped))
-    return outcomes
+            yield StageOutcome(site.name, step.name, "computed", step.folder)
 
 
 def _never() -> Any:

@@ -228,6 +228,16 @@ def _plan_section(campaign: Path) -> str:
     ])  # fmt: skip
 
 
+def changed_inputs(campaign: Path, stage: Mapping[str, Any]) -> list[str]:
+    """The inputs recorded in a stage folder's manifest that are gone or differ now (paths relative to `campaign`)."""
+    changed = []
+    for record in stage.get("inputs", []):
+        path = campaign / record["path"]  # an absolute recorded path stays absolute
+        if not path.is_file() or manifest.sha256_file(path) != record["sha256"]:
+            changed.append(str(record["path"]))
+    return changed
+
+
 def _provenance_section(campaign: Path) -> str:
     parts = ["<h2>Provenance</h2>"]
     for name, folder in (("ingest", campaign), *((n, campaign / n) for n in _STAGE_DIRS)):
@@ -242,6 +252,13 @@ def _provenance_section(campaign: Path) -> str:
             table(f"inputs-{name}", ("input", "bytes", "SHA-256"), inputs),
             f"<details><summary>parameters</summary><pre>{esc(params)}</pre></details>",
         ]
+        # Ingest records its logs relative to their own folder, which the report cannot see.
+        changed = changed_inputs(campaign, stage) if folder != campaign else []
+        if changed:
+            parts.append(
+                f'<p class="warn" id="stale-{esc(name)}">Out of date: {esc(", ".join(changed))} changed since '
+                f"this stage ran; rerun it.</p>"
+            )
     return "\n".join(parts)
 
 
