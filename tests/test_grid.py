@@ -498,3 +498,17 @@ def test_cells_geojson_is_rfc7946_lon_lat_closed_counter_clockwise() -> None:
         min(p[1] for p in north["geometry"]["coordinates"][0])
         > max(p[1] for p in south["geometry"]["coordinates"][0]) - 1e-9
     )
+
+
+def test_long_arrays_project_in_threads_to_the_same_bits() -> None:
+    from pyproj import Transformer
+
+    from uwmarl_cli.grid.spec import _THREADED_MIN_POINTS, project
+
+    n = 3 * _THREADED_MIN_POINTS + 17
+    rng = np.random.default_rng(5)
+    lat = 40.52 + rng.random(n) * 1e-3
+    lon = -74.53 + rng.random(n) * 1e-3
+    x, y = project("EPSG:32618", lat, lon)
+    ex, ey = Transformer.from_crs("EPSG:4326", "EPSG:32618", always_xy=True).transform(lon, lat)
+    assert np.array_equal(x, ex) and np.array_equal(y, ey)

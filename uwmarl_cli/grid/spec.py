@@ -6,8 +6,10 @@ Orientation: row 0 is the north edge, column 0 the west edge; "Up" (north) is ro
 
 from __future__ import annotations
 
+import concurrent.futures
 import functools
 import math
+import os
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -149,6 +151,32 @@ def _transformers(crs: str) -> tuple[Transformer, Transformer]:
     return forward, inverse
 
 
+#: Below this many points one thread is quicker than starting more.
+_THREADED_MIN_POINTS = 1 << 18
+
+
+def _transform_threaded(
+    transformer: Transformer, a: np.ndarray, b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Transform long arrays in one chunk per core: PROJ releases the GIL, and pyproj's
+    Transformer is thread-safe since 3.1 (each thread gets its own PROJ object)."""
+    workers = min(os.cpu_count() or 1, a.size // _THREADED_MIN_POINTS)
+    if workers < 2:
+        pa, pb = transformer.transform(a, b)
+        return np.asarray(pa, dtype=np.float64), np.asarray(pb, dtype=np.float64)
+    bounds = np.linspace(0, a.size, workers + 1).astype(np.int64)
+    out_a = np.empty(a.size)
+    out_b = np.empty(a.size)
+
+    def part(k: int) -> None:
+        lo, hi = bounds[k], bounds[k + 1]
+        out_a[lo:hi], out_b[lo:hi] = transformer.transform(a[lo:hi], b[lo:hi])
+
+    with concurrent.futures.ThreadPoolExecutor(workers) as pool:
+        list(pool.map(part, range(workers)))
+    return out_a, out_b
+
+
 def _transform_runs(transformer: Transformer, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Transform (a, b) pairs, projecting each run of consecutive repeated pairs only once.
 
@@ -163,7 +191,7 @@ def _transform_runs(transformer: Transformer, a: np.ndarray, b: np.ndarray) -> t
     starts = np.ones(a.size, dtype=bool)
     starts[1:] = (a[1:] != a[:-1]) | (b[1:] != b[:-1])
     head = np.flatnonzero(starts)
-    pa, pb = transformer.transform(a[head], b[head])
+    pa, pb = _transform_threaded(transformer, a[head], b[head])
     lengths = np.diff(head, append=a.size)
     return (
         np.repeat(np.asarray(pa, dtype=np.float64), lengths).reshape(shape),
