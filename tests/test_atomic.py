@@ -46,3 +46,13 @@ def test_a_folder_uwmarl_did_not_write_is_refused_untouched(tmp_path: Path) -> N
     with pytest.raises(OutputError, match="did not write"), replace_dir(stage):
         pass
     assert [p.name for p in stage.iterdir()] == ["notes.txt"]
+
+
+def test_a_manifest_json_of_another_tool_does_not_make_a_folder_ours(tmp_path: Path) -> None:
+    stage = tmp_path / "report"
+    stage.mkdir()
+    (stage / "manifest.json").write_text('{"name": "my web app", "start_url": "/"}')
+    (stage / "notes.txt").write_text("mine")
+    with pytest.raises(OutputError, match="did not write"), replace_dir(stage):
+        pass
+    assert sorted(p.name for p in stage.iterdir()) == ["manifest.json", "notes.txt"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import tempfile
@@ -12,6 +13,8 @@ from pathlib import Path
 from uwmarl_cli.errors import OutputError
 
 MANIFEST_NAME = "manifest.json"
+#: The `tool` every uwmarl manifest records; a `manifest.json` without it is someone else's.
+TOOL = "uwmarl"
 
 
 def _umask() -> int:
@@ -48,13 +51,22 @@ def write_text(path: Path, text: str) -> None:
     write_bytes(path, text.encode("utf-8"))
 
 
+def is_ours(folder: Path) -> bool:
+    """True when `folder` holds a manifest that uwmarl wrote."""
+    try:
+        data = json.loads((folder / MANIFEST_NAME).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and data.get("tool") == TOOL
+
+
 def check_replaceable_dir(path: Path) -> None:
-    """Raise `OutputError` unless `path` is absent, empty, or a folder this tool wrote (has a manifest)."""
+    """Raise `OutputError` unless `path` is absent, empty, or a folder uwmarl wrote (has its manifest)."""
     if not path.exists():
         return
     if not path.is_dir():
         raise OutputError(f"{path}: exists and is not a folder; choose another output")
-    if any(path.iterdir()) and not (path / MANIFEST_NAME).is_file():
+    if any(path.iterdir()) and not is_ours(path):
         raise OutputError(
             f"{path}: folder holds files that uwmarl did not write; choose an empty or new folder"
         )

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from uwmarl_cli import __version__
-from uwmarl_cli._atomic import MANIFEST_NAME, write_text
+from uwmarl_cli._atomic import MANIFEST_NAME, TOOL, write_text
 from uwmarl_cli.errors import ArtifactError
 
 _CHUNK = 1 << 20
@@ -41,7 +41,7 @@ def build(
         records.append({"path": name, "sha256": sha256_file(p), "bytes": p.stat().st_size})
     records.sort(key=lambda r: str(r["path"]))
     return {
-        "tool": "uwmarl",
+        "tool": TOOL,
         "version": __version__,
         "stage": stage,
         "parameters": dict(parameters),
@@ -75,6 +75,6 @@ def read(folder: Path) -> dict[str, Any]:
         raise ArtifactError(f"{folder}: no {MANIFEST_NAME}; run the stage that writes it first") from None
     except (OSError, ValueError) as exc:
         raise ArtifactError(f"{path}: unreadable manifest ({exc})") from None
-    if not isinstance(data, dict) or data.get("tool") != "uwmarl":
+    if not isinstance(data, dict) or data.get("tool") != TOOL:
         raise ArtifactError(f"{path}: not a uwmarl manifest")
     return data
