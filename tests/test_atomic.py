@@ -31,11 +31,11 @@ def test_written_files_and_folders_get_the_usual_permissions(tmp_path: Path) -> 
 def test_a_failed_stage_leaves_the_old_folder_as_it_was(tmp_path: Path) -> None:
     stage = tmp_path / "grid"
     with replace_dir(stage) as tmp:
-        write_text(tmp / "manifest.json", "old")
+        write_text(tmp / "manifest.json", '{"tool": "uwmarl", "run": "old"}')
     with pytest.raises(RuntimeError), replace_dir(stage) as tmp:
-        write_text(tmp / "manifest.json", "new")
+        write_text(tmp / "manifest.json", '{"tool": "uwmarl", "run": "new"}')
         raise RuntimeError("interrupted")
-    assert (stage / "manifest.json").read_text() == "old"
+    assert (stage / "manifest.json").read_text() == '{"tool": "uwmarl", "run": "old"}'
     assert [p.name for p in tmp_path.iterdir()] == ["grid"]
 
 
