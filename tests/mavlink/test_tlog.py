@@ -13,6 +13,8 @@ from hypothesis import strategies as st
 from pymavlink import mavutil
 
 from uwmarl_cli.errors import InputError, LogFormatError, UwmarlError
+from uwmarl_cli.mavlink._dialect import ardupilotmega
+from uwmarl_cli.mavlink._scan import crc_rows
 from uwmarl_cli.mavlink.tlog import decode_tlog, read_tlog
 from uwmarl_cli.mavlink.writer import Message, encode_records
 
@@ -266,3 +268,23 @@ def test_damaged_timestamp_drops_its_record_but_a_clock_jump_is_kept() -> None:
     shifted = [(t + (jump if k >= 6 else 0), m) for k, (t, m) in enumerate(_messages(12))]
     tlog = decode_tlog(np.frombuffer(encode_records(shifted), np.uint8), "mem")
     assert tlog.report.bad_timestamps == 0 and tlog.report.frames == 12
+
+
+def test_frames_with_undefined_incompat_flags_are_refused_like_pymavlink() -> None:
+    parts = [bytearray(p) for p in _record_bytes(_messages(6))]
+    frame = parts[2][8:]
+    frame[2] |= 0x02  # an incompatibility flag MAVLink 2 does not define, under a valid CRC
+    end = 10 + frame[1]
+    msgid = frame[7] | frame[8] << 8 | frame[9] << 16
+    crc = int(
+        crc_rows(
+            np.frombuffer(bytes(frame), np.uint8)[None, :],
+            np.array([end]),
+            ardupilotmega().by_id[msgid].crc_extra,
+        )[0]
+    )
+    frame[end : end + 2] = crc.to_bytes(2, "little")
+    parts[2][8:] = frame
+    report = decode_tlog(np.frombuffer(b"".join(parts), np.uint8), "mem").report
+    assert report.frames == 5
+    assert report.bytes_skipped == len(parts[2])

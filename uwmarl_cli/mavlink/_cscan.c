@@ -56,6 +56,8 @@ static int frame_at(const uint8_t *buf, Py_ssize_t n, Py_ssize_t p, const Dialec
     if (p >= n) return INCOMPLETE;
     if (buf[p] == STX_V2) {
         if (p + HEADER_V2 > n) return INCOMPLETE;
+        /* Signing is the only incompatibility flag MAVLink 2 defines; pymavlink refuses others. */
+        if (buf[p + 2] & ~SIGNED) return NO_MAGIC;
         length = buf[p + 1];
         msgid = (long)buf[p + 7] | ((long)buf[p + 8] << 8) | ((long)buf[p + 9] << 16);
         header = HEADER_V2;
