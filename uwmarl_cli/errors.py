@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 
 class UwmarlError(Exception):
@@ -17,14 +18,23 @@ class InputError(UwmarlError):
         self.problem = problem
         super().__init__(f"{path}: {problem}")
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Exception pickles as cls(*args) with args = (message,); a process pool must rebuild
+        # the error from the arguments it was made with instead.
+        return type(self), (self.path, self.problem)
+
 
 class LogFormatError(InputError):
     """A log file cannot be decoded at all (as opposed to damage that is skipped and counted)."""
 
     def __init__(self, path: str | Path, problem: str, offset: int | None = None) -> None:
         self.offset = offset
+        self.what = problem
         where = f" (at byte {offset})" if offset is not None else ""
         super().__init__(path, f"{problem}{where}")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return type(self), (self.path, self.what, self.offset)
 
 
 class NoDataError(InputError):

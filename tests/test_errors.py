@@ -1,0 +1,55 @@
+"""The project's errors survive a trip through pickle, so a process pool reports them as they are."""
+
+from __future__ import annotations
+
+import inspect
+import pickle
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from uwmarl_cli import errors
+from uwmarl_cli.cli import app
+from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR
+from uwmarl_cli.mavlink.dataflash import FMT_ID, HEAD
+
+EXAMPLES: list[errors.UwmarlError] = [
+    errors.UwmarlError("something went wrong"),
+    errors.InputError("dive1.tlog", "empty file"),
+    errors.LogFormatError(Path("dive2.BIN"), "not a DataFlash log", offset=12),
+    errors.LogFormatError("dive3.mcap", "not an MCAP file"),
+    errors.NoDataError("dive4.tlog", "no samples"),
+    errors.ConfigError("--water 'salty': expected one of fresh, sea"),
+    errors.OutputError("out: folder holds files that uwmarl did not write"),
+    errors.ArtifactError("grid/grid.json: not found"),
+    errors.MissionError("waypoint 3 is deeper than the vehicle's limit"),
+    errors.UploadError("vehicle did not acknowledge the mission"),
+]
+
+
+def test_every_error_class_has_an_example() -> None:
+    classes = {
+        c for _, c in inspect.getmembers(errors, inspect.isclass) if issubclass(c, errors.UwmarlError)
+    }
+    assert classes == {type(e) for e in EXAMPLES}
+
+
+@pytest.mark.parametrize("error", EXAMPLES, ids=lambda e: type(e).__name__)
+def test_error_round_trips_through_pickle_with_its_message_and_fields(error: errors.UwmarlError) -> None:
+    back = pickle.loads(pickle.dumps(error))
+    assert type(back) is type(error)
+    assert str(back) == str(error)
+    assert vars(back) == vars(error)
+
+
+def test_an_error_in_a_worker_process_is_one_error_line_under_jobs_2(tmp_path: Path) -> None:
+    # Sniffed as DataFlash (it starts with the FMT header), refused when a worker reads it.
+    bad = tmp_path / "bad.BIN"
+    bad.write_bytes(HEAD + bytes([FMT_ID]) + bytes(64))
+    good = SAMPLE_CAMPAIGN_DIR / "raritan" / "raritan-sys1-surface.tlog"
+    out = tmp_path / "campaign"
+    result = CliRunner().invoke(app, ["ingest", str(good), str(bad), "-o", str(out), "--jobs", "2"])
+    assert result.exit_code == 1
+    assert result.stderr == f"error: {bad}: not a DataFlash log: no record found (at byte 0)\n"
+    assert not out.exists()
