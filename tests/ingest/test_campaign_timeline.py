@@ -89,3 +89,24 @@ def test_vehicles_in_different_folders_are_not_merged(tmp_path: Path) -> None:
     _tlog(tmp_path / "site2" / "e.tlog", _dive(100, 10))
     samples = ingest([tmp_path], tmp_path / "out").samples
     assert samples["vehicle"].value_counts().to_dict() == {"sys1@d.tlog": 40, "sys1@e.tlog": 40}
+
+
+def _battery(start_s: float, seconds: float, first_pct: int, last_pct: int) -> list[tuple[int, Message]]:
+    """BATTERY_STATUS at 1 Hz draining linearly from `first_pct` to `last_pct`."""
+    n = int(seconds)
+    levels = np.linspace(first_pct, last_pct, n).round().astype(int)
+    return [
+        (T0_NS + round((start_s + k) * 1e9) + 2_000, Message("BATTERY_STATUS", {"battery_remaining": int(p)}))
+        for k, p in enumerate(levels)
+    ]
+
+
+def test_a_vehicle_of_two_dives_reports_the_battery_level_of_its_latest_dive(tmp_path: Path) -> None:
+    _tlog(tmp_path / "dive1.tlog", sorted(_dive(0, 60) + _battery(0, 60, 95, 80), key=lambda r: r[0]))
+    _tlog(tmp_path / "dive2.tlog", sorted(_dive(600, 60) + _battery(600, 60, 78, 55), key=lambda r: r[0]))
+    result = ingest([tmp_path], tmp_path / "out")
+    (vehicle,) = result.report["vehicles"].values()
+    last = result.samples.iloc[-1]
+    assert last["source_file"] == "dive2.tlog"
+    assert vehicle["last_lat_deg"] == last["lat_deg"]
+    assert vehicle["battery_remaining_pct"] == 55.0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import concurrent.futures
 import io
 import os
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,7 +20,6 @@ from uwmarl_cli.ingest.options import IngestOptions
 from uwmarl_cli.ingest.quality import drop_frozen_fixes
 from uwmarl_cli.ingest.registry import FileResult, adapter_for
 from uwmarl_cli.ingest.samples import JoinCounts, check_schema, empty_samples, join
-from uwmarl_cli.ingest.streams import Streams
 from uwmarl_cli.ingest.timeline import Piece, group_of, merge, place_boot_clocks
 
 ProgressCallback = Callable[[Path, int], None]
@@ -98,9 +97,8 @@ def _read_all(
     return [done[p] for p in files]
 
 
-def _vehicle_summary(samples: pd.DataFrame, streams: Iterable[Streams]) -> dict[str, Any]:
+def _vehicle_summary(samples: pd.DataFrame, energy: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
     summary: dict[str, Any] = {}
-    energy = {s.vehicle: s.energy for s in streams}
     for vehicle, rows in samples.groupby("vehicle", sort=True):
         last = rows.iloc[-1]
         info: dict[str, Any] = {
@@ -188,7 +186,13 @@ def ingest(
                 )
             samples, counts = join(streams, options.tolerance_ns)
             pieces.append(
-                Piece(samples, result.path, result.format, group_of(result.path, streams.vehicle, named))
+                Piece(
+                    samples,
+                    result.path,
+                    result.format,
+                    group_of(result.path, streams.vehicle, named),
+                    streams.energy,
+                )
             )
             joined[streams.vehicle] = counts
             if counts.no_position:
@@ -206,7 +210,7 @@ def ingest(
                 "problems": list(result.problems),
             }
         )
-    merged, timelines = merge(pieces, options.tolerance_ns, named)
+    merged, timelines, energy = merge(pieces, options.tolerance_ns, named)
     frames = [merged] if len(merged) else []
     variables = [v.column for v in options.variables]
     samples = pd.concat(frames, ignore_index=True) if frames else empty_samples(variables)
@@ -233,7 +237,7 @@ def ingest(
         **stage_manifest,
         "variables": variables,
         "samples": len(samples),
-        "vehicles": _vehicle_summary(samples, (s for r in results for s in r.streams)),
+        "vehicles": _vehicle_summary(samples, energy),
         "files": per_file,
         "timelines": timelines,
         "ignored_files": [str(p) for p in ignored],

@@ -114,6 +114,7 @@ class Piece:
     path: Path
     format: str
     group: str  # files with the same group are one vehicle (rule 2)
+    energy: pd.DataFrame  # the file's battery readings of this vehicle (`ENERGY_COLUMNS`)
 
 
 def group_of(path: Path, vehicle: str, named: Mapping[Path, str]) -> str:
@@ -125,11 +126,12 @@ def group_of(path: Path, vehicle: str, named: Mapping[Path, str]) -> str:
 
 def merge(
     pieces: Sequence[Piece], tolerance_ns: int, named: Mapping[Path, str]
-) -> tuple[pd.DataFrame, dict[str, Any]]:
+) -> tuple[pd.DataFrame, dict[str, Any], dict[str, pd.DataFrame]]:
     """Merge the pieces onto one timeline per vehicle with no duplicated samples; rules 2 and 3.
 
-    Returns the merged samples and a report: per vehicle, its files and the samples dropped as
-    duplicates of another file's.
+    Returns the merged samples; a report: per vehicle, its files and the samples dropped as
+    duplicates of another file's; and per vehicle the battery readings of all its files, in time
+    order (a vehicle's last level is its latest file's, not its first file's).
     """
     by_group: dict[str, list[Piece]] = {}
     for piece in pieces:
@@ -137,6 +139,7 @@ def merge(
             by_group.setdefault(piece.group, []).append(piece)
     frames: list[pd.DataFrame] = []
     report: dict[str, Any] = {}
+    energy: dict[str, list[pd.DataFrame]] = {}
     for group, members in sorted(by_group.items()):
         # Each entry: (vehicle name, claimed [start, end] ranges, kept pieces' samples)
         vehicles: list[tuple[str, list[tuple[int, int]], list[pd.DataFrame]]] = []
@@ -167,13 +170,18 @@ def merge(
             if len(kept):
                 home[2].append(kept)
                 home[1].append((int(t.min()), int(t.max())))
+            energy.setdefault(home[0], []).append(piece.energy)
             entry = report.setdefault(home[0], {"files": [], "duplicates_dropped": 0})
             entry["files"].append(str(piece.path))
             entry["duplicates_dropped"] += int((~keep).sum())
         for _, _, kept_frames in vehicles:
             frames.extend(kept_frames)
     merged = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
-    return merged, report
+    readings = {
+        vehicle: pd.concat(found, ignore_index=True).sort_values("time_ns", kind="stable", ignore_index=True)
+        for vehicle, found in energy.items()
+    }
+    return merged, report, readings
 
 
 def _inside(t: np.ndarray, ranges: list[tuple[int, int]]) -> np.ndarray:
