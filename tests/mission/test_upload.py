@@ -83,6 +83,14 @@ def test_lost_final_ack_is_decided_by_the_read_back() -> None:
     _assert_vehicle_holds(peer, mission)
 
 
+def test_a_late_error_ack_for_a_duplicate_item_does_not_fail_the_read_back() -> None:
+    mission = _mission(3)
+    with VehiclePeer(PeerConfig(late_error_ack=True)) as peer:
+        report = upload(mission, peer.gcs_connect, timeout_s=0.15, retries=2)
+    assert report.ack == "MAV_MISSION_ACCEPTED"
+    _assert_vehicle_holds(peer, mission)
+
+
 def test_denial_names_the_mission_result() -> None:
     with (
         VehiclePeer(PeerConfig(deny=True)) as peer,

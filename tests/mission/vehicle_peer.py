@@ -42,6 +42,9 @@ class PeerConfig:
     silent_after_item: int | None = None  # the link dies (both ways) once this item has arrived
     deaf_after_item: int | None = None  # the uplink dies once this item has arrived
     drop_final_ack: bool = False
+    # A late MAV_MISSION_ERROR (ArduPilot's answer to a duplicate of the last item, once the
+    # transfer has ended) reaches the ground station just as its read-back starts.
+    late_error_ack: bool = False
     home: tuple[float, float, float] = (40.4851, -74.4361, 12.0)
 
 
@@ -200,6 +203,8 @@ class VehiclePeer:
         if self._receiving is not None:
             self._ack(mavlink2.MAV_MISSION_DENIED)
             return
+        if self.config.late_error_ack:
+            self._ack(mavlink2.MAV_MISSION_ERROR)
         self._send(self.conn.mav.mission_count_encode(*self._peer_of_last, len(self.stored), MISSION))
 
     def _on_mission_request_int(self, msg: Any) -> None:

@@ -218,9 +218,11 @@ class _Link:
         """Send `request` and wait for a reply (item `seq`, when given); resend on each timeout."""
 
         def is_reply(msg: Any) -> bool:
-            # ACKs that only say "duplicate" or "done" are echoes of earlier steps, not answers.
+            # ACKs that only say "duplicate" or "done" are echoes of earlier steps, not answers;
+            # so is a generic ERROR, ArduPilot's answer to a duplicate of the last item that
+            # arrives once the upload has ended. A real failure still ends in a timeout.
             if msg.get_type() == "MISSION_ACK":
-                return bool(msg.type not in (_ACCEPTED, _INVALID_SEQUENCE))
+                return bool(msg.type not in (_ACCEPTED, _INVALID_SEQUENCE, _ERROR))
             return seq is None or msg.seq == seq
 
         for attempt in range(retries + 1):
