@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import concurrent.futures
+import hashlib
 import io
 import os
 from collections.abc import Callable, Mapping, Sequence
@@ -14,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from uwmarl_cli import layout, manifest
-from uwmarl_cli._atomic import check_replaceable_dir, write_bytes, write_text
+from uwmarl_cli._atomic import check_replaceable_dir, write_bytes
 from uwmarl_cli.errors import InputError, NoDataError, UwmarlError
 from uwmarl_cli.ingest.options import IngestOptions
 from uwmarl_cli.ingest.quality import drop_frozen_fixes
@@ -245,9 +246,18 @@ def ingest(
     }
     check_replaceable_dir(output)
     output.mkdir(parents=True, exist_ok=True)
-    write_bytes(output / layout.SAMPLES, _parquet_bytes(samples, stage_manifest))
-    write_text(output / layout.INGEST_REPORT, manifest.dumps(report))
-    manifest.write(output, {**stage_manifest, "outputs": [layout.SAMPLES, layout.INGEST_REPORT]})
+    # The campaign root holds other stages' folders, so it cannot be swapped as a whole. The
+    # manifest is replaced first by one that vouches for no output, and written last with the
+    # hash of each file: an interrupted re-ingest never leaves new samples under an old manifest.
+    manifest.write(output, {**stage_manifest, "outputs": {}})
+    written = {
+        layout.SAMPLES: _parquet_bytes(samples, stage_manifest),
+        layout.INGEST_REPORT: manifest.dumps(report).encode(),
+    }
+    for name, data in written.items():
+        write_bytes(output / name, data)
+    outputs = {name: hashlib.sha256(data).hexdigest() for name, data in written.items()}
+    manifest.write(output, {**stage_manifest, "outputs": outputs})
     return IngestResult(campaign=output, samples=samples, report=report)
 
 
