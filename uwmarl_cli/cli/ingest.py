@@ -71,7 +71,6 @@ def ingest(
 
     from uwmarl_cli.campaign import Campaign, ingest_campaign, load_campaign
     from uwmarl_cli.errors import ConfigError
-    from uwmarl_cli.ingest import collect_inputs
 
     if len(logs) == 1 and logs[0].suffix == ".toml":
         flags = (variable, surface_pressure_hpa, position_topic, time_offset, csv_column)
@@ -95,14 +94,19 @@ def ingest(
             strict=strict,
         )
         campaign = Campaign(inputs=tuple(logs), options=options)
-    files, _ = collect_inputs(list(campaign.inputs))
-    total = sum(p.stat().st_size for p in files)
     with Progress(
-        TextColumn("ingest"), BarColumn(), DownloadColumn(), TimeRemainingColumn(),
-        transient=True, disable=total < (8 << 20),
+        TextColumn("ingest"), BarColumn(), DownloadColumn(), TimeRemainingColumn(), transient=True, disable=True
     ) as bar:  # fmt: skip
-        task = bar.add_task("ingest", total=total)
-        result = ingest_campaign(campaign, output, progress=lambda _p, n: bar.advance(task, n))
+        task = bar.add_task("ingest", total=None)
+
+        def advance(_path: Path, size: int, total: int) -> None:
+            # The inputs' size is known once they are found: show the bar only when it is worth it.
+            if bar.disable and total >= (8 << 20):
+                bar.disable = False
+                bar.start()
+            bar.update(task, total=total, advance=size)
+
+        result = ingest_campaign(campaign, output, progress=advance)
     report = result.report
     typer.echo(f"{report['samples']} samples from {len(report['files'])} file(s) -> {output}")
     for vehicle, info in report["vehicles"].items():

@@ -4,7 +4,14 @@ from uwmarl_cli.ingest.inspect import LogSummary, inspect_log
 from uwmarl_cli.ingest.options import WATER_TEMPERATURE, IngestOptions, Variable, parse_variable
 from uwmarl_cli.ingest.registry import Adapter, FileResult, adapter_for, adapters
 from uwmarl_cli.ingest.samples import SCHEMA, JoinCounts, join
-from uwmarl_cli.ingest.stage import IngestResult, collect_inputs, ingest, read_file, read_samples
+from uwmarl_cli.ingest.stage import (
+    IngestResult,
+    collect_inputs,
+    collect_logs,
+    ingest,
+    read_file,
+    read_samples,
+)
 from uwmarl_cli.ingest.streams import Streams
 
 __all__ = [
@@ -21,6 +28,7 @@ __all__ = [
     "adapter_for",
     "adapters",
     "collect_inputs",
+    "collect_logs",
     "ingest",
     "inspect_log",
     "join",

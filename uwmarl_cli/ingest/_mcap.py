@@ -87,6 +87,40 @@ def list_channels(path: Path) -> list[Channel]:
     return list(scan_mcap(path, lambda _c: False).channels.values())
 
 
+def first_channels(path: Path) -> list[Channel]:
+    """The channels an MCAP registers before its first message or in its first chunk: a cheap sniff.
+
+    Only the head of the file is read (the first chunk at most), never the whole of it, so a
+    cut-off file with no summary costs no more than a whole one. Damage yields what was found.
+    """
+    from mcap.records import Channel as ChannelRecord
+    from mcap.records import Chunk, Message
+    from mcap.records import Schema as SchemaRecord
+    from mcap.stream_reader import get_chunk_data_stream
+
+    schemas: dict[int, Any] = {}
+    found: list[Channel] = []
+
+    def add_channel(record: ChannelRecord) -> None:
+        found.append(_channel(record, schemas.get(record.schema_id)))
+
+    try:
+        for record in _records(path, emit_chunks=True):
+            if isinstance(record, SchemaRecord):
+                schemas[record.id] = record
+            elif isinstance(record, ChannelRecord):
+                add_channel(record)
+            elif isinstance(record, Chunk):
+                stream, size = get_chunk_data_stream(record)
+                _walk_chunk(stream.read(size), schemas, add_channel, lambda _c, _t, _d: None)
+                break
+            elif isinstance(record, Message):
+                break
+    except _damage_types():
+        pass  # a damaged head: what was found is all a sniff can say
+    return found
+
+
 def _channel(record: Any, schema: Any) -> Channel:
     return Channel(
         id=int(record.id),

@@ -18,6 +18,7 @@ import numpy as np
 from uwmarl_cli.errors import LogFormatError
 from uwmarl_cli.ingest import _mcap
 from uwmarl_cli.ingest.mavlink_streams import mavlink_result, wanted_types
+from uwmarl_cli.ingest.mcap_writer import FIREHOSE_TOPIC
 from uwmarl_cli.ingest.options import IngestOptions
 from uwmarl_cli.ingest.registry import FileResult
 from uwmarl_cli.mavlink.json_tables import table_from_json
@@ -68,10 +69,10 @@ class BlueosMcapAdapter:
     name = "blueos-mcap"
 
     def sniff(self, path: Path, head: bytes) -> bool:
-        """An MCAP whose channels include `mavlink/<sysid>/<compid>/<MESSAGE>` topics."""
+        """An MCAP whose first channels include a `mavlink/<sysid>/<compid>/<MESSAGE>` or the firehose topic."""
         if not head.startswith(_mcap.MAGIC):
             return False
-        return any(_parse_topic(c.topic) for c in _mcap.list_channels(path))
+        return any(c.topic == FIREHOSE_TOPIC or _parse_topic(c.topic) for c in _mcap.first_channels(path))
 
     def read(self, path: Path, options: IngestOptions) -> FileResult:
         """Decode the JSON of the needed message types only, then pick streams as for a tlog."""

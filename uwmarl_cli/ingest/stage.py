@@ -15,15 +15,16 @@ import numpy as np
 import pandas as pd
 
 from uwmarl_cli import layout, manifest
-from uwmarl_cli._atomic import check_replaceable_dir, write_bytes
-from uwmarl_cli.errors import InputError, NoDataError, UwmarlError
+from uwmarl_cli._atomic import MANIFEST_NAME, check_replaceable_dir, write_bytes
+from uwmarl_cli.errors import ArtifactError, InputError, NoDataError, UwmarlError
 from uwmarl_cli.ingest.options import IngestOptions
 from uwmarl_cli.ingest.quality import drop_frozen_fixes
-from uwmarl_cli.ingest.registry import FileResult, adapter_for
+from uwmarl_cli.ingest.registry import Adapter, FileResult, adapter_for
 from uwmarl_cli.ingest.samples import JoinCounts, check_schema, empty_samples, join
 from uwmarl_cli.ingest.timeline import Piece, group_of, merge, place_boot_clocks
 
-ProgressCallback = Callable[[Path, int], None]
+#: Called as each file is read: (the file, its size in bytes, the size of every file to read).
+ProgressCallback = Callable[[Path, int, int], None]
 
 
 @dataclass(frozen=True)
@@ -40,36 +41,61 @@ class IngestResult:
         return list(self.report["warnings"])
 
 
-def collect_inputs(paths: Sequence[Path]) -> tuple[list[Path], list[Path]]:
-    """Expand folders recursively into their files; return (files to read, files not recognised).
+def collect_logs(paths: Sequence[Path]) -> tuple[list[tuple[Path, Adapter]], list[Path]]:
+    """Expand folders recursively and sniff each file once; return ((file, its adapter)..., files not recognised).
 
     A file named on the command line must be a readable log; inside a folder, files that no
-    adapter recognises (notes, videos) are set aside and counted.
+    adapter recognises (notes, videos) are set aside and counted, and a sub-folder that holds a
+    uwmarl manifest (a campaign or stage folder, e.g. an earlier ingest's output) is skipped.
     """
-    chosen: list[Path] = []
+    chosen: dict[Path, tuple[Path, Adapter]] = {}
     ignored: list[Path] = []
     for path in paths:
-        if path.is_dir():
-            for found in sorted(p for p in path.rglob("*") if p.is_file() and not _hidden(p, path)):
-                try:
-                    adapter_for(found)
-                except InputError:
-                    ignored.append(found)
-                else:
-                    chosen.append(found)
-        else:
-            adapter_for(path)  # raises with the file's name when it is not a log
-            chosen.append(path)
-    # A file named twice (on its own and inside a folder given too) is read once.
-    chosen = list({p.resolve(): p for p in chosen}.values())
+        if not path.is_dir():
+            # Raises with the file's name when it is not a log.
+            chosen.setdefault(path.resolve(), (path, adapter_for(path)))
+            continue
+        for found in _walk(path):
+            try:
+                adapter = adapter_for(found)
+            except InputError:
+                ignored.append(found)
+            else:
+                # A file named twice (on its own and inside a folder given too) is read once.
+                chosen.setdefault(found.resolve(), (found, adapter))
     if not chosen:
         names = ", ".join(str(p) for p in paths)
         raise InputError(names, "no log file uwmarl can read was found")
-    return chosen, ignored
+    return list(chosen.values()), ignored
 
 
-def _hidden(path: Path, root: Path) -> bool:
-    return any(part.startswith(".") for part in path.relative_to(root).parts)
+def collect_inputs(paths: Sequence[Path]) -> tuple[list[Path], list[Path]]:
+    """The files `collect_logs` would read, and those it sets aside (what ingest records as its inputs)."""
+    logs, ignored = collect_logs(paths)
+    return [p for p, _ in logs], ignored
+
+
+def _walk(root: Path) -> list[Path]:
+    """Every visible file under `root`, sorted, leaving out the sub-folders uwmarl wrote."""
+    files: list[Path] = []
+    for folder, subfolders, names in os.walk(root):
+        here = Path(folder)
+        if here != root and _is_uwmarl_folder(here):
+            subfolders.clear()
+            continue
+        subfolders[:] = [d for d in subfolders if not d.startswith(".")]
+        files.extend(here / n for n in names if not n.startswith("."))
+    return sorted(files)
+
+
+def _is_uwmarl_folder(folder: Path) -> bool:
+    if not (folder / MANIFEST_NAME).is_file():
+        return False
+    try:
+        manifest.read(folder)
+    except ArtifactError:
+        return False  # someone else's manifest.json: the folder is data like any other
+    return True
 
 
 def read_file(path: Path, options: IngestOptions) -> FileResult:
@@ -78,24 +104,25 @@ def read_file(path: Path, options: IngestOptions) -> FileResult:
 
 
 def _read_all(
-    files: list[Path], options: IngestOptions, progress: ProgressCallback | None
+    logs: list[tuple[Path, Adapter]], options: IngestOptions, progress: ProgressCallback | None
 ) -> list[FileResult]:
-    if options.jobs == 1 or len(files) == 1:
+    total = sum(p.stat().st_size for p, _ in logs)
+    if options.jobs == 1 or len(logs) == 1:
         results = []
-        for path in files:
-            results.append(read_file(path, options))
+        for path, adapter in logs:
+            results.append(adapter.read(path, options))
             if progress:
-                progress(path, path.stat().st_size)
+                progress(path, path.stat().st_size, total)
         return results
     with concurrent.futures.ProcessPoolExecutor(max_workers=options.jobs) as pool:
-        futures = {pool.submit(read_file, p, options): p for p in files}
+        futures = {pool.submit(adapter.read, p, options): p for p, adapter in logs}
         done: dict[Path, FileResult] = {}
         for future in concurrent.futures.as_completed(futures):
             path = futures[future]
             done[path] = future.result()
             if progress:
-                progress(path, path.stat().st_size)
-    return [done[p] for p in files]
+                progress(path, path.stat().st_size, total)
+    return [done[p] for p, _ in logs]
 
 
 def _vehicle_summary(samples: pd.DataFrame, energy: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
@@ -162,8 +189,9 @@ def ingest(
     """
     options = options or IngestOptions()
     check_replaceable_dir(output)
-    files, ignored = collect_inputs(inputs)
-    results = place_boot_clocks(_read_all(files, options, progress), options.time_offset_s is not None)
+    logs, ignored = collect_logs(inputs)
+    files = [p for p, _ in logs]
+    results = place_boot_clocks(_read_all(logs, options, progress), options.time_offset_s is not None)
     named = {Path(p).resolve(): v for p, v in (vehicle_names or {}).items()}
 
     pieces: list[Piece] = []
@@ -281,8 +309,6 @@ def _parquet_bytes(samples: pd.DataFrame, stage_manifest: dict[str, Any]) -> byt
 
 def read_samples(campaign: Path) -> pd.DataFrame:
     """Read a campaign's samples table, or raise `ArtifactError` when ingest has not run."""
-    from uwmarl_cli.errors import ArtifactError
-
     path = campaign / layout.SAMPLES
     if not path.is_file():
         raise ArtifactError(f"{path}: not found; run `uwmarl ingest LOG... -o {campaign}` first")
