@@ -268,20 +268,90 @@ def test_highest_variance_cell_is_where_the_variable_varies_most() -> None:
     assert highest_variance_cell(grid_samples(samples, GridOptions()).maps[0]) == (2, 1)
 
 
+def in_box(samples: pd.DataFrame, bbox: tuple[float, float, float, float]) -> np.ndarray:
+    """Which samples a latitude/longitude box holds, by direct comparison."""
+    lat, lon = samples["lat_deg"].to_numpy(), samples["lon_deg"].to_numpy()
+    return (lat >= bbox[0]) & (lat <= bbox[2]) & (lon >= bbox[1]) & (lon <= bbox[3])
+
+
 def test_samples_outside_the_bbox_are_counted_and_dropped() -> None:
     samples = site_samples(1000, seed=7)
     bbox = (LAT0, LON0, LAT0 + 0.00005, LON0 + 0.00005)
     result = grid_samples(samples, GridOptions(bbox=bbox), bbox_region(bbox))
-    lat, lon = samples["lat_deg"], samples["lon_deg"]
+    assert result.samples_inside == int(in_box(samples, bbox).sum()) > 0
     assert result.samples_inside + result.samples_outside_region == 1000
-    strictly_inside = int(((lat < LAT0 + 0.0000495) & (lon < LON0 + 0.0000495)).sum())
-    # The grid covers the box's projected envelope, a hair larger than the box itself.
-    assert (
-        strictly_inside
-        <= result.samples_inside
-        <= int(((lat < LAT0 + 0.0000505) & (lon < LON0 + 0.0000505)).sum())
-    )
     assert result.maps[0].count.sum() == result.samples_inside
+
+
+def test_cells_reaching_past_the_bbox_do_not_take_the_samples_beyond_it() -> None:
+    # A 4.4 m x 3.4 m box cut into 3 m cells: the 2 x 2 lattice covers 6 m x 6 m.
+    samples = site_samples(3000, seed=15)
+    south, west = LAT0 + 0.00002, LON0 + 0.00002
+    bbox = (south, west, south + 3.4 / 111_030, west + 4.4 / 84_420)
+    result = grid_samples(samples, GridOptions(bbox=bbox, cell_size_m=3.0), bbox_region(bbox))
+    spec = result.spec
+    assert (spec.rows, spec.cols) == (2, 2) and spec.cell_width_m == 3.0
+    inside = in_box(samples, bbox)
+    x, y = spec.to_xy(samples["lat_deg"], samples["lon_deg"])
+    in_lattice = spec.cell_index(x, y) >= 0
+    assert (in_lattice & ~inside).sum() > 100  # the lattice does reach past the box
+    assert result.samples_inside == int(inside.sum())
+    assert result.samples_outside_region == 3000 - int(inside.sum())
+    assert result.maps[0].count.sum() == int(inside.sum())
+
+
+def star_ring(rng: np.random.Generator, vertices: int, radius_m: float) -> list[list[float]]:
+    """A random star-shaped (simple) ring of (lon, lat) around the site, closed."""
+    angles = np.sort(rng.uniform(0.0, 2 * np.pi, vertices))
+    radii = radius_m * rng.uniform(0.2, 1.0, vertices)
+    lat = LAT0 + 0.00005 + radii * np.sin(angles) / 111_030
+    lon = LON0 + 0.00005 + radii * np.cos(angles) / 84_420
+    ring = np.column_stack([lon, lat]).tolist()
+    return [*ring, ring[0]]
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    polygon=st.booleans(),
+    cell_size_m=st.one_of(st.none(), st.floats(0.7, 6.0)),
+    shape=st.integers(1, 6),
+)
+def test_inside_counts_exactly_the_samples_the_region_contains(
+    tmp_path_factory: pytest.TempPathFactory, seed: int, polygon: bool, cell_size_m: float | None, shape: int
+) -> None:
+    from matplotlib.path import Path as MplPath
+
+    rng = np.random.default_rng(seed)
+    samples = site_samples(1500, seed=seed % 1000)
+    lat, lon = samples["lat_deg"].to_numpy(), samples["lon_deg"].to_numpy()
+    size = {"cell_size_m": cell_size_m} if cell_size_m is not None else {"rows": shape, "cols": shape + 1}
+    if polygon:
+        ring = star_ring(rng, int(rng.integers(3, 12)), radius_m=float(rng.uniform(3.0, 6.0)))
+        path = write_geojson(tmp_path_factory.mktemp("region"), {"type": "Polygon", "coordinates": [ring]})
+        region = read_region_geojson(path)
+        # matplotlib's point-in-path test, independent of the grid's own.
+        contained = MplPath(np.array(ring)).contains_points(np.column_stack([lon, lat]))
+    else:
+        corners = LAT0 + rng.uniform(0, 0.0001, 2), LON0 + rng.uniform(0, 0.0001, 2)
+        bbox = (float(corners[0][0]), float(corners[1][0]), float(corners[0][1]), float(corners[1][1]))
+        region = bbox_region(bbox)
+        contained = in_box(samples, (min(bbox[0], bbox[2]), min(bbox[1], bbox[3]),
+                                     max(bbox[0], bbox[2]), max(bbox[1], bbox[3])))  # fmt: skip
+    if not contained.any():
+        return
+    try:
+        result = grid_samples(samples, GridOptions(**size), region)  # type: ignore[arg-type]
+    except ConfigError as exc:
+        assert "smaller than one" in str(exc) or "more than" in str(exc)
+        return
+    assert result.samples_inside == int(contained.sum())
+    assert result.samples_outside_region == int((~contained).sum())
+    assert int(result.maps[0].count.sum()) == result.samples_inside
+    # Every sample that counts lies in a cell of the region.
+    spec = result.spec
+    row, col = spec.cell_of(*spec.to_xy(lat[contained], lon[contained]))
+    assert (row >= 0).all() and result.in_region[row, col].all()
 
 
 def test_cell_size_sets_square_cells_that_cover_the_region() -> None:
@@ -372,42 +442,75 @@ def write_geojson(tmp_path: Path, doc: object) -> Path:
     return path
 
 
-def l_shape(span: float) -> list[list[float]]:
-    """An L-shaped ring (lon, lat), counter-clockwise: the box minus its north-east quarter."""
-    h = span / 2
+def notched_square(span: float, notch: float) -> list[list[float]]:
+    """A square ring (lon, lat), counter-clockwise, without the north-east square of side `notch`."""
+    cut = span - notch
     return [
         [LON0, LAT0],
         [LON0 + span, LAT0],
-        [LON0 + span, LAT0 + h],
-        [LON0 + h, LAT0 + h],
-        [LON0 + h, LAT0 + span],
+        [LON0 + span, LAT0 + cut],
+        [LON0 + cut, LAT0 + cut],
+        [LON0 + cut, LAT0 + span],
         [LON0, LAT0 + span],
         [LON0, LAT0],
     ]
 
 
-def test_cells_centred_outside_the_polygon_are_excluded(tmp_path: Path) -> None:
+def in_notched_square(samples: pd.DataFrame, span: float, notch: float) -> np.ndarray:
+    """Which samples the notched square holds, by direct comparison."""
+    lat, lon = samples["lat_deg"].to_numpy(), samples["lon_deg"].to_numpy()
+    square = (lat >= LAT0) & (lat <= LAT0 + span) & (lon >= LON0) & (lon <= LON0 + span)
+    return square & ~((lat > LAT0 + span - notch) & (lon > LON0 + span - notch))
+
+
+def test_cells_wholly_outside_the_polygon_are_excluded_and_its_outside_samples_dropped(
+    tmp_path: Path,
+) -> None:
+    # A 4 x 4 grid over a square whose notch covers 3/8 of each side: the notch's edges run
+    # through the middle of row 1 and column 2, so only cell (0, 3) lies wholly in the notch.
+    span, notch = 0.0001, 0.0000375
     doc = {
         "type": "FeatureCollection",
         "features": [
             {
                 "type": "Feature",
                 "properties": {},
-                "geometry": {"type": "Polygon", "coordinates": [l_shape(0.0001)]},
+                "geometry": {"type": "Polygon", "coordinates": [notched_square(span, notch)]},
             }
         ],
     }
     region = read_region_geojson(write_geojson(tmp_path, doc))
     samples = site_samples(3000, seed=13)
     result = grid_samples(samples, GridOptions(), region)
-    # The north-east quarter of a 4 x 4 grid is rows 0-1, columns 2-3.
     expected = np.ones((4, 4), dtype=bool)
-    expected[:2, 2:] = False
+    expected[0, 3] = False
     assert np.array_equal(result.in_region, expected)
     maps = result.maps[0]
-    assert not maps.observed[:2, 2:].any() and (maps.count[:2, 2:] == 0).all()
-    assert result.samples_outside_region > 0
-    assert result.samples_inside + result.samples_outside_region == 3000
+    assert not maps.observed[0, 3] and maps.count[0, 3] == 0
+    # Cells the notch cuts keep only their samples inside the polygon.
+    inside = in_notched_square(samples, span, notch)
+    assert result.samples_inside == int(inside.sum())
+    assert result.samples_outside_region == 3000 - int(inside.sum()) > 0
+    spec = result.spec
+    row, col = spec.cell_of(*spec.to_xy(samples["lat_deg"][inside], samples["lon_deg"][inside]))
+    assert np.array_equal(maps.count, np.bincount(row * 4 + col, minlength=16).reshape(4, 4))
+
+
+def test_a_cell_the_polygon_only_grazes_is_in_the_region(tmp_path: Path) -> None:
+    # In units of the square's side, the polygon is x + y <= 1.1 (x east, y north of the
+    # south-west corner): cells whose every corner has x + y > 1.1 lie wholly outside it; the
+    # diagonal x + y = 1.1 cuts the corner off three cells whose centre (x + y = 1.25) is outside.
+    s = 0.0001
+    unit = [[0, 0], [1, 0], [1, 0.1], [0.1, 1], [0, 1], [0, 0]]
+    ring = [[LON0 + s * x, LAT0 + s * y] for x, y in unit]
+    region = read_region_geojson(write_geojson(tmp_path, {"type": "Polygon", "coordinates": [ring]}))
+    result = grid_samples(site_samples(3000, seed=16), GridOptions(), region)
+    expected = np.ones((4, 4), dtype=bool)
+    expected[0, 2] = expected[0, 3] = expected[1, 3] = False
+    assert np.array_equal(result.in_region, expected)
+    grazed = ([0, 1, 2], [1, 2, 3])
+    assert not region.contains(*result.spec.cell_center_latlon(*grazed)).any()
+    assert (result.maps[0].count[grazed] > 0).all()
 
 
 def test_multipolygon_and_holes_are_honoured(tmp_path: Path) -> None:

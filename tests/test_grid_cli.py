@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from test_grid import LAT0, LON0, l_shape, site_samples
+from test_grid import LAT0, LON0, in_box, in_notched_square, notched_square, site_samples
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
@@ -88,17 +88,34 @@ def test_load_grid_without_a_grid_is_an_artifact_error(tmp_path: Path) -> None:
 def test_region_polygon_excludes_cells_and_records_the_file(
     cli: CliRunner, campaign: Path, tmp_path: Path
 ) -> None:
-    ring = l_shape(0.0001)
-    region = tmp_path / "l-shape.geojson"
-    region.write_text(json.dumps({"type": "Polygon", "coordinates": [ring]}))
+    span, notch = 0.0001, 0.0000375
+    region = tmp_path / "notched.geojson"
+    region.write_text(json.dumps({"type": "Polygon", "coordinates": [notched_square(span, notch)]}))
     result = cli.invoke(app, ["grid", str(campaign), "--region", str(region), "--projection", "aeqd"])
     assert result.exit_code == 0, result.output
     assert "+proj=aeqd" in result.stdout
+    inside = int(in_notched_square(pd.read_parquet(campaign / "samples.parquet"), span, notch).sum())
+    assert f"samples: {inside} inside, {3000 - inside} outside the region" in result.stdout
+    assert "15/15 cells observed" in result.stdout
     doc = json.loads((campaign / "grid" / "grid.json").read_text())
-    assert doc["excluded_cells"] == [[0, 2], [0, 3], [1, 2], [1, 3]]
-    assert doc["manifest"]["parameters"]["region_file"] == "l-shape.geojson"
-    assert doc["samples"]["outside_region"] > 0
-    assert len(json.loads((campaign / "grid" / "cells.geojson").read_text())["features"]) == 12
+    assert doc["excluded_cells"] == [[0, 3]]
+    assert doc["manifest"]["parameters"]["region_file"] == "notched.geojson"
+    assert doc["samples"]["inside"] == inside
+    assert len(json.loads((campaign / "grid" / "cells.geojson").read_text())["features"]) == 15
+
+
+def test_a_bbox_smaller_than_its_cells_counts_only_the_samples_in_the_box(
+    cli: CliRunner, campaign: Path
+) -> None:
+    south, west = LAT0 + 0.00002, LON0 + 0.00002
+    bbox = (south, west, south + 3.4 / 111_030, west + 4.4 / 84_420)  # 4.4 m x 3.4 m
+    result = cli.invoke(
+        app, ["grid", str(campaign), "--bbox", ",".join(map(str, bbox)), "--cell-size-m", "3"]
+    )
+    assert result.exit_code == 0, result.output
+    assert "grid: 2 x 2 cells of 3.00 m x 3.00 m" in result.stdout
+    inside = int(in_box(pd.read_parquet(campaign / "samples.parquet"), bbox).sum())
+    assert f"samples: {inside} inside, {3000 - inside} outside the region" in result.stdout
 
 
 def bad_region(tmp_path: Path) -> str:

@@ -19,7 +19,7 @@ def grid(
         float | None, typer.Option(help="Square cells of this size in metres, instead of --rows/--cols.")
     ] = None,
     region: Annotated[
-        Path | None, typer.Option(help="GeoJSON Polygon/MultiPolygon; cells centred outside it are excluded.")
+        Path | None, typer.Option(help="GeoJSON Polygon/MultiPolygon; only samples inside it count.")
     ] = None,
     bbox: Annotated[
         str | None, typer.Option(help="Region as two corners: LAT1,LON1,LAT2,LON2 (degrees).")

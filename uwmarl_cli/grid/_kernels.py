@@ -76,3 +76,57 @@ def moments(
         sum_dev[k] += d
         sum_sq[k] += d * d
     return count, mean, sum_dev, sum_sq, low, high
+
+
+@njit(cache=True, nogil=True)
+def mark_crossed_cells(
+    x: np.ndarray,
+    y: np.ndarray,
+    west: float,
+    north: float,
+    width: float,
+    height: float,
+    rows: int,
+    cols: int,
+    mask: np.ndarray,
+) -> None:
+    """Set `mask[row * cols + col]` for every cell whose interior the polyline (x, y) passes through.
+
+    Each segment is cut where it crosses the lattice's lines; the middle of each piece lies in
+    the interior of exactly one cell, unless the piece runs along a line (it touches, not enters).
+    """
+    for i in range(x.shape[0] - 1):
+        u0 = (x[i] - west) / width
+        v0 = (north - y[i]) / height
+        du = (x[i + 1] - west) / width - u0
+        dv = (north - y[i + 1]) / height - v0
+        k_u0 = max(math.ceil(min(u0, u0 + du)), 0)
+        k_u1 = min(math.floor(max(u0, u0 + du)), cols)
+        k_v0 = max(math.ceil(min(v0, v0 + dv)), 0)
+        k_v1 = min(math.floor(max(v0, v0 + dv)), rows)
+        cuts = np.empty(2 + max(k_u1 - k_u0 + 1, 0) + max(k_v1 - k_v0 + 1, 0))
+        cuts[0] = 0.0
+        cuts[1] = 1.0
+        n = 2
+        if du != 0.0:
+            for k in range(k_u0, k_u1 + 1):
+                cuts[n] = min(max((k - u0) / du, 0.0), 1.0)
+                n += 1
+        if dv != 0.0:
+            for k in range(k_v0, k_v1 + 1):
+                cuts[n] = min(max((k - v0) / dv, 0.0), 1.0)
+                n += 1
+        cuts = np.sort(cuts[:n])
+        for j in range(n - 1):
+            if cuts[j + 1] <= cuts[j]:
+                continue
+            t = 0.5 * (cuts[j] + cuts[j + 1])
+            u = u0 + t * du
+            v = v0 + t * dv
+            if not (0.0 < u < cols and 0.0 < v < rows):
+                continue
+            col = math.floor(u)
+            row = math.floor(v)
+            if (du == 0.0 and u == col) or (dv == 0.0 and v == row):
+                continue
+            mask[row * cols + col] = True

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.grid._kernels import mark_crossed_cells
 from uwmarl_cli.grid.region import Region
 from uwmarl_cli.grid.spec import GridSpec, aeqd_crs, project, project_bounds, utm_crs
 from uwmarl_cli.grid.stats import CellStats, cell_stats
@@ -27,6 +28,9 @@ DEFAULT_VARIABLE = "temperature_c"
 PROJECTIONS = ("utm", "aeqd")
 #: A guard against a typo in --cell-size-m allocating gigabytes.
 MAX_CELLS = 1_000_000
+#: A polygon's edges are straight in latitude/longitude, not in metres: cut into pieces this
+#: short, an edge's projected image strays from the straight pieces by micrometres.
+_EDGE_PIECE_M = 10.0
 
 
 @dataclass(frozen=True)
@@ -110,7 +114,7 @@ class GridMaps:
     std: np.ndarray
     min: np.ndarray
     max: np.ndarray
-    observed: np.ndarray  # bool: count >= min_samples (and the cell is in the region)
+    observed: np.ndarray  # bool: count >= min_samples (and some of the cell is in the region)
     reward_raw: np.ndarray  # = var
     reward_expanded: np.ndarray  # = 100 ** sqrt(var)
 
@@ -121,7 +125,7 @@ class GridResult:
 
     spec: GridSpec
     maps: tuple[GridMaps, ...]
-    in_region: np.ndarray  # (rows, cols) bool: cell centre inside the region's polygon
+    in_region: np.ndarray  # (rows, cols) bool: some of the cell lies in the region
     samples_total: int
     samples_inside: int
     samples_outside_region: int
@@ -147,8 +151,9 @@ def expand_reward(var: np.ndarray) -> np.ndarray:
 def grid_samples(samples: pd.DataFrame, options: GridOptions, region: Region | None = None) -> GridResult:
     """Put samples (the samples-table schema) on a metric grid and compute each cell's maps.
 
-    Without a region the grid spans the samples' extent. A sample is inside when it falls in a
-    cell of the grid whose centre is in the region; the others are counted, not used.
+    Without a region the grid spans the samples' extent. With one, the cells keep the lattice's
+    geometry (they may reach past the region's edge) but only the samples the region itself
+    contains are used; the others are counted as outside it.
     """
     if options.variable not in samples.columns:
         raise ConfigError(f"samples have no column {options.variable!r}")
@@ -169,7 +174,8 @@ def grid_samples(samples: pd.DataFrame, options: GridOptions, region: Region | N
     cell = spec.cell_index(x, y)
     del x, y  # 160 MB per 10 M samples
     in_cell = has_value & (cell >= 0)
-    in_cell[in_cell] = in_region.ravel()[cell[in_cell]]
+    if region is not None:
+        in_cell[in_cell] = region.contains(lat[in_cell], lon[in_cell])
     layers = options.layers
     used = in_cell
     if options.depth_layers:
@@ -249,14 +255,32 @@ def make_spec(
 
 
 def region_mask(spec: GridSpec, region: Region | None) -> np.ndarray:
-    """Return (rows, cols) bool: the cells whose centre lies in the region's polygons (all for a box)."""
+    """Return (rows, cols) bool: the cells with any part inside the region's polygons (all for a box).
+
+    A cell the polygons' boundary does not pass through lies wholly inside or wholly outside
+    them, and its centre says which; a cell the boundary passes through is partly inside.
+    """
     if region is None or not region.polygons:
         return np.ones((spec.rows, spec.cols), dtype=bool)
     row, col = np.indices((spec.rows, spec.cols))
-    mask = region.contains(*spec.cell_center_latlon(row, col))
-    if not mask.any():
-        raise ConfigError("no cell centre lies inside the region's polygon; choose smaller cells")
-    return mask
+    mask = region.contains(*spec.cell_center_latlon(row, col)).ravel()
+    for ring in (ring for polygon in region.polygons for ring in polygon):
+        x, y = _edges_xy(spec, ring)
+        mark_crossed_cells(
+            x, y, spec.west_m, spec.north_m, spec.cell_width_m, spec.cell_height_m, spec.rows, spec.cols, mask
+        )
+    return mask.reshape(spec.rows, spec.cols)
+
+
+def _edges_xy(spec: GridSpec, ring: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A closed (lon, lat) ring in projected metres, each edge cut into pieces of at most `_EDGE_PIECE_M`."""
+    x, y = spec.to_xy(ring[:, 1], ring[:, 0])
+    pieces = np.maximum(np.ceil(np.hypot(np.diff(x), np.diff(y)) / _EDGE_PIECE_M), 1).astype(np.int64)
+    edge = np.repeat(np.arange(pieces.size), pieces)
+    step = (np.arange(edge.size) - np.repeat(np.cumsum(pieces) - pieces, pieces)) / pieces[edge]
+    lon = np.append(ring[edge, 0] + step * (ring[edge + 1, 0] - ring[edge, 0]), ring[-1, 0])
+    lat = np.append(ring[edge, 1] + step * (ring[edge + 1, 1] - ring[edge, 1]), ring[-1, 1])
+    return spec.to_xy(lat, lon)
 
 
 def _layer_maps(
