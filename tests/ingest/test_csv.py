@@ -8,8 +8,10 @@ import pandas as pd
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from typer.testing import CliRunner
 
-from uwmarl_cli.errors import ConfigError, NoDataError
+from uwmarl_cli.cli import app
+from uwmarl_cli.errors import ConfigError, InputError, NoDataError
 from uwmarl_cli.ingest import IngestOptions, ingest, parse_variable
 from uwmarl_cli.ingest.csv_adapter import write_survey_csv
 from uwmarl_cli.mavlink.writer import Message, write_tlog
@@ -82,15 +84,16 @@ def test_epoch_numbers_in_any_unit_become_the_same_instant(tmp_path: Path, secon
 
 
 def test_missing_columns_are_named_with_the_header_and_how_to_map_them(tmp_path: Path) -> None:
-    (tmp_path / "s.csv").write_text("when,y,x,t\n1563285600,40.5,-74.5,12\n")
+    (tmp_path / "s.csv").write_text("GPS Time,Latitude N,Longitude E,t\n1563285600,40.5,-74.5,12\n")
     with pytest.raises(
         NoDataError,
-        match=r"no column for time, lat, lon, temperature_c; the header has when, y, x, t; map them with --csv-column",
+        match=r"no column for time, lat, lon, temperature_c; the header has GPS Time, Latitude N, "
+        r"Longitude E, t; map them with --csv-column",
     ):
         ingest([tmp_path / "s.csv"], tmp_path / "c")
     options = IngestOptions(
         variables=(parse_variable("temperature_c=t"),),
-        csv_columns=(("time", "when"), ("lat", "y"), ("lon", "x")),
+        csv_columns=(("time", "GPS Time"), ("lat", "Latitude N"), ("lon", "Longitude E")),
     )
     assert len(ingest([tmp_path / "s.csv"], tmp_path / "d", options).samples) == 1
 
@@ -106,3 +109,57 @@ def test_text_without_a_header_row_is_not_taken_for_a_csv(tmp_path: Path) -> Non
     _tlog(tmp_path / "dive.tlog")
     result = ingest([tmp_path], tmp_path / "out")
     assert [Path(p).name for p in result.report["ignored_files"]] == ["notes.txt"]
+
+
+def test_rows_without_a_time_position_or_value_are_dropped_and_counted(tmp_path: Path) -> None:
+    (tmp_path / "s.csv").write_text(
+        "time,lat,lon,temperature_c\n"
+        "1563285600,40.52,-74.53,12.0\n"
+        ",40.52,-74.53,12.1\n"  # no time
+        "1563285602,,-74.53,12.2\n"  # no position
+        "1563285603,40.52,-74.53,\n"  # no value
+        "  ,40.52,-74.53,12.4\n"  # no time
+        "1563285605,40.52,-74.53,12.5\n"
+    )
+    result = ingest([tmp_path / "s.csv"], tmp_path / "c")
+    assert result.samples["time_ns"].tolist() == [1_563_285_600_000_000_000, 1_563_285_605_000_000_000]
+    assert result.samples["temperature_c"].tolist() == [12.0, 12.5]
+    report = result.report["files"][0]["report"]
+    assert (report["rows_without_time"], report["rows_without_position"], report["rows_without_value"]) == (
+        2,
+        1,
+        1,
+    )
+    assert result.warnings == [
+        f"{tmp_path / 's.csv'}: damaged: rows dropped: 2 without a time, 1 without a position, "
+        "1 without a value"
+    ]
+
+
+def test_a_blank_iso_time_drops_its_row_and_a_bad_one_names_its_line(tmp_path: Path) -> None:
+    (tmp_path / "s.csv").write_text(
+        "time_utc,lat,lon,temperature_c\n2019-07-16T14:00:00Z,40.52,-74.53,12.0\n,40.52,-74.53,12.1\n"
+    )
+    assert len(ingest([tmp_path / "s.csv"], tmp_path / "c").samples) == 1
+    (tmp_path / "t.csv").write_text(
+        "time_utc,lat,lon,temperature_c\n2019-07-16T14:00:00Z,40.52,-74.53,12.0\nnoon,40.52,-74.53,12.1\n"
+    )
+    with pytest.raises(InputError, match=r"t\.csv: line 3: time 'noon' is neither ISO 8601 nor a number"):
+        ingest([tmp_path / "t.csv"], tmp_path / "d")
+
+
+def test_a_ragged_row_is_one_error_line_naming_the_file_and_line(tmp_path: Path) -> None:
+    (tmp_path / "s.csv").write_text(
+        "time,lat,lon,temperature_c\n1563285600,40.52,-74.53,12.0\n1563285601,40.52,-74.53,12.1,oops\n"
+    )
+    result = CliRunner().invoke(app, ["ingest", str(tmp_path / "s.csv"), "-o", str(tmp_path / "c")])
+    assert result.exit_code == 1
+    assert result.stderr == f"error: {tmp_path / 's.csv'}: line 3: 5 fields where the header has 4\n"
+
+
+def test_tables_of_other_tools_are_not_taken_for_survey_csvs(tmp_path: Path) -> None:
+    (tmp_path / "train").mkdir()
+    (tmp_path / "train" / "learning_curve.csv").write_text("step,reward,temperature_c\n0,1.5,12.0\n")
+    _tlog(tmp_path / "dive.tlog")
+    result = ingest([tmp_path], tmp_path / "out")
+    assert [Path(p).name for p in result.report["ignored_files"]] == ["learning_curve.csv"]

@@ -32,6 +32,8 @@ _DEFAULT_NAMES = {
 }
 _TEMPERATURE_NAMES = ("temperature_c", "temperature", "temp_c", "water_temp_c", "temp")
 _DELIMITERS = ",;\t"
+#: A survey header names a time, a latitude and a longitude, in some words.
+_SNIFF_WORDS = (("time", "date", "stamp"), ("lat",), ("lon", "lng"))
 
 
 def _find(header: list[str], names: tuple[str, ...]) -> str | None:
@@ -39,19 +41,50 @@ def _find(header: list[str], names: tuple[str, ...]) -> str | None:
     return next((lowered[n] for n in names if n in lowered), None)
 
 
-def _to_utc_ns(values: pd.Series, where: str) -> np.ndarray:
-    numeric = pd.to_numeric(values, errors="coerce")
-    if numeric.notna().all():
+def _to_utc_ns(values: pd.Series, path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Times as UTC ns and a mask of the rows that have one (a blank cell is no time, not an error).
+
+    Raises:
+        InputError: a time is neither ISO 8601 nor a number; names the file and the line.
+    """
+    present = (values.notna() & (values.str.strip() != "")).to_numpy()
+    text = values.where(present)
+    numeric = pd.to_numeric(text, errors="coerce")
+    if present.any() and np.array_equal(numeric.notna().to_numpy(), present):
         x = numeric.to_numpy(np.float64)
         # Epoch numbers are told apart by size: s ~1e9, ms ~1e12, µs ~1e15, ns ~1e18 in this century.
-        magnitude = np.nanmedian(np.abs(x))
+        magnitude = np.median(np.abs(x[present]))
         scale = 1e9 if magnitude < 1e11 else 1e6 if magnitude < 1e14 else 1e3 if magnitude < 1e17 else 1.0
-        return np.round(x * scale).astype(np.int64)
+        return np.where(present, np.round(np.nan_to_num(x) * scale), 0).astype(np.int64), present
     try:
-        stamps = pd.to_datetime(values, utc=True, format="ISO8601")
+        stamps = pd.to_datetime(text, utc=True, format="ISO8601", errors="coerce")
     except (ValueError, TypeError):
-        raise InputError(where, "times are neither ISO 8601 nor numbers since the Unix epoch") from None
-    return stamps.dt.as_unit("ns").astype("int64").to_numpy(np.int64)
+        stamps = pd.Series(pd.NaT, index=values.index, dtype="datetime64[ns, UTC]")
+    parsed = stamps.notna().to_numpy()
+    bad = np.flatnonzero(present & ~parsed)
+    if len(bad):
+        raise InputError(
+            path,
+            f"line {int(bad[0]) + 2}: time {values.iloc[bad[0]]!r} is neither ISO 8601 "
+            "nor a number since the Unix epoch",
+        )
+    ns = stamps.dt.as_unit("ns").astype("int64").to_numpy(np.int64)
+    return np.where(parsed, ns, 0), parsed
+
+
+def _read_table(path: Path, text: str, delimiter: str) -> pd.DataFrame:
+    """The CSV as strings; a row with more fields than the header is an `InputError` naming its line."""
+    try:
+        return pd.read_csv(io.StringIO(text), sep=delimiter, dtype=str, keep_default_na=True)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        lines = csv.reader(io.StringIO(text), delimiter=delimiter)
+        width = len(next(lines, []))
+        for number, row in enumerate(lines, start=2):
+            if len(row) > width:
+                raise InputError(
+                    path, f"line {number}: {len(row)} fields where the header has {width}"
+                ) from None
+        raise InputError(path, f"not a readable CSV ({exc})") from None
 
 
 class CsvAdapter:
@@ -60,7 +93,11 @@ class CsvAdapter:
     name = "csv"
 
     def sniff(self, path: Path, head: bytes) -> bool:
-        """Text whose first line is a header of at least three names split by `,`, `;` or a tab."""
+        """Text whose first line is a header of ≥ 3 names split by `,`, `;` or a tab, naming a time, lat and lon.
+
+        The names need only look the part (`GPS Time`, `Latitude N`): tables of other tools
+        (a learning curve, a parameter sweep) are not survey data and are left alone.
+        """
         if b"\x00" in head:
             return False
         try:
@@ -70,7 +107,8 @@ class CsvAdapter:
         for delimiter in _DELIMITERS:
             fields = [f.strip() for f in next(csv.reader([first], delimiter=delimiter))]
             if len(fields) >= 3 and all(f and not _is_number(f) for f in fields):
-                return True
+                lowered = [f.lower() for f in fields]
+                return all(any(w in f for f in lowered for w in words) for words in _SNIFF_WORDS)
         return False
 
     def read(self, path: Path, options: IngestOptions) -> FileResult:
@@ -78,7 +116,7 @@ class CsvAdapter:
         text = path.read_text(encoding="utf-8-sig", errors="replace")
         first = text.splitlines()[0] if text else ""
         delimiter = max(_DELIMITERS, key=first.count)
-        table = pd.read_csv(io.StringIO(text), sep=delimiter, dtype=str, keep_default_na=True)
+        table = _read_table(path, text, delimiter)
         header = list(table.columns)
         mapped = dict(options.csv_columns)
         unknown = set(mapped) - set(CSV_KEYS)
@@ -110,22 +148,37 @@ class CsvAdapter:
             return FileResult(
                 path=path, format=self.name, streams=(), report={"rows": len(table)}, problems=(problem,)
             )
-        t = _to_utc_ns(table[columns["time"]], str(path))
+        t, timed = _to_utc_ns(table[columns["time"]], path)
         lat = pd.to_numeric(table[columns["lat"]], errors="coerce").to_numpy(np.float64)
         lon = pd.to_numeric(table[columns["lon"]], errors="coerce").to_numpy(np.float64)
         placed = np.isfinite(lat) & np.isfinite(lon) & ((lat != 0) | (lon != 0))
+        values = np.column_stack(
+            [
+                pd.to_numeric(table[source], errors="coerce").to_numpy(np.float64)
+                for source in variables.values()
+            ]
+        )
+        valued = np.isfinite(values).any(axis=1)
+        dropped = {
+            "rows_without_time": int((~timed).sum()),
+            "rows_without_position": int((timed & ~placed).sum()),
+            "rows_without_value": int((timed & placed & ~valued).sum()),
+        }
+        lacking = [f"{n} without a {k.rpartition('_')[2]}" for k, n in dropped.items() if n]
+        warnings = [f"rows dropped: {', '.join(lacking)}"] if lacking else []
         who = (
             table[columns["vehicle"]].fillna("csv").astype(str).to_numpy()
             if columns["vehicle"]
             else np.full(len(table), "csv")
         )
         streams = []
-        for name in sorted(set(who)):
-            rows = who == name
+        for name in sorted(set(who[timed])):
+            rows = (who == name) & timed
             good = rows & placed
-            frame = {"time_ns": t[rows]}
-            for column, source in variables.items():
-                frame[column] = pd.to_numeric(table[source], errors="coerce").to_numpy(np.float64)[rows]
+            read = good & valued  # a row stands for itself: no neighbour lends it a position
+            frame = {"time_ns": t[read]}
+            for i, column in enumerate(variables):
+                frame[column] = values[read, i]
             n = int(good.sum())
             depths = empty_frame(DEPTH_COLUMNS)
             if columns["depth"]:
@@ -156,14 +209,15 @@ class CsvAdapter:
                     energy=empty_frame(ENERGY_COLUMNS),
                 )
             )
+        usable = timed & placed
         return FileResult(
             path=path,
             format=self.name,
-            streams=tuple(s for s in streams if len(s.positions)),
-            report={"rows": len(table), "rows_without_position": int((~placed).sum())},
+            streams=tuple(s for s in streams if len(s.positions) and len(s.variables)),
+            report={"rows": len(table), **dropped, "warnings": warnings},
             contents={c: int(table[c].notna().sum()) for c in header},
-            problems=() if placed.any() else ("no row has a position (lat/lon empty or 0,0)",),
-            span_ns=(int(t.min()), int(t.max())) if len(t) else None,
+            problems=() if usable.any() else ("no row has a time and a position (lat/lon empty or 0,0)",),
+            span_ns=(int(t[timed].min()), int(t[timed].max())) if timed.any() else None,
         )
 
 
