@@ -9,11 +9,19 @@ from typing import Any
 import numpy as np
 import pytest
 from pymavlink import DFReader
+from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
-from uwmarl_cli.errors import InputError, NoDataError
+from uwmarl_cli.errors import ConfigError, InputError, NoDataError
 from uwmarl_cli.ingest import IngestOptions, ingest, parse_variable, read_file
-from uwmarl_cli.mavlink.dataflash import Format, write_dataflash
+from uwmarl_cli.ingest.dataflash_adapter import read_variables
+from uwmarl_cli.ingest.stage import damage_warnings
+from uwmarl_cli.mavlink.dataflash import (
+    Format,
+    encode_dataflash,
+    read_dataflash,
+    write_dataflash,
+)
 from uwmarl_cli.mavlink.writer import Message, write_tlog
 
 FORMATS = [
@@ -130,8 +138,6 @@ def test_ardusub_log_without_position_is_refused_listing_its_messages(real_logs:
 
 
 def test_ardusub_external_baro_is_instance_1(real_logs: Path) -> None:
-    from uwmarl_cli.mavlink.dataflash import read_dataflash
-
     baro = read_dataflash(real_logs / "ardusub-small.BIN", ["BARO"]).get("BARO")
     assert baro is not None
     external = baro["I"] == 1
@@ -155,3 +161,84 @@ def test_truncated_arduplane_log_reads_with_gps_time_like_dfreader(real_logs: Pa
     assert samples["time_ns"].to_numpy() / 1e9 == pytest.approx([t for t, _ in oracle], abs=1e-2)
     assert samples["baro_temp_c"].tolist() == [v for _, v in oracle]
     assert samples["lat_deg"].between(-35.37, -35.36).all()
+
+
+def test_explicit_baro_temp_reads_instance_1_and_an_index_picks_another(real_logs: Path) -> None:
+    log = read_dataflash(real_logs / "ardusub-small.BIN", ["BARO"])
+    options = IngestOptions(
+        variables=(
+            parse_variable("water_c=BARO.Temp"),
+            parse_variable("water1_c=BARO[1].Temp"),
+            parse_variable("enclosure_c=BARO[0].Temp"),
+        )
+    )
+    readings, missing = read_variables(log, options)
+    assert missing == []
+    water, water1, enclosure = (readings[c].dropna() for c in ("water_c", "water1_c", "enclosure_c"))
+    assert len(water) == len(enclosure) == 237
+    assert water.tolist() == water1.tolist()
+    assert water.between(18.0, 19.0).all()  # the water; the enclosure runs near 47 °C
+    assert enclosure.between(46.0, 48.0).all()
+
+
+def test_a_message_of_several_instances_must_name_one(tmp_path: Path) -> None:
+    formats = [*FORMATS, Format(133, "MAG", "QBhhh", ("TimeUS", "I", "MagX", "MagY", "MagZ"))]
+    records = _records() + [("MAG", {"TimeUS": BOOT_US + k, "I": k % 2, "MagX": k}) for k in range(10)]
+    write_dataflash(tmp_path / "mag.BIN", formats, records)
+    options = IngestOptions(variables=(parse_variable("mag_x=MAG.MagX"),))
+    with pytest.raises(
+        ConfigError,
+        match=r"mag\.BIN: --variable 'MAG\.MagX': MAG has instances 0, 1; name one, e\.g\. MAG\[0\]\.MagX",
+    ):
+        ingest([tmp_path / "mag.BIN"], tmp_path / "out", options)
+    one = IngestOptions(variables=(parse_variable("mag_x=MAG[1].MagX"),))
+    assert read_variables(read_dataflash(tmp_path / "mag.BIN", ["MAG"]), one)[0]["mag_x"].tolist() == [
+        1.0,
+        3.0,
+        5.0,
+        7.0,
+        9.0,
+    ]
+
+
+def _with_bad_format(data: bytes, at: int) -> bytes:
+    damaged = bytearray(data)
+    damaged[at + 9] = ord("X")  # no DataFlash type is called X: DFReader refuses the file
+    return bytes(damaged)
+
+
+def test_a_damaged_header_is_one_error_line_naming_the_file(real_logs: Path, tmp_path: Path) -> None:
+    bad = tmp_path / "header.BIN"
+    bad.write_bytes(_with_bad_format((real_logs / "ardusub-small.BIN").read_bytes(), 0))
+    result = CliRunner().invoke(app, ["ingest", str(bad), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 1
+    assert result.stderr == (
+        f"error: {bad}: not a readable DataFlash log (Exception: Unsupported format char: 'X' "
+        "in message FMT) (at byte 0)\n"
+    )
+
+
+def test_a_damaged_record_mid_file_is_read_up_to_and_reported(tmp_path: Path) -> None:
+    records = _records()
+    clean = encode_dataflash(FORMATS, records)
+    cut = len(encode_dataflash(FORMATS, records[: len(records) // 2]))  # a record boundary mid-file
+    # A damaged FMT record between two data records: what comes before it is good, the rest is not read.
+    extra = encode_dataflash([Format(140, "XTRA", "Qf", ("TimeUS", "V"))], [])
+    data = clean[:cut] + _with_bad_format(extra, 89)[89:] + clean[cut:]
+    (tmp_path / "middle.BIN").write_bytes(data)
+    result = read_file(tmp_path / "middle.BIN", IngestOptions())
+    (warning,) = result.report["warnings"]
+    assert (
+        warning
+        == f"damaged FMT record at byte {cut}: read up to it, {len(data) - cut} bytes after it not read"
+    )
+    assert result.contents["BARO"] == sum(name == "BARO" for name, _ in records[: len(records) // 2])
+    assert any("damaged: damaged FMT record" in w for w in damage_warnings(result))
+
+
+def test_a_cut_tail_reads_every_whole_record(real_logs: Path, tmp_path: Path) -> None:
+    data = (real_logs / "ardusub-small.BIN").read_bytes()
+    (tmp_path / "cut.BIN").write_bytes(data[: len(data) // 2 + 7])  # mid-record, most likely
+    whole = read_dataflash(real_logs / "ardusub-small.BIN", ["BARO"]).counts
+    cut = read_dataflash(tmp_path / "cut.BIN", ["BARO"]).counts
+    assert 0 < cut["BARO"] < whole["BARO"]

@@ -9,13 +9,20 @@ same vehicle (`report["time_base"] == "boot"`).
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from uwmarl_cli.errors import ConfigError
-from uwmarl_cli.ingest.options import IngestOptions, Variable, depth_from_pressure_m, surface_hpa
+from uwmarl_cli.ingest.options import (
+    WATER_TEMPERATURE,
+    IngestOptions,
+    Variable,
+    depth_from_pressure_m,
+    surface_hpa,
+)
 from uwmarl_cli.ingest.registry import FileResult
 from uwmarl_cli.ingest.streams import DEPTH_COLUMNS, ENERGY_COLUMNS, POSITION_COLUMNS, Streams, empty_frame
 from uwmarl_cli.mavlink.dataflash import FMT_ID, HEAD, DataflashLog, boot_to_utc_ns, read_dataflash
@@ -25,24 +32,54 @@ WATER_BARO = 1
 BASE_TYPES = ("GPS", "POS", "BARO")
 
 
-def _source(variable: Variable) -> tuple[str, str]:
-    """(message, column) of a variable; the default is the water temperature."""
+#: `MESSAGE[INSTANCE].Column`, e.g. `BARO[0].Temp`; the instance is optional.
+_SOURCE = re.compile(r"^([A-Z0-9_]+)(?:\[(\d+)\])?\.(\w+)$")
+
+
+def _source(variable: Variable) -> tuple[str, int | None, str]:
+    """(message, instance, column) of a variable; the default is the water temperature.
+
+    Without an instance, a message's only instance is read; BARO's is instance 1 when the log
+    has it (the external Bar30 on ArduSub, not the enclosure's barometer, instance 0); any other
+    message with several instances must name one.
+    """
     if variable.source is None:
-        return "BARO", "Temp"
-    message, dot, column = variable.source.partition(".")
-    if not dot or not message or not column:
+        return "BARO", WATER_BARO, "Temp"
+    match = _SOURCE.match(variable.source.strip())
+    if match is None:
         raise ConfigError(
-            f"--variable {variable.source!r}: a DataFlash variable is MESSAGE.Column, e.g. BARO.Temp"
+            f"--variable {variable.source!r}: a DataFlash variable is MESSAGE.Column or "
+            "MESSAGE[INSTANCE].Column, e.g. BARO.Temp (BARO instance 1, the water) or BARO[0].Temp"
         )
-    return message, column
+    message, instance, column = match[1], match[2], match[3]
+    return message, None if instance is None else int(instance), column
+
+
+def _instance(
+    log: DataflashLog, message: str, instance: int | None, variable: Variable
+) -> dict[str, np.ndarray] | None:
+    """The rows of one instance of `message` (all rows when it has one instance), or None."""
+    table = log.get(message)
+    if table is None or "I" not in table:
+        return table if instance is None else None
+    ids = table["I"].astype(np.int64)
+    if instance is None:
+        found = np.unique(ids)
+        if len(found) == 1:
+            return table
+        if message == "BARO" and WATER_BARO in found:
+            instance = WATER_BARO
+    if instance is None:
+        raise ConfigError(
+            f"{log.path}: --variable {variable.source!r}: {message} has instances "
+            f"{', '.join(str(i) for i in found)}; name one, e.g. {message}[{found[0]}].{_source(variable)[2]}"
+        )
+    pick = ids == instance
+    return {k: v[pick] for k, v in table.items()} if pick.any() else None
 
 
 def _water_baro(log: DataflashLog) -> dict[str, np.ndarray] | None:
-    baro = log.get("BARO")
-    if baro is None or "I" not in baro:
-        return None
-    pick = baro["I"].astype(np.int64) == WATER_BARO
-    return {k: v[pick] for k, v in baro.items()} if pick.any() else None
+    return _instance(log, "BARO", WATER_BARO, WATER_TEMPERATURE)
 
 
 def _positions(log: DataflashLog, offset_ns: int) -> pd.DataFrame:
@@ -86,12 +123,15 @@ def _depths(log: DataflashLog, offset_ns: int, options: IngestOptions) -> pd.Dat
     )
 
 
-def _variables(log: DataflashLog, offset_ns: int, options: IngestOptions) -> tuple[pd.DataFrame, list[str]]:
+def read_variables(
+    log: DataflashLog, options: IngestOptions, offset_ns: int = 0
+) -> tuple[pd.DataFrame, list[str]]:
+    """The variables' readings (`time_ns` + one column each, TimeUS + `offset_ns`) and what is missing."""
     frames = []
     missing = []
     for variable in options.variables:
-        message, column = _source(variable)
-        table = _water_baro(log) if variable.source is None else log.get(message)
+        message, instance, column = _source(variable)
+        table = _instance(log, message, instance, variable)
         if table is None or column not in table:
             what = (
                 f"BARO instance {WATER_BARO} (the external pressure sensor)"
@@ -138,7 +178,7 @@ class DataflashAdapter:
         sysid = int(log.parameters.get("SYSID_THISMAV", 1))
         vehicle = f"sys{sysid}@{path.name}"
         positions = _positions(log, offset)
-        variables, missing = _variables(log, offset, options)
+        variables, missing = read_variables(log, options, offset)
         lacks = []
         if positions.empty:
             lacks.append("no position (no GPS with a 3D fix, no POS)")
@@ -171,7 +211,12 @@ class DataflashAdapter:
             path=path,
             format=self.name,
             streams=streams,
-            report={"records": sum(log.counts.values()), "time_base": time_base, "sysid": sysid},
+            report={
+                "records": sum(log.counts.values()),
+                "time_base": time_base,
+                "sysid": sysid,
+                "warnings": [log.damage] if log.damage else [],
+            },
             contents=dict(log.counts),
             problems=tuple(problems),
             span_ns=(min(times), max(ends)) if times else None,

@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import io
 import struct
+import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,6 +41,7 @@ class DataflashLog:
     counts: dict[str, int]
     tables: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     parameters: dict[str, float] = field(default_factory=dict)
+    damage: str | None = None  # where reading stopped short of the end of the file, and why
 
     def get(self, name: str) -> dict[str, np.ndarray] | None:
         """The columns of a message type (`TimeUS` among them), or None when the log has none of it."""
@@ -47,25 +49,68 @@ class DataflashLog:
 
 
 def read_dataflash(path: Path, types: Iterable[str]) -> DataflashLog:
-    """Read the message `types` (and every PARM) of a DataFlash log; a cut-off tail is simply the end.
+    """Read the message `types` (and every PARM) of a DataFlash log, as far as it is intact.
+
+    A cut-off tail is simply the end. A damaged FMT record (DFReader refuses the whole file
+    over one) ends the log where it lies: the records before it are read and `damage` says so.
 
     Raises:
-        InputError: the file is missing; LogFormatError: it holds no DataFlash record.
+        InputError: the file is missing; LogFormatError: it holds no readable DataFlash record.
     """
-    from pymavlink import DFReader
-
     if not path.is_file():
         raise InputError(path, "no such file")
-    wanted = sorted(set(types))
-    # DFReader prints progress and damage notes on stdout; the report is ours to make.
-    with contextlib.redirect_stdout(io.StringIO()):
+    data = path.read_bytes()
+    try:
+        return _read(path, path, types, None)
+    except _DFReaderFailure as exc:
+        at = _first_bad_fmt(data)
+        if not at:
+            raise LogFormatError(path, f"not a readable DataFlash log ({exc})", offset=at) from None
+    # Read the good head from a copy: DFReader maps a whole file and indexes it on opening.
+    with tempfile.TemporaryDirectory() as tmp:
+        head = Path(tmp) / path.name
+        head.write_bytes(data[:at])
         try:
-            log = DFReader.DFReader_binary(str(path), zero_time_base=True)
-        except (ValueError, struct.error, IndexError) as exc:
-            raise LogFormatError(path, f"not a DataFlash log ({exc})") from None
-        rows: dict[str, list[dict[str, Any]]] = {}
-        parameters: dict[str, float] = {}
-        while (message := log.recv_match(type=[*wanted, "PARM"])) is not None:
+            return _read(path, head, types, (at, len(data) - at))
+        except _DFReaderFailure as exc:
+            raise LogFormatError(path, f"not a readable DataFlash log ({exc})", offset=at) from None
+
+
+class _DFReaderFailure(Exception):
+    """DFReader could not open or index a file (it raises bare `Exception`s)."""
+
+
+def _read(path: Path, source: Path, types: Iterable[str], cut: tuple[int, int] | None) -> DataflashLog:
+    """Read `source` (the log, or its intact head) for the log at `path`; `cut` is (offset, bytes) left unread."""
+    from pymavlink import DFReader
+
+    wanted = sorted(set(types))
+    rows: dict[str, list[dict[str, Any]]] = {}
+    parameters: dict[str, float] = {}
+    damage = (
+        f"damaged FMT record at byte {cut[0]}: read up to it, {cut[1]} bytes after it not read"
+        if cut
+        else None
+    )
+    # DFReader prints progress and damage notes; the report is ours to make.
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        try:
+            log = DFReader.DFReader_binary(str(source), zero_time_base=True)
+        except Exception as exc:  # DFReader raises bare Exception, struct.error, IndexError… on bad bytes
+            raise _DFReaderFailure(f"{type(exc).__name__}: {exc}") from None
+        read = 0
+        while True:
+            try:
+                message = log.recv_match(type=[*wanted, "PARM"])
+            except Exception as exc:  # as above: whatever DFReader trips on, the rest is the damaged tail
+                damage = (
+                    f"stopped at byte {log.offset} ({type(exc).__name__}: {exc}): read {read} records, "
+                    f"{log.data_len - log.offset} bytes after it not read"
+                )
+                break
+            if message is None:
+                break
+            read += 1
             name = message.get_type()
             if name == "PARM":
                 parameters[str(message.Name)] = float(message.Value)
@@ -78,7 +123,22 @@ def read_dataflash(path: Path, types: Iterable[str]) -> DataflashLog:
         name: {col: np.array([r.get(col) for r in found]) for col in found[0] if col != "mavpackettype"}
         for name, found in rows.items()
     }
-    return DataflashLog(path=path, counts=counts, tables=tables, parameters=parameters)
+    return DataflashLog(path=path, counts=counts, tables=tables, parameters=parameters, damage=damage)
+
+
+def _first_bad_fmt(data: bytes) -> int | None:
+    """The offset of the first FMT record whose format string DFReader cannot read, or None."""
+    from pymavlink.DFReader import FORMAT_TO_STRUCT
+
+    fmt = HEAD + bytes([FMT_ID])
+    at = data.find(fmt)
+    while at >= 0:
+        # FMT body: type (B), length (B), name (4s), format (16s), columns (64s).
+        chars = data[at + 9 : at + 25].rstrip(b"\x00").decode("latin-1")
+        if len(data) >= at + 89 and any(c not in FORMAT_TO_STRUCT for c in chars):
+            return at
+        at = data.find(fmt, at + 1)
+    return None
 
 
 def gps_to_unix_ns(week: np.ndarray, ms_of_week: np.ndarray) -> np.ndarray:
