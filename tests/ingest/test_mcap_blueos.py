@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from uwmarl_cli.errors import NoDataError
+from uwmarl_cli.errors import NoDataError, UwmarlError
 from uwmarl_cli.ingest import IngestOptions, ingest, parse_variable, read_file
 from uwmarl_cli.ingest.mcap_writer import encode_blueos_mcap, write_blueos_mcap
 from uwmarl_cli.mavlink.json_tables import message_to_json, table_from_json
@@ -157,3 +157,40 @@ def test_enums_round_trip_by_name_and_bitmasks_by_bits() -> None:
     table = table_from_json("HEARTBEAT", np.array([1]), np.array([1]), np.array([1]), [payload["message"]])
     assert int(table["type"][0]) == 12
     assert int(table["base_mode"][0]) == 209
+
+
+def _mcap_with_a_bad_message(path: Path, dive: list[tuple[int, Message]], bad_at: int) -> None:
+    """A BlueOS MCAP of `dive` whose `bad_at`-th message is cut-off JSON."""
+    import io
+    import json
+
+    from mcap.writer import Writer
+
+    buf = io.BytesIO()
+    writer = Writer(buf)
+    writer.start(profile="", library="test")
+    channels: dict[str, int] = {}
+    for i, (t, m) in enumerate(dive):
+        topic = f"mavlink/{m.system_id}/{m.component_id}/{m.name}"
+        if topic not in channels:
+            channels[topic] = writer.register_channel(topic=topic, message_encoding="json", schema_id=0)
+        data = json.dumps(message_to_json(m.name, m.fields, m.system_id, m.component_id, i % 256)).encode()
+        if i == bad_at:
+            data = data[: len(data) // 2]
+        writer.add_message(channel_id=channels[topic], log_time=t, data=data, publish_time=t)
+    writer.finish()
+    path.write_bytes(buf.getvalue())
+
+
+def test_a_bad_json_message_is_skipped_and_counted_and_fails_only_under_strict(tmp_path: Path) -> None:
+    dive = _dive()
+    bad_at = next(i for i, (_, m) in enumerate(dive) if m.name == "SCALED_PRESSURE2")
+    _mcap_with_a_bad_message(tmp_path / "dive.mcap", dive, bad_at)
+    result = ingest([tmp_path / "dive.mcap"], tmp_path / "c")
+    assert len(result.samples) == sum(m.name == "SCALED_PRESSURE2" for _, m in dive) - 1
+    assert result.report["files"][0]["report"]["not_decodable"] == 1
+    assert result.warnings == [
+        f"{tmp_path / 'dive.mcap'}: damaged: 1 messages not decodable (not mavlink2rest JSON), skipped"
+    ]
+    with pytest.raises(UwmarlError, match=r"--strict: .*dive\.mcap: damaged: 1 messages not decodable"):
+        ingest([tmp_path / "dive.mcap"], tmp_path / "d", IngestOptions(strict=True))

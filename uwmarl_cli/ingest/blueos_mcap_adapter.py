@@ -12,10 +12,10 @@ from __future__ import annotations
 import json
 import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from uwmarl_cli.errors import LogFormatError
 from uwmarl_cli.ingest import _mcap
 from uwmarl_cli.ingest.mavlink_streams import mavlink_result, wanted_types
 from uwmarl_cli.ingest.mcap_writer import FIREHOSE_TOPIC
@@ -32,8 +32,9 @@ def _parse_topic(topic: str) -> tuple[int, int, str] | None:
     return (int(match[1]), int(match[2]), match[3]) if match else None
 
 
-def _tables(path: Path, scan: _mcap.McapScan) -> dict[str, MessageTable]:
-    """One table per wanted message type, rows from every sender, in log-time order."""
+def _tables(scan: _mcap.McapScan) -> tuple[dict[str, MessageTable], int]:
+    """One table per wanted message type, rows from every sender, in log-time order; and how many
+    messages were skipped because they are not mavlink2rest JSON."""
     by_type: dict[str, list[tuple[int, int, int, bytes]]] = {}
     for cid, rows in scan.messages.items():
         parsed = _parse_topic(scan.channels[cid].topic)
@@ -43,24 +44,34 @@ def _tables(path: Path, scan: _mcap.McapScan) -> dict[str, MessageTable]:
         bucket = by_type.setdefault(name, [])
         bucket.extend((t, sysid, compid, data) for t, data in rows)
     tables: dict[str, MessageTable] = {}
+    skipped = 0
     for name, found in by_type.items():
         found.sort(key=lambda r: r[0])
-        messages = []
-        for t, _, _, data in found:
-            try:
-                messages.append(json.loads(data)["message"])
-            except (ValueError, KeyError, TypeError):
-                raise LogFormatError(
-                    path, f"message on mavlink/…/{name} at log_time {t} ns is not mavlink2rest JSON"
-                ) from None
+        kept, messages = [], []
+        for row in found:
+            message = _message(row[3])
+            if message is None:
+                skipped += 1
+            else:
+                kept.append(row)
+                messages.append(message)
         tables[name] = table_from_json(
             name,
-            np.array([r[0] // 1000 for r in found], np.int64),
-            np.array([r[1] for r in found], np.uint8),
-            np.array([r[2] for r in found], np.uint8),
+            np.array([r[0] // 1000 for r in kept], np.int64),
+            np.array([r[1] for r in kept], np.uint8),
+            np.array([r[2] for r in kept], np.uint8),
             messages,
         )
-    return tables
+    return tables, skipped
+
+
+def _message(data: bytes) -> dict[str, Any] | None:
+    """The `message` object of a mavlink2rest payload, or None when the payload is not one."""
+    try:
+        message = json.loads(data)["message"]
+    except (ValueError, KeyError, TypeError):
+        return None
+    return message if isinstance(message, dict) else None
 
 
 class BlueosMcapAdapter:
@@ -88,13 +99,18 @@ class BlueosMcapAdapter:
             parsed = _parse_topic(topic)
             if parsed is not None:
                 contents[parsed[2]] = contents.get(parsed[2], 0) + n
+        tables, skipped = _tables(scan)
+        warnings = [scan.truncated] if scan.truncated else []
+        if skipped:
+            warnings.append(f"{skipped} messages not decodable (not mavlink2rest JSON), skipped")
         report = {
             "messages": sum(scan.counts.values()),
             "topics": len(scan.channels),
-            "decoded": sum(len(v) for v in scan.messages.values()),
-            "warnings": [scan.truncated] if scan.truncated else [],
+            "decoded": sum(len(v) for v in scan.messages.values()) - skipped,
+            "not_decodable": skipped,
+            "warnings": warnings,
         }
-        return mavlink_result(path, self.name, _tables(path, scan), contents, report, options)
+        return mavlink_result(path, self.name, tables, contents, report, options)
 
 
 ADAPTER = BlueosMcapAdapter()
