@@ -242,3 +242,19 @@ def test_a_cut_tail_reads_every_whole_record(real_logs: Path, tmp_path: Path) ->
     whole = read_dataflash(real_logs / "ardusub-small.BIN", ["BARO"]).counts
     cut = read_dataflash(tmp_path / "cut.BIN", ["BARO"]).counts
     assert 0 < cut["BARO"] < whole["BARO"]
+
+
+def test_inspect_says_a_boot_clock_span_is_time_since_boot(real_logs: Path) -> None:
+    result = CliRunner().invoke(app, ["inspect", str(real_logs / "ardusub-small.BIN")])
+    assert result.exit_code == 0
+    time_line = result.stdout.splitlines()[1]
+    assert time_line.startswith(
+        "  time: 265.7 s .. 289.3 s since boot (23.6 s); the log's clock is not on UTC"
+    )
+    assert "1970" not in result.stdout
+
+
+def test_inspect_prints_a_gps_timed_span_in_utc(tmp_path: Path) -> None:
+    write_dataflash(tmp_path / "gps.BIN", FORMATS, _records())
+    result = CliRunner().invoke(app, ["inspect", str(tmp_path / "gps.BIN")])
+    assert result.stdout.splitlines()[1].startswith("  time: 2019-07-16T13:")

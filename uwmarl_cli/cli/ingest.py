@@ -137,7 +137,13 @@ def inspect(
     typer.echo(f"{summary.path} ({summary.format})")
     if summary.start_ns is not None and summary.end_ns is not None:
         span = (summary.end_ns - summary.start_ns) / 1e9
-        typer.echo(f"  time: {when(summary.start_ns)} .. {when(summary.end_ns)} ({span:.1f} s)")
+        if summary.since_boot:
+            typer.echo(
+                f"  time: {summary.start_ns / 1e9:.1f} s .. {summary.end_ns / 1e9:.1f} s since boot ({span:.1f} s); "
+                "the log's clock is not on UTC: give --time-offset or ingest it with a tlog/MCAP of the same dive"
+            )
+        else:
+            typer.echo(f"  time: {when(summary.start_ns)} .. {when(summary.end_ns)} ({span:.1f} s)")
     typer.echo("  contents: " + ", ".join(f"{k} {v}" for k, v in summary.contents.items()))
     for vehicle, info in summary.vehicles.items():
         typer.echo(f"  {vehicle}:")

@@ -23,6 +23,7 @@ class LogSummary:
     problems: tuple[str, ...]
     damage: tuple[str, ...]
     hints: tuple[str, ...]
+    since_boot: bool = False  # the span counts from the autopilot's boot, not from the Unix epoch
 
 
 def inspect_log(path: Path, options: IngestOptions | None = None) -> LogSummary:
@@ -53,4 +54,5 @@ def inspect_log(path: Path, options: IngestOptions | None = None) -> LogSummary:
         problems=result.problems,
         damage=tuple(damage_warnings(result)),
         hints=result.hints,
+        since_boot=result.report.get("time_base") == "boot",
     )
