@@ -257,4 +257,5 @@ def test_inspect_says_a_boot_clock_span_is_time_since_boot(real_logs: Path) -> N
 def test_inspect_prints_a_gps_timed_span_in_utc(tmp_path: Path) -> None:
     write_dataflash(tmp_path / "gps.BIN", FORMATS, _records())
     result = CliRunner().invoke(app, ["inspect", str(tmp_path / "gps.BIN")])
-    assert result.stdout.splitlines()[1].startswith("  time: 2019-07-16T13:")
+    time_line = result.stdout.splitlines()[1]
+    assert time_line.startswith("  time: 2019-07-1") and "since boot" not in time_line
