@@ -236,3 +236,33 @@ def test_help_does_not_import_heavy_libraries() -> None:
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
     assert "Usage: " in out
     assert out.strip().splitlines()[-1] == "loaded:"
+
+
+def test_a_mavlink_field_is_stored_in_the_unit_its_column_names(tmp_path: Path) -> None:
+    log = _write(tmp_path / "a.tlog", _survey(1))
+    default = ingest([log], tmp_path / "a").samples
+    options = IngestOptions(variables=(parse_variable("temperature_c=SCALED_PRESSURE2.temperature"),))
+    explicit = ingest([log], tmp_path / "b", options).samples
+    # cdegC on the wire, °C in the table: the same numbers as the default water temperature.
+    np.testing.assert_allclose(explicit["temperature_c"], default["temperature_c"])
+    np.testing.assert_allclose(explicit["temperature_c"], 28.30 + np.arange(100) // 5 / 100)
+
+
+def test_a_source_alone_is_named_after_its_stored_unit(tmp_path: Path) -> None:
+    log = _write(tmp_path / "a.tlog", _survey(1))
+    variable = parse_variable("GLOBAL_POSITION_INT.lat")
+    assert variable.column == "global_position_int_lat_deg"
+    samples = ingest([log], tmp_path / "c", IngestOptions(variables=(variable,))).samples
+    np.testing.assert_allclose(samples["global_position_int_lat_deg"], samples["lat_deg"], atol=1e-6)
+
+
+def test_a_column_whose_unit_contradicts_its_source_is_refused(tmp_path: Path) -> None:
+    log = _write(tmp_path / "a.tlog", _survey(1))
+    code, _, err = _run_cli(
+        ["ingest", str(log), "-o", str(tmp_path / "c"), "--variable", "temp_m=SCALED_PRESSURE2.temperature"]
+    )
+    assert code == 1
+    assert err == (
+        "error: --variable temp_m=SCALED_PRESSURE2.temperature: SCALED_PRESSURE2.temperature is in cdegC, "
+        "stored in °C; the column's suffix _m says otherwise (name it e.g. temp_c)\n"
+    )

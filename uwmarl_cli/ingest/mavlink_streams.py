@@ -41,8 +41,45 @@ BASE_TYPES = (
 )
 
 
+#: A MAVLink field's unit -> (the unit stored, its column suffix, the factor to it). Fields in
+#: another unit (or none) are stored as sent.
+UNITS: dict[str, tuple[str, str, float]] = {
+    "cdegC": ("°C", "c", 0.01),
+    "degC": ("°C", "c", 1.0),
+    "degE7": ("deg", "deg", 1e-7),
+    "degE5": ("deg", "deg", 1e-5),
+    "cdeg": ("deg", "deg", 0.01),
+    "deg": ("deg", "deg", 1.0),
+    "mm": ("m", "m", 1e-3),
+    "cm": ("m", "m", 1e-2),
+    "dm": ("m", "m", 0.1),
+    "m": ("m", "m", 1.0),
+    "mm/s": ("m/s", "m_s", 1e-3),
+    "cm/s": ("m/s", "m_s", 1e-2),
+    "m/s": ("m/s", "m_s", 1.0),
+    "mV": ("V", "v", 1e-3),
+    "cV": ("V", "v", 1e-2),
+    "V": ("V", "v", 1.0),
+    "mA": ("A", "a", 1e-3),
+    "cA": ("A", "a", 1e-2),
+    "A": ("A", "a", 1.0),
+    "hPa": ("hPa", "hpa", 1.0),
+    "mbar": ("hPa", "hpa", 1.0),
+    "kPa": ("hPa", "hpa", 10.0),
+    "Pa": ("hPa", "hpa", 0.01),
+    "%": ("%", "pct", 1.0),
+    "c%": ("%", "pct", 0.01),
+    "d%": ("%", "pct", 0.1),
+}
+_SUFFIXES = {suffix for _, suffix, _ in UNITS.values()}
+
+
 def source_message(variable: Variable) -> tuple[str, str, float, str | None]:
-    """Resolve a variable to (message, field, scale, NAMED_VALUE_FLOAT name or None)."""
+    """Resolve a variable to (message, field, scale to the stored unit, NAMED_VALUE_FLOAT name or None).
+
+    A field with a unit in `UNITS` is converted (SCALED_PRESSURE2.temperature: cdegC to °C);
+    a column whose unit suffix says otherwise (`_m` for a temperature) is refused.
+    """
     if variable.source is None:
         return WATER_MESSAGE, "temperature", 0.01 * variable.scale, None
     message, colon, name = variable.source.partition(":")
@@ -60,7 +97,28 @@ def source_message(variable: Variable) -> tuple[str, str, float, str | None]:
     if not dot or fieldname not in names or layout.dtype[fieldname].shape:
         fields = ", ".join(n for n in names if not layout.dtype[n].shape)
         raise ConfigError(f"--variable {variable.source!r}: {message} has the scalar fields {fields}")
-    return layout.name, fieldname, variable.scale, None
+    unit = layout.units.get(fieldname)
+    stored, suffix, factor = UNITS.get(unit or "", (unit or "", "", 1.0))
+    claimed = next(
+        (s for s in sorted(_SUFFIXES, key=len, reverse=True) if variable.column.endswith(f"_{s}")), None
+    )
+    if claimed is not None and claimed != suffix:
+        raise ConfigError(
+            f"--variable {variable.column}={variable.source}: {layout.name}.{fieldname} is in {unit or 'no unit'}"
+            f"{f', stored in {stored}' if suffix else ''}; the column's suffix _{claimed} says otherwise"
+            + (f" (name it e.g. {variable.column.removesuffix('_' + claimed)}_{suffix})" if suffix else "")
+        )
+    return layout.name, fieldname, factor * variable.scale, None
+
+
+def unit_suffix(source: str) -> str:
+    """The column suffix of the unit a MAVLink `MESSAGE.field` is stored in (`c` for cdegC), or ''."""
+    message, _, fieldname = source.partition(".")
+    try:
+        unit = ardupilotmega().layout(message).units.get(fieldname)
+    except KeyError:
+        return ""
+    return UNITS.get(unit or "", ("", "", 1.0))[1]
 
 
 def _one_component(table: MessageTable | None, sysid: int) -> MessageTable | None:
@@ -238,7 +296,7 @@ def _hints(tables: Tables, contents: Mapping[str, int]) -> tuple[str, ...]:
         names = sorted({n.rstrip(b"\x00").decode("ascii", "replace") for n in np.unique(named["name"])})
         hints.extend(f"{NAMED_VALUE}:{n}" for n in names)
     if "SCALED_PRESSURE" in contents:
-        hints.append("SCALED_PRESSURE.temperature (internal barometer: enclosure air, not water)")
+        hints.append("SCALED_PRESSURE.temperature (°C; internal barometer: enclosure air, not water)")
     return tuple(hints)
 
 

@@ -38,8 +38,13 @@ def parse_variable(text: str) -> Variable:
         return WATER_TEMPERATURE
     column, sep, source = text.partition("=")
     if not sep:
+        from uwmarl_cli.ingest.mavlink_streams import unit_suffix
+
         source = text
         column = re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")
+        # A MAVLink field is stored converted (cdegC to °C): its column says the unit it is in.
+        suffix = unit_suffix(text)
+        column = f"{column}_{suffix}" if suffix and not column.endswith(f"_{suffix}") else column
     column = column.strip()
     source = source.strip()
     if not source or not _COLUMN.match(column):
