@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import json
+import re
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -13,7 +16,7 @@ from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
 from uwmarl_cli.errors import ArtifactError
-from uwmarl_cli.grid import GridOptions, grid_samples, load_grid
+from uwmarl_cli.grid import GridOptions, grid_campaign, grid_samples, load_grid
 
 OUTPUTS = {
     "cells.parquet",
@@ -152,3 +155,85 @@ def test_a_campaign_without_samples_is_an_error(cli: CliRunner, tmp_path: Path) 
     assert result.exit_code == 1
     assert "samples.parquet: no samples table; run `uwmarl ingest` first" in result.stderr
     assert not (tmp_path / "grid").exists()
+
+
+def edit_json(path: Path, change: Callable[[Any], Any]) -> None:
+    """Rewrite a JSON file through `change` (which edits in place or returns a replacement)."""
+    doc = json.loads(path.read_text())
+    replaced = change(doc)
+    path.write_text(json.dumps(doc if replaced is None else replaced))
+
+
+def spec_key(key: str, value: object) -> Callable[[Any], None]:
+    return lambda doc: doc["spec"].__setitem__(key, value)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (spec_key("rows", "4"), 'spec.rows is "4"; expected a whole number of at least 1'),
+        (spec_key("cols", 0), "spec.cols is 0; expected a whole number of at least 1"),
+        (spec_key("cell_width_m", -2.0), "spec.cell_width_m is -2.0; expected a positive number of metres"),
+        (
+            spec_key("crs", "EPSG:4326"),
+            'spec.crs is "EPSG:4326"; expected a projected CRS in metres (it is not',
+        ),
+        (spec_key("crs", "EPSG:2263"), "expected a projected CRS in metres (its axes are in US survey foot)"),
+        (
+            spec_key("crs", "no such crs"),
+            'spec.crs is "no such crs"; expected a projected CRS in metres (pyproj',
+        ),
+        (lambda doc: doc.__delitem__("variable"), "variable is missing; expected a string"),
+        (lambda doc: doc.__setitem__("spec", None), "spec is null; expected an object"),
+        (lambda doc: doc.__setitem__("layers", 3), "layers is 3; expected a non-empty list"),
+        (lambda doc: doc.__setitem__("ddof", True), "ddof is true; expected a whole number of at least 0"),
+        (lambda doc: [doc], "the top level is [{"),
+    ],
+)
+def test_a_hand_edited_grid_json_is_one_error_line_naming_the_file_and_key(
+    cli: CliRunner, campaign: Path, change: Callable[[Any], Any], message: str
+) -> None:
+    assert cli.invoke(app, ["grid", str(campaign)]).exit_code == 0
+    grid_json = campaign / "grid" / "grid.json"
+    edit_json(grid_json, change)
+    with pytest.raises(ArtifactError, match=re.escape(message)) as info:
+        load_grid(campaign)
+    assert str(info.value).startswith(f"{grid_json}: ")
+    # Through a command that reads the grid: one line, exit 1.
+    result = cli.invoke(app, ["train", str(campaign), "--steps", "10"])
+    assert result.exit_code == 1
+    assert result.stderr.startswith(f"error: {grid_json}: ") and message in result.stderr
+    assert result.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        ("grid.json", "grid.json: unreadable (Expecting value"),
+        ("cells.parquet", "cells.parquet: unreadable ("),
+    ],
+)
+def test_damaged_grid_files_are_artifact_errors(campaign: Path, damage: str, message: str) -> None:
+    grid = build_grid(campaign)
+    (grid / damage).write_bytes(b"\x00garbage")
+    with pytest.raises(ArtifactError, match=re.escape(message)):
+        load_grid(campaign)
+
+
+def test_a_cells_table_missing_a_cell_is_an_artifact_error(campaign: Path) -> None:
+    grid = build_grid(campaign)
+    cells = pd.read_parquet(grid / "cells.parquet")
+    cells.iloc[1:].to_parquet(grid / "cells.parquet")
+    with pytest.raises(
+        ArtifactError, match=r"cells.parquet: layer 0 has 15 cells, not each of the 4 x 4 cells"
+    ):
+        load_grid(campaign)
+    cells.drop(columns=["var"]).to_parquet(grid / "cells.parquet")
+    with pytest.raises(ArtifactError, match=r"cells.parquet: no column\(s\) var; rerun `uwmarl grid`"):
+        load_grid(campaign)
+
+
+def build_grid(campaign: Path) -> Path:
+    """Grid the campaign with the default options; return its grid folder."""
+    grid_campaign(campaign, GridOptions())
+    return campaign / "grid"

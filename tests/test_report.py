@@ -7,7 +7,9 @@ import os
 import re
 import shutil
 import subprocess
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 from test_run import body, parse
@@ -163,3 +165,57 @@ def test_stages_whose_inputs_changed_since_they_ran_are_marked_out_of_date(campa
     stale = set(re.findall(r'id="stale-(\w+)"', page))
     assert stale == {"train", "sweep", "plan"}
     assert "Out of date: grid/cells.parquet, grid/grid.json changed since this stage ran" in page
+
+
+def set_key(*path: str | int, value: object) -> Callable[[Any], None]:
+    """An edit that sets the key at `path` (object keys and list indexes) to `value`."""
+
+    def change(doc: Any) -> None:
+        for key in path[:-1]:
+            doc = doc[key]
+        doc[path[-1]] = value
+
+    return change
+
+
+def delete_key(*path: str | int) -> Callable[[Any], None]:
+    def change(doc: Any) -> None:
+        for key in path[:-1]:
+            doc = doc[key]
+        del doc[path[-1]]
+
+    return change
+
+
+@pytest.mark.parametrize(
+    ("file", "change", "message"),
+    [
+        ("ingest.json", set_key("files", 0, "report", value=None), "files[0].report is null; expected an object"),
+        ("ingest.json", delete_key("samples"), "samples is missing; expected a whole number of at least 0"),
+        ("ingest.json", set_key("warnings", value="oops"), 'warnings is "oops"; expected a list of strings'),
+        ("grid/grid.json", delete_key("samples"), "samples is missing; expected an object"),
+        ("grid/grid.json", set_key("spec", "rows", value="4"), 'spec.rows is "4"; expected a whole number'),
+        ("grid/grid.json", set_key("spec", "crs", value="EPSG:9999999"), "spec.crs is \"EPSG:9999999\"; expected"),
+        ("grid/manifest.json", set_key("inputs", 0, "sha256", value=5), "inputs[0].sha256 is 5; expected a string"),
+        ("train/convergence.json", set_key("manifest", "parameters", value=None),
+         "manifest.parameters is null; expected an object"),
+        ("sweep/manifest.json", set_key("parameters", "agents", value="many"),
+         "sweep manifest parameters unreadable"),
+        ("plan/assignment.json", set_key("mode", value="best"), "assignments.best is missing; expected an object"),
+        ("plan/assignment.json", set_key("rois", 0, "cells", value=[[1]]),
+         "rois[0].cells is [[1]]; expected a list of [row, col]"),
+    ],
+)  # fmt: skip
+def test_a_hand_edited_artifact_is_one_error_line_naming_the_file_and_key(
+    cli: CliRunner, campaign: Path, tmp_path: Path, file: str, change: Callable[[Any], None], message: str
+) -> None:
+    copy = tmp_path / "edited"
+    shutil.copytree(campaign, copy)
+    path = copy / file
+    doc = json.loads(path.read_text())
+    change(doc)
+    path.write_text(json.dumps(doc))
+    result = cli.invoke(app, ["report", str(copy)])
+    assert result.exit_code == 1
+    assert result.stderr.startswith(f"error: {path}: ") and message in result.stderr
+    assert result.stderr.count("\n") == 1

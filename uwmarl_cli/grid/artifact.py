@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -11,6 +10,7 @@ import numpy as np
 
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
+from uwmarl_cli._fields import is_number, read_fields
 from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
 from uwmarl_cli.grid.maps import GridMaps, GridOptions, GridResult, grid_samples, highest_variance_cell
 from uwmarl_cli.grid.region import Region, bbox_region, read_region_geojson
@@ -33,6 +33,7 @@ SAMPLE_COLUMNS = (
 )
 _NEEDED = ("time_ns", "vehicle", "lat_deg", "lon_deg", "depth_m")
 _STATS = ("mean", "var", "std", "min", "max", "reward_raw", "reward_expanded")
+_RERUN = "rerun `uwmarl grid`"
 #: 8 decimals of a degree is about 1 mm: finer digits would only be noise in the file.
 _COORD_DECIMALS = 8
 
@@ -75,38 +76,73 @@ def grid_campaign(campaign: Path, options: GridOptions) -> GridResult:
 
 
 def load_grid(campaign: Path, layer: int = 0) -> GridMaps:
-    """Read one depth layer's maps back from `CAMPAIGN/grid/`."""
+    """Read one depth layer's maps back from `CAMPAIGN/grid/`.
+
+    Raises `ArtifactError` naming the file and the key or column when the folder is missing,
+    damaged or edited into something the grid stage would not have written.
+    """
     import pyarrow.parquet as pq
 
     folder = campaign / layout.GRID_DIR
     manifest.read(folder)
-    try:
-        doc = json.loads((folder / GRID_JSON).read_text(encoding="utf-8"))
-        spec = GridSpec(**doc["spec"])
-        layers = doc["layers"]
-        table = pq.read_table(folder / CELLS).to_pandas()
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise ArtifactError(f"{folder}: unreadable grid artifact ({exc}); rerun `uwmarl grid`") from None
+    doc = read_fields(folder / GRID_JSON, _RERUN)
+    spec = GridSpec.from_dict(doc.obj("spec").value, doc.source)
+    layers = doc.raw("layers", _is_layer_list, "a non-empty list of null or [top, bottom or null] depths")
     if not 0 <= layer < len(layers):
         raise ArtifactError(f"{folder / GRID_JSON}: no layer {layer}; it has {len(layers)} layer(s)")
+    variable, ddof = doc.text("variable"), doc.whole("ddof")
+    min_samples = doc.whole("min_samples", minimum=1)
+    path = folder / CELLS
+    try:
+        table = pq.read_table(path).to_pandas()
+    except (OSError, ValueError) as exc:
+        raise ArtifactError(f"{path}: unreadable ({exc}); {_RERUN}") from None
+    missing = [c for c in ("layer", "row", "col", "count", "observed", *_STATS) if c not in table.columns]
+    if missing:
+        raise ArtifactError(f"{path}: no column(s) {', '.join(missing)}; {_RERUN}")
     cells = table[table["layer"] == layer].sort_values(["row", "col"])
     shape = (spec.rows, spec.cols)
-    if len(cells) != spec.rows * spec.cols:
-        raise ArtifactError(f"{folder / CELLS}: layer {layer} has {len(cells)} cells, expected {shape}")
+    row, col = np.indices(shape)
+    if len(cells) != spec.rows * spec.cols or not (
+        np.array_equal(cells["row"], row.ravel()) and np.array_equal(cells["col"], col.ravel())
+    ):
+        raise ArtifactError(
+            f"{path}: layer {layer} has {len(cells)} cells, not each of the {shape[0]} x {shape[1]} "
+            f"cells of {GRID_JSON} once; {_RERUN}"
+        )
 
     def grid(name: str, dtype: type) -> np.ndarray:
-        return cells[name].to_numpy(dtype=dtype).reshape(shape)
+        try:
+            return cells[name].to_numpy(dtype=dtype).reshape(shape)
+        except (TypeError, ValueError) as exc:
+            raise ArtifactError(f"{path}: column {name} is not {dtype.__name__} ({exc}); {_RERUN}") from None
 
     bounds = layers[layer]
+    depth = (
+        None if bounds is None else (float(bounds[0]), math.inf if bounds[1] is None else float(bounds[1]))
+    )
     return GridMaps(
         spec=spec,
-        variable=doc["variable"],
-        ddof=doc["ddof"],
-        min_samples=doc["min_samples"],
-        layer=None if bounds is None else (bounds[0], math.inf if bounds[1] is None else bounds[1]),
+        variable=variable,
+        ddof=ddof,
+        min_samples=min_samples,
+        layer=depth,
         count=grid("count", np.int64),
         observed=grid("observed", np.bool_),
         **{name: grid(name, np.float64) for name in _STATS},
+    )
+
+
+def _is_layer_list(value: object) -> bool:
+    """Whether `value` is grid.json's `layers`: null (all depths) or [top, bottom] with bottom null for none."""
+    return (
+        isinstance(value, list)
+        and bool(value)
+        and all(
+            b is None
+            or (isinstance(b, list) and len(b) == 2 and is_number(b[0]) and (b[1] is None or is_number(b[1])))
+            for b in value
+        )
     )
 
 

@@ -11,10 +11,12 @@ import functools
 import math
 import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from uwmarl_cli._fields import Fields
 from uwmarl_cli.grid._kernels import cell_index
 
 if TYPE_CHECKING:
@@ -98,6 +100,31 @@ class GridSpec:
         """Return the (latitude, longitude) in degrees of the centre of each (row, col)."""
         return self.to_latlon(*self.cell_center_xy(row, col))
 
+    @classmethod
+    def from_dict(cls, data: object, source: Path | str, where: str = "spec") -> GridSpec:
+        """Rebuild a spec from `to_dict`'s fields read from `source`, checking every type and the CRS.
+
+        Raises `ArtifactError` naming `source` and the key (`where`.key) that is wrong.
+        """
+        fields = Fields(data, source, "rerun `uwmarl grid`", where)
+        sizes = {}
+        for key in ("cell_width_m", "cell_height_m"):
+            sizes[key] = float(fields.number(key))
+            if sizes[key] <= 0:
+                raise fields.error(f"{where}.{key}", sizes[key], "a positive number of metres")
+        crs = fields.text("crs")
+        problem = _crs_problem(crs)
+        if problem:
+            raise fields.error(f"{where}.crs", crs, f"a projected CRS in metres ({problem})")
+        return cls(
+            rows=fields.whole("rows", minimum=1),
+            cols=fields.whole("cols", minimum=1),
+            crs=crs,
+            west_m=float(fields.number("west_m")),
+            north_m=float(fields.number("north_m")),
+            **sizes,
+        )
+
     def to_dict(self) -> dict[str, Any]:
         """Return the spec as JSON-ready fields."""
         return {
@@ -128,6 +155,23 @@ def project_bounds(
         west_deg, south_deg, east_deg, north_deg, densify_pts=21
     )
     return float(x_min), float(y_min), float(x_max), float(y_max)
+
+
+def _crs_problem(crs: str) -> str:
+    """Why `crs` cannot carry a grid (not a CRS pyproj knows, not projected, not in metres), or ""."""
+    from pyproj import CRS
+    from pyproj.exceptions import CRSError
+
+    try:
+        parsed = CRS.from_user_input(crs)
+    except CRSError as exc:
+        return f"pyproj cannot read it: {exc}"
+    if not parsed.is_projected:
+        return "it is not projected"
+    units = {axis.unit_name for axis in parsed.axis_info}
+    if units != {"metre"}:
+        return f"its axes are in {', '.join(sorted(units))}"
+    return ""
 
 
 def utm_crs(lat_deg: float, lon_deg: float) -> str:

@@ -7,7 +7,6 @@ have not run get a one-line note instead of a section.
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -15,6 +14,7 @@ from typing import Any
 
 from uwmarl_cli import __version__, layout, manifest
 from uwmarl_cli._atomic import MANIFEST_NAME, replace_dir, write_text
+from uwmarl_cli._fields import Fields, is_number, read_fields
 from uwmarl_cli.errors import ArtifactError
 from uwmarl_cli.report._html import Markup, esc, figure, link, num, page, table
 
@@ -37,7 +37,7 @@ def report_inputs(campaign: Path) -> list[Path]:
 
 def build_report(campaign: Path) -> Path:
     """Write `CAMPAIGN/report/index.html` (and its manifest); return the page's path."""
-    ingest = _json(campaign / layout.INGEST_REPORT, "run `uwmarl ingest` first")
+    ingest = read_fields(campaign / layout.INGEST_REPORT, "run `uwmarl ingest` first")
     sections = [
         f"<h1>uwmarl campaign report: {esc(campaign.resolve().name)}</h1>",
         f'<p class="note">uwmarl {esc(__version__)}. Every number below is read from the campaign\'s '
@@ -56,18 +56,6 @@ def build_report(campaign: Path) -> Path:
     return campaign / layout.REPORT_DIR / REPORT_HTML
 
 
-def _json(path: Path, hint: str) -> dict[str, Any]:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ArtifactError(f"{path}: not found; {hint}") from None
-    except (OSError, ValueError) as exc:
-        raise ArtifactError(f"{path}: unreadable ({exc})") from None
-    if not isinstance(data, dict):
-        raise ArtifactError(f"{path}: expected a JSON object")
-    return data
-
-
 def _missing(title: str, command: str) -> str:
     return f'<h2>{esc(title)}</h2><p class="note">Not run: <code>{esc(command)}</code> writes it.</p>'
 
@@ -78,27 +66,30 @@ def _figures(folder: Path) -> str:
     return "".join(figure(p, p.stem.replace("_", " ")) for p in pngs)
 
 
-def _ingest_section(ingest: Mapping[str, Any]) -> str:
-    files = [
-        (Path(f["path"]).name, f["format"], f["report"].get("bytes_skipped"), f["report"].get("bad_crc"),
-         sum(v.get("samples", 0) for v in f.get("vehicles", {}).values()))
-        for f in ingest.get("files", [])
-    ]  # fmt: skip
+def _ingest_section(ingest: Fields) -> str:
+    files = []
+    for f in ingest.objs("files", required=False):
+        report = f.obj("report")
+        samples = sum(v.maybe_number("samples") or 0 for _, v in f.named("vehicles"))
+        files.append((Path(f.text("path")).name, f.text("format"), report.maybe_number("bytes_skipped"),
+                      report.maybe_number("bad_crc"), samples))  # fmt: skip
     vehicles = []
-    for name, info in ingest.get("vehicles", {}).items():
-        depth = info.get("depth_m_range")
-        vehicles.append((
-            name,
-            info["samples"],
-            ", ".join(f"{k} {v}" for k, v in info.get("position_sources", {}).items()),
-            "–" if not depth else f"{num(depth[0])} – {num(depth[1])}",
-            info.get("battery_remaining_pct"),
-        ))
-    warnings = ingest.get("warnings", [])
+    for name, info in ingest.named("vehicles"):
+        depth = info.raw("depth_m_range", _is_range, "null or [shallowest, deepest]")
+        vehicles.append(
+            (
+                name,
+                info.whole("samples"),
+                ", ".join(f"{k} {v}" for k, v in info.numbers("position_sources")),
+                "–" if not depth else f"{num(depth[0])} – {num(depth[1])}",
+                info.maybe_number("battery_remaining_pct"),
+            )
+        )
+    warnings = ingest.texts("warnings")
     parts = [
         "<h2>Ingest</h2>",
-        f"<p><span id=\"samples-total\">{num(ingest['samples'])}</span> samples of "
-        f"{esc(', '.join(ingest.get('variables', [])))} from {len(files)} file(s).</p>",
+        f'<p><span id="samples-total">{num(ingest.whole("samples"))}</span> samples of '
+        f"{esc(', '.join(ingest.texts('variables')))} from {len(files)} file(s).</p>",
         table("ingest-files", ("file", "format", "bytes skipped", "bad CRC frames", "samples"), files),
         table("vehicles", ("vehicle", "samples", "position sources", "depth (m)", "battery (%)"), vehicles),
     ]
@@ -107,33 +98,41 @@ def _ingest_section(ingest: Mapping[str, Any]) -> str:
         parts.append(f'<h3>Warnings</h3><ul id="warnings">{items}</ul>')
     else:
         parts.append('<p id="warnings">No warnings.</p>')
-    ignored = ingest.get("ignored_files", [])
+    ignored = ingest.texts("ignored_files")
     if ignored:
-        parts.append(f"<p class=\"note\">Not logs, set aside: {esc(', '.join(Path(p).name for p in ignored))}</p>")
+        parts.append(
+            f'<p class="note">Not logs, set aside: {esc(", ".join(Path(p).name for p in ignored))}</p>'
+        )
     return "\n".join(parts)
+
+
+def _is_range(value: object) -> bool:
+    return value is None or (isinstance(value, list) and len(value) == 2 and all(is_number(v) for v in value))
 
 
 def _grid_section(campaign: Path) -> str:
     folder = campaign / layout.GRID_DIR
     if not folder.is_dir():
         return _missing("Maps", "uwmarl grid CAMPAIGN")
+    from uwmarl_cli.grid import GridSpec
     from uwmarl_cli.grid.artifact import GRID_JSON
 
-    doc = _json(folder / GRID_JSON, "rerun `uwmarl grid`")
-    spec, counts = doc["spec"], doc["samples"]
+    doc = read_fields(folder / GRID_JSON, "rerun `uwmarl grid`")
+    spec, counts = GridSpec.from_dict(doc.obj("spec").value, doc.source), doc.obj("samples")
     rows = [
-        ("grid", f"{spec['rows']} × {spec['cols']} cells of {num(spec['cell_width_m'])} m × "
-                 f"{num(spec['cell_height_m'])} m (row 0 north, column 0 west)"),
-        ("CRS", spec["crs"]),
-        ("variable", f"{doc['variable']} (variance with ddof {doc['ddof']}; unobserved below "
-                     f"{doc['min_samples']} samples)"),
-        ("samples", f"{counts['inside']} inside, {counts['outside_region']} outside the region, "
-                    f"{counts['no_position']} without position, {counts['no_value']} without a value"),
+        ("grid", f"{spec.rows} × {spec.cols} cells of {num(spec.cell_width_m)} m × "
+                 f"{num(spec.cell_height_m)} m (row 0 north, column 0 west)"),
+        ("CRS", spec.crs),
+        ("variable", f"{doc.text('variable')} (variance with ddof {doc.whole('ddof')}; unobserved below "
+                     f"{doc.whole('min_samples')} samples)"),
+        ("samples", f"{counts.whole('inside')} inside, {counts.whole('outside_region')} outside the region, "
+                    f"{counts.whole('no_position')} without position, {counts.whole('no_value')} without a value"),
     ]  # fmt: skip
     rows += [
-        (f"highest variance (layer {h['layer']})", f"{num(h['var'])} at row {h['row']}, col {h['col']}")
-        for h in doc.get("highest_variance", [])
-    ]
+        (f"highest variance (layer {h.whole('layer')})",
+         f"{num(h.number('var'))} at row {h.whole('row')}, col {h.whole('col')}")
+        for h in doc.objs("highest_variance", required=False)
+    ]  # fmt: skip
     return "\n".join(["<h2>Maps</h2>", table("grid", ("", ""), rows), _figures(folder)])
 
 
@@ -143,17 +142,19 @@ def _train_section(campaign: Path) -> str:
         return _missing("Phase 1 learning", "uwmarl train CAMPAIGN")
     from uwmarl_cli.marl.train import CONVERGENCE
 
-    doc = _json(folder / CONVERGENCE, "rerun `uwmarl train`")
-    params = doc["manifest"]["parameters"]
-    keys = ("policy_converged_at_step", "value_converged_at_step", "policy_last_changed_at_step",
-            "visit_reward_correlation", "visit_reward_rank_correlation", "final_temperature",
-            "final_learning_rate")  # fmt: skip
+    doc = read_fields(folder / CONVERGENCE, "rerun `uwmarl train`")
+    params = doc.obj("manifest").obj("parameters")
+    steps_keys = ("policy_converged_at_step", "value_converged_at_step", "policy_last_changed_at_step")
+    value_keys = ("visit_reward_correlation", "visit_reward_rank_correlation", "final_temperature",
+                  "final_learning_rate")  # fmt: skip
     rows: list[tuple[str, Any]] = [
-        ("agents, steps", f"{params['agents']} agents, {doc['steps']} steps, seed {params['seed']}"),
-        ("half-lives", f"tHalf {num(params['t_half'])}, aHalf {num(params['a_half'])}, γ {num(params['gamma'])}"),
-        ("reward", params["reward"]),
-    ]
-    rows += [(k.replace("_", " "), "never" if doc[k] is None and "step" in k else doc[k]) for k in keys]
+        ("agents, steps", f"{params.whole('agents')} agents, {doc.whole('steps')} steps, seed {params.whole('seed')}"),
+        ("half-lives", f"tHalf {num(params.number('t_half'))}, aHalf {num(params.number('a_half'))}, "
+                       f"γ {num(params.number('gamma'))}"),
+        ("reward", params.text("reward")),
+    ]  # fmt: skip
+    rows += [(k.replace("_", " "), "never" if (v := doc.maybe_number(k)) is None else v) for k in steps_keys]
+    rows += [(k.replace("_", " "), doc.maybe_number(k)) for k in value_keys]
     return "\n".join(["<h2>Phase 1 learning</h2>", table("train", ("", ""), rows), _figures(folder)])
 
 
@@ -166,12 +167,18 @@ def _sweep_section(campaign: Path) -> str:
     from uwmarl_cli.marl.findings import findings
     from uwmarl_cli.marl.sweep import TABLE, SweepConfig
 
-    # The manifest holds the config's tuples as JSON lists.
-    params: dict[str, Any] = {
-        k: tuple(v) if isinstance(v, list) else v for k, v in manifest.read(folder)["parameters"].items()
-    }
-    config = SweepConfig(**params)
-    runs = pd.read_parquet(folder / f"{TABLE}.parquet")
+    stage = Fields(manifest.read(folder), folder / MANIFEST_NAME, "rerun `uwmarl sweep`")
+    try:
+        config = SweepConfig.from_parameters(stage.obj("parameters").value)
+    except ArtifactError as exc:
+        raise ArtifactError(f"{stage.source}: {exc}") from None
+    path = folder / f"{TABLE}.parquet"
+    try:
+        runs = pd.read_parquet(path)
+    except (OSError, ValueError) as exc:
+        raise ArtifactError(f"{path}: unreadable ({exc}); rerun `uwmarl sweep`") from None
+    if "policy_steps" not in runs.columns:
+        raise ArtifactError(f"{path}: no column policy_steps; rerun `uwmarl sweep`")
     never = int(runs["policy_steps"].isna().sum())
     rows = [(f.claim, f.ours, f.verdict) for f in findings(runs, config)]
     return "\n".join([
@@ -189,52 +196,72 @@ def _plan_section(campaign: Path) -> str:
         return _missing("Regions of interest and plan", "uwmarl plan CAMPAIGN --fleet FLEET")
     from uwmarl_cli.plan.stage import ASSIGNMENT
 
-    doc = _json(folder / ASSIGNMENT, "rerun `uwmarl plan`")
-    mode = doc["mode"]
-    chosen = doc["assignments"][mode]
+    doc = read_fields(folder / ASSIGNMENT, "rerun `uwmarl plan`")
+    mode = doc.text("mode")
+    chosen = doc.obj("assignments").obj(mode)
+    decisions = chosen.objs("decisions")
     by_roi: dict[int, list[str]] = {}
-    for d in chosen["decisions"]:
-        if d["roi"] is not None:
-            by_roi.setdefault(d["roi"], []).append(d["vehicle"])
-    rois = [
-        (r["id"], " ".join(f"({a},{b})" for a, b in r["cells"]), r["D_area_m2"], r["Gamma_mean_reward"],
-         r["Lambda_priority"], r["slots"], ", ".join(by_roi.get(r["id"], [])) or "none")
-        for r in doc["rois"]
-    ]  # fmt: skip
-    decisions = [(d["vehicle"], "–" if d["roi"] is None else d["roi"], d["decision"], d["reason"])
-                 for d in chosen["decisions"]]  # fmt: skip
+    for d in decisions:
+        roi = d.maybe_number("roi")
+        if roi is not None:
+            by_roi.setdefault(int(roi), []).append(d.text("vehicle"))
+    rois = []
+    for r in doc.objs("rois"):
+        cells = r.raw("cells", _is_cell_list, "a list of [row, col]")
+        rois.append((r.whole("id"), " ".join(f"({a},{b})" for a, b in cells), r.number("D_area_m2"),
+                     r.number("Gamma_mean_reward"), r.number("Lambda_priority"), r.whole("slots"),
+                     ", ".join(by_roi.get(r.whole("id"), [])) or "none"))  # fmt: skip
+    rows = []
+    for d in decisions:
+        roi = d.maybe_number("roi")
+        rows.append((d.text("vehicle"), "–" if roi is None else roi, d.text("decision"), d.text("reason")))
     routes = []
-    for r in doc["routes"]:
+    for r in doc.objs("routes"):
+        vehicle = r.text("vehicle")
         missions = Markup(" ".join(
-            link(f"../{layout.PLAN_DIR}/{r['vehicle']}{suffix}", f"{r['vehicle']}{suffix}")
-            for suffix in (".plan", ".waypoints") if (folder / f"{r['vehicle']}{suffix}").is_file()
+            link(f"../{layout.PLAN_DIR}/{vehicle}{suffix}", f"{vehicle}{suffix}")
+            for suffix in (".plan", ".waypoints") if (folder / f"{vehicle}{suffix}").is_file()
         ))  # fmt: skip
-        routes.append((r["vehicle"], r["roi"], r["waypoints"], r["travel_m"], r["time_s"], r["energy_wh"],
-                       r["end"], missions))  # fmt: skip
-    criterion = doc["criterion"]
-    weights = doc["weights"]
+        routes.append((vehicle, r.whole("roi"), r.whole("waypoints"), r.number("travel_m"), r.number("time_s"),
+                       r.number("energy_wh"), r.text("end"), missions))  # fmt: skip
+    criterion = doc.obj("criterion")
+    weights = doc.obj("weights")
     return "\n".join([
         "<h2>Regions of interest and plan</h2>",
-        f"<p>Regions: cells with {esc(criterion['text'])} (threshold {num(criterion['threshold'])}), "
-        f"{criterion['connectivity']}-connected; priority Λ = μ·D + β·Γ with μ {num(weights['mu'])}, "
-        f"β {num(weights['beta'])}; vehicle cost d + Ψ·e with Ψ {num(weights['psi'])}. "
-        f"Assignment: {esc(mode)} (total cost {num(chosen['total_cost'])}).</p>",
+        f"<p>Regions: cells with {esc(criterion.text('text'))} (threshold {num(criterion.number('threshold'))}), "
+        f"{criterion.whole('connectivity')}-connected; priority Λ = μ·D + β·Γ with μ {num(weights.number('mu'))}, "
+        f"β {num(weights.number('beta'))}; vehicle cost d + Ψ·e with Ψ {num(weights.number('psi'))}. "
+        f"Assignment: {esc(mode)} (total cost {num(chosen.number('total_cost'))}).</p>",
         table("rois", ("RoI", "cells (row,col)", "area D (m²)", "Γ mean reward", "priority Λ", "vehicles wanted",
                        "assigned"), rois),
-        table("assignment", ("vehicle", "RoI", "decision", "reason"), decisions),
+        table("assignment", ("vehicle", "RoI", "decision", "reason"), rows),
         table("routes", ("vehicle", "RoI", "waypoints", "travel (m)", "time (s)", "energy (Wh)", "ends",
                          "mission files"), routes),
         _figures(folder),
     ])  # fmt: skip
 
 
-def changed_inputs(campaign: Path, stage: Mapping[str, Any]) -> list[str]:
-    """The inputs recorded in a stage folder's manifest that are gone or differ now (paths relative to `campaign`)."""
+def _is_cell_list(value: object) -> bool:
+    return isinstance(value, list) and all(
+        isinstance(c, list) and len(c) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in c)
+        for c in value
+    )
+
+
+def _recorded_inputs(stage: Fields) -> list[tuple[str, int, str]]:
+    """The (path, bytes, SHA-256) of each input a stage's manifest records."""
+    return [
+        (i.text("path"), i.whole("bytes"), i.text("sha256")) for i in stage.objs("inputs", required=False)
+    ]
+
+
+def _changed_inputs(campaign: Path, inputs: list[tuple[str, int, str]]) -> list[str]:
+    """The recorded inputs that are gone or differ now (paths relative to `campaign`)."""
     changed = []
-    for record in stage.get("inputs", []):
-        path = campaign / record["path"]  # an absolute recorded path stays absolute
-        if not path.is_file() or manifest.sha256_file(path) != record["sha256"]:
-            changed.append(str(record["path"]))
+    for name, _, sha256 in inputs:
+        path = campaign / name  # an absolute recorded path stays absolute
+        if not path.is_file() or manifest.sha256_file(path) != sha256:
+            changed.append(name)
     return changed
 
 
@@ -242,18 +269,19 @@ def _provenance_section(campaign: Path) -> str:
     parts = ["<h2>Provenance</h2>"]
     for name, folder in (("ingest", campaign), *((n, campaign / n) for n in _STAGE_DIRS)):
         try:
-            stage = manifest.read(folder)
+            recorded = manifest.read(folder)
         except ArtifactError:
             continue
-        params = manifest.dumps(stage.get("parameters", {}))
-        inputs = [(i["path"], i["bytes"], i["sha256"]) for i in stage.get("inputs", [])]
+        stage = Fields(recorded, folder / MANIFEST_NAME, f"rerun `uwmarl {name}`")
+        inputs = _recorded_inputs(stage)
+        params = manifest.dumps(stage.obj("parameters").value)
         parts += [
-            f"<h3>{esc(name)} <span class=\"note\">(uwmarl {esc(stage.get('version', '?'))})</span></h3>",
+            f'<h3>{esc(name)} <span class="note">(uwmarl {esc(stage.text("version"))})</span></h3>',
             table(f"inputs-{name}", ("input", "bytes", "SHA-256"), inputs),
             f"<details><summary>parameters</summary><pre>{esc(params)}</pre></details>",
         ]
         # Ingest records its logs relative to their own folder, which the report cannot see.
-        changed = changed_inputs(campaign, stage) if folder != campaign else []
+        changed = _changed_inputs(campaign, inputs) if folder != campaign else []
         if changed:
             parts.append(
                 f'<p class="warn" id="stale-{esc(name)}">Out of date: {esc(", ".join(changed))} changed since '
@@ -269,15 +297,18 @@ def build_index(path: Path, campaigns: Mapping[str, Path]) -> Path:
     rows = []
     plans = []
     for site, campaign in campaigns.items():
-        ingest = _json(campaign / layout.INGEST_REPORT, "run `uwmarl ingest` first")
+        ingest = read_fields(campaign / layout.INGEST_REPORT, "run `uwmarl ingest` first")
         assignment = campaign / layout.PLAN_DIR / ASSIGNMENT
-        doc = _json(assignment, "") if assignment.is_file() else {"rois": [], "routes": []}
+        if assignment.is_file():
+            doc = read_fields(assignment, "rerun `uwmarl plan`")
+            rois, routes = doc.objs("rois"), doc.objs("routes")
+        else:
+            rois, routes = [], []
         report = campaign / layout.REPORT_DIR / REPORT_HTML
         href = Path(os.path.relpath(report, path.parent)).as_posix()
         rows.append((
-            link(href, site), ingest["samples"], len(ingest.get("vehicles", {})), len(doc["rois"]),
-            len(doc["routes"]), sum(r["time_s"] for r in doc["routes"]),
-            sum(r["energy_wh"] for r in doc["routes"]),
+            link(href, site), ingest.whole("samples"), len(ingest.named("vehicles")), len(rois), len(routes),
+            sum(r.number("time_s") for r in routes), sum(r.number("energy_wh") for r in routes),
         ))  # fmt: skip
         png = campaign / layout.PLAN_DIR / "plan.png"
         if png.is_file():
