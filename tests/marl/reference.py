@@ -2,13 +2,15 @@
 
 It shares nothing with the engine but the contract: one uniform per agent-step from
 `np.random.default_rng(seed)`, inverse-CDF sampling of the max-subtracted softmax with the
-weights summed in action order, unobserved (NaN) cells paid 0.
+weights summed in action order, unobserved (NaN) cells paid 0; for the comms modes, the rules
+of `docs/comms.md` (local tables, replay in ID-token order, the slotted channel, SplitMix64
+back-offs keyed from `default_rng([seed, 2])`) and the millisecond mission clock.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -26,6 +28,24 @@ class ReferenceRun:
     policy_steps: int | None
     value_steps: int | None
     policy_last_change: int
+    parts: list[list[int]] = field(default_factory=list)  # per vehicle: moving, sampling, surfacing, channel ms
+    total: list[int] = field(default_factory=list)  # per vehicle: finishing time, ms
+    surfacings: int = 0
+    collisions: int = 0
+    policy_ms: int = -1
+
+
+@dataclass(frozen=True)
+class Timing:
+    """The clock's inputs in ms, and the comms settings."""
+
+    mode: str = "ideal"
+    period: int = 1
+    move_ms: tuple[int, int, int, int] = (2000, 2000, 2000, 2000)
+    sample_ms: int = 6000
+    surfacing_ms: int = 10000
+    slot_ms: int = 500
+    backoff: int = 8
 
 
 def decay(v_min: float, v_max: float, half: float, t: float) -> float:
@@ -67,7 +87,7 @@ def greedy(q_row: list[float]) -> int:
     return q_row.index(max(q_row))
 
 
-def reference_run(
+def _ideal_run(
     reward: np.ndarray,
     starts: list[int],
     steps: int,
@@ -79,8 +99,13 @@ def reference_run(
     value_tol: float,
     t_range: tuple[float, float] = (0.01, 1000.0),
     a_range: tuple[float, float] = (0.001, 1.0),
+    timing: Timing | None = None,
 ) -> ReferenceRun:
-    """Run the paper's algorithm once, the slow and obvious way."""
+    """Run the paper's algorithm once with one synchronous table, the slow and obvious way."""
+    timing = timing or Timing()
+    moving = [0] * len(starts)
+    change_ms = 0
+    policy_ms = -1
     rows, cols = reward.shape
     r = [0.0 if math.isnan(v) else float(v) for v in reward.ravel()]
     largest = max(abs(v) for v in r)
@@ -110,6 +135,8 @@ def reference_run(
             biggest_change = max(biggest_change, abs(q[s][a] - old))
             collected += r[s]
             visits[s] += 1
+            if (next_row, next_col) != (row, col):
+                moving[k] += timing.move_ms[a]
             cells[k] = (next_row, next_col)
             step_actions.append(a)
         actions.append(step_actions)
@@ -117,11 +144,237 @@ def reference_run(
         policy = [greedy(row) for row in q]
         if policy != previous_policy:
             last_change = t + 1
+            change_ms = max(m + (t + 1) * timing.sample_ms for m in moving)
         previous_policy = policy
         if policy_steps is None and t + 1 - last_change >= window:
             policy_steps = last_change
+            policy_ms = change_ms
         if biggest_change >= tolerance:
             last_big = t + 1
         if value_steps is None and t + 1 - last_big >= window:
             value_steps = last_big
-    return ReferenceRun(q, visits, actions, curve, policy_steps, value_steps, last_change)
+    parts = [[m, steps * timing.sample_ms, 0, 0] for m in moving]
+    return ReferenceRun(q, visits, actions, curve, policy_steps, value_steps, last_change,
+                        parts, [sum(p) for p in parts], 0, 0, policy_ms)
+
+
+def reference_run(
+    reward: np.ndarray,
+    starts: list[int],
+    steps: int,
+    t_half: float,
+    a_half: float,
+    gamma: float,
+    seed: int,
+    window: int,
+    value_tol: float,
+    timing: Timing | None = None,
+) -> ReferenceRun:
+    """Run the paper's algorithm once in the comms mode of `timing` (default ideal)."""
+    timing = timing or Timing()
+    run = {"ideal": _ideal_run, "underwater": _underwater_run, "surface": _surface_run}[timing.mode]
+    return run(reward, starts, steps, t_half, a_half, gamma, seed, window, value_tol, timing=timing)
+
+
+def splitmix_uniform(key: int, n: int) -> float:
+    """The n-th uniform of the SplitMix64 stream `key`."""
+    mask = (1 << 64) - 1
+    z = (key + (n + 1) * 0x9E3779B97F4A7C15) & mask
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & mask
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & mask
+    z = z ^ (z >> 31)
+    return (z >> 11) / 2.0**53
+
+
+def _q_update(q: list[list[float]], s: int, a: int, s_next: int, r: float, alpha: float, gamma: float) -> float:
+    """One Q-learning update of table q; return |ΔQ|."""
+    old = q[s][a]
+    q[s][a] = old + alpha * ((r + gamma * max(q[s_next])) - old)
+    return abs(q[s][a] - old)
+
+
+def _underwater_run(
+    reward: np.ndarray, starts: list[int], steps: int, t_half: float, a_half: float, gamma: float, seed: int,
+    window: int, value_tol: float, timing: Timing,
+) -> ReferenceRun:
+    """Local tables; every `period` cells all surface, replay their logs onto the shared table in ID order."""
+    rows, cols = reward.shape
+    r = [0.0 if math.isnan(v) else float(v) for v in reward.ravel()]
+    largest = max(abs(v) for v in r)
+    tolerance = value_tol * (largest if largest != 0 else 1.0)
+    n = len(starts)
+    shared = [[0.0] * 4 for _ in r]
+    local = [[row[:] for row in shared] for _ in range(n)]
+    logs: list[list[tuple[int, int, int, float]]] = [[] for _ in range(n)]
+    visits = [0] * len(r)
+    cells = list(starts)
+    rng = np.random.default_rng(seed)
+    previous_policy = [greedy(row) for row in shared]
+    last_change, policy_steps, last_big, value_steps = 0, None, 0, None
+    actions, curve = [], []
+    clock = [0] * n
+    parts = [[0, 0, 0, 0] for _ in range(n)]
+    surfacings = 0
+    change_ms, policy_ms = 0, -1
+    for t in range(steps):
+        temperature = decay(0.01, 1000.0, t_half, t)
+        alpha = decay(0.001, 1.0, a_half, t)
+        surfacing = (t + 1) % timing.period == 0
+        us = [float(rng.random()) for _ in range(n)]
+        for k in range(n):
+            clock[k] += timing.sample_ms
+            parts[k][1] += timing.sample_ms
+        if surfacing and n >= 2:
+            surfacings += 1
+            ascent = timing.surfacing_ms // 2
+            up = [c + ascent for c in clock]
+            end = max(up) + n * timing.slot_ms
+            for k in range(n):
+                parts[k][3] += end - up[k]
+                parts[k][2] += timing.surfacing_ms
+                clock[k] = end + timing.surfacing_ms - ascent
+        biggest, collected, step_actions = 0.0, 0.0, []
+        for k in range(n):
+            table = shared if surfacing else local[k]
+            if surfacing:
+                for s_old, a_old, n_old, alpha_old in logs[k]:
+                    biggest = max(biggest, _q_update(shared, s_old, a_old, n_old, r[s_old], alpha_old, gamma))
+                logs[k] = []
+            s = cells[k]
+            a = softmax_action(table[s], temperature, us[k])
+            row, col = step_cell(s // cols, s % cols, a, rows, cols)
+            s_next = row * cols + col
+            change = _q_update(table, s, a, s_next, r[s], alpha, gamma)
+            if surfacing:
+                biggest = max(biggest, change)
+            else:
+                logs[k].append((s, a, s_next, alpha))
+            collected += r[s]
+            visits[s] += 1
+            if s_next != s:
+                clock[k] += timing.move_ms[a]
+                parts[k][0] += timing.move_ms[a]
+            cells[k] = s_next
+            step_actions.append(a)
+        actions.append(step_actions)
+        curve.append(collected / n)
+        if surfacing:
+            local = [[row[:] for row in shared] for _ in range(n)]
+            policy = [greedy(row) for row in shared]
+            if policy != previous_policy:
+                last_change = t + 1
+                change_ms = max(clock)
+            previous_policy = policy
+            if policy_steps is None and t + 1 - last_change >= window:
+                policy_steps = last_change
+                policy_ms = change_ms
+            if biggest >= tolerance:
+                last_big = t + 1
+            if value_steps is None and t + 1 - last_big >= window:
+                value_steps = last_big
+    return ReferenceRun(shared, visits, actions, curve, policy_steps, value_steps, last_change,
+                        parts, clock, surfacings, 0, policy_ms)
+
+
+def _surface_run(
+    reward: np.ndarray, starts: list[int], steps: int, t_half: float, a_half: float, gamma: float, seed: int,
+    window: int, value_tol: float, timing: Timing,
+) -> ReferenceRun:
+    """The slotted channel, event by event: request, data on success, binary exponential back-off on a collision."""
+    rows, cols = reward.shape
+    r = [0.0 if math.isnan(v) else float(v) for v in reward.ravel()]
+    largest = max(abs(v) for v in r)
+    tolerance = value_tol * (largest if largest != 0 else 1.0)
+    n = len(starts)
+    uniforms = np.random.default_rng(seed).random((steps, n))
+    key = int(np.random.default_rng([seed, 2]).integers(0, 2**63))
+    team = [[0.0] * 4 for _ in r]
+    local = [[[0.0] * 4 for _ in r] for _ in range(n)]
+    visits = [0] * len(r)
+    cells = list(starts)
+    step = [0] * n
+    state = ["work"] * n
+    ready = [timing.sample_ms] * n
+    request = [0] * n
+    tries = [0] * n
+    pending: list[tuple[int, int, int, int, int]] = [(0, 0, 0, 0, 0)] * n  # s, a, s', t, leg ms
+    parts = [[0, timing.sample_ms, 0, 0] for _ in range(n)]
+    total = [0] * n
+    actions = [[-1] * n for _ in range(steps)]
+    curve_sum = [0.0] * steps
+    busy_until, sender, deliver_at = 0, None, 0
+    delivered, draws, collisions = 0, 0, 0
+    previous_policy = [greedy(row) for row in team]
+    last_change, policy_steps, last_big, value_steps = 0, None, 0, None
+    biggest, change_ms, policy_ms = 0.0, 0, -1
+    while True:
+        events = []
+        if sender is not None:
+            events.append((deliver_at, 0, sender))
+        events += [(ready[k], 1, k) for k in range(n) if state[k] == "work"]
+        events += [(request[k] * timing.slot_ms, 2, k) for k in range(n) if state[k] == "request"]
+        if not events:
+            break
+        now, kind, k = min(events)
+        if kind == 0:
+            s, a, s_next, t, leg = pending[k]
+            alpha = decay(0.001, 1.0, a_half, t)
+            for j in range(n):
+                if j != k and state[j] != "done":
+                    _q_update(local[j], s, a, s_next, r[s], alpha, gamma)
+            biggest = max(biggest, _q_update(team, s, a, s_next, r[s], alpha, gamma))
+            cells[k] = s_next
+            parts[k][3] += now - ready[k]
+            parts[k][0] += leg
+            step[k] += 1
+            if step[k] == steps:
+                state[k], total[k] = "done", now + leg
+            else:
+                state[k], ready[k] = "work", now + leg + timing.sample_ms
+                parts[k][1] += timing.sample_ms
+            sender = None
+            delivered += 1
+            if delivered % n == 0:
+                team_step = delivered // n
+                policy = [greedy(row) for row in team]
+                if policy != previous_policy:
+                    last_change, change_ms = team_step, now
+                previous_policy = policy
+                if policy_steps is None and team_step - last_change >= window:
+                    policy_steps, policy_ms = last_change, change_ms
+                if biggest >= tolerance:
+                    last_big = team_step
+                if value_steps is None and team_step - last_big >= window:
+                    value_steps = last_big
+                biggest = 0.0
+        elif kind == 1:
+            t, s = step[k], cells[k]
+            a = softmax_action(local[k][s], decay(0.01, 1000.0, t_half, t), float(uniforms[t, k]))
+            row, col = step_cell(s // cols, s % cols, a, rows, cols)
+            s_next = row * cols + col
+            _q_update(local[k], s, a, s_next, r[s], decay(0.001, 1.0, a_half, t), gamma)
+            pending[k] = (s, a, s_next, t, timing.move_ms[a] if s_next != s else 0)
+            visits[s] += 1
+            curve_sum[t] += r[s]
+            actions[t][k] = a
+            state[k], request[k], tries[k] = "request", -(-now // timing.slot_ms), 0
+        else:
+            slot = now // timing.slot_ms
+            senders = [j for j in range(n) if state[j] == "request" and request[j] == slot]
+            if slot < busy_until:
+                for j in senders:
+                    request[j] = busy_until
+            elif len(senders) == 1:
+                state[k], sender = "send", k
+                busy_until = slot + 2
+                deliver_at = busy_until * timing.slot_ms
+            else:
+                collisions += 1
+                for j in senders:
+                    tries[j] += 1
+                    width = timing.backoff * 2 ** min(tries[j] - 1, 10)
+                    request[j] = slot + 1 + int(splitmix_uniform(key, draws) * width)
+                    draws += 1
+    curve = [c / n for c in curve_sum]
+    return ReferenceRun(team, visits, actions, curve, policy_steps, value_steps, last_change,
+                        parts, total, 0, collisions, policy_ms)

@@ -9,6 +9,11 @@ an action by inverse-CDF sampling of the max-subtracted softmax, summing the fou
 action order. Blocks of uniforms are drawn up front per run, which gives the same stream as
 one draw per agent-step. Random start cells come from a separate generator (`random_starts`),
 so choosing start cells never shifts the exploration stream.
+
+Comms modes (`comms.Comms`): `ideal` is the kernel above, unchanged; `underwater` and
+`surface` run in their own kernels on the same uniforms (agent k's t-th decision uses the
+uniform of step t, agent k) and draw back-offs from a separate, counter-based stream. Every
+mode keeps the mission clock (`comms.MissionClock`).
 """
 
 from __future__ import annotations
@@ -22,6 +27,15 @@ import numpy as np
 from numba import njit, prange
 
 from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.marl.comms import (
+    Comms,
+    MissionClock,
+    Survey,
+    backoff_key,
+    backoff_uniform,
+    to_ms,
+    underwater_clock,
+)
 from uwmarl_cli.marl.params import (
     UNOBSERVED_REWARD,
     VALUE_TOL,
@@ -37,6 +51,10 @@ _RUN_CHUNK = 256
 _EXP_UNDERFLOW = -746.0
 #: Kernel sentinel for "not converged"; it never leaves this module (results use None).
 _NEVER = -1
+#: "No event pending" in the surface simulation: later than any mission time in ms.
+_FAR = 1 << 62
+#: The back-off window stops doubling after this many collisions of one message.
+_MAX_DOUBLINGS = 10
 
 _decay = njit(cache=True, error_model="numpy")(radioactive_decay)
 
@@ -135,12 +153,18 @@ def _advance(
     curve: np.ndarray,
     actions: np.ndarray,
     conv: np.ndarray,
+    move_ms: np.ndarray,
+    sample_ms: int,
+    moving: np.ndarray,
+    conv_ms: np.ndarray,
 ) -> None:
     """Advance every run by `n_steps` steps from step `t0` (state arrays updated in place).
 
     `conv[i]` holds (last policy change, policy convergence, last big ΔQ, value convergence);
     run i reads its temperature and learning rate at block step j from row `t_idx[i]` of
-    `temperatures` and row `a_idx[i]` of `alphas` (see `_schedule_table`).
+    `temperatures` and row `a_idx[i]` of `alphas` (see `_schedule_table`). The mission clock:
+    `moving[i, k]` sums agent k's move times (`move_ms` by action, none when a wall stops it);
+    `conv_ms[i]` holds the mission time of the last policy change and at policy convergence.
     """
     record_curve = curve.shape[1] > 0
     record_actions = actions.shape[1] > 0
@@ -165,9 +189,14 @@ def _advance(
                 visits[i, s] += 1
                 touched[k] = s
                 pos[i, k] = s_next
+                moving[i, k] += move_ms[a] * (s_next != s)
                 if record_actions:
                     actions[i, t, k] = a
-            _end_step(qi, policy[i], touched, t + 1, window, step_dq < value_tol[i], conv[i])
+            if _end_step(qi, policy[i], touched, t + 1, window, step_dq < value_tol[i], conv[i]):
+                # Nobody waits for anybody: the team's time is its slowest vehicle's.
+                conv_ms[i, 0] = (t + 1) * sample_ms + moving[i, :k_run].max()
+            if conv_ms[i, 1] < 0 and conv[i, 1] != _NEVER:
+                conv_ms[i, 1] = conv_ms[i, 0]
             if record_curve:
                 curve[i, t] = collected / k_run
 
@@ -181,8 +210,11 @@ def _end_step(
     window: int,
     small_dq: bool,
     conv: np.ndarray,
-) -> None:
-    """Close step `n` of one run: refresh its greedy policy and both convergence clocks."""
+) -> bool:
+    """Close step `n` of one run: refresh its greedy policy and both convergence clocks.
+
+    Returns whether the greedy policy changed in this step.
+    """
     # Compare greedy policies at step boundaries: only the cells updated this step can have
     # changed, and a flip undone by a later agent of the same step is no change.
     changed = False
@@ -199,6 +231,7 @@ def _end_step(
         conv[2] = n
     if conv[3] == _NEVER and n - conv[2] >= window:
         conv[3] = conv[2]
+    return changed
 
 
 @njit(cache=True, error_model="numpy")
@@ -210,6 +243,318 @@ def _schedule_table(v_min: float, v_max: float, halves: np.ndarray, t0: int, n: 
         for j in range(n):
             out[h, j] = _decay(v_min, v_max, halves[h], t0 + j)
     return out
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _advance_underwater(
+    q: np.ndarray,
+    pos: np.ndarray,
+    policy: np.ndarray,
+    rewards: np.ndarray,
+    reward_of_run: np.ndarray,
+    n_agents: np.ndarray,
+    t_idx: np.ndarray,
+    a_idx: np.ndarray,
+    gamma: np.ndarray,
+    value_tol: np.ndarray,
+    temperatures: np.ndarray,
+    alphas: np.ndarray,
+    rows: int,
+    cols: int,
+    uniforms: np.ndarray,
+    steps: int,
+    window: int,
+    period: int,
+    move_ms: np.ndarray,
+    sample_ms: int,
+    surfacing_ms: int,
+    slot_ms: int,
+    visits: np.ndarray,
+    curve: np.ndarray,
+    actions: np.ndarray,
+    conv: np.ndarray,
+    parts: np.ndarray,
+    total: np.ndarray,
+    surfacings: np.ndarray,
+    conv_ms: np.ndarray,
+) -> None:
+    """Run every run whole in `underwater` mode (see `comms`): local tables, merged at each surfacing.
+
+    Between surfacings agent k decides on and updates its local table and logs (s, a, s′, t).
+    At a surfacing step, in ID-token order, each agent replays its log onto the shared table
+    (the same update, with the shared table's values and the logged step's α), then takes its
+    surface-step decision on the shared table; all dive with copies of it. With one cell per
+    surfacing nothing is logged and every step is the ideal step, bit for bit.
+    """
+    record_curve = curve.shape[1] > 0
+    record_actions = actions.shape[1] > 0
+    n_cells = q.shape[1]
+    for i in prange(q.shape[0]):
+        g = q[i]
+        rew = rewards[reward_of_run[i]]
+        k_run = n_agents[i]
+        local = np.empty((k_run, n_cells, 4))
+        for k in range(k_run):
+            local[k] = g
+        log_s = np.empty((k_run, period), dtype=np.int64)
+        log_a = np.empty((k_run, period), dtype=np.int64)
+        log_n = np.empty((k_run, period), dtype=np.int64)
+        legs = np.zeros((k_run, steps), dtype=np.int64)
+        touched = np.empty(k_run * period, dtype=np.int64)
+        for t in range(steps):
+            temperature = temperatures[t_idx[i], t]
+            alpha = alphas[a_idx[i], t]
+            e = t % period
+            surfacing = e == period - 1
+            n_touched = 0
+            step_dq = 0.0
+            collected = 0.0
+            for k in range(k_run):
+                table = local[k]
+                if surfacing:
+                    table = g
+                    for j in range(e):
+                        s = log_s[k, j]
+                        dq = shared_update(g, s, log_a[k, j], log_n[k, j], rew[s], alphas[a_idx[i], t - e + j], gamma[i])
+                        step_dq = max(step_dq, dq)
+                        touched[n_touched] = s
+                        n_touched += 1
+                s = pos[i, k]
+                a = boltzmann_action(table, s, temperature, uniforms[i, t, k])
+                s_next = move(s, a, rows, cols)
+                dq = shared_update(table, s, a, s_next, rew[s], alpha, gamma[i])
+                if surfacing:
+                    step_dq = max(step_dq, dq)
+                    touched[n_touched] = s
+                    n_touched += 1
+                else:
+                    log_s[k, e], log_a[k, e], log_n[k, e] = s, a, s_next
+                collected += rew[s]
+                visits[i, s] += 1
+                pos[i, k] = s_next
+                legs[k, t] = move_ms[a] * (s_next != s)
+                if record_actions:
+                    actions[i, t, k] = a
+            if surfacing:
+                if period > 1:
+                    for k in range(k_run):
+                        local[k] = g
+                # The team's policy is the shared table's: it only changes at a surfacing.
+                _end_step(g, policy[i], touched[:n_touched], t + 1, window, step_dq < value_tol[i], conv[i])
+            if record_curve:
+                curve[i, t] = collected / k_run
+        team_ms = np.empty(steps, dtype=np.int64)
+        surfacings[i] = underwater_clock(
+            legs, np.full(k_run, steps, dtype=np.int64), np.full(k_run, sample_ms, dtype=np.int64),
+            np.zeros(k_run, dtype=np.int64), period, surfacing_ms, slot_ms, parts[i, :k_run], total[i, :k_run],
+            team_ms,
+        )
+        n = conv[i, 1]
+        conv_ms[i, 1] = -1 if n == _NEVER else (0 if n == 0 else team_ms[n - 1])
+
+
+@njit(cache=True, error_model="numpy")
+def surface_sim(
+    g: np.ndarray,
+    local: np.ndarray,
+    pos: np.ndarray,
+    rew: np.ndarray,
+    temperatures: np.ndarray,
+    alphas: np.ndarray,
+    gamma: float,
+    uniforms: np.ndarray,
+    rows: int,
+    cols: int,
+    n_steps: np.ndarray,
+    sample_ms: np.ndarray,
+    lead_ms: np.ndarray,
+    legs: np.ndarray,
+    move_ms: np.ndarray,
+    slot_ms: int,
+    backoff: int,
+    key: np.uint64,
+    learn: bool,
+    window: int,
+    value_tol: float,
+    policy: np.ndarray,
+    visits: np.ndarray,
+    curve: np.ndarray,
+    actions: np.ndarray,
+    conv: np.ndarray,
+    parts: np.ndarray,
+    total: np.ndarray,
+) -> tuple[int, int]:
+    """Simulate one `surface` mission event by event; return (collisions, ms at policy convergence or −1).
+
+    Vehicle k travels `lead_ms[k]`, then per cell samples, decides (when `learn`, on its local
+    table; else its move time is `legs[k, t]`), requests the channel at the next slot start,
+    waits for delivery, and moves. After the c-th collision of a message its sender waits
+    1 … backoff·2^(c−1) slots (at most 2^10 times the base window). Events at one instant run in the order delivery, decision,
+    request; ties by vehicle id. A delivery applies the sender's (s, a, s′, t) update to every
+    other working vehicle's table and to `g`, the table of everything delivered (the team's);
+    policy convergence is judged on `g` after every n deliveries for n vehicles (a team step).
+    """
+    k_all = n_steps.size
+    phase = np.zeros(k_all, dtype=np.int64)  # 0 working until `ready`, 1 requesting, 2 sending, 3 done
+    ready = np.zeros(k_all, dtype=np.int64)
+    req = np.zeros(k_all, dtype=np.int64)
+    step = np.zeros(k_all, dtype=np.int64)
+    exp_s = np.zeros(k_all, dtype=np.int64)
+    exp_a = np.zeros(k_all, dtype=np.int64)
+    exp_n = np.zeros(k_all, dtype=np.int64)
+    leg = np.zeros(k_all, dtype=np.int64)
+    tries = np.zeros(k_all, dtype=np.int64)  # collisions of the message waiting to be sent
+    for k in range(k_all):
+        if n_steps[k] == 0:
+            phase[k] = 3
+        else:
+            ready[k] = lead_ms[k] + sample_ms[k]
+            parts[k, 0] += lead_ms[k]
+            parts[k, 1] += sample_ms[k]
+    busy = 0  # first slot not reserved for a data frame
+    sender = -1
+    deliver_at = _FAR
+    delivered = 0
+    draws = 0
+    collisions = 0
+    touched = np.empty(k_all, dtype=np.int64)
+    n_touched = 0
+    team_dq = 0.0
+    last_change_ms = 0
+    policy_ms = -1
+    while True:
+        kd, td = -1, _FAR
+        for k in range(k_all):
+            if phase[k] == 0 and ready[k] < td:
+                kd, td = k, ready[k]
+        tr = _FAR
+        for k in range(k_all):
+            if phase[k] == 1 and req[k] * slot_ms < tr:
+                tr = req[k] * slot_ms
+        if sender >= 0 and deliver_at <= td and deliver_at <= tr:
+            k = sender
+            if learn:
+                s, t = exp_s[k], step[k]
+                for j in range(k_all):
+                    if j != k and phase[j] != 3:
+                        shared_update(local[j], s, exp_a[k], exp_n[k], rew[s], alphas[t], gamma)
+                team_dq = max(team_dq, shared_update(g, s, exp_a[k], exp_n[k], rew[s], alphas[t], gamma))
+                touched[n_touched] = s
+                n_touched += 1
+                pos[k] = exp_n[k]
+            parts[k, 3] += deliver_at - ready[k]
+            parts[k, 0] += leg[k]
+            step[k] += 1
+            if step[k] == n_steps[k]:
+                phase[k] = 3
+                total[k] = deliver_at + leg[k]
+            else:
+                phase[k] = 0
+                ready[k] = deliver_at + leg[k] + sample_ms[k]
+                parts[k, 1] += sample_ms[k]
+            delivered += 1
+            if learn and delivered % k_all == 0:
+                if _end_step(g, policy, touched[:n_touched], delivered // k_all, window, team_dq < value_tol, conv):
+                    last_change_ms = deliver_at
+                if policy_ms < 0 and conv[1] != _NEVER:
+                    policy_ms = last_change_ms
+                n_touched = 0
+                team_dq = 0.0
+            sender, deliver_at = -1, _FAR
+        elif kd >= 0 and td <= tr:
+            k, t = kd, step[kd]
+            if learn:
+                s = pos[k]
+                a = boltzmann_action(local[k], s, temperatures[t], uniforms[t, k])
+                s_next = move(s, a, rows, cols)
+                shared_update(local[k], s, a, s_next, rew[s], alphas[t], gamma)
+                exp_s[k], exp_a[k], exp_n[k] = s, a, s_next
+                legs[k, t] = move_ms[a] * (s_next != s)
+                visits[s] += 1
+                curve[t] += rew[s]
+                if actions.shape[0] > 0:
+                    actions[t, k] = a
+            leg[k] = legs[k, t]
+            tries[k] = 0
+            req[k] = (td + slot_ms - 1) // slot_ms
+            phase[k] = 1
+        elif tr < _FAR:
+            n = tr // slot_ms
+            count, only = 0, -1
+            for k in range(k_all):
+                if phase[k] == 1 and req[k] == n:
+                    count += 1
+                    only = k
+            if n < busy:  # everyone heard the request before: this slot carries its data
+                for k in range(k_all):
+                    if phase[k] == 1 and req[k] == n:
+                        req[k] = busy
+            elif count == 1:
+                phase[only] = 2
+                sender, busy, deliver_at = only, n + 2, (n + 2) * slot_ms
+            else:
+                collisions += 1
+                for k in range(k_all):
+                    if phase[k] == 1 and req[k] == n:
+                        # Binary exponential back-off: a fixed window livelocks once more
+                        # vehicles contend than it has slots (and always at one slot).
+                        width = backoff << min(tries[k], _MAX_DOUBLINGS)
+                        tries[k] += 1
+                        req[k] = n + 1 + int(backoff_uniform(key, np.uint64(draws)) * width)
+                        draws += 1
+        else:
+            break
+    return collisions, policy_ms
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _advance_surface(
+    q: np.ndarray,
+    pos: np.ndarray,
+    policy: np.ndarray,
+    rewards: np.ndarray,
+    reward_of_run: np.ndarray,
+    n_agents: np.ndarray,
+    t_idx: np.ndarray,
+    a_idx: np.ndarray,
+    gamma: np.ndarray,
+    value_tol: np.ndarray,
+    temperatures: np.ndarray,
+    alphas: np.ndarray,
+    rows: int,
+    cols: int,
+    uniforms: np.ndarray,
+    steps: int,
+    window: int,
+    move_ms: np.ndarray,
+    sample_ms: int,
+    slot_ms: int,
+    backoff: int,
+    keys: np.ndarray,
+    visits: np.ndarray,
+    curve: np.ndarray,
+    actions: np.ndarray,
+    conv: np.ndarray,
+    parts: np.ndarray,
+    total: np.ndarray,
+    collisions: np.ndarray,
+    conv_ms: np.ndarray,
+) -> None:
+    """Run every run whole in `surface` mode: one `surface_sim` per run, in parallel over runs."""
+    for i in prange(q.shape[0]):
+        k_run = n_agents[i]
+        run_curve = np.zeros(steps)
+        collisions[i], conv_ms[i, 1] = surface_sim(
+            q[i], np.zeros((k_run, q.shape[1], 4)), pos[i, :k_run], rewards[reward_of_run[i]],
+            temperatures[t_idx[i]], alphas[a_idx[i]], gamma[i], uniforms[i], rows, cols,
+            np.full(k_run, steps, dtype=np.int64), np.full(k_run, sample_ms, dtype=np.int64),
+            np.zeros(k_run, dtype=np.int64), np.zeros((k_run, steps), dtype=np.int64), move_ms, slot_ms,
+            backoff, keys[i], True, window, value_tol[i], policy[i], visits[i], run_curve, actions[i], conv[i],
+            parts[i, :k_run], total[i, :k_run],
+        )
+        if curve.shape[1] > 0:
+            for t in range(steps):
+                curve[i, t] = run_curve[t] / k_run
 
 
 def random_starts(seed: int, agents: int, n_cells: int) -> tuple[int, ...]:
@@ -233,7 +578,8 @@ class BatchResult:
     """What a batch learned and measured, one row per run in the order the runs were given.
 
     Convergence steps count completed steps; `None` means the run never converged within
-    its `steps` (never a number).
+    its `steps` (never a number). `q` and `policy` are the team's table: the shared one
+    (`ideal`, `underwater` after its last surfacing) or everything delivered (`surface`).
     """
 
     runs: tuple[RunSpec, ...]
@@ -248,6 +594,7 @@ class BatchResult:
     policy_last_change: tuple[int, ...]
     curve: np.ndarray | None  # (runs, steps) mean reward collected per agent, if recorded
     actions: np.ndarray | None  # (runs, steps, max agents) int8, −1 past a run's agents
+    clock: MissionClock
 
 
 def run_batch(
@@ -262,6 +609,8 @@ def run_batch(
     record_actions: bool = False,
     jobs: int | None = None,
     progress: Callable[[int], None] | None = None,
+    comms: Comms | None = None,
+    survey: Survey | None = None,
 ) -> BatchResult:
     """Run every `RunSpec` for `steps` steps on its reward grid (`rewards[spec.reward]`).
 
@@ -271,12 +620,16 @@ def run_batch(
         steps: steps per run (every agent acts once per step).
         jobs: threads for the compiled kernel (default: numba's default).
         progress: called with the number of runs just finished.
+        comms: how agents share updates (default `ideal`: one synchronous table).
+        survey: cell size, speed and sampling time for the mission clock (default 1 m cells).
 
     Raises:
         ConfigError: a reward kind is missing, a start cell is off the grid, or a
             count is not positive.
     """
     schedule = schedule or Schedule()
+    comms = comms or Comms()
+    survey = survey or Survey(1.0, 1.0)
     if steps < 1 or window < 1:
         raise ConfigError(f"steps = {steps}, window = {window}: both must be >= 1")
     if not runs:
@@ -315,20 +668,34 @@ def run_batch(
     actions = np.full((n_runs, steps if record_actions else 0, k_max), -1, dtype=np.int8)
     t_halves = np.unique([spec.t_half for spec in runs]).astype(np.float64)
     a_halves = np.unique([spec.a_half for spec in runs]).astype(np.float64)
+    parts = np.zeros((n_runs, k_max, 4), dtype=np.int64)
+    total = np.zeros((n_runs, k_max), dtype=np.int64)
+    surfacings = np.zeros(n_runs, dtype=np.int64)
+    collisions = np.zeros(n_runs, dtype=np.int64)
+    conv_ms = np.zeros((n_runs, 2), dtype=np.int64)
+    conv_ms[:, 1] = -1
+    move_ms, sample_ms = survey.move_ms(), to_ms(survey.sample_s)
+    period = comms.period_steps(survey.slot_s)
 
-    # Chunks of runs with similar agent counts keep the uniform buffer small and dense.
+    # Chunks of runs with similar agent counts keep the uniform buffer small and dense. The
+    # comms kernels run each run whole (a surface vehicle may be steps ahead of another), so
+    # their chunks hold only as many runs as the budget has room for all their uniforms.
+    whole = comms.mode != "ideal"
+    chunk_runs = max(1, min(_RUN_CHUNK, _UNIFORM_BUDGET // (steps * k_max))) if whole else _RUN_CHUNK
     order = sorted(range(n_runs), key=lambda i: runs[i].agents)
-    for lo in range(0, n_runs, _RUN_CHUNK):
-        idx = np.array(order[lo : lo + _RUN_CHUNK])
+    for lo in range(0, n_runs, chunk_runs):
+        idx = np.array(order[lo : lo + chunk_runs])
         chunk = [runs[i] for i in idx]
         k_chunk = max(spec.agents for spec in chunk)
-        block = max(1, min(steps, _UNIFORM_BUDGET // (len(chunk) * k_chunk)))
+        block = steps if whole else max(1, min(steps, _UNIFORM_BUDGET // (len(chunk) * k_chunk)))
         gens = [np.random.default_rng(spec.seed) for spec in chunk]
         pos = np.zeros((len(chunk), k_chunk), dtype=np.int64)
         for row, i in enumerate(idx):
             pos[row, : runs[i].agents] = starts[i]
         q_c, pol_c, vis_c, conv_c = q[idx], policy[idx], visits[idx], conv[idx]
         curve_c, act_c = curve[idx], actions[idx]
+        parts_c, total_c, conv_ms_c = parts[idx], total[idx], conv_ms[idx]
+        moving_c = parts_c[:, :, 0].copy()
         args = (
             np.array([kinds.index(s.reward) for s in chunk], dtype=np.int64),
             np.array([s.agents for s in chunk], dtype=np.int64),
@@ -342,18 +709,45 @@ def run_batch(
             n = min(block, steps - t0)
             for row, (spec, gen) in enumerate(zip(chunk, gens, strict=True)):
                 uniforms[row, :n, : spec.agents] = gen.random((n, spec.agents))
-            _advance(
-                q_c, pos, pol_c, stacked, *args,
+            tables = (
                 _schedule_table(schedule.t_min, schedule.t_max, t_halves, t0, n),
                 _schedule_table(schedule.a_min, schedule.a_max, a_halves, t0, n),
-                rows, cols, t0, uniforms, n, window,
-                vis_c, curve_c, act_c, conv_c,
             )
+            if comms.mode == "ideal":
+                _advance(
+                    q_c, pos, pol_c, stacked, *args, *tables, rows, cols, t0, uniforms, n, window,
+                    vis_c, curve_c, act_c, conv_c, move_ms, sample_ms, moving_c, conv_ms_c,
+                )
+            elif comms.mode == "underwater":
+                surf_c = np.zeros(len(chunk), dtype=np.int64)
+                _advance_underwater(
+                    q_c, pos, pol_c, stacked, *args, *tables, rows, cols, uniforms, steps, window, period,
+                    move_ms, sample_ms, to_ms(comms.surfacing_s), to_ms(comms.slot_s),
+                    vis_c, curve_c, act_c, conv_c, parts_c, total_c, surf_c, conv_ms_c,
+                )
+                surfacings[idx] = surf_c
+            else:
+                keys = np.array([backoff_key(spec.seed) for spec in chunk], dtype=np.uint64)
+                coll_c = np.zeros(len(chunk), dtype=np.int64)
+                _advance_surface(
+                    q_c, pos, pol_c, stacked, *args, *tables, rows, cols, uniforms, steps, window,
+                    move_ms, sample_ms, to_ms(comms.slot_s), comms.backoff_slots, keys,
+                    vis_c, curve_c, act_c, conv_c, parts_c, total_c, coll_c, conv_ms_c,
+                )
+                collisions[idx] = coll_c
+        if comms.mode == "ideal":
+            # Nobody waits in the ideal mission: each vehicle's time is its cells and its moves.
+            parts_c[:, :, 0] = moving_c
+            for row, spec in enumerate(chunk):
+                parts_c[row, : spec.agents, 1] = steps * sample_ms
+            total_c[:] = parts_c.sum(axis=2)
         q[idx], policy[idx], visits[idx], conv[idx] = q_c, pol_c, vis_c, conv_c
         curve[idx], actions[idx] = curve_c, act_c
+        parts[idx], total[idx], conv_ms[idx] = parts_c, total_c, conv_ms_c
         if progress is not None:
             progress(len(chunk))
 
+    clock = MissionClock(comms, period, parts, total, surfacings, collisions, conv_ms[:, 1].copy())
     return BatchResult(
         runs=tuple(runs),
         steps=steps,
@@ -367,4 +761,5 @@ def run_batch(
         policy_last_change=tuple(int(c) for c in conv[:, 0]),
         curve=curve if record_curve else None,
         actions=actions if record_actions else None,
+        clock=clock,
     )
