@@ -237,3 +237,16 @@ def build_grid(campaign: Path) -> Path:
     """Grid the campaign with the default options; return its grid folder."""
     grid_campaign(campaign, GridOptions())
     return campaign / "grid"
+
+
+def test_the_grid_records_exactly_the_manifest_a_run_expects(campaign: Path, tmp_path: Path) -> None:
+    from uwmarl_cli import manifest
+    from uwmarl_cli.grid import expected_manifest
+
+    region = tmp_path / "notched.geojson"
+    region.write_text(json.dumps({"type": "Polygon", "coordinates": [notched_square(0.0001, 0.00004)]}))
+    options = GridOptions(region_file=str(region), min_samples=3)
+    grid_campaign(campaign, options)
+    assert manifest.read(campaign / "grid") == expected_manifest(campaign, options)
+    region.write_text(json.dumps({"type": "Polygon", "coordinates": [notched_square(0.0001, 0.00005)]}))
+    assert manifest.read(campaign / "grid") != expected_manifest(campaign, options)  # the region's bytes changed

@@ -219,3 +219,15 @@ def test_a_hand_edited_artifact_is_one_error_line_naming_the_file_and_key(
     assert result.exit_code == 1
     assert result.stderr.startswith(f"error: {path}: ") and message in result.stderr
     assert result.stderr.count("\n") == 1
+
+
+def test_the_report_records_exactly_the_manifest_a_run_expects(campaign: Path, tmp_path: Path) -> None:
+    from uwmarl_cli import manifest
+    from uwmarl_cli.report import expected_manifest
+
+    copy = tmp_path / "again"
+    shutil.copytree(campaign, copy)
+    build_report(copy)
+    assert manifest.read(copy / "report") == expected_manifest(copy)
+    (copy / "grid" / "var.png").write_bytes(b"changed")
+    assert manifest.read(copy / "report") != expected_manifest(copy)

@@ -251,3 +251,26 @@ def test_an_output_folder_uwmarl_did_not_write_is_left_alone(cli: CliRunner, tmp
         f"error: {out}: folder holds files that uwmarl did not write; choose an empty or new folder"
     )
     assert [p.name for p in out.iterdir()] == ["notes.txt"]
+
+
+def test_a_foreign_folder_keeps_its_index_when_a_campaign_of_sites_is_run_into_it(
+    cli: CliRunner, campaign_file: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "season"
+    out.mkdir()
+    (out / "index.html").write_text("<p>my own index</p>")
+    (out / "notes.txt").write_text("field notes")
+    args = ["run", "--campaign", str(campaign_file), "-o", str(out), "--fleet", str(SAMPLE_FLEET), *FAST]
+    result = cli.invoke(app, args)
+    assert result.exit_code == 1
+    assert result.stderr.strip() == (
+        f"error: {out}: folder holds files that uwmarl did not write; choose an empty or new folder"
+    )
+    assert sorted(p.name for p in out.iterdir()) == ["index.html", "notes.txt"]
+    assert (out / "index.html").read_text() == "<p>my own index</p>"
+
+
+def test_a_campaign_of_sites_marks_its_output_as_uwmarls(first_run: tuple[Path, str]) -> None:
+    out, _ = first_run
+    recorded = json.loads((out / "manifest.json").read_text())
+    assert recorded["tool"] == "uwmarl" and recorded["parameters"] == {"sites": list(SITES)}

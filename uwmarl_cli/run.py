@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 from uwmarl_cli import layout, manifest
-from uwmarl_cli._atomic import MANIFEST_NAME
+from uwmarl_cli._atomic import MANIFEST_NAME, check_replaceable_dir
 from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
 
 if TYPE_CHECKING:
@@ -150,7 +150,8 @@ def run_pipeline(
     """Run every stage for every site, reusing unchanged artifacts; return where everything went.
 
     One site is written to `output` itself; several go to `output/<site>/`, with an index page
-    `output/index.html` across them.
+    `output/index.html` across them and a manifest at the top that marks the folder as uwmarl's.
+    Raises `OutputError`, before anything is written, when `output` holds files uwmarl did not write.
     """
     from uwmarl_cli.report import REPORT_HTML, build_index
 
@@ -160,6 +161,10 @@ def run_pipeline(
         raise ConfigError("run: no site to process")
     if len(set(names)) != len(names):
         raise ConfigError(f"run: site names must be unique, got {', '.join(names)}")
+    check_replaceable_dir(output)
+    if len(sites) > 1:
+        # Written first, so a rerun after an interruption still finds the folder is uwmarl's.
+        manifest.write(output, manifest.build("run", {"sites": names}, []))
     outcomes: list[StageOutcome] = []
     campaigns: dict[str, Path] = {}
     for site in sites:
@@ -207,19 +212,18 @@ def _never() -> Any:
 
 def _steps(site: Site, campaign: Path, options: RunOptions) -> list[_Step]:
     """The site's stages in order, those the options leave out marked as skipped."""
-    from uwmarl_cli.grid import grid_campaign
+    from uwmarl_cli import grid, report
     from uwmarl_cli.ingest import ingest
     from uwmarl_cli.marl.sweep import sweep
     from uwmarl_cli.marl.train import train
     from uwmarl_cli.plan.stage import plan_campaign
-    from uwmarl_cli.report import build_report
 
     sweep_config, fleet = options.sweep, site.fleet
     return [
         _Step("ingest", campaign, lambda: _ingest_manifest(site, options.ingest),
               lambda: ingest(site.inputs, campaign, options.ingest, vehicle_names=site.vehicle_names)),
-        _Step("grid", campaign / layout.GRID_DIR, lambda: _grid_manifest(campaign, options.grid),
-              lambda: grid_campaign(campaign, options.grid)),
+        _Step("grid", campaign / layout.GRID_DIR, lambda: grid.expected_manifest(campaign, options.grid),
+              lambda: grid.grid_campaign(campaign, options.grid)),
         _Step("train", campaign / layout.TRAIN_DIR, lambda: _train_manifest(campaign, options.train),
               lambda: train(campaign, options.train)),
         _Step("sweep", campaign / layout.SWEEP_DIR, _never, _never, "no --sweep") if sweep_config is None
@@ -228,8 +232,8 @@ def _steps(site: Site, campaign: Path, options: RunOptions) -> list[_Step]:
         _Step("plan", campaign / layout.PLAN_DIR, _never, _never, "no fleet file") if fleet is None
         else _Step("plan", campaign / layout.PLAN_DIR, lambda: _plan_manifest(campaign, fleet, options.plan),
                    lambda: plan_campaign(campaign, fleet, options.plan)),
-        _Step("report", campaign / layout.REPORT_DIR, lambda: _report_manifest(campaign),
-              lambda: build_report(campaign)),
+        _Step("report", campaign / layout.REPORT_DIR, lambda: report.expected_manifest(campaign),
+              lambda: report.build_report(campaign)),
     ]  # fmt: skip
 
 
@@ -256,15 +260,6 @@ def _ingest_manifest(site: Site, options: IngestOptions) -> dict[str, Any]:
     named = sorted((Path(p).resolve(), v) for p, v in site.vehicle_names.items())
     vehicles = {Path(os.path.relpath(p, root)).as_posix(): v for p, v in named}
     return manifest.build("ingest", {**options.as_dict(), "vehicles": vehicles}, files, base=root)
-
-
-def _grid_manifest(campaign: Path, options: GridOptions) -> dict[str, Any]:
-    params = options.parameters()
-    inputs = [campaign / layout.SAMPLES]
-    if options.region_file is not None:
-        params["region_file"] = Path(options.region_file).name
-        inputs.append(Path(options.region_file))
-    return manifest.build("grid", params, inputs, base=campaign)
 
 
 def _grid_inputs(campaign: Path) -> list[Path]:
@@ -312,9 +307,3 @@ def _plan_uses_train(campaign: Path, options: PlanOptions) -> bool:
     spec = load_grid(campaign, options.layer).spec
     same_reward = manifest.read(folder)["parameters"].get("reward") == options.reward
     return same_reward and pq.read_metadata(folder / CELLS).num_rows == spec.rows * spec.cols
-
-
-def _report_manifest(campaign: Path) -> dict[str, Any]:
-    from uwmarl_cli.report import REPORT_PARAMETERS, report_inputs
-
-    return manifest.build("report", REPORT_PARAMETERS, report_inputs(campaign), base=campaign)

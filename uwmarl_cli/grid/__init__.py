@@ -1,6 +1,6 @@
 """The grid stage: samples on a metric grid, per-cell statistics and the paper's reward maps."""
 
-from uwmarl_cli.grid.artifact import cells_geojson, grid_campaign, load_grid
+from uwmarl_cli.grid.artifact import cells_geojson, expected_manifest, grid_campaign, load_grid
 from uwmarl_cli.grid.maps import (
     DEFAULT_DDOF,
     DEFAULT_MIN_SAMPLES,
@@ -33,6 +33,7 @@ __all__ = [
     "cell_stats",
     "cells_geojson",
     "expand_reward",
+    "expected_manifest",
     "grid_campaign",
     "grid_crs",
     "grid_samples",

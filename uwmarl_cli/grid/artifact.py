@@ -60,12 +60,8 @@ def grid_campaign(campaign: Path, options: GridOptions) -> GridResult:
             f"{samples_path}: no variable column {options.variable!r}; it has {', '.join(values) or 'none'}"
         )
     samples = pq.read_table(samples_path, columns=[*_NEEDED, options.variable]).to_pandas()
-    region, inputs = _region(campaign, options)
-    result = grid_samples(samples, options, region)
-    params = options.parameters()
-    if options.region_file is not None:
-        params["region_file"] = Path(options.region_file).name
-    stage = manifest.build("grid", params, [samples_path, *inputs], base=campaign)
+    result = grid_samples(samples, options, _region(options))
+    stage = expected_manifest(campaign, options)
     with replace_dir(campaign / layout.GRID_DIR) as out:
         write_bytes(out / CELLS, _cells_parquet(result))
         write_text(out / CELLS_GEOJSON, manifest.dumps(cells_geojson(result)))
@@ -73,6 +69,20 @@ def grid_campaign(campaign: Path, options: GridOptions) -> GridResult:
         write_text(out / GRID_JSON, manifest.dumps(_grid_json(result, figures, stage)))
         manifest.write(out, stage)
     return result
+
+
+def expected_manifest(campaign: Path, options: GridOptions) -> dict[str, Any]:
+    """The manifest `grid_campaign` records for `options` on the campaign's current inputs.
+
+    A run reuses `CAMPAIGN/grid/` exactly when its manifest equals this.
+    """
+    params = options.parameters()
+    inputs = [campaign / layout.SAMPLES]
+    if options.region_file is not None:
+        # The name only: a moved region file with the same bytes is the same region.
+        params["region_file"] = Path(options.region_file).name
+        inputs.append(Path(options.region_file))
+    return manifest.build("grid", params, inputs, base=campaign)
 
 
 def load_grid(campaign: Path, layer: int = 0) -> GridMaps:
@@ -146,14 +156,13 @@ def _is_layer_list(value: object) -> bool:
     )
 
 
-def _region(campaign: Path, options: GridOptions) -> tuple[Region | None, list[Path]]:
-    """The region the options name, and the files to hash for it."""
+def _region(options: GridOptions) -> Region | None:
+    """The region the options name, if any."""
     if options.bbox is not None:
-        return bbox_region(options.bbox), []
+        return bbox_region(options.bbox)
     if options.region_file is not None:
-        path = Path(options.region_file)
-        return read_region_geojson(path), [path]
-    return None, []
+        return read_region_geojson(Path(options.region_file))
+    return None
 
 
 def _cells_parquet(result: GridResult) -> bytes:

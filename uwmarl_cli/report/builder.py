@@ -35,6 +35,11 @@ def report_inputs(campaign: Path) -> list[Path]:
     return files
 
 
+def expected_manifest(campaign: Path) -> dict[str, Any]:
+    """The manifest `build_report` records on the campaign's current artifacts."""
+    return manifest.build("report", REPORT_PARAMETERS, report_inputs(campaign), base=campaign)
+
+
 def build_report(campaign: Path) -> Path:
     """Write `CAMPAIGN/report/index.html` (and its manifest); return the page's path."""
     ingest = read_fields(campaign / layout.INGEST_REPORT, "run `uwmarl ingest` first")
@@ -49,7 +54,7 @@ def build_report(campaign: Path) -> Path:
         _plan_section(campaign),
         _provenance_section(campaign),
     ]
-    stage = manifest.build("report", REPORT_PARAMETERS, report_inputs(campaign), base=campaign)
+    stage = expected_manifest(campaign)
     with replace_dir(campaign / layout.REPORT_DIR) as out:
         write_text(out / REPORT_HTML, page(f"uwmarl report: {campaign.resolve().name}", sections))
         manifest.write(out, stage)
