@@ -19,7 +19,8 @@ from uwmarl_cli.marl.train import correlation
 
 LAT0, LON0 = 40.0, -74.0
 TRAIN_OUTPUTS = {"q_table.npy", "actions.npy", "cells.parquet", "convergence.json", "learning_curve.csv",
-                 "q_policy.png", "visits_vs_reward.png", "learning_curve.png", "manifest.json"}
+                 "q_policy.png", "visits_vs_reward.png", "learning_curve.png", "time_breakdown.png",
+                 "manifest.json"}
 
 
 def _samples(n: int = 2000, seed: int = 4) -> pd.DataFrame:
@@ -190,3 +191,58 @@ def test_sweep_rejects_bad_lists_naming_the_option(
     assert result.exit_code == 1
     assert f"error: {option} '{value}': {message}" in result.stderr
     assert not (campaign / "sweep").exists()
+
+
+def test_train_underwater_every_cell_learns_as_ideal_and_accounts_the_surfacing(
+    cli: CliRunner, campaign: Path
+) -> None:
+    args = ["train", str(campaign), "--agents", "3", "--steps", "300", "--seed", "1"]
+    assert cli.invoke(app, args).exit_code == 0
+    ideal_q = np.load(campaign / "train" / "q_table.npy")
+    ideal = json.loads((campaign / "train" / "convergence.json").read_text())["mission_clock"]
+    result = cli.invoke(app, [*args, "--comms", "underwater"])
+    assert result.exit_code == 0, result.output
+    assert "mission (underwater comms)" in result.stdout
+    assert np.array_equal(np.load(campaign / "train" / "q_table.npy"), ideal_q)
+    doc = json.loads((campaign / "train" / "convergence.json").read_text())["mission_clock"]
+    assert doc["comms"] == "underwater" and doc["surfacings"] == 300 and doc["cells_between_surfacings"] == 1
+    for name, vehicle in doc["vehicles"].items():
+        parts = vehicle["moving_s"] + vehicle["sampling_s"] + vehicle["surfacing_s"] + vehicle["channel_s"]
+        assert parts == pytest.approx(vehicle["total_s"], abs=1e-9)
+        assert vehicle["surfacing_s"] == 300 * 10.0
+        assert vehicle["sampling_s"] == ideal["vehicles"][name]["sampling_s"] == 300 * 6.0
+    assert doc["mission_s"] > ideal["mission_s"]
+    assert (campaign / "train" / "time_breakdown.png").is_file()
+
+
+def test_train_refuses_an_unknown_comms_mode(cli: CliRunner, campaign: Path) -> None:
+    result = cli.invoke(app, ["train", str(campaign), "--comms", "acoustic"])
+    assert result.exit_code == 1
+    assert "error: --comms 'acoustic': choose one of ideal, surface, underwater" in result.stderr
+
+
+def test_sweep_with_underwater_comms_writes_the_study_its_figures_and_costs(cli: CliRunner, campaign: Path) -> None:
+    args = ["sweep", str(campaign), "--agents", "1,3", "--a-half", "200", "--t-half", "200", "--seeds", "2",
+            "--steps", "600", "--jobs", "1", "--comms", "underwater", "--surface-every", "10,100"]
+    result = cli.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    out = campaign / "sweep"
+    study = pd.read_csv(out / "comms_runs.csv")
+    # ideal, then two intervals; each with 2 agent counts × 2 seeds.
+    assert len(study) == 3 * 2 * 2
+    spec = load_grid(campaign).spec
+    slot = 6.0 + max(spec.cell_width_m, spec.cell_height_m) / 0.5
+    # Intervals are whole survey slots: 10 s is shorter than one slot, so it surfaces every cell.
+    expected = [slot * max(1, int(10 // slot)), slot * int(100 // slot)]
+    assert sorted(set(study["surface_every_s"].dropna())) == pytest.approx(expected)
+    under = study[study["comms"] == "underwater"]
+    assert (under[under["agents"] == 3]["surfacings"] > 0).all()
+    assert (under[under["agents"] == 1]["surfacings"] == 0).all()
+    assert (under[under["agents"] == 3]["channel_share"] > 0.2).all()
+    assert {"comms_steps_vs_interval.png", "comms_time_vs_interval.png", "comms_steps_vs_agents.png",
+            "comms_time_vs_agents.png", "time_breakdown.png"} <= {p.name for p in out.glob("*.png")}
+    text = (out / "findings.md").read_text()
+    assert "## What the communication constraint (underwater) costs on this data" in text
+    assert text.count("| underwater every ") == 4
+    recorded = json.loads((out / "manifest.json").read_text())["parameters"]
+    assert SweepConfig.from_parameters(recorded).surface_every == (10.0, 100.0)

@@ -15,6 +15,10 @@ _Campaign = Annotated[Path, typer.Argument(help="Campaign folder holding grid/ (
 _Reward = Annotated[str, typer.Option(help="raw (the cell variance) or expanded (100 ** sqrt variance).")]
 _Gamma = Annotated[float, typer.Option(help="Discount factor γ (the paper gives none; 0.9 looks ~10 cells ahead).")]
 _Window = Annotated[int, typer.Option(help="Steps the greedy policy must stay unchanged to count as converged.")]
+_Comms = Annotated[str, typer.Option(help="How vehicles share updates: ideal, surface (slotted radio) or underwater.")]
+_SurfaceEvery = Annotated[
+    float | None, typer.Option(help="underwater: seconds between surfacings (default: the longest time per cell).")
+]
 
 
 def train(
@@ -31,6 +35,8 @@ def train(
     ] = "random",
     window: _Window = 100,
     layer: Annotated[int, typer.Option(help="Depth layer of the grid to learn on.")] = 0,
+    comms: _Comms = "ideal",
+    surface_every: _SurfaceEvery = None,
 ) -> None:
     """Learn where sampling pays with the paper's multi-agent Q-learning; write train/."""
     from uwmarl_cli.marl.params import ACTIONS
@@ -38,7 +44,8 @@ def train(
     from uwmarl_cli.marl.train import train as train_stage
 
     config = TrainConfig(agents=agents, t_half=t_half, a_half=a_half, steps=steps, seed=seed, reward=reward,
-                         gamma=gamma, start=start, window=window, layer=layer)
+                         gamma=gamma, start=start, window=window, layer=layer, comms=comms,
+                         surface_every_s=surface_every)
     result = train_stage(campaign, config)
     converged = result.run.policy_steps[0]
     value = result.run.value_steps[0]
@@ -54,6 +61,13 @@ def train(
         f"(greedy action there: {ACTIONS[int(result.policy.flat[best])]}); "
         f"visits vs reward r = {'n/a' if r is None else f'{r:.2f}'}"
     )
+    clock = result.run.clock
+    at = clock.policy_s(0)
+    typer.echo(
+        f"mission ({comms} comms): {clock.mission_s(0) / 60:.1f} min, policy converged at "
+        f"{'n/a' if at is None else f'{at / 60:.1f} min'}; {int(clock.surfacings[0])} surfacings, "
+        f"{int(clock.collisions[0])} collisions"
+    )
     typer.echo(f"wrote {campaign / layout.TRAIN_DIR}")
 
 
@@ -68,6 +82,10 @@ def sweep(
     gamma: _Gamma = 0.9,
     window: _Window = 100,
     layer: Annotated[int, typer.Option(help="Depth layer of the grid to learn on.")] = 0,
+    comms: _Comms = "ideal",
+    surface_every: Annotated[
+        str, typer.Option(help="underwater study: surfacing intervals in s, comma-separated (default 1-20 slots).")
+    ] = "",
 ) -> None:
     """Run the paper's parameter study over seeds; write sweep/ (table, figures, findings.md)."""
     from rich.progress import Progress
@@ -79,7 +97,8 @@ def sweep(
         agents=_counts(agents, "--agents"),
         a_half=_positive(a_half, "--a-half"),
         t_half=_positive(t_half, "--t-half"),
-        seeds=seeds, steps=steps, gamma=gamma, window=window, layer=layer, jobs=jobs,
+        seeds=seeds, steps=steps, gamma=gamma, window=window, layer=layer, jobs=jobs, comms=comms,
+        surface_every=_positive(surface_every, "--surface-every") if surface_every else (),
     )
     with Progress(transient=True) as progress:
         task = progress.add_task("runs", total=len(planned_runs(config)))

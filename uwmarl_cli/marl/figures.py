@@ -16,6 +16,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from uwmarl_cli.grid import GridMaps, GridSpec
+    from uwmarl_cli.marl.engine import BatchResult
     from uwmarl_cli.marl.sweep import SweepConfig, SweepResult
     from uwmarl_cli.marl.train import TrainResult
 
@@ -103,22 +104,23 @@ def learning_curve_figure(result: TrainResult) -> Figure:
 
 
 def steps_figure(
-    table: pd.DataFrame, x: str, series: str, title: str, x_label: str, series_label: str
+    table: pd.DataFrame, x: str, series: str, title: str, x_label: str, series_label: str,
+    value: str = "policy_steps", y_label: str = "steps to policy convergence (median, IQR over seeds)",
 ) -> Figure:
-    """Median steps to policy convergence vs `x`, one line per `series` value, IQR shaded over seeds.
+    """Median `value` (steps to policy convergence) vs `x`, one line per `series` value, IQR shaded over seeds.
 
     Runs that never converged are left out of the median and counted in the legend.
     """
     fig = new_figure(7.5, 5.0)
     ax = fig.add_subplot()
-    for value, part in table.groupby(series, sort=True):
-        stats = _spread(part, x)
-        never = int(part["policy_steps"].isna().sum())
-        name = f"{series_label} = {value:g}" if isinstance(value, int | float) else f"{value} {series_label}"
+    for key, part in table.groupby(series, sort=True):
+        stats = _spread(part, x, value)
+        never = int(part[value].isna().sum())
+        name = f"{series_label} = {key:g}" if isinstance(key, int | float) else f"{key} {series_label}"
         label = name + (f" ({never} runs never converged)" if never else "")
         (line,) = ax.plot(stats.index, stats["median"], marker="o", label=label)
         ax.fill_between(stats.index, stats["q1"], stats["q3"], color=line.get_color(), alpha=0.2)
-    if table["policy_steps"].notna().any():
+    if table[value].notna().any():
         ax.set_xscale("log" if x != "agents" or table[x].max() > 10 else "linear")
         ticks = sorted(set(table[x]))
         ax.set_xticks(ticks, [f"{v:g}" for v in ticks])
@@ -126,14 +128,15 @@ def steps_figure(
     else:
         ax.text(0.5, 0.5, "no run converged", transform=ax.transAxes, ha="center")
     ax.set_xlabel(x_label)
-    ax.set_ylabel("steps to policy convergence (median, IQR over seeds)")
+    ax.set_ylabel(y_label)
     ax.set_title(title)
     ax.legend(fontsize="small")
     return fig
 
 
-def _spread(part: pd.DataFrame, x: str) -> pd.DataFrame:
-    grouped = part.dropna(subset=["policy_steps"]).groupby(x)["policy_steps"]
+def _spread(part: pd.DataFrame, x: str, value: str) -> pd.DataFrame:
+    kept = part.dropna(subset=[value])
+    grouped = kept[value].astype(float).groupby(kept[x])
     return grouped.agg(median="median", q1=lambda v: v.quantile(0.25), q3=lambda v: v.quantile(0.75))
 
 
@@ -192,4 +195,61 @@ def sweep_figures(result: SweepResult, maps: GridMaps, config: SweepConfig) -> l
         reward_panel)))
     figures.append(("visits_low_vs_medium_a_half.png", visit_maps_figure(
         a_panels, maps.spec, f"Visits, 1 agent, tHalf = {t_ref:g} (mean over seeds)", reward_panel)))
+    if result.comms_table is not None and result.example is not None:
+        figures += comms_figures(result.comms_table, result.example, config)
     return figures
+
+
+def comms_figures(table: pd.DataFrame, example: BatchResult, config: SweepConfig) -> list[tuple[str, Figure]]:
+    """Steps and mission time to convergence vs surfacing interval and vs vehicles; one time breakdown."""
+    where = f"tHalf = {config.ref_t_half:g}, aHalf = {config.ref_a_half:g}, expanded reward"
+    minutes = table.assign(policy_min=table["policy_s"] / 60.0, setting=[
+        "ideal" if c == "ideal" else (f"underwater every {e:g} s" if c == "underwater" else c)
+        for c, e in zip(table["comms"], table["surface_every_s"], strict=True)])
+    time_label = "mission time to policy convergence (min; median, IQR over seeds)"
+    figures = [
+        ("comms_steps_vs_agents.png", steps_figure(minutes, "agents", "setting", f"Comms: steps vs vehicles, {where}",
+                                                   "number of vehicles", "")),
+        ("comms_time_vs_agents.png", steps_figure(minutes, "agents", "setting", f"Comms: time vs vehicles, {where}",
+                                                  "number of vehicles", "", "policy_min", time_label)),
+    ]
+    under = minutes[minutes["comms"] == "underwater"]
+    if len(under):
+        figures += [
+            ("comms_steps_vs_interval.png", steps_figure(under, "surface_every_s", "agents",
+                                                         f"Underwater: steps vs surfacing interval, {where}",
+                                                         "surfacing interval (s)", "vehicles")),
+            ("comms_time_vs_interval.png", steps_figure(under, "surface_every_s", "agents",
+                                                        f"Underwater: time vs surfacing interval, {where}",
+                                                        "surfacing interval (s)", "vehicles", "policy_min", time_label)),
+        ]
+    index = max(range(len(example.runs)), key=lambda i: (min(example.runs[i].agents, 5) == example.runs[i].agents,
+                                                          example.runs[i].agents, -example.runs[i].seed))
+    spec = example.runs[index]
+    figures.append(("time_breakdown.png", time_breakdown_figure(
+        example, index, f"{spec.agents} vehicle(s), seed {spec.seed}, {example.steps} steps")))
+    return figures
+
+
+def time_breakdown_figure(run: BatchResult, index: int, title: str, names: Sequence[str] | None = None) -> Figure:
+    """Per vehicle, stacked bars of moving, sampling, surfacing and channel time (minutes) of one run."""
+    from uwmarl_cli.marl.comms import PARTS
+
+    clock = run.clock
+    agents = run.runs[index].agents
+    labels = list(names) if names is not None else [f"agent {k}" for k in range(agents)]
+    minutes = clock.parts[index, :agents].astype(np.float64) / 60_000.0
+    fig = new_figure(8.0, 1.5 + 0.45 * agents)
+    ax = fig.add_subplot()
+    left = np.zeros(agents)
+    for p, part in enumerate(PARTS):
+        ax.barh(labels, minutes[:, p], left=left, label=part)
+        left += minutes[:, p]
+    ax.invert_yaxis()
+    ax.set_xlabel("mission time (min)")
+    ax.set_ylabel("vehicle")
+    comms = clock.comms
+    detail = f", surfacing every {clock.period} cell(s)" if comms.mode == "underwater" else ""
+    ax.set_title(f"Where the time goes: {comms.mode} comms{detail}; {title}")
+    ax.legend(loc="lower right", fontsize="small")
+    return fig

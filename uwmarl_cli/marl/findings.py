@@ -175,7 +175,37 @@ def findings_markdown(result: SweepResult, config: SweepConfig) -> str:
     lines += _exploration_note(result.reward_spread)
     for f in findings(table, config):
         lines += [f"## {f.claim}", "", f"- Ours: {f.ours}.", f"- Verdict: **{f.verdict}**.", ""]
+    if result.comms_table is not None:
+        lines += comms_cost(result.comms_table, config)
     return "\n".join(lines)
+
+
+def comms_cost(table: pd.DataFrame, config: SweepConfig) -> list[str]:
+    """What the communication constraint costs: per setting and vehicle count, against ideal."""
+    lines = [
+        f"## What the communication constraint ({config.comms}) costs on this data",
+        "",
+        f"tHalf = {config.ref_t_half:g}, aHalf = {config.ref_a_half:g}, expanded reward, {config.seeds} seeds per "
+        "row; medians over the runs that converged. Time is mission time to policy convergence; the channel "
+        "share is the part of all vehicles' time spent surfacing or on the radio.",
+        "",
+        "| setting | vehicles | median steps | median time (min) | vs ideal | channel share | never converged |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    ideal = table[table["comms"] == "ideal"].astype({"policy_s": float}).groupby("agents")["policy_s"].median()
+    for (mode, every), part in table.groupby(["comms", "surface_every_s"], dropna=False, sort=False):
+        name = "ideal" if mode == "ideal" else (f"underwater every {every:g} s" if mode == "underwater" else mode)
+        for agents, runs in part.groupby("agents"):
+            steps = runs["policy_steps"].dropna().astype(float)
+            minutes = runs["policy_s"].dropna().astype(float) / 60.0
+            base = float(ideal.get(agents, float("nan")))
+            ratio = float(minutes.median()) * 60.0 / base if len(minutes) and base > 0 else float("nan")
+            lines.append(
+                f"| {name} | {agents} | {steps.median() if len(steps) else float('nan'):.0f} | "
+                f"{minutes.median() if len(minutes) else float('nan'):.1f} | {ratio:.2f} × | "
+                f"{runs['channel_share'].mean():.0%} | {int(runs['policy_steps'].isna().sum())} |"
+            )
+    return [*lines, ""]
 
 
 def _exploration_note(spread: dict[str, float]) -> list[str]:

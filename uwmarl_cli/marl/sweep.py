@@ -19,9 +19,10 @@ import numpy as np
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli.errors import ArtifactError, ConfigError
+from uwmarl_cli.marl.comms import Comms
 from uwmarl_cli.marl.engine import BatchResult, run_batch
 from uwmarl_cli.marl.params import GAMMA, REWARD_KINDS, VALUE_TOL, WINDOW, RunSpec
-from uwmarl_cli.marl.train import correlation, reward_map
+from uwmarl_cli.marl.train import correlation, grid_survey, reward_map
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -29,6 +30,7 @@ if TYPE_CHECKING:
     from uwmarl_cli.grid import GridMaps
 
 TABLE = "runs"
+COMMS_TABLE = "comms_runs"
 VISITS = "visits.npy"
 FINDINGS = "findings.md"
 PAPER_PICK = 200.0
@@ -48,6 +50,8 @@ class SweepConfig:
     value_tol: float = VALUE_TOL
     layer: int = 0
     jobs: int | None = None
+    comms: str = "ideal"
+    surface_every: tuple[float, ...] = ()  # underwater study, seconds; () = 1, 2, 5, 10, 20 survey slots
 
     def __post_init__(self) -> None:
         """Reject empty lists and counts, naming the parameter."""
@@ -55,6 +59,8 @@ class SweepConfig:
             raise ConfigError("sweep: agents, a_half and t_half each need at least one value")
         if self.seeds < 1 or self.steps < 1:
             raise ConfigError(f"seeds = {self.seeds}, steps = {self.steps}: both must be >= 1")
+        for every in self.surface_every or (None,):
+            Comms(self.comms, every)
 
     @classmethod
     def from_parameters(cls, parameters: Mapping[str, Any]) -> SweepConfig:
@@ -70,6 +76,8 @@ class SweepConfig:
                 window=int(parameters["window"]),
                 value_tol=float(parameters["value_tol"]),
                 layer=int(parameters["layer"]),
+                comms=str(parameters.get("comms", "ideal")),
+                surface_every=tuple(float(v) for v in parameters.get("surface_every", ())),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ArtifactError(f"sweep manifest parameters unreadable ({exc!r}); rerun `uwmarl sweep`") from None
@@ -93,6 +101,8 @@ class SweepResult:
     visits: np.ndarray  # (runs, rows, cols), in table order
     verdicts: tuple[str, ...]
     reward_spread: dict[str, float]  # per reward kind: highest − lowest observed reward
+    comms_table: pd.DataFrame | None  # the comms study (None for ideal): one row per run
+    example: BatchResult | None  # one comms run (most agents ≤ 5, seed 0) for the time breakdown
 
 
 def _closest(values: tuple[float, ...], target: float) -> float:
@@ -123,13 +133,54 @@ def run_sweep(
 
     runs = planned_runs(config)
     rewards = {kind: reward_map(maps, kind) for kind in REWARD_KINDS}
-    batch = run_batch(rewards, runs, config.steps, window=config.window, value_tol=config.value_tol,
-                      jobs=config.jobs, progress=progress)
+    common: dict[str, Any] = {"window": config.window, "value_tol": config.value_tol, "jobs": config.jobs,
+                              "survey": grid_survey(maps.spec)}
+    batch = run_batch(rewards, runs, config.steps, progress=progress, comms=Comms(config.comms), **common)
     table = _table(batch, rewards, config)
     visits = batch.visits.reshape(len(runs), maps.spec.rows, maps.spec.cols)
     spread = {kind: float(np.nanmax(r) - np.nanmin(r)) if np.isfinite(r).any() else 0.0
               for kind, r in rewards.items()}
-    return SweepResult(table, visits, verdicts(table, config), spread)
+    comms_table, example = (None, None) if config.comms == "ideal" else _comms_study(rewards, config, common)
+    return SweepResult(table, visits, verdicts(table, config), spread, comms_table, example)
+
+
+def study_intervals(config: SweepConfig, slot_s: float) -> tuple[float | None, ...]:
+    """The surfacing intervals of the comms study (None: the mode has none)."""
+    if config.comms != "underwater":
+        return (None,)
+    return config.surface_every or tuple(k * slot_s for k in (1, 2, 5, 10, 20))
+
+
+def _comms_study(
+    rewards: dict[str, np.ndarray], config: SweepConfig, common: dict[str, Any]
+) -> tuple[pd.DataFrame, BatchResult]:
+    """At the reference half-lives and expanded reward: every agent count and seed, ideal and each interval."""
+    import pandas as pd
+
+    runs = [RunSpec(agents=k, t_half=config.ref_t_half, a_half=config.ref_a_half, seed=seed, gamma=config.gamma)
+            for k in sorted(set(config.agents)) for seed in range(config.seeds)]
+    settings: list[Comms] = [Comms("ideal")]
+    settings += [Comms(config.comms, every) for every in study_intervals(config, common["survey"].slot_s)]
+    frames, example = [], None
+    for comms in settings:
+        batch = run_batch({"expanded": rewards["expanded"]}, runs, config.steps, comms=comms, **common)
+        clock = batch.clock
+        frames.append(pd.DataFrame({
+            "comms": comms.mode,
+            "surface_every_s": np.nan if comms.mode != "underwater" else common["survey"].slot_s * clock.period,
+            "agents": [spec.agents for spec in runs],
+            "seed": [spec.seed for spec in runs],
+            "policy_steps": pd.array(batch.policy_steps, dtype="Int64"),
+            "mission_s": [clock.mission_s(i) for i in range(len(runs))],
+            "policy_s": pd.array([clock.policy_s(i) for i in range(len(runs))], dtype="Float64"),
+            "channel_share": [float(clock.parts[i, :, 2:].sum() / clock.parts[i].sum()) for i in range(len(runs))],
+            "surfacings": clock.surfacings,
+            "collisions": clock.collisions,
+        }))
+        if example is None and comms.mode != "ideal":
+            example = batch
+    assert example is not None
+    return pd.concat(frames, ignore_index=True), example
 
 
 def _table(batch: BatchResult, rewards: dict[str, np.ndarray], config: SweepConfig) -> pd.DataFrame:
@@ -151,6 +202,8 @@ def _table(batch: BatchResult, rewards: dict[str, np.ndarray], config: SweepConf
             "policy_steps": batch.policy_steps[i],
             "value_steps": batch.value_steps[i],
             "policy_last_change": batch.policy_last_change[i],
+            "mission_s": batch.clock.mission_s(i),
+            "policy_s": batch.clock.policy_s(i),
             "most_visited_cell": int(visits.argmax()),
             "most_visited_is_top_reward": int(visits.argmax()) == top_reward[spec.reward],
             "visit_reward_corr": correlation(visits, reward),
@@ -159,8 +212,8 @@ def _table(batch: BatchResult, rewards: dict[str, np.ndarray], config: SweepConf
     table = pd.DataFrame.from_records(records)
     for column in ("policy_steps", "value_steps"):
         table[column] = table[column].astype("Int64")  # NA where a run never converged
-    for column in ("visit_reward_corr", "visit_reward_rank_corr"):
-        table[column] = table[column].astype("Float64")  # NA where visits or reward are flat
+    for column in ("visit_reward_corr", "visit_reward_rank_corr", "policy_s"):
+        table[column] = table[column].astype("Float64")  # NA where flat, or (time) never converged
     return table
 
 
@@ -188,6 +241,11 @@ def sweep(campaign: Path, config: SweepConfig, progress: Callable[[int], None] |
         write_bytes(out / VISITS, buf.getvalue())
         for name, fig in sweep_figures(result, maps, config):
             save_png(fig, out / name)
+        if result.comms_table is not None:
+            buf = io.BytesIO()
+            result.comms_table.to_parquet(buf, index=False)
+            write_bytes(out / f"{COMMS_TABLE}.parquet", buf.getvalue())
+            write_text(out / f"{COMMS_TABLE}.csv", result.comms_table.to_csv(index=False, na_rep="NA"))
         write_text(out / FINDINGS, findings_markdown(result, config))
         manifest.write(out, stage)
     return result

@@ -12,6 +12,7 @@ import numpy as np
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
+from uwmarl_cli.marl.comms import PARTS, Comms, Survey
 from uwmarl_cli.marl.engine import BatchResult, random_starts, run_batch
 from uwmarl_cli.marl.params import (
     ACTIONS,
@@ -49,11 +50,14 @@ class TrainConfig:
     window: int = WINDOW
     value_tol: float = VALUE_TOL
     layer: int = 0
+    comms: str = "ideal"
+    surface_every_s: float | None = None  # underwater: None = one survey slot
 
     def __post_init__(self) -> None:
         """Reject counts the run cannot use, naming the parameter."""
         if self.steps < 1 or self.window < 1:
             raise ConfigError(f"steps = {self.steps}, window = {self.window}: both must be >= 1")
+        Comms(self.comms, self.surface_every_s)
         if self.reward not in REWARD_KINDS:
             raise ConfigError(f"reward = {self.reward!r}: choose one of {', '.join(REWARD_KINDS)}")
 
@@ -189,7 +193,12 @@ def learn(maps: GridMaps, config: TrainConfig, starts: tuple[int, ...]) -> Train
         starts=starts,
     )
     rewards = {config.reward: reward_map(maps, config.reward)}
-    common: dict[str, Any] = {"window": config.window, "value_tol": config.value_tol}
+    common: dict[str, Any] = {
+        "window": config.window,
+        "value_tol": config.value_tol,
+        "comms": Comms(config.comms, config.surface_every_s),
+        "survey": grid_survey(maps.spec),
+    }
     run = run_batch(rewards, [spec], config.steps, record_curve=True, record_actions=True, **common)
     converged = run.policy_steps[0]
     # Runs are deterministic prefixes of each other: a shorter run with the same seed is the
@@ -204,13 +213,43 @@ def learn(maps: GridMaps, config: TrainConfig, starts: tuple[int, ...]) -> Train
     )
 
 
+def grid_survey(spec: GridSpec) -> Survey:
+    """The mission clock's survey of a grid: its cell size at BlueROV2 speed, ~6 s per cell."""
+    return Survey(spec.cell_width_m, spec.cell_height_m)
+
+
+def clock_summary(run: BatchResult, index: int, vehicles: list[str]) -> dict[str, Any]:
+    """Run `index`'s mission clock as JSON-ready seconds: per vehicle parts and total, the team's times."""
+    clock = run.clock
+    return {
+        **clock.comms.parameters(),
+        "cells_between_surfacings": clock.period,
+        "mission_s": clock.mission_s(index),
+        "policy_converged_at_s": clock.policy_s(index),
+        "surfacings": int(clock.surfacings[index]),
+        "collisions": int(clock.collisions[index]),
+        "vehicles": {
+            name: {
+                **{f"{part}_s": int(clock.parts[index, k, p]) / 1000.0 for p, part in enumerate(PARTS)},
+                "total_s": int(clock.total_ms[index, k]) / 1000.0,
+            }
+            for k, name in enumerate(vehicles)
+        },
+    }
+
+
 def train(campaign: Path, config: TrainConfig) -> TrainResult:
     """Learn on `CAMPAIGN/grid/` and write `CAMPAIGN/train/` (tables, convergence, figures, manifest)."""
     from uwmarl_cli.figures import save_png
     from uwmarl_cli.grid import load_grid
     from uwmarl_cli.grid.artifact import CELLS as GRID_CELLS
     from uwmarl_cli.grid.artifact import GRID_JSON
-    from uwmarl_cli.marl.figures import learning_curve_figure, policy_figure, visits_figure
+    from uwmarl_cli.marl.figures import (
+        learning_curve_figure,
+        policy_figure,
+        time_breakdown_figure,
+        visits_figure,
+    )
 
     maps = load_grid(campaign, config.layer)
     grid_dir = campaign / layout.GRID_DIR
@@ -232,6 +271,8 @@ def train(campaign: Path, config: TrainConfig) -> TrainResult:
         save_png(policy_figure(result), out / "q_policy.png")
         save_png(visits_figure(result), out / "visits_vs_reward.png")
         save_png(learning_curve_figure(result), out / "learning_curve.png")
+        save_png(time_breakdown_figure(result.run, 0, f"{config.agents} agent(s), {config.steps} steps"),
+                 out / "time_breakdown.png")
         manifest.write(out, stage)
     return result
 
@@ -252,6 +293,7 @@ def convergence_summary(result: TrainResult) -> dict[str, Any]:
         "start_cells": [[s // spec.cols, s % spec.cols] for s in run.starts[0]],
         "final_temperature": schedule_at(config, config.steps - 1)[0],
         "final_learning_rate": schedule_at(config, config.steps - 1)[1],
+        "mission_clock": clock_summary(run, 0, [f"agent {k}" for k in range(config.agents)]),
     }
 
 
