@@ -1,7 +1,8 @@
 """Phase-1 engine speed: agent-steps/s of the numba batch engine vs the pure-Python reference.
 
 4 × 4 grid, 5 agents, the paper's pick tHalf = aHalf = 200, expanded reward. JIT compile time
-is excluded (a warm-up call compiles first). Also times the default sweep's learning runs.
+is excluded (a warm-up call compiles first). Also times the comms modes against ideal on the same
+runs, and the default sweep's learning runs.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import numpy as np
 
 from tests.marl.reference import reference_run
 from uwmarl_cli.marl import RunSpec, run_batch
+from uwmarl_cli.marl.comms import Comms, Survey
 from uwmarl_cli.marl.sweep import SweepConfig, planned_runs
 
 ROWS = COLS = 4
@@ -50,6 +52,21 @@ def run() -> None:
               f"{ROWS} × {COLS}, {AGENTS} agents, JIT excluded)")
     print(f"reference {reference_rate / 1e6:8.2f} M agent-steps/s  (pure Python, one run)")
     print(f"speed-up  {engine_rate / reference_rate:8.0f} ×")
+
+    # The comms simulation against ideal, back to back on the same runs (2 threads).
+    survey = Survey(2.0, 2.0)
+    settings = {"ideal": Comms(), "underwater, every cell": Comms("underwater"),
+                "underwater, every 10 cells": Comms("underwater", surface_every_s=10 * survey.slot_s),
+                "surface": Comms("surface")}
+    timed = {}
+    for name, comms in settings.items():
+        run_batch(rewards, runs[:2], 10, comms=comms, survey=survey)  # compile
+        start = time.perf_counter()
+        run_batch(rewards, runs, STEPS, comms=comms, survey=survey)
+        timed[name] = time.perf_counter() - start
+    for name, seconds in timed.items():
+        print(f"comms {name:26s} {len(runs) * STEPS * AGENTS / seconds / 1e6:6.1f} M agent-steps/s  "
+              f"({seconds / timed['ideal']:.2f} × ideal's time)")
 
     config = SweepConfig()
     planned = planned_runs(config)
