@@ -23,9 +23,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     for rel, info in truth["files"].items():
-        print(
-            f"{rel}: {info['bytes']} bytes, {info['records']} records, {info['temperature_samples']} samples"
-        )
+        count = f"{info['records']} records" if info["format"] == "tlog" else f"{info['messages']} messages"
+        print(f"{rel}: {info['bytes']} bytes, {count}, {info['temperature_samples']} samples")
     return 0
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,8 @@ from uwmarl_cli import synth
 from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR
 
 TRUTH = json.loads((SAMPLE_CAMPAIGN_DIR / "truth.json").read_text(encoding="utf-8"))
+TLOGS = sorted(rel for rel, info in TRUTH["files"].items() if info["format"] == "tlog")
+MCAPS = sorted(rel for rel, info in TRUTH["files"].items() if info["format"] == "blueos-mcap")
 
 
 def _files(folder: Path) -> dict[str, bytes]:
@@ -46,7 +49,9 @@ def test_the_campaign_is_small_and_labelled_synthetic() -> None:
     assert TRUTH["synthetic"] is True
     assert "Synthetic" in TRUTH["description"]
     assert all("synthetic" in site["title"] for site in TRUTH["sites"].values())
-    assert sum(len(d) for d in _files(SAMPLE_CAMPAIGN_DIR).values()) < 4_000_000
+    # Four tlogs (~2.9 MB) and two BlueOS MCAPs, whose per-message index and firehose copy
+    # make each about twice its tlog.
+    assert sum(len(d) for d in _files(SAMPLE_CAMPAIGN_DIR).values()) < 6_000_000
 
 
 @pytest.mark.parametrize("rel", sorted(TRUTH["files"]))
@@ -106,7 +111,7 @@ _POSITION_TYPES = [
 ]
 
 
-@pytest.mark.parametrize("rel", sorted(r for r in TRUTH["files"] if "dvl" in r))
+@pytest.mark.parametrize("rel", [r for r in TLOGS if "dvl" in r])
 def test_dvl_vehicle_has_no_global_fix_but_local_position_and_an_origin(rel: str) -> None:
     msgs = _messages(rel, _POSITION_TYPES)
     assert msgs["GLOBAL_POSITION_INT"] and all(m.lat == 0 and m.lon == 0 for m in msgs["GLOBAL_POSITION_INT"])
@@ -122,7 +127,7 @@ def _region_local(site_key: str, lat: np.ndarray, lon: np.ndarray) -> tuple[np.n
     return synth.latlon_to_local(site["centre_lat_deg"], site["centre_lon_deg"], lat, lon)
 
 
-@pytest.mark.parametrize("rel", sorted(TRUTH["files"]))
+@pytest.mark.parametrize("rel", TLOGS)
 def test_reported_positions_fall_inside_the_region(rel: str) -> None:
     info = TRUTH["files"][rel]
     msgs = _messages(rel, _POSITION_TYPES)
@@ -145,7 +150,7 @@ def test_reported_positions_fall_inside_the_region(rel: str) -> None:
     assert min(np.ptp(east), np.ptp(north)) > 2 * half - 1.0
 
 
-@pytest.mark.parametrize("rel", sorted(TRUTH["files"]))
+@pytest.mark.parametrize("rel", TLOGS)
 def test_bar30_reads_the_water_and_the_internal_barometer_the_enclosure_air(rel: str) -> None:
     info = TRUTH["files"][rel]
     site = TRUTH["sites"][info["site"]]
@@ -159,3 +164,80 @@ def test_bar30_reads_the_water_and_the_internal_barometer_the_enclosure_air(rel:
     press = np.array([m.press_abs for m in msgs["SCALED_PRESSURE2"]])
     depth = (press - site["surface_pressure_hpa"]) * 100 / (site["water_density_kg_m3"] * 9.80665)
     assert np.median(depth) == pytest.approx(info["depth_m"], abs=0.05)
+
+
+def _mcap_messages(rel: str) -> list[tuple[str, int, bytes]]:
+    """(topic, log_time ns, payload) of every message of a committed MCAP, in file order."""
+    from mcap.reader import make_reader
+
+    with (SAMPLE_CAMPAIGN_DIR / rel).open("rb") as fh:
+        return [
+            (c.topic, m.log_time, m.data) for _, c, m in make_reader(fh).iter_messages(log_time_order=False)
+        ]
+
+
+@pytest.mark.parametrize("rel", MCAPS)
+def test_blueos_mcap_holds_its_tlogs_frames_on_their_topics_and_again_on_the_firehose(rel: str) -> None:
+    info = TRUTH["files"][rel]
+    tlog = TRUTH["files"][info["same_survey_as"]]
+    messages = _mcap_messages(rel)
+    assert dict(Counter(topic for topic, _, _ in messages)) == info["messages_by_topic"]
+    assert len(messages) == info["messages"]
+    own = [(t, data) for topic, t, data in messages if topic != "mavlink/out"]
+    assert [(t, data) for topic, t, data in messages if topic == "mavlink/out"] == own
+    # The recorder saw every frame, those the tlog's bit flips spoiled too.
+    by_type = Counter(topic.rsplit("/", 1)[1] for topic, _, _ in messages if topic != "mavlink/out")
+    assert by_type == Counter(tlog["intact_frames"]) + Counter(f["type"] for f in tlog["bit_flipped_frames"])
+    senders = {tuple(topic.split("/")[1:3]) for topic, _, _ in messages if topic != "mavlink/out"}
+    assert senders == {(str(info["system_id"]), "1"), ("255", "190")}  # the vehicle and the ground station
+    times = [t for t, _ in own]
+    assert times == sorted(times)
+    assert (times[0], times[-1]) == (tlog["first_time_us"] * 1000, tlog["last_time_us"] * 1000)
+    assert (times[0], times[-1]) == (info["first_log_time_ns"], info["last_log_time_ns"])
+
+
+@pytest.mark.parametrize("rel", MCAPS)
+def test_blueos_mcap_chunks_are_zstd_compressed(rel: str) -> None:
+    from mcap.reader import make_reader
+
+    with (SAMPLE_CAMPAIGN_DIR / rel).open("rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None and summary.chunk_indexes
+    assert {c.compression for c in summary.chunk_indexes} == {TRUTH["files"][rel]["compression"]} == {"zstd"}
+    raw = sum(c.uncompressed_size for c in summary.chunk_indexes)
+    assert raw > 4 * sum(c.compressed_size for c in summary.chunk_indexes)
+
+
+@pytest.mark.parametrize("rel", MCAPS)
+def test_blueos_mcap_payloads_are_mavlink2rest_json_with_the_tlogs_values(rel: str) -> None:
+    info = TRUTH["files"][rel]
+    sysid = info["system_id"]
+    payloads: dict[str, list[tuple[int, dict[str, Any]]]] = {}
+    for topic, t, data in _mcap_messages(rel):
+        if topic.startswith(f"mavlink/{sysid}/1/"):
+            payloads.setdefault(topic.rsplit("/", 1)[1], []).append((t, json.loads(data)))
+    _, heartbeat = payloads["HEARTBEAT"][0]
+    assert set(heartbeat["header"]) == {"system_id", "component_id", "sequence"}
+    assert (heartbeat["header"]["system_id"], heartbeat["header"]["component_id"]) == (sysid, 1)
+    assert heartbeat["message"]["type"] == "HEARTBEAT"
+    assert heartbeat["message"]["mavtype"] == {"type": "MAV_TYPE_SUBMARINE"}
+    assert heartbeat["message"]["autopilot"] == {"type": "MAV_AUTOPILOT_ARDUPILOTMEGA"}
+
+    # pymavlink's reading of the tlog is the oracle: same temperature, same float32 pressure.
+    from_tlog = {
+        round(m._timestamp * 1e6): (m.temperature, m.press_abs)
+        for m in _messages(info["same_survey_as"], ["SCALED_PRESSURE2"])["SCALED_PRESSURE2"]
+    }
+    from_mcap = {
+        t // 1000: (p["message"]["temperature"], p["message"]["press_abs"])
+        for t, p in payloads["SCALED_PRESSURE2"]
+    }
+    spoiled = sum(
+        f["type"] == "SCALED_PRESSURE2" for f in TRUTH["files"][info["same_survey_as"]]["bit_flipped_frames"]
+    )
+    assert len(from_mcap) == len(from_tlog) + spoiled and from_tlog.keys() <= from_mcap.keys()
+    for t, (temperature, press_abs) in from_tlog.items():
+        assert from_mcap[t][0] == temperature
+        assert np.float32(from_mcap[t][1]) == np.float32(press_abs)
+        # A float32 is written in its shortest form, as mavlink2rest does (1016.4, not 1016.4000244140625).
+        assert repr(from_mcap[t][1]) == str(np.float32(press_abs))

@@ -11,7 +11,7 @@ from pymavlink import mavutil
 from pyproj import Transformer
 
 from uwmarl_cli import synth
-from uwmarl_cli.mavlink.writer import encode_streams
+from uwmarl_cli.mavlink.writer import encode_records, encode_streams
 
 RARITAN = synth.SITES[0]
 
@@ -138,3 +138,16 @@ def test_benchmark_log_sends_24_message_types_at_an_hours_rate_of_about_14_mb(tm
     per_hour = 3600 / 120
     assert 12e6 < path.stat().st_size * per_hour < 16e6
     assert 250_000 < sum(counts.values()) * per_hour < 350_000
+
+
+@pytest.mark.parametrize("vehicle", RARITAN.vehicles, ids=lambda v: v.name)
+def test_blueos_records_are_the_tlogs_frames_and_pymavlink_encodes_them_back_to_its_bytes(
+    vehicle: synth.Vehicle,
+) -> None:
+    survey = synth.simulate_survey(RARITAN, vehicle, np.random.default_rng(2), duration_s=12.0)
+    encoded = encode_streams(survey.streams)
+    records = synth.blueos_records(encoded)
+    assert [t for t, _ in records] == (encoded.time_us * 1000).tolist()
+    assert [m.name for _, m in records] == encoded.name.tolist()
+    # Shortest-digit float32 values still pack to the same bits, so the frames come back exactly.
+    assert encode_records([(t // 1000, m) for t, m in records]) == encoded.data

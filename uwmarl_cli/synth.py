@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -22,7 +23,9 @@ import numpy as np
 
 from uwmarl_cli import manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
-from uwmarl_cli.mavlink.writer import EncodedTlog, Stream, encode_streams
+from uwmarl_cli.ingest.mcap_writer import FIREHOSE_TOPIC, encode_blueos_mcap
+from uwmarl_cli.mavlink.tlog import decode_tlog
+from uwmarl_cli.mavlink.writer import EncodedTlog, Message, Stream, encode_streams
 
 G_M_S2 = 9.80665
 FRESH_WATER_DENSITY_KG_M3 = 997.0
@@ -168,9 +171,9 @@ class Vehicle:
     battery_start_pct: float
 
     @property
-    def file_name(self) -> str:
-        """The vehicle's part of its tlog name (the site key goes first, so names stay unique)."""
-        return f"{self.name}-{'surface' if self.gps else 'dvl'}.tlog"
+    def file_stem(self) -> str:
+        """The vehicle's part of its log names (the site key goes first, so names stay unique)."""
+        return f"{self.name}-{'surface' if self.gps else 'dvl'}"
 
 
 @dataclass(frozen=True)
@@ -849,6 +852,51 @@ def damage(
 
 
 # ---------------------------------------------------------------------------------------------
+# BlueOS recordings
+
+#: Sites whose dives the sample campaign also holds as BlueOS MCAP, in a `<site>-blueos` folder.
+BLUEOS_SITES: tuple[str, ...] = ("carnegie",)
+# One chunk holds a few seconds of a dive; larger chunks compress no better.
+_MCAP_CHUNK_BYTES = 1024 * 1024
+
+
+def _json_column(column: np.ndarray) -> list[Any]:
+    """One field's values as mavlink2rest writes them: numbers, lists for arrays, bytes for chars."""
+    if column.dtype == np.float32:
+        # mavlink2rest prints a float32 in the fewest digits that read back to it (1016.4); via
+        # float64 it would carry the float32's binary tail (1016.4000244140625): longer, no truer.
+        return column.astype(str).astype(np.float64).tolist()
+    return column.tolist()
+
+
+def blueos_records(encoded: EncodedTlog) -> list[tuple[int, Message]]:
+    """Return a tlog's frames as BlueOS records them: (log_time ns, decoded message), in file order.
+
+    BlueOS's mavlink2rest decodes every frame it forwards and its recorder stamps each when it
+    arrives, so the recording of a dive holds the tlog's messages at the tlog's times. Pass the
+    clean `encoded` tlog: a recorder never sees a frame that fails its CRC.
+    """
+    tables = decode_tlog(np.frombuffer(encoded.data, np.uint8), "BlueOS recording").messages
+    columns = {
+        name: (
+            {f: _json_column(t[f]) for f in t.values.dtype.names or ()},
+            t.sysid.tolist(),
+            t.compid.tolist(),
+        )
+        for name, t in tables.items()
+    }
+    next_row = dict.fromkeys(tables, 0)
+    records = []
+    for time_us, name in zip(encoded.time_us.tolist(), encoded.name.tolist(), strict=True):
+        fields, sysid, compid = columns[name]
+        j = next_row[name]
+        next_row[name] = j + 1
+        message = Message(name, {f: values[j] for f, values in fields.items()}, sysid[j], compid[j])
+        records.append((time_us * 1000, message))
+    return records
+
+
+# ---------------------------------------------------------------------------------------------
 # The bundled sample campaign and the benchmark log
 
 
@@ -895,6 +943,7 @@ def _file_truth(
 ) -> dict[str, Any]:
     v = survey.vehicle
     return {
+        "format": "tlog",
         "site": survey.site.key,
         "vehicle": v.name,
         "system_id": v.system_id,
@@ -918,6 +967,29 @@ def _file_truth(
     }
 
 
+def _mcap_truth(
+    survey: Survey, tlog_rel: str, records: list[tuple[int, Message]], data: bytes
+) -> dict[str, Any]:
+    by_topic = Counter(f"mavlink/{m.system_id}/{m.component_id}/{m.name}" for _, m in records)
+    by_topic[FIREHOSE_TOPIC] = len(records)  # BlueOS sends every message out once more there
+    return {
+        "format": "blueos-mcap",
+        "site": survey.site.key,
+        "vehicle": survey.vehicle.name,
+        "system_id": survey.vehicle.system_id,
+        "same_survey_as": tlog_rel,
+        "damage": "none",
+        "compression": "zstd",
+        "bytes": len(data),
+        "sha256": hashlib.sha256(data).hexdigest(),
+        "messages": sum(by_topic.values()),
+        "messages_by_topic": dict(sorted(by_topic.items())),
+        "first_log_time_ns": records[0][0],
+        "last_log_time_ns": records[-1][0],
+        "temperature_samples": len(survey.samples.time_us),
+    }
+
+
 def sample_campaign(seed: int = 2019) -> list[tuple[Survey, EncodedTlog, bytes, Damage]]:
     """Simulate every vehicle of every site of the sample campaign: the survey, its clean and damaged bytes."""
     runs = []
@@ -932,9 +1004,11 @@ def sample_campaign(seed: int = 2019) -> list[tuple[Survey, EncodedTlog, bytes, 
 
 
 def write_sample_campaign(folder: Path, seed: int = 2019) -> dict[str, Any]:
-    """Write the synthetic sample campaign (one tlog per vehicle per site, truth.json) into `folder`.
+    """Write the synthetic sample campaign into `folder`: one tlog per vehicle per site, truth.json.
 
-    Returns the truth record that `truth.json` holds. The folder is replaced atomically.
+    The dives of each site of `BLUEOS_SITES` are written once more, undamaged, as the BlueOS MCAP
+    of the same simulation (`<site>-blueos/<site>-<vehicle>.mcap`, firehose included). Returns
+    the truth record that `truth.json` holds. The folder is replaced atomically.
     """
     truth: dict[str, Any] = {
         "synthetic": True,
@@ -946,7 +1020,9 @@ def write_sample_campaign(folder: Path, seed: int = 2019) -> dict[str, Any]:
     }
     files: dict[str, bytes] = {}
     for survey, encoded, data, hurt in sample_campaign(seed):
-        rel = f"{survey.site.key}/{survey.site.key}-{survey.vehicle.file_name}"
+        key = survey.site.key
+        stem = f"{key}-{survey.vehicle.file_stem}"
+        rel = f"{key}/{stem}.tlog"
         origin_stream = next(s for s in survey.streams if s.name == "GPS_GLOBAL_ORIGIN")
         origin = {
             "lat": int(np.asarray(origin_stream.fields["latitude"]).ravel()[0]) / 1e7,
@@ -954,6 +1030,12 @@ def write_sample_campaign(folder: Path, seed: int = 2019) -> dict[str, Any]:
         }
         truth["files"][rel] = _file_truth(survey, encoded, data, hurt, origin)
         files[rel] = data
+        if key in BLUEOS_SITES:
+            records = blueos_records(encoded)
+            mcap = encode_blueos_mcap(records, chunk_size=_MCAP_CHUNK_BYTES)
+            mcap_rel = f"{key}-blueos/{stem}.mcap"
+            truth["files"][mcap_rel] = _mcap_truth(survey, rel, records, mcap)
+            files[mcap_rel] = mcap
     with replace_dir(folder) as tmp:
         for rel, data in files.items():
             write_bytes(tmp / rel, data)
