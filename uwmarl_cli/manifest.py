@@ -78,3 +78,20 @@ def read(folder: Path) -> dict[str, Any]:
     if not isinstance(data, dict) or data.get("tool") != TOOL:
         raise ArtifactError(f"{path}: not a uwmarl manifest")
     return data
+
+
+def require_current(folder: Path, inputs: Iterable[Path], base: Path) -> None:
+    """Raise `ArtifactError` unless `folder`'s manifest records each of `inputs` with its current SHA-256.
+
+    Paths are compared as `build` records them (relative to `base`, the campaign folder), so a
+    stage refuses an artifact made from another version of its own input.
+    """
+    recorded = read(folder)
+    hashes = {r.get("path"): r.get("sha256") for r in recorded.get("inputs", []) if isinstance(r, dict)}
+    rerun = f"rerun `uwmarl {recorded.get('stage', folder.name)} {base}`"
+    for path in inputs:
+        name = _relative(path, base)
+        if not path.is_file():
+            raise ArtifactError(f"{path}: missing, but {folder.name}/ was made from it; {rerun}")
+        if hashes.get(name) != sha256_file(path):
+            raise ArtifactError(f"{folder.name}/ was made from another {name}; {rerun}")

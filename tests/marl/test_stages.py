@@ -246,3 +246,33 @@ def test_sweep_with_underwater_comms_writes_the_study_its_figures_and_costs(cli:
     assert text.count("| underwater every ") == 4
     recorded = json.loads((out / "manifest.json").read_text())["parameters"]
     assert SweepConfig.from_parameters(recorded).surface_every == (10.0, 100.0)
+
+
+def test_train_and_sweep_record_exactly_their_expected_manifest(cli: CliRunner, campaign: Path) -> None:
+    from uwmarl_cli.marl import sweep as sweep_stage
+    from uwmarl_cli.marl import train as train_stage
+
+    config = train_stage.TrainConfig(agents=2, steps=120, seed=4, start="logs")
+    train_stage.train(campaign, config)
+    recorded = json.loads((campaign / "train" / "manifest.json").read_text())
+    assert recorded == json.loads(json.dumps(train_stage.expected_manifest(campaign, config)))
+    assert "samples.parquet" in {i["path"] for i in recorded["inputs"]}
+    swept = SweepConfig(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=1, steps=150, jobs=1)
+    sweep_stage.sweep(campaign, swept)
+    recorded = json.loads((campaign / "sweep" / "manifest.json").read_text())
+    assert recorded == json.loads(json.dumps(sweep_stage.expected_manifest(campaign, swept)))
+    # Threads do not change results, so they are no part of what a sweep records.
+    assert sweep_stage.expected_manifest(campaign, swept) == sweep_stage.expected_manifest(
+        campaign, SweepConfig(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=1, steps=150, jobs=2))
+
+
+@pytest.mark.parametrize("command", [["train", "--steps", "50"], ["sweep", "--agents", "1", "--a-half", "50",
+                                                                  "--t-half", "50", "--seeds", "1", "--steps", "50"]])
+def test_a_stage_refuses_a_grid_made_from_another_samples_table(
+    cli: CliRunner, campaign: Path, command: list[str]
+) -> None:
+    _samples(seed=5).to_parquet(campaign / "samples.parquet")
+    result = cli.invoke(app, [command[0], str(campaign), *command[1:]])
+    assert result.exit_code == 1
+    assert f"error: grid/ was made from another samples.parquet; rerun `uwmarl grid {campaign}`" in result.stderr
+    assert not (campaign / command[0]).exists()

@@ -227,3 +227,33 @@ def test_the_bundled_example_fleet_is_valid() -> None:
     one, two = load_fleet(layout.DATASETS_DIR / "fleet.toml")
     assert (one.id, one.sysid, one.start_from_logs, one.energy_from_logs) == ("sys1", 1, True, True)
     assert (two.id, two.sysid, two.energy_from_logs) == ("sys2", 2, False)
+
+
+def test_plan_records_its_expected_manifest_and_refuses_stale_grid_or_train(tmp_path: Path, cli: CliRunner) -> None:
+    from uwmarl_cli.marl.train import TrainConfig, train
+    from uwmarl_cli.plan.stage import expected_manifest
+
+    campaign = _campaign(tmp_path)
+    fleet = tmp_path / "fleet.toml"
+    fleet.write_text(FLEET, encoding="utf-8")
+    options = PlanOptions(steps=200)
+    for _ in ("without train/", "with train/"):
+        plan_campaign(campaign, fleet, options)
+        recorded = json.loads((campaign / "plan" / "manifest.json").read_text())
+        assert recorded == json.loads(json.dumps(expected_manifest(campaign, fleet, options)))
+        train(campaign, TrainConfig(agents=2, steps=200, seed=5))
+    assert "train/cells.parquet" in {i["path"] for i in recorded["inputs"]}
+
+    # The grid is made again with other options: train/ learned on a grid that is gone.
+    assert cli.invoke(app, ["grid", str(campaign), "--min-samples", "6"]).exit_code == 0
+    stale = cli.invoke(app, ["plan", str(campaign), "--fleet", str(fleet), "--steps", "200"])
+    assert stale.exit_code == 1
+    assert "error: train/ was made from another grid/" in stale.stderr
+    assert f"; rerun `uwmarl train {campaign}`" in stale.stderr
+
+    samples = pd.read_parquet(campaign / layout.SAMPLES)
+    samples["temperature_c"] += 0.5
+    samples.to_parquet(campaign / layout.SAMPLES)
+    stale = cli.invoke(app, ["plan", str(campaign), "--fleet", str(fleet), "--steps", "200"])
+    assert stale.exit_code == 1
+    assert f"error: grid/ was made from another samples.parquet; rerun `uwmarl grid {campaign}`" in stale.stderr

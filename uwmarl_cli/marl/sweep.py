@@ -22,7 +22,7 @@ from uwmarl_cli.errors import ArtifactError, ConfigError
 from uwmarl_cli.marl.comms import Comms
 from uwmarl_cli.marl.engine import BatchResult, run_batch
 from uwmarl_cli.marl.params import GAMMA, REWARD_KINDS, VALUE_TOL, WINDOW, RunSpec
-from uwmarl_cli.marl.train import correlation, grid_survey, reward_map
+from uwmarl_cli.marl.train import correlation, grid_inputs, grid_survey, require_current_grid, reward_map
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -217,20 +217,26 @@ def _table(batch: BatchResult, rewards: dict[str, np.ndarray], config: SweepConf
     return table
 
 
+def expected_manifest(campaign: Path, config: SweepConfig) -> dict[str, Any]:
+    """The manifest `sweep` records for `config` on the campaign's current grid.
+
+    A run reuses `CAMPAIGN/sweep/` exactly when its manifest equals this.
+    """
+    params = {k: v for k, v in asdict(config).items() if k != "jobs"}  # threads do not change results
+    return manifest.build("sweep", params, grid_inputs(campaign), base=campaign)
+
+
 def sweep(campaign: Path, config: SweepConfig, progress: Callable[[int], None] | None = None) -> SweepResult:
     """Sweep on `CAMPAIGN/grid/` and write `CAMPAIGN/sweep/` (runs table, figures, findings.md)."""
     from uwmarl_cli.figures import save_png
     from uwmarl_cli.grid import load_grid
-    from uwmarl_cli.grid.artifact import CELLS as GRID_CELLS
-    from uwmarl_cli.grid.artifact import GRID_JSON
     from uwmarl_cli.marl.figures import sweep_figures
     from uwmarl_cli.marl.findings import findings_markdown
 
     maps = load_grid(campaign, config.layer)
+    require_current_grid(campaign)
     result = run_sweep(maps, config, progress)
-    grid_dir = campaign / layout.GRID_DIR
-    params = {k: v for k, v in asdict(config).items() if k != "jobs"}  # threads do not change results
-    stage = manifest.build("sweep", params, [grid_dir / GRID_CELLS, grid_dir / GRID_JSON], base=campaign)
+    stage = expected_manifest(campaign, config)
     with replace_dir(campaign / layout.SWEEP_DIR) as out:
         buf = io.BytesIO()
         result.table.to_parquet(buf, index=False)

@@ -11,7 +11,7 @@ import numpy as np
 
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
-from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
+from uwmarl_cli.errors import ConfigError, InputError
 from uwmarl_cli.marl.comms import PARTS, Comms, Survey
 from uwmarl_cli.marl.engine import BatchResult, random_starts, run_batch
 from uwmarl_cli.marl.params import (
@@ -238,12 +238,43 @@ def clock_summary(run: BatchResult, index: int, vehicles: list[str]) -> dict[str
     }
 
 
+def grid_inputs(campaign: Path) -> list[Path]:
+    """The grid files a Phase-1 stage learns from (what its manifest records of `grid/`)."""
+    from uwmarl_cli.grid.artifact import CELLS as GRID_CELLS
+    from uwmarl_cli.grid.artifact import GRID_JSON
+
+    grid_dir = campaign / layout.GRID_DIR
+    return [grid_dir / GRID_CELLS, grid_dir / GRID_JSON]
+
+
+def require_current_grid(campaign: Path) -> None:
+    """Raise `ArtifactError` when `grid/` was made from another `samples.parquet` than the campaign's."""
+    manifest.require_current(campaign / layout.GRID_DIR, [campaign / layout.SAMPLES], campaign)
+
+
+def expected_manifest(campaign: Path, config: TrainConfig) -> dict[str, Any]:
+    """The manifest `train` records for `config` on the campaign's current inputs.
+
+    A run reuses `CAMPAIGN/train/` exactly when its manifest equals this.
+    """
+    from uwmarl_cli.grid import load_grid
+
+    spec = load_grid(campaign, config.layer).spec
+    return _manifest(campaign, config, resolve_starts(config, spec, campaign / layout.SAMPLES))
+
+
+def _manifest(campaign: Path, config: TrainConfig, starts: tuple[int, ...]) -> dict[str, Any]:
+    """The train manifest once the start cells are known: the grid, and the samples when starting from them."""
+    inputs = grid_inputs(campaign)
+    if config.start == "logs":
+        inputs.append(campaign / layout.SAMPLES)
+    return manifest.build("train", {**asdict(config), "starts": list(starts)}, inputs, base=campaign)
+
+
 def train(campaign: Path, config: TrainConfig) -> TrainResult:
     """Learn on `CAMPAIGN/grid/` and write `CAMPAIGN/train/` (tables, convergence, figures, manifest)."""
     from uwmarl_cli.figures import save_png
     from uwmarl_cli.grid import load_grid
-    from uwmarl_cli.grid.artifact import CELLS as GRID_CELLS
-    from uwmarl_cli.grid.artifact import GRID_JSON
     from uwmarl_cli.marl.figures import (
         learning_curve_figure,
         policy_figure,
@@ -252,16 +283,10 @@ def train(campaign: Path, config: TrainConfig) -> TrainResult:
     )
 
     maps = load_grid(campaign, config.layer)
-    grid_dir = campaign / layout.GRID_DIR
-    inputs = [grid_dir / GRID_CELLS, grid_dir / GRID_JSON]
-    samples_path = campaign / layout.SAMPLES
-    if config.start == "logs":
-        if not samples_path.is_file():
-            raise ArtifactError(f"{samples_path}: no samples table to take start positions from")
-        inputs.append(samples_path)
-    starts = resolve_starts(config, maps.spec, samples_path)
+    require_current_grid(campaign)
+    starts = resolve_starts(config, maps.spec, campaign / layout.SAMPLES)
     result = learn(maps, config, starts)
-    stage = manifest.build("train", {**asdict(config), "starts": list(starts)}, inputs, base=campaign)
+    stage = _manifest(campaign, config, starts)
     with replace_dir(campaign / layout.TRAIN_DIR) as out:
         write_bytes(out / Q_TABLE, _npy(result.q))
         write_bytes(out / ACTIONS_FILE, _npy(result.actions))

@@ -21,11 +21,10 @@ from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
 from uwmarl_cli.grid import GridMaps, GridSpec, load_grid
-from uwmarl_cli.grid.artifact import CELLS as GRID_CELLS
-from uwmarl_cli.grid.artifact import GRID_JSON
 from uwmarl_cli.marl.engine import run_batch
 from uwmarl_cli.marl.params import REWARD_KINDS, RunSpec
 from uwmarl_cli.marl.train import CELLS as TRAIN_CELLS
+from uwmarl_cli.marl.train import grid_inputs, require_current_grid
 from uwmarl_cli.mission import Mission, validate_ardusub, waypoint, write_plan, write_waypoints
 from uwmarl_cli.plan.assign import ASSIGN_MODES, AssignmentReport, AssignMode, assign_vehicles
 from uwmarl_cli.plan.fleet import Vehicle, load_fleet, resolve_fleet
@@ -111,6 +110,7 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
     from uwmarl_cli.plan.figures import final_map, save_final_map, save_plan_map
 
     maps = load_grid(campaign, options.layer)
+    require_current_grid(campaign)
     samples_path = campaign / layout.SAMPLES
     try:
         samples = pq.read_table(samples_path).to_pandas()
@@ -130,7 +130,10 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
     rois = detect_rois(
         mask, reward, spec.cell_width_m * spec.cell_height_m, options.mu, options.beta, options.connectivity
     )
-    visits, visits_from_train = _phase1_visits(campaign, reward, options, len(vehicles))
+    train_cells = _train_cells(campaign, options, spec)
+    if train_cells is not None:
+        manifest.require_current(train_cells.parent, grid_inputs(campaign), campaign)
+    visits = _phase1_visits(train_cells, reward, options, len(vehicles))
 
     start_x, start_y = spec.to_xy([v.start_lat_deg for v in vehicles], [v.start_lon_deg for v in vehicles])
     distance = np.zeros((len(rois), len(vehicles)))
@@ -175,13 +178,7 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
     for vid, mission in missions.items():
         validate_ardusub(mission, max_items=by_id[vid].max_mission_items, region=region)
 
-    grid_dir, train_cells = campaign / layout.GRID_DIR, campaign / layout.TRAIN_DIR / TRAIN_CELLS
-    inputs = [samples_path, grid_dir / GRID_JSON, grid_dir / GRID_CELLS, fleet_path]
-    if ingest_path.is_file():
-        inputs.append(ingest_path)
-    if visits_from_train:
-        inputs.append(train_cells)
-    stage = manifest.build("plan", options.parameters(), inputs, base=campaign)
+    stage = _manifest(campaign, fleet_path, options, train_cells)
     surface = final_map(samples, maps)
     with replace_dir(campaign / layout.PLAN_DIR) as out:
         for vid, mission in missions.items():
@@ -196,7 +193,7 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
         doc = _assignment_json(
             rois, report, options, str(criterion), threshold, visits, vehicles, routes, searched
         )
-        doc["phase1_visits_from"] = "train/" if visits_from_train else "a Phase-1 run of the plan stage"
+        doc["phase1_visits_from"] = "train/" if train_cells is not None else "a Phase-1 run of the plan stage"
         write_text(out / ASSIGNMENT, manifest.dumps({**doc, "manifest": stage}))
         manifest.write(out, stage)
     return PlanResult(
@@ -220,26 +217,51 @@ def _ingest_vehicles(path: Path) -> dict[str, Any]:
     return vehicles if isinstance(vehicles, dict) else {}
 
 
-def _phase1_visits(
-    campaign: Path, reward: np.ndarray, options: PlanOptions, agents: int
-) -> tuple[np.ndarray, bool]:
-    """Phase-1 visits per cell, (rows, cols), and whether they come from `CAMPAIGN/train/`.
+def expected_manifest(campaign: Path, fleet: Path, options: PlanOptions) -> dict[str, Any]:
+    """The manifest `plan_campaign` records for `fleet` and `options` on the campaign's current inputs.
 
-    A train stage that learned on the same reward kind and grid shape is reused; otherwise
-    this stage runs Phase 1 itself with one agent per vehicle.
+    A run reuses `CAMPAIGN/plan/` exactly when its manifest equals this.
     """
+    spec = load_grid(campaign, options.layer).spec
+    return _manifest(campaign, fleet, options, _train_cells(campaign, options, spec))
+
+
+def _manifest(campaign: Path, fleet: Path, options: PlanOptions, train_cells: Path | None) -> dict[str, Any]:
+    """The plan manifest once it is known whether the Phase-1 visits come from `train/`."""
+    inputs = [campaign / layout.SAMPLES, *grid_inputs(campaign), fleet]
+    if (campaign / layout.INGEST_REPORT).is_file():
+        inputs.append(campaign / layout.INGEST_REPORT)
+    if train_cells is not None:
+        inputs.append(train_cells)
+    return manifest.build("plan", options.parameters(), inputs, base=campaign)
+
+
+def _train_cells(campaign: Path, options: PlanOptions, spec: GridSpec) -> Path | None:
+    """`train/cells.parquet` when the plan takes its Phase-1 visits from it, else None.
+
+    A train stage is reused when it learned on the same reward kind, layer and grid size.
+    """
+    import pyarrow.parquet as pq
+
+    path = campaign / layout.TRAIN_DIR / TRAIN_CELLS
+    if not path.is_file():
+        return None
+    parameters = manifest.read(path.parent).get("parameters", {})
+    same = parameters.get("reward") == options.reward and parameters.get("layer", 0) == options.layer
+    return path if same and pq.read_metadata(path).num_rows == spec.rows * spec.cols else None
+
+
+def _phase1_visits(train_cells: Path | None, reward: np.ndarray, options: PlanOptions, agents: int) -> np.ndarray:
+    """Phase-1 visits per cell, (rows, cols): from `train/` when given, else a run here with one agent per vehicle."""
     import pandas as pd
 
-    folder = campaign / layout.TRAIN_DIR
-    if (folder / TRAIN_CELLS).is_file():
-        trained = manifest.read(folder)
-        cells = pd.read_parquet(folder / TRAIN_CELLS, columns=["row", "col", "visits"])
-        if trained["parameters"].get("reward") == options.reward and len(cells) == reward.size:
-            visits = np.zeros(reward.shape, dtype=np.int64)
-            visits[cells["row"].to_numpy(), cells["col"].to_numpy()] = cells["visits"].to_numpy()
-            return visits, True
+    if train_cells is not None:
+        cells = pd.read_parquet(train_cells, columns=["row", "col", "visits"])
+        visits = np.zeros(reward.shape, dtype=np.int64)
+        visits[cells["row"].to_numpy(), cells["col"].to_numpy()] = cells["visits"].to_numpy()
+        return visits
     run = RunSpec(max(1, agents), HALF_LIFE, HALF_LIFE, options.seed, reward=options.reward)
-    return run_batch({options.reward: reward}, [run], options.steps).visits[0].reshape(reward.shape), False
+    return run_batch({options.reward: reward}, [run], options.steps).visits[0].reshape(reward.shape)
 
 
 def _nearest_cell(centre_xy: Any, in_roi: np.ndarray, x: float, y: float) -> int:
