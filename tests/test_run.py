@@ -18,10 +18,12 @@ from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR
 from uwmarl_cli.mission import read_mission
 from uwmarl_cli.run import SAMPLE_FLEET, sample_sites
 
-SITES = ("carnegie", "raritan")
-# Small learning runs keep the whole chain of two sites to a few seconds.
+# The sites the sample campaign ships, as its own record of its files says: one folder each.
+_TRUTH = json.loads((SAMPLE_CAMPAIGN_DIR / "truth.json").read_text(encoding="utf-8"))
+SITES = tuple(sorted({Path(name).parts[0] for name in _TRUTH["files"]}))
+# Small learning runs keep the whole chain of every site to a few seconds.
 FAST = ["--steps", "300"]
-STATUS = re.compile(r"^(\w+): (\w+)\s+(reused|computed|skipped)", re.MULTILINE)
+STATUS = re.compile(r"^([\w.-]+): (\w+)\s+(reused|computed|skipped)", re.MULTILINE)
 
 
 class Tables(HTMLParser):
@@ -89,7 +91,7 @@ def statuses(output: str) -> dict[tuple[str, str], str]:
 
 @pytest.fixture(scope="module")
 def campaign_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A copy of the sample campaign with a campaign file naming its two sites."""
+    """A copy of the sample campaign with a campaign file naming its sites."""
     root = tmp_path_factory.mktemp("sample") / "sample-campaign"
     shutil.copytree(SAMPLE_CAMPAIGN_DIR, root)
     toml = root / "campaign.toml"
@@ -98,26 +100,26 @@ def campaign_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def first_run(campaign_file: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
-    """One `uwmarl run` over both sites; returns the output folder and what it printed."""
+def first_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    """One `uwmarl run` with no input (the bundled sample campaign); returns the output folder and what it printed."""
     out = tmp_path_factory.mktemp("run") / "demo"
-    result = CliRunner().invoke(
-        app, ["run", "--campaign", str(campaign_file), "-o", str(out), "--fleet", str(SAMPLE_FLEET), *FAST]
-    )
+    result = CliRunner().invoke(app, ["run", "-o", str(out), *FAST])
     assert result.exit_code == 0, result.output
     return out, result.stdout
 
 
-def rerun(campaign_file: Path, out: Path, *extra: str) -> dict[tuple[str, str], str]:
-    args = ["run", "--campaign", str(campaign_file), "-o", str(out), "--fleet", str(SAMPLE_FLEET), *FAST, *extra]
-    result = CliRunner().invoke(app, args)
+def rerun(out: Path, *extra: str) -> dict[tuple[str, str], str]:
+    result = CliRunner().invoke(app, ["run", "-o", str(out), *FAST, *extra])
     assert result.exit_code == 0, result.output
     return statuses(result.stdout)
 
 
-def test_first_run_computes_every_stage_and_says_where_the_report_is(first_run: tuple[Path, str]) -> None:
+def test_a_run_with_no_input_processes_every_sample_site_and_says_where_the_report_is(
+    first_run: tuple[Path, str],
+) -> None:
     out, printed = first_run
     done = statuses(printed)
+    assert {site for site, _ in done} == set(SITES)
     for site in SITES:
         for stage in ("ingest", "grid", "train", "plan", "report"):
             assert done[(site, stage)] == "computed"
@@ -139,7 +141,7 @@ def test_every_artifact_of_every_site_exists(first_run: tuple[Path, str]) -> Non
         missing = [name for name in expected if not (c / name).is_file()]
         assert not missing, f"{site}: {missing}"
     index = parse(out / "index.html")
-    assert sorted(index.links) == [f"{s}/report/index.html" for s in SITES]
+    assert sorted(index.links) == sorted(f"{s}/report/index.html" for s in SITES)
 
 
 def test_report_numbers_equal_the_artifacts(first_run: tuple[Path, str]) -> None:
@@ -190,33 +192,31 @@ def test_each_mission_visits_the_region_the_report_assigns_it(first_run: tuple[P
             assert vehicle in assigned.split(", ")
 
 
-def test_second_run_with_unchanged_inputs_recomputes_nothing(
-    first_run: tuple[Path, str], campaign_file: Path
-) -> None:
+def test_second_run_with_unchanged_inputs_recomputes_nothing(first_run: tuple[Path, str]) -> None:
     out, _ = first_run
     before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
-    done = rerun(campaign_file, out)
+    done = rerun(out)
     assert {s for (_, stage), s in done.items() if stage != "sweep"} == {"reused"}
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
 
 
 def test_a_changed_parameter_recomputes_its_stage_and_the_later_ones_only(
-    first_run: tuple[Path, str], campaign_file: Path
+    first_run: tuple[Path, str],
 ) -> None:
     out, _ = first_run
-    done = rerun(campaign_file, out, "--roi", "variance>p50")
+    done = rerun(out, "--roi", "variance>p50")
     for site in SITES:
         assert [done[(site, s)] for s in ("ingest", "grid", "train", "plan", "report")] == [
             "reused", "reused", "reused", "computed", "computed"
         ]  # fmt: skip
-    done = rerun(campaign_file, out, "--roi", "variance>p50", "--agents", "3")
+    done = rerun(out, "--roi", "variance>p50", "--agents", "3")
     for site in SITES:
         assert [done[(site, s)] for s in ("ingest", "grid", "train", "plan", "report")] == [
             "reused", "reused", "computed", "computed", "computed"
         ]  # fmt: skip
 
 
-def test_the_bundled_sample_is_two_sites_planned_with_the_example_fleet() -> None:
+def test_the_bundled_sample_is_one_site_per_folder_planned_with_the_example_fleet() -> None:
     sites = sample_sites()
     assert [s.name for s in sites] == list(SITES)
     assert all(s.inputs == (SAMPLE_CAMPAIGN_DIR / s.name,) and s.fleet == SAMPLE_FLEET for s in sites)

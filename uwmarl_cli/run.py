@@ -9,7 +9,6 @@ changed parameter recomputes its stage and, through the changed hashes, the stag
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -213,6 +212,7 @@ def _never() -> Any:
 def _steps(site: Site, campaign: Path, options: RunOptions) -> list[_Step]:
     """The site's stages in order, those the options leave out marked as skipped."""
     from uwmarl_cli import grid, report
+    from uwmarl_cli.ingest import expected_manifest as ingest_manifest
     from uwmarl_cli.ingest import ingest
     from uwmarl_cli.marl.sweep import sweep
     from uwmarl_cli.marl.train import train
@@ -220,7 +220,7 @@ def _steps(site: Site, campaign: Path, options: RunOptions) -> list[_Step]:
 
     sweep_config, fleet = options.sweep, site.fleet
     return [
-        _Step("ingest", campaign, lambda: _ingest_manifest(site, options.ingest),
+        _Step("ingest", campaign, lambda: ingest_manifest(site.inputs, options.ingest, site.vehicle_names),
               lambda: ingest(site.inputs, campaign, options.ingest, vehicle_names=site.vehicle_names)),
         _Step("grid", campaign / layout.GRID_DIR, lambda: grid.expected_manifest(campaign, options.grid),
               lambda: grid.grid_campaign(campaign, options.grid)),
@@ -238,28 +238,35 @@ def _steps(site: Site, campaign: Path, options: RunOptions) -> list[_Step]:
 
 
 def is_current(folder: Path, expected: dict[str, Any]) -> bool:
-    """True when `folder`'s manifest records exactly the version, stage, parameters and inputs of `expected`."""
+    """True when `folder`'s manifest records exactly the version, stage, parameters and inputs of
+    `expected`, and every output file it vouches for (its `outputs`, name → SHA-256) is unchanged."""
     try:
         recorded = manifest.read(folder)
     except ArtifactError:
         return False
     # Through JSON, so tuples compare equal to the lists a manifest holds.
     wanted = json.loads(manifest.dumps(expected))
-    return all(recorded.get(key) == value for key, value in wanted.items())
+    if not all(recorded.get(key) == value for key, value in wanted.items()):
+        return False
+    return "outputs" not in recorded or _outputs_intact(folder, recorded["outputs"])
+
+
+def _outputs_intact(folder: Path, outputs: object) -> bool:
+    """Whether each file a manifest vouches for still has its recorded SHA-256.
+
+    A manifest that vouches for nothing was left by an interrupted write: its outputs may be
+    half old, half new, so nothing in the folder is trusted.
+    """
+    if not isinstance(outputs, dict) or not outputs:
+        return False
+    for name, sha256 in outputs.items():
+        path = folder / name
+        if not path.is_file() or manifest.sha256_file(path) != sha256:
+            return False
+    return True
 
 
 # What each stage records in its manifest, computed the way the stage computes it.
-
-
-def _ingest_manifest(site: Site, options: IngestOptions) -> dict[str, Any]:
-    from uwmarl_cli.ingest import collect_inputs
-    from uwmarl_cli.ingest.stage import _common_root  # the base ingest records its input paths against
-
-    files, _ = collect_inputs(site.inputs)
-    root = _common_root(site.inputs)
-    named = sorted((Path(p).resolve(), v) for p, v in site.vehicle_names.items())
-    vehicles = {Path(os.path.relpath(p, root)).as_posix(): v for p, v in named}
-    return manifest.build("ingest", {**options.as_dict(), "vehicles": vehicles}, files, base=root)
 
 
 def _grid_inputs(campaign: Path) -> list[Path]:

@@ -17,7 +17,7 @@ def run(
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write the campaign(s) into.")],
     inputs: Annotated[
         list[Path] | None,
-        typer.Argument(help="Log files or folders of one site; none: the bundled sample campaign (two sites)."),
+        typer.Argument(help="Log files or folders of one site; none: the bundled sample campaign (a site per folder)."),
     ] = None,
     campaign: Annotated[
         Path | None, typer.Option(help="Campaign file (TOML) naming the sites and their logs.")

@@ -256,12 +256,8 @@ def ingest(
             f"--strict: {warnings[0]}" + (f" (and {len(warnings) - 1} more)" if len(warnings) > 1 else "")
         )
 
-    root = _common_root(inputs)
-    parameters = {
-        **options.as_dict(),
-        "vehicles": {Path(os.path.relpath(p, root)).as_posix(): v for p, v in sorted(named.items())},
-    }
-    stage_manifest = manifest.build("ingest", parameters, files, base=root)
+    # What `expected_manifest` gives, on the files already sniffed (each input is sniffed once).
+    stage_manifest = _stage_manifest(inputs, files, options, vehicle_names)
     report = {
         **stage_manifest,
         "variables": variables,
@@ -287,6 +283,33 @@ def ingest(
     outputs = {name: hashlib.sha256(data).hexdigest() for name, data in written.items()}
     manifest.write(output, {**stage_manifest, "outputs": outputs})
     return IngestResult(campaign=output, samples=samples, report=report)
+
+
+def expected_manifest(
+    inputs: Sequence[Path],
+    options: IngestOptions | None = None,
+    vehicle_names: Mapping[Path, str] | None = None,
+) -> dict[str, Any]:
+    """The manifest `ingest` records for `inputs` and `options` on the files as they are now.
+
+    Input paths and the files a campaign file names are recorded relative to the inputs' common
+    folder, so a moved field-season folder still matches. The written manifest adds `outputs`.
+    """
+    files, _ = collect_inputs(inputs)
+    return _stage_manifest(inputs, files, options or IngestOptions(), vehicle_names)
+
+
+def _stage_manifest(
+    inputs: Sequence[Path], files: Sequence[Path], options: IngestOptions, vehicle_names: Mapping[Path, str] | None
+) -> dict[str, Any]:
+    """The ingest manifest of `files`, the logs `collect_logs(inputs)` found."""
+    root = _common_root(inputs)
+    named = sorted((Path(p).resolve(), v) for p, v in (vehicle_names or {}).items())
+    parameters = {
+        **options.as_dict(),
+        "vehicles": {Path(os.path.relpath(p, root)).as_posix(): v for p, v in named},
+    }
+    return manifest.build("ingest", parameters, files, base=root)
 
 
 def _common_root(inputs: Sequence[Path]) -> Path:
