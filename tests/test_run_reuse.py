@@ -2,17 +2,20 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
+from typing import Any
 
 import pyarrow.parquet as pq
 import pytest
 
 from uwmarl_cli import grid, ingest, manifest, report
-from uwmarl_cli.grid import GridOptions
 from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR, SAMPLES
+from uwmarl_cli.marl import sweep, train
 from uwmarl_cli.marl.sweep import SweepConfig
 from uwmarl_cli.marl.train import TrainConfig
+from uwmarl_cli.plan import stage as plan
 from uwmarl_cli.plan.stage import PlanOptions
 from uwmarl_cli.run import SAMPLE_FLEET, RunOptions, Site, is_current, run_pipeline
 
@@ -22,6 +25,11 @@ OPTIONS = RunOptions(
     sweep=SweepConfig(agents=(1, 2), a_half=(200.0,), t_half=(200.0,), seeds=2, steps=200),
     plan=PlanOptions(steps=200),
 )
+
+
+def as_written(expected: dict[str, Any]) -> dict[str, Any]:
+    """A manifest as its JSON file holds it (tuples become lists)."""
+    return dict(json.loads(manifest.dumps(expected)))
 
 
 def run(site: Site, out: Path) -> dict[str, str]:
@@ -61,9 +69,13 @@ def test_ingest_writes_exactly_its_expected_manifest_and_the_hashes_of_its_outpu
     assert outputs == {name: manifest.sha256_file(out / name) for name in (SAMPLES, "ingest.json")}
 
 
-def test_grid_and_report_write_exactly_their_expected_manifests(lake: tuple[Site, Path]) -> None:
-    _, out = lake
-    assert manifest.read(out / "grid") == grid.expected_manifest(out, GridOptions())
+def test_every_later_stage_writes_exactly_its_expected_manifest(lake: tuple[Site, Path]) -> None:
+    site, out = lake
+    assert OPTIONS.sweep is not None and site.fleet is not None
+    assert manifest.read(out / "grid") == as_written(grid.expected_manifest(out, OPTIONS.grid))
+    assert manifest.read(out / "train") == as_written(train.expected_manifest(out, OPTIONS.train))
+    assert manifest.read(out / "sweep") == as_written(sweep.expected_manifest(out, OPTIONS.sweep))
+    assert manifest.read(out / "plan") == as_written(plan.expected_manifest(out, site.fleet, OPTIONS.plan))
     assert manifest.read(out / "report") == report.expected_manifest(out)
 
 

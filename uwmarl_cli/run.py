@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -211,27 +211,24 @@ def _never() -> Any:
 
 def _steps(site: Site, campaign: Path, options: RunOptions) -> list[_Step]:
     """The site's stages in order, those the options leave out marked as skipped."""
-    from uwmarl_cli import grid, report
-    from uwmarl_cli.ingest import expected_manifest as ingest_manifest
-    from uwmarl_cli.ingest import ingest
-    from uwmarl_cli.marl.sweep import sweep
-    from uwmarl_cli.marl.train import train
-    from uwmarl_cli.plan.stage import plan_campaign
+    from uwmarl_cli import grid, ingest, report
+    from uwmarl_cli.marl import sweep, train
+    from uwmarl_cli.plan import stage as plan
 
-    sweep_config, fleet = options.sweep, site.fleet
+    sweep_config, fleet, names = options.sweep, site.fleet, site.vehicle_names
     return [
-        _Step("ingest", campaign, lambda: ingest_manifest(site.inputs, options.ingest, site.vehicle_names),
-              lambda: ingest(site.inputs, campaign, options.ingest, vehicle_names=site.vehicle_names)),
+        _Step("ingest", campaign, lambda: ingest.expected_manifest(site.inputs, options.ingest, vehicle_names=names),
+              lambda: ingest.ingest(site.inputs, campaign, options.ingest, vehicle_names=names)),
         _Step("grid", campaign / layout.GRID_DIR, lambda: grid.expected_manifest(campaign, options.grid),
               lambda: grid.grid_campaign(campaign, options.grid)),
-        _Step("train", campaign / layout.TRAIN_DIR, lambda: _train_manifest(campaign, options.train),
-              lambda: train(campaign, options.train)),
+        _Step("train", campaign / layout.TRAIN_DIR, lambda: train.expected_manifest(campaign, options.train),
+              lambda: train.train(campaign, options.train)),
         _Step("sweep", campaign / layout.SWEEP_DIR, _never, _never, "no --sweep") if sweep_config is None
-        else _Step("sweep", campaign / layout.SWEEP_DIR, lambda: _sweep_manifest(campaign, sweep_config),
-                   lambda: sweep(campaign, sweep_config)),
+        else _Step("sweep", campaign / layout.SWEEP_DIR, lambda: sweep.expected_manifest(campaign, sweep_config),
+                   lambda: sweep.sweep(campaign, sweep_config)),
         _Step("plan", campaign / layout.PLAN_DIR, _never, _never, "no fleet file") if fleet is None
-        else _Step("plan", campaign / layout.PLAN_DIR, lambda: _plan_manifest(campaign, fleet, options.plan),
-                   lambda: plan_campaign(campaign, fleet, options.plan)),
+        else _Step("plan", campaign / layout.PLAN_DIR, lambda: plan.expected_manifest(campaign, fleet, options.plan),
+                   lambda: plan.plan_campaign(campaign, fleet, options.plan)),
         _Step("report", campaign / layout.REPORT_DIR, lambda: report.expected_manifest(campaign),
               lambda: report.build_report(campaign)),
     ]  # fmt: skip
@@ -264,53 +261,3 @@ def _outputs_intact(folder: Path, outputs: object) -> bool:
         if not path.is_file() or manifest.sha256_file(path) != sha256:
             return False
     return True
-
-
-# What each stage records in its manifest, computed the way the stage computes it.
-
-
-def _grid_inputs(campaign: Path) -> list[Path]:
-    from uwmarl_cli.grid.artifact import CELLS, GRID_JSON
-
-    return [campaign / layout.GRID_DIR / CELLS, campaign / layout.GRID_DIR / GRID_JSON]
-
-
-def _train_manifest(campaign: Path, config: TrainConfig) -> dict[str, Any]:
-    from uwmarl_cli.grid import load_grid
-    from uwmarl_cli.marl.train import resolve_starts
-
-    samples = campaign / layout.SAMPLES
-    starts = resolve_starts(config, load_grid(campaign, config.layer).spec, samples)
-    inputs = _grid_inputs(campaign) + ([samples] if config.start == "logs" else [])
-    return manifest.build("train", {**asdict(config), "starts": list(starts)}, inputs, base=campaign)
-
-
-def _sweep_manifest(campaign: Path, config: SweepConfig) -> dict[str, Any]:
-    params = {k: v for k, v in asdict(config).items() if k != "jobs"}
-    return manifest.build("sweep", params, _grid_inputs(campaign), base=campaign)
-
-
-def _plan_manifest(campaign: Path, fleet: Path, options: PlanOptions) -> dict[str, Any]:
-    inputs = [campaign / layout.SAMPLES, *_grid_inputs(campaign), fleet]
-    if (campaign / layout.INGEST_REPORT).is_file():
-        inputs.append(campaign / layout.INGEST_REPORT)
-    if _plan_uses_train(campaign, options):
-        from uwmarl_cli.marl.train import CELLS
-
-        inputs.append(campaign / layout.TRAIN_DIR / CELLS)
-    return manifest.build("plan", options.parameters(), inputs, base=campaign)
-
-
-def _plan_uses_train(campaign: Path, options: PlanOptions) -> bool:
-    """Whether the plan stage takes its Phase-1 visits from `train/`: same reward, same grid size."""
-    import pyarrow.parquet as pq
-
-    from uwmarl_cli.grid import load_grid
-    from uwmarl_cli.marl.train import CELLS
-
-    folder = campaign / layout.TRAIN_DIR
-    if not (folder / CELLS).is_file():
-        return False
-    spec = load_grid(campaign, options.layer).spec
-    same_reward = manifest.read(folder)["parameters"].get("reward") == options.reward
-    return same_reward and pq.read_metadata(folder / CELLS).num_rows == spec.rows * spec.cols
