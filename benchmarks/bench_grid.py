@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import functools
-import time
-from collections.abc import Callable
 
 import numpy as np
 import pandas as pd
 
+from benchmarks._timing import best_of
 from uwmarl_cli.grid import GridOptions, cell_stats, grid_samples
 
 N = 10_000_000
@@ -35,22 +34,12 @@ def _samples(distinct_positions: bool, seed: int) -> pd.DataFrame:
     )
 
 
-def _best_of(repeats: int, func: Callable[[], object]) -> float:
-    """The fastest of `repeats` timed calls, in seconds."""
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        func()
-        best = min(best, time.perf_counter() - start)
-    return best
-
-
 def run() -> None:
     """Print samples/s for per-cell statistics alone and for gridding from latitude/longitude."""
     rng = np.random.default_rng(0)
     cell = rng.integers(0, 16 * 16, N)
     values = 28.0 + rng.normal(0.0, 0.2, N)
-    seconds = _best_of(3, functools.partial(cell_stats, cell, values, 16 * 16, 1))
+    seconds = best_of(3, functools.partial(cell_stats, cell, values, 16 * 16, 1))
     print(
         f"cell statistics, 256 cells:                {N / seconds / 1e6:6.1f} M samples/s ({seconds:.2f} s)"
     )
@@ -66,5 +55,5 @@ def run() -> None:
     ]
     for label, distinct, options in cases:
         samples = _samples(distinct, seed=1)
-        seconds = _best_of(2, functools.partial(grid_samples, samples, options))
+        seconds = best_of(2, functools.partial(grid_samples, samples, options))
         print(f"{label + ':':43s}{N / seconds / 1e6:6.1f} M samples/s ({seconds:.2f} s)")

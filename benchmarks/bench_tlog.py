@@ -11,19 +11,11 @@ from pathlib import Path
 
 from pymavlink import mavutil
 
+from benchmarks._timing import best_of
 from uwmarl_cli.ingest import IngestOptions
 from uwmarl_cli.ingest.mavlink_streams import wanted_types
 from uwmarl_cli.mavlink.tlog import read_tlog
 from uwmarl_cli.synth import write_benchmark_tlog
-
-
-def _best(fn, repeat: int = 3) -> float:  # type: ignore[no-untyped-def]
-    best = float("inf")
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
-    return best
 
 
 def _pymavlink(path: Path, types: list[str]) -> int:
@@ -49,9 +41,9 @@ def run() -> None:
         types = wanted_types(IngestOptions())
         wanted = sum(n for name, n in encoded.frame_counts().items() if name in types)
         read_tlog(path, types)  # load the compiled kernels once
-        t_pymav = _best(lambda: _pymavlink(path, types), repeat=1)
-        t_ours = _best(lambda: read_tlog(path, types))
-        t_all = _best(lambda: read_tlog(path))
+        t_pymav = best_of(1, lambda: _pymavlink(path, types))
+        t_ours = best_of(3, lambda: read_tlog(path, types))
+        t_all = best_of(3, lambda: read_tlog(path))
         print(f"samples' {len(types)} message types ({wanted} frames), every CRC checked:")
         print(f"  pymavlink recv_match(type=...): {t_pymav:7.3f} s  {size_mb / t_pymav:7.1f} MB/s")
         print(f"  uwmarl read_tlog(types):        {t_ours:7.3f} s  {size_mb / t_ours:7.1f} MB/s")
@@ -67,6 +59,6 @@ def run() -> None:
             )
 
         ingest()
-        print(f"  whole `uwmarl ingest` process:  {_best(ingest):7.3f} s (best of 3, start-up included)")
+        print(f"  whole `uwmarl ingest` process:  {best_of(3, ingest):7.3f} s (best of 3, start-up included)")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from uwmarl_cli.errors import InputError
+from uwmarl_cli.errors import InputError, reading
 from uwmarl_cli.ingest.options import IngestOptions
 from uwmarl_cli.ingest.streams import Streams
 
@@ -60,15 +60,8 @@ def adapters() -> list[Adapter]:
 
 def adapter_for(path: Path, candidates: Sequence[Adapter] | None = None) -> Adapter:
     """Return the adapter that recognises `path`, or raise `InputError` naming the file."""
-    try:
-        with path.open("rb") as fh:
-            head = fh.read(HEAD_BYTES)
-    except FileNotFoundError:
-        raise InputError(path, "no such file") from None
-    except IsADirectoryError:
-        raise InputError(path, "is a folder") from None
-    except OSError as exc:
-        raise InputError(path, f"cannot read ({exc.strerror})") from None
+    with reading(path), path.open("rb") as fh:
+        head = fh.read(HEAD_BYTES)
     if not head:
         raise InputError(path, "empty file")
     for adapter in candidates if candidates is not None else adapters():

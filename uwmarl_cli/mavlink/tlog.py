@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from uwmarl_cli.errors import InputError, LogFormatError
+from uwmarl_cli.errors import InputError, LogFormatError, reading
 from uwmarl_cli.mavlink import _scan
 from uwmarl_cli.mavlink._dialect import ardupilotmega
 
@@ -81,14 +81,8 @@ def read_tlog(path: str | Path, types: Iterable[str] | None = None) -> Tlog:
     frame at all is found.
     """
     path = Path(path)
-    try:
+    with reading(path):
         buf = np.fromfile(path, dtype=np.uint8)
-    except FileNotFoundError:
-        raise InputError(path, "no such file") from None
-    except IsADirectoryError:
-        raise InputError(path, "is a folder, not a tlog") from None
-    except OSError as exc:
-        raise InputError(path, f"cannot read ({exc.strerror})") from None
     return decode_tlog(buf, path, types)
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from uwmarl_cli.errors import InputError
+from uwmarl_cli.errors import InputError, reading
 from uwmarl_cli.mission.model import Mission
 from uwmarl_cli.mission.qgc_plan import parse_plan
 from uwmarl_cli.mission.waypoints import HEADER, parse_waypoints
@@ -12,12 +12,8 @@ from uwmarl_cli.mission.waypoints import HEADER, parse_waypoints
 
 def read_mission(path: Path) -> Mission:
     """Read a QGroundControl `.plan` or a `QGC WPL 110` file; raise `InputError` for anything else."""
-    try:
+    with reading(path):
         text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(path, "no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(path, f"cannot read ({exc})") from None
     head = text.lstrip()
     if head.startswith(HEADER):
         return parse_waypoints(path, text)
