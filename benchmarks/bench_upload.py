@@ -18,7 +18,9 @@ SEEDS = (1, 2, 3)
 
 def run() -> None:
     """Print items/s and timeouts for each link condition."""
-    items = tuple(waypoint(40.485 + 1e-5 * (i // 20), -74.436 + 1e-5 * (i % 20), 2.0, 6) for i in range(CELLS))
+    items = tuple(
+        waypoint(40.485 + 1e-5 * (i // 20), -74.436 + 1e-5 * (i % 20), 2.0, 6) for i in range(CELLS)
+    )
     mission = Mission(40.485, -74.436, items)
     for loss in (0.0, 0.2):
         for seed in SEEDS:

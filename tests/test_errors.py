@@ -29,9 +29,7 @@ EXAMPLES: list[errors.UwmarlError] = [
 
 
 def test_every_error_class_has_an_example() -> None:
-    classes = {
-        c for _, c in inspect.getmembers(errors, inspect.isclass) if issubclass(c, errors.UwmarlError)
-    }
+    classes = {c for _, c in inspect.getmembers(errors, inspect.isclass) if issubclass(c, errors.UwmarlError)}
     assert classes == {type(e) for e in EXAMPLES}
 
 

@@ -249,4 +249,6 @@ def test_the_grid_records_exactly_the_manifest_a_run_expects(campaign: Path, tmp
     grid_campaign(campaign, options)
     assert manifest.read(campaign / "grid") == expected_manifest(campaign, options)
     region.write_text(json.dumps({"type": "Polygon", "coordinates": [notched_square(0.0001, 0.00005)]}))
-    assert manifest.read(campaign / "grid") != expected_manifest(campaign, options)  # the region's bytes changed
+    assert manifest.read(campaign / "grid") != expected_manifest(
+        campaign, options
+    )  # the region's bytes changed

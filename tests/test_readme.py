@@ -67,7 +67,13 @@ def test_every_readme_command_succeeds(tmp_path: Path) -> None:
     shutil.copy(SAMPLE_FLEET, tmp_path / "fleet.toml")
     for argv in commands:
         done = subprocess.run(
-            [sys.executable, "-m", "uwmarl_cli", *argv[1:]], cwd=tmp_path, capture_output=True, text=True, timeout=600
+            [sys.executable, "-m", "uwmarl_cli", *argv[1:]],
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=600,
         )
         if done.returncode != 0:
-            pytest.fail(f"README command failed ({done.returncode}): {shlex.join(argv)}\n{done.stderr[-3000:]}")
+            pytest.fail(
+                f"README command failed ({done.returncode}): {shlex.join(argv)}\n{done.stderr[-3000:]}"
+            )

@@ -35,7 +35,9 @@ def test_frozen_ugps_fix_while_moving_is_dropped_and_the_next_source_used(tmp_pa
     # those nearer take the live fix of the better-ranked source.
     assert sources[84:156] == ["gps_raw_int"] * 72
     assert set(sources[:80] + sources[160:]) == {"global_position_int"}
-    assert result.report["files"][0]["frozen_fixes_dropped"] == {"sys1@dive.tlog": {"global_position_int": 80}}
+    assert result.report["files"][0]["frozen_fixes_dropped"] == {
+        "sys1@dive.tlog": {"global_position_int": 80}
+    }
     assert any("dropped frozen position fixes (80 global_position_int)" in w for w in result.warnings)
     # Every sample lies within a second's travel (0.55 m) of the truth; the frozen fix was up to 17 m off.
     truth = (LAT0 + 20 * samples.index.to_numpy()) / 1e7
