@@ -33,6 +33,7 @@ class ReferenceRun:
     surfacings: int = 0
     collisions: int = 0
     policy_ms: int = -1
+    policy_changes: list[int] = field(default_factory=list)  # every step after which the greedy policy differed
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,21 @@ def greedy(q_row: list[float]) -> int:
     return q_row.index(max(q_row))
 
 
+def last_change(history: list[object]) -> int:
+    """The last step n whose entry differs from step n − 1's (history[0] is before the first step); 0 if none."""
+    return max((n for n in range(1, len(history)) if history[n] != history[n - 1]), default=0)
+
+
+def last_true(flags: list[bool]) -> int:
+    """The last step n whose flag is set (flags[0] is before the first step); 0 if none."""
+    return max((n for n in range(1, len(flags)) if flags[n]), default=0)
+
+
+def converged(last: int, steps: int, window: int) -> int | None:
+    """DESIGN §6: the step after which nothing changes, if it then holds for `window` steps to the run's end."""
+    return last if steps - last >= window else None
+
+
 def _ideal_run(
     reward: np.ndarray,
     starts: list[int],
@@ -104,8 +120,6 @@ def _ideal_run(
     """Run the paper's algorithm once with one synchronous table, the slow and obvious way."""
     timing = timing or Timing()
     moving = [0] * len(starts)
-    change_ms = 0
-    policy_ms = -1
     rows, cols = reward.shape
     r = [0.0 if math.isnan(v) else float(v) for v in reward.ravel()]
     largest = max(abs(v) for v in r)
@@ -114,9 +128,8 @@ def _ideal_run(
     visits = [0] * len(r)
     cells = [(s // cols, s % cols) for s in starts]
     rng = np.random.default_rng(seed)
-    previous_policy = [greedy(row) for row in q]
-    last_change, policy_steps = 0, None
-    last_big, value_steps = 0, None
+    policies: list[object] = [[greedy(row) for row in q]]
+    big, team_ms = [False], [0]
     actions, curve = [], []
     for t in range(steps):
         temperature = decay(t_range[0], t_range[1], t_half, t)
@@ -141,21 +154,25 @@ def _ideal_run(
             step_actions.append(a)
         actions.append(step_actions)
         curve.append(collected / len(cells))
-        policy = [greedy(row) for row in q]
-        if policy != previous_policy:
-            last_change = t + 1
-            change_ms = max(m + (t + 1) * timing.sample_ms for m in moving)
-        previous_policy = policy
-        if policy_steps is None and t + 1 - last_change >= window:
-            policy_steps = last_change
-            policy_ms = change_ms
-        if biggest_change >= tolerance:
-            last_big = t + 1
-        if value_steps is None and t + 1 - last_big >= window:
-            value_steps = last_big
+        policies.append([greedy(row) for row in q])
+        big.append(biggest_change >= tolerance)
+        team_ms.append(max(m + (t + 1) * timing.sample_ms for m in moving))
     parts = [[m, steps * timing.sample_ms, 0, 0] for m in moving]
-    return ReferenceRun(q, visits, actions, curve, policy_steps, value_steps, last_change,
-                        parts, [sum(p) for p in parts], 0, 0, policy_ms)
+    return _finish(q, visits, actions, curve, policies, big, team_ms, window, parts, [sum(p) for p in parts], 0, 0)
+
+
+def _finish(
+    q: list[list[float]], visits: list[int], actions: list[list[int]], curve: list[float], policies: list[object],
+    big: list[bool], team_ms: list[int], window: int, parts: list[list[int]], total: list[int], surfacings: int,
+    collisions: int,
+) -> ReferenceRun:
+    """Judge convergence on the per-step histories (index 0 before the first step) and package the run."""
+    steps = len(policies) - 1
+    changed = last_change(policies)
+    policy_steps = converged(changed, steps, window)
+    return ReferenceRun(q, visits, actions, curve, policy_steps, converged(last_true(big), steps, window), changed,
+                        parts, total, surfacings, collisions, -1 if policy_steps is None else team_ms[changed],
+                        [n for n in range(1, steps + 1) if policies[n] != policies[n - 1]])
 
 
 def reference_run(
@@ -209,13 +226,12 @@ def _underwater_run(
     visits = [0] * len(r)
     cells = list(starts)
     rng = np.random.default_rng(seed)
-    previous_policy = [greedy(row) for row in shared]
-    last_change, policy_steps, last_big, value_steps = 0, None, 0, None
+    policies: list[object] = [[greedy(row) for row in shared]]
+    big, team_ms = [False], [0]
     actions, curve = [], []
     clock = [0] * n
     parts = [[0, 0, 0, 0] for _ in range(n)]
     surfacings = 0
-    change_ms, policy_ms = 0, -1
     for t in range(steps):
         temperature = decay(0.01, 1000.0, t_half, t)
         alpha = decay(0.001, 1.0, a_half, t)
@@ -260,20 +276,11 @@ def _underwater_run(
         curve.append(collected / n)
         if surfacing:
             local = [[row[:] for row in shared] for _ in range(n)]
-            policy = [greedy(row) for row in shared]
-            if policy != previous_policy:
-                last_change = t + 1
-                change_ms = max(clock)
-            previous_policy = policy
-            if policy_steps is None and t + 1 - last_change >= window:
-                policy_steps = last_change
-                policy_ms = change_ms
-            if biggest >= tolerance:
-                last_big = t + 1
-            if value_steps is None and t + 1 - last_big >= window:
-                value_steps = last_big
-    return ReferenceRun(shared, visits, actions, curve, policy_steps, value_steps, last_change,
-                        parts, clock, surfacings, 0, policy_ms)
+        # The shared table only changes at a surfacing; between them its policy stands still.
+        policies.append([greedy(row) for row in shared])
+        big.append(surfacing and biggest >= tolerance)
+        team_ms.append(max(clock))
+    return _finish(shared, visits, actions, curve, policies, big, team_ms, window, parts, clock, surfacings, 0)
 
 
 def _surface_run(
@@ -304,9 +311,9 @@ def _surface_run(
     curve_sum = [0.0] * steps
     busy_until, sender, deliver_at = 0, None, 0
     delivered, draws, collisions = 0, 0, 0
-    previous_policy = [greedy(row) for row in team]
-    last_change, policy_steps, last_big, value_steps = 0, None, 0, None
-    biggest, change_ms, policy_ms = 0.0, 0, -1
+    policies: list[object] = [[greedy(row) for row in team]]
+    big, team_ms = [False], [0]
+    biggest = 0.0
     while True:
         events = []
         if sender is not None:
@@ -334,18 +341,10 @@ def _surface_run(
                 parts[k][1] += timing.sample_ms
             sender = None
             delivered += 1
-            if delivered % n == 0:
-                team_step = delivered // n
-                policy = [greedy(row) for row in team]
-                if policy != previous_policy:
-                    last_change, change_ms = team_step, now
-                previous_policy = policy
-                if policy_steps is None and team_step - last_change >= window:
-                    policy_steps, policy_ms = last_change, change_ms
-                if biggest >= tolerance:
-                    last_big = team_step
-                if value_steps is None and team_step - last_big >= window:
-                    value_steps = last_big
+            if delivered % n == 0:  # a team step: one delivery per vehicle
+                policies.append([greedy(row) for row in team])
+                big.append(biggest >= tolerance)
+                team_ms.append(now)
                 biggest = 0.0
         elif kind == 1:
             t, s = step[k], cells[k]
@@ -376,5 +375,4 @@ def _surface_run(
                     request[j] = slot + 1 + int(splitmix_uniform(key, draws) * width)
                     draws += 1
     curve = [c / n for c in curve_sum]
-    return ReferenceRun(team, visits, actions, curve, policy_steps, value_steps, last_change,
-                        parts, total, 0, collisions, policy_ms)
+    return _finish(team, visits, actions, curve, policies, big, team_ms, window, parts, total, 0, collisions)

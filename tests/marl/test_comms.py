@@ -75,6 +75,8 @@ def test_engine_equals_reference_in_every_comms_mode_clock_included(
     assert np.array_equal(result.curve[0], np.array(ref.curve))
     assert (result.policy_steps[0], result.value_steps[0], result.policy_last_change[0]) == (
         ref.policy_steps, ref.value_steps, ref.policy_last_change)
+    if result.policy_steps[0] is not None:
+        assert result.policy_steps[0] == result.policy_last_change[0]
     clock = result.clock
     assert clock.parts[0, : spec.agents].tolist() == ref.parts
     assert clock.total_ms[0, : spec.agents].tolist() == ref.total

@@ -35,6 +35,8 @@ def _assert_same_as_reference(
         assert result.policy_steps[i] == ref.policy_steps
         assert result.value_steps[i] == ref.value_steps
         assert result.policy_last_change[i] == ref.policy_last_change
+        if result.policy_steps[i] is not None:
+            assert result.policy_steps[i] == result.policy_last_change[i]
 
 
 @st.composite
@@ -160,6 +162,23 @@ def test_policy_converges_to_the_analytic_optimum_on_a_corridor(
     assert converged is not None and converged <= 4000 - 200
     others = [s for s in range(5) if s != goal]
     assert list(result.policy[0, others]) == [best] * 4
+
+
+def test_convergence_is_the_last_policy_change_not_the_first_quiet_window() -> None:
+    # With a short window, runs often rest longer than the window early and change again later:
+    # those must report their last change, not the end of their first rest.
+    reward = np.random.default_rng(3).random((3, 3))
+    window, steps = 15, 400
+    runs = [RunSpec(agents=1, t_half=40, a_half=40, seed=s, reward="raw", starts=(0,)) for s in range(12)]
+    result = run_batch({"raw": reward}, runs, steps, window=window)
+    rested_early = 0
+    for i, spec in enumerate(runs):
+        ref = reference_run(reward, [0], steps, spec.t_half, spec.a_half, spec.gamma, spec.seed, window, 1e-4)
+        changes = [0, *ref.policy_changes]
+        rested_early += any(b - a >= window for a, b in zip(changes, changes[1:], strict=False))
+        expected = changes[-1] if steps - changes[-1] >= window else None
+        assert (result.policy_steps[i], result.policy_last_change[i]) == (expected, changes[-1])
+    assert rested_early > 0
 
 
 def test_run_too_short_for_the_window_reports_no_convergence() -> None:

@@ -66,12 +66,14 @@ def test_train_writes_tables_convergence_figures_and_reruns_to_the_same_bytes(
     args = ["train", str(campaign), "--agents", "3", "--steps", "1500", "--seed", "2"]
     result = cli.invoke(app, args)
     assert result.exit_code == 0, result.output
-    assert "policy: converged after" in result.stdout
     out = campaign / "train"
     assert {p.name for p in out.iterdir()} == TRAIN_OUTPUTS
     first = {p.name: p.read_bytes() for p in out.iterdir()}
     doc = json.loads(first["convergence.json"])
-    assert doc["policy_converged_at_step"] <= 1500 - doc["window"]
+    # Converged means: the last policy change, followed by at least a window of quiet steps.
+    last, converged = doc["policy_last_changed_at_step"], doc["policy_converged_at_step"]
+    assert converged == (last if 1500 - last >= doc["window"] else None)
+    assert (f"policy: converged after {last} steps" if converged else "policy: did not converge") in result.stdout
     cells = pd.read_parquet(out / "cells.parquet")
     assert int(cells["visits"].sum()) == 3 * 1500
     assert np.load(out / "q_table.npy").shape == (4, 4, 4)

@@ -49,8 +49,6 @@ from uwmarl_cli.marl.params import (
 _UNIFORM_BUDGET = 1 << 22
 _RUN_CHUNK = 256
 _EXP_UNDERFLOW = -746.0
-#: Kernel sentinel for "not converged"; it never leaves this module (results use None).
-_NEVER = -1
 #: "No event pending" in the surface simulation: later than any mission time in ms.
 _FAR = 1 << 62
 #: The back-off window stops doubling after this many collisions of one message.
@@ -148,7 +146,6 @@ def _advance(
     t0: int,
     uniforms: np.ndarray,
     n_steps: int,
-    window: int,
     visits: np.ndarray,
     curve: np.ndarray,
     actions: np.ndarray,
@@ -160,11 +157,10 @@ def _advance(
 ) -> None:
     """Advance every run by `n_steps` steps from step `t0` (state arrays updated in place).
 
-    `conv[i]` holds (last policy change, policy convergence, last big ΔQ, value convergence);
-    run i reads its temperature and learning rate at block step j from row `t_idx[i]` of
+    `conv[i]` holds (last step the greedy policy changed, last step with a big ΔQ); run i reads its temperature and learning rate at block step j from row `t_idx[i]` of
     `temperatures` and row `a_idx[i]` of `alphas` (see `_schedule_table`). The mission clock:
     `moving[i, k]` sums agent k's move times (`move_ms` by action, none when a wall stops it);
-    `conv_ms[i]` holds the mission time of the last policy change and at policy convergence.
+    `conv_ms[i]` holds the mission time of the last policy change.
     """
     record_curve = curve.shape[1] > 0
     record_actions = actions.shape[1] > 0
@@ -192,11 +188,9 @@ def _advance(
                 moving[i, k] += move_ms[a] * (s_next != s)
                 if record_actions:
                     actions[i, t, k] = a
-            if _end_step(qi, policy[i], touched, t + 1, window, step_dq < value_tol[i], conv[i]):
+            if _end_step(qi, policy[i], touched, t + 1, step_dq < value_tol[i], conv[i]):
                 # Nobody waits for anybody: the team's time is its slowest vehicle's.
-                conv_ms[i, 0] = (t + 1) * sample_ms + moving[i, :k_run].max()
-            if conv_ms[i, 1] < 0 and conv[i, 1] != _NEVER:
-                conv_ms[i, 1] = conv_ms[i, 0]
+                conv_ms[i] = (t + 1) * sample_ms + moving[i, :k_run].max()
             if record_curve:
                 curve[i, t] = collected / k_run
 
@@ -207,13 +201,13 @@ def _end_step(
     policy: np.ndarray,
     touched: np.ndarray,
     n: int,
-    window: int,
     small_dq: bool,
     conv: np.ndarray,
 ) -> bool:
-    """Close step `n` of one run: refresh its greedy policy and both convergence clocks.
+    """Close step `n` of one run: refresh its greedy policy and record the last change of each clock.
 
-    Returns whether the greedy policy changed in this step.
+    Returns whether the greedy policy changed in this step. Whether the run converged is only
+    known at its end (`converged_at`): a later change undoes any quiet window before it.
     """
     # Compare greedy policies at step boundaries: only the cells updated this step can have
     # changed, and a flip undone by a later agent of the same step is no change.
@@ -225,12 +219,8 @@ def _end_step(
             changed = True
     if changed:
         conv[0] = n
-    if conv[1] == _NEVER and n - conv[0] >= window:
-        conv[1] = conv[0]
     if not small_dq:
-        conv[2] = n
-    if conv[3] == _NEVER and n - conv[2] >= window:
-        conv[3] = conv[2]
+        conv[1] = n
     return changed
 
 
@@ -263,7 +253,6 @@ def _advance_underwater(
     cols: int,
     uniforms: np.ndarray,
     steps: int,
-    window: int,
     period: int,
     move_ms: np.ndarray,
     sample_ms: int,
@@ -340,7 +329,7 @@ def _advance_underwater(
                     for k in range(k_run):
                         local[k] = g
                 # The team's policy is the shared table's: it only changes at a surfacing.
-                _end_step(g, policy[i], touched[:n_touched], t + 1, window, step_dq < value_tol[i], conv[i])
+                _end_step(g, policy[i], touched[:n_touched], t + 1, step_dq < value_tol[i], conv[i])
             if record_curve:
                 curve[i, t] = collected / k_run
         team_ms = np.empty(steps, dtype=np.int64)
@@ -349,8 +338,8 @@ def _advance_underwater(
             np.zeros(k_run, dtype=np.int64), period, surfacing_ms, slot_ms, parts[i, :k_run], total[i, :k_run],
             team_ms,
         )
-        n = conv[i, 1]
-        conv_ms[i, 1] = -1 if n == _NEVER else (0 if n == 0 else team_ms[n - 1])
+        n = conv[i, 0]
+        conv_ms[i] = 0 if n == 0 else team_ms[n - 1]
 
 
 @njit(cache=True, error_model="numpy")
@@ -374,7 +363,6 @@ def surface_sim(
     backoff: int,
     key: np.uint64,
     learn: bool,
-    window: int,
     value_tol: float,
     policy: np.ndarray,
     visits: np.ndarray,
@@ -384,7 +372,7 @@ def surface_sim(
     parts: np.ndarray,
     total: np.ndarray,
 ) -> tuple[int, int]:
-    """Simulate one `surface` mission event by event; return (collisions, ms at policy convergence or −1).
+    """Simulate one `surface` mission event by event; return (collisions, ms at the last policy change).
 
     Vehicle k travels `lead_ms[k]`, then per cell samples, decides (when `learn`, on its local
     table; else its move time is `legs[k, t]`), requests the channel at the next slot start,
@@ -421,7 +409,6 @@ def surface_sim(
     n_touched = 0
     team_dq = 0.0
     last_change_ms = 0
-    policy_ms = -1
     while True:
         kd, td = -1, _FAR
         for k in range(k_all):
@@ -454,10 +441,8 @@ def surface_sim(
                 parts[k, 1] += sample_ms[k]
             delivered += 1
             if learn and delivered % k_all == 0:
-                if _end_step(g, policy, touched[:n_touched], delivered // k_all, window, team_dq < value_tol, conv):
+                if _end_step(g, policy, touched[:n_touched], delivered // k_all, team_dq < value_tol, conv):
                     last_change_ms = deliver_at
-                if policy_ms < 0 and conv[1] != _NEVER:
-                    policy_ms = last_change_ms
                 n_touched = 0
                 team_dq = 0.0
             sender, deliver_at = -1, _FAR
@@ -504,7 +489,7 @@ def surface_sim(
                         draws += 1
         else:
             break
-    return collisions, policy_ms
+    return collisions, last_change_ms
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -525,7 +510,6 @@ def _advance_surface(
     cols: int,
     uniforms: np.ndarray,
     steps: int,
-    window: int,
     move_ms: np.ndarray,
     sample_ms: int,
     slot_ms: int,
@@ -544,17 +528,22 @@ def _advance_surface(
     for i in prange(q.shape[0]):
         k_run = n_agents[i]
         run_curve = np.zeros(steps)
-        collisions[i], conv_ms[i, 1] = surface_sim(
+        collisions[i], conv_ms[i] = surface_sim(
             q[i], np.zeros((k_run, q.shape[1], 4)), pos[i, :k_run], rewards[reward_of_run[i]],
             temperatures[t_idx[i]], alphas[a_idx[i]], gamma[i], uniforms[i], rows, cols,
             np.full(k_run, steps, dtype=np.int64), np.full(k_run, sample_ms, dtype=np.int64),
             np.zeros(k_run, dtype=np.int64), np.zeros((k_run, steps), dtype=np.int64), move_ms, slot_ms,
-            backoff, keys[i], True, window, value_tol[i], policy[i], visits[i], run_curve, actions[i], conv[i],
+            backoff, keys[i], True, value_tol[i], policy[i], visits[i], run_curve, actions[i], conv[i],
             parts[i, :k_run], total[i, :k_run],
         )
         if curve.shape[1] > 0:
             for t in range(steps):
                 curve[i, t] = run_curve[t] / k_run
+
+
+def converged_at(last_change: int, steps: int, window: int) -> int | None:
+    """Steps to convergence: the last change if `window` or more unchanged steps follow it to the end, else None."""
+    return last_change if steps - last_change >= window else None
 
 
 def random_starts(seed: int, agents: int, n_cells: int) -> tuple[int, ...]:
@@ -661,9 +650,7 @@ def run_batch(
     q = np.zeros((n_runs, n_cells, 4))
     policy = np.zeros((n_runs, n_cells), dtype=np.int8)
     visits = np.zeros((n_runs, n_cells), dtype=np.int64)
-    conv = np.full((n_runs, 4), _NEVER, dtype=np.int64)
-    conv[:, 0] = 0
-    conv[:, 2] = 0
+    conv = np.zeros((n_runs, 2), dtype=np.int64)
     curve = np.zeros((n_runs, steps if record_curve else 0))
     actions = np.full((n_runs, steps if record_actions else 0, k_max), -1, dtype=np.int8)
     t_halves = np.unique([spec.t_half for spec in runs]).astype(np.float64)
@@ -672,8 +659,7 @@ def run_batch(
     total = np.zeros((n_runs, k_max), dtype=np.int64)
     surfacings = np.zeros(n_runs, dtype=np.int64)
     collisions = np.zeros(n_runs, dtype=np.int64)
-    conv_ms = np.zeros((n_runs, 2), dtype=np.int64)
-    conv_ms[:, 1] = -1
+    conv_ms = np.zeros(n_runs, dtype=np.int64)
     move_ms, sample_ms = survey.move_ms(), to_ms(survey.sample_s)
     period = comms.period_steps(survey.slot_s)
 
@@ -715,13 +701,13 @@ def run_batch(
             )
             if comms.mode == "ideal":
                 _advance(
-                    q_c, pos, pol_c, stacked, *args, *tables, rows, cols, t0, uniforms, n, window,
+                    q_c, pos, pol_c, stacked, *args, *tables, rows, cols, t0, uniforms, n,
                     vis_c, curve_c, act_c, conv_c, move_ms, sample_ms, moving_c, conv_ms_c,
                 )
             elif comms.mode == "underwater":
                 surf_c = np.zeros(len(chunk), dtype=np.int64)
                 _advance_underwater(
-                    q_c, pos, pol_c, stacked, *args, *tables, rows, cols, uniforms, steps, window, period,
+                    q_c, pos, pol_c, stacked, *args, *tables, rows, cols, uniforms, steps, period,
                     move_ms, sample_ms, to_ms(comms.surfacing_s), to_ms(comms.slot_s),
                     vis_c, curve_c, act_c, conv_c, parts_c, total_c, surf_c, conv_ms_c,
                 )
@@ -730,8 +716,7 @@ def run_batch(
                 keys = np.array([backoff_key(spec.seed) for spec in chunk], dtype=np.uint64)
                 coll_c = np.zeros(len(chunk), dtype=np.int64)
                 _advance_surface(
-                    q_c, pos, pol_c, stacked, *args, *tables, rows, cols, uniforms, steps, window,
-                    move_ms, sample_ms, to_ms(comms.slot_s), comms.backoff_slots, keys,
+                    q_c, pos, pol_c, stacked, *args, *tables, rows, cols, uniforms, steps, move_ms, sample_ms, to_ms(comms.slot_s), comms.backoff_slots, keys,
                     vis_c, curve_c, act_c, conv_c, parts_c, total_c, coll_c, conv_ms_c,
                 )
                 collisions[idx] = coll_c
@@ -747,7 +732,10 @@ def run_batch(
         if progress is not None:
             progress(len(chunk))
 
-    clock = MissionClock(comms, period, parts, total, surfacings, collisions, conv_ms[:, 1].copy())
+    # Converged = the policy's last change, if it then held for a whole window to the run's end.
+    policy_at = [converged_at(int(n), steps, window) for n in conv[:, 0]]
+    policy_ms = np.array([-1 if n is None else ms for n, ms in zip(policy_at, conv_ms, strict=True)], dtype=np.int64)
+    clock = MissionClock(comms, period, parts, total, surfacings, collisions, policy_ms)
     return BatchResult(
         runs=tuple(runs),
         steps=steps,
@@ -756,8 +744,8 @@ def run_batch(
         q=q,
         policy=policy,
         visits=visits,
-        policy_steps=tuple(None if c == _NEVER else int(c) for c in conv[:, 1]),
-        value_steps=tuple(None if c == _NEVER else int(c) for c in conv[:, 3]),
+        policy_steps=tuple(policy_at),
+        value_steps=tuple(converged_at(int(n), steps, window) for n in conv[:, 1]),
         policy_last_change=tuple(int(c) for c in conv[:, 0]),
         curve=curve if record_curve else None,
         actions=actions if record_actions else None,
