@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -175,7 +176,7 @@ def test_convergence_is_the_last_policy_change_not_the_first_quiet_window() -> N
     for i, spec in enumerate(runs):
         ref = reference_run(reward, [0], steps, spec.t_half, spec.a_half, spec.gamma, spec.seed, window, 1e-4)
         changes = [0, *ref.policy_changes]
-        rested_early += any(b - a >= window for a, b in zip(changes, changes[1:], strict=False))
+        rested_early += any(b - a >= window for a, b in itertools.pairwise(changes))
         expected = changes[-1] if steps - changes[-1] >= window else None
         assert (result.policy_steps[i], result.policy_last_change[i]) == (expected, changes[-1])
     assert rested_early > 0
