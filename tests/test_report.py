@@ -12,14 +12,14 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from test_run import body, parse
+from test_run import body, parse, shown
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
 from uwmarl_cli.grid import GridOptions, grid_campaign
 from uwmarl_cli.ingest import ingest
 from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR
-from uwmarl_cli.marl.sweep import SweepConfig
+from uwmarl_cli.marl.sweep import SweepConfig, sweep
 from uwmarl_cli.marl.train import TrainConfig
 from uwmarl_cli.plan.stage import PlanOptions
 from uwmarl_cli.report import build_report
@@ -77,15 +77,18 @@ def render(chromium: Path, page: Path, tmp: Path) -> dict[str, list[object]]:
 
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """One sample site run through every stage, the parameter study included (small)."""
+    """One sample site run through every stage, the parameter study included (small), vehicles surfacing to talk."""
     logs = tmp_path_factory.mktemp("logs") / "raritan"
     shutil.copytree(SAMPLE_CAMPAIGN_DIR / "raritan", logs)
     out = tmp_path_factory.mktemp("campaign") / "raritan"
     options = RunOptions(
-        train=TrainConfig(steps=300),
-        sweep=SweepConfig(agents=(1, 5), a_half=(50.0, 200.0), t_half=(50.0, 200.0), seeds=2, steps=400),
+        train=TrainConfig(steps=300, comms="underwater", surface_every_s=30.0),
+        sweep=SweepConfig(
+            agents=(1, 5), a_half=(50.0, 200.0), t_half=(50.0, 200.0), seeds=2, steps=400,
+            comms="underwater", surface_every=(20.0, 60.0),
+        ),
         plan=PlanOptions(steps=300),
-    )
+    )  # fmt: skip
     run_pipeline([Site("raritan", (logs,), SAMPLE_FLEET)], out, options)
     return out
 
@@ -231,3 +234,46 @@ def test_the_report_records_exactly_the_manifest_a_run_expects(campaign: Path, t
     assert manifest.read(copy / "report") == expected_manifest(copy)
     (copy / "grid" / "var.png").write_bytes(b"changed")
     assert manifest.read(copy / "report") != expected_manifest(copy)
+
+
+def test_the_mission_clock_of_train_shows_each_vehicles_time_as_convergence_json_records_it(campaign: Path) -> None:
+    page = parse(campaign / "report" / "index.html")
+    clock = json.loads((campaign / "train" / "convergence.json").read_text())["mission_clock"]
+    assert shown(page.ids["train-mission-s"], clock["mission_s"])
+    rows = body(page, "train-clock")
+    assert [r[0] for r in rows] == list(clock["vehicles"]) and len(rows) == 5
+    for row, parts in zip(rows, clock["vehicles"].values(), strict=True):
+        recorded = [parts[f"{p}_s"] for p in ("moving", "sampling", "surfacing", "channel")] + [parts["total_s"]]
+        assert all(shown(text, value) for text, value in zip(row[1:], recorded, strict=True))
+
+
+def test_the_cost_of_the_communication_constraint_is_shown_for_every_setting_and_vehicle_count(
+    campaign: Path,
+) -> None:
+    import pandas as pd
+
+    page = parse(campaign / "report" / "index.html")
+    runs = pd.read_parquet(campaign / "sweep" / "comms_runs.parquet")
+    rows = body(page, "comms-cost")
+    settings = runs.groupby(["comms", "surface_every_s", "agents"], dropna=False)
+    assert len(rows) == settings.ngroups == 3 * 2  # ideal and two intervals, 1 and 5 vehicles
+    for row, ((mode, _, agents), group) in zip(rows, settings, strict=True):
+        assert row[0].startswith(mode) and int(row[1]) == agents
+        assert int(row[6]) == int(group["policy_steps"].isna().sum())
+        steps = group["policy_steps"].dropna()
+        assert row[2] == "nan" if steps.empty else shown(row[2], float(steps.median()))
+    text = (campaign / "report" / "index.html").read_text(encoding="utf-8")
+    start = text.index("<h3>What the communication constraint (underwater) costs</h3>")
+    section = text[start : text.index("<h2>", start)]
+    captions = re.findall(r"<figcaption>([^<]+)</figcaption>", section)
+    pngs = sorted(p.stem.replace("_", " ") for p in (campaign / "sweep").glob("*.png"))
+    assert captions == [c for c in pngs if c.startswith("comms ") or c == "time breakdown"] and len(captions) == 5
+
+
+def test_a_study_without_a_communication_constraint_has_no_cost_section(campaign: Path, tmp_path: Path) -> None:
+    copy = tmp_path / "ideal"
+    shutil.copytree(campaign, copy)
+    sweep(copy, SweepConfig(agents=(1, 5), a_half=(200.0,), t_half=(200.0,), seeds=1, steps=200))
+    text = build_report(copy).read_text(encoding="utf-8")
+    assert 'id="comms-cost"' not in text and "What the communication constraint" not in text
+    assert "<figcaption>comms " not in text

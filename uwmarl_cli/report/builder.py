@@ -8,7 +8,7 @@ have not run get a one-line note instead of a section.
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +21,8 @@ from uwmarl_cli.report._html import Markup, esc, figure, link, num, page, table
 REPORT_HTML = "index.html"
 #: The report has no parameters of its own; its manifest still records its inputs' hashes.
 REPORT_PARAMETERS: dict[str, Any] = {}
+#: How `findings.md` heads its section on the cost of the communication constraint.
+COMMS_COST_HEADING = "What the communication constraint"
 #: Stage folders the report reads, in the order of the page.
 _STAGE_DIRS = (layout.GRID_DIR, layout.TRAIN_DIR, layout.SWEEP_DIR, layout.PLAN_DIR)
 
@@ -65,10 +67,14 @@ def _missing(title: str, command: str) -> str:
     return f'<h2>{esc(title)}</h2><p class="note">Not run: <code>{esc(command)}</code> writes it.</p>'
 
 
-def _figures(folder: Path) -> str:
-    """Every PNG of a stage folder, captioned by its file name."""
-    pngs = sorted(folder.glob("*.png"))
-    return "".join(figure(p, p.stem.replace("_", " ")) for p in pngs)
+def _figures(pngs: Iterable[Path]) -> str:
+    """The PNGs in file-name order, each captioned by its file name."""
+    return "".join(figure(p, p.stem.replace("_", " ")) for p in sorted(pngs))
+
+
+def _is_comms_figure(png: Path) -> bool:
+    """Whether a stage figure is about communications and the mission clock, not learning."""
+    return png.name.startswith("comms_") or png.name == "time_breakdown.png"
 
 
 def _ingest_section(ingest: Fields) -> str:
@@ -138,7 +144,7 @@ def _grid_section(campaign: Path) -> str:
          f"{num(h.number('var'))} at row {h.whole('row')}, col {h.whole('col')}")
         for h in doc.objs("highest_variance", required=False)
     ]  # fmt: skip
-    return "\n".join(["<h2>Maps</h2>", table("grid", ("", ""), rows), _figures(folder)])
+    return "\n".join(["<h2>Maps</h2>", table("grid", ("", ""), rows), _figures(folder.glob("*.png"))])
 
 
 def _train_section(campaign: Path) -> str:
@@ -160,7 +166,36 @@ def _train_section(campaign: Path) -> str:
     ]  # fmt: skip
     rows += [(k.replace("_", " "), "never" if (v := doc.maybe_number(k)) is None else v) for k in steps_keys]
     rows += [(k.replace("_", " "), doc.maybe_number(k)) for k in value_keys]
-    return "\n".join(["<h2>Phase 1 learning</h2>", table("train", ("", ""), rows), _figures(folder)])
+    parts = ["<h2>Phase 1 learning</h2>", table("train", ("", ""), rows), _figures(folder.glob("*.png"))]
+    if "mission_clock" in doc.value:
+        parts.insert(2, _mission_clock(doc.obj("mission_clock")))
+    return "\n".join(parts)
+
+
+def _mission_clock(clock: Fields) -> str:
+    """The run's mission clock: how the team shared updates, and each vehicle's time by part."""
+    from uwmarl_cli.marl.comms import PARTS
+
+    sharing = mode = clock.text("comms")
+    if mode == "surface":
+        sharing += f" (slotted radio, {num(clock.number('slot_s'))} s slots)"
+    elif mode == "underwater":
+        every = clock.maybe_number("surface_every_s")
+        sharing += f" (surfacing every {clock.whole('cells_between_surfacings')} cell(s)" + (
+            "" if every is None else f", asked for every {num(every)} s") + ")"
+    converged = clock.maybe_number("policy_converged_at_s")
+    vehicles = [
+        (name, *(v.number(f"{part}_s") for part in PARTS), v.number("total_s")) for name, v in clock.named("vehicles")
+    ]
+    return "\n".join([
+        "<h3>Mission clock</h3>",
+        f"<p>Comms {esc(sharing)}: the mission takes <span id=\"train-mission-s\">{num(clock.number('mission_s'))}"
+        "</span> s; the team's policy "
+        + ("never converged" if converged is None else f"converged at {num(converged)} s")
+        + f"; {clock.whole('surfacings')} surfacing(s), "
+        f"{clock.whole('collisions')} collision(s).</p>",
+        table("train-clock", ("vehicle", *(f"{part} (s)" for part in PARTS), "total (s)"), vehicles),
+    ])  # fmt: skip
 
 
 def _sweep_section(campaign: Path) -> str:
@@ -170,7 +205,7 @@ def _sweep_section(campaign: Path) -> str:
     import pandas as pd
 
     from uwmarl_cli.marl.findings import findings
-    from uwmarl_cli.marl.sweep import TABLE, SweepConfig
+    from uwmarl_cli.marl.sweep import FINDINGS, TABLE, SweepConfig
 
     stage = Fields(manifest.read(folder), folder / MANIFEST_NAME, "rerun `uwmarl sweep`")
     try:
@@ -186,13 +221,49 @@ def _sweep_section(campaign: Path) -> str:
         raise ArtifactError(f"{path}: no column policy_steps; rerun `uwmarl sweep`")
     never = int(runs["policy_steps"].isna().sum())
     rows = [(f.claim, f.ours, f.verdict) for f in findings(runs, config)]
-    return "\n".join([
+    pngs = sorted(folder.glob("*.png"))
+    parts = [
         "<h2>Parameter study</h2>",
         f"<p>{len(runs)} runs of {config.steps} steps, {config.seeds} seed(s) per setting; "
         f"{never} never converged.</p>",
         table("findings", ("the paper reports", "on this campaign", "verdict"), rows),
-        _figures(folder),
-    ])  # fmt: skip
+        _figures(p for p in pngs if not _is_comms_figure(p)),
+    ]
+    cost = _markdown_section(folder / FINDINGS, COMMS_COST_HEADING)
+    comms_pngs = [p for p in pngs if _is_comms_figure(p)]
+    if cost is not None or comms_pngs:
+        parts.append(f"<h3>What the communication constraint ({esc(config.comms)}) costs</h3>")
+        if cost is not None:
+            paragraphs, header, cost_rows = cost
+            parts += [f"<p>{esc(text)}</p>" for text in paragraphs]
+            parts.append(table("comms-cost", header, cost_rows))
+        parts.append(_figures(comms_pngs))
+    return "\n".join(parts)
+
+
+def _markdown_section(path: Path, heading: str) -> tuple[list[str], list[str], list[list[str]]] | None:
+    """The paragraphs, table header and table rows of the `## heading…` section of a markdown file.
+
+    None when the file or the section is absent (a study without a communication constraint).
+    """
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except FileNotFoundError:
+        return None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ArtifactError(f"{path}: unreadable ({exc}); rerun `uwmarl sweep`") from None
+    start = next((i for i, line in enumerate(lines) if line.startswith(f"## {heading}")), None)
+    if start is None:
+        return None
+    end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
+    section = lines[start + 1 : end]
+    rows = [[cell.strip() for cell in line.strip().strip("|").split("|")] for line in section if line.startswith("|")]
+    # The second table line only separates the header from the body (|---|---|).
+    body = [r for r in rows[1:] if not all(set(c) <= set("-: ") for c in r)]
+    if not rows or any(len(r) != len(rows[0]) for r in body):
+        raise ArtifactError(f"{path}: section {heading!r} has no table of equal rows; rerun `uwmarl sweep`")
+    paragraphs = [line for line in section if line.strip() and not line.startswith("|")]
+    return paragraphs, rows[0], body
 
 
 def _plan_section(campaign: Path) -> str:
@@ -242,7 +313,7 @@ def _plan_section(campaign: Path) -> str:
         table("assignment", ("vehicle", "RoI", "decision", "reason"), rows),
         table("routes", ("vehicle", "RoI", "waypoints", "travel (m)", "time (s)", "energy (Wh)", "ends",
                          "mission files"), routes),
-        _figures(folder),
+        _figures(folder.glob("*.png")),
     ])  # fmt: skip
 
 
