@@ -202,3 +202,20 @@ def test_interval_rounds_down_to_whole_survey_slots() -> None:
     assert Comms("underwater", surface_every_s=30.0).period_steps(slot) == 3
     assert Comms("underwater", surface_every_s=29.9).period_steps(slot) == 2
     assert Comms("underwater", surface_every_s=3.0).period_steps(slot) == 1
+
+
+@pytest.mark.parametrize("comms", [Comms(), Comms("underwater", surface_every_s=3 * SURVEY.slot_s), Comms("surface")])
+def test_snapshot_is_the_team_table_after_that_many_steps_of_the_same_run(comms: Comms) -> None:
+    reward = np.random.default_rng(8).random((3, 4))
+    runs = [RunSpec(agents=k, t_half=30, a_half=30, seed=s, reward="raw") for k, s in ((1, 0), (3, 1), (4, 2))]
+    whole = run_batch({"raw": reward}, runs, 200, comms=comms, survey=SURVEY, snapshot_at=200)
+    assert whole.snapshot_q is not None and np.array_equal(whole.snapshot_q, whole.q)
+    early = run_batch({"raw": reward}, runs, 200, comms=comms, survey=SURVEY, snapshot_at=37)
+    assert early.snapshot_q is not None and np.array_equal(early.q, whole.q)
+    if comms.mode != "surface":
+        # Synchronous modes: a shorter run is the exact prefix of a longer one with the same seed.
+        assert np.array_equal(early.snapshot_q, run_batch({"raw": reward}, runs, 37, comms=comms, survey=SURVEY).q)
+    else:
+        assert not np.array_equal(early.snapshot_q, whole.q)
+    with pytest.raises(ConfigError, match=r"snapshot after 201 steps: need 1 … 200"):
+        run_batch({"raw": reward}, runs, 200, snapshot_at=201)

@@ -221,6 +221,14 @@ def test_phase1_visits_come_from_the_train_stage_when_it_exists(tmp_path: Path) 
     assert "train/cells.parquet" in {i["path"] for i in doc["manifest"]["inputs"]}
 
 
+def test_without_train_the_visit_share_is_left_out_not_learned(planned: tuple[Path, Path]) -> None:
+    campaign, _ = planned
+    doc = json.loads((campaign / "plan" / "assignment.json").read_text())
+    assert doc["phase1_visits_from"] is None
+    assert [r["phase1_visit_share"] for r in doc["rois"]] == [None]
+    assert "train/cells.parquet" not in {i["path"] for i in doc["manifest"]["inputs"]}
+
+
 def test_the_bundled_example_fleet_is_valid() -> None:
     from uwmarl_cli.plan.fleet import load_fleet
 

@@ -154,13 +154,16 @@ def _advance(
     sample_ms: int,
     moving: np.ndarray,
     conv_ms: np.ndarray,
+    snap_at: int,
+    snap_q: np.ndarray,
 ) -> None:
     """Advance every run by `n_steps` steps from step `t0` (state arrays updated in place).
 
     `conv[i]` holds (last step the greedy policy changed, last step with a big ΔQ); run i reads its temperature and learning rate at block step j from row `t_idx[i]` of
     `temperatures` and row `a_idx[i]` of `alphas` (see `_schedule_table`). The mission clock:
     `moving[i, k]` sums agent k's move times (`move_ms` by action, none when a wall stops it);
-    `conv_ms[i]` holds the mission time of the last policy change.
+    `conv_ms[i]` holds the mission time of the last policy change; `snap_q[i]` receives Q after
+    `snap_at` steps (0: no snapshot).
     """
     record_curve = curve.shape[1] > 0
     record_actions = actions.shape[1] > 0
@@ -191,6 +194,8 @@ def _advance(
             if _end_step(qi, policy[i], touched, t + 1, step_dq < value_tol[i], conv[i]):
                 # Nobody waits for anybody: the team's time is its slowest vehicle's.
                 conv_ms[i] = (t + 1) * sample_ms + moving[i, :k_run].max()
+            if t + 1 == snap_at:
+                snap_q[i] = qi
             if record_curve:
                 curve[i, t] = collected / k_run
 
@@ -266,6 +271,8 @@ def _advance_underwater(
     total: np.ndarray,
     surfacings: np.ndarray,
     conv_ms: np.ndarray,
+    snap_at: int,
+    snap_q: np.ndarray,
 ) -> None:
     """Run every run whole in `underwater` mode (see `comms`): local tables, merged at each surfacing.
 
@@ -330,6 +337,8 @@ def _advance_underwater(
                         local[k] = g
                 # The team's policy is the shared table's: it only changes at a surfacing.
                 _end_step(g, policy[i], touched[:n_touched], t + 1, step_dq < value_tol[i], conv[i])
+            if t + 1 == snap_at:
+                snap_q[i] = g
             if record_curve:
                 curve[i, t] = collected / k_run
         team_ms = np.empty(steps, dtype=np.int64)
@@ -371,6 +380,8 @@ def surface_sim(
     conv: np.ndarray,
     parts: np.ndarray,
     total: np.ndarray,
+    snap_at: int,
+    snap_q: np.ndarray,
 ) -> tuple[int, int]:
     """Simulate one `surface` mission event by event; return (collisions, ms at the last policy change).
 
@@ -380,7 +391,8 @@ def surface_sim(
     1 … backoff·2^(c−1) slots (at most 2^10 times the base window). Events at one instant run in the order delivery, decision,
     request; ties by vehicle id. A delivery applies the sender's (s, a, s′, t) update to every
     other working vehicle's table and to `g`, the table of everything delivered (the team's);
-    policy convergence is judged on `g` after every n deliveries for n vehicles (a team step).
+    policy convergence is judged on `g` after every n deliveries for n vehicles (a team step), and
+    `snap_q` receives `g` after team step `snap_at` (0: no snapshot).
     """
     k_all = n_steps.size
     phase = np.zeros(k_all, dtype=np.int64)  # 0 working until `ready`, 1 requesting, 2 sending, 3 done
@@ -443,6 +455,8 @@ def surface_sim(
             if learn and delivered % k_all == 0:
                 if _end_step(g, policy, touched[:n_touched], delivered // k_all, team_dq < value_tol, conv):
                     last_change_ms = deliver_at
+                if delivered // k_all == snap_at:
+                    snap_q[:] = g
                 n_touched = 0
                 team_dq = 0.0
             sender, deliver_at = -1, _FAR
@@ -523,6 +537,8 @@ def _advance_surface(
     total: np.ndarray,
     collisions: np.ndarray,
     conv_ms: np.ndarray,
+    snap_at: int,
+    snap_q: np.ndarray,
 ) -> None:
     """Run every run whole in `surface` mode: one `surface_sim` per run, in parallel over runs."""
     for i in prange(q.shape[0]):
@@ -534,7 +550,7 @@ def _advance_surface(
             np.full(k_run, steps, dtype=np.int64), np.full(k_run, sample_ms, dtype=np.int64),
             np.zeros(k_run, dtype=np.int64), np.zeros((k_run, steps), dtype=np.int64), move_ms, slot_ms,
             backoff, keys[i], True, value_tol[i], policy[i], visits[i], run_curve, actions[i], conv[i],
-            parts[i, :k_run], total[i, :k_run],
+            parts[i, :k_run], total[i, :k_run], snap_at, snap_q[i],
         )
         if curve.shape[1] > 0:
             for t in range(steps):
@@ -584,6 +600,7 @@ class BatchResult:
     curve: np.ndarray | None  # (runs, steps) mean reward collected per agent, if recorded
     actions: np.ndarray | None  # (runs, steps, max agents) int8, −1 past a run's agents
     clock: MissionClock
+    snapshot_q: np.ndarray | None = None  # (runs, cells, 4): Q after `snapshot_at` steps, if asked
 
 
 def run_batch(
@@ -600,6 +617,7 @@ def run_batch(
     progress: Callable[[int], None] | None = None,
     comms: Comms | None = None,
     survey: Survey | None = None,
+    snapshot_at: int | None = None,
 ) -> BatchResult:
     """Run every `RunSpec` for `steps` steps on its reward grid (`rewards[spec.reward]`).
 
@@ -611,6 +629,7 @@ def run_batch(
         progress: called with the number of runs just finished.
         comms: how agents share updates (default `ideal`: one synchronous table).
         survey: cell size, speed and sampling time for the mission clock (default 1 m cells).
+        snapshot_at: also keep each run's (team) Q-table after this many steps, 1 … steps.
 
     Raises:
         ConfigError: a reward kind is missing, a start cell is off the grid, or a
@@ -621,6 +640,8 @@ def run_batch(
     survey = survey or Survey(1.0, 1.0)
     if steps < 1 or window < 1:
         raise ConfigError(f"steps = {steps}, window = {window}: both must be >= 1")
+    if snapshot_at is not None and not 1 <= snapshot_at <= steps:
+        raise ConfigError(f"snapshot after {snapshot_at} steps: need 1 … {steps}")
     if not runs:
         raise ConfigError("no runs to do")
     kinds = sorted({spec.reward for spec in runs})
@@ -660,6 +681,8 @@ def run_batch(
     surfacings = np.zeros(n_runs, dtype=np.int64)
     collisions = np.zeros(n_runs, dtype=np.int64)
     conv_ms = np.zeros(n_runs, dtype=np.int64)
+    snap_at = snapshot_at or 0
+    snap_q = np.zeros((n_runs, n_cells if snap_at else 0, 4))
     move_ms, sample_ms = survey.move_ms(), to_ms(survey.sample_s)
     period = comms.period_steps(survey.slot_s)
 
@@ -680,7 +703,7 @@ def run_batch(
             pos[row, : runs[i].agents] = starts[i]
         q_c, pol_c, vis_c, conv_c = q[idx], policy[idx], visits[idx], conv[idx]
         curve_c, act_c = curve[idx], actions[idx]
-        parts_c, total_c, conv_ms_c = parts[idx], total[idx], conv_ms[idx]
+        parts_c, total_c, conv_ms_c, snap_c = parts[idx], total[idx], conv_ms[idx], snap_q[idx]
         moving_c = parts_c[:, :, 0].copy()
         args = (
             np.array([kinds.index(s.reward) for s in chunk], dtype=np.int64),
@@ -702,14 +725,14 @@ def run_batch(
             if comms.mode == "ideal":
                 _advance(
                     q_c, pos, pol_c, stacked, *args, *tables, rows, cols, t0, uniforms, n,
-                    vis_c, curve_c, act_c, conv_c, move_ms, sample_ms, moving_c, conv_ms_c,
+                    vis_c, curve_c, act_c, conv_c, move_ms, sample_ms, moving_c, conv_ms_c, snap_at, snap_c,
                 )
             elif comms.mode == "underwater":
                 surf_c = np.zeros(len(chunk), dtype=np.int64)
                 _advance_underwater(
                     q_c, pos, pol_c, stacked, *args, *tables, rows, cols, uniforms, steps, period,
                     move_ms, sample_ms, to_ms(comms.surfacing_s), to_ms(comms.slot_s),
-                    vis_c, curve_c, act_c, conv_c, parts_c, total_c, surf_c, conv_ms_c,
+                    vis_c, curve_c, act_c, conv_c, parts_c, total_c, surf_c, conv_ms_c, snap_at, snap_c,
                 )
                 surfacings[idx] = surf_c
             else:
@@ -717,7 +740,7 @@ def run_batch(
                 coll_c = np.zeros(len(chunk), dtype=np.int64)
                 _advance_surface(
                     q_c, pos, pol_c, stacked, *args, *tables, rows, cols, uniforms, steps, move_ms, sample_ms, to_ms(comms.slot_s), comms.backoff_slots, keys,
-                    vis_c, curve_c, act_c, conv_c, parts_c, total_c, coll_c, conv_ms_c,
+                    vis_c, curve_c, act_c, conv_c, parts_c, total_c, coll_c, conv_ms_c, snap_at, snap_c,
                 )
                 collisions[idx] = coll_c
         if comms.mode == "ideal":
@@ -728,7 +751,7 @@ def run_batch(
             total_c[:] = parts_c.sum(axis=2)
         q[idx], policy[idx], visits[idx], conv[idx] = q_c, pol_c, vis_c, conv_c
         curve[idx], actions[idx] = curve_c, act_c
-        parts[idx], total[idx], conv_ms[idx] = parts_c, total_c, conv_ms_c
+        parts[idx], total[idx], conv_ms[idx], snap_q[idx] = parts_c, total_c, conv_ms_c, snap_c
         if progress is not None:
             progress(len(chunk))
 
@@ -750,4 +773,5 @@ def run_batch(
         curve=curve if record_curve else None,
         actions=actions if record_actions else None,
         clock=clock,
+        snapshot_q=snap_q if snap_at else None,
     )

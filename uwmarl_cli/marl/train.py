@@ -69,7 +69,7 @@ class TrainResult:
     config: TrainConfig
     maps: GridMaps
     run: BatchResult
-    snapshot_step: int  # the earlier of the two policy snapshots (convergence, or a tenth of the run)
+    snapshot_step: int  # the early policy snapshot: after a tenth of the run
     snapshot_q: np.ndarray  # (rows, cols, 4) Q after `snapshot_step` steps
     curve: np.ndarray  # (steps,) mean reward collected per agent
     actions: np.ndarray  # (steps, agents) int8 action of each agent at each step
@@ -199,17 +199,15 @@ def learn(maps: GridMaps, config: TrainConfig, starts: tuple[int, ...]) -> Train
         "comms": Comms(config.comms, config.surface_every_s),
         "survey": grid_survey(maps.spec),
     }
-    run = run_batch(rewards, [spec], config.steps, record_curve=True, record_actions=True, **common)
-    converged = run.policy_steps[0]
-    # Runs are deterministic prefixes of each other: a shorter run with the same seed is the
-    # exact state of this one after that many steps.
-    snapshot_step = converged if converged is not None and converged > 0 else max(1, config.steps // 10)
-    early = run_batch(rewards, [spec], snapshot_step, **common)
+    snapshot_step = max(1, config.steps // 10)
+    run = run_batch(rewards, [spec], config.steps, record_curve=True, record_actions=True,
+                    snapshot_at=snapshot_step, **common)
     grid = (maps.spec.rows, maps.spec.cols, 4)
-    if run.curve is None or run.actions is None:
-        raise AssertionError("run_batch dropped the recorded curve or actions")
+    if run.curve is None or run.actions is None or run.snapshot_q is None:
+        raise AssertionError("run_batch dropped the recorded curve, actions or snapshot")
     return TrainResult(
-        config, maps, run, snapshot_step, early.q[0].reshape(grid), run.curve[0], run.actions[0, :, : config.agents]
+        config, maps, run, snapshot_step, run.snapshot_q[0].reshape(grid), run.curve[0],
+        run.actions[0, :, : config.agents],
     )
 
 

@@ -1,8 +1,9 @@
 """The `plan` stage: grid + fleet → regions, assignment, routes and missions in `CAMPAIGN/plan/`.
 
-Phase 1 on the whole grid (`CAMPAIGN/train/` when it learned on the same reward, else a run
-here) gives each region the share of all agents' visits it drew (recorded, not used to rank); each region then learns on its own refined grid with its vehicles as
-agents (seed S + region id, start cells = each vehicle's entry cell), and the routes are the
+Phase 1 on the whole grid (`CAMPAIGN/train/`, when it learned on the same reward, layer and
+grid) gives each region the share of all agents' visits it drew: recorded for the reader, not
+used by any decision, so without `train/` it is left out rather than learned here. Each region
+learns on its own refined grid with its vehicles as agents (seed S + region id, start cells = each vehicle's entry cell), and the routes are the
 greedy rollouts of those policies. Distances d_ij run from the vehicle's start to the nearest
 cell centre of the region, in the grid's projected metres.
 """
@@ -133,7 +134,7 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
     train_cells = _train_cells(campaign, options, spec)
     if train_cells is not None:
         manifest.require_current(train_cells.parent, grid_inputs(campaign), campaign)
-    visits = _phase1_visits(train_cells, reward, options, len(vehicles))
+    visits = None if train_cells is None else _train_visits(train_cells, reward.shape)
 
     start_x, start_y = spec.to_xy([v.start_lat_deg for v in vehicles], [v.start_lon_deg for v in vehicles])
     distance = np.zeros((len(rois), len(vehicles)))
@@ -193,7 +194,7 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
         doc = _assignment_json(
             rois, report, options, str(criterion), threshold, visits, vehicles, routes, searched
         )
-        doc["phase1_visits_from"] = "train/" if train_cells is not None else "a Phase-1 run of the plan stage"
+        doc["phase1_visits_from"] = "train/" if train_cells is not None else None
         write_text(out / ASSIGNMENT, manifest.dumps({**doc, "manifest": stage}))
         manifest.write(out, stage)
     return PlanResult(
@@ -251,17 +252,14 @@ def _train_cells(campaign: Path, options: PlanOptions, spec: GridSpec) -> Path |
     return path if same and pq.read_metadata(path).num_rows == spec.rows * spec.cols else None
 
 
-def _phase1_visits(train_cells: Path | None, reward: np.ndarray, options: PlanOptions, agents: int) -> np.ndarray:
-    """Phase-1 visits per cell, (rows, cols): from `train/` when given, else a run here with one agent per vehicle."""
+def _train_visits(train_cells: Path, shape: tuple[int, ...]) -> np.ndarray:
+    """Phase-1 visits per cell, (rows, cols), as `train/` recorded them."""
     import pandas as pd
 
-    if train_cells is not None:
-        cells = pd.read_parquet(train_cells, columns=["row", "col", "visits"])
-        visits = np.zeros(reward.shape, dtype=np.int64)
-        visits[cells["row"].to_numpy(), cells["col"].to_numpy()] = cells["visits"].to_numpy()
-        return visits
-    run = RunSpec(max(1, agents), HALF_LIFE, HALF_LIFE, options.seed, reward=options.reward)
-    return run_batch({options.reward: reward}, [run], options.steps).visits[0].reshape(reward.shape)
+    cells = pd.read_parquet(train_cells, columns=["row", "col", "visits"])
+    visits = np.zeros(shape, dtype=np.int64)
+    visits[cells["row"].to_numpy(), cells["col"].to_numpy()] = cells["visits"].to_numpy()
+    return visits
 
 
 def _nearest_cell(centre_xy: Any, in_roi: np.ndarray, x: float, y: float) -> int:
@@ -339,13 +337,13 @@ def _assignment_json(
     options: PlanOptions,
     criterion: str,
     threshold: float,
-    visits: np.ndarray,
+    visits: np.ndarray | None,
     vehicles: tuple[Vehicle, ...],
     routes: list[Route],
     searched: SearchedCells,
 ) -> dict[str, Any]:
     """Every Λ, D, Γ, d, cost, decision and reason, both modes, and each route's estimates."""
-    total_visits = float(visits.sum()) or 1.0
+    total_visits = 1.0 if visits is None else float(visits.sum()) or 1.0
     return {
         "criterion": {"text": criterion, "threshold": threshold, "connectivity": options.connectivity},
         "weights": {"mu": options.mu, "beta": options.beta, "psi": options.psi},
@@ -360,7 +358,7 @@ def _assignment_json(
                 "Gamma_scaled": r.gamma_scaled,
                 "Lambda_priority": r.priority,
                 "slots": slots,
-                "phase1_visit_share": float(sum(visits[c] for c in r.cells)) / total_visits,
+                "phase1_visit_share": None if visits is None else float(sum(visits[c] for c in r.cells)) / total_visits,
             }
             for r, slots in zip(rois, report.slots, strict=True)
         ],
