@@ -56,14 +56,18 @@ def chromium() -> Path:
             pytest.fail(f"{CHROMIUM} is missing and only root can install it: apt-get install -y chromium")
         env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
         subprocess.run(["apt-get", "update", "-q"], check=True, env=env, capture_output=True)
-        subprocess.run(["apt-get", "install", "-y", "-q", "chromium"], check=True, env=env, capture_output=True)
+        subprocess.run(
+            ["apt-get", "install", "-y", "-q", "chromium"], check=True, env=env, capture_output=True
+        )
     return CHROMIUM
 
 
 def render(chromium: Path, page: Path, tmp: Path) -> dict[str, list[object]]:
     """Load `page` (with the probe) in headless Chromium; return the probe's errors and images."""
     probed = page.with_name(f"probed-{page.name}")
-    probed.write_text(page.read_text(encoding="utf-8").replace("<head>", "<head>" + PROBE, 1), encoding="utf-8")
+    probed.write_text(
+        page.read_text(encoding="utf-8").replace("<head>", "<head>" + PROBE, 1), encoding="utf-8"
+    )
     done = subprocess.run(
         [str(chromium), *CHROMIUM_FLAGS, f"--user-data-dir={tmp / 'chromium-profile'}",
          "--virtual-time-budget=20000", "--dump-dom", probed.as_uri()],
@@ -106,7 +110,9 @@ def test_report_loads_in_chromium_without_errors_and_every_image_decodes(
 
 def test_the_browser_check_catches_an_image_that_does_not_decode(chromium: Path, tmp_path: Path) -> None:
     page = tmp_path / "broken.html"
-    page.write_text('<!DOCTYPE html><html><head></head><body><img src="data:image/png;base64,AAAA"></body></html>')
+    page.write_text(
+        '<!DOCTYPE html><html><head></head><body><img src="data:image/png;base64,AAAA"></body></html>'
+    )
     result = render(chromium, page, tmp_path)
     assert result["images"] == [False]
 
@@ -131,7 +137,9 @@ def test_provenance_lists_each_stage_inputs_with_their_hashes(campaign: Path) ->
     for stage in ("ingest", "grid", "train", "sweep", "plan"):
         folder = campaign if stage == "ingest" else campaign / stage
         recorded = json.loads((folder / "manifest.json").read_text())["inputs"]
-        assert [(r[0], r[2]) for r in body(page, f"inputs-{stage}")] == [(i["path"], i["sha256"]) for i in recorded]
+        assert [(r[0], r[2]) for r in body(page, f"inputs-{stage}")] == [
+            (i["path"], i["sha256"]) for i in recorded
+        ]
 
 
 def test_text_from_the_logs_is_escaped(campaign: Path, tmp_path: Path) -> None:
@@ -142,7 +150,9 @@ def test_text_from_the_logs_is_escaped(campaign: Path, tmp_path: Path) -> None:
     (copy / "ingest.json").write_text(json.dumps(report))
     text = build_report(copy).read_text(encoding="utf-8")
     assert "<script>" not in text and "<img src=x" not in text
-    assert "&lt;script&gt;alert(&quot;x&quot;)&lt;/script&gt; &amp; &lt;img src=x onerror=alert(1)&gt;" in text
+    assert (
+        "&lt;script&gt;alert(&quot;x&quot;)&lt;/script&gt; &amp; &lt;img src=x onerror=alert(1)&gt;" in text
+    )
 
 
 def test_stages_not_run_are_named_with_the_command_that_runs_them(tmp_path: Path) -> None:
@@ -159,7 +169,9 @@ def test_report_command_without_an_ingest_says_what_is_missing(cli: CliRunner, t
     assert result.stderr.strip() == f"error: {tmp_path / 'ingest.json'}: not found; run `uwmarl ingest` first"
 
 
-def test_stages_whose_inputs_changed_since_they_ran_are_marked_out_of_date(campaign: Path, tmp_path: Path) -> None:
+def test_stages_whose_inputs_changed_since_they_ran_are_marked_out_of_date(
+    campaign: Path, tmp_path: Path
+) -> None:
     copy = tmp_path / "regridded"
     shutil.copytree(campaign, copy)
     assert 'id="stale-' not in build_report(copy).read_text(encoding="utf-8")
@@ -236,14 +248,18 @@ def test_the_report_records_exactly_the_manifest_a_run_expects(campaign: Path, t
     assert manifest.read(copy / "report") != expected_manifest(copy)
 
 
-def test_the_mission_clock_of_train_shows_each_vehicles_time_as_convergence_json_records_it(campaign: Path) -> None:
+def test_the_mission_clock_of_train_shows_each_vehicles_time_as_convergence_json_records_it(
+    campaign: Path,
+) -> None:
     page = parse(campaign / "report" / "index.html")
     clock = json.loads((campaign / "train" / "convergence.json").read_text())["mission_clock"]
     assert shown(page.ids["train-mission-s"], clock["mission_s"])
     rows = body(page, "train-clock")
     assert [r[0] for r in rows] == list(clock["vehicles"]) and len(rows) == 5
     for row, parts in zip(rows, clock["vehicles"].values(), strict=True):
-        recorded = [parts[f"{p}_s"] for p in ("moving", "sampling", "surfacing", "channel")] + [parts["total_s"]]
+        recorded = [parts[f"{p}_s"] for p in ("moving", "sampling", "surfacing", "channel")] + [
+            parts["total_s"]
+        ]
         assert all(shown(text, value) for text, value in zip(row[1:], recorded, strict=True))
 
 
@@ -267,10 +283,15 @@ def test_the_cost_of_the_communication_constraint_is_shown_for_every_setting_and
     section = text[start : text.index("<h2>", start)]
     captions = re.findall(r"<figcaption>([^<]+)</figcaption>", section)
     pngs = sorted(p.stem.replace("_", " ") for p in (campaign / "sweep").glob("*.png"))
-    assert captions == [c for c in pngs if c.startswith("comms ") or c == "time breakdown"] and len(captions) == 5
+    assert (
+        captions == [c for c in pngs if c.startswith("comms ") or c == "time breakdown"]
+        and len(captions) == 5
+    )
 
 
-def test_a_study_without_a_communication_constraint_has_no_cost_section(campaign: Path, tmp_path: Path) -> None:
+def test_a_study_without_a_communication_constraint_has_no_cost_section(
+    campaign: Path, tmp_path: Path
+) -> None:
     copy = tmp_path / "ideal"
     shutil.copytree(campaign, copy)
     sweep(copy, SweepConfig(agents=(1, 5), a_half=(200.0,), t_half=(200.0,), seeds=1, steps=200))

@@ -164,7 +164,9 @@ def test_report_numbers_equal_the_artifacts(first_run: tuple[Path, str]) -> None
         assert len(routes) == len(doc["routes"]) > 0
         for row, r in zip(routes, doc["routes"], strict=True):
             assert (row[0], int(row[1]), int(row[2])) == (r["vehicle"], r["roi"], r["waypoints"])
-            assert shown(row[3], r["travel_m"]) and shown(row[4], r["time_s"]) and shown(row[5], r["energy_wh"])
+            assert (
+                shown(row[3], r["travel_m"]) and shown(row[4], r["time_s"]) and shown(row[5], r["energy_wh"])
+            )
         for href in page.links:
             assert (c / "report" / href).resolve().is_file(), href
 
@@ -231,7 +233,10 @@ def test_logs_without_a_fleet_skip_the_plan_and_the_report_says_so(cli: CliRunne
     done = statuses(result.stdout)
     assert done[("lake", "plan")] == "skipped" and "plan    skipped (no fleet file)" in result.stdout
     assert done[("lake", "report")] == "computed" and not (out / "plan").exists()
-    assert "Not run: <code>uwmarl plan CAMPAIGN --fleet FLEET</code>" in (out / "report" / "index.html").read_text()
+    assert (
+        "Not run: <code>uwmarl plan CAMPAIGN --fleet FLEET</code>"
+        in (out / "report" / "index.html").read_text()
+    )
     assert result.stdout.strip().endswith(f"report: {out / 'report' / 'index.html'}")
 
 
@@ -274,3 +279,16 @@ def test_a_campaign_of_sites_marks_its_output_as_uwmarls(first_run: tuple[Path, 
     out, _ = first_run
     recorded = json.loads((out / "manifest.json").read_text())
     assert recorded["tool"] == "uwmarl" and recorded["parameters"] == {"sites": list(SITES)}
+
+
+def test_comms_options_reach_train_and_its_mission_clock_reaches_the_report(
+    cli: CliRunner, tmp_path: Path
+) -> None:
+    out = tmp_path / "lake"
+    args = ["run", str(SAMPLE_CAMPAIGN_DIR / "carnegie"), "-o", str(out), *FAST, "--comms", "underwater"]
+    result = cli.invoke(app, [*args, "--surface-every", "30"])
+    assert result.exit_code == 0, result.output
+    clock = json.loads((out / "train" / "convergence.json").read_text())["mission_clock"]
+    assert (clock["comms"], clock["surface_every_s"]) == ("underwater", 30.0) and clock["surfacings"] > 0
+    page = parse(out / "report" / "index.html")
+    assert [r[0] for r in body(page, "train-clock")] == list(clock["vehicles"])

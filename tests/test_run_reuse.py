@@ -82,7 +82,9 @@ def test_every_later_stage_writes_exactly_its_expected_manifest(lake: tuple[Site
 def test_a_vehicle_renamed_in_the_campaign_file_makes_the_ingest_stale(lake: tuple[Site, Path]) -> None:
     site, out = lake
     renamed = {path: "bravo" for path in site.vehicle_names}
-    assert is_current(out, ingest.expected_manifest(site.inputs, OPTIONS.ingest, vehicle_names=site.vehicle_names))
+    assert is_current(
+        out, ingest.expected_manifest(site.inputs, OPTIONS.ingest, vehicle_names=site.vehicle_names)
+    )
     assert not is_current(out, ingest.expected_manifest(site.inputs, OPTIONS.ingest, vehicle_names=renamed))
 
 

@@ -136,7 +136,7 @@ def campaign_sites(path: Path, fleet: Path | None) -> tuple[tuple[Site, ...], In
         sites.append(Site(site.name, tuple(inputs), fleet, names))
     homeless = [v.name for v in campaign.vehicles if v.site is None]
     if homeless:
-        raise ConfigError(f"{source}: vehicle(s) {', '.join(homeless)} name no site; add site = \"...\"")
+        raise ConfigError(f'{source}: vehicle(s) {", ".join(homeless)} name no site; add site = "..."')
     return tuple(sites), campaign.options
 
 

@@ -17,7 +17,9 @@ def run(
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write the campaign(s) into.")],
     inputs: Annotated[
         list[Path] | None,
-        typer.Argument(help="Log files or folders of one site; none: the bundled sample campaign (a site per folder)."),
+        typer.Argument(
+            help="Log files or folders of one site; none: the bundled sample campaign (a site per folder)."
+        ),
     ] = None,
     campaign: Annotated[
         Path | None, typer.Option(help="Campaign file (TOML) naming the sites and their logs.")
@@ -30,15 +32,27 @@ def run(
     cell_size_m: Annotated[float | None, typer.Option(help="Square cells of this size (m) instead.")] = None,
     min_samples: Annotated[int, typer.Option(help="Cells with fewer samples are unobserved.")] = 5,
     agents: Annotated[int, typer.Option(help="Phase-1 agents sharing one Q-table.")] = 5,
-    steps: Annotated[int, typer.Option(help="Phase-1 learning steps of train and of each plan region.")] = 3000,
-    reward: Annotated[str, typer.Option(help="expanded (100 ** sqrt variance) or raw (variance).")] = "expanded",
+    steps: Annotated[
+        int, typer.Option(help="Phase-1 learning steps of train and of each plan region.")
+    ] = 3000,
+    reward: Annotated[
+        str, typer.Option(help="expanded (100 ** sqrt variance) or raw (variance).")
+    ] = "expanded",
     seed: Annotated[int, typer.Option(help="Seed of every learning run.")] = 0,
     sweep: Annotated[bool, typer.Option(help="Also run the parameter study (slower).")] = False,
     sweep_seeds: Annotated[int, typer.Option(help="Seeds per parameter setting of the study.")] = 20,
     sweep_steps: Annotated[int, typer.Option(help="Steps per run of the study.")] = 5000,
-    roi: Annotated[str, typer.Option(help="Region criterion: variance>p75, variance>X, mean>X or mean<X.")] = (
-        "variance>p75"
-    ),
+    comms: Annotated[
+        str,
+        typer.Option(help="How vehicles share updates in train and the study: ideal, surface or underwater."),
+    ] = "ideal",
+    surface_every: Annotated[
+        float | None,
+        typer.Option(help="underwater: seconds between surfacings in train (the study compares several)."),
+    ] = None,
+    roi: Annotated[
+        str, typer.Option(help="Region criterion: variance>p75, variance>X, mean>X or mean<X.")
+    ] = ("variance>p75"),
     assign: Annotated[str, typer.Option(help="paper (the paper's sorting) or optimal.")] = "paper",
 ) -> None:
     """Run ingest, grid, train, (sweep), plan and report, reusing stages whose inputs are unchanged."""
@@ -61,20 +75,27 @@ def run(
     options = RunOptions(
         ingest=ingest,
         grid=GridOptions(rows=rows, cols=cols, cell_size_m=cell_size_m, min_samples=min_samples),
-        train=TrainConfig(agents=agents, steps=steps, seed=seed, reward=reward),
-        sweep=SweepConfig(seeds=sweep_seeds, steps=sweep_steps) if sweep else None,
+        train=TrainConfig(
+            agents=agents, steps=steps, seed=seed, reward=reward, comms=comms, surface_every_s=surface_every
+        ),
+        sweep=SweepConfig(seeds=sweep_seeds, steps=sweep_steps, comms=comms) if sweep else None,
         plan=PlanOptions(roi=roi, assign=assign, seed=seed, reward=reward, steps=steps),  # type: ignore[arg-type]
     )
 
     def show(outcome: StageOutcome) -> None:
-        typer.echo(f"{outcome.site}: {outcome.stage:<7} {outcome.status}" + (f" ({outcome.note})" if outcome.note else ""))
+        typer.echo(
+            f"{outcome.site}: {outcome.stage:<7} {outcome.status}"
+            + (f" ({outcome.note})" if outcome.note else "")
+        )
 
     result = run_pipeline(sites, output, options, on_stage=show)
     typer.echo(f"report: {result.report}")
 
 
 def report(
-    campaign: Annotated[Path, typer.Argument(help="Campaign folder (holding ingest.json and the stage folders).")],
+    campaign: Annotated[
+        Path, typer.Argument(help="Campaign folder (holding ingest.json and the stage folders).")
+    ],
 ) -> None:
     """Write CAMPAIGN/report/index.html: one self-contained page with every figure and table."""
     from uwmarl_cli.report import build_report

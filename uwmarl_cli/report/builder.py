@@ -181,11 +181,15 @@ def _mission_clock(clock: Fields) -> str:
         sharing += f" (slotted radio, {num(clock.number('slot_s'))} s slots)"
     elif mode == "underwater":
         every = clock.maybe_number("surface_every_s")
-        sharing += f" (surfacing every {clock.whole('cells_between_surfacings')} cell(s)" + (
-            "" if every is None else f", asked for every {num(every)} s") + ")"
+        sharing += (
+            f" (surfacing every {clock.whole('cells_between_surfacings')} cell(s)"
+            + ("" if every is None else f", asked for every {num(every)} s")
+            + ")"
+        )
     converged = clock.maybe_number("policy_converged_at_s")
     vehicles = [
-        (name, *(v.number(f"{part}_s") for part in PARTS), v.number("total_s")) for name, v in clock.named("vehicles")
+        (name, *(v.number(f"{part}_s") for part in PARTS), v.number("total_s"))
+        for name, v in clock.named("vehicles")
     ]
     return "\n".join([
         "<h3>Mission clock</h3>",
@@ -257,7 +261,11 @@ def _markdown_section(path: Path, heading: str) -> tuple[list[str], list[str], l
         return None
     end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
     section = lines[start + 1 : end]
-    rows = [[cell.strip() for cell in line.strip().strip("|").split("|")] for line in section if line.startswith("|")]
+    rows = [
+        [cell.strip() for cell in line.strip().strip("|").split("|")]
+        for line in section
+        if line.startswith("|")
+    ]
     # The second table line only separates the header from the body (|---|---|).
     body = [r for r in rows[1:] if not all(set(c) <= set("-: ") for c in r)]
     if not rows or any(len(r) != len(rows[0]) for r in body):
