@@ -9,4 +9,11 @@ from uwmarl_cli.report.builder import (
     report_inputs,
 )
 
-__all__ = ["REPORT_HTML", "REPORT_PARAMETERS", "build_index", "build_report", "expected_manifest", "report_inputs"]
+__all__ = [
+    "REPORT_HTML",
+    "REPORT_PARAMETERS",
+    "build_index",
+    "build_report",
+    "expected_manifest",
+    "report_inputs",
+]
