@@ -6,8 +6,17 @@ import numpy as np
 import pytest
 
 from uwmarl_cli.grid import GridMaps, GridSpec, expand_reward
+from uwmarl_cli.marl.comms import Comms, Survey
 from uwmarl_cli.plan.fleet import Vehicle
-from uwmarl_cli.plan.route import RoiGrid, SearchedCells, greedy_routes, refine_roi
+from uwmarl_cli.plan.route import (
+    RoiGrid,
+    Route,
+    SearchedCells,
+    greedy_routes,
+    refine_roi,
+    roi_survey,
+    time_routes,
+)
 
 WEST, NORTH = 500_000.0, 4_500_000.0
 LEFT, RIGHT, UP, DOWN = range(4)
@@ -112,8 +121,10 @@ def test_rollout_follows_the_policy_and_skips_cells_below_the_threshold() -> Non
     assert route.x_m == (WEST + 0.5, WEST + 1.5, WEST + 3.5)
     # 1 m in, 3 m along, 4 m back; three 1 s holds; 1 Wh per metre and per second.
     assert route.travel_m == pytest.approx(8.0)
-    assert route.time_s == pytest.approx(11.0)
-    assert route.energy_wh == pytest.approx(11.0)
+    vehicle = _vehicle("a")
+    (time,) = time_routes([route], [vehicle], Comms(), roi_survey(grid, [vehicle]), seed=0).routes
+    assert time.parts_s == {"moving": 8.0, "sampling": 3.0, "surfacing": 0.0, "channel": 0.0}
+    assert (time.total_s, time.energy_wh) == (11.0, pytest.approx(11.0))
 
 
 def test_vehicles_share_the_searched_cells_table_and_never_sample_a_cell_twice() -> None:
@@ -138,7 +149,9 @@ def test_rollout_stops_when_the_next_cell_and_the_way_home_exceed_the_energy() -
     # n cells in a row cost (1 + (n - 1) + n) m plus n s: 3n Wh. 6.5 Wh allows two.
     (route,) = greedy_routes(1, grid, _q_prefer(5, RIGHT), [_vehicle("a", usable_wh=6.5)], [START], {})
     assert route.cells == ((0, 0), (0, 1))
-    assert route.energy_wh == pytest.approx(6.0)
+    vehicle = _vehicle("a", usable_wh=6.5)
+    (time,) = time_routes([route], [vehicle], Comms(), roi_survey(grid, [vehicle]), seed=0).routes
+    assert time.energy_wh == pytest.approx(6.0)
     assert route.end.startswith("energy budget")
 
 
@@ -159,3 +172,37 @@ def test_rollout_prefers_the_neighbour_of_highest_q() -> None:
     (route,) = greedy_routes(1, grid, q, [_vehicle("a")], [centre_nw], {})
     assert route.cells[:5] == ((0, 0), (1, 0), (2, 0), (2, 1), (1, 1))
     assert len(set(route.cells)) == 9
+
+
+def _two_routes() -> tuple[list[Vehicle], list[Route], Survey]:
+    """Vehicles "w" and "e" sharing a 1 × 6 strip from opposite ends, three cells each."""
+    grid = _strip([1.0] * 6)
+    vehicles = [_vehicle("w"), _vehicle("e")]
+    routes = greedy_routes(1, grid, _q_prefer(6, RIGHT), vehicles, [START, (WEST + 6.5, NORTH - 0.5)], {})
+    return vehicles, list(routes), roi_survey(grid, vehicles)
+
+
+def test_underwater_team_surfaces_together_after_every_cell_and_the_parts_add_up() -> None:
+    vehicles, routes, survey = _two_routes()
+    comms = Comms("underwater", surfacing_s=10.0, slot_s=0.5)
+    team = time_routes(routes, vehicles, comms, survey, seed=0)
+    assert (team.cells_between_surfacings, team.surfacings, team.collisions) == (1, 3, 0)
+    for time in team.routes:
+        # 1 m in, 2 m along, 3 m back at 1 m/s; three 1 s holds; three 10 s surfacings, each with
+        # one 0.5 s slot per vehicle; the two routes are mirror images, so nobody waits for the other.
+        assert time.parts_s == {"moving": 6.0, "sampling": 3.0, "surfacing": 30.0, "channel": 3.0}
+        assert time.total_s == sum(time.parts_s.values()) == 42.0
+        assert time.energy_wh == pytest.approx(42.0)
+
+
+def test_surface_team_waits_for_the_channel_deterministically_under_a_seed() -> None:
+    vehicles, routes, survey = _two_routes()
+    comms = Comms("surface", slot_s=0.5, backoff_slots=4)
+    team = time_routes(routes, vehicles, comms, survey, seed=3)
+    assert team.surfacings == 0 and team.collisions >= 1  # both finish their first cell at the same instant
+    assert time_routes(routes, vehicles, comms, survey, seed=3) == team
+    ideal = time_routes(routes, vehicles, Comms(), survey, seed=3)
+    for time, alone in zip(team.routes, ideal.routes, strict=True):
+        assert time.parts_s["channel"] > 0 and time.parts_s["surfacing"] == 0
+        assert (time.parts_s["moving"], time.parts_s["sampling"]) == (alone.parts_s["moving"], alone.parts_s["sampling"])
+        assert time.total_s == pytest.approx(sum(time.parts_s.values()), abs=1e-9)

@@ -229,6 +229,65 @@ def test_without_train_the_visit_share_is_left_out_not_learned(planned: tuple[Pa
     assert "train/cells.parquet" not in {i["path"] for i in doc["manifest"]["inputs"]}
 
 
+def test_ideal_comms_plans_as_before_with_moving_and_sampling_time_only(planned: tuple[Path, Path]) -> None:
+    from uwmarl_cli.plan.fleet import load_fleet
+
+    campaign, _ = planned
+    doc = json.loads((campaign / "plan" / "assignment.json").read_text())
+    assert doc["comms"]["comms"] == "ideal" and doc["comms"]["teams"] == [
+        {"roi": 1, "cells_between_surfacings": 1, "surfacings": 0, "collisions": 0}]
+    specs = {v.id: v for v in load_fleet(campaign.parent / "fleet.toml")}
+    for route in doc["routes"]:
+        clock, spec = route["mission_clock"], specs[route["vehicle"]]
+        # The plan's old estimate: travel at cruise speed plus the hold per cell, to the millisecond.
+        moving = route["travel_m"] / spec.cruise_speed_m_s
+        assert clock["moving_s"] == pytest.approx(moving, abs=1e-3 * (route["waypoints"] + 1))
+        assert clock["sampling_s"] == route["waypoints"] * spec.time_per_cell_s
+        assert clock["surfacing_s"] == clock["channel_s"] == 0.0
+        assert route["time_s"] == clock["total_s"] == pytest.approx(clock["moving_s"] + clock["sampling_s"])
+        assert route["within_usable_energy"]
+
+
+@pytest.mark.parametrize("comms", ["underwater", "surface"])
+def test_comms_plan_times_surfacing_and_channel_and_the_parts_add_up(
+    planned: tuple[Path, Path], tmp_path: Path, cli: CliRunner, comms: str
+) -> None:
+    import shutil
+
+    source, fleet = planned
+    campaign = Path(shutil.copytree(source, tmp_path / "campaign"))
+    args = ["plan", str(campaign), "--fleet", str(fleet), "--steps", "500", "--seed", "3"]
+    assert cli.invoke(app, args).exit_code == 0
+    ideal = json.loads((campaign / "plan" / "assignment.json").read_text())
+    ideal_plan = (campaign / "plan" / "sys1.plan").read_bytes()
+    result = cli.invoke(app, [*args, "--comms", comms])
+    assert result.exit_code == 0, result.output
+    assert f"assignment paper, {comms} comms" in result.stdout
+    doc = json.loads((campaign / "plan" / "assignment.json").read_text())
+    assert doc["manifest"]["parameters"]["comms"] == comms
+    (team,) = doc["comms"]["teams"]
+    assert team["surfacings"] > 0 if comms == "underwater" else team["collisions"] >= 0
+    for route, before in zip(doc["routes"], ideal["routes"], strict=True):
+        clock = route["mission_clock"]
+        parts = clock["moving_s"] + clock["sampling_s"] + clock["surfacing_s"] + clock["channel_s"]
+        assert parts == pytest.approx(clock["total_s"], abs=1e-9) and route["time_s"] == clock["total_s"]
+        assert clock["channel_s"] > 0
+        assert (clock["surfacing_s"] > 0) == (comms == "underwater")
+        assert route["energy_wh"] == pytest.approx(before["energy_wh"] * route["time_s"] / before["time_s"])
+    if comms == "underwater":
+        # Surfacing after every cell shares every update at once: learning, routes and missions are ideal's.
+        assert [r["cells"] for r in doc["routes"]] == [r["cells"] for r in ideal["routes"]]
+        assert (campaign / "plan" / "sys1.plan").read_bytes() == ideal_plan
+        assert all(r["time_s"] > b["time_s"] for r, b in zip(doc["routes"], ideal["routes"], strict=True))
+
+
+def test_plan_refuses_an_unknown_comms_mode(planned: tuple[Path, Path], cli: CliRunner) -> None:
+    campaign, fleet = planned
+    bad = cli.invoke(app, ["plan", str(campaign), "--fleet", str(fleet), "--comms", "acoustic"])
+    assert bad.exit_code == 1
+    assert "error: --comms 'acoustic': choose one of ideal, surface, underwater" in bad.stderr
+
+
 def test_the_bundled_example_fleet_is_valid() -> None:
     from uwmarl_cli.plan.fleet import load_fleet
 

@@ -32,6 +32,12 @@ def plan(
     ] = "expanded",
     steps: Annotated[int, typer.Option(help="Phase-1 learning steps per run.")] = 3000,
     layer: Annotated[int, typer.Option(help="Depth layer of the grid to plan on.")] = 0,
+    comms: Annotated[
+        str, typer.Option(help="How vehicles share updates: ideal, surface (slotted radio) or underwater.")
+    ] = "ideal",
+    surface_every: Annotated[
+        float | None, typer.Option(help="underwater: seconds between surfacings (default: the longest time per cell).")
+    ] = None,
 ) -> None:
     """Pick regions of interest, assign vehicles, plan routes and write mission files."""
     from uwmarl_cli.plan.stage import PlanOptions, plan_campaign
@@ -48,16 +54,18 @@ def plan(
         reward=reward,
         steps=steps,
         layer=layer,
+        comms=comms,
+        surface_every_s=surface_every,
     )
     result = plan_campaign(campaign, fleet, options)
     chosen = result.assignment.chosen(result.mode)
-    typer.echo(f"plan: {len(result.rois)} region(s) of interest, assignment {result.mode}")
+    typer.echo(f"plan: {len(result.rois)} region(s) of interest, assignment {result.mode}, {comms} comms")
     for decision in chosen.decisions:
         where = f"RoI {decision.roi}" if decision.roi is not None else "left out"
         typer.echo(f"  {decision.vehicle}: {where} ({decision.reason})")
-    for route in result.routes:
+    for route, time in zip(result.routes, result.times, strict=True):
         typer.echo(
-            f"  {route.vehicle}: {len(route.cells)} waypoints, {route.time_s / 60:.1f} min, "
-            f"{route.energy_wh:.1f} Wh; {route.end}"
+            f"  {route.vehicle}: {len(route.cells)} waypoints, {time.total_s / 60:.1f} min, "
+            f"{time.energy_wh:.1f} Wh; {route.end}"
         )
     typer.echo(f"wrote {result.folder}")

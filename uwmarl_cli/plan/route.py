@@ -12,7 +12,14 @@ action of highest Q whose neighbour is eligible, and when no neighbour is, goes 
 eligible cell. A cell is eligible for a vehicle when it is in the region, not yet searched by
 anyone, and its reward is at least the vehicle's threshold. A vehicle stops when no cell is
 eligible, when its mission would exceed its item limit (home counts as one item), or when the
-next cell plus the way back to its start would exceed its usable energy.
+next cell plus the way back to its start would exceed its usable energy (that budget counts
+moving and sampling; the comms mode's surfacing and channel time come after, in `time_routes`).
+
+Timing (`time_routes`): the routes of one region are one team on the mission clock of
+`marl.comms`, in integer milliseconds: each vehicle travels to its first cell, samples each cell
+for its time per cell, moves on at cruise speed, and after its last cell returns to its start;
+underwater the team surfaces together every P cells, on the surface each cell's data waits for
+the slotted channel. Energy is the vehicle's power draw over its whole mission time.
 """
 
 from __future__ import annotations
@@ -25,6 +32,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from uwmarl_cli.grid import GridMaps, GridSpec, cell_stats, expand_reward
+from uwmarl_cli.marl.comms import PARTS, Comms, Survey, backoff_key, to_ms
+from uwmarl_cli.marl.engine import route_clock
 from uwmarl_cli.marl.params import ACTION_DCOL, ACTION_DROW
 from uwmarl_cli.plan.fleet import Vehicle
 
@@ -57,11 +66,75 @@ class Route:
     cells: tuple[tuple[int, int], ...]  # (row, col) on the region's refined grid
     x_m: tuple[float, ...]  # cell centres in the grid's projected CRS
     y_m: tuple[float, ...]
-    travel_m: float  # start → cells → back to start
-    time_s: float
-    energy_wh: float
+    legs_m: tuple[float, ...]  # start → first cell, cell → cell, last cell → start (empty: no cells)
     below_threshold: int  # region cells this vehicle skips as not worth its time
     end: str  # why the route ends
+
+    @property
+    def travel_m(self) -> float:
+        """Distance start → cells → back to start."""
+        return math.fsum(self.legs_m)
+
+
+@dataclass(frozen=True)
+class RouteTime:
+    """One route on the mission clock: where its time went and the energy that takes."""
+
+    vehicle: str
+    parts_s: dict[str, float]  # moving, sampling, surfacing, channel (PARTS)
+    total_s: float  # exactly the sum of the parts (whole milliseconds)
+    energy_wh: float
+
+
+@dataclass(frozen=True)
+class TeamTime:
+    """A region's routes on the mission clock of one comms mode."""
+
+    roi: int
+    comms: Comms
+    cells_between_surfacings: int
+    surfacings: int
+    collisions: int
+    routes: tuple[RouteTime, ...]
+
+
+def roi_survey(grid: RoiGrid, vehicles: Sequence[Vehicle]) -> Survey:
+    """The survey of a region's team: its refined cells at the slowest cruise speed and longest time per cell."""
+    return Survey(
+        grid.spec.cell_width_m,
+        grid.spec.cell_height_m,
+        speed_m_s=min(v.cruise_speed_m_s for v in vehicles),
+        sample_s=max(v.time_per_cell_s for v in vehicles),
+    )
+
+
+def time_routes(
+    routes: Sequence[Route], vehicles: Sequence[Vehicle], comms: Comms, survey: Survey, seed: int
+) -> TeamTime:
+    """Time one region's routes (one per vehicle, same order, at least one) together on the clock of `comms`.
+
+    `seed` keys the surface channel's back-offs (as in learning, `comms.backoff_key`).
+    """
+    n_steps = np.array([len(r.cells) for r in routes], dtype=np.int64)
+    legs = np.zeros((len(routes), max(1, int(n_steps.max(initial=0)))), dtype=np.int64)
+    lead = np.zeros(len(routes), dtype=np.int64)
+    for k, (route, v) in enumerate(zip(routes, vehicles, strict=True)):
+        if route.cells:
+            lead[k] = to_ms(route.legs_m[0] / v.cruise_speed_m_s)
+            legs[k, : len(route.cells)] = [to_ms(m / v.cruise_speed_m_s) for m in route.legs_m[1:]]
+    sample = np.array([to_ms(v.time_per_cell_s) for v in vehicles], dtype=np.int64)
+    period = comms.period_steps(survey.slot_s)
+    parts, total, surfacings, collisions = route_clock(comms, period, lead, legs, n_steps, sample, backoff_key(seed))
+    times = tuple(
+        RouteTime(
+            vehicle=v.id,
+            parts_s={name: int(parts[k, p]) / 1000.0 for p, name in enumerate(PARTS)},
+            total_s=int(total[k]) / 1000.0,
+            energy_wh=v.power_w * (int(total[k]) / 1000.0) / 3600.0,
+        )
+        for k, v in enumerate(vehicles)
+    )
+    return TeamTime(routes[0].roi, comms, period, surfacings, collisions, times)
 
 
 def layer_samples(samples: pd.DataFrame, maps: GridMaps) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -170,6 +243,7 @@ class _Walker:
         with np.errstate(invalid="ignore"):
             self.worthy = grid.in_roi & (grid.reward >= vehicle.reward_threshold)
         self.cells: list[tuple[int, int]] = []
+        self.legs_m: list[float] = []
         self.travel_m = 0.0
         self.end = ""
 
@@ -227,25 +301,22 @@ class _Walker:
             self.end = f"energy budget ({v.usable_energy_wh:.1f} Wh usable)"
             return False
         self.travel_m += leg
+        self.legs_m.append(leg)
         self.cells.append(nxt)
         searched[(self.grid.row0 + nxt[0], self.grid.col0 + nxt[1])] = v.id
         return True
 
     def route(self, roi: int) -> Route:
         """The finished route, closed by the way back to the start."""
-        v = self.vehicle
         hx, hy = self._here()
-        travel = self.travel_m + math.hypot(hx - self.start[0], hy - self.start[1])
-        n = len(self.cells)
+        home = [math.hypot(hx - self.start[0], hy - self.start[1])] if self.cells else []
         return Route(
-            vehicle=v.id,
+            vehicle=self.vehicle.id,
             roi=roi,
             cells=tuple(self.cells),
             x_m=tuple(float(self.centre_x[rc]) for rc in self.cells),
             y_m=tuple(float(self.centre_y[rc]) for rc in self.cells),
-            travel_m=travel,
-            time_s=v.time_for_s(travel, n),
-            energy_wh=v.energy_for_wh(travel, n),
+            legs_m=(*self.legs_m, *home),
             below_threshold=int(np.count_nonzero(self.grid.in_roi & ~self.worthy)),
             end=self.end,
         )

@@ -4,7 +4,8 @@ Phase 1 on the whole grid (`CAMPAIGN/train/`, when it learned on the same reward
 grid) gives each region the share of all agents' visits it drew: recorded for the reader, not
 used by any decision, so without `train/` it is left out rather than learned here. Each region
 learns on its own refined grid with its vehicles as agents (seed S + region id, start cells = each vehicle's entry cell), and the routes are the
-greedy rollouts of those policies. Distances d_ij run from the vehicle's start to the nearest
+greedy rollouts of those policies. Learning and the routes' time and energy follow the comms mode
+(`--comms`, `marl.comms`): the vehicles of one region are one team on the mission clock. Distances d_ij run from the vehicle's start to the nearest
 cell centre of the region, in the grid's projected metres.
 """
 
@@ -22,6 +23,7 @@ from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
 from uwmarl_cli.grid import GridMaps, GridSpec, load_grid
+from uwmarl_cli.marl.comms import Comms
 from uwmarl_cli.marl.engine import run_batch
 from uwmarl_cli.marl.params import REWARD_KINDS, RunSpec
 from uwmarl_cli.marl.train import CELLS as TRAIN_CELLS
@@ -30,7 +32,17 @@ from uwmarl_cli.mission import Mission, validate_ardusub, waypoint, write_plan, 
 from uwmarl_cli.plan.assign import ASSIGN_MODES, AssignmentReport, AssignMode, assign_vehicles
 from uwmarl_cli.plan.fleet import Vehicle, load_fleet, resolve_fleet
 from uwmarl_cli.plan.roi import Roi, criterion_mask, detect_rois, parse_criterion
-from uwmarl_cli.plan.route import Route, SearchedCells, greedy_routes, layer_samples, refine_roi
+from uwmarl_cli.plan.route import (
+    Route,
+    RouteTime,
+    SearchedCells,
+    TeamTime,
+    greedy_routes,
+    layer_samples,
+    refine_roi,
+    roi_survey,
+    time_routes,
+)
 
 ASSIGNMENT = "assignment.json"
 ROIS = "rois.geojson"
@@ -54,6 +66,8 @@ class PlanOptions:
     reward: str = "expanded"
     steps: int = 3000  # Phase-1 steps per run
     layer: int = 0
+    comms: str = "ideal"
+    surface_every_s: float | None = None  # underwater: None = one survey slot of the region's grid
 
     def __post_init__(self) -> None:
         """Reject options that cannot plan, naming the option."""
@@ -73,6 +87,7 @@ class PlanOptions:
             raise ConfigError(f"--reward {self.reward!r}: choose one of {', '.join(REWARD_KINDS)}")
         if self.seed < 0 or self.steps < 1 or self.layer < 0:
             raise ConfigError("--seed, --layer must be >= 0 and --steps >= 1")
+        Comms(self.comms, self.surface_every_s)
 
     def parameters(self) -> dict[str, Any]:
         """The options as manifest parameters."""
@@ -89,6 +104,7 @@ class PlanOptions:
             "steps": self.steps,
             "layer": self.layer,
             "half_life": HALF_LIFE,
+            **Comms(self.comms, self.surface_every_s).parameters(),
         }
 
 
@@ -101,6 +117,8 @@ class PlanResult:
     assignment: AssignmentReport
     mode: AssignMode
     routes: tuple[Route, ...]
+    times: tuple[RouteTime, ...]  # the mission clock of each route, in `routes` order
+    teams: tuple[TeamTime, ...]  # per region that has vehicles, in region order
     missions: tuple[str, ...]  # ids of the vehicles that got mission files
 
 
@@ -155,6 +173,8 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
     x, y, values = layer_samples(samples, maps)
     searched: SearchedCells = {}
     routes: list[Route] = []
+    teams: list[TeamTime] = []
+    comms = Comms(options.comms, options.surface_every_s)
     for roi in rois:
         members = [j for j, v in enumerate(vehicles) if v.id in chosen.vehicles_for(roi.id)]
         if not members:
@@ -170,8 +190,13 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
             reward=options.reward,
             starts=tuple(entry),
         )
-        q = run_batch({options.reward: grid.reward}, [run], options.steps).q[0]
-        routes.extend(greedy_routes(roi.id, grid, q, [vehicles[j] for j in members], starts, searched))
+        team = [vehicles[j] for j in members]
+        survey = roi_survey(grid, team)
+        q = run_batch({options.reward: grid.reward}, [run], options.steps, comms=comms, survey=survey).q[0]
+        found = greedy_routes(roi.id, grid, q, team, starts, searched)
+        routes.extend(found)
+        teams.append(time_routes(found, team, comms, survey, run.seed))
+    times = tuple(t for team_time in teams for t in team_time.routes)
 
     by_id = {v.id: v for v in vehicles}
     missions = {r.vehicle: _mission(by_id[r.vehicle], r, spec) for r in routes if r.cells}
@@ -192,8 +217,16 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
             maps, reward, options.reward, rois, routes, vehicles, start_x, start_y, out / "plan.png"
         )
         doc = _assignment_json(
-            rois, report, options, str(criterion), threshold, visits, vehicles, routes, searched
+            rois, report, options, str(criterion), threshold, visits, vehicles, routes, times, searched
         )
+        doc["comms"] = {
+            **comms.parameters(),
+            "teams": [
+                {"roi": t.roi, "cells_between_surfacings": t.cells_between_surfacings, "surfacings": t.surfacings,
+                 "collisions": t.collisions}
+                for t in teams
+            ],
+        }
         doc["phase1_visits_from"] = "train/" if train_cells is not None else None
         write_text(out / ASSIGNMENT, manifest.dumps({**doc, "manifest": stage}))
         manifest.write(out, stage)
@@ -203,6 +236,8 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
         assignment=report,
         mode=options.assign,
         routes=tuple(routes),
+        times=times,
+        teams=tuple(teams),
         missions=tuple(missions),
     )
 
@@ -340,9 +375,11 @@ def _assignment_json(
     visits: np.ndarray | None,
     vehicles: tuple[Vehicle, ...],
     routes: list[Route],
+    times: tuple[RouteTime, ...],
     searched: SearchedCells,
 ) -> dict[str, Any]:
-    """Every Λ, D, Γ, d, cost, decision and reason, both modes, and each route's estimates."""
+    """Every Λ, D, Γ, d, cost, decision and reason, both modes, and each route's mission clock."""
+    usable = {v.id: v.usable_energy_wh for v in vehicles}
     total_visits = 1.0 if visits is None else float(visits.sum()) or 1.0
     return {
         "criterion": {"text": criterion, "threshold": threshold, "connectivity": options.connectivity},
@@ -409,12 +446,14 @@ def _assignment_json(
                 "cells": [list(c) for c in r.cells],
                 "waypoints": len(r.cells),
                 "travel_m": r.travel_m,
-                "time_s": r.time_s,
-                "energy_wh": r.energy_wh,
+                "time_s": t.total_s,
+                "energy_wh": t.energy_wh,
+                "within_usable_energy": t.energy_wh <= usable[r.vehicle],
+                "mission_clock": {**{f"{part}_s": value for part, value in t.parts_s.items()}, "total_s": t.total_s},
                 "cells_below_threshold": r.below_threshold,
                 "end": r.end,
             }
-            for r in routes
+            for r, t in zip(routes, times, strict=True)
         ],
         "searched_cells": [{"row": r, "col": c, "vehicle": v} for (r, c), v in sorted(searched.items())],
         "searched_cells_resolution": f"the grid's cells split {options.refine} x {options.refine}",
