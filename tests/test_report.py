@@ -91,7 +91,7 @@ def campaign(tmp_path_factory: pytest.TempPathFactory) -> Path:
             agents=(1, 5), a_half=(50.0, 200.0), t_half=(50.0, 200.0), seeds=2, steps=400,
             comms="underwater", surface_every=(20.0, 60.0),
         ),
-        plan=PlanOptions(steps=300),
+        plan=PlanOptions(steps=300, comms="underwater", surface_every_s=30.0),
     )  # fmt: skip
     run_pipeline([Site("raritan", (logs,), SAMPLE_FLEET)], out, options)
     return out
@@ -298,3 +298,31 @@ def test_a_study_without_a_communication_constraint_has_no_cost_section(
     text = build_report(copy).read_text(encoding="utf-8")
     assert 'id="comms-cost"' not in text and "What the communication constraint" not in text
     assert "<figcaption>comms " not in text
+
+
+def test_each_planned_route_shows_its_mission_clock_as_assignment_json_records_it(campaign: Path) -> None:
+    page = parse(campaign / "report" / "index.html")
+    doc = json.loads((campaign / "plan" / "assignment.json").read_text())
+    rows = body(page, "plan-clock")
+    assert len(rows) == len(doc["routes"]) > 0
+    for row, route in zip(rows, doc["routes"], strict=True):
+        assert (row[0], int(row[1])) == (route["vehicle"], route["roi"])
+        clock = route["mission_clock"]
+        recorded = [clock[f"{p}_s"] for p in ("moving", "sampling", "surfacing", "channel")]
+        recorded += [clock["total_s"], route["energy_wh"]]
+        assert all(shown(text, value) for text, value in zip(row[2:8], recorded, strict=True))
+        assert row[8] == ("yes" if route["within_usable_energy"] else "no")
+    text = (campaign / "report" / "index.html").read_text(encoding="utf-8")
+    assert f"comms {doc['comms']['comms']}" in text and doc["comms"]["comms"] == "underwater"
+
+
+def test_a_plan_without_a_mission_clock_shows_no_clock_table(campaign: Path, tmp_path: Path) -> None:
+    copy = tmp_path / "older-plan"
+    shutil.copytree(campaign, copy)
+    path = copy / "plan" / "assignment.json"
+    doc = json.loads(path.read_text())
+    for route in doc["routes"]:
+        del route["mission_clock"]
+    path.write_text(json.dumps(doc))
+    text = build_report(copy).read_text(encoding="utf-8")
+    assert 'id="plan-clock"' not in text and 'id="routes"' in text

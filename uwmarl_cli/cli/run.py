@@ -44,11 +44,15 @@ def run(
     sweep_steps: Annotated[int, typer.Option(help="Steps per run of the study.")] = 5000,
     comms: Annotated[
         str,
-        typer.Option(help="How vehicles share updates in train and the study: ideal, surface or underwater."),
+        typer.Option(
+            help="How vehicles share updates in train, the study and plan: ideal, surface or underwater."
+        ),
     ] = "ideal",
     surface_every: Annotated[
         float | None,
-        typer.Option(help="underwater: seconds between surfacings in train (the study compares several)."),
+        typer.Option(
+            help="underwater: seconds between surfacings in train and plan (the study compares several)."
+        ),
     ] = None,
     roi: Annotated[
         str, typer.Option(help="Region criterion: variance>p75, variance>X, mean>X or mean<X.")
@@ -79,7 +83,15 @@ def run(
             agents=agents, steps=steps, seed=seed, reward=reward, comms=comms, surface_every_s=surface_every
         ),
         sweep=SweepConfig(seeds=sweep_seeds, steps=sweep_steps, comms=comms) if sweep else None,
-        plan=PlanOptions(roi=roi, assign=assign, seed=seed, reward=reward, steps=steps),  # type: ignore[arg-type]
+        plan=PlanOptions(
+            roi=roi,
+            assign=assign,  # type: ignore[arg-type]  # PlanOptions checks the value
+            seed=seed,
+            reward=reward,
+            steps=steps,
+            comms=comms,
+            surface_every_s=surface_every,
+        ),
     )
 
     def show(outcome: StageOutcome) -> None:

@@ -321,7 +321,38 @@ def _plan_section(campaign: Path) -> str:
         table("assignment", ("vehicle", "RoI", "decision", "reason"), rows),
         table("routes", ("vehicle", "RoI", "waypoints", "travel (m)", "time (s)", "energy (Wh)", "ends",
                          "mission files"), routes),
+        _route_clocks(doc),
         _figures(folder.glob("*.png")),
+    ])  # fmt: skip
+
+
+def _route_clocks(doc: Fields) -> str:
+    """Each route's estimate on the mission clock, by part, when the plan recorded them (else nothing)."""
+    from uwmarl_cli.marl.comms import PARTS
+
+    timed = [r for r in doc.objs("routes") if "mission_clock" in r.value]
+    if not timed:
+        return ""
+    rows = []
+    for r in timed:
+        clock = r.obj("mission_clock")
+        within = r.value.get("within_usable_energy")
+        rows.append((r.text("vehicle"), r.whole("roi"), *(clock.number(f"{part}_s") for part in PARTS),
+                     clock.number("total_s"), r.number("energy_wh"),
+                     "–" if not isinstance(within, bool) else ("yes" if within else "no")))  # fmt: skip
+    intro = "Each route's time on the mission clock, the vehicles of one region as one team"
+    if "comms" in doc.value:
+        comms = doc.obj("comms")
+        teams = ", ".join(
+            f"RoI {t.whole('roi')}: {t.whole('surfacings')} surfacing(s), {t.whole('collisions')} collision(s)"
+            for t in comms.objs("teams", required=False)
+        )
+        intro += f" (comms {comms.text('comms')}" + (f"; {teams}" if teams else "") + ")"
+    return "\n".join([
+        "<h3>Mission clock of the plan</h3>",
+        f"<p>{esc(intro)}.</p>",
+        table("plan-clock", ("vehicle", "RoI", *(f"{part} (s)" for part in PARTS), "total (s)", "energy (Wh)",
+                             "within usable energy"), rows),
     ])  # fmt: skip
 
 
