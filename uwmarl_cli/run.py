@@ -1,8 +1,10 @@
 """The whole chain in one call: ingest → grid → train → (sweep) → plan → report, per site.
 
-A stage is reused when the manifest in its folder records exactly what this run would record
-(tool version, stage, parameters, and the SHA-256 of every input file); otherwise it is
-recomputed. Because each stage's inputs include the artifacts of the stages before it, a
+A stage is reused when the manifest in its folder records exactly what the stage's own
+`expected_manifest` gives (tool version, stage, parameters, and the SHA-256 of every input
+file) and each output file the manifest vouches for still has its recorded hash; otherwise it
+is recomputed. Asking the stage, never re-deriving its manifest here, keeps the two from
+drifting apart. Because each stage's inputs include the artifacts of the stages before it, a
 changed parameter recomputes its stage and, through the changed hashes, the stages after it.
 """
 
