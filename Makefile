@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml setup.py uwmarl_cli/mavlink/_cscan.c
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/uwmarl run -o demo-campaign
+	$(BIN)/uwmarl run --sweep -o demo-campaign
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
