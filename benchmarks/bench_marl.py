@@ -7,6 +7,7 @@ runs, and the default sweep's learning runs.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numba
@@ -53,20 +54,26 @@ def run() -> None:
     print(f"reference {reference_rate / 1e6:8.2f} M agent-steps/s  (pure Python, one run)")
     print(f"speed-up  {engine_rate / reference_rate:8.0f} ×")
 
-    # The comms simulation against ideal, back to back on the same runs (2 threads).
+    # The comms simulation against ideal on the same runs (2 threads), interleaved and best of three:
+    # the machine is shared, so wall time alone swings with the neighbours; CPU time (summed over
+    # threads) is the steadier comparison.
     survey = Survey(2.0, 2.0)
     settings = {"ideal": Comms(), "underwater, every cell": Comms("underwater"),
                 "underwater, every 10 cells": Comms("underwater", surface_every_s=10 * survey.slot_s),
                 "surface": Comms("surface")}
-    timed = {}
-    for name, comms in settings.items():
+    wall: dict[str, float] = {}
+    cpu: dict[str, float] = {}
+    for comms in settings.values():
         run_batch(rewards, runs[:2], 10, comms=comms, survey=survey)  # compile
-        start = time.perf_counter()
-        run_batch(rewards, runs, STEPS, comms=comms, survey=survey)
-        timed[name] = time.perf_counter() - start
-    for name, seconds in timed.items():
-        print(f"comms {name:26s} {len(runs) * STEPS * AGENTS / seconds / 1e6:6.1f} M agent-steps/s  "
-              f"({seconds / timed['ideal']:.2f} × ideal's time)")
+    for _ in range(3):
+        for name, comms in settings.items():
+            start, start_cpu = time.perf_counter(), time.process_time()
+            run_batch(rewards, runs, STEPS, comms=comms, survey=survey)
+            wall[name] = min(wall.get(name, math.inf), time.perf_counter() - start)
+            cpu[name] = min(cpu.get(name, math.inf), time.process_time() - start_cpu)
+    for name in settings:
+        print(f"comms {name:26s} {len(runs) * STEPS * AGENTS / wall[name] / 1e6:6.1f} M agent-steps/s  "
+              f"({wall[name] / wall['ideal']:.2f} × ideal's wall time, {cpu[name] / cpu['ideal']:.2f} × its CPU time)")
 
     config = SweepConfig()
     planned = planned_runs(config)

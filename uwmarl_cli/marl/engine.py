@@ -385,19 +385,27 @@ def surface_sim(
 ) -> tuple[int, int]:
     """Simulate one `surface` mission event by event; return (collisions, ms at the last policy change).
 
-    Vehicle k travels `lead_ms[k]`, then per cell samples, decides (when `learn`, on its local
-    table; else its move time is `legs[k, t]`), requests the channel at the next slot start,
+    `local` holds the vehicles' tables one after another, (vehicles · cells, 4): indexing rows of
+    one 2-D table instead of taking a view per vehicle per event keeps reference counting out of
+    the event loop. Vehicle k travels `lead_ms[k]`, then per cell samples, decides (when `learn`, on its local
+    table, and `legs` may be empty; else its move time is `legs[k, t]`), requests the channel at the next slot start,
     waits for delivery, and moves. After the c-th collision of a message its sender waits
     1 … backoff·2^(c−1) slots (at most 2^10 times the base window). Events at one instant run in the order delivery, decision,
     request; ties by vehicle id. A delivery applies the sender's (s, a, s′, t) update to every
     other working vehicle's table and to `g`, the table of everything delivered (the team's);
     policy convergence is judged on `g` after every n deliveries for n vehicles (a team step), and
-    `snap_q` receives `g` after team step `snap_at` (0: no snapshot).
+    `snap_q` receives `g` after team step `snap_at` (0: no snapshot). `curve[t]` (if not empty)
+    sums the rewards collected at step t.
     """
     k_all = n_steps.size
+    n_cells = g.shape[0]
     phase = np.zeros(k_all, dtype=np.int64)  # 0 working until `ready`, 1 requesting, 2 sending, 3 done
     ready = np.zeros(k_all, dtype=np.int64)
     req = np.zeros(k_all, dtype=np.int64)
+    # The event queue, one fixed entry per vehicle: 2·ready for a decision, 2·(request slot start) + 1
+    # for a request, _FAR for none. Its first minimum is the next event, decisions before requests
+    # at one instant and ties by vehicle id; one scan of one array replaces a scan per event kind.
+    event = np.full(k_all, _FAR, dtype=np.int64)
     step = np.zeros(k_all, dtype=np.int64)
     exp_s = np.zeros(k_all, dtype=np.int64)
     exp_a = np.zeros(k_all, dtype=np.int64)
@@ -409,12 +417,15 @@ def surface_sim(
             phase[k] = 3
         else:
             ready[k] = lead_ms[k] + sample_ms[k]
+            event[k] = 2 * ready[k]
             parts[k, 0] += lead_ms[k]
             parts[k, 1] += sample_ms[k]
+    record_curve = curve.size > 0
     busy = 0  # first slot not reserved for a data frame
     sender = -1
     deliver_at = _FAR
     delivered = 0
+    team_step = 0  # deliveries // vehicles
     draws = 0
     collisions = 0
     touched = np.empty(k_all, dtype=np.int64)
@@ -422,21 +433,22 @@ def surface_sim(
     team_dq = 0.0
     last_change_ms = 0
     while True:
-        kd, td = -1, _FAR
-        for k in range(k_all):
-            if phase[k] == 0 and ready[k] < td:
-                kd, td = k, ready[k]
-        tr = _FAR
-        for k in range(k_all):
-            if phase[k] == 1 and req[k] * slot_ms < tr:
-                tr = req[k] * slot_ms
-        if sender >= 0 and deliver_at <= td and deliver_at <= tr:
+        first, next_event = 0, event[0]
+        for k in range(1, k_all):
+            e = event[k]
+            # Selects, not jumps: which vehicle is next is data, and a mispredicted branch per
+            # vehicle per event costs more than the comparison.
+            better = e < next_event
+            first = k if better else first
+            next_event = e if better else next_event
+        if sender >= 0 and 2 * deliver_at <= next_event:
             k = sender
             if learn:
                 s, t = exp_s[k], step[k]
                 for j in range(k_all):
                     if j != k and phase[j] != 3:
-                        shared_update(local[j], s, exp_a[k], exp_n[k], rew[s], alphas[t], gamma)
+                        o = j * n_cells
+                        shared_update(local, o + s, exp_a[k], o + exp_n[k], rew[s], alphas[t], gamma)
                 team_dq = max(team_dq, shared_update(g, s, exp_a[k], exp_n[k], rew[s], alphas[t], gamma))
                 touched[n_touched] = s
                 n_touched += 1
@@ -450,35 +462,43 @@ def surface_sim(
             else:
                 phase[k] = 0
                 ready[k] = deliver_at + leg[k] + sample_ms[k]
+                event[k] = 2 * ready[k]
                 parts[k, 1] += sample_ms[k]
             delivered += 1
-            if learn and delivered % k_all == 0:
-                if _end_step(g, policy, touched[:n_touched], delivered // k_all, team_dq < value_tol, conv):
+            if learn and delivered == k_all * (team_step + 1):
+                team_step += 1
+                if _end_step(g, policy, touched[:n_touched], team_step, team_dq < value_tol, conv):
                     last_change_ms = deliver_at
-                if delivered // k_all == snap_at:
+                if team_step == snap_at:
                     snap_q[:] = g
                 n_touched = 0
                 team_dq = 0.0
             sender, deliver_at = -1, _FAR
-        elif kd >= 0 and td <= tr:
-            k, t = kd, step[kd]
+        elif next_event == _FAR:
+            break
+        elif next_event & 1 == 0:
+            k, t, td = first, step[first], next_event >> 1
             if learn:
                 s = pos[k]
-                a = boltzmann_action(local[k], s, temperatures[t], uniforms[t, k])
+                o = k * n_cells
+                a = boltzmann_action(local, o + s, temperatures[t], uniforms[t, k])
                 s_next = move(s, a, rows, cols)
-                shared_update(local[k], s, a, s_next, rew[s], alphas[t], gamma)
+                shared_update(local, o + s, a, o + s_next, rew[s], alphas[t], gamma)
                 exp_s[k], exp_a[k], exp_n[k] = s, a, s_next
-                legs[k, t] = move_ms[a] * (s_next != s)
+                leg[k] = move_ms[a] * (s_next != s)
                 visits[s] += 1
-                curve[t] += rew[s]
+                if record_curve:
+                    curve[t] += rew[s]
                 if actions.shape[0] > 0:
                     actions[t, k] = a
-            leg[k] = legs[k, t]
+            else:
+                leg[k] = legs[k, t]
             tries[k] = 0
             req[k] = (td + slot_ms - 1) // slot_ms
             phase[k] = 1
-        elif tr < _FAR:
-            n = tr // slot_ms
+            event[k] = 2 * req[k] * slot_ms + 1
+        else:
+            n = (next_event >> 1) // slot_ms
             count, only = 0, -1
             for k in range(k_all):
                 if phase[k] == 1 and req[k] == n:
@@ -488,8 +508,10 @@ def surface_sim(
                 for k in range(k_all):
                     if phase[k] == 1 and req[k] == n:
                         req[k] = busy
+                        event[k] = 2 * busy * slot_ms + 1
             elif count == 1:
                 phase[only] = 2
+                event[only] = _FAR
                 sender, busy, deliver_at = only, n + 2, (n + 2) * slot_ms
             else:
                 collisions += 1
@@ -500,9 +522,8 @@ def surface_sim(
                         width = backoff << min(tries[k], _MAX_DOUBLINGS)
                         tries[k] += 1
                         req[k] = n + 1 + int(backoff_uniform(key, np.uint64(draws)) * width)
+                        event[k] = 2 * req[k] * slot_ms + 1
                         draws += 1
-        else:
-            break
     return collisions, last_change_ms
 
 
@@ -541,20 +562,21 @@ def _advance_surface(
     snap_q: np.ndarray,
 ) -> None:
     """Run every run whole in `surface` mode: one `surface_sim` per run, in parallel over runs."""
+    # Learning runs time their moves as they go: no per-run table of legs (a large allocation
+    # per run, which threads contend for).
+    no_legs = np.zeros((n_agents.max(), 0), dtype=np.int64)
     for i in prange(q.shape[0]):
         k_run = n_agents[i]
-        run_curve = np.zeros(steps)
         collisions[i], conv_ms[i] = surface_sim(
-            q[i], np.zeros((k_run, q.shape[1], 4)), pos[i, :k_run], rewards[reward_of_run[i]],
+            q[i], np.zeros((k_run * q.shape[1], 4)), pos[i, :k_run], rewards[reward_of_run[i]],
             temperatures[t_idx[i]], alphas[a_idx[i]], gamma[i], uniforms[i], rows, cols,
             np.full(k_run, steps, dtype=np.int64), np.full(k_run, sample_ms, dtype=np.int64),
-            np.zeros(k_run, dtype=np.int64), np.zeros((k_run, steps), dtype=np.int64), move_ms, slot_ms,
-            backoff, keys[i], True, value_tol[i], policy[i], visits[i], run_curve, actions[i], conv[i],
+            np.zeros(k_run, dtype=np.int64), no_legs, move_ms, slot_ms,
+            backoff, keys[i], True, value_tol[i], policy[i], visits[i], curve[i], actions[i], conv[i],
             parts[i, :k_run], total[i, :k_run], snap_at, snap_q[i],
         )
-        if curve.shape[1] > 0:
-            for t in range(steps):
-                curve[i, t] = run_curve[t] / k_run
+        for t in range(curve.shape[1]):
+            curve[i, t] /= k_run
 
 
 def route_clock(
@@ -588,7 +610,7 @@ def route_clock(
     steps = legs_ms.shape[1]
     none = np.zeros(steps)
     collisions, _ = surface_sim(
-        np.zeros((1, 4)), np.zeros((k_all, 1, 4)), np.zeros(k_all, dtype=np.int64), np.zeros(1), none, none, 0.0,
+        np.zeros((1, 4)), np.zeros((k_all, 4)), np.zeros(k_all, dtype=np.int64), np.zeros(1), none, none, 0.0,
         np.zeros((steps, k_all)), 1, 1, n_steps, sample_ms, lead_ms, legs_ms, np.zeros(4, dtype=np.int64),
         to_ms(comms.slot_s), comms.backoff_slots, key, False, 0.0, np.zeros(1, dtype=np.int8),
         np.zeros(1, dtype=np.int64), none, np.zeros((0, k_all), dtype=np.int8), np.zeros(2, dtype=np.int64),
