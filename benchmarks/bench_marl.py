@@ -44,13 +44,24 @@ def run() -> None:
     spec = runs[0]
     ref_steps = 2000
     start = time.perf_counter()
-    reference_run(rewards["expanded"], [0, 5, 10, 15, 3], ref_steps, spec.t_half, spec.a_half, spec.gamma,
-                  spec.seed, 100, 1e-4)
+    reference_run(
+        rewards["expanded"],
+        [0, 5, 10, 15, 3],
+        ref_steps,
+        spec.t_half,
+        spec.a_half,
+        spec.gamma,
+        spec.seed,
+        100,
+        1e-4,
+    )
     reference_rate = ref_steps * AGENTS / (time.perf_counter() - start)
 
     for jobs, rate in rates.items():
-        print(f"engine    {rate / 1e6:8.1f} M agent-steps/s  ({jobs} thread(s), {len(runs)} runs × {STEPS} steps, "
-              f"{ROWS} × {COLS}, {AGENTS} agents, JIT excluded)")
+        print(
+            f"engine    {rate / 1e6:8.1f} M agent-steps/s  ({jobs} thread(s), {len(runs)} runs × {STEPS} steps, "
+            f"{ROWS} × {COLS}, {AGENTS} agents, JIT excluded)"
+        )
     print(f"reference {reference_rate / 1e6:8.2f} M agent-steps/s  (pure Python, one run)")
     print(f"speed-up  {engine_rate / reference_rate:8.0f} ×")
 
@@ -58,9 +69,12 @@ def run() -> None:
     # the machine is shared, so wall time alone swings with the neighbours; CPU time (summed over
     # threads) is the steadier comparison.
     survey = Survey(2.0, 2.0)
-    settings = {"ideal": Comms(), "underwater, every cell": Comms("underwater"),
-                "underwater, every 10 cells": Comms("underwater", surface_every_s=10 * survey.slot_s),
-                "surface": Comms("surface")}
+    settings = {
+        "ideal": Comms(),
+        "underwater, every cell": Comms("underwater"),
+        "underwater, every 10 cells": Comms("underwater", surface_every_s=10 * survey.slot_s),
+        "surface": Comms("surface"),
+    }
     wall: dict[str, float] = {}
     cpu: dict[str, float] = {}
     for comms in settings.values():
@@ -72,12 +86,16 @@ def run() -> None:
             wall[name] = min(wall.get(name, math.inf), time.perf_counter() - start)
             cpu[name] = min(cpu.get(name, math.inf), time.process_time() - start_cpu)
     for name in settings:
-        print(f"comms {name:26s} {len(runs) * STEPS * AGENTS / wall[name] / 1e6:6.1f} M agent-steps/s  "
-              f"({wall[name] / wall['ideal']:.2f} × ideal's wall time, {cpu[name] / cpu['ideal']:.2f} × its CPU time)")
+        print(
+            f"comms {name:26s} {len(runs) * STEPS * AGENTS / wall[name] / 1e6:6.1f} M agent-steps/s  "
+            f"({wall[name] / wall['ideal']:.2f} × ideal's wall time, {cpu[name] / cpu['ideal']:.2f} × its CPU time)"
+        )
 
     config = SweepConfig()
     planned = planned_runs(config)
     start = time.perf_counter()
     run_batch(rewards, planned, config.steps, window=config.window)
-    print(f"default sweep: {len(planned)} runs × {config.steps} steps learned in "
-          f"{time.perf_counter() - start:.1f} s (figures and files not included)")
+    print(
+        f"default sweep: {len(planned)} runs × {config.steps} steps learned in "
+        f"{time.perf_counter() - start:.1f} s (figures and files not included)"
+    )

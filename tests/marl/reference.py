@@ -28,12 +28,16 @@ class ReferenceRun:
     policy_steps: int | None
     value_steps: int | None
     policy_last_change: int
-    parts: list[list[int]] = field(default_factory=list)  # per vehicle: moving, sampling, surfacing, channel ms
+    parts: list[list[int]] = field(
+        default_factory=list
+    )  # per vehicle: moving, sampling, surfacing, channel ms
     total: list[int] = field(default_factory=list)  # per vehicle: finishing time, ms
     surfacings: int = 0
     collisions: int = 0
     policy_ms: int = -1
-    policy_changes: list[int] = field(default_factory=list)  # every step after which the greedy policy differed
+    policy_changes: list[int] = field(
+        default_factory=list
+    )  # every step after which the greedy policy differed
 
 
 @dataclass(frozen=True)
@@ -158,21 +162,44 @@ def _ideal_run(
         big.append(biggest_change >= tolerance)
         team_ms.append(max(m + (t + 1) * timing.sample_ms for m in moving))
     parts = [[m, steps * timing.sample_ms, 0, 0] for m in moving]
-    return _finish(q, visits, actions, curve, policies, big, team_ms, window, parts, [sum(p) for p in parts], 0, 0)
+    return _finish(
+        q, visits, actions, curve, policies, big, team_ms, window, parts, [sum(p) for p in parts], 0, 0
+    )
 
 
 def _finish(
-    q: list[list[float]], visits: list[int], actions: list[list[int]], curve: list[float], policies: list[object],
-    big: list[bool], team_ms: list[int], window: int, parts: list[list[int]], total: list[int], surfacings: int,
+    q: list[list[float]],
+    visits: list[int],
+    actions: list[list[int]],
+    curve: list[float],
+    policies: list[object],
+    big: list[bool],
+    team_ms: list[int],
+    window: int,
+    parts: list[list[int]],
+    total: list[int],
+    surfacings: int,
     collisions: int,
 ) -> ReferenceRun:
     """Judge convergence on the per-step histories (index 0 before the first step) and package the run."""
     steps = len(policies) - 1
     changed = last_change(policies)
     policy_steps = converged(changed, steps, window)
-    return ReferenceRun(q, visits, actions, curve, policy_steps, converged(last_true(big), steps, window), changed,
-                        parts, total, surfacings, collisions, -1 if policy_steps is None else team_ms[changed],
-                        [n for n in range(1, steps + 1) if policies[n] != policies[n - 1]])
+    return ReferenceRun(
+        q,
+        visits,
+        actions,
+        curve,
+        policy_steps,
+        converged(last_true(big), steps, window),
+        changed,
+        parts,
+        total,
+        surfacings,
+        collisions,
+        -1 if policy_steps is None else team_ms[changed],
+        [n for n in range(1, steps + 1) if policies[n] != policies[n - 1]],
+    )
 
 
 def reference_run(
@@ -203,7 +230,9 @@ def splitmix_uniform(key: int, n: int) -> float:
     return (z >> 11) / 2.0**53
 
 
-def _q_update(q: list[list[float]], s: int, a: int, s_next: int, r: float, alpha: float, gamma: float) -> float:
+def _q_update(
+    q: list[list[float]], s: int, a: int, s_next: int, r: float, alpha: float, gamma: float
+) -> float:
     """One Q-learning update of table q; return |ΔQ|."""
     old = q[s][a]
     q[s][a] = old + alpha * ((r + gamma * max(q[s_next])) - old)
@@ -211,8 +240,16 @@ def _q_update(q: list[list[float]], s: int, a: int, s_next: int, r: float, alpha
 
 
 def _underwater_run(
-    reward: np.ndarray, starts: list[int], steps: int, t_half: float, a_half: float, gamma: float, seed: int,
-    window: int, value_tol: float, timing: Timing,
+    reward: np.ndarray,
+    starts: list[int],
+    steps: int,
+    t_half: float,
+    a_half: float,
+    gamma: float,
+    seed: int,
+    window: int,
+    value_tol: float,
+    timing: Timing,
 ) -> ReferenceRun:
     """Local tables; every `period` cells all surface, replay their logs onto the shared table in ID order."""
     rows, cols = reward.shape
@@ -280,12 +317,22 @@ def _underwater_run(
         policies.append([greedy(row) for row in shared])
         big.append(surfacing and biggest >= tolerance)
         team_ms.append(max(clock))
-    return _finish(shared, visits, actions, curve, policies, big, team_ms, window, parts, clock, surfacings, 0)
+    return _finish(
+        shared, visits, actions, curve, policies, big, team_ms, window, parts, clock, surfacings, 0
+    )
 
 
 def _surface_run(
-    reward: np.ndarray, starts: list[int], steps: int, t_half: float, a_half: float, gamma: float, seed: int,
-    window: int, value_tol: float, timing: Timing,
+    reward: np.ndarray,
+    starts: list[int],
+    steps: int,
+    t_half: float,
+    a_half: float,
+    gamma: float,
+    seed: int,
+    window: int,
+    value_tol: float,
+    timing: Timing,
 ) -> ReferenceRun:
     """The slotted channel, event by event: request, data on success, binary exponential back-off on a collision."""
     rows, cols = reward.shape

@@ -21,23 +21,38 @@ SURVEY = Survey(cell_width_m=2.0, cell_height_m=1.5, speed_m_s=0.5, sample_s=6.0
 
 def _timing(comms: Comms) -> Timing:
     move = tuple(int(v) for v in SURVEY.move_ms())
-    return Timing(comms.mode, comms.period_steps(SURVEY.slot_s), (move[0], move[1], move[2], move[3]),
-                  to_ms(SURVEY.sample_s), to_ms(comms.surfacing_s), to_ms(comms.slot_s), comms.backoff_slots)
+    return Timing(
+        comms.mode,
+        comms.period_steps(SURVEY.slot_s),
+        (move[0], move[1], move[2], move[3]),
+        to_ms(SURVEY.sample_s),
+        to_ms(comms.surfacing_s),
+        to_ms(comms.slot_s),
+        comms.backoff_slots,
+    )
 
 
 def _learned(result: BatchResult, i: int) -> tuple[object, ...]:
     """Everything a run learned and measured, apart from the clock."""
     assert result.actions is not None and result.curve is not None
     agents = result.runs[i].agents
-    return (result.q[i].tobytes(), result.actions[i, :, :agents].tobytes(), result.visits[i].tobytes(),
-            result.curve[i].tobytes(), result.policy_steps[i], result.value_steps[i], result.policy_last_change[i])
+    return (
+        result.q[i].tobytes(),
+        result.actions[i, :, :agents].tobytes(),
+        result.visits[i].tobytes(),
+        result.curve[i].tobytes(),
+        result.policy_steps[i],
+        result.value_steps[i],
+        result.policy_last_change[i],
+    )
 
 
 @st.composite
 def _problems(draw: st.DrawFn) -> tuple[np.ndarray, RunSpec, int, Comms]:
     rows, cols = draw(st.integers(1, 4)), draw(st.integers(1, 4))
-    values = draw(st.lists(st.one_of(st.floats(0, 50), st.just(math.nan)),
-                           min_size=rows * cols, max_size=rows * cols))
+    values = draw(
+        st.lists(st.one_of(st.floats(0, 50), st.just(math.nan)), min_size=rows * cols, max_size=rows * cols)
+    )
     agents = draw(st.integers(1, 5))
     spec = RunSpec(
         agents=agents,
@@ -64,34 +79,69 @@ def test_engine_equals_reference_in_every_comms_mode_clock_included(
     problem: tuple[np.ndarray, RunSpec, int, Comms],
 ) -> None:
     reward, spec, steps, comms = problem
-    result = run_batch({"raw": reward}, [spec], steps, window=10, value_tol=1e-3, record_curve=True,
-                       record_actions=True, comms=comms, survey=SURVEY)
-    ref = reference_run(reward, list(result.starts[0]), steps, spec.t_half, spec.a_half, spec.gamma, spec.seed,
-                        10, 1e-3, timing=_timing(comms))
+    result = run_batch(
+        {"raw": reward},
+        [spec],
+        steps,
+        window=10,
+        value_tol=1e-3,
+        record_curve=True,
+        record_actions=True,
+        comms=comms,
+        survey=SURVEY,
+    )
+    ref = reference_run(
+        reward,
+        list(result.starts[0]),
+        steps,
+        spec.t_half,
+        spec.a_half,
+        spec.gamma,
+        spec.seed,
+        10,
+        1e-3,
+        timing=_timing(comms),
+    )
     assert result.actions is not None and result.curve is not None
     assert np.array_equal(result.q[0], np.array(ref.q))
     assert np.array_equal(result.actions[0, :, : spec.agents], np.array(ref.actions))
     assert np.array_equal(result.visits[0], np.array(ref.visits))
     assert np.array_equal(result.curve[0], np.array(ref.curve))
     assert (result.policy_steps[0], result.value_steps[0], result.policy_last_change[0]) == (
-        ref.policy_steps, ref.value_steps, ref.policy_last_change)
+        ref.policy_steps,
+        ref.value_steps,
+        ref.policy_last_change,
+    )
     if result.policy_steps[0] is not None:
         assert result.policy_steps[0] == result.policy_last_change[0]
     clock = result.clock
     assert clock.parts[0, : spec.agents].tolist() == ref.parts
     assert clock.total_ms[0, : spec.agents].tolist() == ref.total
     assert (int(clock.surfacings[0]), int(clock.collisions[0]), int(clock.policy_ms[0])) == (
-        ref.surfacings, ref.collisions, ref.policy_ms)
+        ref.surfacings,
+        ref.collisions,
+        ref.policy_ms,
+    )
 
 
 def _batch(comms: Comms, steps: int = 400) -> BatchResult:
     rng = np.random.default_rng(3)
     raw = rng.random((3, 4))
     raw[2, 0] = np.nan
-    runs = [RunSpec(agents=k, t_half=th, a_half=ah, seed=seed, reward="raw")
-            for k, th, ah, seed in [(1, 50, 50, 1), (2, 20, 200, 2), (5, 200, 50, 3), (8, 100, 100, 4)]]
-    return run_batch({"raw": raw}, runs, steps, window=30, record_curve=True, record_actions=True,
-                     comms=comms, survey=SURVEY)
+    runs = [
+        RunSpec(agents=k, t_half=th, a_half=ah, seed=seed, reward="raw")
+        for k, th, ah, seed in [(1, 50, 50, 1), (2, 20, 200, 2), (5, 200, 50, 3), (8, 100, 100, 4)]
+    ]
+    return run_batch(
+        {"raw": raw},
+        runs,
+        steps,
+        window=30,
+        record_curve=True,
+        record_actions=True,
+        comms=comms,
+        survey=SURVEY,
+    )
 
 
 def test_ideal_is_the_engine_without_comms_bit_for_bit() -> None:
@@ -99,7 +149,9 @@ def test_ideal_is_the_engine_without_comms_bit_for_bit() -> None:
     rng = np.random.default_rng(3)
     raw = rng.random((3, 4))
     raw[2, 0] = np.nan
-    default = run_batch({"raw": raw}, list(plain.runs), 400, window=30, record_curve=True, record_actions=True)
+    default = run_batch(
+        {"raw": raw}, list(plain.runs), 400, window=30, record_curve=True, record_actions=True
+    )
     assert [_learned(plain, i) for i in range(4)] == [_learned(default, i) for i in range(4)]
 
 
@@ -149,7 +201,7 @@ def test_time_accounting_adds_up_exactly_per_vehicle(mode: str) -> None:
         # Moving time is never more than every action moving, and is zero only if nobody moved.
         most = SURVEY.move_ms()[acts.astype(np.int64)].sum(axis=0)
         assert (parts[:, 0] <= most).all() and (parts[:, 0] > 0).all()
-        assert (clock.total_ms[i, spec.agents:] == 0).all()
+        assert (clock.total_ms[i, spec.agents :] == 0).all()
     if mode == "ideal":
         assert (clock.parts[:, :, 2:] == 0).all()
 
@@ -161,9 +213,13 @@ def test_collisions_and_backoff_are_deterministic_under_a_seed() -> None:
     assert np.array_equal(first.clock.total_ms, again.clock.total_ms)
     assert np.array_equal(first.q, again.q)
     assert first.clock.collisions[3] > 0  # eight vehicles on one channel do collide
-    other_seed = run_batch({"raw": np.random.default_rng(3).random((3, 4))},
-                           [RunSpec(agents=8, t_half=100, a_half=100, seed=s, reward="raw") for s in (4, 5)],
-                           300, comms=comms, survey=SURVEY)
+    other_seed = run_batch(
+        {"raw": np.random.default_rng(3).random((3, 4))},
+        [RunSpec(agents=8, t_half=100, a_half=100, seed=s, reward="raw") for s in (4, 5)],
+        300,
+        comms=comms,
+        survey=SURVEY,
+    )
     assert other_seed.clock.collisions[0] != other_seed.clock.collisions[1]
 
 
@@ -185,10 +241,12 @@ def test_backoff_stream_matches_the_plain_splitmix_and_is_uniform() -> None:
 
 @pytest.mark.parametrize(
     ("kwargs", "message"),
-    [({"mode": "radio"}, "--comms 'radio': choose one of ideal, surface, underwater"),
-     ({"surface_every_s": 0.0}, "--surface-every 0.0: need a number of seconds > 0"),
-     ({"surfacing_s": -1.0}, "--surfacing-time -1.0: need seconds >= 0"),
-     ({"slot_s": 0.0}, "--slot 0.0: need a radio slot of at least 0.001 s")],
+    [
+        ({"mode": "radio"}, "--comms 'radio': choose one of ideal, surface, underwater"),
+        ({"surface_every_s": 0.0}, "--surface-every 0.0: need a number of seconds > 0"),
+        ({"surfacing_s": -1.0}, "--surfacing-time -1.0: need seconds >= 0"),
+        ({"slot_s": 0.0}, "--slot 0.0: need a radio slot of at least 0.001 s"),
+    ],
 )
 def test_bad_comms_settings_name_the_option(kwargs: dict[str, object], message: str) -> None:
     with pytest.raises(ConfigError, match=message.replace("(", r"\(")):
@@ -204,17 +262,23 @@ def test_interval_rounds_down_to_whole_survey_slots() -> None:
     assert Comms("underwater", surface_every_s=3.0).period_steps(slot) == 1
 
 
-@pytest.mark.parametrize("comms", [Comms(), Comms("underwater", surface_every_s=3 * SURVEY.slot_s), Comms("surface")])
+@pytest.mark.parametrize(
+    "comms", [Comms(), Comms("underwater", surface_every_s=3 * SURVEY.slot_s), Comms("surface")]
+)
 def test_snapshot_is_the_team_table_after_that_many_steps_of_the_same_run(comms: Comms) -> None:
     reward = np.random.default_rng(8).random((3, 4))
-    runs = [RunSpec(agents=k, t_half=30, a_half=30, seed=s, reward="raw") for k, s in ((1, 0), (3, 1), (4, 2))]
+    runs = [
+        RunSpec(agents=k, t_half=30, a_half=30, seed=s, reward="raw") for k, s in ((1, 0), (3, 1), (4, 2))
+    ]
     whole = run_batch({"raw": reward}, runs, 200, comms=comms, survey=SURVEY, snapshot_at=200)
     assert whole.snapshot_q is not None and np.array_equal(whole.snapshot_q, whole.q)
     early = run_batch({"raw": reward}, runs, 200, comms=comms, survey=SURVEY, snapshot_at=37)
     assert early.snapshot_q is not None and np.array_equal(early.q, whole.q)
     if comms.mode != "surface":
         # Synchronous modes: a shorter run is the exact prefix of a longer one with the same seed.
-        assert np.array_equal(early.snapshot_q, run_batch({"raw": reward}, runs, 37, comms=comms, survey=SURVEY).q)
+        assert np.array_equal(
+            early.snapshot_q, run_batch({"raw": reward}, runs, 37, comms=comms, survey=SURVEY).q
+        )
     else:
         assert not np.array_equal(early.snapshot_q, whole.q)
     with pytest.raises(ConfigError, match=r"snapshot after 201 steps: need 1 … 200"):

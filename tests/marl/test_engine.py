@@ -23,11 +23,21 @@ LEFT, RIGHT, UP, DOWN = 0, 1, 2, 3
 def _assert_same_as_reference(
     rewards: dict[str, np.ndarray], runs: list[RunSpec], steps: int, window: int, value_tol: float
 ) -> None:
-    result = run_batch(rewards, runs, steps, window=window, value_tol=value_tol,
-                       record_curve=True, record_actions=True)
+    result = run_batch(
+        rewards, runs, steps, window=window, value_tol=value_tol, record_curve=True, record_actions=True
+    )
     for i, spec in enumerate(runs):
-        ref = reference_run(rewards[spec.reward], list(result.starts[i]), steps, spec.t_half,
-                            spec.a_half, spec.gamma, spec.seed, window, value_tol)
+        ref = reference_run(
+            rewards[spec.reward],
+            list(result.starts[i]),
+            steps,
+            spec.t_half,
+            spec.a_half,
+            spec.gamma,
+            spec.seed,
+            window,
+            value_tol,
+        )
         assert np.array_equal(result.q[i], np.array(ref.q)), f"run {i}: Q-tables differ"
         assert result.actions is not None and result.curve is not None
         assert np.array_equal(result.actions[i, :, : spec.agents], np.array(ref.actions))
@@ -43,8 +53,9 @@ def _assert_same_as_reference(
 @st.composite
 def _problems(draw: st.DrawFn) -> tuple[np.ndarray, RunSpec, int]:
     rows, cols = draw(st.integers(1, 4)), draw(st.integers(1, 4))
-    values = draw(st.lists(st.one_of(st.floats(0, 50), st.just(math.nan)),
-                           min_size=rows * cols, max_size=rows * cols))
+    values = draw(
+        st.lists(st.one_of(st.floats(0, 50), st.just(math.nan)), min_size=rows * cols, max_size=rows * cols)
+    )
     agents = draw(st.integers(1, 4))
     spec = RunSpec(
         agents=agents,
@@ -76,8 +87,12 @@ def test_mixed_batch_across_chunks_and_blocks_equals_reference(monkeypatch: pyte
     runs = [
         RunSpec(agents=k, t_half=th, a_half=ah, seed=seed, reward=kind)
         for k, th, ah, seed, kind in [
-            (5, 20, 50, 1, "expanded"), (1, 200, 5, 2, "raw"), (3, 5, 200, 3, "expanded"),
-            (2, 50, 50, 4, "raw"), (1, 5, 5, 5, "expanded"), (4, 100, 20, 6, "raw"),
+            (5, 20, 50, 1, "expanded"),
+            (1, 200, 5, 2, "raw"),
+            (3, 5, 200, 3, "expanded"),
+            (2, 50, 50, 4, "raw"),
+            (1, 5, 5, 5, "expanded"),
+            (4, 100, 20, 6, "raw"),
             (2, 10, 10, 7, "expanded"),
         ]
     ]
@@ -120,9 +135,18 @@ def test_softmax_samples_each_action_with_its_probability() -> None:
 @pytest.mark.parametrize(
     ("cell", "action", "expected"),
     [
-        ((0, 0), LEFT, (0, 0)), ((0, 0), UP, (0, 0)), ((0, 0), RIGHT, (0, 1)), ((0, 0), DOWN, (1, 0)),
-        ((2, 3), RIGHT, (2, 3)), ((2, 3), DOWN, (2, 3)), ((2, 3), LEFT, (2, 2)), ((2, 3), UP, (1, 3)),
-        ((1, 2), UP, (0, 2)), ((1, 2), DOWN, (2, 2)), ((1, 2), LEFT, (1, 1)), ((1, 2), RIGHT, (1, 3)),
+        ((0, 0), LEFT, (0, 0)),
+        ((0, 0), UP, (0, 0)),
+        ((0, 0), RIGHT, (0, 1)),
+        ((0, 0), DOWN, (1, 0)),
+        ((2, 3), RIGHT, (2, 3)),
+        ((2, 3), DOWN, (2, 3)),
+        ((2, 3), LEFT, (2, 2)),
+        ((2, 3), UP, (1, 3)),
+        ((1, 2), UP, (0, 2)),
+        ((1, 2), DOWN, (2, 2)),
+        ((1, 2), LEFT, (1, 1)),
+        ((1, 2), RIGHT, (1, 3)),
     ],
 )
 def test_moves_follow_grid_orientation_and_walls_keep_the_agent(
@@ -137,8 +161,7 @@ def test_second_agent_sees_first_agents_update_within_a_step() -> None:
     # cell 1 goes Left into cell 0: its target must use agent 1's fresh max Q(0,·) = 1.
     # At T_0 = T_max with an all-zero row the four actions are equally likely: action = ⌊4u⌋.
     seed = next(
-        s for s in range(10_000)
-        if [int(4 * u) for u in np.random.default_rng(s).random(2)] == [RIGHT, LEFT]
+        s for s in range(10_000) if [int(4 * u) for u in np.random.default_rng(s).random(2)] == [RIGHT, LEFT]
     )
     spec = RunSpec(agents=2, t_half=100, a_half=100, seed=seed, gamma=0.9, reward="raw", starts=(0, 1))
     result = run_batch({"raw": np.array([[1.0, 0.0]])}, [spec], steps=1)
@@ -211,8 +234,9 @@ def test_unobserved_cells_pay_nothing_and_keep_q_finite() -> None:
 def test_random_starts_are_seeded_and_leave_exploration_unchanged() -> None:
     reward = np.random.default_rng(2).random((4, 4))
     drawn = RunSpec(agents=4, t_half=50, a_half=50, seed=9, reward="raw")
-    given_cells = RunSpec(agents=4, t_half=50, a_half=50, seed=9, reward="raw",
-                          starts=random_starts(9, 4, 16))
+    given_cells = RunSpec(
+        agents=4, t_half=50, a_half=50, seed=9, reward="raw", starts=random_starts(9, 4, 16)
+    )
     a, b = run_batch({"raw": reward}, [drawn, given_cells], steps=200).q
     assert np.array_equal(a, b)
     assert random_starts(9, 4, 16) != random_starts(10, 4, 16)

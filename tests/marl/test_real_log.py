@@ -13,9 +13,14 @@ from uwmarl_cli.cli import app
 from uwmarl_cli.grid import load_grid
 
 
-def test_real_ardusub_log_trains_from_its_last_position(cli: CliRunner, tmp_path: Path, real_logs: Path) -> None:
+def test_real_ardusub_log_trains_from_its_last_position(
+    cli: CliRunner, tmp_path: Path, real_logs: Path
+) -> None:
     campaign = tmp_path / "campaign"
-    for args in (["ingest", str(real_logs / "ardusub-small.tlog"), "-o", str(campaign)], ["grid", str(campaign)]):
+    for args in (
+        ["ingest", str(real_logs / "ardusub-small.tlog"), "-o", str(campaign)],
+        ["grid", str(campaign)],
+    ):
         result = cli.invoke(app, args)
         assert result.exit_code == 0, result.output
     result = cli.invoke(app, ["train", str(campaign), "--agents", "2", "--steps", "400", "--start", "logs"])

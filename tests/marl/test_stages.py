@@ -18,9 +18,18 @@ from uwmarl_cli.marl.sweep import SweepConfig, planned_runs
 from uwmarl_cli.marl.train import correlation
 
 LAT0, LON0 = 40.0, -74.0
-TRAIN_OUTPUTS = {"q_table.npy", "actions.npy", "cells.parquet", "convergence.json", "learning_curve.csv",
-                 "q_policy.png", "visits_vs_reward.png", "learning_curve.png", "time_breakdown.png",
-                 "manifest.json"}
+TRAIN_OUTPUTS = {
+    "q_table.npy",
+    "actions.npy",
+    "cells.parquet",
+    "convergence.json",
+    "learning_curve.csv",
+    "q_policy.png",
+    "visits_vs_reward.png",
+    "learning_curve.png",
+    "time_breakdown.png",
+    "manifest.json",
+}
 
 
 def _samples(n: int = 2000, seed: int = 4) -> pd.DataFrame:
@@ -29,18 +38,20 @@ def _samples(n: int = 2000, seed: int = 4) -> pd.DataFrame:
     north, east = rng.uniform(0, 40, n), rng.uniform(0, 40, n)
     patch = (north > 30) & (east > 30)
     temperature = 15.0 + rng.normal(0, 0.05, n) + np.where(patch, rng.normal(2.0, 1.0, n), 0.0)
-    return pd.DataFrame({
-        "time_ns": np.arange(n, dtype=np.int64) * 1_000_000_000,
-        "vehicle": np.where(np.arange(n) % 2 == 0, "sys1@a.tlog", "sys2@b.tlog"),
-        "source_file": "a.tlog",
-        "lat_deg": LAT0 + north / 111_000.0,
-        "lon_deg": LON0 + east / (111_000.0 * np.cos(np.radians(LAT0))),
-        "depth_m": np.full(n, 1.0),
-        "position_source": "global_position_int",
-        "depth_source": "scaled_pressure2",
-        "position_dt_ns": np.zeros(n, dtype=np.int64),
-        "temperature_c": temperature,
-    })
+    return pd.DataFrame(
+        {
+            "time_ns": np.arange(n, dtype=np.int64) * 1_000_000_000,
+            "vehicle": np.where(np.arange(n) % 2 == 0, "sys1@a.tlog", "sys2@b.tlog"),
+            "source_file": "a.tlog",
+            "lat_deg": LAT0 + north / 111_000.0,
+            "lon_deg": LON0 + east / (111_000.0 * np.cos(np.radians(LAT0))),
+            "depth_m": np.full(n, 1.0),
+            "position_source": "global_position_int",
+            "depth_source": "scaled_pressure2",
+            "position_dt_ns": np.zeros(n, dtype=np.int64),
+            "temperature_c": temperature,
+        }
+    )
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +84,9 @@ def test_train_writes_tables_convergence_figures_and_reruns_to_the_same_bytes(
     # Converged means: the last policy change, followed by at least a window of quiet steps.
     last, converged = doc["policy_last_changed_at_step"], doc["policy_converged_at_step"]
     assert converged == (last if 1500 - last >= doc["window"] else None)
-    assert (f"policy: converged after {last} steps" if converged else "policy: did not converge") in result.stdout
+    assert (
+        f"policy: converged after {last} steps" if converged else "policy: did not converge"
+    ) in result.stdout
     cells = pd.read_parquet(out / "cells.parquet")
     assert int(cells["visits"].sum()) == 3 * 1500
     assert np.load(out / "q_table.npy").shape == (4, 4, 4)
@@ -117,8 +130,22 @@ def test_train_without_a_grid_says_which_stage_to_run(cli: CliRunner, tmp_path: 
 
 
 def test_sweep_writes_the_runs_table_figures_and_findings(cli: CliRunner, campaign: Path) -> None:
-    args = ["sweep", str(campaign), "--agents", "1,5", "--a-half", "50,200", "--t-half", "50,200",
-            "--seeds", "3", "--steps", "800", "--jobs", "1"]
+    args = [
+        "sweep",
+        str(campaign),
+        "--agents",
+        "1,5",
+        "--a-half",
+        "50,200",
+        "--t-half",
+        "50,200",
+        "--seeds",
+        "3",
+        "--steps",
+        "800",
+        "--jobs",
+        "1",
+    ]
     result = cli.invoke(app, args)
     assert result.exit_code == 0, result.output
     out = campaign / "sweep"
@@ -132,13 +159,29 @@ def test_sweep_writes_the_runs_table_figures_and_findings(cli: CliRunner, campai
     assert SweepConfig.from_parameters(recorded) == config
     text = (out / "findings.md").read_text()
     assert text.count("- Verdict: **") == 7
-    assert {p.name for p in out.glob("*.png")} >= {"steps_vs_t_half_1_agent.png", "steps_vs_agents_by_a_half.png",
-                                                   "visits_1_vs_5_agents.png", "steps_raw_vs_expanded.png"}
+    assert {p.name for p in out.glob("*.png")} >= {
+        "steps_vs_t_half_1_agent.png",
+        "steps_vs_agents_by_a_half.png",
+        "visits_1_vs_5_agents.png",
+        "steps_raw_vs_expanded.png",
+    }
 
 
 def test_sweep_too_short_to_converge_reports_na_not_numbers(cli: CliRunner, campaign: Path) -> None:
-    args = ["sweep", str(campaign), "--agents", "1", "--a-half", "50", "--t-half", "50", "--seeds", "2",
-            "--steps", "60"]
+    args = [
+        "sweep",
+        str(campaign),
+        "--agents",
+        "1",
+        "--a-half",
+        "50",
+        "--t-half",
+        "50",
+        "--seeds",
+        "2",
+        "--steps",
+        "60",
+    ]
     assert cli.invoke(app, args).exit_code == 0
     table = pd.read_parquet(campaign / "sweep" / "runs.parquet")
     assert table["policy_steps"].isna().all()
@@ -149,9 +192,19 @@ def _table(raw_steps: float, expanded_steps: float) -> pd.DataFrame:
     rows = []
     for kind, base in (("raw", raw_steps), ("expanded", expanded_steps)):
         for seed in range(4):
-            rows.append({"reward": kind, "agents": 1, "t_half": 200.0, "a_half": 200.0, "seed": seed,
-                         "policy_steps": base + seed, "visit_reward_corr": 0.5, "visit_reward_rank_corr": 0.5,
-                         "most_visited_is_top_reward": True})
+            rows.append(
+                {
+                    "reward": kind,
+                    "agents": 1,
+                    "t_half": 200.0,
+                    "a_half": 200.0,
+                    "seed": seed,
+                    "policy_steps": base + seed,
+                    "visit_reward_corr": 0.5,
+                    "visit_reward_rank_corr": 0.5,
+                    "most_visited_is_top_reward": True,
+                }
+            )
     table = pd.DataFrame(rows)
     table["policy_steps"] = table["policy_steps"].astype("Int64")
     return table
@@ -168,7 +221,10 @@ def test_expanded_reward_verdict_follows_the_table(raw: float, expanded: float, 
 def test_findings_without_the_needed_runs_say_mixed_not_reproduced() -> None:
     config = SweepConfig(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=4)
     by_claim = {f.claim: f for f in findings(_table(500, 400), config)}
-    assert by_claim["tHalf = 50 is bad: the most visited state is not the highest-variance one."].verdict == MIXED
+    assert (
+        by_claim["tHalf = 50 is bad: the most visited state is not the highest-variance one."].verdict
+        == MIXED
+    )
 
 
 def test_rank_correlation_follows_cell_order_where_pearson_follows_the_top_cell() -> None:
@@ -183,8 +239,11 @@ def test_rank_correlation_follows_cell_order_where_pearson_follows_the_top_cell(
 
 @pytest.mark.parametrize(
     ("option", "value", "message"),
-    [("--agents", "1,0", "every value must be > 0"), ("--agents", "1.5", "expected whole numbers"),
-     ("--t-half", "50,x", "expected comma-separated numbers")],
+    [
+        ("--agents", "1,0", "every value must be > 0"),
+        ("--agents", "1.5", "expected whole numbers"),
+        ("--t-half", "50,x", "expected comma-separated numbers"),
+    ],
 )
 def test_sweep_rejects_bad_lists_naming_the_option(
     cli: CliRunner, campaign: Path, option: str, value: str, message: str
@@ -223,9 +282,29 @@ def test_train_refuses_an_unknown_comms_mode(cli: CliRunner, campaign: Path) -> 
     assert "error: --comms 'acoustic': choose one of ideal, surface, underwater" in result.stderr
 
 
-def test_sweep_with_underwater_comms_writes_the_study_its_figures_and_costs(cli: CliRunner, campaign: Path) -> None:
-    args = ["sweep", str(campaign), "--agents", "1,3", "--a-half", "200", "--t-half", "200", "--seeds", "2",
-            "--steps", "600", "--jobs", "1", "--comms", "underwater", "--surface-every", "10,100"]
+def test_sweep_with_underwater_comms_writes_the_study_its_figures_and_costs(
+    cli: CliRunner, campaign: Path
+) -> None:
+    args = [
+        "sweep",
+        str(campaign),
+        "--agents",
+        "1,3",
+        "--a-half",
+        "200",
+        "--t-half",
+        "200",
+        "--seeds",
+        "2",
+        "--steps",
+        "600",
+        "--jobs",
+        "1",
+        "--comms",
+        "underwater",
+        "--surface-every",
+        "10,100",
+    ]
     result = cli.invoke(app, args)
     assert result.exit_code == 0, result.output
     out = campaign / "sweep"
@@ -241,8 +320,13 @@ def test_sweep_with_underwater_comms_writes_the_study_its_figures_and_costs(cli:
     assert (under[under["agents"] == 3]["surfacings"] > 0).all()
     assert (under[under["agents"] == 1]["surfacings"] == 0).all()
     assert (under[under["agents"] == 3]["channel_share"] > 0.2).all()
-    assert {"comms_steps_vs_interval.png", "comms_time_vs_interval.png", "comms_steps_vs_agents.png",
-            "comms_time_vs_agents.png", "time_breakdown.png"} <= {p.name for p in out.glob("*.png")}
+    assert {
+        "comms_steps_vs_interval.png",
+        "comms_time_vs_interval.png",
+        "comms_steps_vs_agents.png",
+        "comms_time_vs_agents.png",
+        "time_breakdown.png",
+    } <= {p.name for p in out.glob("*.png")}
     text = (out / "findings.md").read_text()
     assert "## What the communication constraint (underwater) costs on this data" in text
     assert text.count("| underwater every ") == 4
@@ -265,16 +349,24 @@ def test_train_and_sweep_record_exactly_their_expected_manifest(cli: CliRunner, 
     assert recorded == json.loads(json.dumps(sweep_stage.expected_manifest(campaign, swept)))
     # Threads do not change results, so they are no part of what a sweep records.
     assert sweep_stage.expected_manifest(campaign, swept) == sweep_stage.expected_manifest(
-        campaign, SweepConfig(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=1, steps=150, jobs=2))
+        campaign, SweepConfig(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=1, steps=150, jobs=2)
+    )
 
 
-@pytest.mark.parametrize("command", [["train", "--steps", "50"], ["sweep", "--agents", "1", "--a-half", "50",
-                                                                  "--t-half", "50", "--seeds", "1", "--steps", "50"]])
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["train", "--steps", "50"],
+        ["sweep", "--agents", "1", "--a-half", "50", "--t-half", "50", "--seeds", "1", "--steps", "50"],
+    ],
+)
 def test_a_stage_refuses_a_grid_made_from_another_samples_table(
     cli: CliRunner, campaign: Path, command: list[str]
 ) -> None:
     _samples(seed=5).to_parquet(campaign / "samples.parquet")
     result = cli.invoke(app, [command[0], str(campaign), *command[1:]])
     assert result.exit_code == 1
-    assert f"error: grid/ was made from another samples.parquet; rerun `uwmarl grid {campaign}`" in result.stderr
+    assert (
+        f"error: grid/ was made from another samples.parquet; rerun `uwmarl grid {campaign}`" in result.stderr
+    )
     assert not (campaign / command[0]).exists()

@@ -204,5 +204,8 @@ def test_surface_team_waits_for_the_channel_deterministically_under_a_seed() -> 
     ideal = time_routes(routes, vehicles, Comms(), survey, seed=3)
     for time, alone in zip(team.routes, ideal.routes, strict=True):
         assert time.parts_s["channel"] > 0 and time.parts_s["surfacing"] == 0
-        assert (time.parts_s["moving"], time.parts_s["sampling"]) == (alone.parts_s["moving"], alone.parts_s["sampling"])
+        assert (time.parts_s["moving"], time.parts_s["sampling"]) == (
+            alone.parts_s["moving"],
+            alone.parts_s["sampling"],
+        )
         assert time.total_s == pytest.approx(sum(time.parts_s.values()), abs=1e-9)

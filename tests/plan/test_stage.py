@@ -235,7 +235,8 @@ def test_ideal_comms_plans_as_before_with_moving_and_sampling_time_only(planned:
     campaign, _ = planned
     doc = json.loads((campaign / "plan" / "assignment.json").read_text())
     assert doc["comms"]["comms"] == "ideal" and doc["comms"]["teams"] == [
-        {"roi": 1, "cells_between_surfacings": 1, "surfacings": 0, "collisions": 0}]
+        {"roi": 1, "cells_between_surfacings": 1, "surfacings": 0, "collisions": 0}
+    ]
     specs = {v.id: v for v in load_fleet(campaign.parent / "fleet.toml")}
     for route in doc["routes"]:
         clock, spec = route["mission_clock"], specs[route["vehicle"]]
@@ -296,7 +297,9 @@ def test_the_bundled_example_fleet_is_valid() -> None:
     assert (two.id, two.sysid, two.energy_from_logs) == ("sys2", 2, False)
 
 
-def test_plan_records_its_expected_manifest_and_refuses_stale_grid_or_train(tmp_path: Path, cli: CliRunner) -> None:
+def test_plan_records_its_expected_manifest_and_refuses_stale_grid_or_train(
+    tmp_path: Path, cli: CliRunner
+) -> None:
     from uwmarl_cli.marl.train import TrainConfig, train
     from uwmarl_cli.plan.stage import expected_manifest
 
@@ -323,4 +326,6 @@ def test_plan_records_its_expected_manifest_and_refuses_stale_grid_or_train(tmp_
     samples.to_parquet(campaign / layout.SAMPLES)
     stale = cli.invoke(app, ["plan", str(campaign), "--fleet", str(fleet), "--steps", "200"])
     assert stale.exit_code == 1
-    assert f"error: grid/ was made from another samples.parquet; rerun `uwmarl grid {campaign}`" in stale.stderr
+    assert (
+        f"error: grid/ was made from another samples.parquet; rerun `uwmarl grid {campaign}`" in stale.stderr
+    )

@@ -36,7 +36,8 @@ def plan(
         str, typer.Option(help="How vehicles share updates: ideal, surface (slotted radio) or underwater.")
     ] = "ideal",
     surface_every: Annotated[
-        float | None, typer.Option(help="underwater: seconds between surfacings (default: the longest time per cell).")
+        float | None,
+        typer.Option(help="underwater: seconds between surfacings (default: the longest time per cell)."),
     ] = None,
 ) -> None:
     """Pick regions of interest, assign vehicles, plan routes and write mission files."""

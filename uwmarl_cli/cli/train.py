@@ -13,11 +13,18 @@ from uwmarl_cli.errors import ConfigError
 
 _Campaign = Annotated[Path, typer.Argument(help="Campaign folder holding grid/ (run `uwmarl grid` first).")]
 _Reward = Annotated[str, typer.Option(help="raw (the cell variance) or expanded (100 ** sqrt variance).")]
-_Gamma = Annotated[float, typer.Option(help="Discount factor γ (the paper gives none; 0.9 looks ~10 cells ahead).")]
-_Window = Annotated[int, typer.Option(help="Steps the greedy policy must stay unchanged to count as converged.")]
-_Comms = Annotated[str, typer.Option(help="How vehicles share updates: ideal, surface (slotted radio) or underwater.")]
+_Gamma = Annotated[
+    float, typer.Option(help="Discount factor γ (the paper gives none; 0.9 looks ~10 cells ahead).")
+]
+_Window = Annotated[
+    int, typer.Option(help="Steps the greedy policy must stay unchanged to count as converged.")
+]
+_Comms = Annotated[
+    str, typer.Option(help="How vehicles share updates: ideal, surface (slotted radio) or underwater.")
+]
 _SurfaceEvery = Annotated[
-    float | None, typer.Option(help="underwater: seconds between surfacings (default: the longest time per cell).")
+    float | None,
+    typer.Option(help="underwater: seconds between surfacings (default: the longest time per cell)."),
 ]
 
 
@@ -43,9 +50,20 @@ def train(
     from uwmarl_cli.marl.train import TrainConfig
     from uwmarl_cli.marl.train import train as train_stage
 
-    config = TrainConfig(agents=agents, t_half=t_half, a_half=a_half, steps=steps, seed=seed, reward=reward,
-                         gamma=gamma, start=start, window=window, layer=layer, comms=comms,
-                         surface_every_s=surface_every)
+    config = TrainConfig(
+        agents=agents,
+        t_half=t_half,
+        a_half=a_half,
+        steps=steps,
+        seed=seed,
+        reward=reward,
+        gamma=gamma,
+        start=start,
+        window=window,
+        layer=layer,
+        comms=comms,
+        surface_every_s=surface_every,
+    )
     result = train_stage(campaign, config)
     converged = result.run.policy_steps[0]
     value = result.run.value_steps[0]
@@ -74,17 +92,26 @@ def train(
 def sweep(
     campaign: _Campaign,
     agents: Annotated[str, typer.Option(help="Agent counts, comma-separated.")] = "1,2,5,10,20,50",
-    a_half: Annotated[str, typer.Option(help="Learning-rate half-lives, comma-separated.")] = "50,100,200,500,1000",
-    t_half: Annotated[str, typer.Option(help="Temperature half-lives, comma-separated.")] = "50,100,200,500,1000",
+    a_half: Annotated[
+        str, typer.Option(help="Learning-rate half-lives, comma-separated.")
+    ] = "50,100,200,500,1000",
+    t_half: Annotated[
+        str, typer.Option(help="Temperature half-lives, comma-separated.")
+    ] = "50,100,200,500,1000",
     seeds: Annotated[int, typer.Option(help="Seeds per parameter combination (0 .. N-1).")] = 20,
     steps: Annotated[int, typer.Option(help="Steps per run.")] = 5000,
-    jobs: Annotated[int | None, typer.Option(help="Threads for the compiled engine (default: all cores).")] = None,
+    jobs: Annotated[
+        int | None, typer.Option(help="Threads for the compiled engine (default: all cores).")
+    ] = None,
     gamma: _Gamma = 0.9,
     window: _Window = 100,
     layer: Annotated[int, typer.Option(help="Depth layer of the grid to learn on.")] = 0,
     comms: _Comms = "ideal",
     surface_every: Annotated[
-        str, typer.Option(help="underwater study: surfacing intervals in s, comma-separated (default 1-20 slots).")
+        str,
+        typer.Option(
+            help="underwater study: surfacing intervals in s, comma-separated (default 1-20 slots)."
+        ),
     ] = "",
 ) -> None:
     """Run the paper's parameter study over seeds; write sweep/ (table, figures, findings.md)."""
@@ -97,7 +124,13 @@ def sweep(
         agents=_counts(agents, "--agents"),
         a_half=_positive(a_half, "--a-half"),
         t_half=_positive(t_half, "--t-half"),
-        seeds=seeds, steps=steps, gamma=gamma, window=window, layer=layer, jobs=jobs, comms=comms,
+        seeds=seeds,
+        steps=steps,
+        gamma=gamma,
+        window=window,
+        layer=layer,
+        jobs=jobs,
+        comms=comms,
         surface_every=_positive(surface_every, "--surface-every") if surface_every else (),
     )
     with Progress(transient=True) as progress:

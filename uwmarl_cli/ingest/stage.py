@@ -300,7 +300,10 @@ def expected_manifest(
 
 
 def _stage_manifest(
-    inputs: Sequence[Path], files: Sequence[Path], options: IngestOptions, vehicle_names: Mapping[Path, str] | None
+    inputs: Sequence[Path],
+    files: Sequence[Path],
+    options: IngestOptions,
+    vehicle_names: Mapping[Path, str] | None,
 ) -> dict[str, Any]:
     """The ingest manifest of `files`, the logs `collect_logs(inputs)` found."""
     root = _common_root(inputs)

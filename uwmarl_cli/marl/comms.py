@@ -66,7 +66,9 @@ class Comms:
         """Reject settings the simulation cannot use, naming the option."""
         if self.mode not in COMMS_MODES:
             raise ConfigError(f"--comms {self.mode!r}: choose one of {', '.join(COMMS_MODES)}")
-        if self.surface_every_s is not None and not (math.isfinite(self.surface_every_s) and self.surface_every_s > 0):
+        if self.surface_every_s is not None and not (
+            math.isfinite(self.surface_every_s) and self.surface_every_s > 0
+        ):
             raise ConfigError(f"--surface-every {self.surface_every_s}: need a number of seconds > 0")
         if not (math.isfinite(self.surfacing_s) and self.surfacing_s >= 0):
             raise ConfigError(f"--surfacing-time {self.surfacing_s}: need seconds >= 0")
@@ -104,7 +106,9 @@ class Survey:
 
     def __post_init__(self) -> None:
         """Reject a survey the clock cannot time."""
-        if not (self.cell_width_m > 0 and self.cell_height_m > 0 and self.speed_m_s > 0 and self.sample_s >= 0):
+        if not (
+            self.cell_width_m > 0 and self.cell_height_m > 0 and self.speed_m_s > 0 and self.sample_s >= 0
+        ):
             raise ConfigError(
                 f"survey: cell {self.cell_width_m} × {self.cell_height_m} m, speed {self.speed_m_s} m/s, "
                 f"sampling {self.sample_s} s: need sizes and speed > 0, sampling >= 0"

@@ -311,7 +311,9 @@ def _advance_underwater(
                     table = g
                     for j in range(e):
                         s = log_s[k, j]
-                        dq = shared_update(g, s, log_a[k, j], log_n[k, j], rew[s], alphas[a_idx[i], t - e + j], gamma[i])
+                        dq = shared_update(
+                            g, s, log_a[k, j], log_n[k, j], rew[s], alphas[a_idx[i], t - e + j], gamma[i]
+                        )
                         step_dq = max(step_dq, dq)
                         touched[n_touched] = s
                         n_touched += 1
@@ -343,8 +345,15 @@ def _advance_underwater(
                 curve[i, t] = collected / k_run
         team_ms = np.empty(steps, dtype=np.int64)
         surfacings[i] = underwater_clock(
-            legs, np.full(k_run, steps, dtype=np.int64), np.full(k_run, sample_ms, dtype=np.int64),
-            np.zeros(k_run, dtype=np.int64), period, surfacing_ms, slot_ms, parts[i, :k_run], total[i, :k_run],
+            legs,
+            np.full(k_run, steps, dtype=np.int64),
+            np.full(k_run, sample_ms, dtype=np.int64),
+            np.zeros(k_run, dtype=np.int64),
+            period,
+            surfacing_ms,
+            slot_ms,
+            parts[i, :k_run],
+            total[i, :k_run],
             team_ms,
         )
         n = conv[i, 0]
@@ -568,12 +577,35 @@ def _advance_surface(
     for i in prange(q.shape[0]):
         k_run = n_agents[i]
         collisions[i], conv_ms[i] = surface_sim(
-            q[i], np.zeros((k_run * q.shape[1], 4)), pos[i, :k_run], rewards[reward_of_run[i]],
-            temperatures[t_idx[i]], alphas[a_idx[i]], gamma[i], uniforms[i], rows, cols,
-            np.full(k_run, steps, dtype=np.int64), np.full(k_run, sample_ms, dtype=np.int64),
-            np.zeros(k_run, dtype=np.int64), no_legs, move_ms, slot_ms,
-            backoff, keys[i], True, value_tol[i], policy[i], visits[i], curve[i], actions[i], conv[i],
-            parts[i, :k_run], total[i, :k_run], snap_at, snap_q[i],
+            q[i],
+            np.zeros((k_run * q.shape[1], 4)),
+            pos[i, :k_run],
+            rewards[reward_of_run[i]],
+            temperatures[t_idx[i]],
+            alphas[a_idx[i]],
+            gamma[i],
+            uniforms[i],
+            rows,
+            cols,
+            np.full(k_run, steps, dtype=np.int64),
+            np.full(k_run, sample_ms, dtype=np.int64),
+            np.zeros(k_run, dtype=np.int64),
+            no_legs,
+            move_ms,
+            slot_ms,
+            backoff,
+            keys[i],
+            True,
+            value_tol[i],
+            policy[i],
+            visits[i],
+            curve[i],
+            actions[i],
+            conv[i],
+            parts[i, :k_run],
+            total[i, :k_run],
+            snap_at,
+            snap_q[i],
         )
         for t in range(curve.shape[1]):
             curve[i, t] /= k_run
@@ -603,18 +635,52 @@ def route_clock(
         total[:] = parts.sum(axis=1)
         return parts, total, 0, 0
     if comms.mode == "underwater":
-        surfacings = underwater_clock(legs_ms, n_steps, sample_ms, lead_ms, period, to_ms(comms.surfacing_s),
-                                      to_ms(comms.slot_s), parts, total, np.empty(0, dtype=np.int64))
+        surfacings = underwater_clock(
+            legs_ms,
+            n_steps,
+            sample_ms,
+            lead_ms,
+            period,
+            to_ms(comms.surfacing_s),
+            to_ms(comms.slot_s),
+            parts,
+            total,
+            np.empty(0, dtype=np.int64),
+        )
         return parts, total, int(surfacings), 0
     # The event simulation without learning: one-cell dummies stand in for the tables it leaves alone.
     steps = legs_ms.shape[1]
     none = np.zeros(steps)
     collisions, _ = surface_sim(
-        np.zeros((1, 4)), np.zeros((k_all, 4)), np.zeros(k_all, dtype=np.int64), np.zeros(1), none, none, 0.0,
-        np.zeros((steps, k_all)), 1, 1, n_steps, sample_ms, lead_ms, legs_ms, np.zeros(4, dtype=np.int64),
-        to_ms(comms.slot_s), comms.backoff_slots, key, False, 0.0, np.zeros(1, dtype=np.int8),
-        np.zeros(1, dtype=np.int64), none, np.zeros((0, k_all), dtype=np.int8), np.zeros(2, dtype=np.int64),
-        parts, total, 0, np.zeros((0, 4)),
+        np.zeros((1, 4)),
+        np.zeros((k_all, 4)),
+        np.zeros(k_all, dtype=np.int64),
+        np.zeros(1),
+        none,
+        none,
+        0.0,
+        np.zeros((steps, k_all)),
+        1,
+        1,
+        n_steps,
+        sample_ms,
+        lead_ms,
+        legs_ms,
+        np.zeros(4, dtype=np.int64),
+        to_ms(comms.slot_s),
+        comms.backoff_slots,
+        key,
+        False,
+        0.0,
+        np.zeros(1, dtype=np.int8),
+        np.zeros(1, dtype=np.int64),
+        none,
+        np.zeros((0, k_all), dtype=np.int8),
+        np.zeros(2, dtype=np.int64),
+        parts,
+        total,
+        0,
+        np.zeros((0, 4)),
     )
     return parts, total, 0, int(collisions)
 
@@ -786,23 +852,87 @@ def run_batch(
             )
             if comms.mode == "ideal":
                 _advance(
-                    q_c, pos, pol_c, stacked, *args, *tables, rows, cols, t0, uniforms, n,
-                    vis_c, curve_c, act_c, conv_c, move_ms, sample_ms, moving_c, conv_ms_c, snap_at, snap_c,
+                    q_c,
+                    pos,
+                    pol_c,
+                    stacked,
+                    *args,
+                    *tables,
+                    rows,
+                    cols,
+                    t0,
+                    uniforms,
+                    n,
+                    vis_c,
+                    curve_c,
+                    act_c,
+                    conv_c,
+                    move_ms,
+                    sample_ms,
+                    moving_c,
+                    conv_ms_c,
+                    snap_at,
+                    snap_c,
                 )
             elif comms.mode == "underwater":
                 surf_c = np.zeros(len(chunk), dtype=np.int64)
                 _advance_underwater(
-                    q_c, pos, pol_c, stacked, *args, *tables, rows, cols, uniforms, steps, period,
-                    move_ms, sample_ms, to_ms(comms.surfacing_s), to_ms(comms.slot_s),
-                    vis_c, curve_c, act_c, conv_c, parts_c, total_c, surf_c, conv_ms_c, snap_at, snap_c,
+                    q_c,
+                    pos,
+                    pol_c,
+                    stacked,
+                    *args,
+                    *tables,
+                    rows,
+                    cols,
+                    uniforms,
+                    steps,
+                    period,
+                    move_ms,
+                    sample_ms,
+                    to_ms(comms.surfacing_s),
+                    to_ms(comms.slot_s),
+                    vis_c,
+                    curve_c,
+                    act_c,
+                    conv_c,
+                    parts_c,
+                    total_c,
+                    surf_c,
+                    conv_ms_c,
+                    snap_at,
+                    snap_c,
                 )
                 surfacings[idx] = surf_c
             else:
                 keys = np.array([backoff_key(spec.seed) for spec in chunk], dtype=np.uint64)
                 coll_c = np.zeros(len(chunk), dtype=np.int64)
                 _advance_surface(
-                    q_c, pos, pol_c, stacked, *args, *tables, rows, cols, uniforms, steps, move_ms, sample_ms, to_ms(comms.slot_s), comms.backoff_slots, keys,
-                    vis_c, curve_c, act_c, conv_c, parts_c, total_c, coll_c, conv_ms_c, snap_at, snap_c,
+                    q_c,
+                    pos,
+                    pol_c,
+                    stacked,
+                    *args,
+                    *tables,
+                    rows,
+                    cols,
+                    uniforms,
+                    steps,
+                    move_ms,
+                    sample_ms,
+                    to_ms(comms.slot_s),
+                    comms.backoff_slots,
+                    keys,
+                    vis_c,
+                    curve_c,
+                    act_c,
+                    conv_c,
+                    parts_c,
+                    total_c,
+                    coll_c,
+                    conv_ms_c,
+                    snap_at,
+                    snap_c,
                 )
                 collisions[idx] = coll_c
         if comms.mode == "ideal":
@@ -819,7 +949,9 @@ def run_batch(
 
     # Converged = the policy's last change, if it then held for a whole window to the run's end.
     policy_at = [converged_at(int(n), steps, window) for n in conv[:, 0]]
-    policy_ms = np.array([-1 if n is None else ms for n, ms in zip(policy_at, conv_ms, strict=True)], dtype=np.int64)
+    policy_ms = np.array(
+        [-1 if n is None else ms for n, ms in zip(policy_at, conv_ms, strict=True)], dtype=np.int64
+    )
     clock = MissionClock(comms, period, parts, total, surfacings, collisions, policy_ms)
     return BatchResult(
         runs=tuple(runs),

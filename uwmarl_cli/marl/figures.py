@@ -44,7 +44,9 @@ def _policy_arrows(ax: Axes, policy: np.ndarray, spec: GridSpec) -> None:
     y = (spec.rows - rows - 0.5) * spec.cell_height_m
     dx = np.array(ACTION_DCOL)[policy] * spec.cell_width_m * 0.35
     dy = -np.array(ACTION_DROW)[policy] * spec.cell_height_m * 0.35  # row − 1 is north, up the page
-    ax.quiver(x - dx / 2, y - dy / 2, dx, dy, angles="xy", scale_units="xy", scale=1, color="#00c0ff", width=0.012)
+    ax.quiver(
+        x - dx / 2, y - dy / 2, dx, dy, angles="xy", scale_units="xy", scale=1, color="#00c0ff", width=0.012
+    )
 
 
 def policy_figure(result: TrainResult) -> Figure:
@@ -57,8 +59,14 @@ def policy_figure(result: TrainResult) -> Figure:
     for i, (n, q) in enumerate(snapshots):
         temperature, alpha = schedule_at(config, n - 1)
         ax = fig.add_subplot(1, 2, i + 1)
-        cell_map(fig, ax, q.max(axis=2), spec, f"N = {n}, T = {temperature:.3g}, A = {alpha:.3g}",
-                 f"max Q ({config.reward} reward units)")
+        cell_map(
+            fig,
+            ax,
+            q.max(axis=2),
+            spec,
+            f"N = {n}, T = {temperature:.3g}, A = {alpha:.3g}",
+            f"max Q ({config.reward} reward units)",
+        )
         _policy_arrows(ax, q.argmax(axis=2), spec)
     fig.suptitle(
         f"Greedy policy, {config.agents} agent(s), tHalf = {config.t_half:g}, aHalf = {config.a_half:g}, "
@@ -73,8 +81,14 @@ def visits_figure(result: TrainResult) -> Figure:
     fig = new_figure(12.0, 5.0)
     share = 100.0 * result.visits / result.visits.sum()
     cell_map(fig, fig.add_subplot(1, 2, 1), share, spec, "Visits (all agents)", "visits (% of all)")
-    cell_map(fig, fig.add_subplot(1, 2, 2), result.reward, spec, f"{config.reward} reward",
-             f"{config.reward} reward ({result.maps.variable} variance based)")
+    cell_map(
+        fig,
+        fig.add_subplot(1, 2, 2),
+        result.reward,
+        spec,
+        f"{config.reward} reward",
+        f"{config.reward} reward ({result.maps.variable} variance based)",
+    )
     r, rho = result.visit_reward_correlation, result.visit_reward_rank_correlation
     fig.suptitle(
         f"{config.agents} agent(s), {config.steps} steps: correlation of visits and reward "
@@ -95,7 +109,9 @@ def learning_curve_figure(result: TrainResult) -> Figure:
     ax.plot(steps[width - 1 :], smooth, linewidth=1.5, label=f"mean over {width} steps")
     converged = result.run.policy_steps[0]
     if converged is not None:
-        ax.axvline(converged, color="k", linestyle="--", linewidth=1, label=f"policy converged (N = {converged})")
+        ax.axvline(
+            converged, color="k", linestyle="--", linewidth=1, label=f"policy converged (N = {converged})"
+        )
     ax.set_xlabel("step (iteration)")
     ax.set_ylabel(f"mean {result.config.reward} reward per agent (reward units)")
     ax.set_title(f"Learning curve, {result.config.agents} agent(s)")
@@ -104,8 +120,14 @@ def learning_curve_figure(result: TrainResult) -> Figure:
 
 
 def steps_figure(
-    table: pd.DataFrame, x: str, series: str, title: str, x_label: str, series_label: str,
-    value: str = "policy_steps", y_label: str = "steps to policy convergence (median, IQR over seeds)",
+    table: pd.DataFrame,
+    x: str,
+    series: str,
+    title: str,
+    x_label: str,
+    series_label: str,
+    value: str = "policy_steps",
+    y_label: str = "steps to policy convergence (median, IQR over seeds)",
 ) -> Figure:
     """Median `value` (steps to policy convergence) vs `x`, one line per `series` value, IQR shaded over seeds.
 
@@ -148,8 +170,14 @@ def visit_maps_figure(
     for i, (name, visits) in enumerate(panels):
         share = 100.0 * visits / np.nansum(visits)
         cell_map(fig, fig.add_subplot(1, len(panels) + 1, i + 1), share, spec, name, "visits (% of all)")
-    cell_map(fig, fig.add_subplot(1, len(panels) + 1, len(panels) + 1), reward[1], spec, reward[0],
-             f"{reward[0]} (reward units)")
+    cell_map(
+        fig,
+        fig.add_subplot(1, len(panels) + 1, len(panels) + 1),
+        reward[1],
+        spec,
+        reward[0],
+        f"{reward[0]} (reward units)",
+    )
     fig.suptitle(title)
     return fig
 
@@ -163,20 +191,50 @@ def sweep_figures(result: SweepResult, maps: GridMaps, config: SweepConfig) -> l
     at_t = expanded[expanded["t_half"] == t_ref]
     at_a = expanded[expanded["a_half"] == a_ref]
     figures = [
-        ("steps_vs_t_half_1_agent.png",
-         steps_figure(one, "t_half", "a_half", "1 agent, expanded reward (Fig. 4c)", "tHalf (steps)", "aHalf")),
-        ("steps_vs_a_half_1_agent.png",
-         steps_figure(one, "a_half", "t_half", "1 agent, expanded reward (Fig. 5a)", "aHalf (steps)", "tHalf")),
-        ("steps_vs_agents_by_a_half.png",
-         steps_figure(at_t, "agents", "a_half", f"tHalf = {t_ref:g}, expanded reward (Fig. 5b)",
-                      "number of agents", "aHalf")),
-        ("steps_vs_agents_by_t_half.png",
-         steps_figure(at_a, "agents", "t_half", f"aHalf = {a_ref:g}, expanded reward (Fig. 5c)",
-                      "number of agents", "tHalf")),
+        (
+            "steps_vs_t_half_1_agent.png",
+            steps_figure(
+                one, "t_half", "a_half", "1 agent, expanded reward (Fig. 4c)", "tHalf (steps)", "aHalf"
+            ),
+        ),
+        (
+            "steps_vs_a_half_1_agent.png",
+            steps_figure(
+                one, "a_half", "t_half", "1 agent, expanded reward (Fig. 5a)", "aHalf (steps)", "tHalf"
+            ),
+        ),
+        (
+            "steps_vs_agents_by_a_half.png",
+            steps_figure(
+                at_t,
+                "agents",
+                "a_half",
+                f"tHalf = {t_ref:g}, expanded reward (Fig. 5b)",
+                "number of agents",
+                "aHalf",
+            ),
+        ),
+        (
+            "steps_vs_agents_by_t_half.png",
+            steps_figure(
+                at_a,
+                "agents",
+                "t_half",
+                f"aHalf = {a_ref:g}, expanded reward (Fig. 5c)",
+                "number of agents",
+                "tHalf",
+            ),
+        ),
     ]
     both = table[(table["t_half"] == t_ref) & (table["a_half"] == a_ref)]
-    fig = steps_figure(both, "agents", "reward", f"Raw vs expanded reward, tHalf = {t_ref:g}, aHalf = {a_ref:g}",
-                       "number of agents", "reward")
+    fig = steps_figure(
+        both,
+        "agents",
+        "reward",
+        f"Raw vs expanded reward, tHalf = {t_ref:g}, aHalf = {a_ref:g}",
+        "number of agents",
+        "reward",
+    )
     figures.append(("steps_raw_vs_expanded.png", fig))
 
     def mean_visits(mask: pd.Series) -> np.ndarray:
@@ -184,17 +242,36 @@ def sweep_figures(result: SweepResult, maps: GridMaps, config: SweepConfig) -> l
         return picked.mean(axis=0) if len(picked) else np.full(result.visits.shape[1:], np.nan)
 
     ref = (table["reward"] == "expanded") & (table["t_half"] == t_ref)
-    agents_panels = [(f"{k} agent(s)", mean_visits(ref & (table["a_half"] == a_ref) & (table["agents"] == k)))
-                     for k in (1, 5) if k in set(table["agents"])]
+    agents_panels = [
+        (f"{k} agent(s)", mean_visits(ref & (table["a_half"] == a_ref) & (table["agents"] == k)))
+        for k in (1, 5)
+        if k in set(table["agents"])
+    ]
     a_low = min(config.a_half)
-    a_panels = [(f"aHalf = {a:g}", mean_visits(ref & (table["agents"] == 1) & (table["a_half"] == a)))
-                for a in dict.fromkeys((a_low, a_ref))]
+    a_panels = [
+        (f"aHalf = {a:g}", mean_visits(ref & (table["agents"] == 1) & (table["a_half"] == a)))
+        for a in dict.fromkeys((a_low, a_ref))
+    ]
     reward_panel = ("expanded reward", np.asarray(maps.reward_expanded, dtype=np.float64))
-    figures.append(("visits_1_vs_5_agents.png", visit_maps_figure(
-        agents_panels, maps.spec, f"Visits, tHalf = {t_ref:g}, aHalf = {a_ref:g} (mean over seeds)",
-        reward_panel)))
-    figures.append(("visits_low_vs_medium_a_half.png", visit_maps_figure(
-        a_panels, maps.spec, f"Visits, 1 agent, tHalf = {t_ref:g} (mean over seeds)", reward_panel)))
+    figures.append(
+        (
+            "visits_1_vs_5_agents.png",
+            visit_maps_figure(
+                agents_panels,
+                maps.spec,
+                f"Visits, tHalf = {t_ref:g}, aHalf = {a_ref:g} (mean over seeds)",
+                reward_panel,
+            ),
+        )
+    )
+    figures.append(
+        (
+            "visits_low_vs_medium_a_half.png",
+            visit_maps_figure(
+                a_panels, maps.spec, f"Visits, 1 agent, tHalf = {t_ref:g} (mean over seeds)", reward_panel
+            ),
+        )
+    )
     if result.comms_table is not None and result.example is not None:
         figures += comms_figures(result.comms_table, result.example, config)
     return figures
@@ -203,35 +280,86 @@ def sweep_figures(result: SweepResult, maps: GridMaps, config: SweepConfig) -> l
 def comms_figures(table: pd.DataFrame, example: BatchResult, config: SweepConfig) -> list[tuple[str, Figure]]:
     """Steps and mission time to convergence vs surfacing interval and vs vehicles; one time breakdown."""
     where = f"tHalf = {config.ref_t_half:g}, aHalf = {config.ref_a_half:g}, expanded reward"
-    minutes = table.assign(policy_min=table["policy_s"] / 60.0, setting=[
-        "ideal" if c == "ideal" else (f"underwater every {e:g} s" if c == "underwater" else c)
-        for c, e in zip(table["comms"], table["surface_every_s"], strict=True)])
+    minutes = table.assign(
+        policy_min=table["policy_s"] / 60.0,
+        setting=[
+            "ideal" if c == "ideal" else (f"underwater every {e:g} s" if c == "underwater" else c)
+            for c, e in zip(table["comms"], table["surface_every_s"], strict=True)
+        ],
+    )
     time_label = "mission time to policy convergence (min; median, IQR over seeds)"
     figures = [
-        ("comms_steps_vs_agents.png", steps_figure(minutes, "agents", "setting", f"Comms: steps vs vehicles, {where}",
-                                                   "number of vehicles", "")),
-        ("comms_time_vs_agents.png", steps_figure(minutes, "agents", "setting", f"Comms: time vs vehicles, {where}",
-                                                  "number of vehicles", "", "policy_min", time_label)),
+        (
+            "comms_steps_vs_agents.png",
+            steps_figure(
+                minutes, "agents", "setting", f"Comms: steps vs vehicles, {where}", "number of vehicles", ""
+            ),
+        ),
+        (
+            "comms_time_vs_agents.png",
+            steps_figure(
+                minutes,
+                "agents",
+                "setting",
+                f"Comms: time vs vehicles, {where}",
+                "number of vehicles",
+                "",
+                "policy_min",
+                time_label,
+            ),
+        ),
     ]
     under = minutes[minutes["comms"] == "underwater"]
     if len(under):
         figures += [
-            ("comms_steps_vs_interval.png", steps_figure(under, "surface_every_s", "agents",
-                                                         f"Underwater: steps vs surfacing interval, {where}",
-                                                         "surfacing interval (s)", "vehicles")),
-            ("comms_time_vs_interval.png", steps_figure(under, "surface_every_s", "agents",
-                                                        f"Underwater: time vs surfacing interval, {where}",
-                                                        "surfacing interval (s)", "vehicles", "policy_min", time_label)),
+            (
+                "comms_steps_vs_interval.png",
+                steps_figure(
+                    under,
+                    "surface_every_s",
+                    "agents",
+                    f"Underwater: steps vs surfacing interval, {where}",
+                    "surfacing interval (s)",
+                    "vehicles",
+                ),
+            ),
+            (
+                "comms_time_vs_interval.png",
+                steps_figure(
+                    under,
+                    "surface_every_s",
+                    "agents",
+                    f"Underwater: time vs surfacing interval, {where}",
+                    "surfacing interval (s)",
+                    "vehicles",
+                    "policy_min",
+                    time_label,
+                ),
+            ),
         ]
-    index = max(range(len(example.runs)), key=lambda i: (min(example.runs[i].agents, 5) == example.runs[i].agents,
-                                                          example.runs[i].agents, -example.runs[i].seed))
+    index = max(
+        range(len(example.runs)),
+        key=lambda i: (
+            min(example.runs[i].agents, 5) == example.runs[i].agents,
+            example.runs[i].agents,
+            -example.runs[i].seed,
+        ),
+    )
     spec = example.runs[index]
-    figures.append(("time_breakdown.png", time_breakdown_figure(
-        example, index, f"{spec.agents} vehicle(s), seed {spec.seed}, {example.steps} steps")))
+    figures.append(
+        (
+            "time_breakdown.png",
+            time_breakdown_figure(
+                example, index, f"{spec.agents} vehicle(s), seed {spec.seed}, {example.steps} steps"
+            ),
+        )
+    )
     return figures
 
 
-def time_breakdown_figure(run: BatchResult, index: int, title: str, names: Sequence[str] | None = None) -> Figure:
+def time_breakdown_figure(
+    run: BatchResult, index: int, title: str, names: Sequence[str] | None = None
+) -> Figure:
     """Per vehicle, stacked bars of moving, sampling, surfacing and channel time (minutes) of one run."""
     from uwmarl_cli.marl.comms import PARTS
 

@@ -65,27 +65,33 @@ def findings(table: pd.DataFrame, config: SweepConfig) -> list[Finding]:
     one = expanded[expanded["agents"] == 1]
     out = []
 
-    raw, exp_ = (table[table["reward"] == k].set_index(["agents", "t_half", "a_half", "seed"])["policy_steps"]
-                 for k in ("raw", "expanded"))
+    raw, exp_ = (
+        table[table["reward"] == k].set_index(["agents", "t_half", "a_half", "seed"])["policy_steps"]
+        for k in ("raw", "expanded")
+    )
     paired = (exp_ - raw).dropna()
     share = float((paired < 0).mean()) if len(paired) else float("nan")
     m_raw, m_exp = _median(table[table["reward"] == "raw"]), _median(expanded)
     faster = m_exp < m_raw
-    out.append(Finding(
-        "Convergence is faster on the expanded variance than on the raw variance.",
-        f"median steps expanded {m_exp:.0f} vs raw {m_raw:.0f}; expanded faster in {share:.0%} of "
-        f"{len(paired)} paired runs (same agents, half-lives, seed)",
-        REPRODUCED if faster and share > 0.5 else (MIXED if faster or share > 0.5 else NOT_REPRODUCED),
-    ))
+    out.append(
+        Finding(
+            "Convergence is faster on the expanded variance than on the raw variance.",
+            f"median steps expanded {m_exp:.0f} vs raw {m_raw:.0f}; expanded faster in {share:.0%} of "
+            f"{len(paired)} paired runs (same agents, half-lives, seed)",
+            REPRODUCED if faster and share > 0.5 else (MIXED if faster or share > 0.5 else NOT_REPRODUCED),
+        )
+    )
 
     for x, label in (("t_half", "tHalf"), ("a_half", "aHalf")):
         rho, text = _trend(one, x)
-        out.append(Finding(
-            f"With one agent, a lower {label} needs fewer steps.",
-            f"one agent, expanded reward, median steps by {label} (pooled over the other half-life): {text}; "
-            f"Spearman ρ = {rho:.2f}",
-            _by_sign(rho, 0.7),
-        ))
+        out.append(
+            Finding(
+                f"With one agent, a lower {label} needs fewer steps.",
+                f"one agent, expanded reward, median steps by {label} (pooled over the other half-life): {text}; "
+                f"Spearman ρ = {rho:.2f}",
+                _by_sign(rho, 0.7),
+            )
+        )
 
     by_agents = at_ref[at_ref["reward"] == "expanded"].dropna(subset=["policy_steps"])
     medians = by_agents.groupby("agents")["policy_steps"].median().astype(float)
@@ -94,13 +100,22 @@ def findings(table: pd.DataFrame, config: SweepConfig) -> list[Finding]:
         knee = min(medians.index, key=lambda k: (abs(k - 20), k))
         first, mid, last = medians.iloc[0], medians[knee], medians.iloc[-1]
         early_drop, late_drop = 1 - mid / first, 1 - last / mid
-        ours = (f"tHalf = {t_ref:g}, aHalf = {a_ref:g}, expanded reward, median steps by agents: {text}; "
-                f"drop {medians.index[0]}→{knee}: {early_drop:.0%}, {knee}→{medians.index[-1]}: {late_drop:.0%}")
-        verdict = (REPRODUCED if early_drop >= 0.5 and late_drop < early_drop / 2
-                   else MIXED if early_drop > 0 else NOT_REPRODUCED)
+        ours = (
+            f"tHalf = {t_ref:g}, aHalf = {a_ref:g}, expanded reward, median steps by agents: {text}; "
+            f"drop {medians.index[0]}→{knee}: {early_drop:.0%}, {knee}→{medians.index[-1]}: {late_drop:.0%}"
+        )
+        verdict = (
+            REPRODUCED
+            if early_drop >= 0.5 and late_drop < early_drop / 2
+            else MIXED
+            if early_drop > 0
+            else NOT_REPRODUCED
+        )
     else:
         ours, verdict = f"too few agent counts to judge ({text})", MIXED
-    out.append(Finding("Steps to convergence fall sharply from 1 to ~20 agents and little after.", ours, verdict))
+    out.append(
+        Finding("Steps to convergence fall sharply from 1 to ~20 agents and little after.", ours, verdict)
+    )
 
     ref_expanded = at_ref[at_ref["reward"] == "expanded"].groupby("agents")
     pearson = ref_expanded["visit_reward_corr"].mean()
@@ -108,41 +123,58 @@ def findings(table: pd.DataFrame, config: SweepConfig) -> list[Finding]:
     claim = "With one agent the visit heatmap resembles the reward heatmap more than with five."
     if 1 in pearson.index and 5 in pearson.index:
         more = [float(c[1]) > float(c[5]) for c in (pearson, spearman)]
-        out.append(Finding(
-            claim,
-            f"mean correlation of visits and reward over seeds (tHalf = {t_ref:g}, aHalf = {a_ref:g}): "
-            f"Pearson 1 agent {pearson[1]:.2f} vs 5 agents {pearson[5]:.2f}; "
-            f"Spearman (rank) 1 agent {spearman[1]:.2f} vs 5 agents {spearman[5]:.2f}",
-            REPRODUCED if all(more) else (MIXED if any(more) else NOT_REPRODUCED),
-        ))
+        out.append(
+            Finding(
+                claim,
+                f"mean correlation of visits and reward over seeds (tHalf = {t_ref:g}, aHalf = {a_ref:g}): "
+                f"Pearson 1 agent {pearson[1]:.2f} vs 5 agents {pearson[5]:.2f}; "
+                f"Spearman (rank) 1 agent {spearman[1]:.2f} vs 5 agents {spearman[5]:.2f}",
+                REPRODUCED if all(more) else (MIXED if any(more) else NOT_REPRODUCED),
+            )
+        )
     else:
         out.append(Finding(claim, "the sweep has no 1- or 5-agent runs", MIXED))
 
     fifty = expanded[(expanded["t_half"] == 50) & (expanded["a_half"] == a_ref)]
     ref = expanded[(expanded["t_half"] == t_ref) & (expanded["a_half"] == a_ref)]
     if len(fifty) and t_ref != 50:
-        hit50, hit_ref = float(fifty["most_visited_is_top_reward"].mean()), float(ref["most_visited_is_top_reward"].mean())
-        out.append(Finding(
-            "tHalf = 50 is bad: the most visited state is not the highest-variance one.",
-            f"most visited cell is the top-reward cell in {hit50:.0%} of runs at tHalf = 50 "
-            f"vs {hit_ref:.0%} at tHalf = {t_ref:g} (aHalf = {a_ref:g}, all agent counts)",
-            REPRODUCED if hit50 < 0.5 and hit50 < hit_ref else (MIXED if hit50 < hit_ref else NOT_REPRODUCED),
-        ))
+        hit50, hit_ref = (
+            float(fifty["most_visited_is_top_reward"].mean()),
+            float(ref["most_visited_is_top_reward"].mean()),
+        )
+        out.append(
+            Finding(
+                "tHalf = 50 is bad: the most visited state is not the highest-variance one.",
+                f"most visited cell is the top-reward cell in {hit50:.0%} of runs at tHalf = 50 "
+                f"vs {hit_ref:.0%} at tHalf = {t_ref:g} (aHalf = {a_ref:g}, all agent counts)",
+                REPRODUCED
+                if hit50 < 0.5 and hit50 < hit_ref
+                else (MIXED if hit50 < hit_ref else NOT_REPRODUCED),
+            )
+        )
     else:
-        out.append(Finding("tHalf = 50 is bad: the most visited state is not the highest-variance one.",
-                           "the sweep has no tHalf = 50 runs", MIXED))
+        out.append(
+            Finding(
+                "tHalf = 50 is bad: the most visited state is not the highest-variance one.",
+                "the sweep has no tHalf = 50 runs",
+                MIXED,
+            )
+        )
 
     grid_one = one.dropna(subset=["policy_steps"]).groupby(["t_half", "a_half"])["policy_steps"].median()
     best_t, best_a = grid_one.idxmin() if len(grid_one) else (float("nan"), float("nan"))
     knee_agents = _knee(medians)
     near = all(100 <= v <= 500 for v in (best_t, best_a))
-    out.append(Finding(
-        "The paper's pick: fewer than 10 agents, aHalf and tHalf around 200.",
-        f"fastest one-agent pair: tHalf = {best_t:g}, aHalf = {best_a:g} ({grid_one.min():.0f} steps); "
-        f"more agents stop paying (< 10 % fewer steps per step up) from {knee_agents} agent(s)",
-        REPRODUCED if near and knee_agents is not None and knee_agents < 10
-        else (MIXED if near or (knee_agents is not None and knee_agents < 10) else NOT_REPRODUCED),
-    ))
+    out.append(
+        Finding(
+            "The paper's pick: fewer than 10 agents, aHalf and tHalf around 200.",
+            f"fastest one-agent pair: tHalf = {best_t:g}, aHalf = {best_a:g} ({grid_one.min():.0f} steps); "
+            f"more agents stop paying (< 10 % fewer steps per step up) from {knee_agents} agent(s)",
+            REPRODUCED
+            if near and knee_agents is not None and knee_agents < 10
+            else (MIXED if near or (knee_agents is not None and knee_agents < 10) else NOT_REPRODUCED),
+        )
+    )
     return out
 
 
@@ -192,9 +224,15 @@ def comms_cost(table: pd.DataFrame, config: SweepConfig) -> list[str]:
         "| setting | vehicles | median steps | median time (min) | vs ideal | channel share | never converged |",
         "|---|---|---|---|---|---|---|",
     ]
-    ideal = table[table["comms"] == "ideal"].astype({"policy_s": float}).groupby("agents")["policy_s"].median()
+    ideal = (
+        table[table["comms"] == "ideal"].astype({"policy_s": float}).groupby("agents")["policy_s"].median()
+    )
     for (mode, every), part in table.groupby(["comms", "surface_every_s"], dropna=False, sort=False):
-        name = "ideal" if mode == "ideal" else (f"underwater every {every:g} s" if mode == "underwater" else mode)
+        name = (
+            "ideal"
+            if mode == "ideal"
+            else (f"underwater every {every:g} s" if mode == "underwater" else mode)
+        )
         for agents, runs in part.groupby("agents"):
             steps = runs["policy_steps"].dropna().astype(float)
             minutes = runs["policy_s"].dropna().astype(float) / 60.0

@@ -80,7 +80,9 @@ class SweepConfig:
                 surface_every=tuple(float(v) for v in parameters.get("surface_every", ())),
             )
         except (KeyError, TypeError, ValueError) as exc:
-            raise ArtifactError(f"sweep manifest parameters unreadable ({exc!r}); rerun `uwmarl sweep`") from None
+            raise ArtifactError(
+                f"sweep manifest parameters unreadable ({exc!r}); rerun `uwmarl sweep`"
+            ) from None
 
     @property
     def ref_t_half(self) -> float:
@@ -133,13 +135,19 @@ def run_sweep(
 
     runs = planned_runs(config)
     rewards = {kind: reward_map(maps, kind) for kind in REWARD_KINDS}
-    common: dict[str, Any] = {"window": config.window, "value_tol": config.value_tol, "jobs": config.jobs,
-                              "survey": grid_survey(maps.spec)}
+    common: dict[str, Any] = {
+        "window": config.window,
+        "value_tol": config.value_tol,
+        "jobs": config.jobs,
+        "survey": grid_survey(maps.spec),
+    }
     batch = run_batch(rewards, runs, config.steps, progress=progress, comms=Comms(config.comms), **common)
     table = _table(batch, rewards, config)
     visits = batch.visits.reshape(len(runs), maps.spec.rows, maps.spec.cols)
-    spread = {kind: float(np.nanmax(r) - np.nanmin(r)) if np.isfinite(r).any() else 0.0
-              for kind, r in rewards.items()}
+    spread = {
+        kind: float(np.nanmax(r) - np.nanmin(r)) if np.isfinite(r).any() else 0.0
+        for kind, r in rewards.items()
+    }
     comms_table, example = (None, None) if config.comms == "ideal" else _comms_study(rewards, config, common)
     return SweepResult(table, visits, verdicts(table, config), spread, comms_table, example)
 
@@ -157,26 +165,37 @@ def _comms_study(
     """At the reference half-lives and expanded reward: every agent count and seed, ideal and each interval."""
     import pandas as pd
 
-    runs = [RunSpec(agents=k, t_half=config.ref_t_half, a_half=config.ref_a_half, seed=seed, gamma=config.gamma)
-            for k in sorted(set(config.agents)) for seed in range(config.seeds)]
+    runs = [
+        RunSpec(agents=k, t_half=config.ref_t_half, a_half=config.ref_a_half, seed=seed, gamma=config.gamma)
+        for k in sorted(set(config.agents))
+        for seed in range(config.seeds)
+    ]
     settings: list[Comms] = [Comms("ideal")]
     settings += [Comms(config.comms, every) for every in study_intervals(config, common["survey"].slot_s)]
     frames, example = [], None
     for comms in settings:
         batch = run_batch({"expanded": rewards["expanded"]}, runs, config.steps, comms=comms, **common)
         clock = batch.clock
-        frames.append(pd.DataFrame({
-            "comms": comms.mode,
-            "surface_every_s": np.nan if comms.mode != "underwater" else common["survey"].slot_s * clock.period,
-            "agents": [spec.agents for spec in runs],
-            "seed": [spec.seed for spec in runs],
-            "policy_steps": pd.array(batch.policy_steps, dtype="Int64"),
-            "mission_s": [clock.mission_s(i) for i in range(len(runs))],
-            "policy_s": pd.array([clock.policy_s(i) for i in range(len(runs))], dtype="Float64"),
-            "channel_share": [float(clock.parts[i, :, 2:].sum() / clock.parts[i].sum()) for i in range(len(runs))],
-            "surfacings": clock.surfacings,
-            "collisions": clock.collisions,
-        }))
+        frames.append(
+            pd.DataFrame(
+                {
+                    "comms": comms.mode,
+                    "surface_every_s": np.nan
+                    if comms.mode != "underwater"
+                    else common["survey"].slot_s * clock.period,
+                    "agents": [spec.agents for spec in runs],
+                    "seed": [spec.seed for spec in runs],
+                    "policy_steps": pd.array(batch.policy_steps, dtype="Int64"),
+                    "mission_s": [clock.mission_s(i) for i in range(len(runs))],
+                    "policy_s": pd.array([clock.policy_s(i) for i in range(len(runs))], dtype="Float64"),
+                    "channel_share": [
+                        float(clock.parts[i, :, 2:].sum() / clock.parts[i].sum()) for i in range(len(runs))
+                    ],
+                    "surfacings": clock.surfacings,
+                    "collisions": clock.collisions,
+                }
+            )
+        )
         if example is None and comms.mode != "ideal":
             example = batch
     assert example is not None
@@ -191,24 +210,26 @@ def _table(batch: BatchResult, rewards: dict[str, np.ndarray], config: SweepConf
     for i, spec in enumerate(batch.runs):
         visits = batch.visits[i]
         reward = rewards[spec.reward].ravel()
-        records.append({
-            "reward": spec.reward,
-            "agents": spec.agents,
-            "t_half": spec.t_half,
-            "a_half": spec.a_half,
-            "gamma": spec.gamma,
-            "seed": spec.seed,
-            "steps": config.steps,
-            "policy_steps": batch.policy_steps[i],
-            "value_steps": batch.value_steps[i],
-            "policy_last_change": batch.policy_last_change[i],
-            "mission_s": batch.clock.mission_s(i),
-            "policy_s": batch.clock.policy_s(i),
-            "most_visited_cell": int(visits.argmax()),
-            "most_visited_is_top_reward": int(visits.argmax()) == top_reward[spec.reward],
-            "visit_reward_corr": correlation(visits, reward),
-            "visit_reward_rank_corr": correlation(visits, reward, rank=True),
-        })
+        records.append(
+            {
+                "reward": spec.reward,
+                "agents": spec.agents,
+                "t_half": spec.t_half,
+                "a_half": spec.a_half,
+                "gamma": spec.gamma,
+                "seed": spec.seed,
+                "steps": config.steps,
+                "policy_steps": batch.policy_steps[i],
+                "value_steps": batch.value_steps[i],
+                "policy_last_change": batch.policy_last_change[i],
+                "mission_s": batch.clock.mission_s(i),
+                "policy_s": batch.clock.policy_s(i),
+                "most_visited_cell": int(visits.argmax()),
+                "most_visited_is_top_reward": int(visits.argmax()) == top_reward[spec.reward],
+                "visit_reward_corr": correlation(visits, reward),
+                "visit_reward_rank_corr": correlation(visits, reward, rank=True),
+            }
+        )
     table = pd.DataFrame.from_records(records)
     for column in ("policy_steps", "value_steps"):
         table[column] = table[column].astype("Int64")  # NA where a run never converged

@@ -149,7 +149,9 @@ def log_starts(samples_path: Path, spec: GridSpec) -> dict[str, int]:
     try:
         samples = pd.read_parquet(samples_path, columns=["time_ns", "vehicle", "lat_deg", "lon_deg"])
     except (OSError, ValueError) as exc:
-        raise InputError(samples_path, f"cannot read vehicle positions ({exc}); run `uwmarl ingest`") from None
+        raise InputError(
+            samples_path, f"cannot read vehicle positions ({exc}); run `uwmarl ingest`"
+        ) from None
     samples = samples.dropna(subset=["lat_deg", "lon_deg"])
     if samples.empty:
         raise InputError(samples_path, "no sample has a position to start from")
@@ -200,13 +202,25 @@ def learn(maps: GridMaps, config: TrainConfig, starts: tuple[int, ...]) -> Train
         "survey": grid_survey(maps.spec),
     }
     snapshot_step = max(1, config.steps // 10)
-    run = run_batch(rewards, [spec], config.steps, record_curve=True, record_actions=True,
-                    snapshot_at=snapshot_step, **common)
+    run = run_batch(
+        rewards,
+        [spec],
+        config.steps,
+        record_curve=True,
+        record_actions=True,
+        snapshot_at=snapshot_step,
+        **common,
+    )
     grid = (maps.spec.rows, maps.spec.cols, 4)
     if run.curve is None or run.actions is None or run.snapshot_q is None:
         raise AssertionError("run_batch dropped the recorded curve, actions or snapshot")
     return TrainResult(
-        config, maps, run, snapshot_step, run.snapshot_q[0].reshape(grid), run.curve[0],
+        config,
+        maps,
+        run,
+        snapshot_step,
+        run.snapshot_q[0].reshape(grid),
+        run.curve[0],
         run.actions[0, :, : config.agents],
     )
 
@@ -294,8 +308,10 @@ def train(campaign: Path, config: TrainConfig) -> TrainResult:
         save_png(policy_figure(result), out / "q_policy.png")
         save_png(visits_figure(result), out / "visits_vs_reward.png")
         save_png(learning_curve_figure(result), out / "learning_curve.png")
-        save_png(time_breakdown_figure(result.run, 0, f"{config.agents} agent(s), {config.steps} steps"),
-                 out / "time_breakdown.png")
+        save_png(
+            time_breakdown_figure(result.run, 0, f"{config.agents} agent(s), {config.steps} steps"),
+            out / "time_breakdown.png",
+        )
         manifest.write(out, stage)
     return result
 

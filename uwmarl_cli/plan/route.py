@@ -124,7 +124,9 @@ def time_routes(
             legs[k, : len(route.cells)] = [to_ms(m / v.cruise_speed_m_s) for m in route.legs_m[1:]]
     sample = np.array([to_ms(v.time_per_cell_s) for v in vehicles], dtype=np.int64)
     period = comms.period_steps(survey.slot_s)
-    parts, total, surfacings, collisions = route_clock(comms, period, lead, legs, n_steps, sample, backoff_key(seed))
+    parts, total, surfacings, collisions = route_clock(
+        comms, period, lead, legs, n_steps, sample, backoff_key(seed)
+    )
     times = tuple(
         RouteTime(
             vehicle=v.id,

@@ -222,8 +222,12 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
         doc["comms"] = {
             **comms.parameters(),
             "teams": [
-                {"roi": t.roi, "cells_between_surfacings": t.cells_between_surfacings, "surfacings": t.surfacings,
-                 "collisions": t.collisions}
+                {
+                    "roi": t.roi,
+                    "cells_between_surfacings": t.cells_between_surfacings,
+                    "surfacings": t.surfacings,
+                    "collisions": t.collisions,
+                }
                 for t in teams
             ],
         }
@@ -395,7 +399,9 @@ def _assignment_json(
                 "Gamma_scaled": r.gamma_scaled,
                 "Lambda_priority": r.priority,
                 "slots": slots,
-                "phase1_visit_share": None if visits is None else float(sum(visits[c] for c in r.cells)) / total_visits,
+                "phase1_visit_share": None
+                if visits is None
+                else float(sum(visits[c] for c in r.cells)) / total_visits,
             }
             for r, slots in zip(rois, report.slots, strict=True)
         ],
@@ -449,7 +455,10 @@ def _assignment_json(
                 "time_s": t.total_s,
                 "energy_wh": t.energy_wh,
                 "within_usable_energy": t.energy_wh <= usable[r.vehicle],
-                "mission_clock": {**{f"{part}_s": value for part, value in t.parts_s.items()}, "total_s": t.total_s},
+                "mission_clock": {
+                    **{f"{part}_s": value for part, value in t.parts_s.items()},
+                    "total_s": t.total_s,
+                },
                 "cells_below_threshold": r.below_threshold,
                 "end": r.end,
             }
