@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from typing import ParamSpec, TypeVar
+from typing import Annotated, ParamSpec, TypeVar
 
 import typer
 
-from uwmarl_cli.errors import UwmarlError
+from uwmarl_cli.errors import ConfigError, UwmarlError
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -31,3 +31,24 @@ def reports_errors(func: Callable[P, R]) -> Callable[P, R]:
             raise fail(str(exc)) from None
 
     return wrapper
+
+
+#: `--comms` and `--surface-every`, as train, plan and run take them.
+CommsOption = Annotated[
+    str,
+    typer.Option("--comms", help="How vehicles share updates: ideal, surface (slotted radio) or underwater."),
+]
+SurfaceEveryOption = Annotated[
+    float | None,
+    typer.Option(
+        "--surface-every", help="underwater: seconds between surfacings (default: the longest time per cell)."
+    ),
+]
+
+
+def numbers(text: str, option: str) -> tuple[float, ...]:
+    """Parse a comma-separated list of numbers given to `option`."""
+    try:
+        return tuple(float(part) for part in text.split(","))
+    except ValueError:
+        raise ConfigError(f"{option} {text!r}: expected comma-separated numbers") from None

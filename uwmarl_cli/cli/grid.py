@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from uwmarl_cli import layout
+from uwmarl_cli.cli._common import numbers
 from uwmarl_cli.errors import ConfigError
 
 
@@ -37,7 +38,7 @@ def grid(
     """Grid the samples: per-cell count, mean, variance and the paper's rewards, with heatmaps."""
     from uwmarl_cli.grid import GridOptions, grid_campaign, highest_variance_cell
 
-    box = _numbers(bbox, "--bbox") if bbox is not None else None
+    box = numbers(bbox, "--bbox") if bbox is not None else None
     if box is not None and len(box) != 4:
         raise ConfigError(f"--bbox {bbox}: expected four numbers LAT1,LON1,LAT2,LON2")
     options = GridOptions(
@@ -50,7 +51,7 @@ def grid(
         variable=variable,
         ddof=ddof,
         min_samples=min_samples,
-        depth_layers=_numbers(depth_layers, "--depth-layers") if depth_layers is not None else (),
+        depth_layers=numbers(depth_layers, "--depth-layers") if depth_layers is not None else (),
     )
     result = grid_campaign(campaign, options)
     spec = result.spec
@@ -75,11 +76,3 @@ def grid(
             )
         typer.echo(line)
     typer.echo(f"wrote {campaign / layout.GRID_DIR}")
-
-
-def _numbers(text: str, option: str) -> tuple[float, ...]:
-    """Parse a comma-separated list of numbers given to `option`."""
-    try:
-        return tuple(float(part) for part in text.split(","))
-    except ValueError:
-        raise ConfigError(f"{option} {text!r}: expected comma-separated numbers") from None

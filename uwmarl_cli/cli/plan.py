@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from uwmarl_cli.cli._common import CommsOption, SurfaceEveryOption
+
 
 def plan(
     campaign: Annotated[Path, typer.Argument(help="Campaign folder holding samples.parquet and grid/.")],
@@ -32,13 +34,8 @@ def plan(
     ] = "expanded",
     steps: Annotated[int, typer.Option(help="Phase-1 learning steps per run.")] = 3000,
     layer: Annotated[int, typer.Option(help="Depth layer of the grid to plan on.")] = 0,
-    comms: Annotated[
-        str, typer.Option(help="How vehicles share updates: ideal, surface (slotted radio) or underwater.")
-    ] = "ideal",
-    surface_every: Annotated[
-        float | None,
-        typer.Option(help="underwater: seconds between surfacings (default: the longest time per cell)."),
-    ] = None,
+    comms: CommsOption = "ideal",
+    surface_every: SurfaceEveryOption = None,
 ) -> None:
     """Pick regions of interest, assign vehicles, plan routes and write mission files."""
     from uwmarl_cli.plan.stage import PlanOptions, plan_campaign

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from uwmarl_cli import layout
-from uwmarl_cli.cli.grid import _numbers as numbers
+from uwmarl_cli.cli._common import CommsOption, SurfaceEveryOption, numbers
 from uwmarl_cli.errors import ConfigError
 
 _Campaign = Annotated[Path, typer.Argument(help="Campaign folder holding grid/ (run `uwmarl grid` first).")]
@@ -18,13 +18,6 @@ _Gamma = Annotated[
 ]
 _Window = Annotated[
     int, typer.Option(help="Steps the greedy policy must stay unchanged to count as converged.")
-]
-_Comms = Annotated[
-    str, typer.Option(help="How vehicles share updates: ideal, surface (slotted radio) or underwater.")
-]
-_SurfaceEvery = Annotated[
-    float | None,
-    typer.Option(help="underwater: seconds between surfacings (default: the longest time per cell)."),
 ]
 
 
@@ -42,8 +35,8 @@ def train(
     ] = "random",
     window: _Window = 100,
     layer: Annotated[int, typer.Option(help="Depth layer of the grid to learn on.")] = 0,
-    comms: _Comms = "ideal",
-    surface_every: _SurfaceEvery = None,
+    comms: CommsOption = "ideal",
+    surface_every: SurfaceEveryOption = None,
 ) -> None:
     """Learn where sampling pays with the paper's multi-agent Q-learning; write train/."""
     from uwmarl_cli.marl.params import ACTIONS
@@ -106,7 +99,7 @@ def sweep(
     gamma: _Gamma = 0.9,
     window: _Window = 100,
     layer: Annotated[int, typer.Option(help="Depth layer of the grid to learn on.")] = 0,
-    comms: _Comms = "ideal",
+    comms: CommsOption = "ideal",
     surface_every: Annotated[
         str,
         typer.Option(
