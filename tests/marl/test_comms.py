@@ -12,9 +12,10 @@ from hypothesis import strategies as st
 from uwmarl_cli.errors import ConfigError
 from uwmarl_cli.marl.comms import Comms, Survey, backoff_key, backoff_uniform, to_ms
 from uwmarl_cli.marl.engine import BatchResult, run_batch
-from uwmarl_cli.marl.params import GAMMA, RunSpec
+from uwmarl_cli.marl.params import RunSpec
 
 from .reference import Timing, reference_run, splitmix_uniform
+from .strategies import grid_runs
 
 SURVEY = Survey(cell_width_m=2.0, cell_height_m=1.5, speed_m_s=0.5, sample_s=6.0)
 
@@ -49,20 +50,7 @@ def _learned(result: BatchResult, i: int) -> tuple[object, ...]:
 
 @st.composite
 def _problems(draw: st.DrawFn) -> tuple[np.ndarray, RunSpec, int, Comms]:
-    rows, cols = draw(st.integers(1, 4)), draw(st.integers(1, 4))
-    values = draw(
-        st.lists(st.one_of(st.floats(0, 50), st.just(math.nan)), min_size=rows * cols, max_size=rows * cols)
-    )
-    agents = draw(st.integers(1, 5))
-    spec = RunSpec(
-        agents=agents,
-        t_half=draw(st.sampled_from([1.0, 5.0, 20.0, 80.0])),
-        a_half=draw(st.sampled_from([1.0, 5.0, 20.0, 80.0])),
-        seed=draw(st.integers(0, 2**32)),
-        reward="raw",
-        gamma=draw(st.sampled_from([0.0, 0.5, GAMMA])),
-        starts=tuple(draw(st.lists(st.integers(0, rows * cols - 1), min_size=agents, max_size=agents))),
-    )
+    reward, spec, steps = draw(grid_runs(max_agents=5))
     comms = Comms(
         mode=draw(st.sampled_from(["ideal", "underwater", "surface"])),
         surface_every_s=draw(st.sampled_from([None, 25.0, 60.0, 130.0])),
@@ -70,7 +58,7 @@ def _problems(draw: st.DrawFn) -> tuple[np.ndarray, RunSpec, int, Comms]:
         slot_s=draw(st.sampled_from([0.5, 1.0, 3.7])),
         backoff_slots=draw(st.integers(1, 8)),
     )
-    return np.array(values).reshape(rows, cols), spec, draw(st.integers(1, 120)), comms
+    return reward, spec, steps, comms
 
 
 @settings(max_examples=40, deadline=None)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import itertools
-import math
 
 import numpy as np
 import pytest
@@ -13,9 +12,10 @@ from hypothesis import strategies as st
 from uwmarl_cli.errors import ConfigError
 from uwmarl_cli.marl import engine
 from uwmarl_cli.marl.engine import boltzmann_action, move, random_starts, run_batch
-from uwmarl_cli.marl.params import GAMMA, RunSpec, Schedule, radioactive_decay
+from uwmarl_cli.marl.params import RunSpec, Schedule, radioactive_decay
 
 from .reference import reference_run
+from .strategies import grid_runs
 
 LEFT, RIGHT, UP, DOWN = 0, 1, 2, 3
 
@@ -50,27 +50,8 @@ def _assert_same_as_reference(
             assert result.policy_steps[i] == result.policy_last_change[i]
 
 
-@st.composite
-def _problems(draw: st.DrawFn) -> tuple[np.ndarray, RunSpec, int]:
-    rows, cols = draw(st.integers(1, 4)), draw(st.integers(1, 4))
-    values = draw(
-        st.lists(st.one_of(st.floats(0, 50), st.just(math.nan)), min_size=rows * cols, max_size=rows * cols)
-    )
-    agents = draw(st.integers(1, 4))
-    spec = RunSpec(
-        agents=agents,
-        t_half=draw(st.sampled_from([1.0, 5.0, 20.0, 80.0])),
-        a_half=draw(st.sampled_from([1.0, 5.0, 20.0, 80.0])),
-        seed=draw(st.integers(0, 2**32)),
-        reward="raw",
-        gamma=draw(st.sampled_from([0.0, 0.5, GAMMA])),
-        starts=tuple(draw(st.lists(st.integers(0, rows * cols - 1), min_size=agents, max_size=agents))),
-    )
-    return np.array(values).reshape(rows, cols), spec, draw(st.integers(1, 120))
-
-
 @settings(max_examples=40, deadline=None)
-@given(_problems())
+@given(grid_runs(max_agents=4))
 def test_engine_equals_reference_exactly(problem: tuple[np.ndarray, RunSpec, int]) -> None:
     reward, spec, steps = problem
     _assert_same_as_reference({"raw": reward}, [spec], steps, window=10, value_tol=1e-3)
