@@ -67,27 +67,23 @@ def test_twenty_percent_loss_both_ways_still_completes_identical(seed: int) -> N
     _assert_vehicle_holds(peer, mission)
 
 
-def test_vehicle_that_uses_mission_request_gets_mission_item_int() -> None:
+@pytest.mark.parametrize(
+    ("config", "ack"),
+    [
+        # Older firmware requests items with MISSION_REQUEST; it still gets MISSION_ITEM_INT.
+        (PeerConfig(use_mission_request=True), "MAV_MISSION_ACCEPTED"),
+        # A final ACK lost on the link: the read-back decides.
+        (PeerConfig(drop_final_ack=True), "lost"),
+        # ArduPilot's late MAV_MISSION_ERROR for a duplicate last item must not fail the read-back.
+        (PeerConfig(late_error_ack=True), "MAV_MISSION_ACCEPTED"),
+    ],
+    ids=["mission-request", "lost-final-ack", "late-error-ack"],
+)
+def test_vehicle_quirks_still_end_in_a_verified_mission(config: PeerConfig, ack: str) -> None:
     mission = _mission(3)
-    with VehiclePeer(PeerConfig(use_mission_request=True)) as peer:
-        report = upload(mission, peer.gcs_connect, **FAST)
-    assert report.ack == "MAV_MISSION_ACCEPTED"
-    _assert_vehicle_holds(peer, mission)
-
-
-def test_lost_final_ack_is_decided_by_the_read_back() -> None:
-    mission = _mission(3)
-    with VehiclePeer(PeerConfig(drop_final_ack=True)) as peer:
+    with VehiclePeer(config) as peer:
         report = upload(mission, peer.gcs_connect, timeout_s=0.15, retries=2)
-    assert report.ack == "lost"
-    _assert_vehicle_holds(peer, mission)
-
-
-def test_a_late_error_ack_for_a_duplicate_item_does_not_fail_the_read_back() -> None:
-    mission = _mission(3)
-    with VehiclePeer(PeerConfig(late_error_ack=True)) as peer:
-        report = upload(mission, peer.gcs_connect, timeout_s=0.15, retries=2)
-    assert report.ack == "MAV_MISSION_ACCEPTED"
+    assert report.ack == ack
     _assert_vehicle_holds(peer, mission)
 
 
