@@ -11,26 +11,15 @@ import numpy as np
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli._fields import is_number, read_fields
-from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
+from uwmarl_cli.errors import ArtifactError, ConfigError
 from uwmarl_cli.grid.maps import GridMaps, GridOptions, GridResult, grid_samples, highest_variance_cell
 from uwmarl_cli.grid.region import Region, bbox_region, read_region_geojson
 from uwmarl_cli.grid.spec import GridSpec
+from uwmarl_cli.ingest import SCHEMA, read_samples, sample_columns
 
 CELLS = "cells.parquet"
 GRID_JSON = "grid.json"
 CELLS_GEOJSON = "cells.geojson"
-#: Columns every samples table has besides its value columns (the ingest contract).
-SAMPLE_COLUMNS = (
-    "time_ns",
-    "vehicle",
-    "source_file",
-    "lat_deg",
-    "lon_deg",
-    "depth_m",
-    "position_source",
-    "depth_source",
-    "position_dt_ns",
-)
 _NEEDED = ("time_ns", "vehicle", "lat_deg", "lon_deg", "depth_m")
 _STATS = ("mean", "var", "std", "min", "max", "reward_raw", "reward_expanded")
 _RERUN = "rerun `uwmarl grid`"
@@ -40,26 +29,16 @@ _COORD_DECIMALS = 8
 
 def grid_campaign(campaign: Path, options: GridOptions) -> GridResult:
     """Grid `CAMPAIGN/samples.parquet` and write `CAMPAIGN/grid/` (tables, GeoJSON, heatmaps)."""
-    import pyarrow.parquet as pq
-
     from uwmarl_cli.grid.figures import save_heatmaps
 
-    samples_path = campaign / layout.SAMPLES
-    if not samples_path.is_file():
-        raise ArtifactError(f"{samples_path}: no samples table; run `uwmarl ingest` first")
-    try:
-        columns = pq.read_schema(samples_path).names
-    except (OSError, ValueError) as exc:
-        raise InputError(samples_path, f"not a readable parquet file ({exc})") from None
-    missing = [c for c in _NEEDED if c not in columns]
-    if missing:
-        raise InputError(samples_path, f"missing column(s) {', '.join(missing)} of the samples table")
+    columns = sample_columns(campaign)
     if options.variable not in columns:
-        values = [c for c in columns if c not in SAMPLE_COLUMNS]
+        values = [c for c in columns if c not in SCHEMA]
         raise ConfigError(
-            f"{samples_path}: no variable column {options.variable!r}; it has {', '.join(values) or 'none'}"
+            f"{campaign / layout.SAMPLES}: no variable column {options.variable!r}; "
+            f"it has {', '.join(values) or 'none'}"
         )
-    samples = pq.read_table(samples_path, columns=[*_NEEDED, options.variable]).to_pandas()
+    samples = read_samples(campaign, [*_NEEDED, options.variable])
     result = grid_samples(samples, options, _region(options))
     stage = expected_manifest(campaign, options)
     with replace_dir(campaign / layout.GRID_DIR) as out:

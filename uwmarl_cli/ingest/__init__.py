@@ -12,6 +12,7 @@ from uwmarl_cli.ingest.stage import (
     ingest,
     read_file,
     read_samples,
+    sample_columns,
 )
 from uwmarl_cli.ingest.streams import Streams
 
@@ -37,4 +38,5 @@ __all__ = [
     "parse_variable",
     "read_file",
     "read_samples",
+    "sample_columns",
 ]

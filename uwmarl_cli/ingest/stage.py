@@ -11,7 +11,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from uwmarl_cli import layout, manifest
@@ -333,12 +332,36 @@ def _parquet_bytes(samples: pd.DataFrame, stage_manifest: dict[str, Any]) -> byt
     return buf.getvalue()
 
 
-def read_samples(campaign: Path) -> pd.DataFrame:
-    """Read a campaign's samples table, or raise `ArtifactError` when ingest has not run."""
+def sample_columns(campaign: Path) -> list[str]:
+    """The columns of a campaign's samples table.
+
+    Raises `ArtifactError` when ingest has not run, `InputError` when the file is not Parquet.
+    """
+    import pyarrow.parquet as pq
+
     path = campaign / layout.SAMPLES
     if not path.is_file():
-        raise ArtifactError(f"{path}: not found; run `uwmarl ingest LOG... -o {campaign}` first")
-    frame = pd.read_parquet(path)
-    for column, dtype in (("time_ns", np.int64), ("position_dt_ns", np.int64)):
-        frame[column] = frame[column].astype(dtype)
-    return frame
+        raise ArtifactError(f"{path}: no samples table; run `uwmarl ingest` first")
+    try:
+        return list(pq.read_schema(path).names)
+    except (OSError, ValueError) as exc:
+        raise InputError(path, f"not a readable parquet file ({exc})") from None
+
+
+def read_samples(campaign: Path, columns: Sequence[str] | None = None) -> pd.DataFrame:
+    """Read a campaign's samples table: every column, or only `columns`.
+
+    Raises `ArtifactError` when ingest has not run, `InputError` when the file is not Parquet
+    or lacks a column asked for.
+    """
+    import pyarrow.parquet as pq
+
+    path = campaign / layout.SAMPLES
+    names = sample_columns(campaign)
+    missing = [c for c in columns or () if c not in names]
+    if missing:
+        raise InputError(path, f"missing column(s) {', '.join(missing)} of the samples table")
+    try:
+        return pq.read_table(path, columns=list(columns) if columns else None).to_pandas()
+    except (OSError, ValueError) as exc:
+        raise InputError(path, f"not a readable parquet file ({exc})") from None

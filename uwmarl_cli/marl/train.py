@@ -144,14 +144,9 @@ def parse_cells(text: str, spec: GridSpec) -> tuple[int, ...]:
 
 def log_starts(samples_path: Path, spec: GridSpec) -> dict[str, int]:
     """Return each vehicle's last logged position as a flat cell of `spec`, by vehicle name."""
-    import pandas as pd
+    from uwmarl_cli.ingest import read_samples
 
-    try:
-        samples = pd.read_parquet(samples_path, columns=["time_ns", "vehicle", "lat_deg", "lon_deg"])
-    except (OSError, ValueError) as exc:
-        raise InputError(
-            samples_path, f"cannot read vehicle positions ({exc}); run `uwmarl ingest`"
-        ) from None
+    samples = read_samples(samples_path.parent, ["time_ns", "vehicle", "lat_deg", "lon_deg"])
     samples = samples.dropna(subset=["lat_deg", "lon_deg"])
     if samples.empty:
         raise InputError(samples_path, "no sample has a position to start from")

@@ -21,8 +21,9 @@ import numpy as np
 
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
-from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
+from uwmarl_cli.errors import ArtifactError, ConfigError
 from uwmarl_cli.grid import GridMaps, GridSpec, load_grid
+from uwmarl_cli.ingest import read_samples
 from uwmarl_cli.marl.comms import Comms
 from uwmarl_cli.marl.engine import run_batch
 from uwmarl_cli.marl.params import REWARD_KINDS, RunSpec
@@ -124,19 +125,13 @@ class PlanResult:
 
 def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> PlanResult:
     """Plan the next survey of `campaign` for the fleet in `fleet_path` and write `CAMPAIGN/plan/`."""
-    import pyarrow.parquet as pq
 
     from uwmarl_cli.plan.figures import final_map, save_final_map, save_plan_map
 
     maps = load_grid(campaign, options.layer)
     require_current_grid(campaign)
     samples_path = campaign / layout.SAMPLES
-    try:
-        samples = pq.read_table(samples_path).to_pandas()
-    except FileNotFoundError:
-        raise ArtifactError(f"{samples_path}: no samples table; run `uwmarl ingest` first") from None
-    except (OSError, ValueError) as exc:
-        raise InputError(samples_path, f"not a readable parquet file ({exc})") from None
+    samples = read_samples(campaign)
     if maps.variable not in samples.columns:
         raise ArtifactError(f"{samples_path}: no column {maps.variable!r}, which the grid was made from")
     ingest_path = campaign / layout.INGEST_REPORT
