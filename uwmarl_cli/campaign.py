@@ -36,13 +36,12 @@ as ingest reads a folder.
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from uwmarl_cli.errors import ConfigError, InputError
+from uwmarl_cli.errors import ConfigError, read_toml
 
 if TYPE_CHECKING:
     from uwmarl_cli.ingest import IngestOptions, IngestResult
@@ -171,14 +170,7 @@ def load_campaign(path: Path) -> Campaign:
     """
     if path.is_dir():
         path = path / CAMPAIGN_FILE
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(path, "no such campaign file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(path, f"cannot read ({exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(path, f"not valid TOML ({exc})") from None
+    data = read_toml(path, "campaign file")
     for key in data:
         if key not in _TABLES:
             raise _fail(path, key, f"unknown table; expected {', '.join(sorted(_TABLES))}")

@@ -76,3 +76,20 @@ def reading(path: str | Path) -> Iterator[None]:
         raise InputError(path, f"not UTF-8 text (byte {exc.start})") from None
     except OSError as exc:
         raise InputError(path, f"cannot read ({exc.strerror or exc})") from None
+
+
+def read_toml(path: Path, what: str) -> dict[str, Any]:
+    """Read the TOML file `path` (a `what`, e.g. "fleet file"); any failure is an `InputError` naming it."""
+    import tomllib
+
+    try:
+        with reading(path):
+            text = path.read_text(encoding="utf-8")
+    except InputError as exc:
+        if exc.problem == "no such file":
+            raise InputError(path, f"no such {what}") from None
+        raise
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(path, f"not valid TOML ({exc})") from None

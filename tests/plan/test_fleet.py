@@ -97,7 +97,7 @@ def test_invalid_fleet_is_an_error_naming_file_vehicle_and_key(
 
 
 def test_unreadable_fleet_is_an_input_error(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="fleet file not found"):
+    with pytest.raises(InputError, match="no such fleet file"):
         load_fleet(tmp_path / "absent.toml")
     with pytest.raises(InputError, match="not valid TOML"):
         load_fleet(_fleet(tmp_path, "[vehicles.sys1\n"))

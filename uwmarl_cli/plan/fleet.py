@@ -28,13 +28,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from uwmarl_cli.errors import ConfigError, InputError, NoDataError
+from uwmarl_cli.errors import ConfigError, NoDataError, read_toml
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -154,14 +153,7 @@ def load_fleet(path: Path) -> tuple[VehicleSpec, ...]:
         ConfigError: a key is unknown, missing, of the wrong type or out of range (the message
             names the file, the vehicle and the key).
     """
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(path, "fleet file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(path, f"cannot read fleet file ({exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(path, f"not valid TOML ({exc})") from None
+    raw = read_toml(path, "fleet file")
     unknown = sorted(set(raw) - {"defaults", "vehicles"})
     if unknown:
         raise ConfigError(
