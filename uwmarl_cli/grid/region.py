@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from uwmarl_cli.errors import ConfigError, InputError
+from uwmarl_cli.errors import ConfigError, InputError, reading
 
 #: A ring as an (n, 2) array of (lon, lat) in degrees, closed (first vertex == last).
 Ring = np.ndarray
@@ -70,11 +70,11 @@ def bbox_region(bbox: tuple[float, float, float, float]) -> Region:
 
 def read_region_geojson(path: Path) -> Region:
     """Read a Polygon or MultiPolygon (bare, in a Feature, or the one Feature of a collection)."""
+    with reading(path):
+        text = path.read_text(encoding="utf-8")
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(path, "region file not found") from None
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        doc = json.loads(text)
+    except ValueError as exc:
         raise InputError(path, f"invalid GeoJSON: not readable JSON ({exc})") from None
     geometry = _geometry(path, doc)
     kind = geometry.get("type")
