@@ -355,7 +355,7 @@ def _surface_run(
     parts = [[0, timing.sample_ms, 0, 0] for _ in range(n)]
     total = [0] * n
     actions = [[-1] * n for _ in range(steps)]
-    curve_sum = [0.0] * steps
+    collected = [[0.0] * n for _ in range(steps)]  # by step and vehicle, summed in vehicle order
     busy_until, sender, deliver_at = 0, None, 0
     delivered, draws, collisions = 0, 0, 0
     policies: list[object] = [[greedy(row) for row in team]]
@@ -401,7 +401,7 @@ def _surface_run(
             _q_update(local[k], s, a, s_next, r[s], decay(0.001, 1.0, a_half, t), gamma)
             pending[k] = (s, a, s_next, t, timing.move_ms[a] if s_next != s else 0)
             visits[s] += 1
-            curve_sum[t] += r[s]
+            collected[t][k] = r[s]
             actions[t][k] = a
             state[k], request[k], tries[k] = "request", -(-now // timing.slot_ms), 0
         else:
@@ -421,5 +421,10 @@ def _surface_run(
                     width = timing.backoff * 2 ** min(tries[j] - 1, 10)
                     request[j] = slot + 1 + int(splitmix_uniform(key, draws) * width)
                     draws += 1
-    curve = [c / n for c in curve_sum]
+    curve = []
+    for row in collected:
+        total_reward = 0.0
+        for value in row:
+            total_reward += value
+        curve.append(total_reward / n)
     return _finish(team, visits, actions, curve, policies, big, team_ms, window, parts, total, 0, collisions)

@@ -392,29 +392,34 @@ def surface_sim(
     snap_at: int,
     snap_q: np.ndarray,
 ) -> tuple[int, int]:
-    """Simulate one `surface` mission event by event; return (collisions, ms at the last policy change).
+    """Simulate one `surface` mission slot by slot; return (collisions, ms at the last policy change).
 
     `local` holds the vehicles' tables one after another, (vehicles · cells, 4): indexing rows of
-    one 2-D table instead of taking a view per vehicle per event keeps reference counting out of
-    the event loop. Vehicle k travels `lead_ms[k]`, then per cell samples, decides (when `learn`, on its local
-    table, and `legs` may be empty; else its move time is `legs[k, t]`), requests the channel at the next slot start,
-    waits for delivery, and moves. After the c-th collision of a message its sender waits
-    1 … backoff·2^(c−1) slots (at most 2^10 times the base window). Events at one instant run in the order delivery, decision,
-    request; ties by vehicle id. A delivery applies the sender's (s, a, s′, t) update to every
-    other working vehicle's table and to `g`, the table of everything delivered (the team's);
-    policy convergence is judged on `g` after every n deliveries for n vehicles (a team step), and
-    `snap_q` receives `g` after team step `snap_at` (0: no snapshot). `curve[t]` (if not empty)
-    sums the rewards collected at step t.
+    one 2-D table instead of taking a view per vehicle keeps reference counting out of the loop.
+    Vehicle k travels `lead_ms[k]`, then per cell samples, decides (when `learn`, on its local
+    table, and `legs` may be empty; else its move time is `legs[k, t]`), requests the channel at
+    the next slot start, waits for delivery, and moves. After the c-th collision of a message its
+    sender waits 1 … backoff·2^(c−1) slots (at most 2^10 times the base window). At one instant a
+    delivery comes before a decision, and both before the requests of that slot. A delivery
+    applies the sender's (s, a, s′, t) update to every other working vehicle's table and to `g`,
+    the table of everything delivered (the team's); policy convergence is judged on `g` after
+    every n deliveries for n vehicles (a team step), and `snap_q` receives `g` after team step
+    `snap_at` (0: no snapshot). `curve[t]` (if not empty) sums the rewards collected at step t,
+    in vehicle order.
+
+    Only deliveries and requests are events, both at slot starts. A decision reads and writes
+    its own vehicle's table alone, and only a delivery changes that table from outside, so each
+    decision is taken when the first delivery after it comes (or its own), on the table as it
+    was at its time: the simulation steps from slot to slot, never through the decisions' times.
     """
     k_all = n_steps.size
     n_cells = g.shape[0]
-    phase = np.zeros(k_all, dtype=np.int64)  # 0 working until `ready`, 1 requesting, 2 sending, 3 done
+    done = np.zeros(k_all, dtype=np.bool_)
+    pending = np.zeros(k_all, dtype=np.bool_)  # a decision at ready[k] not taken yet
     ready = np.zeros(k_all, dtype=np.int64)
-    req = np.zeros(k_all, dtype=np.int64)
-    # The event queue, one fixed entry per vehicle: 2·ready for a decision, 2·(request slot start) + 1
-    # for a request, _FAR for none. Its first minimum is the next event, decisions before requests
-    # at one instant and ties by vehicle id; one scan of one array replaces a scan per event kind.
-    event = np.full(k_all, _FAR, dtype=np.int64)
+    # The slot each vehicle requests next, _FAR while it sends or when done: the one array a scan
+    # reads to find the next request slot and who asks for it.
+    req = np.full(k_all, _FAR, dtype=np.int64)
     step = np.zeros(k_all, dtype=np.int64)
     exp_s = np.zeros(k_all, dtype=np.int64)
     exp_a = np.zeros(k_all, dtype=np.int64)
@@ -423,16 +428,19 @@ def surface_sim(
     tries = np.zeros(k_all, dtype=np.int64)  # collisions of the message waiting to be sent
     for k in range(k_all):
         if n_steps[k] == 0:
-            phase[k] = 3
+            done[k] = True
         else:
             ready[k] = lead_ms[k] + sample_ms[k]
-            event[k] = 2 * ready[k]
+            pending[k] = True
+            req[k] = (ready[k] + slot_ms - 1) // slot_ms
             parts[k, 0] += lead_ms[k]
             parts[k, 1] += sample_ms[k]
     record_curve = curve.size > 0
-    busy = 0  # first slot not reserved for a data frame
+    # Rewards collected by step and vehicle: decisions are taken out of time order, and the
+    # curve's sums must not depend on that.
+    taken = np.zeros((curve.size if record_curve else 0, k_all))
+    busy = 0  # first slot not reserved for a data frame; while a sender waits, its delivery slot
     sender = -1
-    deliver_at = _FAR
     delivered = 0
     team_step = 0  # deliveries // vehicles
     draws = 0
@@ -442,97 +450,92 @@ def surface_sim(
     team_dq = 0.0
     last_change_ms = 0
     while True:
-        first, next_event = 0, event[0]
-        for k in range(1, k_all):
-            e = event[k]
-            # Selects, not jumps: which vehicle is next is data, and a mispredicted branch per
-            # vehicle per event costs more than the comparison.
-            better = e < next_event
-            first = k if better else first
-            next_event = e if better else next_event
-        if sender >= 0 and 2 * deliver_at <= next_event:
-            k = sender
+        n, count, only = _FAR, 0, -1
+        for k in range(k_all):
+            r = req[k]
+            if r < n:
+                n, count, only = r, 1, k
+            elif r == n:
+                count += 1
+        if sender >= 0 and busy <= n:
+            k, d = sender, busy * slot_ms
+            # Every decision taken before this delivery is taken first, on the tables it changes.
+            for j in range(k_all):
+                if pending[j] and ready[j] < d:
+                    pending[j] = False
+                    t = step[j]
+                    if learn:
+                        s = pos[j]
+                        o = j * n_cells
+                        a = boltzmann_action(local, o + s, temperatures[t], uniforms[t, j])
+                        s_next = move(s, a, rows, cols)
+                        shared_update(local, o + s, a, o + s_next, rew[s], alphas[t], gamma)
+                        exp_s[j], exp_a[j], exp_n[j] = s, a, s_next
+                        leg[j] = move_ms[a] * (s_next != s)
+                        visits[s] += 1
+                        if record_curve:
+                            taken[t, j] = rew[s]
+                        if actions.shape[0] > 0:
+                            actions[t, j] = a
+                    else:
+                        leg[j] = legs[j, t]
             if learn:
                 s, t = exp_s[k], step[k]
+                a, s_next, reward, alpha = exp_a[k], exp_n[k], rew[s], alphas[t]
                 for j in range(k_all):
-                    if j != k and phase[j] != 3:
+                    if j != k and not done[j]:
                         o = j * n_cells
-                        shared_update(local, o + s, exp_a[k], o + exp_n[k], rew[s], alphas[t], gamma)
-                team_dq = max(team_dq, shared_update(g, s, exp_a[k], exp_n[k], rew[s], alphas[t], gamma))
+                        shared_update(local, o + s, a, o + s_next, reward, alpha, gamma)
+                team_dq = max(team_dq, shared_update(g, s, a, s_next, reward, alpha, gamma))
                 touched[n_touched] = s
                 n_touched += 1
                 pos[k] = exp_n[k]
-            parts[k, 3] += deliver_at - ready[k]
+            parts[k, 3] += d - ready[k]
             parts[k, 0] += leg[k]
             step[k] += 1
             if step[k] == n_steps[k]:
-                phase[k] = 3
-                total[k] = deliver_at + leg[k]
+                done[k] = True
+                total[k] = d + leg[k]
             else:
-                phase[k] = 0
-                ready[k] = deliver_at + leg[k] + sample_ms[k]
-                event[k] = 2 * ready[k]
+                ready[k] = d + leg[k] + sample_ms[k]
+                pending[k] = True
+                req[k] = (ready[k] + slot_ms - 1) // slot_ms
+                tries[k] = 0
                 parts[k, 1] += sample_ms[k]
             delivered += 1
             if learn and delivered == k_all * (team_step + 1):
                 team_step += 1
                 if _end_step(g, policy, touched[:n_touched], team_step, team_dq < value_tol, conv):
-                    last_change_ms = deliver_at
+                    last_change_ms = d
                 if team_step == snap_at:
                     snap_q[:] = g
                 n_touched = 0
                 team_dq = 0.0
-            sender, deliver_at = -1, _FAR
-        elif next_event == _FAR:
+            sender = -1
+        elif n == _FAR:
             break
-        elif next_event & 1 == 0:
-            k, t, td = first, step[first], next_event >> 1
-            if learn:
-                s = pos[k]
-                o = k * n_cells
-                a = boltzmann_action(local, o + s, temperatures[t], uniforms[t, k])
-                s_next = move(s, a, rows, cols)
-                shared_update(local, o + s, a, o + s_next, rew[s], alphas[t], gamma)
-                exp_s[k], exp_a[k], exp_n[k] = s, a, s_next
-                leg[k] = move_ms[a] * (s_next != s)
-                visits[s] += 1
-                if record_curve:
-                    curve[t] += rew[s]
-                if actions.shape[0] > 0:
-                    actions[t, k] = a
-            else:
-                leg[k] = legs[k, t]
-            tries[k] = 0
-            req[k] = (td + slot_ms - 1) // slot_ms
-            phase[k] = 1
-            event[k] = 2 * req[k] * slot_ms + 1
-        else:
-            n = (next_event >> 1) // slot_ms
-            count, only = 0, -1
+        elif n < busy:  # everyone heard the request before: this slot carries its data
             for k in range(k_all):
-                if phase[k] == 1 and req[k] == n:
-                    count += 1
-                    only = k
-            if n < busy:  # everyone heard the request before: this slot carries its data
-                for k in range(k_all):
-                    if phase[k] == 1 and req[k] == n:
-                        req[k] = busy
-                        event[k] = 2 * busy * slot_ms + 1
-            elif count == 1:
-                phase[only] = 2
-                event[only] = _FAR
-                sender, busy, deliver_at = only, n + 2, (n + 2) * slot_ms
-            else:
-                collisions += 1
-                for k in range(k_all):
-                    if phase[k] == 1 and req[k] == n:
-                        # Binary exponential back-off: a fixed window livelocks once more
-                        # vehicles contend than it has slots (and always at one slot).
-                        width = backoff << min(tries[k], _MAX_DOUBLINGS)
-                        tries[k] += 1
-                        req[k] = n + 1 + int(backoff_uniform(key, np.uint64(draws)) * width)
-                        event[k] = 2 * req[k] * slot_ms + 1
-                        draws += 1
+                if req[k] == n:
+                    req[k] = busy
+        elif count == 1:
+            req[only] = _FAR
+            sender, busy = only, n + 2
+        else:
+            collisions += 1
+            for k in range(k_all):
+                if req[k] == n:
+                    # Binary exponential back-off: a fixed window livelocks once more
+                    # vehicles contend than it has slots (and always at one slot).
+                    width = backoff << min(tries[k], _MAX_DOUBLINGS)
+                    tries[k] += 1
+                    req[k] = n + 1 + int(backoff_uniform(key, np.uint64(draws)) * width)
+                    draws += 1
+    for t in range(taken.shape[0]):
+        collected = 0.0
+        for k in range(k_all):
+            collected += taken[t, k]
+        curve[t] = collected
     return collisions, last_change_ms
 
 
