@@ -49,7 +49,7 @@ from uwmarl_cli.marl.params import (
 _UNIFORM_BUDGET = 1 << 22
 _RUN_CHUNK = 256
 _EXP_UNDERFLOW = -746.0
-#: "No event pending" in the surface simulation: later than any mission time in ms.
+#: "No request pending" in the surface simulation: later than any slot.
 _FAR = 1 << 62
 #: The back-off window stops doubling after this many collisions of one message.
 _MAX_DOUBLINGS = 10
@@ -407,10 +407,13 @@ def surface_sim(
     `snap_at` (0: no snapshot). `curve[t]` (if not empty) sums the rewards collected at step t,
     in vehicle order.
 
-    Only deliveries and requests are events, both at slot starts. A decision reads and writes
-    its own vehicle's table alone, and only a delivery changes that table from outside, so each
+    Only the requests of a slot are events. A request alone in slot n is delivered at the start
+    of slot n + 2 and nothing else can happen before (requests in slot n + 1 are heard over the
+    data and wait for n + 2), so its delivery follows at once. A decision reads and writes its
+    own vehicle's table alone, and only a delivery changes that table from outside, so each
     decision is taken when the first delivery after it comes (or its own), on the table as it
-    was at its time: the simulation steps from slot to slot, never through the decisions' times.
+    was at its time: the simulation steps from request slot to request slot, never through the
+    decisions' times.
     """
     k_all = n_steps.size
     n_cells = g.shape[0]
@@ -439,8 +442,6 @@ def surface_sim(
     # Rewards collected by step and vehicle: decisions are taken out of time order, and the
     # curve's sums must not depend on that.
     taken = np.zeros((curve.size if record_curve else 0, k_all))
-    busy = 0  # first slot not reserved for a data frame; while a sender waits, its delivery slot
-    sender = -1
     delivered = 0
     team_step = 0  # deliveries // vehicles
     draws = 0
@@ -457,71 +458,9 @@ def surface_sim(
                 n, count, only = r, 1, k
             elif r == n:
                 count += 1
-        if sender >= 0 and busy <= n:
-            k, d = sender, busy * slot_ms
-            # Every decision taken before this delivery is taken first, on the tables it changes.
-            for j in range(k_all):
-                if pending[j] and ready[j] < d:
-                    pending[j] = False
-                    t = step[j]
-                    if learn:
-                        s = pos[j]
-                        o = j * n_cells
-                        a = boltzmann_action(local, o + s, temperatures[t], uniforms[t, j])
-                        s_next = move(s, a, rows, cols)
-                        shared_update(local, o + s, a, o + s_next, rew[s], alphas[t], gamma)
-                        exp_s[j], exp_a[j], exp_n[j] = s, a, s_next
-                        leg[j] = move_ms[a] * (s_next != s)
-                        visits[s] += 1
-                        if record_curve:
-                            taken[t, j] = rew[s]
-                        if actions.shape[0] > 0:
-                            actions[t, j] = a
-                    else:
-                        leg[j] = legs[j, t]
-            if learn:
-                s, t = exp_s[k], step[k]
-                a, s_next, reward, alpha = exp_a[k], exp_n[k], rew[s], alphas[t]
-                for j in range(k_all):
-                    if j != k and not done[j]:
-                        o = j * n_cells
-                        shared_update(local, o + s, a, o + s_next, reward, alpha, gamma)
-                team_dq = max(team_dq, shared_update(g, s, a, s_next, reward, alpha, gamma))
-                touched[n_touched] = s
-                n_touched += 1
-                pos[k] = exp_n[k]
-            parts[k, 3] += d - ready[k]
-            parts[k, 0] += leg[k]
-            step[k] += 1
-            if step[k] == n_steps[k]:
-                done[k] = True
-                total[k] = d + leg[k]
-            else:
-                ready[k] = d + leg[k] + sample_ms[k]
-                pending[k] = True
-                req[k] = (ready[k] + slot_ms - 1) // slot_ms
-                tries[k] = 0
-                parts[k, 1] += sample_ms[k]
-            delivered += 1
-            if learn and delivered == k_all * (team_step + 1):
-                team_step += 1
-                if _end_step(g, policy, touched[:n_touched], team_step, team_dq < value_tol, conv):
-                    last_change_ms = d
-                if team_step == snap_at:
-                    snap_q[:] = g
-                n_touched = 0
-                team_dq = 0.0
-            sender = -1
-        elif n == _FAR:
+        if n == _FAR:
             break
-        elif n < busy:  # everyone heard the request before: this slot carries its data
-            for k in range(k_all):
-                if req[k] == n:
-                    req[k] = busy
-        elif count == 1:
-            req[only] = _FAR
-            sender, busy = only, n + 2
-        else:
+        if count > 1:
             collisions += 1
             for k in range(k_all):
                 if req[k] == n:
@@ -531,6 +470,71 @@ def surface_sim(
                     tries[k] += 1
                     req[k] = n + 1 + int(backoff_uniform(key, np.uint64(draws)) * width)
                     draws += 1
+            continue
+        # Alone in slot n: its data goes in slot n + 1 and is delivered at the start of n + 2.
+        # Requests in slot n + 1 are heard over the data and wait for slot n + 2; no other
+        # event comes before the delivery.
+        k, d = only, (n + 2) * slot_ms
+        req[k] = _FAR
+        s, a, s_next, reward, alpha = 0, 0, 0, 0.0, 0.0
+        # Sender first, then the others by id: every decision taken before the delivery is
+        # taken first, on the table as it was at its time; then the delivery reaches the table.
+        for i in range(k_all):
+            j = k + i - k_all * (k + i >= k_all)
+            if req[j] == n + 1:
+                req[j] = n + 2
+            if pending[j] and ready[j] < d:
+                pending[j] = False
+                t = step[j]
+                if learn:
+                    sj = pos[j]
+                    o = j * n_cells
+                    aj = boltzmann_action(local, o + sj, temperatures[t], uniforms[t, j])
+                    nj = move(sj, aj, rows, cols)
+                    shared_update(local, o + sj, aj, o + nj, rew[sj], alphas[t], gamma)
+                    exp_s[j], exp_a[j], exp_n[j] = sj, aj, nj
+                    leg[j] = move_ms[aj] * (nj != sj)
+                    visits[sj] += 1
+                    if record_curve:
+                        taken[t, j] = rew[sj]
+                    if actions.shape[0] > 0:
+                        actions[t, j] = aj
+                else:
+                    leg[j] = legs[j, t]
+            if not learn:
+                continue
+            if i == 0:
+                s, a, s_next = exp_s[k], exp_a[k], exp_n[k]
+                reward, alpha = rew[s], alphas[step[k]]
+            elif not done[j]:
+                o = j * n_cells
+                shared_update(local, o + s, a, o + s_next, reward, alpha, gamma)
+        if learn:
+            team_dq = max(team_dq, shared_update(g, s, a, s_next, reward, alpha, gamma))
+            touched[n_touched] = s
+            n_touched += 1
+            pos[k] = s_next
+        parts[k, 3] += d - ready[k]
+        parts[k, 0] += leg[k]
+        step[k] += 1
+        if step[k] == n_steps[k]:
+            done[k] = True
+            total[k] = d + leg[k]
+        else:
+            ready[k] = d + leg[k] + sample_ms[k]
+            pending[k] = True
+            req[k] = (ready[k] + slot_ms - 1) // slot_ms
+            tries[k] = 0
+            parts[k, 1] += sample_ms[k]
+        delivered += 1
+        if learn and delivered == k_all * (team_step + 1):
+            team_step += 1
+            if _end_step(g, policy, touched[:n_touched], team_step, team_dq < value_tol, conv):
+                last_change_ms = d
+            if team_step == snap_at:
+                snap_q[:] = g
+            n_touched = 0
+            team_dq = 0.0
     for t in range(taken.shape[0]):
         collected = 0.0
         for k in range(k_all):
