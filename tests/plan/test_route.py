@@ -12,6 +12,7 @@ from uwmarl_cli.plan.route import (
     RoiGrid,
     Route,
     SearchedCells,
+    fit_routes,
     greedy_routes,
     refine_roi,
     roi_survey,
@@ -153,6 +154,41 @@ def test_rollout_stops_when_the_next_cell_and_the_way_home_exceed_the_energy() -
     (time,) = time_routes([route], [vehicle], Comms(), roi_survey(grid, [vehicle]), seed=0).routes
     assert time.energy_wh == pytest.approx(6.0)
     assert route.end.startswith("energy budget")
+
+
+def test_routes_the_surfacings_put_over_budget_are_cut_to_the_longest_that_fits() -> None:
+    grid = _strip([1.0] * 16)
+    vehicles = [_vehicle("w", usable_wh=60.0), _vehicle("e", usable_wh=60.0)]
+    searched: SearchedCells = {}
+    starts = [START, (WEST + 16.5, NORTH - 0.5)]
+    rolled = greedy_routes(1, grid, _q_prefer(16, RIGHT), vehicles, starts, searched)
+    assert [len(r.cells) for r in rolled] == [8, 8]  # moving and sampling alone: 3 Wh per cell, 24 Wh
+    survey = roi_survey(grid, vehicles)
+    comms = Comms("underwater", surfacing_s=10.0, slot_s=0.5)
+    # Per cell: 2 m of moving (in and back included), a 1 s hold, a 10 s surfacing together and
+    # two 0.5 s slots: 14 Wh, so 60 Wh holds four cells.
+    fitted, team = fit_routes(rolled, vehicles, comms, survey, 0, grid, searched)
+    assert [r.cells for r in fitted] == [r.cells[:4] for r in rolled]
+    assert fitted[0].legs_m == pytest.approx((1.0, 1.0, 1.0, 1.0, 4.0))
+    assert {r.end for r in fitted} == {"energy budget with surfacing and channel (60.0 Wh usable)"}
+    assert sorted(searched) == sorted((0, c) for r in fitted for _, c in r.cells)
+    assert [t.energy_wh for t in team.routes] == pytest.approx([56.0, 56.0])
+    assert team == time_routes(fitted, vehicles, comms, survey, seed=0)
+    one_more = time_routes([r.first(5, "") for r in rolled], vehicles, comms, survey, seed=0)
+    assert [t.energy_wh for t in one_more.routes] == pytest.approx([70.0, 70.0])
+
+
+def test_routes_that_fit_are_kept_whole_and_a_vehicle_that_cannot_afford_one_cell_gets_none() -> None:
+    vehicles, routes, survey = _two_routes()
+    grid = _strip([1.0] * 6)
+    searched: SearchedCells = {(0, c): "w" for c in range(6)}
+    ideal = fit_routes(routes, vehicles, Comms(), survey, 0, grid, dict(searched))
+    assert ideal == (tuple(routes), time_routes(routes, vehicles, Comms(), survey, seed=0))
+    poor = [vehicles[0], _vehicle("e", usable_wh=5.0)]  # one cell underwater costs 13.5 Wh or more
+    fitted, team = fit_routes(routes, poor, Comms("underwater"), survey, 0, grid, searched)
+    assert fitted[0] == routes[0] and fitted[1].cells == () and fitted[1].legs_m == ()
+    assert team.routes[1].total_s == 0.0
+    assert sorted(searched) == [(0, c) for c in range(6) if (0, c) not in routes[1].cells]
 
 
 def test_rollout_respects_the_mission_item_limit_counting_home() -> None:

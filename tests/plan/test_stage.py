@@ -282,6 +282,48 @@ def test_comms_plan_times_surfacing_and_channel_and_the_parts_add_up(
         assert all(r["time_s"] > b["time_s"] for r, b in zip(doc["routes"], ideal["routes"], strict=True))
 
 
+def test_underwater_plan_cuts_the_routes_surfacing_puts_over_budget_to_a_part_of_ideals(
+    planned: tuple[Path, Path], tmp_path: Path
+) -> None:
+    import shutil
+
+    source, fleet = planned
+    campaign = Path(shutil.copytree(source, tmp_path / "campaign"))
+    plan_campaign(campaign, fleet, PlanOptions(steps=500, seed=3))
+    ideal = json.loads((campaign / "plan" / "assignment.json").read_text())
+    plan_campaign(campaign, fleet, PlanOptions(steps=500, seed=3, comms="underwater"))
+    whole = json.loads((campaign / "plan" / "assignment.json").read_text())
+    # Halfway between what each route takes in ideal and underwater: enough for ideal, too little
+    # once every cell adds a surfacing.
+    energy = {
+        r["vehicle"]: round((r["energy_wh"] + w["energy_wh"]) / 2, 1)
+        for r, w in zip(ideal["routes"], whole["routes"], strict=True)
+    }
+    tight = tmp_path / "tight.toml"
+    tight.write_text(
+        FLEET.replace("energy_pct = 90", f"energy_wh = {energy['sys1']}\nreserve_pct = 0")
+        .replace("energy_wh = 150", f"energy_wh = {energy['sys2']}\nreserve_pct = 0")
+        .replace("[defaults]", "[defaults]\ncapacity_wh = 1000"),
+        encoding="utf-8",
+    )
+    plan_campaign(campaign, tight, PlanOptions(steps=500, seed=3))
+    as_before = json.loads((campaign / "plan" / "assignment.json").read_text())
+    assert [r["cells"] for r in as_before["routes"]] == [r["cells"] for r in ideal["routes"]]
+    plan_campaign(campaign, tight, PlanOptions(steps=500, seed=3, comms="underwater"))
+    doc = json.loads((campaign / "plan" / "assignment.json").read_text())
+    for route, uncut in zip(doc["routes"], ideal["routes"], strict=True):
+        assert route["within_usable_energy"] and route["energy_wh"] <= energy[route["vehicle"]]
+        assert 0 < len(route["cells"]) < len(uncut["cells"])
+        assert route["cells"] == uncut["cells"][: len(route["cells"])]
+        assert (
+            route["end"]
+            == f"energy budget with surfacing and channel ({energy[route['vehicle']]:.1f} Wh usable)"
+        )
+    # The cells cut are no longer counted as searched.
+    assert len(doc["searched_cells"]) == sum(len(r["cells"]) for r in doc["routes"])
+    assert len(doc["searched_cells"]) < len(ideal["searched_cells"])
+
+
 def test_plan_refuses_an_unknown_comms_mode(planned: tuple[Path, Path], cli: CliRunner) -> None:
     campaign, fleet = planned
     bad = cli.invoke(app, ["plan", str(campaign), "--fleet", str(fleet), "--comms", "acoustic"])

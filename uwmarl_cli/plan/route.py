@@ -12,8 +12,11 @@ action of highest Q whose neighbour is eligible, and when no neighbour is, goes 
 eligible cell. A cell is eligible for a vehicle when it is in the region, not yet searched by
 anyone, and its reward is at least the vehicle's threshold. A vehicle stops when no cell is
 eligible, when its mission would exceed its item limit (home counts as one item), or when the
-next cell plus the way back to its start would exceed its usable energy (that budget counts
-moving and sampling; the comms mode's surfacing and channel time come after, in `time_routes`).
+next cell plus the way back to its start would exceed its usable energy for moving and sampling.
+
+Fitting (`fit_routes`): the comms mode's surfacing and channel time depend on the whole team, so
+they are counted once the routes are rolled out: the team is timed together, and every route the
+clock puts over its vehicle's usable energy loses its last cells and is timed again, until all fit.
 
 Timing (`time_routes`): the routes of one region are one team on the mission clock of
 `marl.comms`, in integer milliseconds: each vehicle travels to its first cell, samples each cell
@@ -26,7 +29,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -69,11 +72,26 @@ class Route:
     legs_m: tuple[float, ...]  # start → first cell, cell → cell, last cell → start (empty: no cells)
     below_threshold: int  # region cells this vehicle skips as not worth its time
     end: str  # why the route ends
+    start_xy: tuple[float, float]  # where the vehicle starts and comes back to
 
     @property
     def travel_m(self) -> float:
         """Distance start → cells → back to start."""
         return math.fsum(self.legs_m)
+
+    def first(self, n: int, end: str) -> Route:
+        """This route cut to its first `n` cells (0 ≤ n < its length), closed by the way back to the start."""
+        home = (
+            (math.hypot(self.x_m[n - 1] - self.start_xy[0], self.y_m[n - 1] - self.start_xy[1]),) if n else ()
+        )
+        return replace(
+            self,
+            cells=self.cells[:n],
+            x_m=self.x_m[:n],
+            y_m=self.y_m[:n],
+            legs_m=(*self.legs_m[:n], *home),
+            end=end,
+        )
 
 
 @dataclass(frozen=True)
@@ -137,6 +155,43 @@ def time_routes(
         for k, v in enumerate(vehicles)
     )
     return TeamTime(routes[0].roi, comms, period, surfacings, collisions, times)
+
+
+def fit_routes(
+    routes: Sequence[Route],
+    vehicles: Sequence[Vehicle],
+    comms: Comms,
+    survey: Survey,
+    seed: int,
+    grid: RoiGrid,
+    searched: SearchedCells,
+) -> tuple[tuple[Route, ...], TeamTime]:
+    """Time one region's routes together and shorten each the clock puts over its vehicle's usable energy.
+
+    Each pass cuts from every route over budget the overrun's share of its cells (at least one;
+    time grows about linearly with the cells, so the cut leaves at least as many as fit) and
+    times the team again, until every route fits: the result is the routes and their times.
+    Cells cut are taken out of `searched`.
+    """
+    fitted = list(routes)
+    while True:
+        team = time_routes(fitted, vehicles, comms, survey, seed)
+        over = [
+            k
+            for k, (v, t) in enumerate(zip(vehicles, team.routes, strict=True))
+            if fitted[k].cells and t.energy_wh > v.usable_energy_wh
+        ]
+        if not over:
+            return tuple(fitted), team
+        for k in over:
+            route, usable, used = fitted[k], vehicles[k].usable_energy_wh, team.routes[k].energy_wh
+            n = len(route.cells)
+            keep = n - max(1, math.floor(n * (1.0 - usable / used)))
+            for r, c in route.cells[keep:]:
+                del searched[(grid.row0 + r, grid.col0 + c)]
+            fitted[k] = route.first(
+                keep, f"energy budget with surfacing and channel ({usable:.1f} Wh usable)"
+            )
 
 
 def layer_samples(samples: pd.DataFrame, maps: GridMaps) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -321,4 +376,5 @@ class _Walker:
             legs_m=(*self.legs_m, *home),
             below_threshold=int(np.count_nonzero(self.grid.in_roi & ~self.worthy)),
             end=self.end,
+            start_xy=self.start,
         )

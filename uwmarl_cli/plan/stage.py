@@ -38,11 +38,11 @@ from uwmarl_cli.plan.route import (
     RouteTime,
     SearchedCells,
     TeamTime,
+    fit_routes,
     greedy_routes,
     layer_samples,
     refine_roi,
     roi_survey,
-    time_routes,
 )
 
 ASSIGNMENT = "assignment.json"
@@ -188,9 +188,10 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
         team = [vehicles[j] for j in members]
         survey = roi_survey(grid, team)
         q = run_batch({options.reward: grid.reward}, [run], options.steps, comms=comms, survey=survey).q[0]
-        found = greedy_routes(roi.id, grid, q, team, starts, searched)
+        rolled = greedy_routes(roi.id, grid, q, team, starts, searched)
+        found, timed = fit_routes(rolled, team, comms, survey, run.seed, grid, searched)
         routes.extend(found)
-        teams.append(time_routes(found, team, comms, survey, run.seed))
+        teams.append(timed)
     times = tuple(t for team_time in teams for t in team_time.routes)
 
     by_id = {v.id: v for v in vehicles}
