@@ -477,10 +477,11 @@ def surface_sim(
         k, d = only, (n + 2) * slot_ms
         req[k] = _FAR
         s, a, s_next, reward, alpha = 0, 0, 0, 0.0, 0.0
-        # Sender first, then the others by id: every decision taken before the delivery is
-        # taken first, on the table as it was at its time; then the delivery reaches the table.
+        # The sender first (its decision is the update), then the others in turn: every decision
+        # taken before the delivery is taken first, on the table as it was at its time; then the
+        # delivery reaches the table. Each vehicle here touches only its own state and table.
         for i in range(k_all):
-            j = k + i - k_all * (k + i >= k_all)
+            j = k + i - k_all * (k + i >= k_all)  # (k + i) mod k_all
             if req[j] == n + 1:
                 req[j] = n + 2
             if pending[j] and ready[j] < d:
