@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from uwmarl_cli._atomic import replace_dir, write_text
+from uwmarl_cli._atomic import replace_dir, sha256_file, write_text
 from uwmarl_cli.errors import OutputError
+from uwmarl_cli.manifest import read, seal
 
 
 def _mode(path: Path) -> int:
@@ -56,3 +57,44 @@ def test_a_manifest_json_of_another_tool_does_not_make_a_folder_ours(tmp_path: P
     with pytest.raises(OutputError, match="did not write"), replace_dir(stage):
         pass
     assert sorted(p.name for p in stage.iterdir()) == ["manifest.json", "notes.txt"]
+
+
+def _stage(tmp: Path, run: str) -> None:
+    write_text(tmp / "map.png", f"map of {run}")
+    (tmp / "figures").mkdir()
+    write_text(tmp / "figures" / "a.png", f"figure of {run}")
+    seal(tmp, {"tool": "uwmarl", "stage": "grid", "run": run})
+
+
+def test_files_put_beside_a_stages_outputs_are_carried_into_its_next_version(tmp_path: Path) -> None:
+    stage = tmp_path / "grid"
+    with replace_dir(stage) as tmp:
+        _stage(tmp, "old")
+    assert read(stage)["outputs"] == {
+        "figures/a.png": sha256_file(stage / "figures" / "a.png"),
+        "map.png": sha256_file(stage / "map.png"),
+    }
+    (stage / "notes.txt").write_text("mine")
+    (stage / "figures" / "annotated.png").write_text("my drawing")
+    with replace_dir(stage) as tmp:
+        _stage(tmp, "new")
+    assert (stage / "map.png").read_text() == "map of new"
+    assert (stage / "notes.txt").read_text() == "mine"
+    assert (stage / "figures" / "annotated.png").read_text() == "my drawing"
+    assert set(read(stage)["outputs"]) == {"figures/a.png", "map.png"}  # vouching still for its own alone
+    assert [p.name for p in tmp_path.iterdir()] == ["grid"]
+
+
+def test_a_users_file_named_like_a_new_output_stops_the_replacement(tmp_path: Path) -> None:
+    stage = tmp_path / "grid"
+    with replace_dir(stage) as tmp:
+        write_text(tmp / "map.png", "map of old")
+        seal(tmp, {"tool": "uwmarl", "stage": "grid"})
+    (stage / "extra.png").write_text("mine")
+    clash = r"extra\.png: uwmarl did not write it and now writes a file of that name"
+    with pytest.raises(OutputError, match=clash), replace_dir(stage) as tmp:
+        _stage(tmp, "new")
+        write_text(tmp / "extra.png", "an output that is new in this version")
+    assert sorted(p.name for p in stage.iterdir()) == ["extra.png", "manifest.json", "map.png"]
+    assert (stage / "extra.png").read_text() == "mine" and (stage / "map.png").read_text() == "map of old"
+    assert [p.name for p in tmp_path.iterdir()] == ["grid"]

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pytest
+from sealed import sealed_manifest
 from test_grid import LAT0, LON0, in_box, in_notched_square, notched_square, site_samples
 from typer.testing import CliRunner
 
@@ -247,7 +248,7 @@ def test_the_grid_records_exactly_the_manifest_a_run_expects(campaign: Path, tmp
     region.write_text(json.dumps({"type": "Polygon", "coordinates": [notched_square(0.0001, 0.00004)]}))
     options = GridOptions(region_file=str(region), min_samples=3)
     grid_campaign(campaign, options)
-    assert manifest.read(campaign / "grid") == expected_manifest(campaign, options)
+    assert sealed_manifest(campaign / "grid") == expected_manifest(campaign, options)
     region.write_text(json.dumps({"type": "Polygon", "coordinates": [notched_square(0.0001, 0.00005)]}))
     assert manifest.read(campaign / "grid") != expected_manifest(
         campaign, options

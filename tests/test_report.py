@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from sealed import sealed_manifest
 from test_run import body, parse, shown
 from typer.testing import CliRunner
 
@@ -243,7 +244,7 @@ def test_the_report_records_exactly_the_manifest_a_run_expects(campaign: Path, t
     copy = tmp_path / "again"
     shutil.copytree(campaign, copy)
     build_report(copy)
-    assert manifest.read(copy / "report") == expected_manifest(copy)
+    assert sealed_manifest(copy / "report") == expected_manifest(copy)
     (copy / "grid" / "var.png").write_bytes(b"changed")
     assert manifest.read(copy / "report") != expected_manifest(copy)
 

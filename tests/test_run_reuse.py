@@ -9,6 +9,7 @@ from typing import Any
 
 import pyarrow.parquet as pq
 import pytest
+from sealed import sealed_manifest
 
 from uwmarl_cli import grid, ingest, manifest, report
 from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR, SAMPLES
@@ -72,11 +73,11 @@ def test_ingest_writes_exactly_its_expected_manifest_and_the_hashes_of_its_outpu
 def test_every_later_stage_writes_exactly_its_expected_manifest(lake: tuple[Site, Path]) -> None:
     site, out = lake
     assert OPTIONS.sweep is not None and site.fleet is not None
-    assert manifest.read(out / "grid") == as_written(grid.expected_manifest(out, OPTIONS.grid))
-    assert manifest.read(out / "train") == as_written(train.expected_manifest(out, OPTIONS.train))
-    assert manifest.read(out / "sweep") == as_written(sweep.expected_manifest(out, OPTIONS.sweep))
-    assert manifest.read(out / "plan") == as_written(plan.expected_manifest(out, site.fleet, OPTIONS.plan))
-    assert manifest.read(out / "report") == report.expected_manifest(out)
+    assert sealed_manifest(out / "grid") == as_written(grid.expected_manifest(out, OPTIONS.grid))
+    assert sealed_manifest(out / "train") == as_written(train.expected_manifest(out, OPTIONS.train))
+    assert sealed_manifest(out / "sweep") == as_written(sweep.expected_manifest(out, OPTIONS.sweep))
+    assert sealed_manifest(out / "plan") == as_written(plan.expected_manifest(out, site.fleet, OPTIONS.plan))
+    assert sealed_manifest(out / "report") == report.expected_manifest(out)
 
 
 def test_a_vehicle_renamed_in_the_campaign_file_makes_the_ingest_stale(lake: tuple[Site, Path]) -> None:
@@ -125,3 +126,19 @@ def test_a_manifest_left_by_an_interrupted_ingest_vouches_for_nothing(copy: tupl
     assert not is_current(out, expected)
     assert run(site, out)["ingest"] == "computed"
     assert is_current(out, expected)
+
+
+def test_a_damaged_mission_is_recomputed_and_notes_beside_it_are_kept(copy: tuple[Site, Path]) -> None:
+    site, out = copy
+    mission = sorted((out / "plan").glob("*.plan"))[0]
+    original = mission.read_bytes()
+    mission.write_bytes(original[: len(original) // 2])  # a copy cut short
+    (out / "plan" / "deck-notes.txt").write_text("sys1 launched 14:05")
+    done = run(site, out)
+    assert done["plan"] == "computed"
+    assert {done[s] for s in ("ingest", "grid", "train", "sweep")} == {"reused"}
+    assert mission.read_bytes() == original
+    assert (out / "plan" / "deck-notes.txt").read_text() == "sys1 launched 14:05"
+    # Outputs alone are vouched for: the notes do not make the plan stale on the next run.
+    assert "deck-notes.txt" not in manifest.read(out / "plan")["outputs"]
+    assert run(site, out)["plan"] == "reused"

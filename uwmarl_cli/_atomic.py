@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 
 from uwmarl_cli.errors import OutputError
@@ -15,6 +16,7 @@ from uwmarl_cli.errors import OutputError
 MANIFEST_NAME = "manifest.json"
 #: The `tool` every uwmarl manifest records; a `manifest.json` without it is someone else's.
 TOOL = "uwmarl"
+_CHUNK = 1 << 20
 
 
 def _umask() -> int:
@@ -51,13 +53,45 @@ def write_text(path: Path, text: str) -> None:
     write_bytes(path, text.encode("utf-8"))
 
 
-def is_ours(folder: Path) -> bool:
-    """True when `folder` holds a manifest that uwmarl wrote."""
+def sha256_file(path: Path) -> str:
+    """Return the hex SHA-256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with path.open("rb") as fh:
+        while chunk := fh.read(_CHUNK):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def changed_files(base: Path, recorded: Iterable[tuple[str, str]]) -> list[str]:
+    """Of the recorded (path relative to `base`, SHA-256) pairs, the paths that are gone or differ now."""
+    return [
+        name for name, sha256 in recorded if not (base / name).is_file() or sha256_file(base / name) != sha256
+    ]
+
+
+def _manifest(folder: Path) -> dict[str, object] | None:
     try:
         data = json.loads((folder / MANIFEST_NAME).read_text(encoding="utf-8"))
     except (OSError, ValueError):
-        return False
-    return isinstance(data, dict) and data.get("tool") == TOOL
+        return None
+    return data if isinstance(data, dict) and data.get("tool") == TOOL else None
+
+
+def is_ours(folder: Path) -> bool:
+    """True when `folder` holds a manifest that uwmarl wrote."""
+    return _manifest(folder) is not None
+
+
+def vouched_outputs(folder: Path) -> Mapping[str, str]:
+    """The files uwmarl's manifest in `folder` vouches for: relative path → SHA-256 (`outputs`).
+
+    Empty when it vouches for none: no manifest of ours, one written before manifests recorded
+    their outputs, or the empty `outputs` of a write still in progress.
+    """
+    outputs = (_manifest(folder) or {}).get("outputs")
+    if not isinstance(outputs, dict):
+        return {}
+    return {str(k): str(v) for k, v in outputs.items()}
 
 
 def check_replaceable_dir(path: Path) -> None:
@@ -77,14 +111,33 @@ def replace_dir(path: Path) -> Iterator[Path]:
     """Yield a fresh temporary folder; on success it atomically takes the place of `path`.
 
     The caller writes every file (including `manifest.json`) into the yielded folder. If the
-    block raises, `path` is left exactly as it was.
+    block raises, `path` is left exactly as it was. Files in `path` that its manifest does not
+    vouch for (a user's notes put beside the outputs) are carried into the new folder.
     """
     check_replaceable_dir(path)
+    outputs = vouched_outputs(path)
+    foreign = (
+        sorted(
+            rel
+            for rel in (p.relative_to(path).as_posix() for p in path.rglob("*") if p.is_file())
+            if rel not in outputs and rel != MANIFEST_NAME
+        )
+        if outputs
+        else []
+    )
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
     os.chmod(tmp, _DIR_MODE)
     try:
         yield tmp
+        for rel in foreign:
+            if (tmp / rel).exists():
+                raise OutputError(
+                    f"{path / rel}: uwmarl did not write it and now writes a file of that name; "
+                    f"move it out of {path}, then run again"
+                )
+            (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(path / rel, tmp / rel)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -1,27 +1,17 @@
-"""Provenance: every artifact records the tool version, its parameters and its inputs' hashes."""
+"""Provenance: every artifact records the tool version, its parameters, its inputs' hashes and (`seal`) its own."""
 
 from __future__ import annotations
 
-import hashlib
 import json
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 from uwmarl_cli import __version__
-from uwmarl_cli._atomic import MANIFEST_NAME, TOOL, write_text
+from uwmarl_cli._atomic import MANIFEST_NAME, TOOL, sha256_file, write_text
 from uwmarl_cli.errors import ArtifactError
 
-_CHUNK = 1 << 20
-
-
-def sha256_file(path: Path) -> str:
-    """Return the hex SHA-256 of a file's bytes."""
-    digest = hashlib.sha256()
-    with path.open("rb") as fh:
-        while chunk := fh.read(_CHUNK):
-            digest.update(chunk)
-    return digest.hexdigest()
+__all__ = ["build", "dumps", "read", "require_current", "seal", "sha256_file", "write"]
 
 
 def build(
@@ -64,6 +54,20 @@ def dumps(obj: Any) -> str:
 def write(folder: Path, manifest: Mapping[str, Any]) -> None:
     """Write `manifest.json` into `folder` atomically."""
     write_text(folder / MANIFEST_NAME, dumps(manifest))
+
+
+def seal(folder: Path, manifest: Mapping[str, Any]) -> None:
+    """Write `manifest.json` into a stage folder vouching for every file it holds by now.
+
+    `outputs` maps each file's path relative to `folder` to its SHA-256: `uwmarl run` reuses the
+    stage only while they are unchanged, and no later write replaces one somebody edited.
+    """
+    outputs = {
+        p.relative_to(folder).as_posix(): sha256_file(p)
+        for p in sorted(folder.rglob("*"))
+        if p.is_file() and p.name != MANIFEST_NAME
+    }
+    write(folder, {**manifest, "outputs": outputs})
 
 
 def read(folder: Path) -> dict[str, Any]:

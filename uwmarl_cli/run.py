@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 from uwmarl_cli import layout, manifest
-from uwmarl_cli._atomic import MANIFEST_NAME, check_replaceable_dir
+from uwmarl_cli._atomic import MANIFEST_NAME, changed_files, check_replaceable_dir
 from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
 
 if TYPE_CHECKING:
@@ -258,8 +258,4 @@ def _outputs_intact(folder: Path, outputs: object) -> bool:
     """
     if not isinstance(outputs, dict) or not outputs:
         return False
-    for name, sha256 in outputs.items():
-        path = folder / name
-        if not path.is_file() or manifest.sha256_file(path) != sha256:
-            return False
-    return True
+    return not changed_files(folder, ((str(name), str(sha256)) for name, sha256 in outputs.items()))

@@ -1040,7 +1040,7 @@ def write_sample_campaign(folder: Path, seed: int = 2019) -> dict[str, Any]:
         for rel, data in files.items():
             write_bytes(tmp / rel, data)
         write_text(tmp / "truth.json", manifest.dumps(truth))
-        manifest.write(tmp, manifest.build("sample-campaign", {"seed": seed}, []))
+        manifest.seal(tmp, manifest.build("sample-campaign", {"seed": seed}, []))
     return truth
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from sealed import sealed_manifest
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
@@ -340,12 +341,12 @@ def test_train_and_sweep_record_exactly_their_expected_manifest(cli: CliRunner, 
 
     config = train_stage.TrainConfig(agents=2, steps=120, seed=4, start="logs")
     train_stage.train(campaign, config)
-    recorded = json.loads((campaign / "train" / "manifest.json").read_text())
+    recorded = sealed_manifest(campaign / "train")
     assert recorded == json.loads(json.dumps(train_stage.expected_manifest(campaign, config)))
     assert "samples.parquet" in {i["path"] for i in recorded["inputs"]}
     swept = SweepConfig(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=1, steps=150, jobs=1)
     sweep_stage.sweep(campaign, swept)
-    recorded = json.loads((campaign / "sweep" / "manifest.json").read_text())
+    recorded = sealed_manifest(campaign / "sweep")
     assert recorded == json.loads(json.dumps(sweep_stage.expected_manifest(campaign, swept)))
     # Threads do not change results, so they are no part of what a sweep records.
     assert sweep_stage.expected_manifest(campaign, swept) == sweep_stage.expected_manifest(

@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from pymavlink import mavwp
+from sealed import sealed_manifest
 from typer.testing import CliRunner
 
 from uwmarl_cli import layout
@@ -351,7 +352,7 @@ def test_plan_records_its_expected_manifest_and_refuses_stale_grid_or_train(
     options = PlanOptions(steps=200)
     for _ in ("without train/", "with train/"):
         plan_campaign(campaign, fleet, options)
-        recorded = json.loads((campaign / "plan" / "manifest.json").read_text())
+        recorded = sealed_manifest(campaign / "plan")
         assert recorded == json.loads(json.dumps(expected_manifest(campaign, fleet, options)))
         train(campaign, TrainConfig(agents=2, steps=200, seed=5))
     assert "train/cells.parquet" in {i["path"] for i in recorded["inputs"]}

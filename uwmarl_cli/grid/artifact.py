@@ -46,7 +46,7 @@ def grid_campaign(campaign: Path, options: GridOptions) -> GridResult:
         write_text(out / CELLS_GEOJSON, manifest.dumps(cells_geojson(result)))
         figures = save_heatmaps(result, samples, out)
         write_text(out / GRID_JSON, manifest.dumps(_grid_json(result, figures, stage)))
-        manifest.write(out, stage)
+        manifest.seal(out, stage)
     return result
 
 

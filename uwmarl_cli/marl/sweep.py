@@ -274,5 +274,5 @@ def sweep(campaign: Path, config: SweepConfig, progress: Callable[[int], None] |
             write_bytes(out / f"{COMMS_TABLE}.parquet", buf.getvalue())
             write_text(out / f"{COMMS_TABLE}.csv", result.comms_table.to_csv(index=False, na_rep="NA"))
         write_text(out / FINDINGS, findings_markdown(result, config))
-        manifest.write(out, stage)
+        manifest.seal(out, stage)
     return result

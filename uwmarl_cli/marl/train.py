@@ -307,7 +307,7 @@ def train(campaign: Path, config: TrainConfig) -> TrainResult:
             time_breakdown_figure(result.run, 0, f"{config.agents} agent(s), {config.steps} steps"),
             out / "time_breakdown.png",
         )
-        manifest.write(out, stage)
+        manifest.seal(out, stage)
     return result
 
 

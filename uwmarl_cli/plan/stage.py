@@ -229,7 +229,7 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
         }
         doc["phase1_visits_from"] = "train/" if train_cells is not None else None
         write_text(out / ASSIGNMENT, manifest.dumps({**doc, "manifest": stage}))
-        manifest.write(out, stage)
+        manifest.seal(out, stage)
     return PlanResult(
         folder=campaign / layout.PLAN_DIR,
         rois=rois,

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from uwmarl_cli import __version__, layout, manifest
-from uwmarl_cli._atomic import MANIFEST_NAME, replace_dir, write_text
+from uwmarl_cli._atomic import MANIFEST_NAME, changed_files, replace_dir, write_text
 from uwmarl_cli._fields import Fields, is_number, read_fields
 from uwmarl_cli.errors import ArtifactError
 from uwmarl_cli.report._html import Markup, esc, figure, link, num, page, table
@@ -59,7 +59,7 @@ def build_report(campaign: Path) -> Path:
     stage = expected_manifest(campaign)
     with replace_dir(campaign / layout.REPORT_DIR) as out:
         write_text(out / REPORT_HTML, page(f"uwmarl report: {campaign.resolve().name}", sections))
-        manifest.write(out, stage)
+        manifest.seal(out, stage)
     return campaign / layout.REPORT_DIR / REPORT_HTML
 
 
@@ -371,13 +371,8 @@ def _recorded_inputs(stage: Fields) -> list[tuple[str, int, str]]:
 
 
 def _changed_inputs(campaign: Path, inputs: list[tuple[str, int, str]]) -> list[str]:
-    """The recorded inputs that are gone or differ now (paths relative to `campaign`)."""
-    changed = []
-    for name, _, sha256 in inputs:
-        path = campaign / name  # an absolute recorded path stays absolute
-        if not path.is_file() or manifest.sha256_file(path) != sha256:
-            changed.append(name)
-    return changed
+    """The recorded inputs that are gone or differ now (paths relative to `campaign`; an absolute one stays absolute)."""
+    return changed_files(campaign, ((name, sha256) for name, _, sha256 in inputs))
 
 
 def _provenance_section(campaign: Path) -> str:
