@@ -98,3 +98,19 @@ def test_a_users_file_named_like_a_new_output_stops_the_replacement(tmp_path: Pa
     assert sorted(p.name for p in stage.iterdir()) == ["extra.png", "manifest.json", "map.png"]
     assert (stage / "extra.png").read_text() == "mine" and (stage / "map.png").read_text() == "map of old"
     assert [p.name for p in tmp_path.iterdir()] == ["grid"]
+
+
+def test_a_users_folder_where_a_new_output_file_goes_stops_the_replacement(tmp_path: Path) -> None:
+    stage = tmp_path / "grid"
+    with replace_dir(stage) as tmp:
+        write_text(tmp / "map.png", "map of old")
+        seal(tmp, {"tool": "uwmarl", "stage": "grid"})
+    (stage / "layers").mkdir()
+    (stage / "layers" / "mine.txt").write_text("mine")
+    with (
+        pytest.raises(OutputError, match=r"layers/mine\.txt: uwmarl did not write it"),
+        replace_dir(stage) as tmp,
+    ):
+        write_text(tmp / "layers", "an output file where the user's folder is")
+        seal(tmp, {"tool": "uwmarl", "stage": "grid"})
+    assert (stage / "layers" / "mine.txt").read_text() == "mine"

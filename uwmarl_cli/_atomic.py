@@ -131,13 +131,17 @@ def replace_dir(path: Path) -> Iterator[Path]:
     try:
         yield tmp
         for rel in foreign:
-            if (tmp / rel).exists():
+            target = tmp / rel
+            try:
+                target.parent.mkdir(parents=True, exist_ok=True)  # fails where a new output file is
+                if target.exists():
+                    raise FileExistsError(target)
+                shutil.copy2(path / rel, target)
+            except OSError as exc:
                 raise OutputError(
                     f"{path / rel}: uwmarl did not write it and now writes a file of that name; "
                     f"move it out of {path}, then run again"
-                )
-            (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(path / rel, tmp / rel)
+                ) from exc
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
