@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -166,16 +168,20 @@ def test_routes_the_surfacings_put_over_budget_are_cut_to_the_longest_that_fits(
     survey = roi_survey(grid, vehicles)
     comms = Comms("underwater", surfacing_s=10.0, slot_s=0.5)
     # Per cell: 2 m of moving (in and back included), a 1 s hold, a 10 s surfacing together and
-    # two 0.5 s slots: 14 Wh, so 60 Wh holds four cells.
+    # two 0.5 s slots: 14 Wh, so 60 Wh holds four cells each. Once "e" is done, "w" surfaces for
+    # nobody: its fifth cell costs 3 Wh, a sixth would be 62 Wh.
     fitted, team = fit_routes(rolled, vehicles, comms, survey, 0, grid, searched)
-    assert [r.cells for r in fitted] == [r.cells[:4] for r in rolled]
-    assert fitted[0].legs_m == pytest.approx((1.0, 1.0, 1.0, 1.0, 4.0))
+    assert [len(r.cells) for r in fitted] == [5, 4]
+    assert [r.cells for r in fitted] == [rolled[0].cells[:5], rolled[1].cells[:4]]
+    assert fitted[0].legs_m == pytest.approx((1.0, 1.0, 1.0, 1.0, 1.0, 5.0))
     assert {r.end for r in fitted} == {"energy budget with surfacing and channel (60.0 Wh usable)"}
     assert sorted(searched) == sorted((0, c) for r in fitted for _, c in r.cells)
-    assert [t.energy_wh for t in team.routes] == pytest.approx([56.0, 56.0])
+    assert [t.energy_wh for t in team.routes] == pytest.approx([59.0, 56.0])
     assert team == time_routes(fitted, vehicles, comms, survey, seed=0)
-    one_more = time_routes([r.first(5, "") for r in rolled], vehicles, comms, survey, seed=0)
-    assert [t.energy_wh for t in one_more.routes] == pytest.approx([70.0, 70.0])
+    # One more cell for either vehicle puts a vehicle over its 60 Wh.
+    for longer in ([rolled[0].first(6, ""), fitted[1]], [fitted[0], rolled[1].first(5, "")]):
+        energy = [t.energy_wh for t in time_routes(longer, vehicles, comms, survey, seed=0).routes]
+        assert max(energy) > 60.0
 
 
 def test_routes_that_fit_are_kept_whole_and_a_vehicle_that_cannot_afford_one_cell_gets_none() -> None:
@@ -189,6 +195,26 @@ def test_routes_that_fit_are_kept_whole_and_a_vehicle_that_cannot_afford_one_cel
     assert fitted[0] == routes[0] and fitted[1].cells == () and fitted[1].legs_m == ()
     assert team.routes[1].total_s == 0.0
     assert sorted(searched) == [(0, c) for c in range(6) if (0, c) not in routes[1].cells]
+
+
+def test_the_rollout_budgets_on_the_clock_so_ideal_timing_never_cuts_a_route() -> None:
+    grid = _strip([1.0] * 8)
+    # At 0.6 m/s a 1 m leg takes 1.6667 s, 1667 ms on the clock: four cells (8 m, four 1 s holds)
+    # take 17.333 s unrounded and 17.335 s on the clock, so a budget of exactly 17.333 Wh holds three.
+    usable = 8 / 0.6 + 4
+    slow = dataclasses.replace(_vehicle("a", usable_wh=usable), cruise_speed_m_s=0.6)
+    survey = roi_survey(grid, [slow])
+    searched: SearchedCells = {}
+    (route,) = greedy_routes(1, grid, _q_prefer(8, RIGHT), [slow], [START], searched)
+    assert len(route.cells) == 3 and route.end.startswith("energy budget (")
+    (kept,), team = fit_routes([route], [slow], Comms(), survey, 0, grid, searched)
+    assert kept == route and team.routes[0].energy_wh <= usable
+    roomy = dataclasses.replace(slow, energy_wh=2 * usable, capacity_wh=2 * usable)
+    four = greedy_routes(
+        1, grid, _q_prefer(8, RIGHT), [dataclasses.replace(roomy, max_mission_items=5)], [START], {}
+    )
+    (time,) = time_routes(four, [slow], Comms(), survey, seed=0).routes
+    assert len(four[0].cells) == 4 and time.total_s == pytest.approx(17.335) and time.energy_wh > usable
 
 
 def test_rollout_respects_the_mission_item_limit_counting_home() -> None:

@@ -140,6 +140,10 @@ class Vehicle:
         """Energy to travel `travel_m` at cruise speed and to hold on `cells` cells."""
         return self.power_w * self.time_for_s(travel_m, cells) / 3600.0
 
+    def energy_over_wh(self, ms: int) -> float:
+        """Energy drawn over `ms` milliseconds of mission time (the mission clock's unit)."""
+        return self.power_w * (ms / 1000.0) / 3600.0
+
     def time_for_s(self, travel_m: float, cells: int) -> float:
         """Time to travel `travel_m` at cruise speed and to hold on `cells` cells."""
         return travel_m / self.cruise_speed_m_s + cells * self.time_per_cell_s

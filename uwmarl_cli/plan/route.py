@@ -15,8 +15,9 @@ eligible, when its mission would exceed its item limit (home counts as one item)
 next cell plus the way back to its start would exceed its usable energy for moving and sampling.
 
 Fitting (`fit_routes`): the comms mode's surfacing and channel time depend on the whole team, so
-they are counted once the routes are rolled out: the team is timed together, and every route the
-clock puts over its vehicle's usable energy loses its last cells and is timed again, until all fit.
+they are counted once the routes are rolled out: the team is timed together, every route the
+clock puts over its vehicle's usable energy loses its last cells until all fit, and then each
+route gets back, one at a time, the cells it can keep with the team still fitting.
 
 Timing (`time_routes`): the routes of one region are one team on the mission clock of
 `marl.comms`, in integer milliseconds: each vehicle travels to its first cell, samples each cell
@@ -150,7 +151,7 @@ def time_routes(
             vehicle=v.id,
             parts_s={name: int(parts[k, p]) / 1000.0 for p, name in enumerate(PARTS)},
             total_s=int(total[k]) / 1000.0,
-            energy_wh=v.power_w * (int(total[k]) / 1000.0) / 3600.0,
+            energy_wh=v.energy_over_wh(int(total[k])),
         )
         for k, v in enumerate(vehicles)
     )
@@ -168,30 +169,44 @@ def fit_routes(
 ) -> tuple[tuple[Route, ...], TeamTime]:
     """Time one region's routes together and shorten each the clock puts over its vehicle's usable energy.
 
-    Each pass cuts from every route over budget the overrun's share of its cells (at least one;
-    time grows about linearly with the cells, so the cut leaves at least as many as fit) and
-    times the team again, until every route fits: the result is the routes and their times.
-    Cells cut are taken out of `searched`.
+    Each pass cuts from every route over budget the overrun's share of its cells (at least one)
+    and times the team again, until every route fits. The vehicles' times depend on each other
+    (they surface together, they share the channel), so cuts made together can take cells one
+    vehicle could keep: then each route in turn gets its cells back one at a time while the whole
+    team still fits. Returns the routes and their times; cells no route keeps leave `searched`.
     """
     fitted = list(routes)
-    while True:
-        team = time_routes(fitted, vehicles, comms, survey, seed)
-        over = [
-            k
-            for k, (v, t) in enumerate(zip(vehicles, team.routes, strict=True))
-            if fitted[k].cells and t.energy_wh > v.usable_energy_wh
-        ]
-        if not over:
-            return tuple(fitted), team
+    team = time_routes(fitted, vehicles, comms, survey, seed)
+    while over := _over_budget(fitted, vehicles, team):
         for k in over:
             route, usable, used = fitted[k], vehicles[k].usable_energy_wh, team.routes[k].energy_wh
             n = len(route.cells)
             keep = n - max(1, math.floor(n * (1.0 - usable / used)))
-            for r, c in route.cells[keep:]:
-                del searched[(grid.row0 + r, grid.col0 + c)]
             fitted[k] = route.first(
                 keep, f"energy budget with surfacing and channel ({usable:.1f} Wh usable)"
             )
+        team = time_routes(fitted, vehicles, comms, survey, seed)
+    for k, whole in enumerate(routes):
+        while (n := len(fitted[k].cells) + 1) <= len(whole.cells):
+            trial = list(fitted)
+            trial[k] = whole if n == len(whole.cells) else whole.first(n, fitted[k].end)
+            timed = time_routes(trial, vehicles, comms, survey, seed)
+            if _over_budget(trial, vehicles, timed):
+                break
+            fitted, team = trial, timed
+    for whole, route in zip(routes, fitted, strict=True):
+        for r, c in whole.cells[len(route.cells) :]:
+            del searched[(grid.row0 + r, grid.col0 + c)]
+    return tuple(fitted), team
+
+
+def _over_budget(routes: Sequence[Route], vehicles: Sequence[Vehicle], team: TeamTime) -> list[int]:
+    """The routes (by index) the team's clock puts over their vehicle's usable energy."""
+    return [
+        k
+        for k, (route, v, t) in enumerate(zip(routes, vehicles, team.routes, strict=True))
+        if route.cells and t.energy_wh > v.usable_energy_wh
+    ]
 
 
 def layer_samples(samples: pd.DataFrame, maps: GridMaps) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -301,7 +316,7 @@ class _Walker:
             self.worthy = grid.in_roi & (grid.reward >= vehicle.reward_threshold)
         self.cells: list[tuple[int, int]] = []
         self.legs_m: list[float] = []
-        self.travel_m = 0.0
+        self.moving_ms = 0  # on the mission clock: every leg so far, each in whole milliseconds
         self.end = ""
 
     def _here(self) -> tuple[float, float]:
@@ -354,10 +369,13 @@ class _Walker:
         cx, cy = float(self.centre_x[nxt]), float(self.centre_y[nxt])
         leg = math.hypot(cx - hx, cy - hy)
         home = math.hypot(cx - self.start[0], cy - self.start[1])
-        if v.energy_for_wh(self.travel_m + leg + home, len(self.cells) + 1) > v.usable_energy_wh:
+        # Timed as the ideal clock times the route (`time_routes`), so what the rollout admits fits there.
+        leg_ms, home_ms = to_ms(leg / v.cruise_speed_m_s), to_ms(home / v.cruise_speed_m_s)
+        sampling_ms = (len(self.cells) + 1) * to_ms(v.time_per_cell_s)
+        if v.energy_over_wh(self.moving_ms + leg_ms + home_ms + sampling_ms) > v.usable_energy_wh:
             self.end = f"energy budget ({v.usable_energy_wh:.1f} Wh usable)"
             return False
-        self.travel_m += leg
+        self.moving_ms += leg_ms
         self.legs_m.append(leg)
         self.cells.append(nxt)
         searched[(self.grid.row0 + nxt[0], self.grid.col0 + nxt[1])] = v.id
