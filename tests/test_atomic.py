@@ -114,3 +114,27 @@ def test_a_users_folder_where_a_new_output_file_goes_stops_the_replacement(tmp_p
         write_text(tmp / "layers", "an output file where the user's folder is")
         seal(tmp, {"tool": "uwmarl", "stage": "grid"})
     assert (stage / "layers" / "mine.txt").read_text() == "mine"
+
+
+def test_notes_added_while_a_stage_runs_and_links_and_empty_folders_are_carried_as_they_are(
+    tmp_path: Path,
+) -> None:
+    stage = tmp_path / "train"
+    with replace_dir(stage) as tmp:
+        _stage(tmp, "old")
+    elsewhere = tmp_path / "field-photos"
+    elsewhere.mkdir()
+    (stage / "photos").symlink_to(elsewhere)
+    (stage / "latest.png").symlink_to("map.png")
+    (stage / "gone").symlink_to(tmp_path / "nothing-here")
+    (stage / "to-sort").mkdir()
+    with replace_dir(stage) as tmp:
+        (stage / "notes.txt").write_text("written during the run")
+        _stage(tmp, "new")
+    assert (stage / "notes.txt").read_text() == "written during the run"
+    assert os.readlink(stage / "photos") == str(elsewhere) and (stage / "photos").is_dir()
+    assert os.readlink(stage / "latest.png") == "map.png"
+    assert (stage / "latest.png").read_text() == "map of new"
+    assert (stage / "gone").is_symlink() and not (stage / "gone").exists()
+    assert (stage / "to-sort").is_dir() and not any((stage / "to-sort").iterdir())
+    assert elsewhere.is_dir()

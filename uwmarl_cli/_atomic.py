@@ -111,37 +111,19 @@ def replace_dir(path: Path) -> Iterator[Path]:
     """Yield a fresh temporary folder; on success it atomically takes the place of `path`.
 
     The caller writes every file (including `manifest.json`) into the yielded folder. If the
-    block raises, `path` is left exactly as it was. Files in `path` that its manifest does not
-    vouch for (a user's notes put beside the outputs) are carried into the new folder.
+    block raises, `path` is left exactly as it was. What `path` holds beside the outputs its
+    manifest vouches for (a user's notes, links, folders, even ones added while the stage ran)
+    is carried into the new folder; one in the way of a new output stops the swap with a
+    one-line error and leaves `path` as it was.
     """
     check_replaceable_dir(path)
-    outputs = vouched_outputs(path)
-    foreign = (
-        sorted(
-            rel
-            for rel in (p.relative_to(path).as_posix() for p in path.rglob("*") if p.is_file())
-            if rel not in outputs and rel != MANIFEST_NAME
-        )
-        if outputs
-        else []
-    )
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
     os.chmod(tmp, _DIR_MODE)
     try:
         yield tmp
-        for rel in foreign:
-            target = tmp / rel
-            try:
-                target.parent.mkdir(parents=True, exist_ok=True)  # fails where a new output file is
-                if target.exists():
-                    raise FileExistsError(target)
-                shutil.copy2(path / rel, target)
-            except OSError as exc:
-                raise OutputError(
-                    f"{path / rel}: uwmarl did not write it and now writes a file of that name; "
-                    f"move it out of {path}, then run again"
-                ) from exc
+        for rel in _beside_outputs(path):
+            _carry(path, rel, tmp)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -152,3 +134,42 @@ def replace_dir(path: Path) -> Iterator[Path]:
     os.replace(tmp, path)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def _beside_outputs(path: Path) -> list[str]:
+    """Files, links and empty folders in `path` its manifest does not vouch for (none if it vouches for nothing)."""
+    outputs = vouched_outputs(path)
+    if not outputs:
+        return []
+    found = []
+    for root, folders, files in os.walk(path):  # not into linked folders: a link is one entry
+        here = Path(root)
+        links = [name for name in folders if (here / name).is_symlink()]
+        found += [(here / name).relative_to(path).as_posix() for name in (*files, *links)]
+        if here != path and not folders and not files:
+            found.append(here.relative_to(path).as_posix())
+    return sorted(rel for rel in found if rel not in outputs and rel != MANIFEST_NAME)
+
+
+def _carry(path: Path, rel: str, tmp: Path) -> None:
+    """Copy entry `rel` of `path` into the new folder `tmp` as it is (a link stays a link)."""
+    source, target = path / rel, tmp / rel
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if source.is_symlink():
+            os.symlink(os.readlink(source), target)
+        elif source.is_dir():
+            target.mkdir(exist_ok=True)
+        elif target.exists():
+            raise FileExistsError(target)
+        else:
+            shutil.copy2(source, target)
+    except (FileExistsError, NotADirectoryError) as exc:
+        raise OutputError(
+            f"{source}: uwmarl did not write it and now writes a file of that name; "
+            f"move it out of {path}, then run again"
+        ) from exc
+    except OSError as exc:
+        raise OutputError(
+            f"{source}: cannot carry it into the new {path.name}/ ({exc.strerror or exc})"
+        ) from exc

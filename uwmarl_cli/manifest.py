@@ -60,12 +60,12 @@ def seal(folder: Path, manifest: Mapping[str, Any]) -> None:
     """Write `manifest.json` into a stage folder vouching for every file it holds by now.
 
     `outputs` maps each file's path relative to `folder` to its SHA-256: `uwmarl run` reuses the
-    stage only while they are unchanged, and no later write replaces one somebody edited.
+    stage only while they are unchanged, and a later write carries over only what they do not name.
     """
     outputs = {
         p.relative_to(folder).as_posix(): sha256_file(p)
         for p in sorted(folder.rglob("*"))
-        if p.is_file() and p.name != MANIFEST_NAME
+        if p.is_file() and p != folder / MANIFEST_NAME
     }
     write(folder, {**manifest, "outputs": outputs})
 

@@ -656,7 +656,8 @@ def route_clock(
             np.empty(0, dtype=np.int64),
         )
         return parts, total, int(surfacings), 0
-    # The event simulation without learning: one-cell dummies stand in for the tables it leaves alone.
+    # The simulation without learning: one-cell dummies stand in for the tables it leaves alone,
+    # and no curve is kept.
     steps = legs_ms.shape[1]
     none = np.zeros(steps)
     collisions, _ = surface_sim(
@@ -682,7 +683,7 @@ def route_clock(
         0.0,
         np.zeros(1, dtype=np.int8),
         np.zeros(1, dtype=np.int64),
-        none,
+        np.zeros(0),
         np.zeros((0, k_all), dtype=np.int8),
         np.zeros(2, dtype=np.int64),
         parts,
