@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import stat
 from pathlib import Path
 
@@ -85,35 +86,25 @@ def test_files_put_beside_a_stages_outputs_are_carried_into_its_next_version(tmp
     assert [p.name for p in tmp_path.iterdir()] == ["grid"]
 
 
-def test_a_users_file_named_like_a_new_output_stops_the_replacement(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("mine", "new_output"),
+    [("extra.png", "extra.png"), ("layers/mine.txt", "layers")],
+    ids=["a file of the same name", "a folder where the new file goes"],
+)
+def test_a_users_entry_in_the_way_of_a_new_output_stops_the_replacement(
+    tmp_path: Path, mine: str, new_output: str
+) -> None:
     stage = tmp_path / "grid"
     with replace_dir(stage) as tmp:
         write_text(tmp / "map.png", "map of old")
         seal(tmp, {"tool": "uwmarl", "stage": "grid"})
-    (stage / "extra.png").write_text("mine")
-    clash = r"extra\.png: uwmarl did not write it and now writes a file of that name"
+    write_text(stage / mine, "mine")
+    clash = f"{re.escape(mine)}: uwmarl did not write it and now writes a file of that name"
     with pytest.raises(OutputError, match=clash), replace_dir(stage) as tmp:
         _stage(tmp, "new")
-        write_text(tmp / "extra.png", "an output that is new in this version")
-    assert sorted(p.name for p in stage.iterdir()) == ["extra.png", "manifest.json", "map.png"]
-    assert (stage / "extra.png").read_text() == "mine" and (stage / "map.png").read_text() == "map of old"
+        write_text(tmp / new_output, "an output that is new in this version")
+    assert (stage / mine).read_text() == "mine" and (stage / "map.png").read_text() == "map of old"
     assert [p.name for p in tmp_path.iterdir()] == ["grid"]
-
-
-def test_a_users_folder_where_a_new_output_file_goes_stops_the_replacement(tmp_path: Path) -> None:
-    stage = tmp_path / "grid"
-    with replace_dir(stage) as tmp:
-        write_text(tmp / "map.png", "map of old")
-        seal(tmp, {"tool": "uwmarl", "stage": "grid"})
-    (stage / "layers").mkdir()
-    (stage / "layers" / "mine.txt").write_text("mine")
-    with (
-        pytest.raises(OutputError, match=r"layers/mine\.txt: uwmarl did not write it"),
-        replace_dir(stage) as tmp,
-    ):
-        write_text(tmp / "layers", "an output file where the user's folder is")
-        seal(tmp, {"tool": "uwmarl", "stage": "grid"})
-    assert (stage / "layers" / "mine.txt").read_text() == "mine"
 
 
 def test_notes_added_while_a_stage_runs_and_links_and_empty_folders_are_carried_as_they_are(
