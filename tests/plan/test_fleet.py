@@ -70,7 +70,12 @@ energy = "logs"
         ("[vehicles.sys1]\n", "vehicle 'sys1': missing key 'sysid'"),
         ("[vehicles.sys1]\nsysid = 300\n", "vehicle 'sys1': key 'sysid' must be an integer 1-255"),
         ("[vehicles.sys1]\nsysid = 1\nspeed = 2\n", "vehicle 'sys1': unknown key(s) ['speed']"),
-        ("[vehicles.sys1]\nsysid = 1\ncruise_speed_m_s = 0\n", "key 'cruise_speed_m_s' must be > 0"),
+        ("[vehicles.sys1]\nsysid = 1\ncruise_speed_m_s = 0\n", "key 'cruise_speed_m_s' must be >= 0.001"),
+        (
+            "[vehicles.sys1]\nsysid = 1\ncruise_speed_m_s = 1e-300\n",
+            "key 'cruise_speed_m_s' must be >= 0.001",
+        ),
+        ("[vehicles.sys1]\nsysid = 1\ntime_per_cell_s = 1e300\n", "key 'time_per_cell_s' must be <= 86400"),
         ("[vehicles.sys1]\nsysid = 1\npower_w = 'lots'\n", "key 'power_w' must be a number"),
         ("[vehicles.sys1]\nsysid = 1\nenergy_pct = 120\n", "key 'energy_pct' must be <= 100"),
         ("[vehicles.sys1]\nsysid = 1\nenergy_wh = 900\n", "key 'energy_wh' = 900 exceeds capacity_wh"),

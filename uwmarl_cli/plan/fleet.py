@@ -38,6 +38,10 @@ from uwmarl_cli.errors import ConfigError, NoDataError, read_toml
 if TYPE_CHECKING:
     import pandas as pd
 
+#: Bounds of a vehicle's cruise speed and time per cell that a survey can have.
+MIN_SPEED_M_S = 0.001
+MAX_HOLD_S = 86_400.0
+
 #: Documented defaults for a BlueROV2 (heavy or standard) on the Blue Robotics 14.8 V, 18 Ah
 #: Li-ion battery: survey speed well under its ~1.5 m/s maximum, an average electrical draw
 #: that gives the 2-4 h endurance Blue Robotics quotes, the paper's ~6 s per cell, and the
@@ -293,9 +297,11 @@ def _vehicle(vid: str, table: dict[str, Any], defaults: dict[str, Any], path: Pa
         energy_wh=_energy(table if _ENERGY_KEYS & table.keys() else defaults, capacity, where),
         capacity_wh=capacity,
         reserve_pct=reserve,
-        cruise_speed_m_s=_number(merged, "cruise_speed_m_s", where, 0.0, low_open=True),
+        # The mission clock counts whole milliseconds in 64 bits: a crawl or a hold beyond these
+        # bounds is a typo, not a survey.
+        cruise_speed_m_s=_number(merged, "cruise_speed_m_s", where, MIN_SPEED_M_S),
         power_w=_number(merged, "power_w", where, 0.0),
-        time_per_cell_s=_number(merged, "time_per_cell_s", where, 0.0),
+        time_per_cell_s=_number(merged, "time_per_cell_s", where, 0.0, high=MAX_HOLD_S),
         reward_threshold=_number(merged, "reward_threshold", where, -math.inf),
         sampling_depth_m=_number(merged, "sampling_depth_m", where, 0.0),
         max_mission_items=int(items),
@@ -306,12 +312,16 @@ def _is_int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
-def _number(source: dict[str, Any], key: str, where: str, low: float, low_open: bool = False) -> float:
+def _number(
+    source: dict[str, Any], key: str, where: str, low: float, low_open: bool = False, high: float = math.inf
+) -> float:
     value = source.get(key, BLUEROV2_DEFAULTS.get(key))
     if not isinstance(value, int | float) or isinstance(value, bool) or not math.isfinite(value):
         raise ConfigError(f"{where}: key {key!r} must be a number, got {value!r}")
     if value < low or (low_open and value == low):
         raise ConfigError(f"{where}: key {key!r} must be {'>' if low_open else '>='} {low:g}, got {value!r}")
+    if value > high:
+        raise ConfigError(f"{where}: key {key!r} must be <= {high:g}, got {value!r}")
     return float(value)
 
 
