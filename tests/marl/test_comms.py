@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -231,13 +232,20 @@ def test_backoff_stream_matches_the_plain_splitmix_and_is_uniform() -> None:
     ("kwargs", "message"),
     [
         ({"mode": "radio"}, "--comms 'radio': choose one of ideal, surface, underwater"),
-        ({"surface_every_s": 0.0}, "--surface-every 0.0: need a number of seconds > 0"),
-        ({"surfacing_s": -1.0}, "--surfacing-time -1.0: need seconds >= 0"),
-        ({"slot_s": 0.0}, "--slot 0.0: need a radio slot of at least 0.001 s"),
+        ({"surface_every_s": 0.0}, "--surface-every 0.0: need a number of seconds > 0 and at most a year"),
+        (
+            {"surface_every_s": 1e300},
+            "--surface-every 1e+300: need a number of seconds > 0 and at most a year",
+        ),
+        ({"surfacing_s": -1.0}, "--surfacing-time -1.0: need seconds >= 0 and at most a year"),
+        ({"surfacing_s": math.inf}, "--surfacing-time inf: need seconds >= 0 and at most a year"),
+        ({"slot_s": 0.0}, "--slot 0.0: need a radio slot of at least 0.001 s and at most a year"),
+        ({"slot_s": -math.inf}, "--slot -inf: need a radio slot of at least 0.001 s and at most a year"),
+        ({"slot_s": math.nan}, "--slot nan: need a radio slot of at least 0.001 s and at most a year"),
     ],
 )
 def test_bad_comms_settings_name_the_option(kwargs: dict[str, object], message: str) -> None:
-    with pytest.raises(ConfigError, match=message.replace("(", r"\(")):
+    with pytest.raises(ConfigError, match=re.escape(message)):
         Comms(**kwargs)  # type: ignore[arg-type]
 
 

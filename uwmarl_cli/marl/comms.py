@@ -45,6 +45,7 @@ SAMPLE_S = 6.0
 SPEED_M_S = 0.5
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_YEAR_S = 365.0 * 86_400.0
 
 
 def to_ms(seconds: float) -> int:
@@ -66,14 +67,17 @@ class Comms:
         """Reject settings the simulation cannot use, naming the option."""
         if self.mode not in COMMS_MODES:
             raise ConfigError(f"--comms {self.mode!r}: choose one of {', '.join(COMMS_MODES)}")
-        if self.surface_every_s is not None and not (
-            math.isfinite(self.surface_every_s) and self.surface_every_s > 0
-        ):
-            raise ConfigError(f"--surface-every {self.surface_every_s}: need a number of seconds > 0")
-        if not (math.isfinite(self.surfacing_s) and self.surfacing_s >= 0):
-            raise ConfigError(f"--surfacing-time {self.surfacing_s}: need seconds >= 0")
-        if not (math.isfinite(self.slot_s) and to_ms(self.slot_s) >= 1):
-            raise ConfigError(f"--slot {self.slot_s}: need a radio slot of at least 0.001 s")
+        # The clock counts whole milliseconds in 64 bits: a year bounds every interval it can use.
+        if self.surface_every_s is not None and not (0 < self.surface_every_s <= _YEAR_S):
+            raise ConfigError(
+                f"--surface-every {self.surface_every_s}: need a number of seconds > 0 and at most a year"
+            )
+        if not 0 <= self.surfacing_s <= _YEAR_S:
+            raise ConfigError(f"--surfacing-time {self.surfacing_s}: need seconds >= 0 and at most a year")
+        if not (0 < self.slot_s <= _YEAR_S and to_ms(self.slot_s) >= 1):
+            raise ConfigError(
+                f"--slot {self.slot_s}: need a radio slot of at least 0.001 s and at most a year"
+            )
         if self.backoff_slots < 1:
             raise ConfigError(f"backoff_slots = {self.backoff_slots}: need at least 1")
 
