@@ -277,10 +277,27 @@ def test_train_underwater_every_cell_learns_as_ideal_and_accounts_the_surfacing(
     assert (campaign / "train" / "time_breakdown.png").is_file()
 
 
-def test_train_refuses_an_unknown_comms_mode(cli: CliRunner, campaign: Path) -> None:
-    result = cli.invoke(app, ["train", str(campaign), "--comms", "acoustic"])
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--comms", "acoustic"], "error: --comms 'acoustic': choose one of ideal, surface, underwater"),
+        (["--seed", "-1"], "error: --seed -1: seeds are non-negative integers"),
+        (
+            ["--comms", "underwater", "--surface-every", "1e300"],
+            "error: --surface-every 1e+300: need a number of seconds > 0 and at most a year",
+        ),
+        # 8 PB of learning curve: more than any address space, so refused at once everywhere.
+        (["--steps", str(10**15)], "error: out of memory (Unable to allocate"),
+    ],
+    ids=["comms mode", "seed", "surfacing interval", "memory"],
+)
+def test_train_refuses_what_it_cannot_run_in_one_line(
+    cli: CliRunner, campaign: Path, args: list[str], message: str
+) -> None:
+    result = cli.invoke(app, ["train", str(campaign), *args])
     assert result.exit_code == 1
-    assert "error: --comms 'acoustic': choose one of ideal, surface, underwater" in result.stderr
+    assert message in result.stderr and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
 
 
 def test_sweep_with_underwater_comms_writes_the_study_its_figures_and_costs(

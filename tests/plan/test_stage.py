@@ -186,6 +186,8 @@ def test_left_out_vehicle_gets_no_mission_and_a_reason(tmp_path: Path) -> None:
 def test_plan_options_are_checked() -> None:
     with pytest.raises(ConfigError, match="--refine 0"):
         PlanOptions(refine=0)
+    with pytest.raises(ConfigError, match="--seed -3: seeds are non-negative integers"):
+        PlanOptions(seed=-3)
     with pytest.raises(ConfigError, match="--assign 'best'"):
         PlanOptions(assign="best")  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="--roi 'hot'"):

@@ -21,7 +21,7 @@ def fail(message: str) -> typer.Exit:
 
 
 def reports_errors(func: Callable[P, R]) -> Callable[P, R]:
-    """Wrap a command so a `UwmarlError` prints as `error: …` and exits 1, with no traceback."""
+    """Wrap a command so a `UwmarlError` (or running out of memory) prints as `error: …` and exits 1, with no traceback."""
 
     @functools.wraps(func)
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
@@ -29,6 +29,8 @@ def reports_errors(func: Callable[P, R]) -> Callable[P, R]:
             return func(*args, **kwargs)
         except UwmarlError as exc:
             raise fail(str(exc)) from None
+        except MemoryError as exc:
+            raise fail(f"out of memory ({exc}); ask for fewer steps, runs, agents or cells") from None
 
     return wrapper
 

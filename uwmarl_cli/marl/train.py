@@ -57,6 +57,8 @@ class TrainConfig:
         """Reject counts the run cannot use, naming the parameter."""
         if self.steps < 1 or self.window < 1:
             raise ConfigError(f"steps = {self.steps}, window = {self.window}: both must be >= 1")
+        if self.seed < 0:
+            raise ConfigError(f"--seed {self.seed}: seeds are non-negative integers")
         Comms(self.comms, self.surface_every_s)
         if self.reward not in REWARD_KINDS:
             raise ConfigError(f"reward = {self.reward!r}: choose one of {', '.join(REWARD_KINDS)}")

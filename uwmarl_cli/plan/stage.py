@@ -73,6 +73,8 @@ class PlanOptions:
     def __post_init__(self) -> None:
         """Reject options that cannot plan, naming the option."""
         parse_criterion(self.roi)
+        if self.seed < 0:
+            raise ConfigError(f"--seed {self.seed}: seeds are non-negative integers")
         for name in ("mu", "beta", "psi"):
             if not math.isfinite(getattr(self, name)):
                 raise ConfigError(f"--{name} {getattr(self, name)}: must be a finite number")
