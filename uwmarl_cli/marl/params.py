@@ -56,6 +56,10 @@ class Schedule:
             raise ConfigError(f"learning-rate range {self.a_min}…{self.a_max}: need 0 <= α_min <= α_max <= 1")
 
 
+#: More agents than any fleet has; the engine's memory grows with agents × steps.
+MAX_AGENTS = 10_000
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """One run: agent count, half-lives, discount, seed, reward kind and start cells.
@@ -74,8 +78,8 @@ class RunSpec:
 
     def __post_init__(self) -> None:
         """Reject settings the engine cannot run, naming the parameter."""
-        if self.agents < 1:
-            raise ConfigError(f"agents = {self.agents}: need at least one agent")
+        if not 1 <= self.agents <= MAX_AGENTS:
+            raise ConfigError(f"agents = {self.agents}: need 1 to {MAX_AGENTS:,} agents")
         if not (self.t_half > 0 and self.a_half > 0):
             raise ConfigError(f"t_half = {self.t_half}, a_half = {self.a_half}: half-lives must be > 0")
         if not 0.0 <= self.gamma < 1.0:
