@@ -282,6 +282,7 @@ def test_train_underwater_every_cell_learns_as_ideal_and_accounts_the_surfacing(
     [
         (["--comms", "acoustic"], "error: --comms 'acoustic': choose one of ideal, surface, underwater"),
         (["--seed", "-1"], "error: --seed -1: seeds are non-negative integers"),
+        (["--agents", "20000"], "error: --agents 20000: need 1 to 10,000 agents"),
         (
             ["--comms", "underwater", "--surface-every", "1e300"],
             "error: --surface-every 1e+300: need a number of seconds > 0 and at most a year",
@@ -289,7 +290,7 @@ def test_train_underwater_every_cell_learns_as_ideal_and_accounts_the_surfacing(
         # 8 PB of learning curve: more than any address space, so refused at once everywhere.
         (["--steps", str(10**15)], "error: out of memory (Unable to allocate"),
     ],
-    ids=["comms mode", "seed", "surfacing interval", "memory"],
+    ids=["comms mode", "seed", "agents", "surfacing interval", "memory"],
 )
 def test_train_refuses_what_it_cannot_run_in_one_line(
     cli: CliRunner, campaign: Path, args: list[str], message: str

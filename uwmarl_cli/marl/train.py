@@ -17,6 +17,7 @@ from uwmarl_cli.marl.engine import BatchResult, random_starts, run_batch
 from uwmarl_cli.marl.params import (
     ACTIONS,
     GAMMA,
+    MAX_AGENTS,
     REWARD_KINDS,
     VALUE_TOL,
     WINDOW,
@@ -59,6 +60,8 @@ class TrainConfig:
             raise ConfigError(f"steps = {self.steps}, window = {self.window}: both must be >= 1")
         if self.seed < 0:
             raise ConfigError(f"--seed {self.seed}: seeds are non-negative integers")
+        if not 1 <= self.agents <= MAX_AGENTS:
+            raise ConfigError(f"--agents {self.agents}: need 1 to {MAX_AGENTS:,} agents")
         Comms(self.comms, self.surface_every_s)
         if self.reward not in REWARD_KINDS:
             raise ConfigError(f"reward = {self.reward!r}: choose one of {', '.join(REWARD_KINDS)}")
