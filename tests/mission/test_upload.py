@@ -7,8 +7,10 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from typer.testing import CliRunner
 
 from mission.vehicle_peer import PeerConfig, VehiclePeer
+from uwmarl_cli.cli import app
 from uwmarl_cli.errors import ConfigError, InputError, MissionError, UploadError
 from uwmarl_cli.mavlink.upload import read_signing_key, upload, upload_file
 from uwmarl_cli.mission import Mission, MissionItem, waypoint, write_waypoints
@@ -223,3 +225,19 @@ def test_signing_key_files(tmp_path: Path) -> None:
         read_signing_key(tmp_path / "bad")
     with pytest.raises(InputError, match="cannot read signing key"):
         read_signing_key(tmp_path / "absent")
+
+
+def test_a_refused_tcp_connection_is_one_line_on_stderr_and_nothing_on_stdout(
+    cli: CliRunner, tmp_path: Path
+) -> None:
+    with socket.socket() as probe:  # a port nobody listens on: bound, never listening
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+        write_waypoints(tmp_path / "sys1.waypoints", _mission(1))
+        result = cli.invoke(
+            app, ["upload", str(tmp_path / "sys1.waypoints"), "--connect", f"tcp:127.0.0.1:{port}"]
+        )
+    assert result.exit_code == 1
+    assert result.stdout == ""  # pymavlink's "... sleeping" between its attempts stays out
+    (line,) = result.stderr.strip().splitlines()
+    assert line.startswith(f"error: cannot open tcp:127.0.0.1:{port}: ") and "Connection refused" in line

@@ -10,6 +10,8 @@ item with an error. A final MISSION_ACK lost on the link is not a failure: the r
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import struct
 import time
@@ -156,10 +158,13 @@ class _Link:
         self.timeouts = 0
         self.mav_module: Any = ardupilotmega
         device, baud = _parse_connect(connect)
+        # pymavlink prints each refused TCP attempt ("... sleeping") before it retries; the
+        # upload's own error says what failed, in one line.
         try:
-            self.conn: Any = mavutil.mavlink_connection(
-                device, baud=baud, source_system=_GCS_SYSTEM, source_component=_GCS_COMPONENT
-            )
+            with contextlib.redirect_stdout(io.StringIO()):
+                self.conn: Any = mavutil.mavlink_connection(
+                    device, baud=baud, source_system=_GCS_SYSTEM, source_component=_GCS_COMPONENT
+                )
         except (OSError, ValueError) as exc:
             raise UploadError(f"cannot open {connect}: {exc}") from None
         except ImportError:  # pymavlink opens serial ports through the optional pyserial package
