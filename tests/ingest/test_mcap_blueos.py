@@ -114,6 +114,15 @@ def test_autopilot_component_is_preferred_when_a_type_comes_from_several(tmp_pat
     assert (samples["position_source"] == "global_position_int").all()
 
 
+def test_an_mcap_cut_before_its_first_channel_says_so_in_its_error(tmp_path: Path) -> None:
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(encode_blueos_mcap(_dive(2000), firehose=False)[:3000])  # inside the first chunk
+    with pytest.raises(
+        NoDataError, match=r"cut\.mcap: no samples: .*; damaged: cut off before the end of the file"
+    ):
+        ingest([cut], tmp_path / "c")
+
+
 def test_truncated_mcap_is_read_up_to_the_cut_with_a_warning(tmp_path: Path) -> None:
     data = encode_blueos_mcap(_dive(2000), firehose=False)
     whole = tmp_path / "whole.mcap"

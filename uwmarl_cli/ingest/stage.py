@@ -197,10 +197,13 @@ def ingest(
     per_file: list[dict[str, Any]] = []
     warnings: list[str] = []
     problems: list[str] = []
+    damage: list[str] = []  # what was damaged, for the error when nothing could be read
     for result in results:
-        warnings.extend(damage_warnings(result))
+        lines = damage_warnings(result)
+        warnings.extend(lines)
         # A lone file is already named by the error; several need each problem to say whose it is.
         problems.extend(p if len(files) == 1 else f"{result.path}: {p}" for p in result.problems)
+        damage.extend(line.removeprefix(f"{result.path}: ") if len(files) == 1 else line for line in lines)
         joined: dict[str, JoinCounts] = {}
         frozen: dict[str, dict[str, int]] = {}
         for raw in result.streams:
@@ -245,7 +248,7 @@ def ingest(
     if samples.empty:
         raise NoDataError(
             ", ".join(str(f) for f in files),
-            "no samples: " + ("; ".join(problems) if problems else "no reading had a position"),
+            "no samples: " + "; ".join([*(problems or ["no reading had a position"]), *damage]),
         )
     samples = samples.sort_values(["vehicle", "time_ns"], kind="stable", ignore_index=True)
     check_schema(samples, variables)
