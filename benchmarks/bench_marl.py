@@ -2,7 +2,7 @@
 
 4 × 4 grid, 5 agents, the paper's pick tHalf = aHalf = 200, expanded reward. JIT compile time
 is excluded (a warm-up call compiles first). Also times the comms modes against ideal on the same
-runs, and the default sweep's learning runs.
+runs and by team size, and the default sweep's learning runs.
 """
 
 from __future__ import annotations
@@ -90,6 +90,21 @@ def run() -> None:
             f"comms {name:26s} {len(runs) * STEPS * AGENTS / wall[name] / 1e6:6.1f} M agent-steps/s  "
             f"({wall[name] / wall['ideal']:.2f} × ideal's wall time, {cpu[name] / cpu['ideal']:.2f} × its CPU time)"
         )
+
+    # How the surface simulation's cost grows with the team: each delivery updates every other
+    # vehicle's table, so per agent-step it does work in proportion to the vehicles (CPU time,
+    # best of three, the same 2560 agent-runs × 4000 steps at each size).
+    ratios = []
+    for k in (2, 10, 20):
+        team = [RunSpec(agents=k, t_half=200, a_half=200, seed=s) for s in range(2560 // k)]
+        cpu_k: dict[str, float] = {}
+        for _ in range(3):
+            for name in ("ideal", "surface"):
+                start_cpu = time.process_time()
+                run_batch(rewards, team, STEPS, comms=settings[name], survey=survey)
+                cpu_k[name] = min(cpu_k.get(name, math.inf), time.process_time() - start_cpu)
+        ratios.append(f"{k} vehicles {cpu_k['surface'] / cpu_k['ideal']:.2f} ×")
+    print(f"comms surface vs ideal by team size (CPU time): {', '.join(ratios)}")
 
     config = SweepConfig()
     planned = planned_runs(config)

@@ -417,8 +417,7 @@ def surface_sim(
     """
     k_all = n_steps.size
     n_cells = g.shape[0]
-    done = np.zeros(k_all, dtype=np.bool_)
-    pending = np.zeros(k_all, dtype=np.bool_)  # a decision at ready[k] not taken yet
+    decide_at = np.full(k_all, _FAR, dtype=np.int64)  # ready[k] while its decision is not taken yet
     ready = np.zeros(k_all, dtype=np.int64)
     # The slot each vehicle requests next, _FAR while it sends or when done: the one array a scan
     # reads to find the next request slot and who asks for it.
@@ -430,11 +429,9 @@ def surface_sim(
     leg = np.zeros(k_all, dtype=np.int64)
     tries = np.zeros(k_all, dtype=np.int64)  # collisions of the message waiting to be sent
     for k in range(k_all):
-        if n_steps[k] == 0:
-            done[k] = True
-        else:
+        if n_steps[k] > 0:
             ready[k] = lead_ms[k] + sample_ms[k]
-            pending[k] = True
+            decide_at[k] = ready[k]
             req[k] = (ready[k] + slot_ms - 1) // slot_ms
             parts[k, 0] += lead_ms[k]
             parts[k, 1] += sample_ms[k]
@@ -484,8 +481,8 @@ def surface_sim(
             j = k + i - k_all * (k + i >= k_all)  # (k + i) mod k_all
             if req[j] == n + 1:
                 req[j] = n + 2
-            if pending[j] and ready[j] < d:
-                pending[j] = False
+            if decide_at[j] < d:
+                decide_at[j] = _FAR
                 t = step[j]
                 if learn:
                     sj = pos[j]
@@ -507,7 +504,7 @@ def surface_sim(
             if i == 0:
                 s, a, s_next = exp_s[k], exp_a[k], exp_n[k]
                 reward, alpha = rew[s], alphas[step[k]]
-            elif not done[j]:
+            else:  # a finished vehicle's table too: nothing reads it again, and no branch is cheaper
                 o = j * n_cells
                 shared_update(local, o + s, a, o + s_next, reward, alpha, gamma)
         if learn:
@@ -519,11 +516,10 @@ def surface_sim(
         parts[k, 0] += leg[k]
         step[k] += 1
         if step[k] == n_steps[k]:
-            done[k] = True
             total[k] = d + leg[k]
         else:
             ready[k] = d + leg[k] + sample_ms[k]
-            pending[k] = True
+            decide_at[k] = ready[k]
             req[k] = (ready[k] + slot_ms - 1) // slot_ms
             tries[k] = 0
             parts[k, 1] += sample_ms[k]
