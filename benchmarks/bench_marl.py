@@ -13,6 +13,7 @@ import time
 import numba
 import numpy as np
 
+from benchmarks._timing import best_of
 from tests.marl.reference import reference_run
 from uwmarl_cli.marl import RunSpec, run_batch
 from uwmarl_cli.marl.comms import Comms, Survey
@@ -43,26 +44,28 @@ def run() -> None:
 
     spec = runs[0]
     ref_steps = 2000
-    start = time.perf_counter()
-    reference_run(
-        rewards["expanded"],
-        [0, 5, 10, 15, 3],
-        ref_steps,
-        spec.t_half,
-        spec.a_half,
-        spec.gamma,
-        spec.seed,
-        100,
-        1e-4,
+    seconds = best_of(
+        3,
+        lambda: reference_run(
+            rewards["expanded"],
+            [0, 5, 10, 15, 3],
+            ref_steps,
+            spec.t_half,
+            spec.a_half,
+            spec.gamma,
+            spec.seed,
+            100,
+            1e-4,
+        ),
     )
-    reference_rate = ref_steps * AGENTS / (time.perf_counter() - start)
+    reference_rate = ref_steps * AGENTS / seconds
 
     for jobs, rate in rates.items():
         print(
             f"engine    {rate / 1e6:8.1f} M agent-steps/s  ({jobs} thread(s), {len(runs)} runs × {STEPS} steps, "
             f"{ROWS} × {COLS}, {AGENTS} agents, JIT excluded)"
         )
-    print(f"reference {reference_rate / 1e6:8.2f} M agent-steps/s  (pure Python, one run)")
+    print(f"reference {reference_rate / 1e6:8.2f} M agent-steps/s  (pure Python, one run, best of 3)")
     print(f"speed-up  {engine_rate / reference_rate:8.0f} ×")
 
     # The comms simulation against ideal on the same runs (2 threads), interleaved and best of three:
