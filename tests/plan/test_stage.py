@@ -261,12 +261,15 @@ def test_comms_plan_times_surfacing_and_channel_and_the_parts_add_up(
     source, fleet = planned
     campaign = Path(shutil.copytree(source, tmp_path / "campaign"))
     args = ["plan", str(campaign), "--fleet", str(fleet), "--steps", "500", "--seed", "3"]
-    assert cli.invoke(app, args).exit_code == 0
+    planned_ideal = cli.invoke(app, args)
+    assert planned_ideal.exit_code == 0
+    assert "surfacing and on the radio" not in planned_ideal.stdout  # ideal: none of it
     ideal = json.loads((campaign / "plan" / "assignment.json").read_text())
     ideal_plan = (campaign / "plan" / "sys1.plan").read_bytes()
     result = cli.invoke(app, [*args, "--comms", comms])
     assert result.exit_code == 0, result.output
     assert f"assignment paper, {comms} comms" in result.stdout
+    assert "of them surfacing and on the radio), " in result.stdout
     doc = json.loads((campaign / "plan" / "assignment.json").read_text())
     assert doc["manifest"]["parameters"]["comms"] == comms
     (team,) = doc["comms"]["teams"]

@@ -62,8 +62,10 @@ def plan(
         where = f"RoI {decision.roi}" if decision.roi is not None else "left out"
         typer.echo(f"  {decision.vehicle}: {where} ({decision.reason})")
     for route, time in zip(result.routes, result.times, strict=True):
+        comms_s = time.parts_s["surfacing"] + time.parts_s["channel"]
+        cost = f" ({comms_s / 60:.1f} of them surfacing and on the radio)" if comms_s else ""
         typer.echo(
-            f"  {route.vehicle}: {len(route.cells)} waypoints, {time.total_s / 60:.1f} min, "
+            f"  {route.vehicle}: {len(route.cells)} waypoints, {time.total_s / 60:.1f} min{cost}, "
             f"{time.energy_wh:.1f} Wh; {route.end}"
         )
     typer.echo(f"wrote {result.folder}")
