@@ -370,11 +370,6 @@ def _recorded_inputs(stage: Fields) -> list[tuple[str, int, str]]:
     ]
 
 
-def _changed_inputs(campaign: Path, inputs: list[tuple[str, int, str]]) -> list[str]:
-    """The recorded inputs that are gone or differ now (paths relative to `campaign`; an absolute one stays absolute)."""
-    return changed_files(campaign, ((name, sha256) for name, _, sha256 in inputs))
-
-
 def _provenance_section(campaign: Path) -> str:
     parts = ["<h2>Provenance</h2>"]
     for name, folder in (("ingest", campaign), *((n, campaign / n) for n in _STAGE_DIRS)):
@@ -390,8 +385,9 @@ def _provenance_section(campaign: Path) -> str:
             table(f"inputs-{name}", ("input", "bytes", "SHA-256"), inputs),
             f"<details><summary>parameters</summary><pre>{esc(params)}</pre></details>",
         ]
-        # Ingest records its logs relative to their own folder, which the report cannot see.
-        changed = _changed_inputs(campaign, inputs) if folder != campaign else []
+        # Ingest records its logs relative to their own folder, which the report cannot see; the
+        # other stages record theirs relative to the campaign (an absolute path stays absolute).
+        changed = changed_files(campaign, ((n, sha) for n, _, sha in inputs)) if folder != campaign else []
         if changed:
             parts.append(
                 f'<p class="warn" id="stale-{esc(name)}">Out of date: {esc(", ".join(changed))} changed since '
