@@ -125,9 +125,7 @@ def _ideal_run(
     timing = timing or Timing()
     moving = [0] * len(starts)
     rows, cols = reward.shape
-    r = [0.0 if math.isnan(v) else float(v) for v in reward.ravel()]
-    largest = max(abs(v) for v in r)
-    tolerance = value_tol * (largest if largest != 0 else 1.0)
+    r, tolerance = _paid(reward, value_tol)
     q = [[0.0, 0.0, 0.0, 0.0] for _ in r]
     visits = [0] * len(r)
     cells = [(s // cols, s % cols) for s in starts]
@@ -230,6 +228,13 @@ def splitmix_uniform(key: int, n: int) -> float:
     return (z >> 11) / 2.0**53
 
 
+def _paid(reward: np.ndarray, value_tol: float) -> tuple[list[float], float]:
+    """Each cell's reward, row-major (unobserved NaN pays 0), and the ΔQ tolerance relative to the largest."""
+    r = [0.0 if math.isnan(v) else float(v) for v in reward.ravel()]
+    largest = max(abs(v) for v in r)
+    return r, value_tol * (largest if largest != 0 else 1.0)
+
+
 def _q_update(
     q: list[list[float]], s: int, a: int, s_next: int, r: float, alpha: float, gamma: float
 ) -> float:
@@ -253,9 +258,7 @@ def _underwater_run(
 ) -> ReferenceRun:
     """Local tables; every `period` cells all surface, replay their logs onto the shared table in ID order."""
     rows, cols = reward.shape
-    r = [0.0 if math.isnan(v) else float(v) for v in reward.ravel()]
-    largest = max(abs(v) for v in r)
-    tolerance = value_tol * (largest if largest != 0 else 1.0)
+    r, tolerance = _paid(reward, value_tol)
     n = len(starts)
     shared = [[0.0] * 4 for _ in r]
     local = [[row[:] for row in shared] for _ in range(n)]
@@ -336,9 +339,7 @@ def _surface_run(
 ) -> ReferenceRun:
     """The slotted channel, event by event: request, data on success, binary exponential back-off on a collision."""
     rows, cols = reward.shape
-    r = [0.0 if math.isnan(v) else float(v) for v in reward.ravel()]
-    largest = max(abs(v) for v in r)
-    tolerance = value_tol * (largest if largest != 0 else 1.0)
+    r, tolerance = _paid(reward, value_tol)
     n = len(starts)
     uniforms = np.random.default_rng(seed).random((steps, n))
     key = int(np.random.default_rng([seed, 2]).integers(0, 2**63))
