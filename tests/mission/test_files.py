@@ -135,7 +135,7 @@ _lon = st.floats(-179, 179, allow_nan=False)
 @settings(max_examples=25, deadline=None)
 @given(
     home=st.tuples(_lat, _lon),
-    points=st.lists(st.tuples(_lat, _lon, st.floats(0, 300), st.floats(0, 600)), max_size=12),
+    points=st.lists(st.tuples(_lat, _lon, st.floats(0, 300), st.floats(0, 600)), min_size=1, max_size=12),
     speeds=st.tuples(st.floats(0.1, 3), st.floats(0.1, 3)),
 )
 def test_written_missions_read_back_equal_in_both_formats(

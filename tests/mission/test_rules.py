@@ -80,7 +80,7 @@ def test_item_limit_counts_home() -> None:
 
 def test_bad_home_is_item_zero() -> None:
     with pytest.raises(MissionError, match=r"item 0 \(home\): longitude 200"):
-        validate_ardusub(Mission(HOME[0], 200.0, items=()), max_items=None)
+        validate_ardusub(Mission(HOME[0], 200.0, items=()), max_items=None, allow_empty=True)
 
 
 def test_here_position_is_not_checked_against_the_region() -> None:

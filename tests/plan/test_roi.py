@@ -41,7 +41,7 @@ def test_criterion_forms_parse(text: str, expected: RoiCriterion) -> None:
 
 @pytest.mark.parametrize("text", ["var>1", "variance>=1", "mean>", "mean>29.0x", "variance>p", "p75", ""])
 def test_malformed_criterion_is_an_error_showing_the_accepted_forms(text: str) -> None:
-    with pytest.raises(ConfigError, match=r"--roi .*expected STAT OP VALUE"):
+    with pytest.raises(ConfigError, match=r"roi = .*expected significant, or STAT OP VALUE"):
         parse_criterion(text)
 
 
@@ -90,7 +90,7 @@ def test_four_connectivity_splits_diagonal_neighbours_and_eight_joins_them() -> 
 
 def _regions(mu: float, beta: float) -> list[tuple[tuple[int, int], ...]]:
     mask, _ = criterion_mask(parse_criterion("variance>5"), VAR, VAR, OBSERVED)
-    return [roi.cells for roi in detect_rois(mask, VAR, 4.0, mu, beta)]
+    return [roi.cells for roi in detect_rois(mask, VAR, VAR, 4.0, mu, beta)]
 
 
 def test_regions_are_ranked_by_priority_and_weights_change_the_order() -> None:
@@ -102,7 +102,7 @@ def test_regions_are_ranked_by_priority_and_weights_change_the_order() -> None:
 
 def test_priority_terms_are_area_and_mean_reward_scaled_by_their_maximum() -> None:
     mask, _ = criterion_mask(parse_criterion("variance>5"), VAR, VAR, OBSERVED)
-    a, c, b = detect_rois(mask, VAR, 4.0, 0.5, 0.5)
+    a, c, b = detect_rois(mask, VAR, VAR, 4.0, 0.5, 0.5)
     assert [r.id for r in (a, c, b)] == [1, 2, 3]
     assert (a.area_m2, b.area_m2, c.area_m2) == (12.0, 12.0, 16.0)
     assert (a.gamma, b.gamma, c.gamma) == (9.0, 8.0, 6.0)
@@ -115,4 +115,4 @@ def test_priority_terms_are_area_and_mean_reward_scaled_by_their_maximum() -> No
 
 def test_no_cell_meeting_the_criterion_gives_no_region() -> None:
     mask, _ = criterion_mask(parse_criterion("variance>100"), VAR, VAR, OBSERVED)
-    assert detect_rois(mask, VAR, 4.0, 0.5, 0.5) == ()
+    assert detect_rois(mask, VAR, VAR, 4.0, 0.5, 0.5) == ()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -103,7 +104,7 @@ def test_the_noisy_quarter_is_the_region_and_both_vehicles_serve_it(planned: tup
     campaign, _ = planned
     doc = json.loads((campaign / "plan" / "assignment.json").read_text())
     (roi,) = doc["rois"]
-    # p75 of 16 cells keeps the 4 highest-variance cells: the north-east 2 x 2 block.
+    # Only the north-east 2 x 2 block is significantly above the noise floor.
     assert sorted(map(tuple, roi["cells"])) == [(0, 2), (0, 3), (1, 2), (1, 3)]
     assert roi["slots"] == 2
     for mode in ("paper", "optimal"):
@@ -129,10 +130,12 @@ def test_routes_cover_the_refined_region_once_within_energy(planned: tuple[Path,
         assert 0 < route["energy_wh"] <= usable[route["vehicle"]]
 
 
-def test_missions_hold_one_waypoint_per_route_cell_at_the_sampling_depth(planned: tuple[Path, Path]) -> None:
+def test_missions_set_the_speed_hold_one_waypoint_per_route_cell_and_end_at_the_start(
+    planned: tuple[Path, Path],
+) -> None:
     campaign, _ = planned
     doc = json.loads((campaign / "plan" / "assignment.json").read_text())
-    cells = {r["vehicle"]: len(r["cells"]) for r in doc["routes"]}
+    routes = {r["vehicle"]: r for r in doc["routes"]}
     for vid, depth in (("sys1", 1.0), ("sys2", 2.5)):
         plan = read_mission(campaign / "plan" / f"{vid}.plan")
         waypoints = read_mission(campaign / "plan" / f"{vid}.waypoints")
@@ -143,10 +146,15 @@ def test_missions_hold_one_waypoint_per_route_cell_at_the_sampling_depth(planned
             waypoints.items,
         )
         assert plan.cruise_speed_m_s == 0.5
-        assert len(plan.items) == cells[vid]
-        assert {(i.command, i.frame, i.alt_m, i.param1) for i in plan.items} == {(16, 3, -depth, 6.0)}
+        speed, *cells, end = plan.items
+        assert (speed.command, speed.frame, speed.param2) == (178, 2, 0.5)
+        assert len(cells) == len(routes[vid]["cells"]) == routes[vid]["mission_items"] - 2
+        assert {(i.command, i.frame, i.alt_m, i.param1) for i in cells} == {(16, 3, -depth, 6.0)}
+        assert (end.command, end.alt_m, end.param1) == (16, 0.0, 0.0)
+        assert (end.lat_deg, end.lon_deg) == pytest.approx((plan.home_lat_deg, plan.home_lon_deg), abs=1e-7)
+        assert routes[vid]["mission_files"] == [f"{vid}.plan", f"{vid}.waypoints"]
         loader = mavwp.MAVWPLoader()
-        assert loader.load(str(campaign / "plan" / f"{vid}.waypoints")) == cells[vid] + 1
+        assert loader.load(str(campaign / "plan" / f"{vid}.waypoints")) == len(plan.items) + 1
 
 
 def test_rois_geojson_and_final_map(planned: tuple[Path, Path]) -> None:
@@ -183,15 +191,24 @@ def test_left_out_vehicle_gets_no_mission_and_a_reason(tmp_path: Path) -> None:
     assert not (campaign / "plan" / "sys2.plan").exists()
 
 
-def test_plan_options_are_checked() -> None:
-    with pytest.raises(ConfigError, match="--refine 0"):
-        PlanOptions(refine=0)
-    with pytest.raises(ConfigError, match="--seed -3: seeds are non-negative integers"):
-        PlanOptions(seed=-3)
-    with pytest.raises(ConfigError, match="--assign 'best'"):
-        PlanOptions(assign="best")  # type: ignore[arg-type]
-    with pytest.raises(ConfigError, match="--roi 'hot'"):
-        PlanOptions(roi="hot")
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"refine": 0}, "refine = 0: split each cell"),
+        ({"seed": -3}, "seed = -3: seeds are non-negative integers"),
+        ({"assign": "best"}, "assign = 'best'"),
+        ({"roi": "hot"}, "roi = 'hot'"),
+        ({"roi": "variance>1e999"}, "roi = 'variance>1e999': the value must be a finite number"),
+        ({"psi": -1e308}, "psi = -1e[+]?308: need a finite number within ±1000"),
+        ({"mu": float("nan")}, "mu = nan: need a finite number"),
+        ({"roi_level": 1.0}, "roi_level = 1.0: need a false-discovery rate between 0 and 1"),
+        ({"noise_std": 0.0}, "noise_std = 0.0: need a finite standard deviation > 0"),
+        ({"steps": 10**9}, "steps = 1000000000: need 1 to 10,000,000 Phase-1 steps"),
+    ],
+)
+def test_plan_options_are_checked_naming_the_field(options: dict[str, object], message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        PlanOptions(**options)  # type: ignore[arg-type]
 
 
 def test_cli_plan_summarises_and_reports_errors(planned: tuple[Path, Path], cli: CliRunner) -> None:
@@ -200,11 +217,17 @@ def test_cli_plan_summarises_and_reports_errors(planned: tuple[Path, Path], cli:
         app, ["plan", str(campaign), "--fleet", str(fleet), "--steps", "300", "--assign", "optimal"]
     )
     assert result.exit_code == 0, result.output
-    assert "1 region(s) of interest, assignment optimal" in result.output
+    assert "1 region(s) of interest (significant), assignment optimal" in result.output
     assert "sys1: RoI 1" in result.output
+    assert "sys1: sys1.plan, RoI 1, " in result.output
     bad = cli.invoke(app, ["plan", str(campaign), "--fleet", str(fleet), "--roi", "variance>=2"])
     assert bad.exit_code == 1
     assert "error: --roi 'variance>=2'" in bad.output
+    for flag, value, shown in (("--psi", "-1e308", "--psi -1e+308: need a finite number"),
+                               ("--roi-level", "0", "--roi-level 0.0: need a false-discovery rate")):  # fmt: skip
+        bad = cli.invoke(app, ["plan", str(campaign), "--fleet", str(fleet), flag, value])
+        assert bad.exit_code == 1 and f"error: {shown}" in bad.stderr
+        assert len(bad.stderr.strip().splitlines()) == 1 and "Traceback" not in bad.output
 
 
 def test_phase1_visits_come_from_the_train_stage_when_it_exists(tmp_path: Path) -> None:
@@ -224,11 +247,17 @@ def test_phase1_visits_come_from_the_train_stage_when_it_exists(tmp_path: Path) 
     assert "train/cells.parquet" in {i["path"] for i in doc["manifest"]["inputs"]}
 
 
-def test_without_train_the_visit_share_is_left_out_not_learned(planned: tuple[Path, Path]) -> None:
+def test_without_train_phase1_is_learned_here_and_gives_the_visit_share(planned: tuple[Path, Path]) -> None:
     campaign, _ = planned
     doc = json.loads((campaign / "plan" / "assignment.json").read_text())
-    assert doc["phase1_visits_from"] is None
-    assert [r["phase1_visit_share"] for r in doc["rois"]] == [None]
+    # (Other tests plan this campaign again with other steps and seeds.)
+    assert re.fullmatch(
+        r"learned here \(train/ is absent\): 2 agent\(s\), \d+ steps, seed \d+", doc["phase1_visits_from"]
+    )
+    ((roi,),) = [doc["rois"]]
+    # Γ is the region's visits per cell relative to the grid's: its 4 of 16 cells against all 16.
+    assert 0.0 < roi["phase1_visit_share"] < 1.0
+    assert roi["Gamma"] == pytest.approx(roi["phase1_visit_share"] * 16 / 4)
     assert "train/cells.parquet" not in {i["path"] for i in doc["manifest"]["inputs"]}
 
 
@@ -282,9 +311,13 @@ def test_comms_plan_times_surfacing_and_channel_and_the_parts_add_up(
         assert (clock["surfacing_s"] > 0) == (comms == "underwater")
         assert route["energy_wh"] == pytest.approx(before["energy_wh"] * route["time_s"] / before["time_s"])
     if comms == "underwater":
-        # Surfacing after every cell shares every update at once: learning, routes and missions are ideal's.
+        # Surfacing after every cell shares every update at once: learning and routes are ideal's, and
+        # the missions are ideal's with a surfacing waypoint after each cell the clock surfaces at.
         assert [r["cells"] for r in doc["routes"]] == [r["cells"] for r in ideal["routes"]]
-        assert (campaign / "plan" / "sys1.plan").read_bytes() == ideal_plan
+        mission = read_mission(campaign / "plan" / "sys1.plan")
+        assert ideal_plan != (campaign / "plan" / "sys1.plan").read_bytes()
+        up = [i for i in mission.items if i.command == 16 and i.alt_m == 0.0][:-1]
+        assert len(up) == len(doc["routes"][0]["surfacings"]) == team["surfacings"] > 0
         assert all(r["time_s"] > b["time_s"] for r, b in zip(doc["routes"], ideal["routes"], strict=True))
 
 
@@ -345,7 +378,7 @@ def test_the_bundled_example_fleet_is_valid() -> None:
     assert (two.id, two.sysid, two.energy_from_logs) == ("sys2", 2, False)
 
 
-def test_plan_records_its_expected_manifest_and_refuses_stale_grid_or_train(
+def test_plan_records_its_expected_manifest_relearns_past_a_stale_train_and_refuses_a_stale_grid(
     tmp_path: Path, cli: CliRunner
 ) -> None:
     from uwmarl_cli.marl.train import TrainConfig, train
@@ -362,12 +395,15 @@ def test_plan_records_its_expected_manifest_and_refuses_stale_grid_or_train(
         train(campaign, TrainConfig(agents=2, steps=200, seed=5))
     assert "train/cells.parquet" in {i["path"] for i in recorded["inputs"]}
 
-    # The grid is made again with other options: train/ learned on a grid that is gone.
+    # The grid is made again with other options: train/ learned on a grid that is gone, so the plan
+    # learns Phase 1 itself and says why.
     assert cli.invoke(app, ["grid", str(campaign), "--min-samples", "6"]).exit_code == 0
-    stale = cli.invoke(app, ["plan", str(campaign), "--fleet", str(fleet), "--steps", "200"])
-    assert stale.exit_code == 1
-    assert "error: train/ was made from another grid/" in stale.stderr
-    assert f"; rerun `uwmarl train {campaign}`" in stale.stderr
+    relearned = cli.invoke(app, ["plan", str(campaign), "--fleet", str(fleet), "--steps", "200"])
+    assert relearned.exit_code == 0, relearned.output
+    assert "Phase 1 from learned here (train/ was made from another grid)" in relearned.stdout
+    recorded = sealed_manifest(campaign / "plan")
+    assert "train/cells.parquet" not in {i["path"] for i in recorded["inputs"]}
+    assert recorded == json.loads(json.dumps(expected_manifest(campaign, fleet, options)))
 
     samples = pd.read_parquet(campaign / layout.SAMPLES)
     samples["temperature_c"] += 0.5

@@ -14,8 +14,21 @@ def plan(
     campaign: Annotated[Path, typer.Argument(help="Campaign folder holding samples.parquet and grid/.")],
     fleet: Annotated[Path, typer.Option(help="Fleet file (TOML): the vehicles, their starts and energy.")],
     roi: Annotated[
-        str, typer.Option(help="Region criterion: variance>p75, variance>X, mean>X or mean<X.")
-    ] = "variance>p75",
+        str,
+        typer.Option(
+            help="Region criterion: significant (variance significantly above the noise floor), "
+            "variance>p75, variance>X, mean>X or mean<X."
+        ),
+    ] = "significant",
+    roi_level: Annotated[
+        float, typer.Option(help="--roi significant: false-discovery rate allowed across cells.")
+    ] = 0.05,
+    noise_std: Annotated[
+        float | None,
+        typer.Option(
+            help="--roi significant: the sensor's stated noise (std, variable's unit); default: from the data."
+        ),
+    ] = None,
     mu: Annotated[float, typer.Option(help="Weight μ of the scaled area in the priority Λ.")] = 0.5,
     beta: Annotated[float, typer.Option(help="Weight β of the scaled mean reward in Λ.")] = 0.5,
     psi: Annotated[
@@ -25,7 +38,12 @@ def plan(
     assign: Annotated[
         str, typer.Option(help="paper (the paper's sorting) or optimal (assignment problem).")
     ] = "paper",
-    seed: Annotated[int, typer.Option(help="Seed of Phase-1 learning (region i uses seed + i).")] = 0,
+    seed: Annotated[
+        int,
+        typer.Option(
+            help="Seed of the learning: whole grid (when train/ is not used) and region i (seed + i)."
+        ),
+    ] = 0,
     connectivity: Annotated[
         int, typer.Option(help="Cells joined into regions by 4 (edges) or 8 (corners too).")
     ] = 4,
@@ -38,34 +56,58 @@ def plan(
     surface_every: SurfaceEveryOption = None,
 ) -> None:
     """Pick regions of interest, assign vehicles, plan routes and write mission files."""
+    from uwmarl_cli.errors import ConfigError
     from uwmarl_cli.plan.stage import PlanOptions, plan_campaign
 
-    options = PlanOptions(
-        roi=roi,
-        mu=mu,
-        beta=beta,
-        psi=psi,
-        refine=refine,
-        assign=assign,  # type: ignore[arg-type]  # PlanOptions checks the value
-        seed=seed,
-        connectivity=connectivity,  # type: ignore[arg-type]
-        reward=reward,
-        steps=steps,
-        layer=layer,
-        comms=comms,
-        surface_every_s=surface_every,
-    )
-    result = plan_campaign(campaign, fleet, options)
+    try:
+        options = PlanOptions(
+            roi=roi,
+            roi_level=roi_level,
+            noise_std=noise_std,
+            mu=mu,
+            beta=beta,
+            psi=psi,
+            refine=refine,
+            assign=assign,  # type: ignore[arg-type]  # PlanOptions checks the value
+            seed=seed,
+            connectivity=connectivity,  # type: ignore[arg-type]
+            reward=reward,
+            steps=steps,
+            layer=layer,
+            comms=comms,
+            surface_every_s=surface_every,
+        )
+        result = plan_campaign(campaign, fleet, options)
+    except ConfigError as exc:
+        raise ConfigError(_as_flag(str(exc))) from None
+    for warning in result.warnings:
+        typer.echo(f"warning: {warning}", err=True)
     chosen = result.assignment.chosen(result.mode)
-    typer.echo(f"plan: {len(result.rois)} region(s) of interest, assignment {result.mode}, {comms} comms")
+    typer.echo(
+        f"plan: {len(result.rois)} region(s) of interest ({result.document.criterion.text}), "
+        f"assignment {result.mode}, {comms} comms; Phase 1 from {result.document.phase1_visits_from}"
+    )
     for decision in chosen.decisions:
         where = f"RoI {decision.roi}" if decision.roi is not None else "left out"
         typer.echo(f"  {decision.vehicle}: {where} ({decision.reason})")
-    for route, time in zip(result.routes, result.times, strict=True):
+    for sortie in result.sorties:
+        route, time = sortie.route, sortie.time
         comms_s = time.parts_s["surfacing"] + time.parts_s["channel"]
         cost = f" ({comms_s / 60:.1f} of them surfacing and on the radio)" if comms_s else ""
+        file = f"{sortie.stem}.plan, " if sortie.mission is not None else ""
         typer.echo(
-            f"  {route.vehicle}: {len(route.cells)} waypoints, {time.total_s / 60:.1f} min{cost}, "
+            f"  {sortie.vehicle}: {file}RoI {route.roi}, {len(route.cells)} waypoints, {time.total_s / 60:.1f} min{cost}, "
             f"{time.energy_wh:.1f} Wh; {route.end}"
         )
+    for roi_id, reason in result.unassigned:
+        typer.echo(f"  RoI {roi_id}: no vehicle ({reason})")
     typer.echo(f"wrote {result.folder}")
+
+
+def _as_flag(message: str) -> str:
+    """A library message that starts with a field (`roi_level = 2: …`) as the flag the user typed (`--roi-level 2: …`)."""
+    field, sep, rest = message.partition(" = ")
+    if not sep or not field.isidentifier():
+        return message
+    flag = {"surface_every_s": "surface-every"}.get(field, field.replace("_", "-"))
+    return f"--{flag} {rest}"

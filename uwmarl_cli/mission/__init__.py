@@ -6,6 +6,8 @@ from uwmarl_cli.mission.model import (
     MAV_FRAME_GLOBAL_RELATIVE_ALT,
     Mission,
     MissionItem,
+    change_speed,
+    return_to_launch,
     waypoint,
 )
 from uwmarl_cli.mission.qgc_plan import plan_json, write_plan
@@ -18,9 +20,11 @@ __all__ = [
     "Mission",
     "MissionItem",
     "Region",
+    "change_speed",
     "inside",
     "plan_json",
     "read_mission",
+    "return_to_launch",
     "validate_ardusub",
     "waypoint",
     "waypoints_text",

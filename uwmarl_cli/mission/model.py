@@ -13,6 +13,8 @@ MAV_FRAME_MISSION = 2
 MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
 
 MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
+MAV_CMD_DO_CHANGE_SPEED = 178
 
 #: Commands ArduSub runs in AUTO (ArduSub `Sub::start_command`), by MAV_CMD number. Any other
 #: command is skipped by the vehicle when the mission runs, so the tool refuses it up front.
@@ -108,3 +110,21 @@ def waypoint(lat_deg: float, lon_deg: float, depth_m: float, hold_s: float = 0.0
         lon_deg=quantize_deg(lon_deg),
         alt_m=-round(depth_m, 2) + 0.0,  # + 0.0 turns -0.0 into 0.0
     )
+
+
+def change_speed(speed_m_s: float) -> MissionItem:
+    """Return a DO_CHANGE_SPEED to `speed_m_s` over ground (param2; param3 −1 leaves the throttle alone)."""
+    if not (math.isfinite(speed_m_s) and speed_m_s > 0):
+        raise MissionError(f"change of speed needs a finite speed > 0 m/s, got {speed_m_s!r}")
+    return MissionItem(
+        command=MAV_CMD_DO_CHANGE_SPEED,
+        frame=MAV_FRAME_MISSION,
+        param1=1.0,  # ground speed (ArduSub sets its horizontal speed from param2 whatever the type)
+        param2=round(speed_m_s, 2),
+        param3=-1.0,
+    )
+
+
+def return_to_launch() -> MissionItem:
+    """Return a NAV_RETURN_TO_LAUNCH: ArduSub goes back to home, where it armed on the surface."""
+    return MissionItem(command=MAV_CMD_NAV_RETURN_TO_LAUNCH, frame=MAV_FRAME_MISSION)

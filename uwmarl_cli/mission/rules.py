@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from uwmarl_cli.errors import MissionError
 from uwmarl_cli.mission.model import (
     ARDUSUB_AUTO_COMMANDS,
+    MAV_CMD_DO_CHANGE_SPEED,
     MAV_FRAME_GLOBAL_RELATIVE_ALT,
     MAV_FRAME_MISSION,
     Mission,
@@ -18,18 +19,34 @@ from uwmarl_cli.mission.model import (
 Region = Sequence[tuple[float, float]]
 
 
-def validate_ardusub(mission: Mission, *, max_items: int | None, region: Region | None = None) -> None:
+def validate_ardusub(
+    mission: Mission,
+    *,
+    max_items: int | None,
+    region: Region | None = None,
+    max_depth_m: float | None = None,
+    allow_empty: bool = False,
+) -> None:
     """Raise `MissionError` naming the first item (sequence number, home = 0) that ArduSub would refuse.
 
-    Rules: every command is one ArduSub runs in AUTO (`ARDUSUB_AUTO_COMMANDS`); a positional
-    command is in frame 3 (MAV_FRAME_GLOBAL_RELATIVE_ALT) with altitude ≤ 0 (depth is a negative
-    altitude) and, when `region` is given, lies inside it (lat = lon = 0 means "where the
-    vehicle is" and is not checked); a command without a position is in frame 2 or 3; the
-    mission plus home fits in `max_items` (None: not checked).
+    Rules: the mission has items (an empty one would wipe the vehicle's mission; `allow_empty`
+    when that is the point); every command is one ArduSub runs in AUTO (`ARDUSUB_AUTO_COMMANDS`);
+    a positional command is in frame 3 (MAV_FRAME_GLOBAL_RELATIVE_ALT) with altitude ≤ 0 (depth
+    is a negative altitude), no deeper than `max_depth_m` (the vehicle's rating; None: not
+    checked) and, when `region` is given, lies inside it (lat = lon = 0 means "where the
+    vehicle is" and is not checked); a command without a position is in frame 2 or 3; a
+    DO_CHANGE_SPEED asks for a speed > 0; the mission plus home fits in `max_items` (None: not
+    checked).
     """
+    if not mission.items and not allow_empty:
+        raise MissionError("mission has no items; uploading it would only erase the vehicle's mission")
     _check_position(0, "home", mission.home_lat_deg, mission.home_lon_deg, mission.home_alt_m)
     for seq, item in enumerate(mission.items, start=1):
         _check_item(seq, item, region)
+        if max_depth_m is not None and item.positional and -item.alt_m > max_depth_m:
+            raise MissionError(
+                f"item {seq} ({item.name}): depth {-item.alt_m:g} m is beyond the vehicle's rating of {max_depth_m:g} m"
+            )
     if max_items is not None and len(mission.items) + 1 > max_items:
         raise MissionError(
             f"mission has {len(mission.items)} items plus home, more than the vehicle's limit "
@@ -45,6 +62,8 @@ def _check_item(seq: int, item: MissionItem, region: Region | None) -> None:
     for number, value in enumerate(item.params[:4], start=1):
         if math.isinf(value):
             raise MissionError(f"{where}: param{number} is {value}")
+    if item.command == MAV_CMD_DO_CHANGE_SPEED and not (math.isfinite(item.param2) and item.param2 > 0):
+        raise MissionError(f"{where}: speed (param2) {item.param2} m/s; ArduSub needs a speed > 0")
     if not item.positional:
         if item.frame not in (MAV_FRAME_MISSION, MAV_FRAME_GLOBAL_RELATIVE_ALT):
             raise MissionError(f"{where}: frame {item.frame}; a command without a position uses frame 2 or 3")

@@ -17,6 +17,14 @@ BlueROV2 defaults in `BLUEROV2_DEFAULTS`)::
     start_lon_deg = -74.2
     energy_wh = 150.0
 
+Keys for the mission (all optional): `role = "submerged"` (samples at `sampling_depth_m`) or
+`"surface"` (a surface vehicle: every item at depth 0); `depth_rating_m` (100 m for a BlueROV2,
+300 m with the deep-water kit, the most this tool accepts), which `sampling_depth_m` must not
+exceed; `end = "return"` (a last waypoint back at the start, on the surface) or `"rtl"`
+(ArduSub's RETURN_TO_LAUNCH); `mission_time_s`, the longest mission the vehicle may run
+(default: energy alone limits it); `position_accuracy_m`, how well the vehicle knows where it
+is (default 2.5 m for GPS on the surface, 1 m for DVL/UGPS submerged).
+
 `start = "logs"` takes the vehicle's last position in `samples.parquet` (rows whose `vehicle`
 label before the `@` is the vehicle id or `sys<sysid>`). `energy = "logs"` takes the battery
 percentage (BATTERY_STATUS / SYS_STATUS) of that vehicle's latest log from the ingest report
@@ -41,6 +49,8 @@ if TYPE_CHECKING:
 #: Bounds of a vehicle's cruise speed and time per cell that a survey can have.
 MIN_SPEED_M_S = 0.001
 MAX_HOLD_S = 86_400.0
+#: The longest mission budget accepted: a week, far beyond any battery.
+MAX_MISSION_S = 7 * 86_400.0
 
 #: Documented defaults for a BlueROV2 (heavy or standard) on the Blue Robotics 14.8 V, 18 Ah
 #: Li-ion battery: survey speed well under its ~1.5 m/s maximum, an average electrical draw
@@ -57,6 +67,14 @@ BLUEROV2_DEFAULTS: dict[str, float] = {
     "sampling_depth_m": 1.0,
     "max_mission_items": 700,
 }
+
+#: What a BlueROV2 can dive to: the standard enclosures, and the deep-water kit (the most accepted).
+DEPTH_RATING_M = 100.0
+MAX_DEPTH_RATING_M = 300.0
+#: Horizontal position accuracy by role: GPS at the surface, DVL or UGPS submerged.
+POSITION_ACCURACY_M = {"surface": 2.5, "submerged": 1.0}
+ROLES = ("submerged", "surface")
+ENDS = ("return", "rtl")
 
 #: The key under which the ingest report gives each log vehicle's last battery level.
 BATTERY_COLUMN = "battery_remaining_pct"
@@ -81,6 +99,11 @@ _VEHICLE_KEYS = frozenset(
         "start_lat_deg",
         "start_lon_deg",
         "max_mission_items",
+        "role",
+        "end",
+        "depth_rating_m",
+        "mission_time_s",
+        "position_accuracy_m",
         *_NUMBER_KEYS,
         *_ENERGY_KEYS,
     }
@@ -103,8 +126,13 @@ class VehicleSpec:
     power_w: float
     time_per_cell_s: float
     reward_threshold: float
-    sampling_depth_m: float
+    sampling_depth_m: float  # 0 for a surface vehicle
     max_mission_items: int
+    role: str  # ROLES
+    end: str  # ENDS
+    depth_rating_m: float
+    mission_time_s: float  # inf: no limit but energy
+    position_accuracy_m: float
 
     @property
     def start_from_logs(self) -> bool:
@@ -132,13 +160,23 @@ class Vehicle:
     power_w: float
     time_per_cell_s: float
     reward_threshold: float
-    sampling_depth_m: float
+    sampling_depth_m: float  # 0 for a surface vehicle
     max_mission_items: int
+    # The mission keys default as in the fleet file, so a vehicle built in code need not name them.
+    role: str = "submerged"  # ROLES
+    end: str = "return"  # ENDS
+    depth_rating_m: float = DEPTH_RATING_M
+    mission_time_s: float = math.inf  # inf: no limit but energy
+    position_accuracy_m: float = POSITION_ACCURACY_M["submerged"]
 
     @property
     def usable_energy_wh(self) -> float:
         """Energy the plan may spend: what is left above the reserve kept for recovery."""
         return max(0.0, self.energy_wh - self.reserve_pct / 100.0 * self.capacity_wh)
+
+    def over_budget(self, energy_wh: float, time_s: float) -> bool:
+        """Whether a mission drawing `energy_wh` over `time_s` exceeds the usable energy or the time budget."""
+        return energy_wh > self.usable_energy_wh or time_s > self.mission_time_s
 
     def energy_for_wh(self, travel_m: float, cells: int) -> float:
         """Energy to travel `travel_m` at cruise speed and to hold on `cells` cells."""
@@ -216,7 +254,7 @@ def _resolve(
     lat, lon, energy = spec.start_lat_deg, spec.start_lon_deg, spec.energy_wh
     if lat is None or lon is None:
         labels = samples["vehicle"].astype(str)
-        owned = [label for label in labels.unique() if _owns(spec, label)]
+        owned = [label for label in labels.unique() if owns(spec, label)]
         rows = samples[labels.isin(owned)].sort_values("time_ns", kind="stable")
         located = rows[rows["lat_deg"].notna() & rows["lon_deg"].notna()]
         if located.empty:
@@ -232,7 +270,8 @@ def _resolve(
     return Vehicle(**{**fields, "start_lat_deg": lat, "start_lon_deg": lon, "energy_wh": energy})
 
 
-def _owns(spec: VehicleSpec, label: str) -> bool:
+def owns(spec: VehicleSpec | Vehicle, label: str) -> bool:
+    """Whether the samples' vehicle `label` is this fleet vehicle (by its id or `sys<sysid>`)."""
     # Log vehicles are labelled "<name>@<file>"; a fleet vehicle owns the labels whose name is
     # its id or its MAVLink "sys<sysid>".
     return label.split("@", 1)[0] in {spec.id, f"sys{spec.sysid}"}
@@ -245,7 +284,7 @@ def _battery_pct(
     reported = [
         (ingest_vehicles[label].get("last_time_ns", 0), float(pct))
         for label in sorted(ingest_vehicles)
-        if _owns(spec, label) and (pct := ingest_vehicles[label].get(BATTERY_COLUMN)) is not None
+        if owns(spec, label) and (pct := ingest_vehicles[label].get(BATTERY_COLUMN)) is not None
     ]
     if not reported:
         raise NoDataError(
@@ -288,6 +327,34 @@ def _vehicle(vid: str, table: dict[str, Any], defaults: dict[str, Any], path: Pa
     if not _is_int(items) or items < 2:
         raise ConfigError(f"{where}: key 'max_mission_items' must be an integer >= 2, got {items!r}")
     start_lat, start_lon = _start(table, merged, where)
+    role = _choice(merged, "role", ROLES, where)
+    rating = _number(
+        {"depth_rating_m": DEPTH_RATING_M, **merged}, "depth_rating_m", where, 0.0, True, MAX_DEPTH_RATING_M
+    )
+    depth = _number(merged, "sampling_depth_m", where, 0.0, high=rating)
+    if role == "surface":
+        if "sampling_depth_m" in table and depth != 0.0:
+            raise ConfigError(
+                f"{where}: key 'sampling_depth_m' = {depth:g} for role = \"surface\"; a surface vehicle stays at depth 0"
+            )
+        depth = 0.0
+    time_s = _number(
+        {"mission_time_s": math.inf, **merged},
+        "mission_time_s",
+        where,
+        0.0,
+        True,
+        MAX_MISSION_S,
+        finite=False,
+    )
+    accuracy = _number(
+        {"position_accuracy_m": POSITION_ACCURACY_M[role], **merged},
+        "position_accuracy_m",
+        where,
+        0.0,
+        True,
+        1000.0,
+    )
     return VehicleSpec(
         id=vid,
         sysid=sysid,
@@ -303,9 +370,23 @@ def _vehicle(vid: str, table: dict[str, Any], defaults: dict[str, Any], path: Pa
         power_w=_number(merged, "power_w", where, 0.0),
         time_per_cell_s=_number(merged, "time_per_cell_s", where, 0.0, high=MAX_HOLD_S),
         reward_threshold=_number(merged, "reward_threshold", where, -math.inf),
-        sampling_depth_m=_number(merged, "sampling_depth_m", where, 0.0),
+        sampling_depth_m=depth,
         max_mission_items=int(items),
+        role=role,
+        end=_choice(merged, "end", ENDS, where),
+        depth_rating_m=rating,
+        mission_time_s=time_s,
+        position_accuracy_m=accuracy,
     )
+
+
+def _choice(source: dict[str, Any], key: str, choices: tuple[str, ...], where: str) -> str:
+    value = source.get(key, choices[0])
+    if value not in choices:
+        raise ConfigError(
+            f"{where}: key {key!r} must be one of {', '.join(map(repr, choices))}, got {value!r}"
+        )
+    return str(value)
 
 
 def _is_int(value: Any) -> bool:
@@ -313,11 +394,25 @@ def _is_int(value: Any) -> bool:
 
 
 def _number(
-    source: dict[str, Any], key: str, where: str, low: float, low_open: bool = False, high: float = math.inf
+    source: dict[str, Any],
+    key: str,
+    where: str,
+    low: float,
+    low_open: bool = False,
+    high: float = math.inf,
+    finite: bool = True,
 ) -> float:
     value = source.get(key, BLUEROV2_DEFAULTS.get(key))
-    if not isinstance(value, int | float) or isinstance(value, bool) or not math.isfinite(value):
+    # `finite=False` lets a default of inf through (TOML users write no key for "no limit").
+    if (
+        not isinstance(value, int | float)
+        or isinstance(value, bool)
+        or math.isnan(value)
+        or (finite and math.isinf(value))
+    ):
         raise ConfigError(f"{where}: key {key!r} must be a number, got {value!r}")
+    if value == math.inf:
+        return math.inf
     if value < low or (low_open and value == low):
         raise ConfigError(f"{where}: key {key!r} must be {'>' if low_open else '>='} {low:g}, got {value!r}")
     if value > high:

@@ -1,10 +1,15 @@
 """Regions of interest (DESIGN §7): connected groups of cells that meet a criterion, and their priority.
 
-- The criterion is `variance>p75` (a percentile of the observed cells' variance), `variance>X`,
-  `mean>X` or `mean<X` (X in the variable's unit); unobserved cells never qualify.
+- The default criterion, `significant`, keeps the cells whose local variance is significantly
+  above the noise floor (`test_cells`): a one-sided χ² test per cell with Benjamini–Hochberg
+  control of the false-discovery rate across cells. A percentile rule always finds "high"
+  cells, even in flat water; this one finds none there.
+- The other forms are `variance>p75` (a percentile of the observed cells' variance),
+  `variance>X`, `mean>X` or `mean<X` (X in the variable's unit); unobserved cells never qualify.
 - Regions are connected components (`scipy.ndimage.label`) with 4-connectivity by default
   (cells sharing an edge, as the vehicles move); 8-connectivity also joins diagonal neighbours.
-- D_i is the region's area in m², Γ_i the mean Phase-1 reward of its cells. Both are scaled to
+- D_i is the region's area in m², Γ_i its data-variation index from Phase 1 (the mean Phase-1
+  visits of its cells, relative to the mean over the observed cells). Both are scaled to
   [0, 1] by dividing by their largest value across regions (ratios survive, so priorities stay
   proportional to size and variation) and Λ_i = μ·D̂_i + β·Γ̂_i.
 - Regions are numbered 1, 2, … in decreasing Λ (ties: the region met first in row-major order).
@@ -12,14 +17,18 @@
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from scipy import ndimage
+from scipy import ndimage, stats
 
-from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.errors import ConfigError, NoDataError
+
+#: The criterion text of the significance test.
+SIGNIFICANT = "significant"
 
 _CRITERION = re.compile(
     r"\s*(?P<stat>variance|mean)\s*(?P<op>[<>])\s*"
@@ -41,34 +50,68 @@ class RoiCriterion:
 
 
 @dataclass(frozen=True)
+class Significant:
+    """Which cells belong to a region: those whose variance is significantly above the noise floor."""
+
+    def __str__(self) -> str:
+        return SIGNIFICANT
+
+
+Criterion = RoiCriterion | Significant
+
+
+@dataclass(frozen=True)
+class CellTests:
+    """Each cell's one-sided χ² test of its local variance against the noise floor, FDR-controlled.
+
+    Arrays are (rows, cols); NaN (or 0 degrees of freedom) where a cell was not tested.
+    """
+
+    variance: np.ndarray  # local variance: about the cell's plane, with one offset per vehicle
+    dof: np.ndarray  # int64: samples − vehicles − slopes fitted
+    floor_var: float  # σ0², in the variable's unit squared
+    floor_from: Literal["data", "sensor"]
+    level: float  # the false-discovery rate allowed across the tested cells
+    statistic: np.ndarray  # dof · variance / σ0², χ²(dof) under the floor
+    p: np.ndarray  # one-sided p-value
+    q: np.ndarray  # Benjamini–Hochberg adjusted p-value
+    significant: np.ndarray  # bool: q <= level
+
+
+@dataclass(frozen=True)
 class Roi:
     """One region of interest on the grid and its priority terms."""
 
     id: int
     cells: tuple[tuple[int, int], ...]  # (row, col), row-major order
     area_m2: float  # D_i
-    gamma: float  # Γ_i: mean Phase-1 reward of the region's cells
+    gamma: float  # Γ_i: the Phase-1 data-variation index of the region
+    mean_reward: float  # mean reward of the region's cells on the grid
     area_scaled: float  # D̂_i
     gamma_scaled: float  # Γ̂_i
     priority: float  # Λ_i
 
 
-def parse_criterion(text: str) -> RoiCriterion:
-    """Parse `variance>p75`, `variance>0.02`, `mean>29.0` or `mean<28.5`.
+def parse_criterion(text: str) -> Criterion:
+    """Parse `significant`, `variance>p75`, `variance>0.02`, `mean>29.0` or `mean<28.5`.
 
     Raises:
         ConfigError: the text is not one of those forms or the percentile is outside 0-100.
     """
+    if text.strip() == SIGNIFICANT:
+        return Significant()
     match = _CRITERION.fullmatch(text)
     if match is None:
         raise ConfigError(
-            f"--roi {text!r}: expected STAT OP VALUE with STAT variance or mean, OP > or <, and "
-            "VALUE a number or a percentile pNN (e.g. variance>p75, mean>29.0, mean<28.5)"
+            f"roi = {text!r}: expected significant, or STAT OP VALUE with STAT variance or mean, OP > "
+            "or <, and VALUE a number or a percentile pNN (e.g. variance>p75, mean>29.0, mean<28.5)"
         )
     percentile = match["pct"] is not None
     value = float(match["pct"] if percentile else match["value"])
+    if not math.isfinite(value):
+        raise ConfigError(f"roi = {text!r}: the value must be a finite number")
     if percentile and not 0.0 <= value <= 100.0:
-        raise ConfigError(f"--roi {text!r}: percentile must be between p0 and p100")
+        raise ConfigError(f"roi = {text!r}: percentile must be between p0 and p100")
     stat: Literal["variance", "mean"] = "variance" if match["stat"] == "variance" else "mean"
     op: Literal[">", "<"] = ">" if match["op"] == ">" else "<"
     return RoiCriterion(statistic=stat, op=op, value=value, percentile=percentile)
@@ -84,13 +127,101 @@ def criterion_mask(
     """
     values = var if criterion.statistic == "variance" else mean
     if not observed.any():
-        raise ConfigError(f"--roi {criterion}: the grid has no observed cell")
+        raise ConfigError(f"roi = {criterion}: the grid has no observed cell")
     threshold = (
         float(np.percentile(values[observed], criterion.value)) if criterion.percentile else criterion.value
     )
     with np.errstate(invalid="ignore"):
         meets = values > threshold if criterion.op == ">" else values < threshold
     return meets & observed & np.isfinite(values), threshold
+
+
+def local_variance(
+    flat_cell: np.ndarray,
+    group: np.ndarray,
+    x_m: np.ndarray,
+    y_m: np.ndarray,
+    values: np.ndarray,
+    n_cells: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per cell, the residual variance of `values` about a plane in (x, y) plus one offset per `group`.
+
+    A cell's plain variance also holds the large-scale gradient across it and the offsets
+    between vehicles (sensor bias, position error), neither of which is variability of the
+    water in the cell; what is left is what a χ² test can compare with a noise floor.
+    `flat_cell` is each sample's flat cell index (−1: none). Returns (variance, degrees of
+    freedom), NaN and 0 where a cell has too few samples.
+    """
+    ok = (flat_cell >= 0) & np.isfinite(values) & np.isfinite(x_m) & np.isfinite(y_m)
+    cell = flat_cell[ok]
+    groups = int(group.max(initial=0)) + 1
+    keys, member = np.unique(cell * groups + group[ok], return_inverse=True)
+    size = np.bincount(member).astype(np.float64)
+    centred = []
+    for v in (x_m[ok], y_m[ok], values[ok]):
+        centred.append(v - (np.bincount(member, weights=v) / size)[member])
+    dx, dy, dv = centred
+
+    def total(w: np.ndarray) -> np.ndarray:
+        return np.bincount(cell, weights=w, minlength=n_cells)
+
+    sxx, sxy, syy, sxv, syv, svv = (
+        total(a * b) for a, b in ((dx, dx), (dx, dy), (dy, dy), (dx, dv), (dy, dv), (dv, dv))
+    )
+    normal = np.stack([np.stack([sxx, sxy], -1), np.stack([sxy, syy], -1)], -2)
+    singular = np.linalg.svd(normal, compute_uv=False)
+    # Samples along one line fit one slope, not two; a cell of one position fits none.
+    slopes = np.count_nonzero(singular > 1e-9 * np.maximum(singular[:, :1], 1e-300), axis=1)
+    across = np.stack([sxv, syv], -1)
+    fitted = np.einsum("ci,cij,cj->c", across, np.linalg.pinv(normal, rcond=1e-9), across)
+    dof = np.bincount(cell, minlength=n_cells) - np.bincount(keys // groups, minlength=n_cells) - slopes
+    dof = np.maximum(dof, 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        variance = np.where(dof >= 1, np.maximum(svv - fitted, 0.0) / dof, np.nan)
+    return variance, dof.astype(np.int64)
+
+
+def test_cells(
+    variance: np.ndarray, dof: np.ndarray, tested: np.ndarray, level: float, noise_std: float | None
+) -> CellTests:
+    """Test each `tested` cell's local variance against the noise floor, with BH control at `level`.
+
+    The floor σ0² is the sensor's stated noise squared when `noise_std` is given, else the
+    median local variance of the tested cells: robust while fewer than half the cells hold
+    real variability.
+
+    Raises:
+        NoDataError: no cell can be tested, or the data give a floor of zero.
+    """
+    tested = tested & (dof >= 1) & np.isfinite(variance)
+    if not tested.any():
+        raise NoDataError("grid", "no cell has enough samples for a significance test of its variance")
+    floor_from: Literal["data", "sensor"] = "data" if noise_std is None else "sensor"
+    floor = float(np.median(variance[tested])) if noise_std is None else noise_std**2
+    if not floor > 0.0:
+        raise NoDataError(
+            "grid",
+            "the cells' local variances give a noise floor of 0 (constant readings); "
+            "give the sensor's noise (noise_std) or another roi criterion",
+        )
+    statistic = np.where(tested, dof * variance / floor, np.nan)
+    p = np.full(variance.shape, np.nan)
+    p[tested] = stats.chi2.sf(statistic[tested], dof[tested])
+    q = np.full(variance.shape, np.nan)
+    q[tested] = stats.false_discovery_control(p[tested], method="bh")
+    with np.errstate(invalid="ignore"):
+        significant = tested & (q <= level)
+    return CellTests(
+        variance=np.where(tested, variance, np.nan),
+        dof=np.where(tested, dof, 0),
+        floor_var=floor,
+        floor_from=floor_from,
+        level=level,
+        statistic=statistic,
+        p=p,
+        q=q,
+        significant=significant,
+    )
 
 
 def label_regions(mask: np.ndarray, connectivity: Literal[4, 8] = 4) -> list[np.ndarray]:
@@ -113,15 +244,17 @@ def scale_to_unit(values: np.ndarray) -> np.ndarray:
 def detect_rois(
     mask: np.ndarray,
     reward: np.ndarray,
+    index: np.ndarray,
     cell_area_m2: float,
     mu: float,
     beta: float,
     connectivity: Literal[4, 8] = 4,
 ) -> tuple[Roi, ...]:
-    """Find the regions of `mask`, their D_i, Γ_i (mean of `reward`) and Λ_i, highest Λ first."""
+    """Find the regions of `mask`, their D_i, Γ_i (mean of the Phase-1 `index`) and Λ_i, highest Λ first."""
     regions = label_regions(mask, connectivity)
     area = np.array([len(cells) * cell_area_m2 for cells in regions], dtype=np.float64)
-    gamma = np.array([np.nanmean(reward[cells[:, 0], cells[:, 1]]) for cells in regions])
+    gamma = np.array([np.nanmean(index[cells[:, 0], cells[:, 1]]) for cells in regions])
+    mean_reward = [float(np.nanmean(reward[cells[:, 0], cells[:, 1]])) for cells in regions]
     area_scaled, gamma_scaled = scale_to_unit(area), scale_to_unit(gamma)
     priority = mu * area_scaled + beta * gamma_scaled
     # A stable sort on −Λ keeps ties in the labelling order.
@@ -132,6 +265,7 @@ def detect_rois(
             cells=tuple((int(r), int(c)) for r, c in regions[k]),
             area_m2=float(area[k]),
             gamma=float(gamma[k]),
+            mean_reward=mean_reward[k],
             area_scaled=float(area_scaled[k]),
             gamma_scaled=float(gamma_scaled[k]),
             priority=float(priority[k]),

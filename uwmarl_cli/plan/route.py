@@ -12,11 +12,12 @@ action of highest Q whose neighbour is eligible, and when no neighbour is, goes 
 eligible cell. A cell is eligible for a vehicle when it is in the region, not yet searched by
 anyone, and its reward is at least the vehicle's threshold. A vehicle stops when no cell is
 eligible, when its mission would exceed its item limit (home counts as one item), or when the
-next cell plus the way back to its start would exceed its usable energy for moving and sampling.
+next cell plus the way back to its start would exceed its budget: usable energy for moving and
+sampling, and its mission time (`mission_time_s`).
 
 Fitting (`fit_routes`): the comms mode's surfacing and channel time depend on the whole team, so
 they are counted once the routes are rolled out: the team is timed together, every route the
-clock puts over its vehicle's usable energy loses its last cells until all fit, and then each
+clock puts over its vehicle's budget (energy or time) loses its last cells until all fit, and then each
 route gets back, one at a time, the cells it can keep with the team still fitting.
 
 Timing (`time_routes`): the routes of one region are one team on the mission clock of
@@ -134,14 +135,7 @@ def time_routes(
 
     `seed` keys the surface channel's back-offs (as in learning, `comms.backoff_key`).
     """
-    n_steps = np.array([len(r.cells) for r in routes], dtype=np.int64)
-    legs = np.zeros((len(routes), max(1, int(n_steps.max(initial=0)))), dtype=np.int64)
-    lead = np.zeros(len(routes), dtype=np.int64)
-    for k, (route, v) in enumerate(zip(routes, vehicles, strict=True)):
-        if route.cells:
-            lead[k] = to_ms(route.legs_m[0] / v.cruise_speed_m_s)
-            legs[k, : len(route.cells)] = [to_ms(m / v.cruise_speed_m_s) for m in route.legs_m[1:]]
-    sample = np.array([to_ms(v.time_per_cell_s) for v in vehicles], dtype=np.int64)
+    lead, legs, n_steps, sample = _clock_arrays(routes, vehicles)
     period = comms.period_steps(survey.slot_s)
     parts, total, surfacings, collisions = route_clock(
         comms, period, lead, legs, n_steps, sample, backoff_key(seed)
@@ -158,6 +152,49 @@ def time_routes(
     return TeamTime(routes[0].roi, comms, period, surfacings, collisions, times)
 
 
+def _clock_arrays(
+    routes: Sequence[Route], vehicles: Sequence[Vehicle]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The mission clock's inputs for `routes`: lead, legs and sampling in ms, and cells per route."""
+    n_steps = np.array([len(r.cells) for r in routes], dtype=np.int64)
+    legs = np.zeros((len(routes), max(1, int(n_steps.max(initial=0)))), dtype=np.int64)
+    lead = np.zeros(len(routes), dtype=np.int64)
+    for k, (route, v) in enumerate(zip(routes, vehicles, strict=True)):
+        if route.cells:
+            lead[k] = to_ms(route.legs_m[0] / v.cruise_speed_m_s)
+            legs[k, : len(route.cells)] = [to_ms(m / v.cruise_speed_m_s) for m in route.legs_m[1:]]
+    sample = np.array([to_ms(v.time_per_cell_s) for v in vehicles], dtype=np.int64)
+    return lead, legs, n_steps, sample
+
+
+def surfacings(
+    routes: Sequence[Route], vehicles: Sequence[Vehicle], comms: Comms, survey: Survey
+) -> tuple[tuple[tuple[int, float], ...], ...]:
+    """Per route, where the underwater clock surfaces it: (cell index it surfaces after, seconds at the surface).
+
+    The time at the surface is the channel part of that surfacing (waiting for the others to be
+    up, then the exchange); ascent and descent are the vertical moves either side of it. Each
+    comes from the clock itself, run up to that surfacing. Empty unless `comms` is underwater.
+    """
+    found: list[list[tuple[int, float]]] = [[] for _ in routes]
+    if comms.mode != "underwater":
+        return tuple(tuple(f) for f in found)
+    lead, legs, n_steps, sample = _clock_arrays(routes, vehicles)
+    period = comms.period_steps(survey.slot_s)
+    before = np.zeros(len(routes), dtype=np.int64)
+    key = backoff_key(0)  # the underwater clock draws no back-off
+    for t in range(period - 1, int(n_steps.max(initial=0)), period):
+        active = n_steps > t
+        if np.count_nonzero(active) < 2:
+            break
+        parts, _, _, _ = route_clock(comms, period, lead, legs, np.minimum(n_steps, t + 1), sample, key)
+        channel = parts[:, PARTS.index("channel")]
+        for k in np.flatnonzero(active):
+            found[k].append((t, int(channel[k] - before[k]) / 1000.0))
+        before = channel
+    return tuple(tuple(f) for f in found)
+
+
 def fit_routes(
     routes: Sequence[Route],
     vehicles: Sequence[Vehicle],
@@ -167,7 +204,7 @@ def fit_routes(
     grid: RoiGrid,
     searched: SearchedCells,
 ) -> tuple[tuple[Route, ...], TeamTime]:
-    """Time one region's routes together and shorten each the clock puts over its vehicle's usable energy.
+    """Time one region's routes together and shorten each the clock puts over its vehicle's budget.
 
     Each pass cuts from every route over budget the overrun's share of its cells (at least one)
     and times the team again, until every route fits. The vehicles' times depend on each other
@@ -179,12 +216,11 @@ def fit_routes(
     team = time_routes(fitted, vehicles, comms, survey, seed)
     while over := _over_budget(fitted, vehicles, team):
         for k in over:
-            route, usable, used = fitted[k], vehicles[k].usable_energy_wh, team.routes[k].energy_wh
+            route, v, t = fitted[k], vehicles[k], team.routes[k]
             n = len(route.cells)
-            keep = n - max(1, math.floor(n * (1.0 - usable / used)))
-            fitted[k] = route.first(
-                keep, f"energy budget with surfacing and channel ({usable:.1f} Wh usable)"
-            )
+            fits = min(_share(v.usable_energy_wh, t.energy_wh), _share(v.mission_time_s, t.total_s))
+            keep = n - max(1, math.floor(n * (1.0 - fits)))
+            fitted[k] = route.first(keep, _budget_end(v, " with surfacing and channel"))
         team = time_routes(fitted, vehicles, comms, survey, seed)
     for k, whole in enumerate(routes):
         while (n := len(fitted[k].cells) + 1) <= len(whole.cells):
@@ -200,12 +236,24 @@ def fit_routes(
     return tuple(fitted), team
 
 
+def _share(budget: float, used: float) -> float:
+    """The share of `used` that `budget` covers (inf when nothing is used)."""
+    return budget / used if used > 0 else math.inf
+
+
+def _budget_end(v: Vehicle, why: str = "") -> str:
+    """Why a route stops at its vehicle's budget (`why`: what else counted)."""
+    if math.isinf(v.mission_time_s):
+        return f"energy budget{why} ({v.usable_energy_wh:.1f} Wh usable)"
+    return f"energy or time budget{why} ({v.usable_energy_wh:.1f} Wh usable, {v.mission_time_s / 60:.1f} min)"
+
+
 def _over_budget(routes: Sequence[Route], vehicles: Sequence[Vehicle], team: TeamTime) -> list[int]:
-    """The routes (by index) the team's clock puts over their vehicle's usable energy."""
+    """The routes (by index) the team's clock puts over their vehicle's energy or time budget."""
     return [
         k
         for k, (route, v, t) in enumerate(zip(routes, vehicles, team.routes, strict=True))
-        if route.cells and t.energy_wh > v.usable_energy_wh
+        if route.cells and v.over_budget(t.energy_wh, t.total_s)
     ]
 
 
@@ -372,8 +420,9 @@ class _Walker:
         # Timed as the ideal clock times the route (`time_routes`), so what the rollout admits fits there.
         leg_ms, home_ms = to_ms(leg / v.cruise_speed_m_s), to_ms(home / v.cruise_speed_m_s)
         sampling_ms = (len(self.cells) + 1) * to_ms(v.time_per_cell_s)
-        if v.energy_over_wh(self.moving_ms + leg_ms + home_ms + sampling_ms) > v.usable_energy_wh:
-            self.end = f"energy budget ({v.usable_energy_wh:.1f} Wh usable)"
+        total_ms = self.moving_ms + leg_ms + home_ms + sampling_ms
+        if v.over_budget(v.energy_over_wh(total_ms), total_ms / 1000.0):
+            self.end = _budget_end(v)
             return False
         self.moving_ms += leg_ms
         self.legs_m.append(leg)

@@ -1,18 +1,32 @@
 """The `plan` stage: grid + fleet → regions, assignment, routes and missions in `CAMPAIGN/plan/`.
 
-Phase 1 on the whole grid (`CAMPAIGN/train/`, when it learned on the same reward, layer and
-grid) gives each region the share of all agents' visits it drew: recorded for the reader, not
-used by any decision, so without `train/` it is left out rather than learned here. Each region
-learns on its own refined grid with its vehicles as agents (seed S + region id, start cells = each vehicle's entry cell), and the routes are the
-greedy rollouts of those policies. Learning and the routes' time and energy follow the comms mode
-(`--comms`, `marl.comms`): the vehicles of one region are one team on the mission clock. Distances d_ij run from the vehicle's start to the nearest
-cell centre of the region, in the grid's projected metres.
+`compute` decides and `write` writes `CAMPAIGN/plan/`; `plan_campaign` does both.
+
+- Regions: by default the cells whose local variance is significantly above the noise floor
+  (`roi.test_cells`: a one-sided χ² test per cell, Benjamini–Hochberg across cells).
+- Γ_i comes from Phase 1 on the whole grid: the visits `CAMPAIGN/train/` recorded when it
+  learned on the same reward, layer and grid and is current; otherwise Phase 1 is learned here
+  (one agent per vehicle, seed S) and the assignment says so.
+- Each region learns on its own refined grid with its vehicles as agents (seed S + region id,
+  start cells = each vehicle's entry cell); a reward below the team's lowest threshold pays
+  nothing there. The routes are greedy rollouts of those policies within each vehicle's budget
+  (usable energy and `mission_time_s` on the mission clock of `--comms`).
+- The whole fleet's day: after the assignment, a vehicle with budget left takes the next region
+  without a vehicle (regions in priority order, vehicles by d + Ψ·e on what they have left) as
+  its next mission; a region left without a vehicle is listed with the reason.
+- Missions: DO_CHANGE_SPEED to the cruise speed, one NAV_WAYPOINT per sampled cell holding the
+  time per cell, under `--comms underwater` a surfacing waypoint at depth 0 holding the time
+  the clock spends at the surface wherever it surfaces, and the end the fleet file asks for.
+  Distances d_ij run from the vehicle's start to the nearest cell centre of the region, in the
+  grid's projected metres.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -21,18 +35,38 @@ import numpy as np
 
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
+from uwmarl_cli.accuracy import Resolution, resolution
 from uwmarl_cli.errors import ArtifactError, ConfigError
 from uwmarl_cli.grid import GridMaps, GridSpec, load_grid
 from uwmarl_cli.ingest import read_samples
-from uwmarl_cli.marl.comms import Comms
+from uwmarl_cli.marl.comms import Comms, Survey
 from uwmarl_cli.marl.engine import run_batch
-from uwmarl_cli.marl.params import REWARD_KINDS, RunSpec
+from uwmarl_cli.marl.params import MAX_AGENTS, REWARD_KINDS, RunSpec
 from uwmarl_cli.marl.train import CELLS as TRAIN_CELLS
 from uwmarl_cli.marl.train import grid_inputs, require_current_grid
-from uwmarl_cli.mission import Mission, validate_ardusub, waypoint, write_plan, write_waypoints
-from uwmarl_cli.plan.assign import ASSIGN_MODES, AssignmentReport, AssignMode, assign_vehicles
-from uwmarl_cli.plan.fleet import Vehicle, load_fleet, resolve_fleet
-from uwmarl_cli.plan.roi import Roi, criterion_mask, detect_rois, parse_criterion
+from uwmarl_cli.mission import (
+    Mission,
+    MissionItem,
+    change_speed,
+    return_to_launch,
+    validate_ardusub,
+    waypoint,
+    write_plan,
+    write_waypoints,
+)
+from uwmarl_cli.plan import artifact as art
+from uwmarl_cli.plan.assign import ASSIGN_MODES, AssignmentReport, AssignMode, assign_vehicles, vehicle_costs
+from uwmarl_cli.plan.fleet import Vehicle, load_fleet, owns, resolve_fleet
+from uwmarl_cli.plan.roi import (
+    CellTests,
+    Roi,
+    Significant,
+    criterion_mask,
+    detect_rois,
+    local_variance,
+    parse_criterion,
+    test_cells,
+)
 from uwmarl_cli.plan.route import (
     Route,
     RouteTime,
@@ -43,6 +77,7 @@ from uwmarl_cli.plan.route import (
     layer_samples,
     refine_roi,
     roi_survey,
+    surfacings,
 )
 
 ASSIGNMENT = "assignment.json"
@@ -50,13 +85,20 @@ ROIS = "rois.geojson"
 FINAL_MAP = "final_map.parquet"
 #: The paper's pick for both half-lives (DESIGN §6).
 HALF_LIFE = 200.0
+#: Bounds of the weights: a weight beyond them is a typo (the scaled terms lie in [0, 1]).
+MAX_WEIGHT = 1000.0
+#: Phase-1 steps the plan accepts: beyond this a run takes hours.
+MAX_STEPS = 10_000_000
+_TEST = "one-sided chi-square of each cell's local variance against the floor, Benjamini-Hochberg"
 
 
 @dataclass(frozen=True)
 class PlanOptions:
     """How to plan: the region criterion, priority and cost weights, refinement, mode and seed."""
 
-    roi: str = "variance>p75"
+    roi: str = "significant"
+    roi_level: float = 0.05  # `significant`: the false-discovery rate allowed across cells
+    noise_std: float | None = None  # `significant`: the sensor's stated noise; None: from the data
     mu: float = 0.5
     beta: float = 0.5
     psi: float = -0.5  # < 0: prefer vehicles with more energy
@@ -71,31 +113,40 @@ class PlanOptions:
     surface_every_s: float | None = None  # underwater: None = one survey slot of the region's grid
 
     def __post_init__(self) -> None:
-        """Reject options that cannot plan, naming the option."""
+        """Reject options that cannot plan, naming the field."""
         parse_criterion(self.roi)
-        if self.seed < 0:
-            raise ConfigError(f"--seed {self.seed}: seeds are non-negative integers")
+        if not (math.isfinite(self.roi_level) and 0.0 < self.roi_level < 1.0):
+            raise ConfigError(f"roi_level = {self.roi_level}: need a false-discovery rate between 0 and 1")
+        if self.noise_std is not None and not (math.isfinite(self.noise_std) and self.noise_std > 0.0):
+            raise ConfigError(f"noise_std = {self.noise_std}: need a finite standard deviation > 0")
         for name in ("mu", "beta", "psi"):
-            if not math.isfinite(getattr(self, name)):
-                raise ConfigError(f"--{name} {getattr(self, name)}: must be a finite number")
+            value = getattr(self, name)
+            if not (math.isfinite(value) and abs(value) <= MAX_WEIGHT):
+                raise ConfigError(f"{name} = {value}: need a finite number within ±{MAX_WEIGHT:g}")
         if self.mu < 0 or self.beta < 0 or self.mu + self.beta == 0:
-            raise ConfigError(f"--mu {self.mu} --beta {self.beta}: need both >= 0 and not both 0")
+            raise ConfigError(f"mu = {self.mu}, beta = {self.beta}: need both >= 0 and not both 0")
         if not 1 <= self.refine <= 16:
-            raise ConfigError(f"--refine {self.refine}: split each cell into k x k with 1 <= k <= 16")
+            raise ConfigError(f"refine = {self.refine}: split each cell into k x k with 1 <= k <= 16")
         if self.assign not in ASSIGN_MODES:
-            raise ConfigError(f"--assign {self.assign!r}: choose one of {', '.join(ASSIGN_MODES)}")
+            raise ConfigError(f"assign = {self.assign!r}: choose one of {', '.join(ASSIGN_MODES)}")
         if self.connectivity not in (4, 8):
-            raise ConfigError(f"--connectivity {self.connectivity}: choose 4 or 8")
+            raise ConfigError(f"connectivity = {self.connectivity}: choose 4 or 8")
         if self.reward not in REWARD_KINDS:
-            raise ConfigError(f"--reward {self.reward!r}: choose one of {', '.join(REWARD_KINDS)}")
-        if self.seed < 0 or self.steps < 1 or self.layer < 0:
-            raise ConfigError("--seed, --layer must be >= 0 and --steps >= 1")
+            raise ConfigError(f"reward = {self.reward!r}: choose one of {', '.join(REWARD_KINDS)}")
+        if self.seed < 0:
+            raise ConfigError(f"seed = {self.seed}: seeds are non-negative integers")
+        if not 1 <= self.steps <= MAX_STEPS:
+            raise ConfigError(f"steps = {self.steps}: need 1 to {MAX_STEPS:,} Phase-1 steps")
+        if self.layer < 0:
+            raise ConfigError(f"layer = {self.layer}: layers count from 0")
         Comms(self.comms, self.surface_every_s)
 
     def parameters(self) -> dict[str, Any]:
         """The options as manifest parameters."""
         return {
             "roi": self.roi,
+            "roi_level": self.roi_level,
+            "noise_std": self.noise_std,
             "mu": self.mu,
             "beta": self.beta,
             "psi": self.psi,
@@ -112,8 +163,25 @@ class PlanOptions:
 
 
 @dataclass(frozen=True)
+class Sortie:
+    """One mission of one vehicle: its route in one region, the route's clock and the mission file's items."""
+
+    vehicle: str
+    number: int  # 1 for the vehicle's first mission of the day
+    route: Route
+    time: RouteTime
+    surfacings: tuple[tuple[int, float], ...]  # (cell index it surfaces after, seconds at the surface)
+    mission: Mission | None  # None: the route samples no cell
+
+    @property
+    def stem(self) -> str:
+        """The mission files' name without suffix: the vehicle id, then `-2`, `-3`… for later missions."""
+        return self.vehicle if self.number == 1 else f"{self.vehicle}-{self.number}"
+
+
+@dataclass(frozen=True)
 class PlanResult:
-    """What the stage decided and wrote."""
+    """What the stage decided (and, after `write`, where it wrote it)."""
 
     folder: Path
     rois: tuple[Roi, ...]
@@ -121,15 +189,29 @@ class PlanResult:
     mode: AssignMode
     routes: tuple[Route, ...]
     times: tuple[RouteTime, ...]  # the mission clock of each route, in `routes` order
-    teams: tuple[TeamTime, ...]  # per region that has vehicles, in region order
-    missions: tuple[str, ...]  # ids of the vehicles that got mission files
+    teams: tuple[TeamTime, ...]  # per region that has vehicles, in the order they were planned
+    missions: tuple[str, ...]  # stems of the mission files (vehicle id, `-2` for a second mission…)
+    sorties: tuple[Sortie, ...]
+    unassigned: tuple[tuple[int, str], ...]  # (region id, why no vehicle serves it)
+    tests: CellTests | None
+    warnings: tuple[str, ...]
+    document: art.AssignmentFile
+    maps: GridMaps
+    reward: np.ndarray
+    vehicles: tuple[Vehicle, ...]
+    samples: Any  # the samples table, for the final map
+    options: PlanOptions
 
 
 def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> PlanResult:
     """Plan the next survey of `campaign` for the fleet in `fleet_path` and write `CAMPAIGN/plan/`."""
+    result = compute(campaign, fleet_path, options)
+    write(campaign / layout.PLAN_DIR, result)
+    return result
 
-    from uwmarl_cli.plan.figures import final_map, save_final_map, save_plan_map
 
+def compute(campaign: Path, fleet_path: Path, options: PlanOptions) -> PlanResult:
+    """Decide regions, assignment, routes and missions for `campaign` and the fleet, writing nothing."""
     maps = load_grid(campaign, options.layer)
     require_current_grid(campaign)
     samples_path = campaign / layout.SAMPLES
@@ -137,47 +219,172 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
     if maps.variable not in samples.columns:
         raise ArtifactError(f"{samples_path}: no column {maps.variable!r}, which the grid was made from")
     ingest_path = campaign / layout.INGEST_REPORT
-    ingest_vehicles = _ingest_vehicles(ingest_path)
-    vehicles = resolve_fleet(load_fleet(fleet_path), samples, samples_path, ingest_vehicles, ingest_path)
-    spec = maps.spec
-    criterion = parse_criterion(options.roi)
-    mask, threshold = criterion_mask(criterion, maps.mean, maps.var, maps.observed)
-    reward = maps.reward_raw if options.reward == "raw" else maps.reward_expanded
-    rois = detect_rois(
-        mask, reward, spec.cell_width_m * spec.cell_height_m, options.mu, options.beta, options.connectivity
+    vehicles = resolve_fleet(
+        load_fleet(fleet_path), samples, samples_path, _ingest_vehicles(ingest_path), ingest_path
     )
-    train_cells = _train_cells(campaign, options, spec)
-    if train_cells is not None:
-        manifest.require_current(train_cells.parent, grid_inputs(campaign), campaign)
-    visits = None if train_cells is None else _train_visits(train_cells, reward.shape)
+    spec = maps.spec
+    warnings = _resolution_warnings(samples, vehicles, spec, options.refine)
+    x, y, values = layer_samples(samples, maps)
+    reward = maps.reward_raw if options.reward == "raw" else maps.reward_expanded
+    criterion = parse_criterion(options.roi)
+    tests = None
+    if isinstance(criterion, Significant):
+        row, col = spec.cell_of(x, y)
+        flat = np.where(row >= 0, row * spec.cols + col, -1)
+        groups = samples["vehicle"].astype("category").cat.codes.to_numpy(dtype=np.int64)
+        variance, dof = local_variance(flat, groups, x, y, values, spec.rows * spec.cols)
+        shape = (spec.rows, spec.cols)
+        tests = test_cells(
+            variance.reshape(shape), dof.reshape(shape), maps.observed, options.roi_level, options.noise_std
+        )
+        mask, threshold = tests.significant, tests.floor_var
+    else:
+        mask, threshold = criterion_mask(criterion, maps.mean, maps.var, maps.observed)
+    comms = Comms(options.comms, options.surface_every_s)
+    visits, visits_from = _phase1_visits(campaign, options, maps, reward, vehicles, comms)
+    observed_mean = float(visits[maps.observed].mean()) if maps.observed.any() else 0.0
+    index = visits / observed_mean if observed_mean > 0 else np.zeros(visits.shape)
+    rois = detect_rois(
+        mask,
+        reward,
+        index,
+        spec.cell_width_m * spec.cell_height_m,
+        options.mu,
+        options.beta,
+        options.connectivity,
+    )
 
     start_x, start_y = spec.to_xy([v.start_lat_deg for v in vehicles], [v.start_lon_deg for v in vehicles])
     distance = np.zeros((len(rois), len(vehicles)))
     for i, roi in enumerate(rois):
         cx, cy = spec.cell_center_xy(*np.array(roi.cells).T)
         distance[i] = np.hypot(cx[:, None] - start_x[None, :], cy[:, None] - start_y[None, :]).min(axis=0)
+    step_m = min(spec.cell_width_m, spec.cell_height_m) / options.refine
     report = assign_vehicles(
         [r.id for r in rois],
         [r.priority for r in rois],
         [len(r.cells) * options.refine**2 for r in rois],
         vehicles,
         distance,
-        min(spec.cell_width_m, spec.cell_height_m) / options.refine,
+        step_m,
         options.psi,
     )
     chosen = report.chosen(options.assign)
 
-    x, y, values = layer_samples(samples, maps)
-    searched: SearchedCells = {}
-    routes: list[Route] = []
-    teams: list[TeamTime] = []
-    comms = Comms(options.comms, options.surface_every_s)
+    planner = _Planner(maps, options, comms, x, y, values, vehicles, start_x, start_y)
     for roi in rois:
         members = [j for j, v in enumerate(vehicles) if v.id in chosen.vehicles_for(roi.id)]
-        if not members:
-            continue
-        grid = refine_roi(maps, roi.cells, options.refine, x, y, values, options.reward)
-        starts = [(float(start_x[j]), float(start_y[j])) for j in members]
+        if members:
+            planner.plan_region(roi, members)
+    unassigned = []
+    for i, roi in enumerate(rois):
+        if roi.id not in planner.served:
+            reason = planner.next_mission(roi, distance[i], step_m)
+            if reason is not None:
+                unassigned.append((roi.id, reason))
+
+    region = _mission_polygon(maps, start_x, start_y)
+    by_id = {v.id: v for v in vehicles}
+    for sortie in planner.sorties:
+        if sortie.mission is not None:
+            v = by_id[sortie.vehicle]
+            validate_ardusub(
+                sortie.mission, max_items=v.max_mission_items, region=region, max_depth_m=v.depth_rating_m
+            )
+    sorties = tuple(planner.sorties)
+    routes = tuple(s.route for s in sorties)
+    times = tuple(s.time for s in sorties)
+    stage = _manifest(campaign, fleet_path, options, _train_cells(campaign, options, spec))
+    document = _document(
+        rois, report, options, str(criterion), threshold, tests, maps, visits, visits_from, vehicles,
+        sorties, planner, unassigned, comms, warnings, stage,
+    )  # fmt: skip
+    return PlanResult(
+        folder=campaign / layout.PLAN_DIR,
+        rois=rois,
+        assignment=report,
+        mode=options.assign,
+        routes=routes,
+        times=times,
+        teams=tuple(planner.teams),
+        missions=tuple(s.stem for s in sorties if s.mission is not None),
+        sorties=sorties,
+        unassigned=tuple(unassigned),
+        tests=tests,
+        warnings=tuple(warnings),
+        document=document,
+        maps=maps,
+        reward=reward,
+        vehicles=vehicles,
+        samples=samples,
+        options=options,
+    )
+
+
+def write(folder: Path, result: PlanResult) -> None:
+    """Write the missions, regions, maps and `assignment.json` of `result` into `folder` (replaced whole)."""
+    from uwmarl_cli.plan.figures import final_map, save_final_map, save_plan_map
+
+    maps = result.maps
+    surface = final_map(result.samples, maps)
+    with replace_dir(folder) as out:
+        for sortie in result.sorties:
+            if sortie.mission is not None:
+                write_plan(out / f"{sortie.stem}.plan", sortie.mission)
+                write_waypoints(out / f"{sortie.stem}.waypoints", sortie.mission)
+        served: dict[int, list[str]] = {}
+        for sortie in result.sorties:
+            if sortie.route.cells:
+                served.setdefault(sortie.route.roi, []).append(sortie.vehicle)
+        write_text(
+            out / ROIS, manifest.dumps(_rois_geojson(result.rois, maps, lambda i: tuple(served.get(i, ()))))
+        )
+        write_bytes(out / FINAL_MAP, surface.parquet())
+        save_final_map(surface, maps, result.samples, out / "final_map.png")
+        save_plan_map(maps, result.reward, result.options.reward, result.rois, result.routes, result.vehicles,
+                      dict(result.unassigned), out / "plan.png")  # fmt: skip
+        write_text(out / ASSIGNMENT, manifest.dumps(result.document.to_json()))
+        manifest.seal(out, result.document.manifest)
+
+
+class _Planner:
+    """Plans regions one at a time, keeping what each vehicle has spent and the shared searched cells."""
+
+    def __init__(
+        self,
+        maps: GridMaps,
+        options: PlanOptions,
+        comms: Comms,
+        x: np.ndarray,
+        y: np.ndarray,
+        values: np.ndarray,
+        vehicles: tuple[Vehicle, ...],
+        start_x: np.ndarray,
+        start_y: np.ndarray,
+    ) -> None:
+        self.maps, self.options, self.comms = maps, options, comms
+        self.x, self.y, self.values = x, y, values
+        self.vehicles, self.start_x, self.start_y = vehicles, start_x, start_y
+        self.spent_wh = np.zeros(len(vehicles))
+        self.spent_s = np.zeros(len(vehicles))
+        self.searched: SearchedCells = {}
+        self.sorties: list[Sortie] = []
+        self.teams: list[TeamTime] = []
+        self.served: set[int] = set()
+
+    def left(self, j: int) -> Vehicle:
+        """Vehicle `j` with what its earlier missions spent taken off its energy and time budget."""
+        v = self.vehicles[j]
+        return dataclasses.replace(
+            v, energy_wh=v.energy_wh - self.spent_wh[j], mission_time_s=v.mission_time_s - self.spent_s[j]
+        )
+
+    def plan_region(self, roi: Roi, members: Sequence[int]) -> tuple[Sortie, ...]:
+        """Learn on the region's refined grid with `members` as agents and roll out their routes."""
+        options = self.options
+        grid = refine_roi(self.maps, roi.cells, options.refine, self.x, self.y, self.values, options.reward)
+        team = [self.left(j) for j in members]
+        starts = [(float(self.start_x[j]), float(self.start_y[j])) for j in members]
         entry = [_nearest_cell(grid.spec.cell_center_xy, grid.in_roi, sx, sy) for sx, sy in starts]
         run = RunSpec(
             agents=len(members),
@@ -187,61 +394,151 @@ def plan_campaign(campaign: Path, fleet_path: Path, options: PlanOptions) -> Pla
             reward=options.reward,
             starts=tuple(entry),
         )
-        team = [vehicles[j] for j in members]
         survey = roi_survey(grid, team)
-        q = run_batch({options.reward: grid.reward}, [run], options.steps, comms=comms, survey=survey).q[0]
-        rolled = greedy_routes(roi.id, grid, q, team, starts, searched)
-        found, timed = fit_routes(rolled, team, comms, survey, run.seed, grid, searched)
-        routes.extend(found)
-        teams.append(timed)
-    times = tuple(t for team_time in teams for t in team_time.routes)
+        learn = _below_threshold_pays_nothing(grid.reward, min(v.reward_threshold for v in team))
+        q = run_batch({options.reward: learn}, [run], options.steps, comms=self.comms, survey=survey).q[0]
+        rolled = greedy_routes(roi.id, grid, q, team, starts, self.searched)
+        found, timed = fit_routes(rolled, team, self.comms, survey, run.seed, grid, self.searched)
+        surfaced = surfacings(found, team, self.comms, survey)
+        self.teams.append(timed)
+        made = []
+        for j, v, route, time, up in zip(members, team, found, timed.routes, surfaced, strict=True):
+            self.spent_wh[j] += time.energy_wh
+            self.spent_s[j] += time.total_s
+            number = 1 + sum(s.vehicle == v.id for s in self.sorties)
+            mission = _mission(v, route, up, self.maps.spec) if route.cells else None
+            made.append(Sortie(v.id, number, route, time, up, mission))
+        self.sorties.extend(made)
+        if any(s.route.cells for s in made):
+            self.served.add(roi.id)
+        return tuple(made)
 
-    by_id = {v.id: v for v in vehicles}
-    missions = {r.vehicle: _mission(by_id[r.vehicle], r, spec) for r in routes if r.cells}
-    region = _grid_polygon(maps)
-    for vid, mission in missions.items():
-        validate_ardusub(mission, max_items=by_id[vid].max_mission_items, region=region)
+    def next_mission(self, roi: Roi, distance_m: np.ndarray, step_m: float) -> str | None:
+        """Send the cheapest vehicle with budget left for all of `roi` there; None when one goes, else why none does."""
+        cells = len(roi.cells) * self.options.refine**2
+        left = [self.left(j) for j in range(len(self.vehicles))]
+        usable = np.array([v.usable_energy_wh for v in left])
+        if not (usable > 0).any():
+            return "no vehicle has usable energy left"
+        cost = vehicle_costs(distance_m[np.newaxis, :], usable, self.options.psi)[0][0]
+        needs = []
+        for j in np.argsort(cost, kind="stable"):
+            v = left[j]
+            travel = 2.0 * distance_m[j] + (cells - 1) * step_m
+            wh, s = v.energy_for_wh(travel, cells), v.time_for_s(travel, cells)
+            if v.usable_energy_wh <= 0 or v.over_budget(wh, s):
+                needs.append((v, wh, s))
+                continue
+            made = self.plan_region(roi, [int(j)])
+            if roi.id in self.served:
+                return None
+            return (
+                f"{v.id} has the budget but no cell of the region is at or above its reward threshold "
+                f"{v.reward_threshold:g}" if made and made[0].route.below_threshold else
+                f"{v.id} has the budget but its route samples no cell ({made[0].route.end})"
+            )  # fmt: skip
+        v, wh, s = min(needs, key=lambda n: n[1] - n[0].usable_energy_wh)
+        if wh > v.usable_energy_wh:
+            return (
+                f"no energy: every vehicle is busy or short; the closest to affording it, {v.id}, needs "
+                f"{wh:.1f} Wh for the whole region and has {v.usable_energy_wh:.1f} Wh usable left"
+            )
+        return (
+            f"no time: the region takes {v.id} {s / 60:.1f} min and it has "
+            f"{v.mission_time_s / 60:.1f} min of mission time left"
+        )
 
-    stage = _manifest(campaign, fleet_path, options, train_cells)
-    surface = final_map(samples, maps)
-    with replace_dir(campaign / layout.PLAN_DIR) as out:
-        for vid, mission in missions.items():
-            write_plan(out / f"{vid}.plan", mission)
-            write_waypoints(out / f"{vid}.waypoints", mission)
-        write_text(out / ROIS, manifest.dumps(_rois_geojson(rois, maps, chosen.vehicles_for)))
-        write_bytes(out / FINAL_MAP, surface.parquet())
-        save_final_map(surface, maps, out / "final_map.png")
-        save_plan_map(
-            maps, reward, options.reward, rois, routes, vehicles, start_x, start_y, out / "plan.png"
-        )
-        doc = _assignment_json(
-            rois, report, options, str(criterion), threshold, visits, vehicles, routes, times, searched
-        )
-        doc["comms"] = {
-            **comms.parameters(),
-            "teams": [
-                {
-                    "roi": t.roi,
-                    "cells_between_surfacings": t.cells_between_surfacings,
-                    "surfacings": t.surfacings,
-                    "collisions": t.collisions,
-                }
-                for t in teams
-            ],
-        }
-        doc["phase1_visits_from"] = "train/" if train_cells is not None else None
-        write_text(out / ASSIGNMENT, manifest.dumps({**doc, "manifest": stage}))
-        manifest.seal(out, stage)
-    return PlanResult(
-        folder=campaign / layout.PLAN_DIR,
-        rois=rois,
-        assignment=report,
-        mode=options.assign,
-        routes=tuple(routes),
-        times=times,
-        teams=tuple(teams),
-        missions=tuple(missions),
+
+def _below_threshold_pays_nothing(reward: np.ndarray, threshold: float) -> np.ndarray:
+    """The reward with cells below `threshold` paying 0 (NaN cells stay NaN: not in the region)."""
+    with np.errstate(invalid="ignore"):
+        return np.where(reward < threshold, 0.0, reward)
+
+
+def _phase1_visits(
+    campaign: Path,
+    options: PlanOptions,
+    maps: GridMaps,
+    reward: np.ndarray,
+    vehicles: Sequence[Vehicle],
+    comms: Comms,
+) -> tuple[np.ndarray, str]:
+    """Phase-1 visits per cell on the whole grid, and where they come from (`train/` or learned here)."""
+    train_cells, why = _train_stage(campaign, options, maps.spec)
+    if train_cells is not None:
+        return _train_visits(train_cells, reward.shape), why
+    run = RunSpec(
+        agents=min(len(vehicles), MAX_AGENTS),
+        t_half=HALF_LIFE,
+        a_half=HALF_LIFE,
+        seed=options.seed,
+        reward=options.reward,
     )
+    survey = Survey(
+        maps.spec.cell_width_m,
+        maps.spec.cell_height_m,
+        speed_m_s=min(v.cruise_speed_m_s for v in vehicles),
+        sample_s=max(v.time_per_cell_s for v in vehicles),
+    )
+    learn = _below_threshold_pays_nothing(reward, min(v.reward_threshold for v in vehicles))
+    batch = run_batch({options.reward: learn}, [run], options.steps, comms=comms, survey=survey)
+    visits = batch.visits[0].reshape(reward.shape).astype(np.int64)
+    return visits, f"learned here ({why}): {run.agents} agent(s), {options.steps} steps, seed {options.seed}"
+
+
+def _resolution_warnings(samples: Any, vehicles: Sequence[Vehicle], spec: GridSpec, refine: int) -> list[str]:
+    """Warn when the grid's cells are finer than the samples' positions support; refuse sub-cells finer than the fleet's.
+
+    Raises:
+        ConfigError: `refine` splits cells below twice the worst `position_accuracy_m` of the fleet.
+    """
+    labels = samples["vehicle"].astype(str).unique()
+    accuracy = {label: v.position_accuracy_m for v in vehicles for label in labels if owns(v, label)}
+    found = [
+        w
+        for w in [resolution(samples, accuracy).warning(spec.cell_width_m, spec.cell_height_m, "grid cells")]
+        if w
+    ]
+    if refine > 1:
+        worst = max(vehicles, key=lambda v: v.position_accuracy_m)
+        fleet = Resolution.of(worst.position_accuracy_m, f"vehicle {worst.id}")
+        fine = fleet.warning(
+            spec.cell_width_m / refine, spec.cell_height_m / refine, f"refine = {refine}: sub-cells"
+        )
+        if fine is not None:
+            k = max(1, math.floor(min(spec.cell_width_m, spec.cell_height_m) / fleet.supported_cell_m))
+            raise ConfigError(f"{fine}; use refine = {k} or a coarser grid")
+    return found
+
+
+def _mission(vehicle: Vehicle, route: Route, up: Sequence[tuple[int, float]], spec: GridSpec) -> Mission:
+    """The mission of one route: the cruise speed, the cells (and surfacings) in order, then the end."""
+    lat, lon = spec.to_latlon(np.array(route.x_m), np.array(route.y_m))
+    surface_after = dict(up)
+    items: list[MissionItem] = [change_speed(vehicle.cruise_speed_m_s)]
+    for t, (a, b) in enumerate(zip(lat, lon, strict=True)):
+        items.append(waypoint(float(a), float(b), vehicle.sampling_depth_m, vehicle.time_per_cell_s))
+        if t in surface_after:
+            items.append(waypoint(float(a), float(b), 0.0, surface_after[t]))
+    if vehicle.end == "rtl":
+        items.append(return_to_launch())
+    else:
+        items.append(waypoint(vehicle.start_lat_deg, vehicle.start_lon_deg, 0.0))
+    return Mission(
+        home_lat_deg=vehicle.start_lat_deg,
+        home_lon_deg=vehicle.start_lon_deg,
+        items=tuple(items),
+        cruise_speed_m_s=vehicle.cruise_speed_m_s,
+    )
+
+
+def _mission_polygon(maps: GridMaps, start_x: np.ndarray, start_y: np.ndarray) -> list[tuple[float, float]]:
+    """Where missions may go, as (lat, lon) vertices: the grid and the vehicles' starts (their way home)."""
+    spec = maps.spec
+    west, east = min(spec.west_m, *start_x), max(spec.east_m, *start_x)
+    south, north = min(spec.south_m, *start_y), max(spec.north_m, *start_y)
+    lat, lon = spec.to_latlon(np.array([west, east, east, west]), np.array([south, south, north, north]))
+    return [(float(a), float(b)) for a, b in zip(lat, lon, strict=True)]
 
 
 def _ingest_vehicles(path: Path) -> dict[str, Any]:
@@ -275,18 +572,30 @@ def _manifest(campaign: Path, fleet: Path, options: PlanOptions, train_cells: Pa
 
 
 def _train_cells(campaign: Path, options: PlanOptions, spec: GridSpec) -> Path | None:
-    """`train/cells.parquet` when the plan takes its Phase-1 visits from it, else None.
+    """`train/cells.parquet` when the plan takes its Phase-1 visits from it, else None."""
+    return _train_stage(campaign, options, spec)[0]
 
-    A train stage is reused when it learned on the same reward kind, layer and grid size.
+
+def _train_stage(campaign: Path, options: PlanOptions, spec: GridSpec) -> tuple[Path | None, str]:
+    """`train/cells.parquet` when it is current for this plan, else None and why not.
+
+    A train stage is reused when it learned on the same reward kind, layer and grid size, from
+    the grid as it is now.
     """
     import pyarrow.parquet as pq
 
     path = campaign / layout.TRAIN_DIR / TRAIN_CELLS
     if not path.is_file():
-        return None
+        return None, "train/ is absent"
     parameters = manifest.read(path.parent).get("parameters", {})
     same = parameters.get("reward") == options.reward and parameters.get("layer", 0) == options.layer
-    return path if same and pq.read_metadata(path).num_rows == spec.rows * spec.cols else None
+    if not (same and pq.read_metadata(path).num_rows == spec.rows * spec.cols):
+        return None, "train/ learned on another reward, layer or grid"
+    try:
+        manifest.require_current(path.parent, grid_inputs(campaign), campaign)
+    except ArtifactError:
+        return None, "train/ was made from another grid"
+    return path, "train/"
 
 
 def _train_visits(train_cells: Path, shape: tuple[int, ...]) -> np.ndarray:
@@ -307,21 +616,6 @@ def _nearest_cell(centre_xy: Any, in_roi: np.ndarray, x: float, y: float) -> int
     return int(rows[k] * in_roi.shape[1] + cols[k])
 
 
-def _mission(vehicle: Vehicle, route: Route, spec: GridSpec) -> Mission:
-    """One NAV_WAYPOINT per sampled cell centre, holding the time per cell at the sampling depth."""
-    lat, lon = spec.to_latlon(np.array(route.x_m), np.array(route.y_m))
-    items = tuple(
-        waypoint(float(a), float(b), vehicle.sampling_depth_m, vehicle.time_per_cell_s)
-        for a, b in zip(lat, lon, strict=True)
-    )
-    return Mission(
-        home_lat_deg=vehicle.start_lat_deg,
-        home_lon_deg=vehicle.start_lon_deg,
-        items=items,
-        cruise_speed_m_s=vehicle.cruise_speed_m_s,
-    )
-
-
 def _cell_ring(spec: GridSpec, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Closed counter-clockwise (lat, lon) rings of cells, (n, 5) each."""
     w, h = spec.cell_width_m, spec.cell_height_m
@@ -330,15 +624,6 @@ def _cell_ring(spec: GridSpec, rows: np.ndarray, cols: np.ndarray) -> tuple[np.n
     xs = np.stack([x0, x0 + w, x0 + w, x0, x0], axis=1)
     ys = np.stack([y0, y0, y0 + h, y0 + h, y0], axis=1)
     return spec.to_latlon(xs, ys)
-
-
-def _grid_polygon(maps: GridMaps) -> list[tuple[float, float]]:
-    """The grid's outline as (lat, lon) vertices: missions must stay inside it."""
-    spec = maps.spec
-    xs = [spec.west_m, spec.east_m, spec.east_m, spec.west_m]
-    ys = [spec.south_m, spec.south_m, spec.north_m, spec.north_m]
-    lat, lon = spec.to_latlon(np.array(xs), np.array(ys))
-    return [(float(a), float(b)) for a, b in zip(lat, lon, strict=True)]
 
 
 def _rois_geojson(rois: tuple[Roi, ...], maps: GridMaps, vehicles_for: Any) -> dict[str, Any]:
@@ -368,100 +653,161 @@ def _rois_geojson(rois: tuple[Roi, ...], maps: GridMaps, vehicles_for: Any) -> d
     return {"type": "FeatureCollection", "features": features}
 
 
-def _assignment_json(
+def _document(
     rois: tuple[Roi, ...],
     report: AssignmentReport,
     options: PlanOptions,
     criterion: str,
     threshold: float,
-    visits: np.ndarray | None,
+    tests: CellTests | None,
+    maps: GridMaps,
+    visits: np.ndarray,
+    visits_from: str,
     vehicles: tuple[Vehicle, ...],
-    routes: list[Route],
-    times: tuple[RouteTime, ...],
-    searched: SearchedCells,
-) -> dict[str, Any]:
-    """Every Λ, D, Γ, d, cost, decision and reason, both modes, and each route's mission clock."""
+    sorties: tuple[Sortie, ...],
+    planner: _Planner,
+    unassigned: list[tuple[int, str]],
+    comms: Comms,
+    warnings: list[str],
+    stage: dict[str, Any],
+) -> art.AssignmentFile:
+    """Every test, Λ, D, Γ, d, cost, decision and reason, both modes, each mission and its clock."""
     usable = {v.id: v.usable_energy_wh for v in vehicles}
-    total_visits = 1.0 if visits is None else float(visits.sum()) or 1.0
-    return {
-        "criterion": {"text": criterion, "threshold": threshold, "connectivity": options.connectivity},
-        "weights": {"mu": options.mu, "beta": options.beta, "psi": options.psi},
-        "mode": options.assign,
-        "rois": [
-            {
-                "id": r.id,
-                "cells": [list(c) for c in r.cells],
-                "D_area_m2": r.area_m2,
-                "Gamma_mean_reward": r.gamma,
-                "D_scaled": r.area_scaled,
-                "Gamma_scaled": r.gamma_scaled,
-                "Lambda_priority": r.priority,
-                "slots": slots,
-                "phase1_visit_share": None
-                if visits is None
-                else float(sum(visits[c] for c in r.cells)) / total_visits,
-            }
+    total_visits = float(visits.sum()) or 1.0
+    why_not = dict(unassigned)
+    cell_tests = None
+    if tests is not None:
+        rows, cols = np.nonzero(tests.dof > 0)
+        cell_tests = tuple(
+            art.CellTestEntry(
+                row=int(r), col=int(c), samples=int(maps.count[r, c]), dof=int(tests.dof[r, c]),
+                local_variance=float(tests.variance[r, c]), statistic=float(tests.statistic[r, c]),
+                p=float(tests.p[r, c]), q=float(tests.q[r, c]), significant=bool(tests.significant[r, c]),
+            )
+            for r, c in zip(rows, cols, strict=True)
+        )  # fmt: skip
+    comms_parameters = comms.parameters()
+    return art.AssignmentFile(
+        criterion=art.CriterionEntry(
+            text=criterion,
+            threshold=threshold,
+            connectivity=options.connectivity,
+            level=None if tests is None else tests.level,
+            floor_var=None if tests is None else tests.floor_var,
+            floor_from=None if tests is None else tests.floor_from,
+            test=None if tests is None else _TEST,
+        ),
+        cell_tests=cell_tests,
+        weights=art.WeightsEntry(mu=options.mu, beta=options.beta, psi=options.psi),
+        mode=options.assign,
+        rois=tuple(
+            art.RoiEntry(
+                id=r.id,
+                cells=r.cells,
+                D_area_m2=r.area_m2,
+                Gamma_mean_reward=r.mean_reward,
+                Gamma=r.gamma,
+                D_scaled=r.area_scaled,
+                Gamma_scaled=r.gamma_scaled,
+                Lambda_priority=r.priority,
+                slots=slots,
+                phase1_visit_share=float(sum(visits[c] for c in r.cells)) / total_visits,
+                vehicles=tuple(
+                    dict.fromkeys(s.vehicle for s in sorties if s.route.roi == r.id and s.route.cells)
+                ),
+                unassigned_reason=why_not.get(r.id),
+            )
             for r, slots in zip(rois, report.slots, strict=True)
-        ],
-        "vehicles": [
-            {
-                "id": v.id,
-                "sysid": v.sysid,
-                "start_lat_deg": v.start_lat_deg,
-                "start_lon_deg": v.start_lon_deg,
-                "energy_wh": v.energy_wh,
-                "usable_energy_wh": v.usable_energy_wh,
-            }
+        ),
+        unassigned=tuple(art.UnassignedEntry(roi=i, reason=why) for i, why in unassigned),
+        vehicles=tuple(
+            art.VehicleEntry(
+                id=v.id,
+                sysid=v.sysid,
+                role=v.role,
+                start_lat_deg=v.start_lat_deg,
+                start_lon_deg=v.start_lon_deg,
+                energy_wh=v.energy_wh,
+                usable_energy_wh=v.usable_energy_wh,
+                mission_time_s=None if math.isinf(v.mission_time_s) else v.mission_time_s,
+                sampling_depth_m=v.sampling_depth_m,
+                position_accuracy_m=v.position_accuracy_m,
+            )
             for v in vehicles
-        ],
-        "pairs": [
-            {
-                "roi": p.roi,
-                "vehicle": p.vehicle,
-                "d_m": p.distance_m,
-                "d_scaled": p.distance_scaled,
-                "e_scaled": p.energy_scaled,
-                "cost": p.cost,
-                "share_cells": p.share_cells,
-                "required_wh": p.required_wh,
-                "feasible": p.feasible,
-            }
+        ),
+        pairs=tuple(
+            art.PairEntry(
+                roi=p.roi,
+                vehicle=p.vehicle,
+                d_m=p.distance_m,
+                d_scaled=p.distance_scaled,
+                e_scaled=p.energy_scaled,
+                cost=p.cost,
+                share_cells=p.share_cells,
+                required_wh=p.required_wh,
+                feasible=p.feasible,
+            )
             for p in report.pairs
-        ],
-        "assignments": {
-            a.mode: {
-                "total_cost": a.total_cost,
-                "decisions": [
-                    {
-                        "vehicle": d.vehicle,
-                        "roi": d.roi,
-                        "decision": "assigned" if d.roi is not None else "left out",
-                        "reason": d.reason,
-                    }
+        ),
+        assignments={
+            a.mode: art.ModeEntry(
+                total_cost=a.total_cost,
+                decisions=tuple(
+                    art.DecisionEntry(
+                        vehicle=d.vehicle,
+                        roi=d.roi,
+                        decision="assigned" if d.roi is not None else "left out",
+                        reason=d.reason,
+                    )
                     for d in a.decisions
-                ],
-            }
+                ),
+            )
             for a in (report.paper, report.optimal)
         },
-        "routes": [
-            {
-                "vehicle": r.vehicle,
-                "roi": r.roi,
-                "cells": [list(c) for c in r.cells],
-                "waypoints": len(r.cells),
-                "travel_m": r.travel_m,
-                "time_s": t.total_s,
-                "energy_wh": t.energy_wh,
-                "within_usable_energy": t.energy_wh <= usable[r.vehicle],
-                "mission_clock": {
-                    **{f"{part}_s": value for part, value in t.parts_s.items()},
-                    "total_s": t.total_s,
+        routes=tuple(
+            art.RouteEntry(
+                vehicle=s.vehicle,
+                roi=s.route.roi,
+                sortie=s.number,
+                cells=s.route.cells,
+                waypoints=len(s.route.cells),
+                travel_m=s.route.travel_m,
+                time_s=s.time.total_s,
+                energy_wh=s.time.energy_wh,
+                within_usable_energy=s.time.energy_wh <= usable[s.vehicle],
+                mission_clock={
+                    **{f"{part}_s": value for part, value in s.time.parts_s.items()},
+                    "total_s": s.time.total_s,
                 },
-                "cells_below_threshold": r.below_threshold,
-                "end": r.end,
-            }
-            for r, t in zip(routes, times, strict=True)
-        ],
-        "searched_cells": [{"row": r, "col": c, "vehicle": v} for (r, c), v in sorted(searched.items())],
-        "searched_cells_resolution": f"the grid's cells split {options.refine} x {options.refine}",
-    }
+                cells_below_threshold=s.route.below_threshold,
+                end=s.route.end,
+                surfacings=tuple(art.SurfacingEntry(after_cell=t, surface_s=w) for t, w in s.surfacings),
+                mission_items=0 if s.mission is None else len(s.mission.items),
+                mission_files=() if s.mission is None else (f"{s.stem}.plan", f"{s.stem}.waypoints"),
+            )
+            for s in sorties
+        ),
+        searched_cells=tuple(
+            art.SearchedEntry(row=r, col=c, vehicle=v) for (r, c), v in sorted(planner.searched.items())
+        ),
+        searched_cells_resolution=f"the grid's cells split {options.refine} x {options.refine}",
+        comms=art.CommsEntry(
+            comms=str(comms_parameters["comms"]),
+            surface_every_s=comms.surface_every_s,
+            surfacing_s=comms.surfacing_s,
+            slot_s=comms.slot_s,
+            backoff_slots=comms.backoff_slots,
+            teams=tuple(
+                art.TeamEntry(
+                    roi=t.roi,
+                    cells_between_surfacings=t.cells_between_surfacings,
+                    surfacings=t.surfacings,
+                    collisions=t.collisions,
+                )
+                for t in planner.teams
+            ),
+        ),
+        phase1_visits_from=visits_from,
+        warnings=tuple(warnings),
+        manifest=stage,
+    )
