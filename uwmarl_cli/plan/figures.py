@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -109,7 +110,7 @@ def save_final_map(surface: FinalMap, maps: GridMaps, samples: pd.DataFrame, pat
     from matplotlib.patches import Patch
 
     spec = maps.spec
-    fig = new_figure(7.5, 7.2)
+    fig = new_figure(7.0, 7.2)
     ax = fig.add_subplot()
     ax.set_facecolor("white")
     image = ax.imshow(
@@ -136,8 +137,8 @@ def save_final_map(surface: FinalMap, maps: GridMaps, samples: pd.DataFrame, pat
     ax.set_ylabel("north of the grid's south edge (m)")
     _latlon_axes(ax, spec)
     ax.set_title(
-        f"Final global map of {maps.variable}, north up\nlinear interpolation between the samples "
-        "(straight-edged facets are its triangles)",
+        f"Final global map of {maps.variable}, north up\n"
+        "linear between samples: the facets are its triangles",
         fontsize="medium",
     )
     save_png(fig, path)
@@ -209,14 +210,16 @@ def save_plan_map(
         colour = colours[route.vehicle]
         ax.plot(xs, ys, "-", color=colour, linewidth=1.2, path_effects=_outlined(), label=f"{route.vehicle} → RoI {route.roi} "
                 f"({len(route.cells)} waypoints, numbered in order)")  # fmt: skip
-        mid_x, mid_y = (xs[:-1] + xs[1:]) / 2, (ys[:-1] + ys[1:]) / 2
-        ax.quiver(mid_x, mid_y, np.diff(xs), np.diff(ys), color=colour, angles="xy", pivot="mid",
-                  scale_units="inches", scale=40.0, width=0.004, headwidth=5, headlength=6)  # fmt: skip
+        for xa, ya, xb, yb in zip(xs[:-1], ys[:-1], xs[1:], ys[1:], strict=True):
+            # One arrow head at the middle of each leg shows the direction of travel.
+            if math.hypot(xb - xa, yb - ya) > 1e-9:
+                ax.annotate("", xy=((xa + 1.02 * xb) / 2.02, (ya + 1.02 * yb) / 2.02), xytext=((xa + xb) / 2, (ya + yb) / 2),
+                            arrowprops={"arrowstyle": "-|>", "color": colour, "mutation_scale": 16, "lw": 0})  # fmt: skip
         every = max(1, len(route.cells) // _WAYPOINT_LABELS)
         for n, (x, y) in enumerate(zip(xs[1:-1], ys[1:-1], strict=True), start=1):
             if n == 1 or n % every == 0 or n == len(route.cells):
                 ax.annotate(str(n), (x, y), xytext=(2, 2), textcoords="offset points", fontsize=6.5, color="white",
-                            path_effects=_outlined(colour))  # fmt: skip
+                            path_effects=_outlined())  # fmt: skip
     for v in vehicles:
         ax.plot(*where[v.id], marker="^", markersize=10, color=colours[v.id], markeredgecolor="white",
                 linestyle="none", label=f"{v.id} start and end")  # fmt: skip

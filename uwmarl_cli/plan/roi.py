@@ -1,7 +1,7 @@
 """Regions of interest (DESIGN §7): connected groups of cells that meet a criterion, and their priority.
 
 - The default criterion, `significant`, keeps the cells whose local variance is significantly
-  above the noise floor (`test_cells`): a one-sided χ² test per cell with Benjamini–Hochberg
+  above the noise floor (`significant_cells`): a one-sided χ² test per cell with Benjamini–Hochberg
   control of the false-discovery rate across cells. A percentile rule always finds "high"
   cells, even in flat water; this one finds none there.
 - The other forms are `variance>p75` (a percentile of the observed cells' variance),
@@ -181,7 +181,7 @@ def local_variance(
     return variance, dof.astype(np.int64)
 
 
-def test_cells(
+def significant_cells(
     variance: np.ndarray, dof: np.ndarray, tested: np.ndarray, level: float, noise_std: float | None
 ) -> CellTests:
     """Test each `tested` cell's local variance against the noise floor, with BH control at `level`.

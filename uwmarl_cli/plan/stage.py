@@ -3,7 +3,7 @@
 `compute` decides and `write` writes `CAMPAIGN/plan/`; `plan_campaign` does both.
 
 - Regions: by default the cells whose local variance is significantly above the noise floor
-  (`roi.test_cells`: a one-sided χ² test per cell, Benjamini–Hochberg across cells).
+  (`roi.significant_cells`: a one-sided χ² test per cell, Benjamini–Hochberg across cells).
 - Γ_i comes from Phase 1 on the whole grid: the visits `CAMPAIGN/train/` recorded when it
   learned on the same reward, layer and grid and is current; otherwise Phase 1 is learned here
   (one agent per vehicle, seed S) and the assignment says so.
@@ -65,7 +65,7 @@ from uwmarl_cli.plan.roi import (
     detect_rois,
     local_variance,
     parse_criterion,
-    test_cells,
+    significant_cells,
 )
 from uwmarl_cli.plan.route import (
     Route,
@@ -234,7 +234,7 @@ def compute(campaign: Path, fleet_path: Path, options: PlanOptions) -> PlanResul
         groups = samples["vehicle"].astype("category").cat.codes.to_numpy(dtype=np.int64)
         variance, dof = local_variance(flat, groups, x, y, values, spec.rows * spec.cols)
         shape = (spec.rows, spec.cols)
-        tests = test_cells(
+        tests = significant_cells(
             variance.reshape(shape), dof.reshape(shape), maps.observed, options.roi_level, options.noise_std
         )
         mask, threshold = tests.significant, tests.floor_var

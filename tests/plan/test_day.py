@@ -1,0 +1,221 @@
+"""The whole fleet's day, missions that do what the mission clock counts, and the bundled Raritan site."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from mission.vehicle_peer import VehiclePeer
+from typer.testing import CliRunner
+
+from uwmarl_cli import layout
+from uwmarl_cli.cli import app
+from uwmarl_cli.grid import GridOptions, grid_campaign
+from uwmarl_cli.mavlink.upload import upload_file
+from uwmarl_cli.mission import read_mission
+from uwmarl_cli.plan.artifact import AssignmentFile
+from uwmarl_cli.plan.stage import PlanOptions, plan_campaign
+
+LAT0, LON0 = 40.0, -74.0
+M_PER_DEG_LAT = 111_000.0
+M_PER_DEG_LON = 111_000.0 * np.cos(np.radians(LAT0))
+
+
+def _campaign(folder: Path, noisy: list[tuple[int, int]]) -> Path:
+    """A 40 m x 40 m lawnmower survey gridded 4 x 4 (10 m cells); the water is rough only in `noisy` cells."""
+    rng = np.random.default_rng(11)
+    east, north = np.meshgrid(np.arange(0.0, 40.0, 0.5), np.arange(0.25, 40.0, 2.0))
+    east, north = east.ravel(), north.ravel()
+    row, col = (3 - north // 10).astype(int), (east // 10).astype(int)
+    rough = np.isin(row * 4 + col, [r * 4 + c for r, c in noisy])
+    samples = pd.DataFrame(
+        {
+            "time_ns": np.arange(east.size, dtype=np.int64) * 1_000_000_000,
+            "vehicle": np.where(north < 20, "sys1@dive1.tlog", "sys2@dive2.tlog"),
+            "source_file": np.where(north < 20, "dive1.tlog", "dive2.tlog"),
+            "lat_deg": LAT0 + north / M_PER_DEG_LAT,
+            "lon_deg": LON0 + east / M_PER_DEG_LON,
+            "depth_m": np.full(east.size, 1.0),
+            "position_source": "local_ned+origin",
+            "depth_source": "scaled_pressure2",
+            "position_dt_ns": np.zeros(east.size, dtype=np.int64),
+            "temperature_c": 28.5 + rng.normal(0.0, np.where(rough, 0.6, 0.05)),
+        }
+    )
+    campaign = folder / "campaign"
+    campaign.mkdir()
+    samples.to_parquet(campaign / layout.SAMPLES)
+    grid_campaign(campaign, GridOptions(rows=4, cols=4))
+    return campaign
+
+
+def _fleet(
+    folder: Path, extra: str = "", sys2: str = "sampling_depth_m = 2.0", energy_wh: float = 200
+) -> Path:
+    path = folder / "fleet.toml"
+    path.write_text(
+        f"""
+[defaults]
+reserve_pct = 0
+{extra}
+
+[vehicles.sys1]
+sysid = 1
+start_lat_deg = {LAT0 + 20 / M_PER_DEG_LAT}
+start_lon_deg = {LON0 + 20 / M_PER_DEG_LON}
+energy_wh = {energy_wh}
+
+[vehicles.sys2]
+sysid = 2
+start_lat_deg = {LAT0 + 19 / M_PER_DEG_LAT}
+start_lon_deg = {LON0 + 21 / M_PER_DEG_LON}
+energy_wh = {energy_wh}
+{sys2}
+""",
+        encoding="utf-8",
+    )
+    return path
+
+
+THREE = [(0, 0), (0, 3), (3, 1)]
+
+
+def test_with_two_vehicles_and_three_regions_a_vehicle_with_budget_left_takes_the_third(
+    tmp_path: Path,
+) -> None:
+    campaign = _campaign(tmp_path, THREE)
+    result = plan_campaign(campaign, _fleet(tmp_path), PlanOptions(steps=300))
+    doc = AssignmentFile.read(campaign / "plan" / "assignment.json")
+    assert sorted(c for r in doc.rois for c in r.cells) == sorted(THREE)
+    assert doc.unassigned == () and result.unassigned == ()
+    assert all(r.vehicles and r.unassigned_reason is None for r in doc.rois)
+    # One vehicle per region first (2 vehicles, 3 regions); the third is a second mission of one of them.
+    assert sorted((r.vehicle, r.sortie) for r in doc.routes)[-1][1] == 2
+    second = next(r for r in doc.routes if r.sortie == 2)
+    assert second.mission_files == (f"{second.vehicle}-2.plan", f"{second.vehicle}-2.waypoints")
+    assert (campaign / "plan" / f"{second.vehicle}-2.plan").is_file()
+    # Its two missions together stay within its energy.
+    spent = sum(r.energy_wh for r in doc.routes if r.vehicle == second.vehicle)
+    assert spent <= next(v.usable_energy_wh for v in doc.vehicles if v.id == second.vehicle)
+
+
+def test_a_region_no_vehicle_can_afford_is_listed_with_the_reason(tmp_path: Path) -> None:
+    campaign = _campaign(tmp_path, THREE)
+    # Enough for one region each, not for a second: the lowest-priority region is left out.
+    plan_campaign(campaign, _fleet(tmp_path, energy_wh=6), PlanOptions(steps=300))
+    doc = AssignmentFile.read(campaign / "plan" / "assignment.json")
+    (left,) = doc.unassigned
+    assert left.roi == doc.rois[-1].id
+    assert left.reason.startswith("no energy: ") and "Wh for the whole region" in left.reason
+    assert doc.rois[-1].unassigned_reason == left.reason and doc.rois[-1].vehicles == ()
+    assert {r.sortie for r in doc.routes} == {1}
+
+
+def test_a_mission_time_budget_is_kept_and_named(tmp_path: Path) -> None:
+    campaign = _campaign(tmp_path, [(0, 0), (0, 1), (1, 0), (1, 1)])
+    plan_campaign(campaign, _fleet(tmp_path, "mission_time_s = 150"), PlanOptions(steps=300))
+    doc = AssignmentFile.read(campaign / "plan" / "assignment.json")
+    assert all(0 < r.time_s <= 150 for r in doc.routes)
+    assert all(v.mission_time_s == 150 for v in doc.vehicles)
+    assert any(r.end.startswith("energy or time budget") for r in doc.routes)
+
+
+@pytest.fixture(scope="module")
+def underwater(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, AssignmentFile]:
+    """One rough 2 x 2 block both vehicles share, planned with underwater comms (surfacing after every cell)."""
+    folder = tmp_path_factory.mktemp("underwater")
+    campaign = _campaign(folder, [(0, 2), (0, 3), (1, 2), (1, 3)])
+    plan_campaign(campaign, _fleet(folder, sys2='role = "surface"\nposition_accuracy_m = 1.0'),
+                  PlanOptions(steps=300, comms="underwater"))  # fmt: skip
+    return campaign, AssignmentFile.read(campaign / "plan" / "assignment.json")
+
+
+def test_every_mission_holds_what_the_clock_timed_each_surfacing_and_the_end(
+    underwater: tuple[Path, AssignmentFile],
+) -> None:
+    campaign, doc = underwater
+    (team,) = doc.comms.teams
+    assert team.surfacings > 0 and {r.roi for r in doc.routes} == {team.roi}
+    depth = {v.id: v.sampling_depth_m for v in doc.vehicles}
+    for route in doc.routes:
+        mission = read_mission(campaign / "plan" / f"{route.vehicle}.plan")
+        speed, *body, end = mission.items
+        assert (speed.command, speed.param2) == (178, 0.5)
+        # Each cell's waypoint holding the time per cell, and after each cell the clock surfaces at a
+        # waypoint at depth 0 holding the time the clock spends up there.
+        up = {s.after_cell: s.surface_s for s in route.surfacings}
+        expected: list[tuple[int, float, float]] = []
+        for t in range(len(route.cells)):
+            expected.append((16, -depth[route.vehicle], 6.0))
+            if t in up:
+                expected.append((16, 0.0, float(round(up[t]))))
+        assert [(i.command, i.alt_m, i.param1) for i in body] == expected
+        assert len(mission.items) == route.mission_items == len(route.cells) + len(up) + 2
+        clock = route.mission_clock
+        assert clock["surfacing_s"] == pytest.approx(len(route.surfacings) * doc.comms.surfacing_s)
+        assert sum(up.values()) == pytest.approx(clock["channel_s"], abs=1e-9)
+        assert (end.command, end.alt_m, end.param1) == (16, 0.0, 0.0)
+        assert (end.lat_deg, end.lon_deg) == pytest.approx(
+            (mission.home_lat_deg, mission.home_lon_deg), abs=1e-7
+        )
+
+
+def test_a_surface_vehicle_stays_at_depth_zero(underwater: tuple[Path, AssignmentFile]) -> None:
+    campaign, doc = underwater
+    assert {v.id: v.role for v in doc.vehicles} == {"sys1": "submerged", "sys2": "surface"}
+    mission = read_mission(campaign / "plan" / "sys2.plan")
+    assert {i.alt_m for i in mission.items if i.command == 16} == {0.0}
+    assert -1.0 in {i.alt_m for i in read_mission(campaign / "plan" / "sys1.plan").items}
+
+
+def test_each_written_mission_reads_back_from_the_vehicle_equal_to_the_file(
+    underwater: tuple[Path, AssignmentFile],
+) -> None:
+    campaign, doc = underwater
+    for route in doc.routes:
+        for name in route.mission_files:
+            path = campaign / "plan" / name
+            mission = read_mission(path)
+            with VehiclePeer() as peer:
+                report = upload_file(path, peer.gcs_connect, timeout_s=0.15, retries=8)
+            assert report.items == len(mission.items) + 1
+            assert len(peer.stored) == len(mission.items) + 1
+            for seq, item in enumerate(mission.items, start=1):
+                got = peer.stored[seq]
+                assert (got.command, got.frame) == (item.command, item.frame)
+                assert (got.x, got.y) == (round(item.lat_deg * 1e7), round(item.lon_deg * 1e7))
+                assert got.z == pytest.approx(item.alt_m, abs=1e-6)
+                assert (got.param1, got.param2, got.param3, got.param4) == pytest.approx(
+                    item.params[:4], abs=1e-6
+                )
+
+
+def test_the_assignment_file_reads_back_as_the_records_written(
+    underwater: tuple[Path, AssignmentFile],
+) -> None:
+    campaign, doc = underwater
+    text = (campaign / "plan" / "assignment.json").read_text()
+    assert AssignmentFile.from_json(json.loads(text), "assignment.json") == doc
+    assert json.loads(text) == json.loads(json.dumps(doc.to_json()))
+
+
+def test_the_bundled_raritan_site_sends_a_vehicle_to_each_shaded_patch_and_none_to_the_noise(
+    tmp_path: Path, cli: CliRunner
+) -> None:
+    campaign = tmp_path / "raritan"
+    site = layout.DATASETS_DIR / "sample-campaign" / "raritan"
+    assert cli.invoke(app, ["ingest", str(site), "-o", str(campaign)]).exit_code == 0
+    assert cli.invoke(app, ["grid", str(campaign)]).exit_code == 0
+    planned = cli.invoke(app, ["plan", str(campaign), "--fleet", str(layout.DATASETS_DIR / "fleet.toml")])
+    assert planned.exit_code == 0, planned.output
+    doc = AssignmentFile.read(campaign / "plan" / "assignment.json")
+    served = {c for r in doc.rois if r.vehicles for c in r.cells}
+    assert {(0, 3), (2, 0)} <= served
+    assert not {(2, 3), (3, 3)} & {c for r in doc.rois for c in r.cells}
+    tests = {(t.row, t.col): t for t in doc.cell_tests or ()}
+    assert tests[(0, 3)].significant and tests[(2, 0)].significant
+    assert not tests[(2, 3)].significant and not tests[(3, 3)].significant
+    assert doc.unassigned == ()
