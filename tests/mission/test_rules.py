@@ -7,7 +7,15 @@ import dataclasses
 import pytest
 
 from uwmarl_cli.errors import MissionError
-from uwmarl_cli.mission import Mission, MissionItem, inside, validate_ardusub, waypoint
+from uwmarl_cli.mission import (
+    Mission,
+    MissionItem,
+    change_speed,
+    inside,
+    return_to_launch,
+    validate_ardusub,
+    waypoint,
+)
 
 HOME = (40.4850, -74.4360)
 BOX = [(40.4840, -74.4370), (40.4840, -74.4350), (40.4860, -74.4350), (40.4860, -74.4370)]
@@ -115,3 +123,27 @@ def test_waypoint_rounds_to_what_ardusub_stores() -> None:
 def test_waypoint_refuses_non_finite_depth() -> None:
     with pytest.raises(MissionError, match="finite depth"):
         waypoint(1, 2, float("nan"))
+
+
+def test_an_empty_mission_is_refused_unless_asked_for() -> None:
+    with pytest.raises(MissionError, match="mission has no items; uploading it would only erase"):
+        validate_ardusub(Mission(*HOME, items=()), max_items=None)
+    validate_ardusub(Mission(*HOME, items=()), max_items=None, allow_empty=True)
+
+
+def test_change_of_speed_needs_a_speed_and_depths_stay_within_the_rating() -> None:
+    validate_ardusub(_mission(change_speed(0.5), *_ok()), max_items=None, max_depth_m=3.0)
+    with pytest.raises(MissionError, match=r"item 1 \(DO_CHANGE_SPEED\): speed \(param2\) 0.0 m/s"):
+        validate_ardusub(_mission(dataclasses.replace(change_speed(0.5), param2=0.0), *_ok()), max_items=None)
+    with pytest.raises(
+        MissionError, match=r"item 2 \(NAV_WAYPOINT\): depth 3 m is beyond the vehicle's rating of 2.5 m"
+    ):
+        validate_ardusub(_mission(*_ok()), max_items=None, max_depth_m=2.5)
+    with pytest.raises(MissionError, match="change of speed needs a finite speed > 0"):
+        change_speed(float("inf"))
+
+
+def test_return_to_launch_carries_no_position() -> None:
+    item = return_to_launch()
+    assert (item.command, item.frame, item.positional) == (20, 2, False)
+    validate_ardusub(_mission(*_ok(), item), max_items=None, region=BOX)

@@ -13,6 +13,7 @@ from typer.testing import CliRunner
 
 from uwmarl_cli import layout
 from uwmarl_cli.cli import app
+from uwmarl_cli.errors import ArtifactError
 from uwmarl_cli.grid import GridOptions, grid_campaign
 from uwmarl_cli.mavlink.upload import upload_file
 from uwmarl_cli.mission import read_mission
@@ -219,3 +220,17 @@ def test_the_bundled_raritan_site_sends_a_vehicle_to_each_shaded_patch_and_none_
     assert tests[(0, 3)].significant and tests[(2, 0)].significant
     assert not tests[(2, 3)].significant and not tests[(3, 3)].significant
     assert doc.unassigned == ()
+
+
+def test_a_damaged_assignment_file_is_refused_naming_the_key(underwater: tuple[Path, AssignmentFile]) -> None:
+    campaign, _ = underwater
+    good = json.loads((campaign / "plan" / "assignment.json").read_text())
+    bad = json.loads(json.dumps(good))
+    bad["routes"][0]["waypoints"] = "many"
+    with pytest.raises(
+        ArtifactError, match=r'routes\[0\]\.waypoints is "many"; expected a whole number; rerun `uwmarl plan`'
+    ):
+        AssignmentFile.from_json(bad, "assignment.json")
+    del good["criterion"]["level"]
+    with pytest.raises(ArtifactError, match=r"criterion\.level is missing; expected a number or null"):
+        AssignmentFile.from_json(good, "assignment.json")

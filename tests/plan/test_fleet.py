@@ -89,6 +89,27 @@ energy = "logs"
         ('[vehicles."a/b"]\nsysid = 1\n', "vehicle 'a/b': the id must be"),
         ("[vehicle.sys1]\nsysid = 1\n", "unknown top-level key(s) ['vehicle']"),
         ("", "no vehicles"),
+        (
+            "[vehicles.sys1]\nsysid = 1\nsampling_depth_m = 1e6\n",
+            "key 'sampling_depth_m' must be <= 100, got 1000000.0",
+        ),
+        (
+            "[vehicles.sys1]\nsysid = 1\ndepth_rating_m = 300\nsampling_depth_m = 301\n",
+            "key 'sampling_depth_m' must be <= 300",
+        ),
+        ("[vehicles.sys1]\nsysid = 1\ndepth_rating_m = 1000\n", "key 'depth_rating_m' must be <= 300"),
+        (
+            "[vehicles.sys1]\nsysid = 1\nrole = 'boat'\n",
+            "key 'role' must be one of 'submerged', 'surface', got 'boat'",
+        ),
+        (
+            "[vehicles.sys1]\nsysid = 1\nrole = 'surface'\nsampling_depth_m = 2\n",
+            "key 'sampling_depth_m' = 2 for role = \"surface\"; a surface vehicle stays at depth 0",
+        ),
+        ("[vehicles.sys1]\nsysid = 1\nend = 'loiter'\n", "key 'end' must be one of 'return', 'rtl'"),
+        ("[vehicles.sys1]\nsysid = 1\nmission_time_s = 0\n", "key 'mission_time_s' must be > 0"),
+        ("[vehicles.sys1]\nsysid = 1\nmission_time_s = nan\n", "key 'mission_time_s' must be a number"),
+        ("[vehicles.sys1]\nsysid = 1\nposition_accuracy_m = -1\n", "key 'position_accuracy_m' must be > 0"),
     ],
 )
 def test_invalid_fleet_is_an_error_naming_file_vehicle_and_key(
@@ -158,3 +179,47 @@ def test_time_and_energy_estimates_follow_speed_power_and_hold_time(tmp_path: Pa
     # 100 m at 0.5 m/s is 200 s, plus 4 cells of 10 s: 240 s at 360 W is 24 Wh.
     assert vehicle.time_for_s(100.0, 4) == pytest.approx(240.0)
     assert vehicle.energy_for_wh(100.0, 4) == pytest.approx(24.0)
+
+
+def test_mission_keys_default_by_role_and_a_time_budget_counts_with_energy(tmp_path: Path) -> None:
+    path = _fleet(
+        tmp_path,
+        """
+[defaults]
+sampling_depth_m = 3.0
+reserve_pct = 0
+
+[vehicles.diver]
+sysid = 1
+start_lat_deg = 40.5
+start_lon_deg = -74.25
+mission_time_s = 600
+end = "rtl"
+energy_wh = 10
+
+[vehicles.boat]
+sysid = 2
+start_lat_deg = 40.5
+start_lon_deg = -74.25
+role = "surface"
+""",
+    )
+    specs = load_fleet(path)
+    diver, boat = resolve_fleet(specs, pd.DataFrame(), path, {}, path)
+    assert (diver.role, diver.sampling_depth_m, diver.depth_rating_m, diver.end) == (
+        "submerged",
+        3.0,
+        100.0,
+        "rtl",
+    )
+    assert (diver.mission_time_s, diver.position_accuracy_m) == (600.0, 1.0)
+    # A surface vehicle leaves the fleet's sampling depth alone and is located by GPS.
+    assert (boat.role, boat.sampling_depth_m, boat.position_accuracy_m, boat.end) == (
+        "surface",
+        0.0,
+        2.5,
+        "return",
+    )
+    assert boat.mission_time_s == float("inf")
+    assert not diver.over_budget(10.0, 600.0)
+    assert diver.over_budget(10.01, 1.0) and diver.over_budget(1.0, 600.001)
