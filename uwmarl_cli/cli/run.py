@@ -55,8 +55,9 @@ def run(
         ),
     ] = None,
     roi: Annotated[
-        str, typer.Option(help="Region criterion: variance>p75, variance>X, mean>X or mean<X.")
-    ] = ("variance>p75"),
+        str,
+        typer.Option(help="Region criterion: significant, variance>p75, variance>X, mean>X or mean<X."),
+    ] = "significant",
     assign: Annotated[str, typer.Option(help="paper (the paper's sorting) or optimal.")] = "paper",
 ) -> None:
     """Run ingest, grid, train, (sweep), plan and report, reusing stages whose inputs are unchanged."""
