@@ -110,6 +110,9 @@ energy = "logs"
         ("[vehicles.sys1]\nsysid = 1\nmission_time_s = 0\n", "key 'mission_time_s' must be > 0"),
         ("[vehicles.sys1]\nsysid = 1\nmission_time_s = nan\n", "key 'mission_time_s' must be a number"),
         ("[vehicles.sys1]\nsysid = 1\nposition_accuracy_m = -1\n", "key 'position_accuracy_m' must be > 0"),
+        ("[vehicles.sys1]\nsysid = 1\ncruise_speed_m_s = 1e300\n", "key 'cruise_speed_m_s' must be <= 10"),
+        ("[vehicles.sys1]\nsysid = 1\ncapacity_wh = inf\n", "key 'capacity_wh' must be a number"),
+        ("[vehicles.sys1]\nsysid = 1\npower_w = 1e9\n", "key 'power_w' must be <= 100000"),
     ],
 )
 def test_invalid_fleet_is_an_error_naming_file_vehicle_and_key(

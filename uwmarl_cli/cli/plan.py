@@ -30,11 +30,16 @@ def plan(
         ),
     ] = None,
     mu: Annotated[float, typer.Option(help="Weight μ of the scaled area in the priority Λ.")] = 0.5,
-    beta: Annotated[float, typer.Option(help="Weight β of the scaled mean reward in Λ.")] = 0.5,
+    beta: Annotated[float, typer.Option(help="Weight β of the scaled Phase-1 variation index Γ in Λ.")] = 0.5,
     psi: Annotated[
         float, typer.Option(help="Energy weight Ψ in cost d + Ψ·e; < 0 prefers more energy.")
     ] = -0.5,
-    refine: Annotated[int, typer.Option(help="Split each region cell into k x k sub-cells.")] = 2,
+    refine: Annotated[
+        int,
+        typer.Option(
+            help="Split each region cell into k x k sub-cells (refused below the fleet's position accuracy)."
+        ),
+    ] = 2,
     assign: Annotated[
         str, typer.Option(help="paper (the paper's sorting) or optimal (assignment problem).")
     ] = "paper",

@@ -49,6 +49,10 @@ if TYPE_CHECKING:
 #: Bounds of a vehicle's cruise speed and time per cell that a survey can have.
 MIN_SPEED_M_S = 0.001
 MAX_HOLD_S = 86_400.0
+#: Upper bounds no BlueROV2-class vehicle comes near: beyond them a value is a typo.
+MAX_SPEED_M_S = 10.0
+MAX_POWER_W = 100_000.0
+MAX_CAPACITY_WH = 100_000.0
 #: The longest mission budget accepted: a week, far beyond any battery.
 MAX_MISSION_S = 7 * 86_400.0
 
@@ -319,7 +323,7 @@ def _vehicle(vid: str, table: dict[str, Any], defaults: dict[str, Any], path: Pa
     if not _is_int(sysid) or not 1 <= sysid <= 255:
         raise ConfigError(f"{where}: key 'sysid' must be an integer 1-255, got {sysid!r}")
     merged = {**defaults, **table}
-    capacity = _number(merged, "capacity_wh", where, 0.0, low_open=True)
+    capacity = _number(merged, "capacity_wh", where, 0.0, low_open=True, high=MAX_CAPACITY_WH)
     reserve = _number(merged, "reserve_pct", where, 0.0)
     if reserve >= 100.0:
         raise ConfigError(f"{where}: key 'reserve_pct' must be < 100, got {reserve:g}")
@@ -366,8 +370,8 @@ def _vehicle(vid: str, table: dict[str, Any], defaults: dict[str, Any], path: Pa
         reserve_pct=reserve,
         # The mission clock counts whole milliseconds in 64 bits: a crawl or a hold beyond these
         # bounds is a typo, not a survey.
-        cruise_speed_m_s=_number(merged, "cruise_speed_m_s", where, MIN_SPEED_M_S),
-        power_w=_number(merged, "power_w", where, 0.0),
+        cruise_speed_m_s=_number(merged, "cruise_speed_m_s", where, MIN_SPEED_M_S, high=MAX_SPEED_M_S),
+        power_w=_number(merged, "power_w", where, 0.0, high=MAX_POWER_W),
         time_per_cell_s=_number(merged, "time_per_cell_s", where, 0.0, high=MAX_HOLD_S),
         reward_threshold=_number(merged, "reward_threshold", where, -math.inf),
         sampling_depth_m=depth,
