@@ -55,3 +55,9 @@ def test_a_real_small_log_gridded_finely_is_below_its_accuracy(real_logs: Path, 
     res = resolution(read_samples(tmp_path / "c"))
     assert res.accuracy_m >= 1.0
     assert res.warning(0.16, 0.40) is not None
+
+
+def test_a_cell_within_a_percent_of_the_supported_size_passes() -> None:
+    res = Resolution.of(0.5, "vehicle sys1")
+    assert res.warning(0.9996, 1.002) is None
+    assert res.warning(0.985, 1.0) is not None

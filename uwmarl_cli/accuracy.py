@@ -44,7 +44,9 @@ class Resolution:
     def warning(self, cell_width_m: float, cell_height_m: float, what: str = "cells") -> str | None:
         """A one-line warning when a cell of the given size is finer than the positions support, else None."""
         side = min(cell_width_m, cell_height_m)
-        if side >= self.supported_cell_m:
+        # An accuracy is a rough figure: a cell within 1 % of the size it supports (a 2 m grid fitted
+        # to a 7.99 m survey) is not worth a warning.
+        if side >= 0.99 * self.supported_cell_m:
             return None
         return (
             f"{what} of {cell_width_m:.2f} m x {cell_height_m:.2f} m are finer than the positions support: "

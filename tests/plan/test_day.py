@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from matplotlib.figure import Figure
 from mission.vehicle_peer import VehiclePeer
 from typer.testing import CliRunner
 
@@ -234,3 +235,40 @@ def test_a_damaged_assignment_file_is_refused_naming_the_key(underwater: tuple[P
     del good["criterion"]["level"]
     with pytest.raises(ArtifactError, match=r"criterion\.level is missing; expected a number or null"):
         AssignmentFile.from_json(good, "assignment.json")
+
+
+def _on_the_page(fig: Figure) -> bool:
+    """Whether everything `fig` draws (texts, legends, colour bars) lies within its page, a pixel of slack."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    drawn = fig.get_tightbbox(canvas.get_renderer())  # inches
+    width, height = fig.get_size_inches()
+    slack = 1.0 / fig.dpi
+    return bool(
+        drawn.x0 >= -slack and drawn.y0 >= -slack and drawn.x1 <= width + slack and drawn.y1 <= height + slack
+    )
+
+
+def test_the_plan_figures_keep_every_label_and_legend_on_the_page(tmp_path: Path) -> None:
+    from uwmarl_cli.plan.figures import final_map, final_map_figure, plan_figure
+    from uwmarl_cli.plan.stage import compute
+
+    campaign = _campaign(tmp_path, THREE)
+    result = compute(campaign, _fleet(tmp_path, energy_wh=6), PlanOptions(steps=300))
+    assert result.unassigned
+    fig = plan_figure(result.maps, result.reward, "expanded", result.rois, result.routes, result.vehicles,
+                      dict(result.unassigned))  # fmt: skip
+    from matplotlib.text import Text
+
+    texts = [t.get_text() for t in fig.findobj(Text)]
+    # Waypoints numbered in order, the unserved region marked and explained, lat/lon on the far axes.
+    assert {"1", "2", "3", "4"} <= set(texts) and "RoI 3 (no vehicle)" in texts
+    assert any(t.startswith("RoI 3 has no vehicle: no energy") for t in texts)
+    assert any("longitude" in t for t in texts) and any("latitude" in t for t in texts)
+    assert _on_the_page(fig)
+    surface = final_map_figure(final_map(result.samples, result.maps), result.maps, result.samples)
+    assert _on_the_page(surface)
+    labels = [line.get_label() for line in surface.axes[0].get_lines()]
+    assert labels == ["track of sys1", "track of sys2"]

@@ -6,12 +6,11 @@ import math
 import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from uwmarl_cli.figures import new_figure, save_png
+from uwmarl_cli.figures import new_figure
 from uwmarl_cli.grid import GridMaps, GridSpec
 from uwmarl_cli.grid.figures import heatmap_layout, variable_unit
 from uwmarl_cli.plan.fleet import Vehicle
@@ -20,6 +19,7 @@ from uwmarl_cli.plan.route import Route, layer_samples
 
 if TYPE_CHECKING:
     import pandas as pd
+    from matplotlib.figure import Figure
 
 #: Points of the final map along its longer side: fine next to a 4 x 4 grid, quick to interpolate.
 FINAL_MAP_POINTS = 120
@@ -105,7 +105,7 @@ def _outlined(colour: str = "black") -> list[Any]:
     return [patheffects.withStroke(linewidth=3, foreground=colour)]
 
 
-def save_final_map(surface: FinalMap, maps: GridMaps, samples: pd.DataFrame, path: Path) -> None:
+def final_map_figure(surface: FinalMap, maps: GridMaps, samples: pd.DataFrame) -> Figure:
     """The final global map as a figure: metres from the grid's south-west corner, lat/lon, the tracks."""
     from matplotlib.patches import Patch
 
@@ -141,10 +141,10 @@ def save_final_map(surface: FinalMap, maps: GridMaps, samples: pd.DataFrame, pat
         "linear between samples: the facets are its triangles",
         fontsize="medium",
     )
-    save_png(fig, path)
+    return fig
 
 
-def save_plan_map(
+def plan_figure(
     maps: GridMaps,
     reward: np.ndarray,
     reward_kind: str,
@@ -152,8 +152,7 @@ def save_plan_map(
     routes: Sequence[Route],
     vehicles: Sequence[Vehicle],
     unassigned: Mapping[int, str],
-    path: Path,
-) -> None:
+) -> Figure:
     """The reward map with the regions outlined, each route's waypoints in order and the regions left out."""
     from matplotlib.patches import Patch
 
@@ -231,7 +230,8 @@ def save_plan_map(
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.0, -0.1), fontsize="small", ncols=2)
     if unassigned:
         why = "\n".join(
-            textwrap.shorten(f"RoI {i}: {reason}", 110) for i, reason in sorted(unassigned.items())
+            textwrap.fill(f"RoI {i} has no vehicle: {reason}", 125)
+            for i, reason in sorted(unassigned.items())
         )
         fig.text(0.02, 0.01, why, fontsize="x-small", va="bottom")
     ax.set_xlabel("east of the grid's west edge (m)")
@@ -249,4 +249,4 @@ def save_plan_map(
         f"{spec.rows} × {spec.cols} cells of {spec.cell_width_m:.2f} m × {spec.cell_height_m:.2f} m",
         fontsize="medium",
     )
-    save_png(fig, path)
+    return fig

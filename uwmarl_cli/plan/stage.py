@@ -323,7 +323,8 @@ def compute(campaign: Path, fleet_path: Path, options: PlanOptions) -> PlanResul
 
 def write(folder: Path, result: PlanResult) -> None:
     """Write the missions, regions, maps and `assignment.json` of `result` into `folder` (replaced whole)."""
-    from uwmarl_cli.plan.figures import final_map, save_final_map, save_plan_map
+    from uwmarl_cli.figures import save_png
+    from uwmarl_cli.plan.figures import final_map, final_map_figure, plan_figure
 
     maps = result.maps
     surface = final_map(result.samples, maps)
@@ -340,9 +341,12 @@ def write(folder: Path, result: PlanResult) -> None:
             out / ROIS, manifest.dumps(_rois_geojson(result.rois, maps, lambda i: tuple(served.get(i, ()))))
         )
         write_bytes(out / FINAL_MAP, surface.parquet())
-        save_final_map(surface, maps, result.samples, out / "final_map.png")
-        save_plan_map(maps, result.reward, result.options.reward, result.rois, result.routes, result.vehicles,
-                      dict(result.unassigned), out / "plan.png")  # fmt: skip
+        save_png(final_map_figure(surface, maps, result.samples), out / "final_map.png")
+        save_png(
+            plan_figure(maps, result.reward, result.options.reward, result.rois, result.routes, result.vehicles,
+                        dict(result.unassigned)),
+            out / "plan.png",
+        )  # fmt: skip
         write_text(out / ASSIGNMENT, manifest.dumps(result.document.to_json()))
         manifest.seal(out, result.document.manifest)
 
