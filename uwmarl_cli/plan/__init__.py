@@ -1,23 +1,39 @@
 """Phase 2 planning: regions of interest, vehicle assignment, routes and the `plan` stage."""
 
+from uwmarl_cli.plan.artifact import AssignmentFile
 from uwmarl_cli.plan.assign import ASSIGN_MODES, Assignment, AssignmentReport, AssignMode, assign_vehicles
 from uwmarl_cli.plan.fleet import BLUEROV2_DEFAULTS, Vehicle, VehicleSpec, load_fleet, resolve_fleet
-from uwmarl_cli.plan.roi import Roi, RoiCriterion, criterion_mask, detect_rois, parse_criterion
+from uwmarl_cli.plan.roi import (
+    CellTests,
+    Roi,
+    RoiCriterion,
+    Significant,
+    criterion_mask,
+    detect_rois,
+    local_variance,
+    parse_criterion,
+    significant_cells,
+)
 
 __all__ = [
     "ASSIGN_MODES",
     "BLUEROV2_DEFAULTS",
     "AssignMode",
     "Assignment",
+    "AssignmentFile",
     "AssignmentReport",
+    "CellTests",
     "Roi",
     "RoiCriterion",
+    "Significant",
     "Vehicle",
     "VehicleSpec",
     "assign_vehicles",
     "criterion_mask",
     "detect_rois",
     "load_fleet",
+    "local_variance",
     "parse_criterion",
     "resolve_fleet",
+    "significant_cells",
 ]
