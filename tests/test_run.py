@@ -184,9 +184,11 @@ def test_each_mission_visits_the_region_the_report_assigns_it(first_run: tuple[P
         for row in body(page, "routes"):
             vehicle, roi, waypoints = row[0], int(row[1]), int(row[2])
             mission = read_mission(c / "plan" / f"{vehicle}.plan")
-            assert len(mission.items) == waypoints
-            lat = np.array([i.lat_deg for i in mission.items])
-            lon = np.array([i.lon_deg for i in mission.items])
+            # The cruise speed first and the way back to the start last; ideal comms never surfaces.
+            speed, *cells, end = mission.items
+            assert (speed.command, end.alt_m, len(cells)) == (178, 0.0, waypoints)
+            lat = np.array([i.lat_deg for i in cells])
+            lon = np.array([i.lon_deg for i in cells])
             rows, cols = spec.cell_of(*spec.to_xy(lat, lon))
             visited = set(zip(rows.tolist(), cols.tolist(), strict=True))
             assert visited <= cells_of[roi], f"{site}: {vehicle} leaves RoI {roi}: {visited - cells_of[roi]}"

@@ -231,7 +231,8 @@ def compute(campaign: Path, fleet_path: Path, options: PlanOptions) -> PlanResul
     if isinstance(criterion, Significant):
         row, col = spec.cell_of(x, y)
         flat = np.where(row >= 0, row * spec.cols + col, -1)
-        groups = samples["vehicle"].astype("category").cat.codes.to_numpy(dtype=np.int64)
+        # One offset per vehicle label; a sample without one (code −1) is a group of its own.
+        groups = samples["vehicle"].astype("category").cat.codes.to_numpy(dtype=np.int64) + 1
         variance, dof = local_variance(flat, groups, x, y, values, spec.rows * spec.cols)
         shape = (spec.rows, spec.cols)
         tests = significant_cells(
