@@ -20,6 +20,7 @@ import contextlib
 import logging
 import multiprocessing
 import re
+import sys
 import uuid
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -233,11 +234,13 @@ def map_chunks(
 
 def _run_chunk(func: Callable[[C], R], chunk: C) -> R | _Failed:
     """Run one chunk away from the client, on one core; a uwmarl error comes back as a value."""
-    import numba
-
     # The worker's threads (or the pool's processes) are the parallelism: a numba kernel that
-    # also took every core would oversubscribe them, as Dask keeps OpenMP to one thread for.
-    numba.set_num_threads(1)
+    # also took every core would oversubscribe them (Dask keeps OpenMP to one thread for the
+    # same reason). Unpickling `func` imported its modules: a chunk without numba does not pay
+    # for importing it.
+    numba = sys.modules.get("numba")
+    if numba is not None:
+        numba.set_num_threads(1)
     try:
         return func(chunk)
     except UwmarlError as exc:
@@ -247,10 +250,8 @@ def _run_chunk(func: Callable[[C], R], chunk: C) -> R | _Failed:
 def _in_pool(
     func: Callable[[C], R], chunks: Sequence[C], jobs: int, progress: Callable[[int], None] | None
 ) -> list[R]:
-    # Not forked: OpenMP (numba's threading layer here) can hang in a child forked after it ran.
-    context = multiprocessing.get_context("forkserver")
     results: dict[int, R] = {}
-    with concurrent.futures.ProcessPoolExecutor(min(jobs, len(chunks)), mp_context=context) as pool:
+    with concurrent.futures.ProcessPoolExecutor(min(jobs, len(chunks)), mp_context=_pool_context()) as pool:
         index = {pool.submit(_run_chunk, func, chunk): i for i, chunk in enumerate(chunks)}
         try:
             for future in concurrent.futures.as_completed(index):
@@ -261,6 +262,19 @@ def _in_pool(
             pool.shutdown(wait=True, cancel_futures=True)
             raise
     return [results[i] for i in range(len(chunks))]
+
+
+def _pool_context() -> multiprocessing.context.BaseContext:
+    """The platform's way to start pool processes (fork on Linux: the cheapest), unless numba is loaded.
+
+    numba's OpenMP threading layer aborts a child forked after a parallel kernel ran in the
+    parent; a fresh interpreter (which, like Dask's workers, re-imports a script's main module)
+    has no such state.
+    """
+    if "numba" not in sys.modules:
+        return multiprocessing.get_context()
+    fresh = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+    return multiprocessing.get_context(fresh)
 
 
 def _on_cluster(
