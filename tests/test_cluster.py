@@ -13,6 +13,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import dask
 import numpy as np
 import pandas as pd
 import pytest
@@ -177,6 +178,20 @@ def test_a_uwmarl_error_in_a_chunk_is_raised_as_itself(local2: Cluster, tmp_path
     with pytest.raises(InputError, match=r"notes\.txt") as raised:
         map_chunks(functools.partial(read_file, options=IngestOptions()), paths, cluster=local2)
     assert raised.value.path == notes
+
+
+def test_a_chunk_that_kills_every_worker_it_runs_on_is_a_one_line_error() -> None:
+    # The scheduler gives up on a chunk after `allowed-failures` deaths: none allowed here.
+    with (
+        dask.config.set({"distributed.scheduler.allowed-failures": 0}),
+        connect(parse_scheduler("local:1"), timeout_s=START_TIMEOUT_S) as cluster,
+        pytest.raises(ClusterError) as raised,
+    ):
+        map_chunks(os._exit, [1], cluster=cluster)  # the worker's process ends, as if out of memory
+    message = str(raised.value)
+    assert "\n" not in message
+    assert message.startswith("chunk 1 of 1: 1 worker(s) died running it (the last: tcp://127.0.0.1:")
+    assert message.endswith("); out of memory? see that worker's log")
 
 
 def test_scheduler_texts_parse_to_an_address_or_a_local_cluster() -> None:

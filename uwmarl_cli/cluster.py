@@ -125,13 +125,18 @@ def connect(scheduler: Scheduler | None, timeout_s: float = CONNECT_TIMEOUT_S) -
     with contextlib.ExitStack() as stack:
         address = scheduler.address
         if address is None:
-            local = distributed.LocalCluster(
-                n_workers=scheduler.local_workers,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-                silence_logs=logging.ERROR,
-            )
+            import dask
+
+            # No dashboard, so no one would see the workers' profiles: sampling every thread's
+            # stack 100 times a second would only take CPU from the chunks.
+            with dask.config.set({"distributed.worker.profile.enabled": False}):
+                local = distributed.LocalCluster(
+                    n_workers=scheduler.local_workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
             stack.callback(local.close)
             address = str(local.scheduler_address)
         try:
@@ -154,15 +159,21 @@ def connect(scheduler: Scheduler | None, timeout_s: float = CONNECT_TIMEOUT_S) -
 
 def _check_versions(client: Any, where: str) -> None:
     """Raise `ClusterError` naming every worker whose installed uwmarl is not this one's."""
-    reported = client.get_versions(packages=["uwmarl"])["workers"]
+    reported = client.get_versions(packages=["uwmarl"])[
+        "workers"
+    ]  # a worker that failed to answer is left out
+    # Every worker's address, and the names of those the scheduler describes (some versions only a few).
     names = {addr: info.get("name") for addr, info in client.scheduler_info()["workers"].items()}
     odd = []
-    for addr, info in sorted(reported.items()):
-        found = (info or {}).get("packages", {}).get("uwmarl")
+    for addr in sorted(client.nthreads()):
+        name = names.get(addr)
+        label = addr if name is None or str(name) == addr else f"{name} ({addr})"
+        if addr not in reported:
+            odd.append(f"{label} did not say which it runs")
+            continue
+        found = reported[addr]["packages"].get("uwmarl")
         if found != __version__:
-            name = names.get(addr)
-            label = addr if name is None or str(name) == addr else f"{name} ({addr})"
-            odd.append(f"{label} has {found or 'no uwmarl'}")
+            odd.append(f"{label} has {found or 'none installed'}")
     if odd:
         raise ClusterError(
             f"{where}: every worker must run uwmarl {__version__} like this one, but {'; '.join(odd)}"
@@ -218,7 +229,7 @@ def map_chunks(
 
     Raises:
         UwmarlError: the first a chunk raised (the remaining chunks are cancelled).
-        ClusterError: a chunk was lost with every worker that ran it.
+        ClusterError: every worker that ran a chunk died (the scheduler gave it up).
     """
     if cluster is not None:
         return _on_cluster(cluster, func, chunks, retries, progress)
@@ -299,14 +310,20 @@ def _on_cluster(
     del futures
     results: dict[int, R] = {}
     try:
-        for future in as_completed(list(pending.values()), loop=cluster.client.loop):
+        # Results are fetched as they finish, on the client's event loop: no round trip per chunk.
+        done = as_completed(
+            list(pending.values()), loop=cluster.client.loop, with_results=True, raise_errors=False
+        )
+        for future, outcome in done:
             i = position[future.key]
-            try:
-                outcome = future.result()
-            except KilledWorker as exc:
-                raise ClusterError(
-                    f"chunk {i + 1} of {len(chunks)} was lost with every worker that ran it ({_line(exc)})"
-                ) from None
+            if future.status != "finished":
+                try:
+                    future.result()  # raises the chunk's error, after its retries
+                except KilledWorker as exc:
+                    raise ClusterError(
+                        f"chunk {i + 1} of {len(chunks)}: {exc.allowed_failures + 1} worker(s) died running it "
+                        f"(the last: {exc.last_worker.address}); out of memory? see that worker's log"
+                    ) from None
             results[i] = _unwrap(outcome)
             # The client holds the result now: let the worker drop it, so that a worker lost
             # later does not make the scheduler compute it again.
