@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import math
+import pickle
 import resource
 import tempfile
 import time
@@ -157,26 +158,29 @@ def run() -> None:
         f"Dask at rest: client and scheduler {client_idle:.1%} of a core, "
         f"workers {workers_idle / CORES:.1%} of a core each"
     )
-    # Per run, with the resting cost taken out: its compute on one core, what it adds on a
-    # worker (pickling and sending its result), and what the client spends on it (scheduling,
-    # receiving, unpickling), which no number of workers shares.
-    worker_run_s = (remote.workers_cpu_s - workers_idle * remote.wall_s - local.cpu_s) / RUNS
-    client_run_s = (remote.own_cpu_s - client_idle * remote.wall_s) / RUNS
+    # Per run: its compute on one core; what a worker adds to send its result (pickling it)
+    # and what the client spends to take it in (unpickling), which no number of workers
+    # shares; per chunk, the scheduler's task cost, on the client's machine too.
+    blob = pickle.dumps(remote.result[0])
+    send_s = _measure(functools.partial(pickle.dumps, remote.result[0])).cpu_s / len(chunks[0])
+    take_s = _measure(functools.partial(pickle.loads, blob)).cpu_s / len(chunks[0])
     free = 1.0 - workers_idle / CORES  # of each worker's core, what is left for chunks
     print(
         f"scaling model of the sweep: per run {run_s * 1e6:.1f} µs of compute on one core, "
-        f"{worker_run_s * 1e6:+.1f} µs more on a worker, {client_run_s * 1e6:.1f} µs on the client; "
-        f"{TASK_OVERHEAD_S * 1e3:.0f} ms per task"
+        f"{send_s * 1e6:.1f} µs to send its result ({len(blob) / len(chunks[0]):.0f} bytes), "
+        f"{take_s * 1e6:.1f} µs for the client to take it; {TASK_OVERHEAD_S * 1e3:.0f} ms per task"
     )
     print(
-        "  T(W) = max(ceil(C/W) × (n × (compute + worker) + task) / (1 − worker at rest), "
-        "N × client / (1 − client at rest)); C chunks of n runs (split_chunks)"
+        "  T(W) = max(ceil(C/W) × (n × (compute + send) + task) / (1 − worker at rest), "
+        "C × (n × take + task) / (1 − client at rest)); C chunks of n runs (split_chunks)"
     )
 
     def predicted(total: int, workers: int) -> tuple[int, float]:
         count = len(split_chunks(range(total), workers, run_s))
-        per_chunk = (total / count * (run_s + worker_run_s) + TASK_OVERHEAD_S) / free
-        return count, max(math.ceil(count / workers) * per_chunk, total * client_run_s / (1.0 - client_idle))
+        size = total / count
+        worker_s = math.ceil(count / workers) * (size * (run_s + send_s) + TASK_OVERHEAD_S) / free
+        client_s = count * (size * take_s + TASK_OVERHEAD_S) / (1.0 - client_idle)
+        return count, max(worker_s, client_s)
 
     alone = predicted(RUNS, CORES)[1] / (run_s * RUNS / CORES) - 1
     print(
