@@ -42,7 +42,9 @@ _COMMANDS: dict[str, Callable[..., None]] = {
     "report": _run.report,
 }
 for _name, _func in _COMMANDS.items():
-    app.command(_name)(reports_errors(_func))
+    # Click cuts a summary drawn from the docstring at 45 characters: give it the whole first line.
+    _summary = (_func.__doc__ or "").strip().splitlines()[0]
+    app.command(_name, short_help=_summary)(reports_errors(_func))
 
 
 def _version(value: bool) -> None:
