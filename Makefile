@@ -3,6 +3,8 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# The report's browser test renders every page in Debian's Chromium; installed once, as root.
+CHROMIUM := /usr/bin/chromium
 
 .PHONY: demo test bench lint clean
 
@@ -15,7 +17,12 @@ $(STAMP): pyproject.toml setup.py uwmarl_cli/mavlink/_cscan.c
 demo: $(STAMP)
 	$(BIN)/uwmarl run --sweep -o demo-campaign
 
-test: $(STAMP)
+$(CHROMIUM):
+	@if [ "$$(id -u)" != 0 ]; then echo "$(CHROMIUM) is missing; as root: apt-get install -y chromium" >&2; exit 1; fi
+	DEBIAN_FRONTEND=noninteractive apt-get update -q
+	DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium
+
+test: $(STAMP) $(CHROMIUM)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)

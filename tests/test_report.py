@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+import html
 import json
-import os
 import re
 import shutil
 import subprocess
@@ -31,9 +31,12 @@ CHROMIUM_FLAGS = (
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 )  # fmt: skip
+#: The width a page is checked at: a laptop's browser window.
+PAGE_WIDTH_PX = 1280
 # Injected first into <head>: collects every error (scripts and failed resources, which do not
-# bubble but are seen in the capture phase) and, once the page has loaded, writes whether each
-# image decoded into the DOM that --dump-dom prints.
+# bubble but are seen in the capture phase) and, once the page has loaded, writes into the DOM
+# that --dump-dom prints whether each image decoded, which elements reach past the page's width,
+# the first section and the text of the summary block.
 PROBE = """<script>
 window.__errors = [];
 addEventListener("error", function (e) {
@@ -41,51 +44,73 @@ addEventListener("error", function (e) {
 }, true);
 addEventListener("load", function () {
   var images = Array.prototype.map.call(document.images, function (i) { return i.complete && i.naturalWidth > 0; });
+  var width = document.documentElement.clientWidth;
+  var wide = Array.prototype.filter.call(document.body.querySelectorAll("*"), function (e) {
+    return e.getBoundingClientRect().right > width + 0.5;
+  }).map(function (e) { return e.tagName.toLowerCase() + (e.id ? "#" + e.id : ""); });
+  var first = document.querySelector("body > section, body section");
+  var summary = document.getElementById("summary");
   var out = document.createElement("pre");
   out.id = "probe";
-  out.textContent = JSON.stringify({errors: __errors, images: images});
+  out.textContent = JSON.stringify({
+    errors: __errors, images: images, width: width, scroll_width: document.documentElement.scrollWidth,
+    wide: wide, first_section: first ? first.id : null, summary: summary ? summary.innerText : null
+  });
   document.body.appendChild(out);
 });
 </script>"""
 
 
+def seconds(text: str) -> int:
+    """A duration as the page shows it (h:mm:ss) in seconds."""
+    hours, minutes, secs = (int(part) for part in text.split(":"))
+    return 3600 * hours + 60 * minutes + secs
+
+
+def shown_duration(text: str, value: float) -> bool:
+    """A duration as the page shows it equals the artifact's seconds, to the second."""
+    return abs(seconds(text) - value) <= 0.5
+
+
 @pytest.fixture(scope="session")
 def chromium() -> Path:
-    """Debian's Chromium, installed with apt when it is missing and we are root (as on CI)."""
+    """Debian's Chromium, which the project's set-up (`make test`) installs; a test never installs it."""
     if not CHROMIUM.exists():
-        if os.geteuid() != 0:
-            pytest.fail(f"{CHROMIUM} is missing and only root can install it: apt-get install -y chromium")
-        env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
-        subprocess.run(["apt-get", "update", "-q"], check=True, env=env, capture_output=True)
-        subprocess.run(
-            ["apt-get", "install", "-y", "-q", "chromium"], check=True, env=env, capture_output=True
-        )
+        pytest.fail(f"{CHROMIUM} is missing: `make test` installs it (as root: apt-get install -y chromium)")
     return CHROMIUM
 
 
-def render(chromium: Path, page: Path, tmp: Path) -> dict[str, list[object]]:
-    """Load `page` (with the probe) in headless Chromium; return the probe's errors and images."""
+def render(chromium: Path, page: Path, tmp: Path) -> dict[str, Any]:
+    """Load `page` (with the probe) in headless Chromium at 1280 px wide; return what the probe found."""
     probed = page.with_name(f"probed-{page.name}")
     probed.write_text(
         page.read_text(encoding="utf-8").replace("<head>", "<head>" + PROBE, 1), encoding="utf-8"
     )
-    done = subprocess.run(
-        [str(chromium), *CHROMIUM_FLAGS, f"--user-data-dir={tmp / 'chromium-profile'}",
-         "--virtual-time-budget=20000", "--dump-dom", probed.as_uri()],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+    try:
+        done = subprocess.run(
+            [str(chromium), *CHROMIUM_FLAGS, f"--user-data-dir={tmp / 'chromium-profile'}",
+             f"--window-size={PAGE_WIDTH_PX},1000", "--hide-scrollbars", "--virtual-time-budget=20000",
+             "--dump-dom", probed.as_uri()],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+    finally:
+        probed.unlink()
     found = re.search(r'<pre id="probe">(.*?)</pre>', done.stdout, re.DOTALL)
     assert found, f"the page never finished loading: {done.stderr[-2000:]}"
-    result: dict[str, list[object]] = json.loads(found.group(1).replace("&quot;", '"').replace("&amp;", "&"))
+    result: dict[str, Any] = json.loads(html.unescape(found.group(1)))
     return result
 
 
 @pytest.fixture(scope="module")
-def campaign(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """One sample site run through every stage, the parameter study included (small), vehicles surfacing to talk."""
-    logs = tmp_path_factory.mktemp("logs") / "raritan"
-    shutil.copytree(SAMPLE_CAMPAIGN_DIR / "raritan", logs)
-    out = tmp_path_factory.mktemp("campaign") / "raritan"
+def season(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two sample sites run through every stage into one folder with an index page; the parameter study
+    included (small), vehicles surfacing to talk."""
+    out = tmp_path_factory.mktemp("season")
+    sites = []
+    for name in ("raritan", "carnegie"):
+        logs = tmp_path_factory.mktemp("logs") / name
+        shutil.copytree(SAMPLE_CAMPAIGN_DIR / name, logs)
+        sites.append(Site(name, (logs,), SAMPLE_FLEET))
     options = RunOptions(
         train=TrainConfig(steps=300, comms="underwater", surface_every_s=30.0),
         sweep=SweepConfig(
@@ -94,28 +119,51 @@ def campaign(tmp_path_factory: pytest.TempPathFactory) -> Path:
         ),
         plan=PlanOptions(steps=300, comms="underwater", surface_every_s=30.0),
     )  # fmt: skip
-    run_pipeline([Site("raritan", (logs,), SAMPLE_FLEET)], out, options)
+    run_pipeline(sites, out, options)
     return out
 
 
-def test_report_loads_in_chromium_without_errors_and_every_image_decodes(
-    chromium: Path, campaign: Path, tmp_path: Path
+@pytest.fixture(scope="module")
+def campaign(season: Path) -> Path:
+    """One site of the season."""
+    return season / "raritan"
+
+
+def mission_files(campaign: Path) -> list[str]:
+    """The mission files the plan wrote."""
+    return sorted(p.name for p in (campaign / "plan").iterdir() if p.suffix in (".plan", ".waypoints"))
+
+
+@pytest.mark.parametrize("page", ["raritan/report/index.html", "carnegie/report/index.html", "index.html"])
+def test_every_page_renders_at_laptop_width_with_its_summary_first(
+    chromium: Path, season: Path, tmp_path: Path, page: str
 ) -> None:
-    page = campaign / "report" / "index.html"
-    images = len(re.findall(r"<img ", page.read_text(encoding="utf-8")))
-    result = render(chromium, page, tmp_path)
+    path = season / page
+    images = len(re.findall(r"<img ", path.read_text(encoding="utf-8")))
+    result = render(chromium, path, tmp_path)
     assert result["errors"] == []
-    assert len(result["images"]) == images >= 10
+    assert len(result["images"]) == images >= (10 if page != "index.html" else 2)
     assert all(result["images"])
+    assert result["width"] <= PAGE_WIDTH_PX and result["scroll_width"] == result["width"]
+    assert result["wide"] == []
+    assert result["first_section"] == "summary"
+    if page != "index.html":
+        files = mission_files(season / Path(page).parts[0])
+        assert files and all(f in result["summary"] for f in files)
 
 
-def test_the_browser_check_catches_an_image_that_does_not_decode(chromium: Path, tmp_path: Path) -> None:
+def test_the_browser_check_catches_an_image_that_does_not_decode_and_a_page_too_wide(
+    chromium: Path, tmp_path: Path
+) -> None:
     page = tmp_path / "broken.html"
     page.write_text(
-        '<!DOCTYPE html><html><head></head><body><img src="data:image/png;base64,AAAA"></body></html>'
+        '<!DOCTYPE html><html><head></head><body><img src="data:image/png;base64,AAAA">'
+        '<table id="wide"><tr><td><div style="width: 2000px">x</div></td></tr></table></body></html>'
     )
     result = render(chromium, page, tmp_path)
     assert result["images"] == [False]
+    assert "table#wide" in result["wide"] and result["scroll_width"] > result["width"]
+    assert result["first_section"] is None
 
 
 def test_report_is_self_contained(campaign: Path) -> None:
@@ -181,6 +229,9 @@ def test_stages_whose_inputs_changed_since_they_ran_are_marked_out_of_date(
     stale = set(re.findall(r'id="stale-(\w+)"', page))
     assert stale == {"train", "sweep", "plan"}
     assert "Out of date: grid/cells.parquet, grid/grid.json changed since this stage ran" in page
+    summary = page[page.index('<section id="summary">') : page.index("</section>")]
+    for stage in ("train", "sweep", "plan"):
+        assert f"{stage} is out of date: grid/cells.parquet, grid/grid.json changed since it ran" in summary
 
 
 def set_key(*path: str | int, value: object) -> Callable[[Any], None]:
@@ -254,14 +305,14 @@ def test_the_mission_clock_of_train_shows_each_vehicles_time_as_convergence_json
 ) -> None:
     page = parse(campaign / "report" / "index.html")
     clock = json.loads((campaign / "train" / "convergence.json").read_text())["mission_clock"]
-    assert shown(page.ids["train-mission-s"], clock["mission_s"])
+    assert shown_duration(page.ids["train-mission-s"], clock["mission_s"])
     rows = body(page, "train-clock")
     assert [r[0] for r in rows] == list(clock["vehicles"]) and len(rows) == 5
     for row, parts in zip(rows, clock["vehicles"].values(), strict=True):
         recorded = [parts[f"{p}_s"] for p in ("moving", "sampling", "surfacing", "channel")] + [
             parts["total_s"]
         ]
-        assert all(shown(text, value) for text, value in zip(row[1:], recorded, strict=True))
+        assert all(shown_duration(text, value) for text, value in zip(row[1:], recorded, strict=True))
 
 
 def test_the_cost_of_the_communication_constraint_is_shown_for_every_setting_and_vehicle_count(
@@ -282,12 +333,14 @@ def test_the_cost_of_the_communication_constraint_is_shown_for_every_setting_and
     text = (campaign / "report" / "index.html").read_text(encoding="utf-8")
     start = text.index("<h3>What the communication constraint (underwater) costs</h3>")
     section = text[start : text.index("<h2>", start)]
-    captions = re.findall(r"<figcaption>([^<]+)</figcaption>", section)
-    pngs = sorted(p.stem.replace("_", " ") for p in (campaign / "sweep").glob("*.png"))
-    assert (
-        captions == [c for c in pngs if c.startswith("comms ") or c == "time breakdown"]
-        and len(captions) == 5
-    )
+    captions = re.findall(r"<figcaption><b>([^<]+)</b>\. ([^<]+)</figcaption>", section)
+    pngs = [
+        p
+        for p in (campaign / "sweep").glob("*.png")
+        if p.stem.startswith("comms_") or p.stem == "time_breakdown"
+    ]
+    assert len(captions) == len(pngs) == 5 and len(section.split("<figure")) == 6
+    assert all(title and look for title, look in captions)
 
 
 def test_a_study_without_a_communication_constraint_has_no_cost_section(
@@ -298,7 +351,7 @@ def test_a_study_without_a_communication_constraint_has_no_cost_section(
     sweep(copy, SweepConfig(agents=(1, 5), a_half=(200.0,), t_half=(200.0,), seeds=1, steps=200))
     text = build_report(copy).read_text(encoding="utf-8")
     assert 'id="comms-cost"' not in text and "What the communication constraint" not in text
-    assert "<figcaption>comms " not in text
+    assert "Cost of the communication constraint" not in text
 
 
 def test_each_planned_route_shows_its_mission_clock_as_assignment_json_records_it(campaign: Path) -> None:
@@ -309,9 +362,9 @@ def test_each_planned_route_shows_its_mission_clock_as_assignment_json_records_i
     for row, route in zip(rows, doc["routes"], strict=True):
         assert (row[0], int(row[1])) == (route["vehicle"], route["roi"])
         clock = route["mission_clock"]
-        recorded = [clock[f"{p}_s"] for p in ("moving", "sampling", "surfacing", "channel")]
-        recorded += [clock["total_s"], route["energy_wh"]]
-        assert all(shown(text, value) for text, value in zip(row[2:8], recorded, strict=True))
+        recorded = [clock[f"{p}_s"] for p in ("moving", "sampling", "surfacing", "channel", "total")]
+        assert all(shown_duration(text, value) for text, value in zip(row[2:7], recorded, strict=True))
+        assert row[7].endswith(" Wh") and abs(float(row[7][:-3]) - route["energy_wh"]) <= 0.05
         assert row[8] == ("yes" if route["within_usable_energy"] else "no")
     text = (campaign / "report" / "index.html").read_text(encoding="utf-8")
     assert f"comms {doc['comms']['comms']}" in text and doc["comms"]["comms"] == "underwater"

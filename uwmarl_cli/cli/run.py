@@ -110,6 +110,11 @@ def report(
     ],
 ) -> None:
     """Write CAMPAIGN/report/index.html: one self-contained page with every figure and table."""
-    from uwmarl_cli.report import build_report
+    from uwmarl_cli.report import build_report, read_summary, summary_text
 
-    typer.echo(f"wrote {build_report(campaign)}")
+    page = build_report(campaign)
+    summary = read_summary(campaign)
+    typer.echo(summary_text(summary))
+    for alert in summary.alerts:
+        typer.echo(f"warning: {alert.text}", err=True)
+    typer.echo(f"wrote {page}")

@@ -115,6 +115,12 @@ def variable_unit(variable: str) -> str:
     return f"units of {variable}"
 
 
+def variance_unit(variable: str) -> str:
+    """The unit of a column's variance: °C², (µS/cm)², (units of x)²."""
+    unit = variable_unit(variable)
+    return f"{unit}²" if unit.isalnum() or unit in ("°C", "%") else f"({unit})²"
+
+
 def heatmap(
     maps: GridMaps,
     field: str,

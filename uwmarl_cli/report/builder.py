@@ -1,30 +1,45 @@
 """The campaign report: one self-contained HTML page from the artifacts of every stage.
 
 The page reads only what the stages wrote (JSON summaries, tables, PNG figures and manifests)
-and embeds the figures as data URIs, so it can be mailed or archived on its own. Stages that
-have not run get a one-line note instead of a section.
+and embeds the figures as data URIs, so it can be mailed or archived on its own. Its first
+section says what to do next (the missions to upload, regions left without a vehicle, warnings
+that change a decision); then come the maps, the plan, the learning, the parameter study, an
+evaluation when the campaign holds one, the logs and the provenance. Stages that have not run
+get a one-line note instead of a section.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
 from uwmarl_cli import __version__, layout, manifest
-from uwmarl_cli._atomic import MANIFEST_NAME, changed_files, replace_dir, write_text
+from uwmarl_cli._atomic import MANIFEST_NAME, replace_dir, write_text
 from uwmarl_cli._fields import Fields, is_number, read_fields
 from uwmarl_cli.errors import ArtifactError
-from uwmarl_cli.report._html import Markup, esc, figure, link, num, page, table
+from uwmarl_cli.report._html import Markup, esc, figure, kv_table, link, page, section, table
+from uwmarl_cli.report.captions import caption
+from uwmarl_cli.report.checks import STAGE_DIRS, stage_manifests, stale_inputs
+from uwmarl_cli.report.markdown import markdown_html
+from uwmarl_cli.report.summary import (
+    EVALUATE_DIR,
+    EVALUATE_SUMMARY,
+    Summary,
+    depth_range,
+    energy_share,
+    read_summary,
+)
+from uwmarl_cli.units import cell_size, duration, metres, number, percent, time_span, watt_hours
 
 REPORT_HTML = "index.html"
 #: The report has no parameters of its own; its manifest still records its inputs' hashes.
 REPORT_PARAMETERS: dict[str, Any] = {}
 #: How `findings.md` heads its section on the cost of the communication constraint.
 COMMS_COST_HEADING = "What the communication constraint"
-#: Stage folders the report reads, in the order of the page.
-_STAGE_DIRS = (layout.GRID_DIR, layout.TRAIN_DIR, layout.SWEEP_DIR, layout.PLAN_DIR)
+#: Stage folders the report reads, in the order of the pipeline.
+_STAGE_DIRS = (*STAGE_DIRS, EVALUATE_DIR)
 
 
 def report_inputs(campaign: Path) -> list[Path]:
@@ -45,31 +60,108 @@ def expected_manifest(campaign: Path) -> dict[str, Any]:
 def build_report(campaign: Path) -> Path:
     """Write `CAMPAIGN/report/index.html` (and its manifest); return the page's path."""
     ingest = read_fields(campaign / layout.INGEST_REPORT, "run `uwmarl ingest` first")
+    summary = read_summary(campaign)
+    index = _site_index(campaign)
+    back = "" if index is None else f"<nav>{link(index, 'all sites')}</nav>"
     sections = [
-        f"<h1>uwmarl campaign report: {esc(campaign.resolve().name)}</h1>",
-        f'<p class="note">uwmarl {esc(__version__)}. Every number below is read from the campaign\'s '
-        "artifacts; the provenance section lists them with their SHA-256.</p>",
-        _ingest_section(ingest),
+        back,
+        f"<h1>{esc(summary.site)}: campaign report</h1>",
+        _summary_section(summary),
         _grid_section(campaign),
+        _plan_section(campaign),
         _train_section(campaign),
         _sweep_section(campaign),
-        _plan_section(campaign),
+        _evaluation_section(campaign),
+        _ingest_section(ingest),
         _provenance_section(campaign),
+        f'<p class="note">uwmarl {esc(__version__)}. Every number on this page is read from the campaign\'s '
+        "artifacts; the provenance section lists them with their SHA-256.</p>",
     ]
     stage = expected_manifest(campaign)
     with replace_dir(campaign / layout.REPORT_DIR) as out:
-        write_text(out / REPORT_HTML, page(f"uwmarl report: {campaign.resolve().name}", sections))
+        write_text(out / REPORT_HTML, page(f"uwmarl report: {summary.site}", [s for s in sections if s]))
         manifest.seal(out, stage)
     return campaign / layout.REPORT_DIR / REPORT_HTML
 
 
-def _missing(title: str, command: str) -> str:
-    return f'<h2>{esc(title)}</h2><p class="note">Not run: <code>{esc(command)}</code> writes it.</p>'
+def _site_index(campaign: Path) -> str | None:
+    """The link from a site's report to the index across sites, when a run of several sites made one."""
+    try:
+        recorded = manifest.read(campaign.parent)
+    except ArtifactError:
+        return None
+    sites = recorded.get("parameters", {}).get("sites", []) if recorded.get("stage") == "run" else []
+    if campaign.resolve().name not in sites:
+        return None
+    from uwmarl_cli.run import INDEX_HTML
+
+    return f"../../{INDEX_HTML}"
+
+
+def _summary_section(s: Summary) -> str:
+    """The first screen: each vehicle's missions, regions and vehicles left out, warnings."""
+    parts = []
+    if not s.planned:
+        parts.append(
+            '<p id="plan-missing">No plan yet: <code>uwmarl plan CAMPAIGN --fleet FLEET</code> writes the missions '
+            "to upload.</p>"
+        )
+    elif not s.missions:
+        parts.append('<p id="plan-missing">The plan sends no vehicle out (see below why).</p>')
+    else:
+        longest = max(s.missions, key=lambda m: m.time_s)
+        parts.append(
+            f"<p>Upload the missions of {len(s.missions)} vehicle(s) (QGroundControl opens the <code>.plan</code>, "
+            f"MAVProxy the <code>.waypoints</code>). The longest takes {esc(duration(longest.time_s))} "
+            f"({esc(longest.vehicle)}); together they use "
+            f"{esc(watt_hours(sum(m.energy_wh for m in s.missions)))}.</p>"
+        )
+        rows = []
+        for m in s.missions:
+            files = (
+                Markup(" ".join(link(f"../{layout.PLAN_DIR}/{f}", f) for f in m.files)) if m.files else "none"
+            )
+            rows.append((m.vehicle, files, ", ".join(str(r) for r in m.regions), m.items,
+                         duration(m.time_s), energy_share(m), depth_range(m)))  # fmt: skip
+        parts.append(table("missions", ("vehicle", "upload", "region", "items", "time (h:mm:ss)", "energy",
+                                        "depth"), rows))  # fmt: skip
+    if s.other_files:
+        others = Markup(" ".join(link(f"../{layout.PLAN_DIR}/{f}", f) for f in s.other_files))
+        parts.append(f'<p id="other-missions">Other mission files in the plan folder: {others}</p>')
+    if s.unserved:
+        items = "".join(
+            f"<li>region {u.roi} (priority {esc(number(u.priority))}): {esc(u.reason)}</li>"
+            for u in s.unserved
+        )
+        parts.append(f'<h3>Regions left without a vehicle</h3><ul id="unserved">{items}</ul>')
+    if s.idle:
+        items = "".join(f"<li>{esc(i.vehicle)}: {esc(i.reason)}</li>" for i in s.idle)
+        parts.append(f'<h3>Vehicles without a mission</h3><ul id="idle">{items}</ul>')
+    if s.alerts:
+        items = "".join(f'<li class="warn">{esc(a.text)}</li>' for a in s.alerts)
+        parts.append(f'<h3>Warnings</h3><ul id="alerts">{items}</ul>')
+    else:
+        parts.append('<p id="alerts">No warning changes this plan.</p>')
+    if s.verdicts:
+        items = "".join(f"<li>{esc(v)}</li>" for v in s.verdicts)
+        parts.append(f'<h3>Evaluation</h3><ul id="verdicts">{items}</ul>')
+    data = f"{s.samples} samples of {', '.join(s.variables)} from {len(s.vehicles_logged)} vehicle log(s)"
+    if s.span_ns is not None:
+        data += f", {time_span(*s.span_ns)}"
+    notes = f"; {s.ingest_warnings} note(s) on damaged log data under Logs" if s.ingest_warnings else ""
+    parts.append(f'<p class="note">{esc(data + notes)}.</p>')
+    return section("summary", "What to do next", parts)
+
+
+def _missing(section_id: str, title: str, command: str) -> str:
+    return section(
+        section_id, title, [f'<p class="note">Not run: <code>{esc(command)}</code> writes it.</p>']
+    )
 
 
 def _figures(pngs: Iterable[Path]) -> str:
-    """The PNGs in file-name order, each captioned by its file name."""
-    return "".join(figure(p, p.stem.replace("_", " ")) for p in sorted(pngs))
+    """The PNGs in file-name order, each with its title and what to look for."""
+    return "".join(figure(p, *caption(p)) for p in sorted(pngs))
 
 
 def _is_comms_figure(png: Path) -> bool:
@@ -87,34 +179,57 @@ def _ingest_section(ingest: Fields) -> str:
     vehicles = []
     for name, info in ingest.named("vehicles"):
         depth = info.raw("depth_m_range", _is_range, "null or [shallowest, deepest]")
+        first, last = info.maybe_number("first_time_ns"), info.maybe_number("last_time_ns")
         vehicles.append(
             (
                 name,
                 info.whole("samples"),
-                ", ".join(f"{k} {v}" for k, v in info.numbers("position_sources")),
-                "–" if not depth else f"{num(depth[0])} – {num(depth[1])}",
-                info.maybe_number("battery_remaining_pct"),
+                ", ".join(f"{k} {number(v)}" for k, v in info.numbers("position_sources")),
+                "–" if first is None or last is None else time_span(int(first), int(last)),
+                "–" if not depth else f"{metres(depth[0])} to {metres(depth[1])}",
+                percent(info.maybe_number("battery_remaining_pct")),
             )
         )
     warnings = ingest.texts("warnings")
     parts = [
-        "<h2>Ingest</h2>",
-        f'<p><span id="samples-total">{num(ingest.whole("samples"))}</span> samples of '
+        f'<p><span id="samples-total">{ingest.whole("samples")}</span> samples of '
         f"{esc(', '.join(ingest.texts('variables')))} from {len(files)} file(s).</p>",
         table("ingest-files", ("file", "format", "bytes skipped", "bad CRC frames", "samples"), files),
-        table("vehicles", ("vehicle", "samples", "position sources", "depth (m)", "battery (%)"), vehicles),
+        table("vehicles", ("vehicle", "samples", "position sources", "time", "depth", "battery"), vehicles),
     ]
+    qc = list(_qc_rows(ingest))
+    if qc:
+        parts.append(table("qc", ("quality flags of", "flag", "samples"), qc))
     if warnings:
         items = "".join(f'<li class="warn">{esc(w)}</li>' for w in warnings)
-        parts.append(f'<h3>Warnings</h3><ul id="warnings">{items}</ul>')
+        parts.append(f'<h3>Notes on the logs</h3><ul id="warnings">{items}</ul>')
     else:
-        parts.append('<p id="warnings">No warnings.</p>')
+        parts.append('<p id="warnings">No notes on the logs.</p>')
     ignored = ingest.texts("ignored_files")
     if ignored:
         parts.append(
             f'<p class="note">Not logs, set aside: {esc(", ".join(Path(p).name for p in ignored))}</p>'
         )
-    return "\n".join(parts)
+    return section("logs", "Logs", parts)
+
+
+def _qc_rows(ingest: Fields) -> Iterator[tuple[str, str, int | float]]:
+    """The quality-control flag counts ingest recorded (for the campaign and per vehicle), flattened."""
+    sources = [("all samples", ingest.value.get("qc"))]
+    sources += [(name, v.value.get("qc")) for name, v in ingest.named("vehicles")]
+    for owner, counts in sources:
+        yield from _leaves(owner, counts)
+
+
+def _leaves(owner: str, value: object) -> Iterator[tuple[str, str, int | float]]:
+    """(owner, flag, count) for each number in a nested mapping of flag counts; deeper keys join the owner."""
+    if not isinstance(value, dict):
+        return
+    for key, inner in value.items():
+        if is_number(inner):
+            yield owner, str(key), inner
+        else:
+            yield from _leaves(f"{owner} {key}", inner)
 
 
 def _is_range(value: object) -> bool:
@@ -124,33 +239,35 @@ def _is_range(value: object) -> bool:
 def _grid_section(campaign: Path) -> str:
     folder = campaign / layout.GRID_DIR
     if not folder.is_dir():
-        return _missing("Maps", "uwmarl grid CAMPAIGN")
+        return _missing("maps", "Maps", "uwmarl grid CAMPAIGN")
     from uwmarl_cli.grid import GridSpec
     from uwmarl_cli.grid.artifact import GRID_JSON
+    from uwmarl_cli.grid.figures import variance_unit
 
     doc = read_fields(folder / GRID_JSON, "rerun `uwmarl grid`")
     spec, counts = GridSpec.from_dict(doc.obj("spec").value, doc.source), doc.obj("samples")
-    rows = [
-        ("grid", f"{spec.rows} × {spec.cols} cells of {num(spec.cell_width_m)} m × "
-                 f"{num(spec.cell_height_m)} m (row 0 north, column 0 west)"),
+    variable = doc.text("variable")
+    rows: list[tuple[str, Any]] = [
+        ("grid", f"{spec.rows} × {spec.cols} cells of {cell_size(spec.cell_width_m, spec.cell_height_m)} "
+                 "(row 0 north, column 0 west)"),
         ("CRS", spec.crs),
-        ("variable", f"{doc.text('variable')} (variance with ddof {doc.whole('ddof')}; unobserved below "
+        ("variable", f"{variable} (variance with ddof {doc.whole('ddof')}; unobserved below "
                      f"{doc.whole('min_samples')} samples)"),
         ("samples", f"{counts.whole('inside')} inside, {counts.whole('outside_region')} outside the region, "
                     f"{counts.whole('no_position')} without position, {counts.whole('no_value')} without a value"),
     ]  # fmt: skip
     rows += [
         (f"highest variance (layer {h.whole('layer')})",
-         f"{num(h.number('var'))} at row {h.whole('row')}, col {h.whole('col')}")
+         f"{number(h.number('var'))} {variance_unit(variable)} at row {h.whole('row')}, col {h.whole('col')}")
         for h in doc.objs("highest_variance", required=False)
     ]  # fmt: skip
-    return "\n".join(["<h2>Maps</h2>", table("grid", ("", ""), rows), _figures(folder.glob("*.png"))])
+    return section("maps", "Maps", [kv_table("grid", rows), _figures(folder.glob("*.png"))])
 
 
 def _train_section(campaign: Path) -> str:
     folder = campaign / layout.TRAIN_DIR
     if not folder.is_dir():
-        return _missing("Phase 1 learning", "uwmarl train CAMPAIGN")
+        return _missing("learning", "Phase 1 learning", "uwmarl train CAMPAIGN")
     from uwmarl_cli.marl.train import CONVERGENCE
 
     doc = read_fields(folder / CONVERGENCE, "rerun `uwmarl train`")
@@ -160,16 +277,17 @@ def _train_section(campaign: Path) -> str:
                   "final_learning_rate")  # fmt: skip
     rows: list[tuple[str, Any]] = [
         ("agents, steps", f"{params.whole('agents')} agents, {doc.whole('steps')} steps, seed {params.whole('seed')}"),
-        ("half-lives", f"tHalf {num(params.number('t_half'))}, aHalf {num(params.number('a_half'))}, "
-                       f"γ {num(params.number('gamma'))}"),
+        ("half-lives", f"tHalf {number(params.number('t_half'))}, aHalf {number(params.number('a_half'))}, "
+                       f"γ {number(params.number('gamma'))}"),
         ("reward", params.text("reward")),
     ]  # fmt: skip
     rows += [(k.replace("_", " "), "never" if (v := doc.maybe_number(k)) is None else v) for k in steps_keys]
     rows += [(k.replace("_", " "), doc.maybe_number(k)) for k in value_keys]
-    parts = ["<h2>Phase 1 learning</h2>", table("train", ("", ""), rows), _figures(folder.glob("*.png"))]
+    parts = [kv_table("train", rows)]
     if "mission_clock" in doc.value:
-        parts.insert(2, _mission_clock(doc.obj("mission_clock")))
-    return "\n".join(parts)
+        parts.append(_mission_clock(doc.obj("mission_clock")))
+    parts.append(_figures(folder.glob("*.png")))
+    return section("learning", "Phase 1 learning", parts)
 
 
 def _mission_clock(clock: Fields) -> str:
@@ -178,34 +296,34 @@ def _mission_clock(clock: Fields) -> str:
 
     sharing = mode = clock.text("comms")
     if mode == "surface":
-        sharing += f" (slotted radio, {num(clock.number('slot_s'))} s slots)"
+        sharing += f" (slotted radio, {number(clock.number('slot_s'))} s slots)"
     elif mode == "underwater":
         every = clock.maybe_number("surface_every_s")
         sharing += (
             f" (surfacing every {clock.whole('cells_between_surfacings')} cell(s)"
-            + ("" if every is None else f", asked for every {num(every)} s")
+            + ("" if every is None else f", asked for every {duration(every)}")
             + ")"
         )
     converged = clock.maybe_number("policy_converged_at_s")
     vehicles = [
-        (name, *(v.number(f"{part}_s") for part in PARTS), v.number("total_s"))
+        (name, *(duration(v.number(f"{part}_s")) for part in PARTS), duration(v.number("total_s")))
         for name, v in clock.named("vehicles")
     ]
     return "\n".join([
         "<h3>Mission clock</h3>",
-        f"<p>Comms {esc(sharing)}: the mission takes <span id=\"train-mission-s\">{num(clock.number('mission_s'))}"
-        "</span> s; the team's policy "
-        + ("never converged" if converged is None else f"converged at {num(converged)} s")
+        f"<p>Comms {esc(sharing)}: the mission takes <span id=\"train-mission-s\">"
+        f"{duration(clock.number('mission_s'))}</span>; the team's policy "
+        + ("never converged" if converged is None else f"converged at {duration(converged)}")
         + f"; {clock.whole('surfacings')} surfacing(s), "
         f"{clock.whole('collisions')} collision(s).</p>",
-        table("train-clock", ("vehicle", *(f"{part} (s)" for part in PARTS), "total (s)"), vehicles),
+        table("train-clock", ("vehicle", *PARTS, "total"), vehicles),
     ])  # fmt: skip
 
 
 def _sweep_section(campaign: Path) -> str:
     folder = campaign / layout.SWEEP_DIR
     if not folder.is_dir():
-        return _missing("Parameter study", "uwmarl sweep CAMPAIGN (or uwmarl run --sweep)")
+        return _missing("study", "Parameter study", "uwmarl sweep CAMPAIGN (or uwmarl run --sweep)")
     import pandas as pd
 
     from uwmarl_cli.marl.findings import findings
@@ -227,7 +345,6 @@ def _sweep_section(campaign: Path) -> str:
     rows = [(f.claim, f.ours, f.verdict) for f in findings(runs, config)]
     pngs = sorted(folder.glob("*.png"))
     parts = [
-        "<h2>Parameter study</h2>",
         f"<p>{len(runs)} runs of {config.steps} steps, {config.seeds} seed(s) per setting; "
         f"{never} never converged.</p>",
         table("findings", ("the paper reports", "on this campaign", "verdict"), rows),
@@ -242,7 +359,7 @@ def _sweep_section(campaign: Path) -> str:
             parts += [f"<p>{esc(text)}</p>" for text in paragraphs]
             parts.append(table("comms-cost", header, cost_rows))
         parts.append(_figures(comms_pngs))
-    return "\n".join(parts)
+    return section("study", "Parameter study", parts)
 
 
 def _markdown_section(path: Path, heading: str) -> tuple[list[str], list[str], list[list[str]]] | None:
@@ -274,10 +391,28 @@ def _markdown_section(path: Path, heading: str) -> tuple[list[str], list[str], l
     return paragraphs, rows[0], body
 
 
+def _evaluation_section(campaign: Path) -> str:
+    """The evaluation's written summary and figures, when the campaign holds one (else nothing)."""
+    folder = campaign / EVALUATE_DIR
+    if not folder.is_dir():
+        return ""
+    try:
+        text = (folder / EVALUATE_SUMMARY).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        body = f'<p class="note">The evaluation wrote no {esc(EVALUATE_SUMMARY)}; rerun it.</p>'
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ArtifactError(
+            f"{folder / EVALUATE_SUMMARY}: unreadable ({exc}); rerun the evaluation"
+        ) from None
+    else:
+        body = markdown_html(text)
+    return section("evaluation", "Evaluation against other planners", [body, _figures(folder.glob("*.png"))])
+
+
 def _plan_section(campaign: Path) -> str:
     folder = campaign / layout.PLAN_DIR
     if not folder.is_dir():
-        return _missing("Regions of interest and plan", "uwmarl plan CAMPAIGN --fleet FLEET")
+        return _missing("plan", "Regions of interest and plan", "uwmarl plan CAMPAIGN --fleet FLEET")
     from uwmarl_cli.plan.stage import ASSIGNMENT
 
     doc = read_fields(folder / ASSIGNMENT, "rerun `uwmarl plan`")
@@ -310,19 +445,18 @@ def _plan_section(campaign: Path) -> str:
                        r.number("energy_wh"), r.text("end"), missions))  # fmt: skip
     criterion = doc.obj("criterion")
     weights = doc.obj("weights")
-    return "\n".join([
-        "<h2>Regions of interest and plan</h2>",
-        f"<p>Regions: cells with {esc(criterion.text('text'))} (threshold {num(criterion.number('threshold'))}), "
-        f"{criterion.whole('connectivity')}-connected; priority Λ = μ·D + β·Γ with μ {num(weights.number('mu'))}, "
-        f"β {num(weights.number('beta'))}; vehicle cost d + Ψ·e with Ψ {num(weights.number('psi'))}. "
-        f"Assignment: {esc(mode)} (total cost {num(chosen.number('total_cost'))}).</p>",
+    return section("plan", "Regions of interest and plan", [
+        _figures(folder.glob("*.png")),
+        f"<p>Regions: cells with {esc(criterion.text('text'))} (threshold {number(criterion.number('threshold'))}), "
+        f"{criterion.whole('connectivity')}-connected; priority Λ = μ·D + β·Γ with μ {number(weights.number('mu'))}, "
+        f"β {number(weights.number('beta'))}; vehicle cost d + Ψ·e with Ψ {number(weights.number('psi'))}. "
+        f"Assignment: {esc(mode)} (total cost {number(chosen.number('total_cost'))}).</p>",
         table("rois", ("RoI", "cells (row,col)", "area D (m²)", "Γ mean reward", "priority Λ", "vehicles wanted",
                        "assigned"), rois),
         table("assignment", ("vehicle", "RoI", "decision", "reason"), rows),
         table("routes", ("vehicle", "RoI", "waypoints", "travel (m)", "time (s)", "energy (Wh)", "ends",
                          "mission files"), routes),
         _route_clocks(doc),
-        _figures(folder.glob("*.png")),
     ])  # fmt: skip
 
 
@@ -337,8 +471,8 @@ def _route_clocks(doc: Fields) -> str:
     for r in timed:
         clock = r.obj("mission_clock")
         within = r.value.get("within_usable_energy")
-        rows.append((r.text("vehicle"), r.whole("roi"), *(clock.number(f"{part}_s") for part in PARTS),
-                     clock.number("total_s"), r.number("energy_wh"),
+        rows.append((r.text("vehicle"), r.whole("roi"), *(duration(clock.number(f"{part}_s")) for part in PARTS),
+                     duration(clock.number("total_s")), watt_hours(r.number("energy_wh")),
                      "–" if not isinstance(within, bool) else ("yes" if within else "no")))  # fmt: skip
     intro = "Each route's time on the mission clock, the vehicles of one region as one team"
     if "comms" in doc.value:
@@ -351,8 +485,7 @@ def _route_clocks(doc: Fields) -> str:
     return "\n".join([
         "<h3>Mission clock of the plan</h3>",
         f"<p>{esc(intro)}.</p>",
-        table("plan-clock", ("vehicle", "RoI", *(f"{part} (s)" for part in PARTS), "total (s)", "energy (Wh)",
-                             "within usable energy"), rows),
+        table("plan-clock", ("vehicle", "RoI", *PARTS, "total", "energy", "within usable energy"), rows),
     ])  # fmt: skip
 
 
@@ -363,68 +496,59 @@ def _is_cell_list(value: object) -> bool:
     )
 
 
-def _recorded_inputs(stage: Fields) -> list[tuple[str, int, str]]:
-    """The (path, bytes, SHA-256) of each input a stage's manifest records."""
-    return [
-        (i.text("path"), i.whole("bytes"), i.text("sha256")) for i in stage.objs("inputs", required=False)
-    ]
-
-
 def _provenance_section(campaign: Path) -> str:
-    parts = ["<h2>Provenance</h2>"]
-    for name, folder in (("ingest", campaign), *((n, campaign / n) for n in _STAGE_DIRS)):
-        try:
-            recorded = manifest.read(folder)
-        except ArtifactError:
-            continue
-        stage = Fields(recorded, folder / MANIFEST_NAME, f"rerun `uwmarl {name}`")
-        inputs = _recorded_inputs(stage)
+    parts = []
+    for name, _, stage in stage_manifests(campaign):
+        inputs = [
+            (i.text("path"), i.whole("bytes"), i.text("sha256")) for i in stage.objs("inputs", required=False)
+        ]
         params = manifest.dumps(stage.obj("parameters").value)
         parts += [
             f'<h3>{esc(name)} <span class="note">(uwmarl {esc(stage.text("version"))})</span></h3>',
             table(f"inputs-{name}", ("input", "bytes", "SHA-256"), inputs),
             f"<details><summary>parameters</summary><pre>{esc(params)}</pre></details>",
         ]
-        # Ingest records its logs relative to their own folder, which the report cannot see; the
-        # other stages record theirs relative to the campaign (an absolute path stays absolute).
-        changed = changed_files(campaign, ((n, sha) for n, _, sha in inputs)) if folder != campaign else []
+        changed = stale_inputs(campaign, name, stage)
         if changed:
             parts.append(
                 f'<p class="warn" id="stale-{esc(name)}">Out of date: {esc(", ".join(changed))} changed since '
                 f"this stage ran; rerun it.</p>"
             )
-    return "\n".join(parts)
+    return section("provenance", "Provenance", parts)
 
 
 def build_index(path: Path, campaigns: Mapping[str, Path]) -> Path:
     """Write a page across several campaigns (one per site) at `path`, linking each site's report."""
-    from uwmarl_cli.plan.stage import ASSIGNMENT
-
     rows = []
-    plans = []
+    cards = []
     for site, campaign in campaigns.items():
-        ingest = read_fields(campaign / layout.INGEST_REPORT, "run `uwmarl ingest` first")
-        assignment = campaign / layout.PLAN_DIR / ASSIGNMENT
-        if assignment.is_file():
-            doc = read_fields(assignment, "rerun `uwmarl plan`")
-            rois, routes = doc.objs("rois"), doc.objs("routes")
-        else:
-            rois, routes = [], []
+        s = read_summary(campaign)
         report = campaign / layout.REPORT_DIR / REPORT_HTML
         href = Path(os.path.relpath(report, path.parent)).as_posix()
         rows.append((
-            link(href, site), ingest.whole("samples"), len(ingest.named("vehicles")), len(rois), len(routes),
-            sum(r.number("time_s") for r in routes), sum(r.number("energy_wh") for r in routes),
+            link(href, site), "–" if s.span_ns is None else time_span(*s.span_ns),
+            ", ".join(s.vehicles_logged), s.samples, len(s.missions),
+            duration(max(m.time_s for m in s.missions)) if s.missions else "–",
+            watt_hours(sum(m.energy_wh for m in s.missions)) if s.missions else "–",
+            len(s.unserved), len(s.alerts),
         ))  # fmt: skip
-        png = campaign / layout.PLAN_DIR / "plan.png"
-        if png.is_file():
-            plans.append(figure(png, f"{site}: regions and routes"))
+        thumb = next((p for p in (campaign / layout.PLAN_DIR / "plan.png", campaign / layout.GRID_DIR / "var.png")
+                      if p.is_file()), None)  # fmt: skip
+        alerts = "".join(f'<li class="warn">{esc(a.text)}</li>' for a in s.alerts)
+        cards.append(
+            f'<div class="site" id="site-{esc(site)}"><h2>{esc(site)}</h2>'
+            + (figure(thumb, f"{site}: {caption(thumb)[0].lower()}") if thumb is not None else "")
+            + (f"<ul>{alerts}</ul>" if alerts else '<p class="note">No warnings.</p>')
+            + "</div>"
+        )
     body = [
         "<h1>uwmarl campaigns</h1>",
-        f'<p class="note">uwmarl {esc(__version__)}; one report per site.</p>',
-        table("sites", ("site", "samples", "vehicles logged", "RoIs", "routes", "planned time (s)",
-                        "planned energy (Wh)"), rows),
-        "".join(plans),
+        f'<p class="note">uwmarl {esc(__version__)}; one report per site: open a site\'s name.</p>',
+        '<section id="summary">',
+        table("sites", ("site", "logged (UTC)", "vehicles logged", "samples", "vehicles sent", "longest mission",
+                        "planned energy", "regions without a vehicle", "warnings"), rows),
+        "</section>",
+        *cards,
     ]  # fmt: skip
     write_text(path, page("uwmarl campaigns", body))
     return path

@@ -1,0 +1,190 @@
+"""Warnings that change a decision: stale stages, synthetic logs, and maps too thin or too flat to plan on."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from uwmarl_cli import layout, manifest
+from uwmarl_cli._atomic import MANIFEST_NAME, changed_files
+from uwmarl_cli._fields import Fields
+from uwmarl_cli.errors import ArtifactError
+from uwmarl_cli.units import cell_size, metres, percent
+
+#: Stage folders whose manifests the report checks against their inputs, in pipeline order.
+STAGE_DIRS = (layout.GRID_DIR, layout.TRAIN_DIR, layout.SWEEP_DIR, layout.PLAN_DIR)
+#: A map with more of its cells unobserved than this rests on too little of the site.
+UNOBSERVED_SHARE = 0.5
+#: The family-wise level at which one cell's variance must stand out for the map not to be flat.
+FLAT_LEVEL = 0.05
+
+
+@dataclass(frozen=True)
+class Alert:
+    """One warning that changes what a team should do; `kind` groups them (stale, synthetic, ...)."""
+
+    kind: str
+    text: str
+
+
+def stage_manifests(campaign: Path) -> list[tuple[str, Path, Fields]]:
+    """Each stage that has run, as (name, folder, its manifest), ingest first."""
+    found = []
+    for name, folder in (("ingest", campaign), *((n, campaign / n) for n in STAGE_DIRS)):
+        try:
+            recorded = manifest.read(folder)
+        except ArtifactError:
+            continue
+        found.append((name, folder, Fields(recorded, folder / MANIFEST_NAME, f"rerun `uwmarl {name}`")))
+    return found
+
+
+def stale_inputs(campaign: Path, name: str, stage: Fields) -> list[str]:
+    """The inputs of stage `name` that changed since it ran (relative to the campaign)."""
+    if name == "ingest":
+        # Ingest records its logs relative to their own folder, which the report cannot see.
+        return []
+    recorded = ((i.text("path"), i.text("sha256")) for i in stage.objs("inputs", required=False))
+    return changed_files(campaign, recorded)
+
+
+def stale_alerts(campaign: Path) -> list[Alert]:
+    """One alert per stage whose inputs changed since it ran."""
+    alerts = []
+    for name, _, stage in stage_manifests(campaign):
+        changed = stale_inputs(campaign, name, stage)
+        if changed:
+            alerts.append(
+                Alert("stale", f"{name} is out of date: {', '.join(changed)} changed since it ran; rerun it "
+                               "(or `uwmarl run`) before using its results")
+            )  # fmt: skip
+    return alerts
+
+
+def synthetic_alert(ingest: Fields) -> Alert | None:
+    """An alert when logs read by ingest are simulator output, as a `truth.json` beside them records."""
+    hashes = {i.text("sha256") for i in ingest.objs("inputs", required=False)}
+    folders = {Path(f.text("path")).parent for f in ingest.objs("files", required=False)}
+    synthetic: set[str] = set()
+    description = ""
+    for folder in sorted(folders | {f.parent for f in folders}):
+        truth = _synthetic_truth(folder / "truth.json")
+        if truth is not None:
+            files, text = truth
+            synthetic |= hashes & files
+            description = description or text
+    if not synthetic:
+        return None
+    return Alert(
+        "synthetic",
+        f"synthetic data: {len(synthetic)} of {len(hashes)} log(s) were made by a simulator, not recorded on "
+        f"the water ({description.split(';')[0].rstrip('.')}); do not plan a real survey on them",
+    )
+
+
+def _synthetic_truth(path: Path) -> tuple[set[str], str] | None:
+    """The SHA-256 of each file a simulator's `truth.json` describes, and its description; None if not one."""
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not (isinstance(doc, dict) and doc.get("synthetic") is True and isinstance(doc.get("files"), dict)):
+        return None
+    files = {
+        f["sha256"] for f in doc["files"].values() if isinstance(f, dict) and isinstance(f.get("sha256"), str)
+    }
+    return files, str(doc.get("description", "simulated telemetry"))
+
+
+def reward_map_is_flat(var: np.ndarray, count: np.ndarray, level: float = FLAT_LEVEL) -> bool:
+    """Whether no observed cell's variance stands out from the median cell's beyond sampling noise.
+
+    A sample variance from n readings of water with variance σ² scatters as σ²·χ²(n−1)/(n−1); the
+    map is flat when even its highest cell is within that scatter of the median, Bonferroni-corrected
+    over the cells.
+    """
+    from scipy import stats
+
+    ok = np.isfinite(var) & (count > 1)
+    if ok.sum() < 2:
+        return False
+    values, dof = var[ok], count[ok] - 1.0
+    floor = float(np.median(values))
+    if floor <= 0:
+        return not bool((values > 0).any())
+    p = stats.chi2.sf(dof * values / floor, dof)
+    return bool(p.min() * ok.sum() > level)
+
+
+def map_alerts(campaign: Path) -> list[Alert]:
+    """Alerts on the grid: mostly unobserved, flat, or finer than the vehicles can locate themselves."""
+    from uwmarl_cli.grid import load_grid
+
+    if not (campaign / layout.GRID_DIR / MANIFEST_NAME).is_file():
+        return []
+    maps = load_grid(campaign)
+    spec = maps.spec
+    excluded = json.loads((campaign / layout.GRID_DIR / "grid.json").read_text(encoding="utf-8")).get(
+        "excluded_cells", []
+    )
+    in_region = spec.rows * spec.cols - (len(excluded) if isinstance(excluded, list) else 0)
+    observed = int(maps.observed.sum())
+    alerts = []
+    if in_region and (in_region - observed) / in_region > UNOBSERVED_SHARE:
+        alerts.append(Alert(
+            "unobserved",
+            f"mostly unobserved: {in_region - observed} of {in_region} cells "
+            f"({percent(100 * (in_region - observed) / in_region)}) have fewer than {maps.min_samples} samples; "
+            "the maps and regions rest on the rest: survey the gaps or choose larger cells",
+        ))  # fmt: skip
+    if reward_map_is_flat(maps.var, maps.count):
+        alerts.append(Alert(
+            "flat",
+            "flat reward map: no cell's variance stands out from the median cell's beyond sampling noise, so "
+            "the regions of interest and the learned policy follow noise, not the water",
+        ))  # fmt: skip
+    alerts += _accuracy_alerts(campaign, spec.cell_width_m, spec.cell_height_m)
+    return alerts
+
+
+def _accuracy_alerts(campaign: Path, width_m: float, height_m: float) -> list[Alert]:
+    """An alert when the plan records vehicles' position accuracy coarser than the grid's cells."""
+    path = campaign / layout.PLAN_DIR / "assignment.json"
+    try:
+        vehicles = json.loads(path.read_text(encoding="utf-8")).get("vehicles", [])
+    except (OSError, ValueError, AttributeError):
+        return []
+    accuracy = {
+        str(v.get("id")): float(v["position_accuracy_m"])
+        for v in vehicles
+        if isinstance(v, dict) and isinstance(v.get("position_accuracy_m"), int | float)
+    }
+    coarse = {name: a for name, a in accuracy.items() if a > min(width_m, height_m)}
+    if not coarse:
+        return []
+    worst = max(coarse.values())
+    names = ", ".join(f"{n} ±{metres(a)}" for n, a in sorted(coarse.items()))
+    return [Alert(
+        "accuracy",
+        f"cells below positioning accuracy: cells of {cell_size(width_m, height_m)} are finer than the "
+        f"vehicles can locate themselves ({names}); the data support cells of about {metres(worst)}",
+    )]  # fmt: skip
+
+
+def recorded_warnings(docs: Iterable[tuple[str, Path]]) -> list[Alert]:
+    """The `warnings` a stage recorded in its JSON summary (as later stages add them), one alert each."""
+    alerts = []
+    for name, path in docs:
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        warnings = doc.get("warnings", []) if isinstance(doc, dict) else []
+        alerts += (
+            [Alert(name, w) for w in warnings if isinstance(w, str)] if isinstance(warnings, list) else []
+        )
+    return alerts

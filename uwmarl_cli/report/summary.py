@@ -1,0 +1,260 @@
+"""What a team does tomorrow, read from a campaign's artifacts: missions to upload, gaps, warnings."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from uwmarl_cli import layout
+from uwmarl_cli._fields import Fields, read_fields
+from uwmarl_cli.errors import UwmarlError
+from uwmarl_cli.report.checks import Alert, map_alerts, recorded_warnings, stale_alerts, synthetic_alert
+from uwmarl_cli.units import duration, metres, number, percent, time_span, watt_hours
+
+#: Mission file suffixes the plan writes, the one QGroundControl opens first.
+MISSION_SUFFIXES = (".plan", ".waypoints")
+#: The evaluation's folder and its written summary, when the campaign holds one.
+EVALUATE_DIR = "evaluate"
+EVALUATE_SUMMARY = "summary.md"
+#: A verdict line of the evaluation's summary: "... vs lawnmower ...: ... — better".
+_VERDICT = re.compile(r"\bvs\b.*[—-]\s*\**(better|no better|worse)\**\.?\s*$")
+
+
+@dataclass(frozen=True)
+class VehicleMission:
+    """One vehicle's day: its mission files, region(s), and what the plan says the missions cost."""
+
+    vehicle: str
+    files: tuple[str, ...]  # names in the plan folder
+    regions: tuple[int, ...]
+    items: int | None  # mission items the vehicle receives (None: no readable mission file)
+    time_s: float
+    energy_wh: float
+    usable_energy_wh: float | None
+    depth_m: tuple[float, float] | None  # shallowest and deepest item
+
+
+@dataclass(frozen=True)
+class Unserved:
+    """A region of interest no vehicle goes to, and why."""
+
+    roi: int
+    priority: float
+    reason: str
+
+
+@dataclass(frozen=True)
+class Idle:
+    """A vehicle the plan gives no mission, and why."""
+
+    vehicle: str
+    reason: str
+
+
+@dataclass(frozen=True)
+class Summary:
+    """The first screen of the report and what `uwmarl report` prints."""
+
+    site: str
+    samples: int
+    variables: tuple[str, ...]
+    vehicles_logged: tuple[str, ...]
+    span_ns: tuple[int, int] | None  # first and last sample time
+    planned: bool
+    missions: tuple[VehicleMission, ...]
+    other_files: tuple[str, ...]  # mission files no route of the plan claims
+    unserved: tuple[Unserved, ...]
+    idle: tuple[Idle, ...]
+    alerts: tuple[Alert, ...]
+    ingest_warnings: int
+    verdicts: tuple[str, ...]  # the evaluation's verdict lines
+
+    @property
+    def mission_files(self) -> tuple[str, ...]:
+        """Every mission file in the plan folder, by vehicle and then the others."""
+        return tuple(f for m in self.missions for f in m.files) + self.other_files
+
+
+def read_summary(campaign: Path) -> Summary:
+    """The summary of `campaign`; raises `ArtifactError` naming the file and key of a damaged artifact."""
+    ingest = read_fields(campaign / layout.INGEST_REPORT, "run `uwmarl ingest` first")
+    vehicles = ingest.named("vehicles")
+    times = [
+        (int(t0), int(t1))
+        for _, v in vehicles
+        if (t0 := v.maybe_number("first_time_ns")) is not None
+        and (t1 := v.maybe_number("last_time_ns")) is not None
+    ]
+    missions, other, unserved, idle = _plan(campaign)
+    alerts = stale_alerts(campaign)
+    synthetic = synthetic_alert(ingest)
+    alerts += [synthetic] if synthetic is not None else []
+    alerts += map_alerts(campaign)
+    alerts += recorded_warnings(
+        (name, campaign / folder / doc)
+        for name, folder, doc in (
+            ("grid", layout.GRID_DIR, "grid.json"),
+            ("plan", layout.PLAN_DIR, "assignment.json"),
+        )
+    )
+    return Summary(
+        site=campaign.resolve().name,
+        samples=ingest.whole("samples"),
+        variables=tuple(ingest.texts("variables")),
+        vehicles_logged=tuple(name for name, _ in vehicles),
+        span_ns=(min(t for t, _ in times), max(t for _, t in times)) if times else None,
+        planned=(campaign / layout.PLAN_DIR).is_dir(),
+        missions=missions,
+        other_files=other,
+        unserved=unserved,
+        idle=idle,
+        alerts=tuple(alerts),
+        ingest_warnings=len(ingest.texts("warnings")),
+        verdicts=evaluation_verdicts(campaign),
+    )
+
+
+def _plan(
+    campaign: Path,
+) -> tuple[tuple[VehicleMission, ...], tuple[str, ...], tuple[Unserved, ...], tuple[Idle, ...]]:
+    """The plan's missions by vehicle, unclaimed mission files, regions without a vehicle and idle vehicles."""
+    folder = campaign / layout.PLAN_DIR
+    if not folder.is_dir():
+        return (), (), (), ()
+    from uwmarl_cli.plan.stage import ASSIGNMENT
+
+    doc = read_fields(folder / ASSIGNMENT, "rerun `uwmarl plan`")
+    files = sorted(p.name for p in folder.iterdir() if p.suffix in MISSION_SUFFIXES and p.is_file())
+    usable = {v.text("id"): v.maybe_number("usable_energy_wh") for v in doc.objs("vehicles", required=False)}
+    routes: dict[str, list[Fields]] = {}
+    for r in doc.objs("routes"):
+        routes.setdefault(r.text("vehicle"), []).append(r)
+    missions = []
+    for vehicle, own in sorted(routes.items()):
+        mine = tuple(f for f in files if _belongs(f, vehicle))
+        items, depth = _mission_items(folder, mine)
+        missions.append(VehicleMission(
+            vehicle=vehicle, files=mine, regions=tuple(r.whole("roi") for r in own), items=items,
+            time_s=sum(r.number("time_s") for r in own), energy_wh=sum(r.number("energy_wh") for r in own),
+            usable_energy_wh=usable.get(vehicle), depth_m=depth,
+        ))  # fmt: skip
+    claimed = {f for m in missions for f in m.files}
+    chosen = doc.obj("assignments").obj(doc.text("mode"))
+    decisions = chosen.objs("decisions")
+    served = {int(roi) for d in decisions if (roi := d.maybe_number("roi")) is not None} | {
+        r.whole("roi") for rs in routes.values() for r in rs
+    }
+    recorded = _recorded_reasons(doc)
+    unserved = tuple(
+        Unserved(
+            r.whole("id"), r.number("Lambda_priority"), recorded.get(r.whole("id")) or _why_unserved(doc, r)
+        )
+        for r in doc.objs("rois")
+        if r.whole("id") not in served
+    )
+    idle = tuple(
+        Idle(d.text("vehicle"), d.text("reason"))
+        for d in decisions
+        if d.maybe_number("roi") is None and d.text("vehicle") not in routes
+    )
+    return tuple(missions), tuple(f for f in files if f not in claimed), unserved, idle
+
+
+def _belongs(file: str, vehicle: str) -> bool:
+    """Whether a mission file is `vehicle`'s: named after it, alone or followed by a separator."""
+    stem = Path(file).stem
+    return stem == vehicle or (stem.startswith(vehicle) and stem[len(vehicle)] in "-_.")
+
+
+def _mission_items(folder: Path, files: tuple[str, ...]) -> tuple[int | None, tuple[float, float] | None]:
+    """The items a vehicle receives (its .plan files, else its .waypoints) and their depth range."""
+    from uwmarl_cli.mission import read_mission
+
+    chosen = [f for f in files if f.endswith(MISSION_SUFFIXES[0])] or list(files)
+    if not chosen:
+        return None, None
+    try:
+        missions = [read_mission(folder / f) for f in chosen]
+    except UwmarlError:
+        return None, None
+    depths = [-i.alt_m for m in missions for i in m.items if i.positional]
+    return sum(len(m.items) for m in missions), ((min(depths), max(depths)) if depths else None)
+
+
+def _recorded_reasons(doc: Fields) -> dict[int, str]:
+    """Why a region has no vehicle, where the plan recorded it (on the region or in an `unassigned` list)."""
+    reasons = {}
+    for r in doc.objs("rois"):
+        for key in ("reason", "unassigned_reason"):
+            if isinstance(r.value.get(key), str):
+                reasons[r.whole("id")] = r.value[key]
+    for u in doc.objs("unassigned", required=False):
+        if isinstance(u.value.get("reason"), str) and isinstance(u.value.get("roi"), int):
+            reasons[u.value["roi"]] = u.value["reason"]
+    return reasons
+
+
+def _why_unserved(doc: Fields, roi: Fields) -> str:
+    """What the plan's numbers say about a region left without a vehicle, when it recorded no reason."""
+    pairs = [p for p in doc.objs("pairs", required=False) if p.value.get("roi") == roi.whole("id")]
+    if pairs and not any(p.value.get("feasible") is True for p in pairs):
+        return "no vehicle can reach and survey it within its usable energy"
+    if roi.whole("slots") == 0:
+        return (
+            f"no vehicle left for it: {len(doc.objs('vehicles', required=False))} vehicle(s) went to "
+            "regions of higher priority"
+        )
+    return f"it wanted {roi.whole('slots')} vehicle(s); none was free and able"
+
+
+def evaluation_verdicts(campaign: Path) -> tuple[str, ...]:
+    """The verdict lines of the campaign's evaluation summary (none without an evaluation)."""
+    try:
+        text = (campaign / EVALUATE_DIR / EVALUATE_SUMMARY).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return ()
+    lines = (line.strip().lstrip("-*> ").strip() for line in text.splitlines())
+    return tuple(line.replace("**", "") for line in lines if _VERDICT.search(line))
+
+
+def depth_range(m: VehicleMission) -> str:
+    """The depths a vehicle's missions go to: one depth, or shallowest to deepest."""
+    if m.depth_m is None:
+        return "–"
+    top, bottom = (metres(d) for d in m.depth_m)
+    return top if top == bottom else f"{top} to {bottom}"
+
+
+def energy_share(m: VehicleMission) -> str:
+    """A vehicle's planned energy, and its share of the vehicle's usable energy when the plan records it."""
+    if not m.usable_energy_wh:
+        return watt_hours(m.energy_wh)
+    return f"{watt_hours(m.energy_wh)} ({percent(100 * m.energy_wh / m.usable_energy_wh)} of usable)"
+
+
+def mission_line(m: VehicleMission) -> str:
+    """One vehicle's missions in a line: files, regions, items, time, energy and depth."""
+    regions = ", ".join(str(r) for r in m.regions)
+    return (
+        f"{m.vehicle}: upload {', '.join(m.files) or 'no mission file'} — region {regions}, "
+        f"{number(m.items)} items, {duration(m.time_s)}, {energy_share(m)}, depth {depth_range(m)}"
+    )
+
+
+def summary_text(summary: Summary) -> str:
+    """The summary as the terminal prints it (the warnings apart: the caller prints them as warnings)."""
+    data = f"{summary.samples} samples of {', '.join(summary.variables)} from {len(summary.vehicles_logged)} vehicle log(s)"
+    if summary.span_ns is not None:
+        data += f", {time_span(*summary.span_ns)}"
+    lines = [f"{summary.site}: {data}"]
+    if not summary.planned:
+        lines.append("no plan yet: `uwmarl plan CAMPAIGN --fleet FLEET` writes the missions")
+    lines += [f"  {mission_line(m)}" for m in summary.missions]
+    if summary.planned and not summary.missions:
+        lines.append("  no mission: the plan sends no vehicle out")
+    lines += [f"  other mission file: {f}" for f in summary.other_files]
+    lines += [f"  region {u.roi} has no vehicle: {u.reason}" for u in summary.unserved]
+    lines += [f"  {i.vehicle} has no mission: {i.reason}" for i in summary.idle]
+    lines += [f"  evaluation: {v}" for v in summary.verdicts]
+    return "\n".join(lines)
