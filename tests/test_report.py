@@ -11,6 +11,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from sealed import sealed_manifest
 from test_run import body, parse, shown
@@ -219,7 +220,7 @@ def test_report_command_without_an_ingest_says_what_is_missing(cli: CliRunner, t
 
 
 def test_stages_whose_inputs_changed_since_they_ran_are_marked_out_of_date(
-    campaign: Path, tmp_path: Path
+    cli: CliRunner, campaign: Path, tmp_path: Path
 ) -> None:
     copy = tmp_path / "regridded"
     shutil.copytree(campaign, copy)
@@ -232,6 +233,10 @@ def test_stages_whose_inputs_changed_since_they_ran_are_marked_out_of_date(
     summary = page[page.index('<section id="summary">') : page.index("</section>")]
     for stage in ("train", "sweep", "plan"):
         assert f"{stage} is out of date: grid/cells.parquet, grid/grid.json changed since it ran" in summary
+    printed = cli.invoke(app, ["report", str(copy)]).stderr
+    assert [line.split(" is out of date")[0] for line in printed.splitlines() if "out of date" in line] == [
+        "warning: train", "warning: sweep", "warning: plan"
+    ]  # fmt: skip
 
 
 def set_key(*path: str | int, value: object) -> Callable[[Any], None]:
@@ -380,3 +385,218 @@ def test_a_plan_without_a_mission_clock_shows_no_clock_table(campaign: Path, tmp
     path.write_text(json.dumps(doc))
     text = build_report(copy).read_text(encoding="utf-8")
     assert 'id="plan-clock"' not in text and 'id="routes"' in text
+
+
+def edited(campaign: Path, tmp_path: Path, file: str, change: Callable[[Any], None]) -> Path:
+    """A copy of `campaign` with the JSON artifact `file` changed by `change`."""
+    copy = tmp_path / "edited"
+    shutil.copytree(campaign, copy)
+    path = copy / file
+    doc = json.loads(path.read_text())
+    change(doc)
+    path.write_text(json.dumps(doc))
+    return copy
+
+
+def summary_html(page: str) -> str:
+    """The summary block of a page, its character references resolved."""
+    return html.unescape(page[page.index('<section id="summary">') : page.index("</section>")])
+
+
+def test_the_summary_gives_each_vehicles_mission_files_and_what_the_plan_says_they_cost(
+    campaign: Path,
+) -> None:
+    from uwmarl_cli.mission import read_mission
+
+    text = (campaign / "report" / "index.html").read_text(encoding="utf-8")
+    assert text.index('<section id="summary">') < text.index(
+        "<section", text.index('<section id="summary">') + 1
+    )
+    page = parse(campaign / "report" / "index.html")
+    doc = json.loads((campaign / "plan" / "assignment.json").read_text())
+    usable = {v["id"]: v["usable_energy_wh"] for v in doc["vehicles"]}
+    rows = body(page, "missions")
+    routes = sorted(doc["routes"], key=lambda r: r["vehicle"])
+    assert [r[0] for r in rows] == [r["vehicle"] for r in routes] and len(rows) == 2
+    for row, route in zip(rows, routes, strict=True):
+        vehicle = route["vehicle"]
+        mission = read_mission(campaign / "plan" / f"{vehicle}.plan")
+        assert row[1] == f"{vehicle}.plan {vehicle}.waypoints"
+        assert (int(row[2]), int(row[3])) == (route["roi"], len(mission.items))
+        assert shown_duration(row[4], route["time_s"])
+        energy, share = re.fullmatch(r"([\d.]+) Wh \(([\d.]+) % of usable\)", row[5]).groups()  # type: ignore[union-attr]
+        assert abs(float(energy) - route["energy_wh"]) <= 0.05
+        assert abs(float(share) - 100 * route["energy_wh"] / usable[vehicle]) <= 0.05
+        depths = {round(-i.alt_m, 2) for i in mission.items if i.positional}
+        assert row[6] == " to ".join(f"{d:.2f} m" for d in sorted(depths))
+    assert {f"../plan/{r['vehicle']}{s}" for r in routes for s in (".plan", ".waypoints")} <= set(page.links)
+
+
+def test_regions_left_without_a_vehicle_say_why_preferring_the_reason_the_plan_recorded(
+    campaign: Path, tmp_path: Path
+) -> None:
+    doc = json.loads((campaign / "plan" / "assignment.json").read_text())
+    served = {r["roi"] for r in doc["routes"]}
+    left = [r for r in doc["rois"] if r["id"] not in served]
+    assert left, "the sample site should leave a region without a vehicle"
+    page = (campaign / "report" / "index.html").read_text(encoding="utf-8")
+    for r in left:
+        assert f"region {r['id']} (priority " in summary_html(page)
+    assert "went to regions of higher priority" in summary_html(page)
+    copy = edited(campaign, tmp_path, "plan/assignment.json", set_key("rois", doc["rois"].index(left[0]), "reason",
+                                                                       value="no vehicle in reach"))  # fmt: skip
+    assert f"region {left[0]['id']} (priority" in (
+        text := summary_html(build_report(copy).read_text("utf-8"))
+    )
+    assert "no vehicle in reach" in text
+
+
+def test_a_vehicle_the_plan_sends_nowhere_is_listed_with_the_reason(campaign: Path, tmp_path: Path) -> None:
+    def idle(doc: Any) -> None:
+        route = doc["routes"].pop(0)
+        for decision in doc["assignments"][doc["mode"]]["decisions"]:
+            if decision["vehicle"] == route["vehicle"]:
+                decision.update(roi=None, decision="unassigned", reason="battery below its reserve")
+        self_idle.append(route["vehicle"])
+
+    self_idle: list[str] = []
+    copy = edited(campaign, tmp_path, "plan/assignment.json", idle)
+    text = summary_html(build_report(copy).read_text(encoding="utf-8"))
+    assert f"<li>{self_idle[0]}: battery below its reserve</li>" in text
+    # Its files are still in the folder: the summary names them apart rather than hide them.
+    assert 'id="other-missions"' in text and f"{self_idle[0]}.plan" in text
+
+
+def test_synthetic_logs_are_a_warning_and_a_real_log_is_not(campaign: Path, tmp_path: Path) -> None:
+    from uwmarl_cli.report import read_summary
+
+    kinds = [a.kind for a in read_summary(campaign).alerts]
+    assert kinds == ["synthetic"]
+    assert "synthetic data: 2 of 2 log(s) were made by a simulator" in summary_html(
+        (campaign / "report" / "index.html").read_text(encoding="utf-8")
+    )
+    real = real_campaign(tmp_path)
+    assert "synthetic" not in [a.kind for a in read_summary(real).alerts]
+
+
+def real_campaign(tmp_path: Path) -> Path:
+    """A real ArduSub log ingested and gridded: most cells of its default grid are unobserved."""
+    from conftest import REAL_LOGS
+
+    out = tmp_path / "real"
+    ingest([REAL_LOGS / "ardusub-small.tlog"], out)
+    grid_campaign(out, GridOptions())
+    return out
+
+
+def test_a_mostly_unobserved_map_is_a_warning_on_the_page_and_the_terminal(
+    cli: CliRunner, tmp_path: Path
+) -> None:
+    real = real_campaign(tmp_path)
+    result = cli.invoke(app, ["report", str(real)])
+    assert result.exit_code == 0, result.output
+    warning = "warning: mostly unobserved: 12 of 16 cells (75 %) have fewer than 5 samples"
+    assert result.stderr.startswith(warning)
+    assert "no plan yet: `uwmarl plan CAMPAIGN --fleet FLEET` writes the missions" in result.stdout
+    page = (real / "report" / "index.html").read_text(encoding="utf-8")
+    assert warning.removeprefix("warning: ") in summary_html(page) and 'id="plan-missing"' in page
+
+
+def test_a_flat_reward_map_is_one_whose_cells_differ_by_sampling_noise_alone() -> None:
+    from uwmarl_cli.report.checks import reward_map_is_flat
+
+    rng = np.random.default_rng(0)
+    count = np.full(16, 200)
+    noise = rng.chisquare(count - 1) / (count - 1) * 0.01  # one true variance, 200 readings a cell
+    assert reward_map_is_flat(noise, count)
+    patch = noise.copy()
+    patch[5] *= 1.8
+    assert not reward_map_is_flat(patch, count)
+    assert not reward_map_is_flat(
+        np.array([0.01, np.nan]), np.array([200, 2])
+    )  # one cell: nothing to compare
+
+
+def test_a_flat_map_and_cells_finer_than_the_vehicles_locate_are_warnings(
+    campaign: Path, tmp_path: Path
+) -> None:
+    import pandas as pd
+
+    copy = edited(campaign, tmp_path, "plan/assignment.json",
+                  lambda doc: [v.update(position_accuracy_m=3.0) for v in doc["vehicles"]])  # fmt: skip
+    cells = pd.read_parquet(copy / "grid" / "cells.parquet")
+    cells["var"] = 0.0012
+    cells.to_parquet(copy / "grid" / "cells.parquet")
+    text = summary_html(build_report(copy).read_text(encoding="utf-8"))
+    assert "flat reward map: no cell's variance stands out" in text
+    assert "cells below positioning accuracy: cells of 2.00 m × 2.00 m are finer than the vehicles can locate " \
+           "themselves (sys1 ±3.00 m, sys2 ±3.00 m); the data support cells of about 3.00 m" in text  # fmt: skip
+    assert "grid is out of date" not in text  # the grid's own inputs did not change
+
+
+def test_warnings_a_stage_records_reach_the_summary(campaign: Path, tmp_path: Path) -> None:
+    copy = edited(campaign, tmp_path, "grid/grid.json", set_key("warnings", value=["cells finer than GPS"]))
+    assert '<li class="warn">cells finer than GPS</li>' in summary_html(build_report(copy).read_text("utf-8"))
+
+
+def test_an_evaluation_in_the_campaign_is_shown_and_its_verdicts_summarised(
+    cli: CliRunner, campaign: Path, tmp_path: Path
+) -> None:
+    copy = tmp_path / "evaluated"
+    shutil.copytree(campaign, copy)
+    (copy / "evaluate").mkdir()
+    verdict = "uwmarl vs lawnmower at 1× budget: variability RMSE ratio 0.83 [0.74–0.95] — better"
+    (copy / "evaluate" / "summary.md").write_text(
+        f"# Evaluation\n\nSame mission time for every method.\n\n## river-200m\n\n| method | ratio |\n|---|---|\n"
+        f"| uwmarl | 0.83 |\n\n- {verdict}\n- <b>not markup</b>\n",
+        encoding="utf-8",
+    )
+    shutil.copy(campaign / "grid" / "var.png", copy / "evaluate" / "rmse_vs_budget.png")
+    result = cli.invoke(app, ["report", str(copy)])
+    assert result.exit_code == 0, result.output
+    assert f"  evaluation: {verdict}" in result.stdout
+    page = (copy / "report" / "index.html").read_text(encoding="utf-8")
+    assert f"<li>{verdict}</li>" in summary_html(page)
+    start = page.index('<section id="evaluation">')
+    section = page[start : page.index("</section>", start)]
+    assert "<h3>Evaluation</h3>" in section and "<td>uwmarl</td><td>0.83</td>" in section
+    assert "&lt;b&gt;not markup&lt;/b&gt;" in section and "<figcaption><b>rmse vs budget</b>." in section
+    assert 'id="evaluation"' not in (campaign / "report" / "index.html").read_text(encoding="utf-8")
+
+
+def test_quality_flag_counts_ingest_records_are_tabled(campaign: Path, tmp_path: Path) -> None:
+    copy = edited(
+        campaign,
+        tmp_path,
+        "ingest.json",
+        set_key("qc", value={"temperature_c": {"good": 3000, "suspect": 68}}),
+    )
+    page = parse(build_report(copy))
+    assert body(page, "qc") == [
+        ["all samples temperature_c", "good", "3000"],
+        ["all samples temperature_c", "suspect", "68"],
+    ]
+    assert 'id="qc"' not in (campaign / "report" / "index.html").read_text(encoding="utf-8")
+
+
+def test_the_index_shows_each_sites_dates_vehicles_warnings_and_a_thumbnail_and_links_both_ways(
+    season: Path,
+) -> None:
+    index = parse(season / "index.html")
+    rows = body(index, "sites")
+    assert [r[0] for r in rows] == ["raritan", "carnegie"]
+    for row, site in zip(rows, ("raritan", "carnegie"), strict=True):
+        ingest_doc = json.loads((season / site / "ingest.json").read_text())
+        assert row[1].startswith("2019-07-") and row[1].endswith(" UTC")
+        assert row[2] == ", ".join(ingest_doc["vehicles"]) and int(row[3]) == ingest_doc["samples"]
+        assert int(row[8]) == 1  # the synthetic-data warning
+        assert "../../index.html" in parse(season / site / "report" / "index.html").links
+    text = (season / "index.html").read_text(encoding="utf-8")
+    assert text.count("<img ") == 2 and text.count("synthetic data:") == 2
+    assert sorted(index.links) == ["carnegie/report/index.html", "raritan/report/index.html"]
+
+
+def test_a_single_campaign_has_no_link_to_an_index(tmp_path: Path) -> None:
+    out = tmp_path / "only-ingest"
+    ingest([SAMPLE_CAMPAIGN_DIR / "carnegie"], out)
+    assert 'href="../../index.html"' not in build_report(out).read_text(encoding="utf-8")

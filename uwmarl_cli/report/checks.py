@@ -66,12 +66,13 @@ def stale_alerts(campaign: Path) -> list[Alert]:
 
 
 def synthetic_alert(ingest: Fields) -> Alert | None:
-    """An alert when logs read by ingest are simulator output, as a `truth.json` beside them records."""
+    """An alert when logs read by ingest are simulator output, as a `truth.json` beside them (or the
+    bundled sample campaign's, for copies of its logs) records by their SHA-256."""
     hashes = {i.text("sha256") for i in ingest.objs("inputs", required=False)}
     folders = {Path(f.text("path")).parent for f in ingest.objs("files", required=False)}
     synthetic: set[str] = set()
     description = ""
-    for folder in sorted(folders | {f.parent for f in folders}):
+    for folder in [layout.SAMPLE_CAMPAIGN_DIR, *sorted(folders | {f.parent for f in folders})]:
         truth = _synthetic_truth(folder / "truth.json")
         if truth is not None:
             files, text = truth
