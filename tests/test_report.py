@@ -560,7 +560,10 @@ def test_an_evaluation_in_the_campaign_is_shown_and_its_verdicts_summarised(
     start = page.index('<section id="evaluation">')
     section = page[start : page.index("</section>", start)]
     assert "<h3>Evaluation</h3>" in section and "<td>uwmarl</td><td>0.83</td>" in section
-    assert "&lt;b&gt;not markup&lt;/b&gt;" in section and "<figcaption><b>rmse vs budget</b>." in section
+    assert (
+        "&lt;b&gt;not markup&lt;/b&gt;" in section
+        and "<figcaption><b>rmse vs budget</b>. Error of the reconstructed map" in section
+    )
     assert 'id="evaluation"' not in (campaign / "report" / "index.html").read_text(encoding="utf-8")
 
 
@@ -588,7 +591,11 @@ def test_the_index_shows_each_sites_dates_vehicles_warnings_and_a_thumbnail_and_
     for row, site in zip(rows, ("raritan", "carnegie"), strict=True):
         ingest_doc = json.loads((season / site / "ingest.json").read_text())
         assert row[1].startswith("2019-07-") and row[1].endswith(" UTC")
-        assert row[2] == ", ".join(ingest_doc["vehicles"]) and int(row[3]) == ingest_doc["samples"]
+        assert row[2] == "sys1, sys2" and {v.split("@")[0] for v in ingest_doc["vehicles"]} == {
+            "sys1",
+            "sys2",
+        }
+        assert int(row[3]) == ingest_doc["samples"]
         assert int(row[8]) == 1  # the synthetic-data warning
         assert "../../index.html" in parse(season / site / "report" / "index.html").links
     text = (season / "index.html").read_text(encoding="utf-8")

@@ -15,11 +15,11 @@ h1, h2, h3 { line-height: 1.2; } h2 { border-bottom: 1px solid #ccc; padding-bot
 nav { font-size: 95%; } nav a { margin-right: .8em; }
 table { border-collapse: collapse; margin: .6em 0 1.2em; max-width: 100%; }
 th, td { border: 1px solid #ccc; padding: .25em .6em; text-align: left; vertical-align: top; overflow-wrap: anywhere; }
-thead th { background: #f2f2f2; } table.kv th { background: #f7f7f7; font-weight: 600; white-space: nowrap; }
+thead th { background: #f2f2f2; overflow-wrap: normal; } table.kv th { background: #f7f7f7; font-weight: 600; white-space: nowrap; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 figure { display: inline-block; width: 33em; max-width: 100%; margin: .4em .8em 1em 0; vertical-align: top; }
 figure img { width: 100%; height: auto; border: 1px solid #ddd; }
-figure.wide { width: 100%; }
+.site { display: inline-block; width: 33em; max-width: 100%; margin-right: 1.5em; vertical-align: top; }
 figcaption { font-size: 90%; color: #444; }
 #summary { background: #f4f8fb; border: 1px solid #b9cfe0; border-radius: 6px; padding: .2em 1.2em 1em; margin-top: 1em; }
 #summary h2 { margin-top: .6em; }

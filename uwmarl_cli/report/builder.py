@@ -29,6 +29,7 @@ from uwmarl_cli.report.summary import (
     Summary,
     depth_range,
     energy_share,
+    mission_line,
     read_summary,
 )
 from uwmarl_cli.units import cell_size, duration, metres, number, percent, time_span, watt_hours
@@ -261,7 +262,12 @@ def _grid_section(campaign: Path) -> str:
          f"{number(h.number('var'))} {variance_unit(variable)} at row {h.whole('row')}, col {h.whole('col')}")
         for h in doc.objs("highest_variance", required=False)
     ]  # fmt: skip
-    return section("maps", "Maps", [kv_table("grid", rows), _figures(folder.glob("*.png"))])
+    # In the order the grid drew them (mean, variance, expanded reward, count), not by file name.
+    drawn = [str(f.value.get("file")) for f in doc.objs("figures", required=False)]
+    pngs = sorted(
+        folder.glob("*.png"), key=lambda p: (drawn.index(p.name) if p.name in drawn else len(drawn), p.name)
+    )
+    return section("maps", "Maps", [kv_table("grid", rows), "".join(figure(p, *caption(p)) for p in pngs)])
 
 
 def _train_section(campaign: Path) -> str:
@@ -527,7 +533,7 @@ def build_index(path: Path, campaigns: Mapping[str, Path]) -> Path:
         href = Path(os.path.relpath(report, path.parent)).as_posix()
         rows.append((
             link(href, site), "–" if s.span_ns is None else time_span(*s.span_ns),
-            ", ".join(s.vehicles_logged), s.samples, len(s.missions),
+            ", ".join(dict.fromkeys(v.split("@")[0] for v in s.vehicles_logged)), s.samples, len(s.missions),
             duration(max(m.time_s for m in s.missions)) if s.missions else "–",
             watt_hours(sum(m.energy_wh for m in s.missions)) if s.missions else "–",
             len(s.unserved), len(s.alerts),
@@ -538,6 +544,7 @@ def build_index(path: Path, campaigns: Mapping[str, Path]) -> Path:
         cards.append(
             f'<div class="site" id="site-{esc(site)}"><h2>{esc(site)}</h2>'
             + (figure(thumb, f"{site}: {caption(thumb)[0].lower()}") if thumb is not None else "")
+            + "".join(f"<p>{esc(mission_line(m))}</p>" for m in s.missions)
             + (f"<ul>{alerts}</ul>" if alerts else '<p class="note">No warnings.</p>')
             + "</div>"
         )
@@ -545,8 +552,8 @@ def build_index(path: Path, campaigns: Mapping[str, Path]) -> Path:
         "<h1>uwmarl campaigns</h1>",
         f'<p class="note">uwmarl {esc(__version__)}; one report per site: open a site\'s name.</p>',
         '<section id="summary">',
-        table("sites", ("site", "logged (UTC)", "vehicles logged", "samples", "vehicles sent", "longest mission",
-                        "planned energy", "regions without a vehicle", "warnings"), rows),
+        table("sites", ("site", "logged", "vehicles", "samples", "missions", "longest", "energy",
+                        "regions left", "warnings"), rows),
         "</section>",
         *cards,
     ]  # fmt: skip

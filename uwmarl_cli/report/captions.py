@@ -64,6 +64,18 @@ _FAMILIES = (
         "How much surfacing and radio slow learning against ideal sharing.",
     ),
 )
+#: Words in the name of an evaluation figure, and what to look for in it.
+_EVALUATION_LOOKS = (
+    (
+        "rmse",
+        "Error of the reconstructed map against the truth: lower is better; bands are 95 % confidence intervals.",
+    ),
+    (
+        "truth",
+        "Truth, samples and reconstruction side by side on one colour scale: compare where each method sampled.",
+    ),
+    ("recall", "Share of the truly most variable cells found: higher is better."),
+)
 _LAYER = re.compile(r"_layer(\d+)$")
 
 
@@ -80,4 +92,5 @@ def caption(png: Path) -> tuple[str, str]:
     for prefix, title, look in _FAMILIES:
         if base.startswith(prefix):
             return f"{title}: {words[len(prefix) :]}{suffix}", look
-    return words + suffix, ""
+    look = next((text for word, text in _EVALUATION_LOOKS if word in base), "")
+    return words + suffix, look

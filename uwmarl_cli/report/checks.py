@@ -139,8 +139,8 @@ def map_alerts(campaign: Path) -> list[Alert]:
         alerts.append(Alert(
             "unobserved",
             f"mostly unobserved: {in_region - observed} of {in_region} cells "
-            f"({percent(100 * (in_region - observed) / in_region)}) have fewer than {maps.min_samples} samples; "
-            "the maps and regions rest on the rest: survey the gaps or choose larger cells",
+            f"({percent(100 * (in_region - observed) / in_region)}) have fewer than {maps.min_samples} samples, "
+            f"so the maps and regions rest on the other {observed}: survey the gaps or choose larger cells",
         ))  # fmt: skip
     if reward_map_is_flat(maps.var, maps.count):
         alerts.append(Alert(
