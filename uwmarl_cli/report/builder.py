@@ -11,7 +11,7 @@ get a one-line note instead of a section.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +27,7 @@ from uwmarl_cli.report.summary import (
     EVALUATE_DIR,
     EVALUATE_SUMMARY,
     Summary,
+    data_line,
     depth_range,
     energy_share,
     mission_line,
@@ -146,11 +147,8 @@ def _summary_section(s: Summary) -> str:
     if s.verdicts:
         items = "".join(f"<li>{esc(v)}</li>" for v in s.verdicts)
         parts.append(f'<h3>Evaluation</h3><ul id="verdicts">{items}</ul>')
-    data = f"{s.samples} samples of {', '.join(s.variables)} from {len(s.vehicles_logged)} vehicle log(s)"
-    if s.span_ns is not None:
-        data += f", {time_span(*s.span_ns)}"
     notes = f"; {s.ingest_warnings} note(s) on damaged log data under Logs" if s.ingest_warnings else ""
-    parts.append(f'<p class="note">{esc(data + notes)}.</p>')
+    parts.append(f'<p class="note">{esc(data_line(s) + notes)}.</p>')
     return section("summary", "What to do next", parts)
 
 
@@ -160,9 +158,10 @@ def _missing(section_id: str, title: str, command: str) -> str:
     )
 
 
-def _figures(pngs: Iterable[Path]) -> str:
-    """The PNGs in file-name order, each with its title and what to look for."""
-    return "".join(figure(p, *caption(p)) for p in sorted(pngs))
+def _figures(pngs: Iterable[Path], first: Sequence[str] = ()) -> str:
+    """The PNGs, those named in `first` in its order and then by file name, each with its caption."""
+    ordered = sorted(pngs, key=lambda p: (first.index(p.name) if p.name in first else len(first), p.name))
+    return "".join(figure(p, *caption(p)) for p in ordered)
 
 
 def _is_comms_figure(png: Path) -> bool:
@@ -264,10 +263,7 @@ def _grid_section(campaign: Path) -> str:
     ]  # fmt: skip
     # In the order the grid drew them (mean, variance, expanded reward, count), not by file name.
     drawn = [str(f.value.get("file")) for f in doc.objs("figures", required=False)]
-    pngs = sorted(
-        folder.glob("*.png"), key=lambda p: (drawn.index(p.name) if p.name in drawn else len(drawn), p.name)
-    )
-    return section("maps", "Maps", [kv_table("grid", rows), "".join(figure(p, *caption(p)) for p in pngs)])
+    return section("maps", "Maps", [kv_table("grid", rows), _figures(folder.glob("*.png"), drawn)])
 
 
 def _train_section(campaign: Path) -> str:

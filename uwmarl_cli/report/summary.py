@@ -242,12 +242,15 @@ def mission_line(m: VehicleMission) -> str:
     )
 
 
+def data_line(summary: Summary) -> str:
+    """What the campaign's logs hold: samples, variables, vehicle logs and when."""
+    data = f"{summary.samples} samples of {', '.join(summary.variables)} from {len(summary.vehicles_logged)} vehicle log(s)"
+    return data if summary.span_ns is None else f"{data}, {time_span(*summary.span_ns)}"
+
+
 def summary_text(summary: Summary) -> str:
     """The summary as the terminal prints it (the warnings apart: the caller prints them as warnings)."""
-    data = f"{summary.samples} samples of {', '.join(summary.variables)} from {len(summary.vehicles_logged)} vehicle log(s)"
-    if summary.span_ns is not None:
-        data += f", {time_span(*summary.span_ns)}"
-    lines = [f"{summary.site}: {data}"]
+    lines = [f"{summary.site}: {data_line(summary)}"]
     if not summary.planned:
         lines.append("no plan yet: `uwmarl plan CAMPAIGN --fleet FLEET` writes the missions")
     lines += [f"  {mission_line(m)}" for m in summary.missions]
