@@ -153,6 +153,17 @@ def test_every_page_renders_at_laptop_width_with_its_summary_first(
         assert files and all(f in result["summary"] for f in files)
 
 
+def test_a_page_without_a_plan_of_a_real_log_renders_with_its_summary_first(
+    chromium: Path, tmp_path: Path
+) -> None:
+    real = real_campaign(tmp_path)
+    build_report(real)
+    result = render(chromium, real / "report" / "index.html", tmp_path)
+    assert result["errors"] == [] and len(result["images"]) == 4 and all(result["images"])
+    assert result["wide"] == [] and result["first_section"] == "summary"
+    assert "No plan yet" in result["summary"] and "mostly unobserved" in result["summary"]
+
+
 def test_the_browser_check_catches_an_image_that_does_not_decode_and_a_page_too_wide(
     chromium: Path, tmp_path: Path
 ) -> None:

@@ -108,7 +108,8 @@ def reward_map_is_flat(var: np.ndarray, count: np.ndarray, level: float = FLAT_L
     map is flat when even its highest cell is within that scatter of the median, Bonferroni-corrected
     over the cells.
     """
-    from scipy import stats
+    # The survival function of χ², without the import time of scipy.stats.
+    from scipy.special import chdtrc
 
     ok = np.isfinite(var) & (count > 1)
     if ok.sum() < 2:
@@ -117,7 +118,7 @@ def reward_map_is_flat(var: np.ndarray, count: np.ndarray, level: float = FLAT_L
     floor = float(np.median(values))
     if floor <= 0:
         return not bool((values > 0).any())
-    p = stats.chi2.sf(dof * values / floor, dof)
+    p = chdtrc(dof, dof * values / floor)
     return bool(p.min() * ok.sum() > level)
 
 
