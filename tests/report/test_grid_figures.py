@@ -105,17 +105,28 @@ def test_a_narrow_reward_range_gets_a_linear_scale_and_only_a_decade_a_log_one(
 
 
 def test_the_depth_layers_of_one_kind_share_one_colour_scale(sample_site: pd.DataFrame) -> None:
-    maps = drawn(sample_site, GridOptions(depth_layers=(0.0, 0.5)))
+    options = GridOptions(depth_layers=(0.0, 0.5))
+    maps = drawn(sample_site, options)
+    layers_maps = grid_samples(sample_site, options).maps
     for kind in ("mean", "var", "reward_expanded", "count"):
         layers = [h for h in maps if h.kind == kind]
         assert [h.file for h in layers] == [f"{kind}_layer0.png", f"{kind}_layer1.png"]
         limits = [color_limits(h.figure) for h in layers]
         assert limits[0] == limits[1] and len(limits[0]) == 1
-        values = [
-            getattr(m, kind)[m.observed]
-            for m in grid_samples(sample_site, GridOptions(depth_layers=(0.0, 0.5))).maps
-        ]
+        values = [getattr(m, kind)[m.observed] for m in layers_maps]
         assert limits[0][0] == pytest.approx((min(v.min() for v in values), max(v.max() for v in values)))
+
+
+def test_a_depth_layer_draws_only_the_tracks_that_enter_it(sample_site: pd.DataFrame) -> None:
+    deepest = sample_site.groupby("vehicle")["depth_m"].max()
+    surface = [v for v, d in deepest.items() if d < 0.5]
+    assert surface and len(surface) < len(deepest)  # one vehicle stays near the surface, one dives
+    maps = drawn(sample_site, GridOptions(depth_layers=(0.0, 0.5)))
+    shallow, deep = (next(h for h in maps if h.file == f"mean_layer{i}.png") for i in (0, 1))
+    assert set(deepest.index) <= set(legend_labels(shallow))
+    divers = set(deepest.index) - set(surface)
+    assert not set(surface) & set(legend_labels(deep)) and divers <= set(legend_labels(deep))
+    assert "depth 0.5 m and deeper" in deep.figure.get_suptitle()
 
 
 def test_the_figure_check_finds_cut_text_overlapping_labels_and_a_legend_outside() -> None:

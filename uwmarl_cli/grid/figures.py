@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -45,7 +45,7 @@ def save_heatmaps(result: GridResult, samples: pd.DataFrame, folder: Path) -> li
     return written
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class Heatmap:
     """One layer's map of one kind, and the file it is saved as."""
 
@@ -68,8 +68,9 @@ def heatmaps(result: GridResult, samples: pd.DataFrame) -> Iterator[Heatmap]:
         limits = color_limits([getattr(m, field) for m in result.maps], result.in_region)
         for index, maps in enumerate(result.maps):
             name = f"{field}.png" if len(result.maps) == 1 else f"{field}_layer{index}.png"
+            shown = [t for t in (_in_layer(t, maps.layer) for t in tracks) if t is not None]
             yield Heatmap(
-                index, field, name, heatmap(maps, field, title, tracks, result.in_region, layout, limits)
+                index, field, name, heatmap(maps, field, title, shown, result.in_region, layout, limits)
             )
 
 
@@ -91,7 +92,7 @@ def field_unit(field: str, variable: str, logarithmic: bool) -> str:
     return variable_unit(variable)
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class HeatmapLayout:
     """Where a grid's heatmaps put their parts, worked out once for all of them (inches and metres).
 
@@ -206,7 +207,7 @@ def heatmap(
     maps: GridMaps,
     field: str,
     title: str,
-    tracks: list[tuple[str, np.ndarray, np.ndarray]],
+    tracks: list[Track],
     in_region: np.ndarray,
     layout: HeatmapLayout | None = None,
     limits: tuple[float, float] | None = None,
@@ -252,11 +253,14 @@ def heatmap(
     )
     ax.add_collection(PolyCollection(_cell_boxes(maps, ~in_region), facecolors="white", edgecolors="none"))
     handles: list[Any] = []
-    for (vehicle, x, y), (color, style) in zip(tracks, _styles(len(tracks)), strict=True):
+    for track in tracks:
+        vehicle, x, y = track.vehicle, track.x_m, track.y_m
+        color, style = TRACK_STYLES[track.style % len(TRACK_STYLES)]
+        placed = np.flatnonzero(np.isfinite(x))
         (line,) = ax.plot(
             x, y, color=color, linestyle=style, linewidth=0.9, label=vehicle, path_effects=outline(1.8)
         )
-        for end, marker in ((0, "^"), (-1, "s")):
+        for end, marker in ((placed[0], "^"), (placed[-1], "s")):
             ax.plot(x[end], y[end], marker=marker, markersize=6, color=color, markeredgecolor="black")
         handles.append(line)
     if tracks:
@@ -303,16 +307,16 @@ def heatmap(
 def _title(maps: GridMaps, title: str) -> str:
     """A heatmap's two-line title: what it maps at which depth, then the grid."""
     spec = maps.spec
-    layer = "all depths" if maps.layer is None else f"depth {maps.layer[0]:g}–{maps.layer[1]:g} m"
+    if maps.layer is None:
+        layer = "all depths"
+    elif math.isinf(maps.layer[1]):
+        layer = f"depth {maps.layer[0]:g} m and deeper"
+    else:
+        layer = f"depth {maps.layer[0]:g}–{maps.layer[1]:g} m"
     return (
         f"{maps.variable}: {title}, {layer}\n"
         f"{spec.rows} × {spec.cols} cells of {cell_size(spec.cell_width_m, spec.cell_height_m)}"
     )
-
-
-def _styles(n: int) -> list[tuple[str, str]]:
-    """A colour and line style per track, told apart by colour-blind readers and in greyscale."""
-    return [TRACK_STYLES[i % len(TRACK_STYLES)] for i in range(n)]
 
 
 def _cell_boxes(maps: GridMaps, mask: np.ndarray) -> list[np.ndarray]:
@@ -327,18 +331,42 @@ def _cell_boxes(maps: GridMaps, mask: np.ndarray) -> list[np.ndarray]:
     return list(corners)
 
 
-def _tracks(result: GridResult, samples: pd.DataFrame) -> list[tuple[str, np.ndarray, np.ndarray]]:
+@dataclasses.dataclass(frozen=True)
+class Track:
+    """A vehicle's path in figure metres, NaN where it leaves the layer drawn; `style` indexes TRACK_STYLES."""
+
+    vehicle: str
+    x_m: np.ndarray
+    y_m: np.ndarray
+    depth_m: np.ndarray
+    style: int
+
+
+def _tracks(result: GridResult, samples: pd.DataFrame) -> list[Track]:
     """Each vehicle's path in figure metres, time-ordered and thinned to a drawable size."""
     spec = result.spec
     tracks = []
-    for vehicle, group in samples.groupby("vehicle", sort=True):
+    for style, (vehicle, group) in enumerate(samples.groupby("vehicle", sort=True)):
         ordered = group.sort_values("time_ns", kind="stable")
         step = max(1, len(ordered) // _TRACK_POINTS)
         lat = ordered["lat_deg"].to_numpy(dtype=np.float64)[::step]
         lon = ordered["lon_deg"].to_numpy(dtype=np.float64)[::step]
+        depth = ordered["depth_m"].to_numpy(dtype=np.float64, na_value=np.nan)[::step]
         placed = np.isfinite(lat) & np.isfinite(lon)
         if not placed.any():
             continue
         x, y = spec.to_xy(lat[placed], lon[placed])
-        tracks.append((str(vehicle), x - spec.west_m, y - spec.south_m))
+        tracks.append(Track(str(vehicle), x - spec.west_m, y - spec.south_m, depth[placed], style))
     return tracks
+
+
+def _in_layer(track: Track, layer: tuple[float, float] | None) -> Track | None:
+    """The part of a track within a depth layer (the line breaks where it leaves); None if it never enters."""
+    if layer is None:
+        return track
+    inside = (track.depth_m >= layer[0]) & (track.depth_m < layer[1])
+    if not inside.any():
+        return None
+    return dataclasses.replace(
+        track, x_m=np.where(inside, track.x_m, np.nan), y_m=np.where(inside, track.y_m, np.nan)
+    )
