@@ -2,7 +2,8 @@
 
 It shares nothing with the engine but the contract: one uniform per agent-step from
 `np.random.default_rng(seed)`, inverse-CDF sampling of the max-subtracted softmax with the
-weights summed in action order, unobserved (NaN) cells paid 0; for the comms modes, the rules
+weights summed in action order, unobserved (NaN) cells paid the mean (or 0, or the max) of the
+observed cells, half-lives counted in steps or in agent updates; for the comms modes, the rules
 of `docs/comms.md` (local tables, replay in ID-token order, the slotted channel, SplitMix64
 back-offs keyed from `default_rng([seed, 2])`) and the millisecond mission clock.
 """
@@ -37,7 +38,9 @@ class ReferenceRun:
     policy_ms: int = -1
     policy_changes: list[int] = field(
         default_factory=list
-    )  # every step after which the greedy policy differed
+    )  # every step after which a cell's greedy next cell differed
+    action_steps: int | None = None
+    action_last_change: int = 0
 
 
 @dataclass(frozen=True)
@@ -56,6 +59,11 @@ class Timing:
 def decay(v_min: float, v_max: float, half: float, t: float) -> float:
     """Radioactive decay of DESIGN §6."""
     return v_min + (v_max - v_min) * math.exp(-math.log(2.0) * t / half)
+
+
+def elapsed(t: int, agents: int, decay_per: str) -> int:
+    """What the half-lives count before step t: steps, or the updates of every agent in them."""
+    return t * agents if decay_per == "update" else t
 
 
 def softmax_action(q_row: list[float], temperature: float, u: float) -> int:
@@ -120,12 +128,14 @@ def _ideal_run(
     t_range: tuple[float, float] = (0.01, 1000.0),
     a_range: tuple[float, float] = (0.001, 1.0),
     timing: Timing | None = None,
+    decay_per: str = "step",
+    unobserved: str = "mean",
 ) -> ReferenceRun:
     """Run the paper's algorithm once with one synchronous table, the slow and obvious way."""
     timing = timing or Timing()
     moving = [0] * len(starts)
     rows, cols = reward.shape
-    r, tolerance = _paid(reward, value_tol)
+    r, tolerance = _paid(reward, value_tol, unobserved)
     q = [[0.0, 0.0, 0.0, 0.0] for _ in r]
     visits = [0] * len(r)
     cells = [(s // cols, s % cols) for s in starts]
@@ -134,8 +144,9 @@ def _ideal_run(
     big, team_ms = [False], [0]
     actions, curve = [], []
     for t in range(steps):
-        temperature = decay(t_range[0], t_range[1], t_half, t)
-        alpha = decay(a_range[0], a_range[1], a_half, t)
+        u = elapsed(t, len(starts), decay_per)
+        temperature = decay(t_range[0], t_range[1], t_half, u)
+        alpha = decay(a_range[0], a_range[1], a_half, u)
         biggest_change = 0.0
         collected = 0.0
         step_actions = []
@@ -161,7 +172,7 @@ def _ideal_run(
         team_ms.append(max(m + (t + 1) * timing.sample_ms for m in moving))
     parts = [[m, steps * timing.sample_ms, 0, 0] for m in moving]
     return _finish(
-        q, visits, actions, curve, policies, big, team_ms, window, parts, [sum(p) for p in parts], 0, 0
+        q, visits, actions, curve, policies, big, team_ms, window, parts, [sum(p) for p in parts], 0, 0, reward.shape
     )
 
 
@@ -178,11 +189,22 @@ def _finish(
     total: list[int],
     surfacings: int,
     collisions: int,
+    shape: tuple[int, int],
 ) -> ReferenceRun:
-    """Judge convergence on the per-step histories (index 0 before the first step) and package the run."""
+    """Judge convergence on the per-step histories (index 0 before the first step) and package the run.
+
+    The policy is the cell each greedy action leads to: two actions that lead to the same cell are
+    one policy. The action index history is judged on its own.
+    """
+    rows, cols = shape
     steps = len(policies) - 1
-    changed = last_change(policies)
+    heading = [
+        [step_cell(s // cols, s % cols, a, rows, cols) for s, a in enumerate(greedy_actions)]  # type: ignore[arg-type]
+        for greedy_actions in policies
+    ]
+    changed = last_change(heading)
     policy_steps = converged(changed, steps, window)
+    action_changed = last_change(policies)
     return ReferenceRun(
         q,
         visits,
@@ -196,7 +218,9 @@ def _finish(
         surfacings,
         collisions,
         -1 if policy_steps is None else team_ms[changed],
-        [n for n in range(1, steps + 1) if policies[n] != policies[n - 1]],
+        [n for n in range(1, steps + 1) if heading[n] != heading[n - 1]],
+        converged(action_changed, steps, window),
+        action_changed,
     )
 
 
@@ -211,11 +235,26 @@ def reference_run(
     window: int,
     value_tol: float,
     timing: Timing | None = None,
+    decay_per: str = "step",
+    unobserved: str = "mean",
 ) -> ReferenceRun:
     """Run the paper's algorithm once in the comms mode of `timing` (default ideal)."""
     timing = timing or Timing()
     run = {"ideal": _ideal_run, "underwater": _underwater_run, "surface": _surface_run}[timing.mode]
-    return run(reward, starts, steps, t_half, a_half, gamma, seed, window, value_tol, timing=timing)
+    return run(
+        reward,
+        starts,
+        steps,
+        t_half,
+        a_half,
+        gamma,
+        seed,
+        window,
+        value_tol,
+        timing=timing,
+        decay_per=decay_per,
+        unobserved=unobserved,
+    )
 
 
 def splitmix_uniform(key: int, n: int) -> float:
@@ -228,9 +267,15 @@ def splitmix_uniform(key: int, n: int) -> float:
     return (z >> 11) / 2.0**53
 
 
-def _paid(reward: np.ndarray, value_tol: float) -> tuple[list[float], float]:
-    """Each cell's reward, row-major (unobserved NaN pays 0), and the ΔQ tolerance relative to the largest."""
-    r = [0.0 if math.isnan(v) else float(v) for v in reward.ravel()]
+def _paid(reward: np.ndarray, value_tol: float, unobserved: str) -> tuple[list[float], float]:
+    """Each cell's reward, row-major (unobserved NaN pays the fill), and the ΔQ tolerance relative to the largest."""
+    seen = [float(v) for v in reward.ravel() if not math.isnan(v)]
+    fill = 0.0
+    if seen and unobserved == "mean":
+        fill = math.fsum(seen) / len(seen)
+    elif seen and unobserved == "max":
+        fill = max(seen)
+    r = [fill if math.isnan(v) else float(v) for v in reward.ravel()]
     largest = max(abs(v) for v in r)
     return r, value_tol * (largest if largest != 0 else 1.0)
 
@@ -255,10 +300,12 @@ def _underwater_run(
     window: int,
     value_tol: float,
     timing: Timing,
+    decay_per: str = "step",
+    unobserved: str = "mean",
 ) -> ReferenceRun:
     """Local tables; every `period` cells all surface, replay their logs onto the shared table in ID order."""
     rows, cols = reward.shape
-    r, tolerance = _paid(reward, value_tol)
+    r, tolerance = _paid(reward, value_tol, unobserved)
     n = len(starts)
     shared = [[0.0] * 4 for _ in r]
     local = [[row[:] for row in shared] for _ in range(n)]
@@ -273,8 +320,8 @@ def _underwater_run(
     parts = [[0, 0, 0, 0] for _ in range(n)]
     surfacings = 0
     for t in range(steps):
-        temperature = decay(0.01, 1000.0, t_half, t)
-        alpha = decay(0.001, 1.0, a_half, t)
+        temperature = decay(0.01, 1000.0, t_half, elapsed(t, n, decay_per))
+        alpha = decay(0.001, 1.0, a_half, elapsed(t, n, decay_per))
         surfacing = (t + 1) % timing.period == 0
         us = [float(rng.random()) for _ in range(n)]
         for k in range(n):
@@ -321,7 +368,7 @@ def _underwater_run(
         big.append(surfacing and biggest >= tolerance)
         team_ms.append(max(clock))
     return _finish(
-        shared, visits, actions, curve, policies, big, team_ms, window, parts, clock, surfacings, 0
+        shared, visits, actions, curve, policies, big, team_ms, window, parts, clock, surfacings, 0, (rows, cols)
     )
 
 
@@ -336,10 +383,12 @@ def _surface_run(
     window: int,
     value_tol: float,
     timing: Timing,
+    decay_per: str = "step",
+    unobserved: str = "mean",
 ) -> ReferenceRun:
     """The slotted channel, event by event: request, data on success, binary exponential back-off on a collision."""
     rows, cols = reward.shape
-    r, tolerance = _paid(reward, value_tol)
+    r, tolerance = _paid(reward, value_tol, unobserved)
     n = len(starts)
     uniforms = np.random.default_rng(seed).random((steps, n))
     key = int(np.random.default_rng([seed, 2]).integers(0, 2**63))
@@ -373,7 +422,7 @@ def _surface_run(
         now, kind, k = min(events)
         if kind == 0:
             s, a, s_next, t, leg = pending[k]
-            alpha = decay(0.001, 1.0, a_half, t)
+            alpha = decay(0.001, 1.0, a_half, elapsed(t, n, decay_per))
             for j in range(n):
                 if j != k and state[j] != "done":
                     _q_update(local[j], s, a, s_next, r[s], alpha, gamma)
@@ -396,10 +445,11 @@ def _surface_run(
                 biggest = 0.0
         elif kind == 1:
             t, s = step[k], cells[k]
-            a = softmax_action(local[k][s], decay(0.01, 1000.0, t_half, t), float(uniforms[t, k]))
+            u = elapsed(t, n, decay_per)
+            a = softmax_action(local[k][s], decay(0.01, 1000.0, t_half, u), float(uniforms[t, k]))
             row, col = step_cell(s // cols, s % cols, a, rows, cols)
             s_next = row * cols + col
-            _q_update(local[k], s, a, s_next, r[s], decay(0.001, 1.0, a_half, t), gamma)
+            _q_update(local[k], s, a, s_next, r[s], decay(0.001, 1.0, a_half, u), gamma)
             pending[k] = (s, a, s_next, t, timing.move_ms[a] if s_next != s else 0)
             visits[s] += 1
             collected[t][k] = r[s]
@@ -428,4 +478,6 @@ def _surface_run(
         for value in row:
             total_reward += value
         curve.append(total_reward / n)
-    return _finish(team, visits, actions, curve, policies, big, team_ms, window, parts, total, 0, collisions)
+    return _finish(
+        team, visits, actions, curve, policies, big, team_ms, window, parts, total, 0, collisions, (rows, cols)
+    )

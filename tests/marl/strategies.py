@@ -7,12 +7,12 @@ import math
 import numpy as np
 from hypothesis import strategies as st
 
-from uwmarl_cli.marl.params import GAMMA, RunSpec
+from uwmarl_cli.marl.params import DECAY_UNITS, GAMMA, RunSpec
 
 
 @st.composite
 def grid_runs(draw: st.DrawFn, max_agents: int) -> tuple[np.ndarray, RunSpec, int]:
-    """A reward grid up to 4 × 4 (NaN = unobserved), one run on it with given starts, and a step count."""
+    """A reward grid up to 4 × 4 (NaN = unobserved), one run on it with given starts and decay units, and a step count."""
     rows, cols = draw(st.integers(1, 4)), draw(st.integers(1, 4))
     values = draw(
         st.lists(st.one_of(st.floats(0, 50), st.just(math.nan)), min_size=rows * cols, max_size=rows * cols)
@@ -26,5 +26,6 @@ def grid_runs(draw: st.DrawFn, max_agents: int) -> tuple[np.ndarray, RunSpec, in
         reward="raw",
         gamma=draw(st.sampled_from([0.0, 0.5, GAMMA])),
         starts=tuple(draw(st.lists(st.integers(0, rows * cols - 1), min_size=agents, max_size=agents))),
+        decay_per=draw(st.sampled_from(DECAY_UNITS)),
     )
     return np.array(values).reshape(rows, cols), spec, draw(st.integers(1, 120))

@@ -90,6 +90,7 @@ def test_engine_equals_reference_in_every_comms_mode_clock_included(
         10,
         1e-3,
         timing=_timing(comms),
+        decay_per=spec.decay_per,
     )
     assert result.actions is not None and result.curve is not None
     assert np.array_equal(result.q[0], np.array(ref.q))
@@ -101,6 +102,7 @@ def test_engine_equals_reference_in_every_comms_mode_clock_included(
         ref.value_steps,
         ref.policy_last_change,
     )
+    assert (result.action_steps[0], result.action_last_change[0]) == (ref.action_steps, ref.action_last_change)
     if result.policy_steps[0] is not None:
         assert result.policy_steps[0] == result.policy_last_change[0]
     clock = result.clock

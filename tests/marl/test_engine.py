@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from uwmarl_cli.errors import ConfigError
 from uwmarl_cli.marl import engine
 from uwmarl_cli.marl.engine import boltzmann_action, move, random_starts, run_batch
-from uwmarl_cli.marl.params import RunSpec, Schedule, radioactive_decay
+from uwmarl_cli.marl.params import UNOBSERVED, UNOBSERVED_FILLS, RunSpec, Schedule, radioactive_decay
 
 from .reference import reference_run
 from .strategies import grid_runs
@@ -21,10 +21,22 @@ LEFT, RIGHT, UP, DOWN = 0, 1, 2, 3
 
 
 def _assert_same_as_reference(
-    rewards: dict[str, np.ndarray], runs: list[RunSpec], steps: int, window: int, value_tol: float
+    rewards: dict[str, np.ndarray],
+    runs: list[RunSpec],
+    steps: int,
+    window: int,
+    value_tol: float,
+    unobserved: str = UNOBSERVED,
 ) -> None:
     result = run_batch(
-        rewards, runs, steps, window=window, value_tol=value_tol, record_curve=True, record_actions=True
+        rewards,
+        runs,
+        steps,
+        window=window,
+        value_tol=value_tol,
+        record_curve=True,
+        record_actions=True,
+        unobserved=unobserved,
     )
     for i, spec in enumerate(runs):
         ref = reference_run(
@@ -37,6 +49,8 @@ def _assert_same_as_reference(
             spec.seed,
             window,
             value_tol,
+            decay_per=spec.decay_per,
+            unobserved=unobserved,
         )
         assert np.array_equal(result.q[i], np.array(ref.q)), f"run {i}: Q-tables differ"
         assert result.actions is not None and result.curve is not None
@@ -46,15 +60,16 @@ def _assert_same_as_reference(
         assert result.policy_steps[i] == ref.policy_steps
         assert result.value_steps[i] == ref.value_steps
         assert result.policy_last_change[i] == ref.policy_last_change
+        assert (result.action_steps[i], result.action_last_change[i]) == (ref.action_steps, ref.action_last_change)
         if result.policy_steps[i] is not None:
             assert result.policy_steps[i] == result.policy_last_change[i]
 
 
 @settings(max_examples=40, deadline=None)
-@given(grid_runs(max_agents=4))
-def test_engine_equals_reference_exactly(problem: tuple[np.ndarray, RunSpec, int]) -> None:
+@given(grid_runs(max_agents=4), st.sampled_from(UNOBSERVED_FILLS))
+def test_engine_equals_reference_exactly(problem: tuple[np.ndarray, RunSpec, int], unobserved: str) -> None:
     reward, spec, steps = problem
-    _assert_same_as_reference({"raw": reward}, [spec], steps, window=10, value_tol=1e-3)
+    _assert_same_as_reference({"raw": reward}, [spec], steps, window=10, value_tol=1e-3, unobserved=unobserved)
 
 
 def test_mixed_batch_across_chunks_and_blocks_equals_reference(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -77,6 +92,7 @@ def test_mixed_batch_across_chunks_and_blocks_equals_reference(monkeypatch: pyte
             (2, 10, 10, 7, "expanded"),
         ]
     ]
+    runs += [RunSpec(agents=3, t_half=20, a_half=50, seed=8, reward="raw", decay_per="update")]
     _assert_same_as_reference(rewards, runs, steps=300, window=25, value_tol=1e-4)
 
 

@@ -36,8 +36,10 @@ from uwmarl_cli.marl.comms import (
     to_ms,
     underwater_clock,
 )
+from uwmarl_cli.marl.optimal import policy_quality
 from uwmarl_cli.marl.params import (
-    UNOBSERVED_REWARD,
+    UNOBSERVED,
+    UNOBSERVED_FILLS,
     VALUE_TOL,
     WINDOW,
     RunSpec,
@@ -159,8 +161,9 @@ def _advance(
 ) -> None:
     """Advance every run by `n_steps` steps from step `t0` (state arrays updated in place).
 
-    `conv[i]` holds (last step the greedy policy changed, last step with a big ΔQ); run i reads its temperature and learning rate at block step j from row `t_idx[i]` of
-    `temperatures` and row `a_idx[i]` of `alphas` (see `_schedule_table`). The mission clock:
+    `conv[i]` holds the last changes `_end_step` records; run i reads its temperature and learning
+    rate at block step j from row `t_idx[i]` of `temperatures` and row `a_idx[i]` of `alphas`
+    (see `_schedule_table`). The mission clock:
     `moving[i, k]` sums agent k's move times (`move_ms` by action, none when a wall stops it);
     `conv_ms[i]` holds the mission time of the last policy change; `snap_q[i]` receives Q after
     `snap_at` steps (0: no snapshot).
@@ -191,7 +194,7 @@ def _advance(
                 moving[i, k] += move_ms[a] * (s_next != s)
                 if record_actions:
                     actions[i, t, k] = a
-            if _end_step(qi, policy[i], touched, t + 1, step_dq < value_tol[i], conv[i]):
+            if _end_step(qi, policy[i], touched, t + 1, step_dq < value_tol[i], conv[i], rows, cols):
                 # Nobody waits for anybody: the team's time is its slowest vehicle's.
                 conv_ms[i] = (t + 1) * sample_ms + moving[i, :k_run].max()
             if t + 1 == snap_at:
@@ -208,20 +211,27 @@ def _end_step(
     n: int,
     small_dq: bool,
     conv: np.ndarray,
+    rows: int,
+    cols: int,
 ) -> bool:
     """Close step `n` of one run: refresh its greedy policy and record the last change of each clock.
 
-    Returns whether the greedy policy changed in this step. Whether the run converged is only
-    known at its end (`converged_at`): a later change undoes any quiet window before it.
+    `conv` holds the last step the greedy policy's next cell changed, the last step with a big
+    ΔQ and the last step the greedy action index changed. Returns whether the next cell changed.
+    Whether the run converged is only known at its end (`converged_at`): a later change undoes
+    any quiet window before it.
     """
     # Compare greedy policies at step boundaries: only the cells updated this step can have
-    # changed, and a flip undone by a later agent of the same step is no change.
+    # changed, and a flip undone by a later agent of the same step is no change. Two actions
+    # that lead to the same cell (both wall moves of a corner) are one policy.
     changed = False
     for s in touched:
         g = greedy_action(q, s)
         if g != policy[s]:
+            if move(s, g, rows, cols) != move(s, policy[s], rows, cols):
+                changed = True
             policy[s] = g
-            changed = True
+            conv[2] = n
     if changed:
         conv[0] = n
     if not small_dq:
@@ -230,13 +240,15 @@ def _end_step(
 
 
 @njit(cache=True, error_model="numpy")
-def _schedule_table(v_min: float, v_max: float, halves: np.ndarray, t0: int, n: int) -> np.ndarray:
-    """Return the decayed value for each half-life (rows) at steps t0 … t0 + n − 1 (columns)."""
+def _schedule_table(
+    v_min: float, v_max: float, halves: np.ndarray, scales: np.ndarray, t0: int, n: int
+) -> np.ndarray:
+    """Return the decayed value for each (half-life, updates per step) row at steps t0 … t0 + n − 1."""
     # Runs of a batch share a handful of half-lives: one table per block, not two exps per run-step.
     out = np.empty((halves.size, n))
     for h in range(halves.size):
         for j in range(n):
-            out[h, j] = _decay(v_min, v_max, halves[h], t0 + j)
+            out[h, j] = _decay(v_min, v_max, halves[h], (t0 + j) * scales[h])
     return out
 
 
@@ -338,7 +350,7 @@ def _advance_underwater(
                     for k in range(k_run):
                         local[k] = g
                 # The team's policy is the shared table's: it only changes at a surfacing.
-                _end_step(g, policy[i], touched[:n_touched], t + 1, step_dq < value_tol[i], conv[i])
+                _end_step(g, policy[i], touched[:n_touched], t + 1, step_dq < value_tol[i], conv[i], rows, cols)
             if t + 1 == snap_at:
                 snap_q[i] = g
             if record_curve:
@@ -526,7 +538,7 @@ def surface_sim(
         delivered += 1
         if learn and delivered == k_all * (team_step + 1):
             team_step += 1
-            if _end_step(g, policy, touched[:n_touched], team_step, team_dq < value_tol, conv):
+            if _end_step(g, policy, touched[:n_touched], team_step, team_dq < value_tol, conv, rows, cols):
                 last_change_ms = d
             if team_step == snap_at:
                 snap_q[:] = g
@@ -681,7 +693,7 @@ def route_clock(
         np.zeros(1, dtype=np.int64),
         np.zeros(0),
         np.zeros((0, k_all), dtype=np.int8),
-        np.zeros(2, dtype=np.int64),
+        np.zeros(3, dtype=np.int64),
         parts,
         total,
         0,
@@ -701,14 +713,25 @@ def random_starts(seed: int, agents: int, n_cells: int) -> tuple[int, ...]:
     return tuple(int(c) for c in rng.integers(0, n_cells, size=agents))
 
 
-def prepare_reward(reward: np.ndarray, name: str) -> np.ndarray:
-    """Return the reward as a contiguous float64 grid, unobserved (NaN) cells paid `UNOBSERVED_REWARD`."""
+def unobserved_fill(reward: np.ndarray, unobserved: str) -> float:
+    """What an unobserved cell of `reward` pays: 0, or the mean or max of the observed cells (0 if none)."""
+    if unobserved not in UNOBSERVED_FILLS:
+        raise ConfigError(f"unobserved = {unobserved!r}: choose one of {', '.join(UNOBSERVED_FILLS)}")
+    observed = reward[np.isfinite(reward)]
+    if unobserved == "zero" or observed.size == 0:
+        return 0.0
+    # A correctly rounded sum: the mean does not depend on the order the cells are added in.
+    return math.fsum(observed.tolist()) / observed.size if unobserved == "mean" else float(observed.max())
+
+
+def prepare_reward(reward: np.ndarray, name: str, unobserved: str = UNOBSERVED) -> np.ndarray:
+    """Return the reward as a contiguous float64 grid, unobserved (NaN) cells paid `unobserved_fill`."""
     arr = np.asarray(reward, dtype=np.float64)
     if arr.ndim != 2 or arr.size == 0:
         raise ConfigError(f"reward {name!r}: need a non-empty (rows, cols) array, got shape {arr.shape}")
     if np.isinf(arr).any():
         raise ConfigError(f"reward {name!r}: holds infinite values; use the raw reward or rescale")
-    return np.ascontiguousarray(np.where(np.isnan(arr), UNOBSERVED_REWARD, arr))
+    return np.ascontiguousarray(np.where(np.isnan(arr), unobserved_fill(arr, unobserved), arr))
 
 
 @dataclass(frozen=True)
@@ -716,8 +739,12 @@ class BatchResult:
     """What a batch learned and measured, one row per run in the order the runs were given.
 
     Convergence steps count completed steps; `None` means the run never converged within
-    its `steps` (never a number). `q` and `policy` are the team's table: the shared one
-    (`ideal`, `underwater` after its last surfacing) or everything delivered (`surface`).
+    its `steps` (never a number). The policy converges when the cell its greedy action leads to
+    stops changing anywhere (`policy_*`); `action_*` counts any change of the greedy action index,
+    also between two actions that lead to the same cell. `q` and `policy` are the team's table:
+    the shared one (`ideal`, `underwater` after its last surfacing) or everything delivered
+    (`surface`). `policy_loss` and `optimal_action_share` judge the final greedy policy against
+    value iteration on the same MDP (`optimal.policy_quality`).
     """
 
     runs: tuple[RunSpec, ...]
@@ -733,7 +760,260 @@ class BatchResult:
     curve: np.ndarray | None  # (runs, steps) mean reward collected per agent, if recorded
     actions: np.ndarray | None  # (runs, steps, max agents) int8, −1 past a run's agents
     clock: MissionClock
+    action_steps: tuple[int | None, ...] = ()
+    action_last_change: tuple[int, ...] = ()
+    policy_loss: np.ndarray | None = None  # (runs,) float64
+    optimal_action_share: np.ndarray | None = None  # (runs,) float64
     snapshot_q: np.ndarray | None = None  # (runs, cells, 4): Q after `snapshot_at` steps, if asked
+
+
+@dataclass(frozen=True)
+class _Batch:
+    """A checked batch: what every chunk of runs reads."""
+
+    runs: Sequence[RunSpec]
+    steps: int
+    window: int
+    schedule: Schedule
+    comms: Comms
+    kinds: list[str]
+    rewards: np.ndarray  # (kinds, cells), unobserved cells filled
+    tol_of_kind: list[float]
+    starts: tuple[tuple[int, ...], ...]
+    rows: int
+    cols: int
+    t_keys: list[tuple[float, int]]  # (half-life, updates per step) of each temperature table row
+    a_keys: list[tuple[float, int]]
+    snap_at: int
+    period: int
+    move_ms: np.ndarray
+    sample_ms: int
+
+
+@dataclass(frozen=True)
+class _Recorders:
+    """The per-run arrays the kernels fill, for the whole batch."""
+
+    q: np.ndarray
+    policy: np.ndarray
+    visits: np.ndarray
+    conv: np.ndarray  # (runs, 3): last next-cell change, last big ΔQ, last action-index change
+    curve: np.ndarray
+    actions: np.ndarray
+    parts: np.ndarray
+    total: np.ndarray
+    surfacings: np.ndarray
+    collisions: np.ndarray
+    conv_ms: np.ndarray
+    snap_q: np.ndarray
+
+
+def _prepare(
+    rewards: Mapping[str, np.ndarray],
+    runs: Sequence[RunSpec],
+    steps: int,
+    schedule: Schedule,
+    window: int,
+    value_tol: float,
+    comms: Comms,
+    survey: Survey,
+    snapshot_at: int | None,
+    unobserved: str,
+) -> _Batch:
+    """Check the batch and turn it into the arrays and tables the kernels read."""
+    if steps < 1 or window < 1:
+        raise ConfigError(f"steps = {steps}, window = {window}: both must be >= 1")
+    if snapshot_at is not None and not 1 <= snapshot_at <= steps:
+        raise ConfigError(f"snapshot after {snapshot_at} steps: need 1 … {steps}")
+    if not runs:
+        raise ConfigError("no runs to do")
+    kinds = sorted({spec.reward for spec in runs})
+    missing = [k for k in kinds if k not in rewards]
+    if missing:
+        raise ConfigError(f"reward {missing[0]!r} requested by a run but not given")
+    grids = [prepare_reward(rewards[k], k, unobserved) for k in kinds]
+    if len({g.shape for g in grids}) != 1:
+        raise ConfigError(f"reward grids differ in shape: {[g.shape for g in grids]}")
+    rows, cols = grids[0].shape
+    n_cells = rows * cols
+    starts = tuple(
+        random_starts(spec.seed, spec.agents, n_cells) if spec.starts is None else spec.starts
+        for spec in runs
+    )
+    for cells in starts:
+        bad = [c for c in cells if not 0 <= c < n_cells]
+        if bad:
+            raise ConfigError(f"start cell {bad[0]} is off the {rows} × {cols} grid")
+    return _Batch(
+        runs=runs,
+        steps=steps,
+        window=window,
+        schedule=schedule,
+        comms=comms,
+        kinds=kinds,
+        rewards=np.ascontiguousarray(np.stack(grids).reshape(len(grids), n_cells)),
+        tol_of_kind=[value_tol * (float(np.abs(g).max()) or 1.0) for g in grids],
+        starts=starts,
+        rows=rows,
+        cols=cols,
+        t_keys=sorted({(spec.t_half, spec.decay_scale) for spec in runs}),
+        a_keys=sorted({(spec.a_half, spec.decay_scale) for spec in runs}),
+        snap_at=snapshot_at or 0,
+        period=comms.period_steps(survey.slot_s),
+        move_ms=survey.move_ms(),
+        sample_ms=to_ms(survey.sample_s),
+    )
+
+
+def _recorders(batch: _Batch, record_curve: bool, record_actions: bool) -> _Recorders:
+    """Zeroed arrays for every run of `batch`."""
+    n_runs, steps, n_cells = len(batch.runs), batch.steps, batch.rows * batch.cols
+    k_max = max(spec.agents for spec in batch.runs)
+    return _Recorders(
+        q=np.zeros((n_runs, n_cells, 4)),
+        policy=np.zeros((n_runs, n_cells), dtype=np.int8),
+        visits=np.zeros((n_runs, n_cells), dtype=np.int64),
+        conv=np.zeros((n_runs, 3), dtype=np.int64),
+        curve=np.zeros((n_runs, steps if record_curve else 0)),
+        actions=np.full((n_runs, steps if record_actions else 0, k_max), -1, dtype=np.int8),
+        parts=np.zeros((n_runs, k_max, 4), dtype=np.int64),
+        total=np.zeros((n_runs, k_max), dtype=np.int64),
+        surfacings=np.zeros(n_runs, dtype=np.int64),
+        collisions=np.zeros(n_runs, dtype=np.int64),
+        conv_ms=np.zeros(n_runs, dtype=np.int64),
+        snap_q=np.zeros((n_runs, n_cells if batch.snap_at else 0, 4)),
+    )
+
+
+def _chunks(batch: _Batch) -> list[np.ndarray]:
+    """The runs' indices in chunks of similar agent counts, which keep the uniform buffer small and dense.
+
+    The comms kernels run each run whole (a surface vehicle may be steps ahead of another), so
+    their chunks hold only as many runs as the budget has room for all their uniforms.
+    """
+    runs, steps = batch.runs, batch.steps
+    k_max = max(spec.agents for spec in runs)
+    whole = batch.comms.mode != "ideal"
+    chunk_runs = max(1, min(_RUN_CHUNK, _UNIFORM_BUDGET // (steps * k_max))) if whole else _RUN_CHUNK
+    order = sorted(range(len(runs)), key=lambda i: runs[i].agents)
+    return [np.array(order[lo : lo + chunk_runs]) for lo in range(0, len(runs), chunk_runs)]
+
+
+def _tables(batch: _Batch, t0: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The temperature and learning-rate tables of steps t0 … t0 + n − 1 (rows: `t_keys`, `a_keys`)."""
+    s = batch.schedule
+    return tuple(  # type: ignore[return-value]
+        _schedule_table(
+            lo,
+            hi,
+            np.array([half for half, _ in keys], dtype=np.float64),
+            np.array([scale for _, scale in keys], dtype=np.int64),
+            t0,
+            n,
+        )
+        for lo, hi, keys in ((s.t_min, s.t_max, batch.t_keys), (s.a_min, s.a_max, batch.a_keys))
+    )
+
+
+def _run_chunk(batch: _Batch, out: _Recorders, idx: np.ndarray) -> None:
+    """Run the runs `idx` of `batch` to the end in its comms mode, filling their rows of `out`."""
+    runs, steps, comms = batch.runs, batch.steps, batch.comms
+    rows, cols, snap_at = batch.rows, batch.cols, batch.snap_at
+    chunk = [runs[i] for i in idx]
+    k_chunk = max(spec.agents for spec in chunk)
+    whole = comms.mode != "ideal"
+    block = steps if whole else max(1, min(steps, _UNIFORM_BUDGET // (len(chunk) * k_chunk)))
+    gens = [np.random.default_rng(spec.seed) for spec in chunk]
+    pos = np.zeros((len(chunk), k_chunk), dtype=np.int64)
+    for row, i in enumerate(idx):
+        pos[row, : runs[i].agents] = batch.starts[i]
+    q_c, pol_c, vis_c, conv_c = out.q[idx], out.policy[idx], out.visits[idx], out.conv[idx]
+    curve_c, act_c = out.curve[idx], out.actions[idx]
+    parts_c, total_c, conv_ms_c, snap_c = out.parts[idx], out.total[idx], out.conv_ms[idx], out.snap_q[idx]
+    moving_c = parts_c[:, :, 0].copy()
+    args = (
+        np.array([batch.kinds.index(s.reward) for s in chunk], dtype=np.int64),
+        np.array([s.agents for s in chunk], dtype=np.int64),
+        np.array([batch.t_keys.index((s.t_half, s.decay_scale)) for s in chunk], dtype=np.int64),
+        np.array([batch.a_keys.index((s.a_half, s.decay_scale)) for s in chunk], dtype=np.int64),
+        np.array([s.gamma for s in chunk], dtype=np.float64),
+        np.array([batch.tol_of_kind[batch.kinds.index(s.reward)] for s in chunk]),
+    )
+    move_ms, sample_ms, stacked = batch.move_ms, batch.sample_ms, batch.rewards
+    uniforms = np.zeros((len(chunk), block, k_chunk))
+    for t0 in range(0, steps, block):
+        n = min(block, steps - t0)
+        for row, (spec, gen) in enumerate(zip(chunk, gens, strict=True)):
+            uniforms[row, :n, : spec.agents] = gen.random((n, spec.agents))
+        tables = _tables(batch, t0, n)
+        if comms.mode == "ideal":
+            _advance(
+                q_c, pos, pol_c, stacked, *args, *tables, rows, cols, t0, uniforms, n, vis_c, curve_c,
+                act_c, conv_c, move_ms, sample_ms, moving_c, conv_ms_c, snap_at, snap_c,
+            )  # fmt: skip
+        elif comms.mode == "underwater":
+            surf_c = np.zeros(len(chunk), dtype=np.int64)
+            _advance_underwater(
+                q_c, pos, pol_c, stacked, *args, *tables, rows, cols, uniforms, steps, batch.period,
+                move_ms, sample_ms, to_ms(comms.surfacing_s), to_ms(comms.slot_s), vis_c, curve_c,
+                act_c, conv_c, parts_c, total_c, surf_c, conv_ms_c, snap_at, snap_c,
+            )  # fmt: skip
+            out.surfacings[idx] = surf_c
+        else:
+            keys = np.array([backoff_key(spec.seed) for spec in chunk], dtype=np.uint64)
+            coll_c = np.zeros(len(chunk), dtype=np.int64)
+            _advance_surface(
+                q_c, pos, pol_c, stacked, *args, *tables, rows, cols, uniforms, steps, move_ms,
+                sample_ms, to_ms(comms.slot_s), comms.backoff_slots, keys, vis_c, curve_c, act_c,
+                conv_c, parts_c, total_c, coll_c, conv_ms_c, snap_at, snap_c,
+            )  # fmt: skip
+            out.collisions[idx] = coll_c
+    if comms.mode == "ideal":
+        # Nobody waits in the ideal mission: each vehicle's time is its cells and its moves.
+        parts_c[:, :, 0] = moving_c
+        for row, spec in enumerate(chunk):
+            parts_c[row, : spec.agents, 1] = steps * sample_ms
+        total_c[:] = parts_c.sum(axis=2)
+    out.q[idx], out.policy[idx], out.visits[idx], out.conv[idx] = q_c, pol_c, vis_c, conv_c
+    out.curve[idx], out.actions[idx] = curve_c, act_c
+    out.parts[idx], out.total[idx], out.conv_ms[idx], out.snap_q[idx] = parts_c, total_c, conv_ms_c, snap_c
+
+
+def _assemble(batch: _Batch, out: _Recorders, record_curve: bool, record_actions: bool) -> BatchResult:
+    """Judge convergence and policy quality of every run and package the batch's result."""
+    steps, window, runs = batch.steps, batch.window, batch.runs
+    # Converged = the policy's last change, if it then held for a whole window to the run's end.
+    policy_at = [converged_at(int(n), steps, window) for n in out.conv[:, 0]]
+    policy_ms = np.array(
+        [-1 if n is None else ms for n, ms in zip(policy_at, out.conv_ms, strict=True)], dtype=np.int64
+    )
+    clock = MissionClock(
+        batch.comms, batch.period, out.parts, out.total, out.surfacings, out.collisions, policy_ms
+    )
+    paid = batch.rewards[[batch.kinds.index(spec.reward) for spec in runs]]
+    quality = policy_quality(
+        paid, np.array([spec.gamma for spec in runs]), out.policy, batch.rows, batch.cols
+    )
+    return BatchResult(
+        runs=tuple(runs),
+        steps=steps,
+        window=window,
+        starts=batch.starts,
+        q=out.q,
+        policy=out.policy,
+        visits=out.visits,
+        policy_steps=tuple(policy_at),
+        value_steps=tuple(converged_at(int(n), steps, window) for n in out.conv[:, 1]),
+        policy_last_change=tuple(int(c) for c in out.conv[:, 0]),
+        curve=out.curve if record_curve else None,
+        actions=out.actions if record_actions else None,
+        clock=clock,
+        action_steps=tuple(converged_at(int(n), steps, window) for n in out.conv[:, 2]),
+        action_last_change=tuple(int(c) for c in out.conv[:, 2]),
+        policy_loss=quality.policy_loss,
+        optimal_action_share=quality.optimal_action_share,
+        snapshot_q=out.snap_q if batch.snap_at else None,
+    )
 
 
 def run_batch(
@@ -751,6 +1031,7 @@ def run_batch(
     comms: Comms | None = None,
     survey: Survey | None = None,
     snapshot_at: int | None = None,
+    unobserved: str = UNOBSERVED,
 ) -> BatchResult:
     """Run every `RunSpec` for `steps` steps on its reward grid (`rewards[spec.reward]`).
 
@@ -763,214 +1044,29 @@ def run_batch(
         comms: how agents share updates (default `ideal`: one synchronous table).
         survey: cell size, speed and sampling time for the mission clock (default 1 m cells).
         snapshot_at: also keep each run's (team) Q-table after this many steps, 1 … steps.
+        unobserved: what unobserved cells pay, one of `params.UNOBSERVED_FILLS`.
 
     Raises:
         ConfigError: a reward kind is missing, a start cell is off the grid, or a
             count is not positive.
     """
-    schedule = schedule or Schedule()
-    comms = comms or Comms()
-    survey = survey or Survey(1.0, 1.0)
-    if steps < 1 or window < 1:
-        raise ConfigError(f"steps = {steps}, window = {window}: both must be >= 1")
-    if snapshot_at is not None and not 1 <= snapshot_at <= steps:
-        raise ConfigError(f"snapshot after {snapshot_at} steps: need 1 … {steps}")
-    if not runs:
-        raise ConfigError("no runs to do")
-    kinds = sorted({spec.reward for spec in runs})
-    missing = [k for k in kinds if k not in rewards]
-    if missing:
-        raise ConfigError(f"reward {missing[0]!r} requested by a run but not given")
-    grids = [prepare_reward(rewards[k], k) for k in kinds]
-    if len({g.shape for g in grids}) != 1:
-        raise ConfigError(f"reward grids differ in shape: {[g.shape for g in grids]}")
-    rows, cols = grids[0].shape
-    n_cells = rows * cols
-    stacked = np.ascontiguousarray(np.stack(grids).reshape(len(grids), n_cells))
-    tol_of_kind = [value_tol * (float(np.abs(g).max()) or 1.0) for g in grids]
-    starts = tuple(
-        random_starts(spec.seed, spec.agents, n_cells) if spec.starts is None else spec.starts
-        for spec in runs
+    batch = _prepare(
+        rewards,
+        runs,
+        steps,
+        schedule or Schedule(),
+        window,
+        value_tol,
+        comms or Comms(),
+        survey or Survey(1.0, 1.0),
+        snapshot_at,
+        unobserved,
     )
-    for cells in starts:
-        bad = [c for c in cells if not 0 <= c < n_cells]
-        if bad:
-            raise ConfigError(f"start cell {bad[0]} is off the {rows} × {cols} grid")
     if jobs is not None:
         numba.set_num_threads(max(1, min(jobs, numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
-
-    n_runs = len(runs)
-    k_max = max(spec.agents for spec in runs)
-    q = np.zeros((n_runs, n_cells, 4))
-    policy = np.zeros((n_runs, n_cells), dtype=np.int8)
-    visits = np.zeros((n_runs, n_cells), dtype=np.int64)
-    conv = np.zeros((n_runs, 2), dtype=np.int64)
-    curve = np.zeros((n_runs, steps if record_curve else 0))
-    actions = np.full((n_runs, steps if record_actions else 0, k_max), -1, dtype=np.int8)
-    t_halves = np.unique([spec.t_half for spec in runs]).astype(np.float64)
-    a_halves = np.unique([spec.a_half for spec in runs]).astype(np.float64)
-    parts = np.zeros((n_runs, k_max, 4), dtype=np.int64)
-    total = np.zeros((n_runs, k_max), dtype=np.int64)
-    surfacings = np.zeros(n_runs, dtype=np.int64)
-    collisions = np.zeros(n_runs, dtype=np.int64)
-    conv_ms = np.zeros(n_runs, dtype=np.int64)
-    snap_at = snapshot_at or 0
-    snap_q = np.zeros((n_runs, n_cells if snap_at else 0, 4))
-    move_ms, sample_ms = survey.move_ms(), to_ms(survey.sample_s)
-    period = comms.period_steps(survey.slot_s)
-
-    # Chunks of runs with similar agent counts keep the uniform buffer small and dense. The
-    # comms kernels run each run whole (a surface vehicle may be steps ahead of another), so
-    # their chunks hold only as many runs as the budget has room for all their uniforms.
-    whole = comms.mode != "ideal"
-    chunk_runs = max(1, min(_RUN_CHUNK, _UNIFORM_BUDGET // (steps * k_max))) if whole else _RUN_CHUNK
-    order = sorted(range(n_runs), key=lambda i: runs[i].agents)
-    for lo in range(0, n_runs, chunk_runs):
-        idx = np.array(order[lo : lo + chunk_runs])
-        chunk = [runs[i] for i in idx]
-        k_chunk = max(spec.agents for spec in chunk)
-        block = steps if whole else max(1, min(steps, _UNIFORM_BUDGET // (len(chunk) * k_chunk)))
-        gens = [np.random.default_rng(spec.seed) for spec in chunk]
-        pos = np.zeros((len(chunk), k_chunk), dtype=np.int64)
-        for row, i in enumerate(idx):
-            pos[row, : runs[i].agents] = starts[i]
-        q_c, pol_c, vis_c, conv_c = q[idx], policy[idx], visits[idx], conv[idx]
-        curve_c, act_c = curve[idx], actions[idx]
-        parts_c, total_c, conv_ms_c, snap_c = parts[idx], total[idx], conv_ms[idx], snap_q[idx]
-        moving_c = parts_c[:, :, 0].copy()
-        args = (
-            np.array([kinds.index(s.reward) for s in chunk], dtype=np.int64),
-            np.array([s.agents for s in chunk], dtype=np.int64),
-            np.searchsorted(t_halves, [s.t_half for s in chunk]).astype(np.int64),
-            np.searchsorted(a_halves, [s.a_half for s in chunk]).astype(np.int64),
-            np.array([s.gamma for s in chunk], dtype=np.float64),
-            np.array([tol_of_kind[kinds.index(s.reward)] for s in chunk]),
-        )
-        uniforms = np.zeros((len(chunk), block, k_chunk))
-        for t0 in range(0, steps, block):
-            n = min(block, steps - t0)
-            for row, (spec, gen) in enumerate(zip(chunk, gens, strict=True)):
-                uniforms[row, :n, : spec.agents] = gen.random((n, spec.agents))
-            tables = (
-                _schedule_table(schedule.t_min, schedule.t_max, t_halves, t0, n),
-                _schedule_table(schedule.a_min, schedule.a_max, a_halves, t0, n),
-            )
-            if comms.mode == "ideal":
-                _advance(
-                    q_c,
-                    pos,
-                    pol_c,
-                    stacked,
-                    *args,
-                    *tables,
-                    rows,
-                    cols,
-                    t0,
-                    uniforms,
-                    n,
-                    vis_c,
-                    curve_c,
-                    act_c,
-                    conv_c,
-                    move_ms,
-                    sample_ms,
-                    moving_c,
-                    conv_ms_c,
-                    snap_at,
-                    snap_c,
-                )
-            elif comms.mode == "underwater":
-                surf_c = np.zeros(len(chunk), dtype=np.int64)
-                _advance_underwater(
-                    q_c,
-                    pos,
-                    pol_c,
-                    stacked,
-                    *args,
-                    *tables,
-                    rows,
-                    cols,
-                    uniforms,
-                    steps,
-                    period,
-                    move_ms,
-                    sample_ms,
-                    to_ms(comms.surfacing_s),
-                    to_ms(comms.slot_s),
-                    vis_c,
-                    curve_c,
-                    act_c,
-                    conv_c,
-                    parts_c,
-                    total_c,
-                    surf_c,
-                    conv_ms_c,
-                    snap_at,
-                    snap_c,
-                )
-                surfacings[idx] = surf_c
-            else:
-                keys = np.array([backoff_key(spec.seed) for spec in chunk], dtype=np.uint64)
-                coll_c = np.zeros(len(chunk), dtype=np.int64)
-                _advance_surface(
-                    q_c,
-                    pos,
-                    pol_c,
-                    stacked,
-                    *args,
-                    *tables,
-                    rows,
-                    cols,
-                    uniforms,
-                    steps,
-                    move_ms,
-                    sample_ms,
-                    to_ms(comms.slot_s),
-                    comms.backoff_slots,
-                    keys,
-                    vis_c,
-                    curve_c,
-                    act_c,
-                    conv_c,
-                    parts_c,
-                    total_c,
-                    coll_c,
-                    conv_ms_c,
-                    snap_at,
-                    snap_c,
-                )
-                collisions[idx] = coll_c
-        if comms.mode == "ideal":
-            # Nobody waits in the ideal mission: each vehicle's time is its cells and its moves.
-            parts_c[:, :, 0] = moving_c
-            for row, spec in enumerate(chunk):
-                parts_c[row, : spec.agents, 1] = steps * sample_ms
-            total_c[:] = parts_c.sum(axis=2)
-        q[idx], policy[idx], visits[idx], conv[idx] = q_c, pol_c, vis_c, conv_c
-        curve[idx], actions[idx] = curve_c, act_c
-        parts[idx], total[idx], conv_ms[idx], snap_q[idx] = parts_c, total_c, conv_ms_c, snap_c
+    out = _recorders(batch, record_curve, record_actions)
+    for idx in _chunks(batch):
+        _run_chunk(batch, out, idx)
         if progress is not None:
-            progress(len(chunk))
-
-    # Converged = the policy's last change, if it then held for a whole window to the run's end.
-    policy_at = [converged_at(int(n), steps, window) for n in conv[:, 0]]
-    policy_ms = np.array(
-        [-1 if n is None else ms for n, ms in zip(policy_at, conv_ms, strict=True)], dtype=np.int64
-    )
-    clock = MissionClock(comms, period, parts, total, surfacings, collisions, policy_ms)
-    return BatchResult(
-        runs=tuple(runs),
-        steps=steps,
-        window=window,
-        starts=starts,
-        q=q,
-        policy=policy,
-        visits=visits,
-        policy_steps=tuple(policy_at),
-        value_steps=tuple(converged_at(int(n), steps, window) for n in conv[:, 1]),
-        policy_last_change=tuple(int(c) for c in conv[:, 0]),
-        curve=curve if record_curve else None,
-        actions=actions if record_actions else None,
-        clock=clock,
-        snapshot_q=snap_q if snap_at else None,
-    )
+            progress(len(idx))
+    return _assemble(batch, out, record_curve, record_actions)

@@ -27,9 +27,16 @@ WINDOW = 100
 #: Value convergence: every |ΔQ| of a step below this fraction of the largest |reward|.
 VALUE_TOL = 1e-4
 
-#: Reward of a cell with too few samples: it is still traversable but pays nothing, so agents
-#: learn to cross it without lingering (its NaN reward would otherwise poison every Q-value).
-UNOBSERVED_REWARD = 0.0
+#: What a cell with too few samples pays (its NaN reward would otherwise poison every
+#: Q-value): "zero", the "mean" or the "max" of the observed cells' rewards. The mean is the
+#: default: every observed cell pays >= 1 under the expanded reward, so 0 makes unknown water a
+#: wall agents learn to avoid, and the max makes it a goal they settle in; at the mean it is
+#: neither, and the map's observed structure decides where the agents go.
+UNOBSERVED_FILLS = ("zero", "mean", "max")
+UNOBSERVED = "mean"
+
+#: Half-lives count steps (every agent acts once per step) or agent updates (n per step).
+DECAY_UNITS = ("step", "update")
 
 REWARD_KINDS = ("raw", "expanded")
 
@@ -65,7 +72,8 @@ class RunSpec:
     """One run: agent count, half-lives, discount, seed, reward kind and start cells.
 
     `starts` holds one flat cell index (row · cols + col) per agent; `None` draws them at
-    random from the run's seed (see `engine.random_starts`).
+    random from the run's seed (see `engine.random_starts`). With `decay_per = "update"` the
+    temperature and learning rate of step t are those after the t · agents updates before it.
     """
 
     agents: int
@@ -75,13 +83,17 @@ class RunSpec:
     reward: str = "expanded"
     gamma: float = GAMMA
     starts: tuple[int, ...] | None = None
+    decay_per: str = "step"
 
     def __post_init__(self) -> None:
         """Reject settings the engine cannot run, naming the parameter."""
         if not 1 <= self.agents <= MAX_AGENTS:
             raise ConfigError(f"agents = {self.agents}: need 1 to {MAX_AGENTS:,} agents")
-        if not (self.t_half > 0 and self.a_half > 0):
-            raise ConfigError(f"t_half = {self.t_half}, a_half = {self.a_half}: half-lives must be > 0")
+        for name, half in (("t_half", self.t_half), ("a_half", self.a_half)):
+            if not (math.isfinite(half) and half > 0):
+                raise ConfigError(f"{name} = {half}: half-lives must be finite and > 0")
+        if self.decay_per not in DECAY_UNITS:
+            raise ConfigError(f"decay_per = {self.decay_per!r}: choose one of {', '.join(DECAY_UNITS)}")
         if not 0.0 <= self.gamma < 1.0:
             raise ConfigError(f"gamma = {self.gamma}: need 0 <= gamma < 1")
         if self.reward not in REWARD_KINDS:
@@ -90,3 +102,8 @@ class RunSpec:
             raise ConfigError(f"seed = {self.seed}: seeds are non-negative integers")
         if self.starts is not None and len(self.starts) != self.agents:
             raise ConfigError(f"{len(self.starts)} start cells given for {self.agents} agents")
+
+    @property
+    def decay_scale(self) -> int:
+        """Updates the half-lives count per step: 1 per step, or one per agent."""
+        return self.agents if self.decay_per == "update" else 1
