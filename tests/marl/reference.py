@@ -172,7 +172,19 @@ def _ideal_run(
         team_ms.append(max(m + (t + 1) * timing.sample_ms for m in moving))
     parts = [[m, steps * timing.sample_ms, 0, 0] for m in moving]
     return _finish(
-        q, visits, actions, curve, policies, big, team_ms, window, parts, [sum(p) for p in parts], 0, 0, reward.shape
+        q,
+        visits,
+        actions,
+        curve,
+        policies,
+        big,
+        team_ms,
+        window,
+        parts,
+        [sum(p) for p in parts],
+        0,
+        0,
+        reward.shape,
     )
 
 
@@ -368,7 +380,19 @@ def _underwater_run(
         big.append(surfacing and biggest >= tolerance)
         team_ms.append(max(clock))
     return _finish(
-        shared, visits, actions, curve, policies, big, team_ms, window, parts, clock, surfacings, 0, (rows, cols)
+        shared,
+        visits,
+        actions,
+        curve,
+        policies,
+        big,
+        team_ms,
+        window,
+        parts,
+        clock,
+        surfacings,
+        0,
+        (rows, cols),
     )
 
 
@@ -479,5 +503,17 @@ def _surface_run(
             total_reward += value
         curve.append(total_reward / n)
     return _finish(
-        team, visits, actions, curve, policies, big, team_ms, window, parts, total, 0, collisions, (rows, cols)
+        team,
+        visits,
+        actions,
+        curve,
+        policies,
+        big,
+        team_ms,
+        window,
+        parts,
+        total,
+        0,
+        collisions,
+        (rows, cols),
     )

@@ -102,7 +102,10 @@ def test_engine_equals_reference_in_every_comms_mode_clock_included(
         ref.value_steps,
         ref.policy_last_change,
     )
-    assert (result.action_steps[0], result.action_last_change[0]) == (ref.action_steps, ref.action_last_change)
+    assert (result.action_steps[0], result.action_last_change[0]) == (
+        ref.action_steps,
+        ref.action_last_change,
+    )
     if result.policy_steps[0] is not None:
         assert result.policy_steps[0] == result.policy_last_change[0]
     clock = result.clock

@@ -60,7 +60,10 @@ def _assert_same_as_reference(
         assert result.policy_steps[i] == ref.policy_steps
         assert result.value_steps[i] == ref.value_steps
         assert result.policy_last_change[i] == ref.policy_last_change
-        assert (result.action_steps[i], result.action_last_change[i]) == (ref.action_steps, ref.action_last_change)
+        assert (result.action_steps[i], result.action_last_change[i]) == (
+            ref.action_steps,
+            ref.action_last_change,
+        )
         if result.policy_steps[i] is not None:
             assert result.policy_steps[i] == result.policy_last_change[i]
 
@@ -69,7 +72,9 @@ def _assert_same_as_reference(
 @given(grid_runs(max_agents=4), st.sampled_from(UNOBSERVED_FILLS))
 def test_engine_equals_reference_exactly(problem: tuple[np.ndarray, RunSpec, int], unobserved: str) -> None:
     reward, spec, steps = problem
-    _assert_same_as_reference({"raw": reward}, [spec], steps, window=10, value_tol=1e-3, unobserved=unobserved)
+    _assert_same_as_reference(
+        {"raw": reward}, [spec], steps, window=10, value_tol=1e-3, unobserved=unobserved
+    )
 
 
 def test_mixed_batch_across_chunks_and_blocks_equals_reference(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -38,7 +38,9 @@ def test_value_iteration_equals_the_best_of_every_policy_evaluated_exactly(
     rows, cols = shape
     reward = np.random.default_rng(seed).random(rows * cols) * 10
     nxt = successors(rows, cols)
-    every = np.array([_exact_values(reward, nxt, gamma, pi) for pi in itertools.product(range(4), repeat=reward.size)])
+    every = np.array(
+        [_exact_values(reward, nxt, gamma, pi) for pi in itertools.product(range(4), repeat=reward.size)]
+    )
     np.testing.assert_allclose(optimal_values(reward, nxt, gamma), every.max(axis=0), rtol=1e-10, atol=1e-10)
 
 

@@ -14,9 +14,9 @@ from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
 from uwmarl_cli.grid import load_grid
-from uwmarl_cli.marl.findings import MIXED, NOT_REPRODUCED, REPRODUCED, findings
-from uwmarl_cli.marl.sweep import SweepConfig, planned_runs
-from uwmarl_cli.marl.train import correlation
+from uwmarl_cli.marl.findings import NOT_REPRODUCED, NOT_TESTABLE, REPRODUCED, findings
+from uwmarl_cli.marl.sweep import SweepConfig, planned_runs, planned_studies
+from uwmarl_cli.marl.train import Convergence, correlation, tv_distance
 
 LAT0, LON0 = 40.0, -74.0
 TRAIN_OUTPUTS = {
@@ -96,6 +96,26 @@ def test_train_writes_tables_convergence_figures_and_reruns_to_the_same_bytes(
     assert cells.loc[cells["visits"].idxmax(), ["row", "col"]].tolist() == [0, 3]
     assert cli.invoke(app, args).exit_code == 0
     assert {p.name: p.read_bytes() for p in out.iterdir()} == first
+    record = Convergence.from_json(first["convergence.json"].decode(), out / "convergence.json")
+    assert record.policy_converged_at_step == converged
+    assert record.action_last_changed_at_step is not None and record.action_last_changed_at_step >= last
+    assert record.policy_loss is not None and record.policy_loss >= 0
+    assert record.optimal_action_share is not None and 0 <= record.optimal_action_share <= 1
+    assert "policy quality: loss" in result.stdout
+
+
+def test_new_options_reach_the_run_and_its_manifest(cli: CliRunner, campaign: Path) -> None:
+    base = ["train", str(campaign), "--agents", "3", "--steps", "300", "--seed", "1"]
+    assert cli.invoke(app, base).exit_code == 0
+    q_default = np.load(campaign / "train" / "q_table.npy")
+    result = cli.invoke(app, [*base, "--gamma", "0.5", "--decay-per", "update", "--unobserved", "max"])
+    assert result.exit_code == 0, result.output
+    params = json.loads((campaign / "train" / "manifest.json").read_text())["parameters"]
+    assert (params["gamma"], params["decay_per"], params["unobserved"]) == (0.5, "update", "max")
+    assert not np.array_equal(np.load(campaign / "train" / "q_table.npy"), q_default)
+    curve = pd.read_csv(campaign / "train" / "learning_curve.csv")
+    # Per update, 3 agents halve the temperature's gap every 200 / 3 steps.
+    assert curve["temperature"].iloc[200] == pytest.approx(0.01 + 999.99 * 2.0 ** (-600 / 200), rel=1e-12)
 
 
 def test_train_starts_from_the_vehicles_last_logged_cells(cli: CliRunner, campaign: Path) -> None:
@@ -152,14 +172,26 @@ def test_sweep_writes_the_runs_table_figures_and_findings(cli: CliRunner, campai
     out = campaign / "sweep"
     table = pd.read_parquet(out / "runs.parquet")
     config = SweepConfig(agents=(1, 5), a_half=(50.0, 200.0), t_half=(50.0, 200.0), seeds=3, steps=800)
-    assert len(table) == len(planned_runs(config)) == 2 * (4 + 3) * 3
+    assert len(table) == len(planned_runs(config)) == len(planned_studies(config))
+    assert table["study"].tolist() == planned_studies(config)
+    assert int((table["study"] == "main").sum()) == 2 * (4 + 3) * 3
+    # Controls: 4 rescaled-raw pairs, 2 agent counts per update and at γ = 0.99, 1 and 5 agents at 100/100.
+    assert table["study"].value_counts().to_dict() == {
+        "main": 42,
+        "rescaled raw": 12,
+        "decay per update": 6,
+        "gamma 0.99": 6,
+        "paper visits": 6,
+    }
+    assert table["policy_loss"].ge(0).all() and table["optimal_action_share"].between(0, 1).all()
+    assert (table["policy_last_change"] <= table["action_last_change"]).all()
     assert table["policy_steps"].dropna().le(800 - 100).all()
     assert len(pd.read_csv(out / "runs.csv")) == len(table)
     assert np.load(out / "visits.npy").sum() == (table["agents"] * 800).sum()
     recorded = json.loads((out / "manifest.json").read_text())["parameters"]
     assert SweepConfig.from_parameters(recorded) == config
     text = (out / "findings.md").read_text()
-    assert text.count("- Verdict: **") == 7
+    assert text.count("| **") == 7  # one table row per finding, verdict in bold
     assert {p.name for p in out.glob("*.png")} >= {
         "steps_vs_t_half_1_agent.png",
         "steps_vs_agents_by_a_half.png",
@@ -201,13 +233,18 @@ def _table(raw_steps: float, expanded_steps: float) -> pd.DataFrame:
                     "a_half": 200.0,
                     "seed": seed,
                     "policy_steps": base + seed,
+                    "value_steps": base + seed,
+                    "action_steps": base + seed,
+                    "policy_loss": 0.1,
+                    "optimal_action_share": 0.5,
                     "visit_reward_corr": 0.5,
                     "visit_reward_rank_corr": 0.5,
                     "most_visited_is_top_reward": True,
                 }
             )
     table = pd.DataFrame(rows)
-    table["policy_steps"] = table["policy_steps"].astype("Int64")
+    for column in ("policy_steps", "value_steps", "action_steps"):
+        table[column] = table[column].astype("Int64")
     return table
 
 
@@ -216,16 +253,39 @@ def test_expanded_reward_verdict_follows_the_table(raw: float, expanded: float, 
     config = SweepConfig(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=4)
     first = findings(_table(raw, expanded), config)[0]
     assert "expanded" in first.claim and first.verdict == verdict
-    assert f"expanded {expanded + 1.5:.0f} vs raw {raw + 1.5:.0f}" in first.ours
+    # Censored medians are an actual run's value: of base + 0 … 3, base + 1.
+    assert f"raw {raw + 1:.0f}, expanded {expanded + 1:.0f}" in first.ours
+    assert "value convergence" in first.setting
 
 
-def test_findings_without_the_needed_runs_say_mixed_not_reproduced() -> None:
+def test_never_converged_runs_count_as_more_than_the_steps_in_the_medians() -> None:
+    config = SweepConfig(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=4, steps=5000)
+    table = _table(900, 300)
+    table.loc[table["reward"] == "raw", "value_steps"] = pd.NA  # raw never settles
+    first = findings(table, config)[0]
+    assert "raw > 5000" in first.ours and first.verdict == REPRODUCED
+    table.loc[(table["reward"] == "raw") & (table["seed"] < 1), "value_steps"] = 900
+    assert "raw > 5000" in findings(table, config)[0].ours  # 3 of 4 still never converged
+    table["value_steps"] = pd.array([pd.NA] * len(table), dtype="Int64")
+    first = findings(table, config)[0]  # values never settle: policy convergence stands in
+    assert "policy convergence" in first.setting and first.verdict == REPRODUCED
+
+
+def test_findings_without_the_needed_runs_say_not_testable() -> None:
     config = SweepConfig(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=4)
     by_claim = {f.claim: f for f in findings(_table(500, 400), config)}
     assert (
         by_claim["tHalf = 50 is bad: the most visited state is not the highest-variance one."].verdict
-        == MIXED
+        == NOT_TESTABLE
     )
+    assert by_claim["With one agent, a lower tHalf needs fewer steps."].verdict == NOT_TESTABLE
+
+
+def test_total_variation_distance_is_zero_when_visits_follow_the_reward_and_one_when_apart() -> None:
+    reward = np.array([1.0, 3.0, 0.0, np.nan])
+    assert tv_distance(np.array([10, 30, 0, 99]), reward) == pytest.approx(0.0)
+    assert tv_distance(np.array([0, 0, 5, 0]), reward) == pytest.approx(1.0)
+    assert tv_distance(np.zeros(4), reward) is None
 
 
 def test_rank_correlation_follows_cell_order_where_pearson_follows_the_top_cell() -> None:
@@ -287,10 +347,32 @@ def test_train_underwater_every_cell_learns_as_ideal_and_accounts_the_surfacing(
             ["--comms", "underwater", "--surface-every", "1e300"],
             "error: --surface-every 1e+300: need a number of seconds > 0 and at most a year",
         ),
-        # 8 PB of learning curve: more than any address space, so refused at once everywhere.
-        (["--steps", str(10**15)], "error: out of memory (Unable to allocate"),
+        (["--steps", str(10**15)], "error: --steps 1000000000000000: need 1 to 10,000,000 steps"),
+        (["--steps", str(10**20)], "error: --steps 100000000000000000000: need 1 to 10,000,000 steps"),
+        (["--t-half", "inf"], "error: --t-half inf: half-lives must be finite and > 0"),
+        (["--a-half", "nan"], "error: --a-half nan: half-lives must be finite and > 0"),
+        (["--gamma", "nan"], "error: --gamma nan: need 0 <= gamma < 1"),
+        (["--decay-per", "day"], "error: --decay-per 'day': choose one of step, update"),
+        (["--unobserved", "min"], "error: --unobserved 'min': choose one of zero, mean, max"),
+        (
+            ["--agents", "1000", "--steps", "1000000"],
+            "error: agents × steps = 1000 × 1000000: 1e+09 agent-steps, about 0.014 h",
+        ),
     ],
-    ids=["comms mode", "seed", "agents", "surfacing interval", "memory"],
+    ids=[
+        "comms mode",
+        "seed",
+        "agents",
+        "surfacing interval",
+        "steps",
+        "steps 1e20",
+        "t-half inf",
+        "a-half nan",
+        "gamma nan",
+        "decay units",
+        "unobserved",
+        "hours of work",
+    ],
 )
 def test_train_refuses_what_it_cannot_run_in_one_line(
     cli: CliRunner, campaign: Path, args: list[str], message: str
@@ -299,6 +381,20 @@ def test_train_refuses_what_it_cannot_run_in_one_line(
     assert result.exit_code == 1
     assert message in result.stderr and "Traceback" not in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+    assert not (campaign / "train").exists()
+
+
+def test_sweep_refuses_hours_of_work_unless_allowed(cli: CliRunner, campaign: Path) -> None:
+    result = cli.invoke(app, ["sweep", str(campaign), "--seeds", "100000"])
+    assert result.exit_code == 1 and "Traceback" not in result.stderr
+    assert "error: seeds × steps = 100000 × 5000:" in result.stderr
+    assert "h at 20 M agent-steps/s" in result.stderr and "pass --allow-long" in result.stderr
+    assert not (campaign / "sweep").exists()
+    with pytest.raises(Exception, match="steps = 1000000000: need 1 to 10,000,000 steps"):
+        SweepConfig(steps=10**9)
+    assert SweepConfig(seeds=100000, allow_long=True).seeds == 100000
+    bad = cli.invoke(app, ["sweep", str(campaign), "--gamma", "0.9,1.5"])
+    assert bad.exit_code == 1 and "error: --gamma 1.5: need 0 <= gamma < 1" in bad.stderr
 
 
 def test_sweep_with_underwater_comms_writes_the_study_its_figures_and_costs(

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import re
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, TypeVar
 
 import typer
 
@@ -19,6 +22,40 @@ _Gamma = Annotated[
 _Window = Annotated[
     int, typer.Option(help="Steps the greedy policy must stay unchanged to count as converged.")
 ]
+_DecayPer = Annotated[
+    str,
+    typer.Option(
+        help="Count half-lives in steps, or in agent updates (n per step for n agents).",
+        metavar="step|update",
+    ),
+]
+_Unobserved = Annotated[
+    str,
+    typer.Option(
+        help="What cells without enough samples pay: zero, or the mean or max of the observed rewards.",
+        metavar="zero|mean|max",
+    ),
+]
+_AllowLong = Annotated[
+    bool, typer.Option("--allow-long", help="Run work estimated to take longer than the limit (minutes).")
+]
+T = TypeVar("T")
+
+
+@contextmanager
+def _as_flags() -> Iterator[None]:
+    """Name the flags a user typed where the library's errors name its fields (`t_half = …`)."""
+    try:
+        yield
+    except ConfigError as exc:
+        text = re.sub(r"^(\w+) = ", lambda m: f"--{m.group(1).replace('_', '-')} ", str(exc))
+        raise ConfigError(text.replace("set allow_long", "pass --allow-long")) from None
+
+
+def _config(make: Callable[[], T]) -> T:
+    """Build an options dataclass, its errors naming the flags."""
+    with _as_flags():
+        return make()
 
 
 def train(
@@ -37,32 +74,46 @@ def train(
     layer: Annotated[int, typer.Option(help="Depth layer of the grid to learn on.")] = 0,
     comms: CommsOption = "ideal",
     surface_every: SurfaceEveryOption = None,
+    decay_per: _DecayPer = "step",
+    unobserved: _Unobserved = "mean",
+    allow_long: _AllowLong = False,
 ) -> None:
     """Learn where sampling pays with the paper's multi-agent Q-learning; write train/."""
     from uwmarl_cli.marl.params import ACTIONS
     from uwmarl_cli.marl.train import TrainConfig
     from uwmarl_cli.marl.train import train as train_stage
 
-    config = TrainConfig(
-        agents=agents,
-        t_half=t_half,
-        a_half=a_half,
-        steps=steps,
-        seed=seed,
-        reward=reward,
-        gamma=gamma,
-        start=start,
-        window=window,
-        layer=layer,
-        comms=comms,
-        surface_every_s=surface_every,
+    config = _config(
+        lambda: TrainConfig(
+            agents=agents,
+            t_half=t_half,
+            a_half=a_half,
+            steps=steps,
+            seed=seed,
+            reward=reward,
+            gamma=gamma,
+            start=start,
+            window=window,
+            layer=layer,
+            comms=comms,
+            surface_every_s=surface_every,
+            decay_per=decay_per,
+            unobserved=unobserved,
+            allow_long=allow_long,
+        )
     )
     result = train_stage(campaign, config)
-    converged = result.run.policy_steps[0]
-    value = result.run.value_steps[0]
+    run = result.run
+    converged, value, action = run.policy_steps[0], run.value_steps[0], run.action_steps[0]
+    assert run.policy_loss is not None and run.optimal_action_share is not None
     typer.echo(
         f"policy: {'converged after ' + str(converged) + ' steps' if converged is not None else 'did not converge'}"
-        f" (window {window}); values: {'converged after ' + str(value) if value is not None else 'not converged'}"
+        f" (window {window}); values: {'converged after ' + str(value) if value is not None else 'not converged'}; "
+        f"action index: {'converged after ' + str(action) if action is not None else 'not converged'}"
+    )
+    typer.echo(
+        f"policy quality: loss {run.policy_loss[0]:.3f} of the optimal values' spread, "
+        f"{run.optimal_action_share[0]:.0%} of cells on an optimal move (value iteration, γ = {gamma:g})"
     )
     best = int(result.visits.argmax())
     cols = result.maps.spec.cols
@@ -96,16 +147,22 @@ def sweep(
     jobs: Annotated[
         int | None, typer.Option(help="Threads for the compiled engine (default: all cores).")
     ] = None,
-    gamma: _Gamma = 0.9,
+    gamma: Annotated[
+        str, typer.Option(help="Discount factors γ, comma-separated: the whole study runs at each.")
+    ] = "0.9",
     window: _Window = 100,
     layer: Annotated[int, typer.Option(help="Depth layer of the grid to learn on.")] = 0,
     comms: CommsOption = "ideal",
     surface_every: Annotated[
         str,
         typer.Option(
-            help="underwater study: surfacing intervals in s, comma-separated (default 1-20 slots)."
+            help="underwater study: surfacing intervals in s, comma-separated (default: 1, 2, 5, 10 and 20 "
+            "survey slots)."
         ),
     ] = "",
+    decay_per: _DecayPer = "step",
+    unobserved: _Unobserved = "mean",
+    allow_long: _AllowLong = False,
 ) -> None:
     """Run the paper's parameter study over seeds; write sweep/ (table, figures, findings.md)."""
     from rich.progress import Progress
@@ -113,18 +170,30 @@ def sweep(
     from uwmarl_cli.marl.sweep import SweepConfig, planned_runs
     from uwmarl_cli.marl.sweep import sweep as sweep_stage
 
-    config = SweepConfig(
-        agents=_counts(agents, "--agents"),
-        a_half=_positive(a_half, "--a-half"),
-        t_half=_positive(t_half, "--t-half"),
-        seeds=seeds,
-        steps=steps,
-        gamma=gamma,
-        window=window,
-        layer=layer,
-        jobs=jobs,
-        comms=comms,
-        surface_every=_positive(surface_every, "--surface-every") if surface_every else (),
+    lists = (
+        _counts(agents, "--agents"),
+        _positive(a_half, "--a-half"),
+        _positive(t_half, "--t-half"),
+        numbers(gamma, "--gamma"),
+        _positive(surface_every, "--surface-every") if surface_every else (),
+    )
+    config = _config(
+        lambda: SweepConfig(
+            agents=lists[0],
+            a_half=lists[1],
+            t_half=lists[2],
+            seeds=seeds,
+            steps=steps,
+            gamma=lists[3],
+            window=window,
+            layer=layer,
+            jobs=jobs,
+            comms=comms,
+            surface_every=lists[4],
+            decay_per=decay_per,
+            unobserved=unobserved,
+            allow_long=allow_long,
+        )
     )
     with Progress(transient=True) as progress:
         task = progress.add_task("runs", total=len(planned_runs(config)))

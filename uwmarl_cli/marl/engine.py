@@ -350,7 +350,9 @@ def _advance_underwater(
                     for k in range(k_run):
                         local[k] = g
                 # The team's policy is the shared table's: it only changes at a surfacing.
-                _end_step(g, policy[i], touched[:n_touched], t + 1, step_dq < value_tol[i], conv[i], rows, cols)
+                _end_step(
+                    g, policy[i], touched[:n_touched], t + 1, step_dq < value_tol[i], conv[i], rows, cols
+                )
             if t + 1 == snap_at:
                 snap_q[i] = g
             if record_curve:

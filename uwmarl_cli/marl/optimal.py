@@ -82,7 +82,9 @@ def policy_quality(
     spread = v_star.max(axis=1) - v_star.min(axis=1)
     scale = np.where(spread > 0, spread, 1.0)
     loss = np.clip(v_star - v_pi, 0.0, None).mean(axis=1) / scale
-    ahead = v_star[np.arange(n_runs)[:, None, None], nxt[None, :, :]]  # (runs, cells, 4): V* of each next cell
+    ahead = v_star[
+        np.arange(n_runs)[:, None, None], nxt[None, :, :]
+    ]  # (runs, cells, 4): V* of each next cell
     chosen = np.take_along_axis(ahead, policy[:, :, None].astype(np.int64), axis=2)[:, :, 0]
     optimal = chosen >= ahead.max(axis=2) - _TIE_TOL * scale[:, None]
     return PolicyQuality(loss, optimal.mean(axis=1))

@@ -39,6 +39,14 @@ UNOBSERVED = "mean"
 DECAY_UNITS = ("step", "update")
 
 REWARD_KINDS = ("raw", "expanded")
+#: The raw variance mapped linearly onto the expanded reward's span: a control that separates the
+#: expansion's scale from its √-exponential shape.
+RESCALED = "rescaled"
+
+#: The engine's speed on two threads, for estimates of how long asked-for work takes.
+AGENT_STEPS_PER_S = 20e6
+#: Longest run a stage takes (every agent acts once per step).
+MAX_STEPS = 10_000_000
 
 
 def radioactive_decay(v_min: float, v_max: float, half: float, t: float) -> float:
@@ -94,9 +102,8 @@ class RunSpec:
                 raise ConfigError(f"{name} = {half}: half-lives must be finite and > 0")
         if self.decay_per not in DECAY_UNITS:
             raise ConfigError(f"decay_per = {self.decay_per!r}: choose one of {', '.join(DECAY_UNITS)}")
-        if not 0.0 <= self.gamma < 1.0:
-            raise ConfigError(f"gamma = {self.gamma}: need 0 <= gamma < 1")
-        if self.reward not in REWARD_KINDS:
+        check_gamma(self.gamma)
+        if self.reward not in (*REWARD_KINDS, RESCALED):
             raise ConfigError(f"reward = {self.reward!r}: choose one of {', '.join(REWARD_KINDS)}")
         if self.seed < 0:
             raise ConfigError(f"seed = {self.seed}: seeds are non-negative integers")
@@ -107,3 +114,27 @@ class RunSpec:
     def decay_scale(self) -> int:
         """Updates the half-lives count per step: 1 per step, or one per agent."""
         return self.agents if self.decay_per == "update" else 1
+
+
+def check_steps(steps: int, window: int) -> None:
+    """Reject step counts and windows the engine cannot use, naming the field."""
+    if not 1 <= steps <= MAX_STEPS:
+        raise ConfigError(f"steps = {steps}: need 1 to {MAX_STEPS:,} steps")
+    if not 1 <= window <= MAX_STEPS:
+        raise ConfigError(f"window = {window}: need 1 to {MAX_STEPS:,} steps")
+
+
+def check_gamma(gamma: float) -> None:
+    """Reject a discount the update cannot use (NaN fails every comparison)."""
+    if not 0.0 <= gamma < 1.0:
+        raise ConfigError(f"gamma = {gamma}: need 0 <= gamma < 1")
+
+
+def check_work(agent_steps: float, limit: float, allow_long: bool, field: str) -> None:
+    """Refuse work of more than `limit` agent-steps unless `allow_long`, with an estimate of its time."""
+    if agent_steps > limit and not allow_long:
+        hours = agent_steps / AGENT_STEPS_PER_S / 3600.0
+        raise ConfigError(
+            f"{field}: {agent_steps:.3g} agent-steps, about {hours:.2g} h at {AGENT_STEPS_PER_S / 1e6:g} M "
+            f"agent-steps/s, above the limit of {limit:.3g}; set allow_long to run it anyway"
+        )

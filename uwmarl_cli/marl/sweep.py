@@ -1,16 +1,22 @@
 """The `sweep` stage: the paper's parameter studies over seeds, written to `CAMPAIGN/sweep/`.
 
-Runs planned (both rewards, seeds 0 … N−1, random seeded start cells): with one agent every
-(tHalf, aHalf) pair (Fig. 4c, 5a); with every other agent count the aHalf values at the
-reference tHalf and the tHalf values at the reference aHalf (Fig. 5b, 5c). The reference is
-the listed value closest to the paper's pick, 200.
+Runs planned (seeds 0 … N−1, random seeded start cells), study "main", at every listed γ and
+both rewards: with one agent every (tHalf, aHalf) pair (Fig. 4c, 5a); with every other agent
+count the aHalf values at the reference tHalf and the tHalf values at the reference aHalf
+(Fig. 5b, 5c). The reference is the listed value closest to the paper's pick, 200. Then the
+controls the findings need, at the first γ and expanded reward unless said: the one-agent pairs
+on the raw variance rescaled to the expanded span (`RESCALED`); every agent count at the
+reference half-lives with half-lives counted in agent updates, and at γ = 0.99; one and five
+agents at the paper's tHalf = aHalf = 100.
 """
 
 from __future__ import annotations
 
 import io
+import itertools
+import math
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -21,19 +27,53 @@ from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli.errors import ArtifactError, ConfigError
 from uwmarl_cli.marl.comms import Comms
 from uwmarl_cli.marl.engine import BatchResult, run_batch
-from uwmarl_cli.marl.params import GAMMA, REWARD_KINDS, VALUE_TOL, WINDOW, RunSpec
-from uwmarl_cli.marl.train import correlation, grid_inputs, grid_survey, require_current_grid, reward_map
+from uwmarl_cli.marl.params import (
+    DECAY_UNITS,
+    GAMMA,
+    RESCALED,
+    REWARD_KINDS,
+    UNOBSERVED,
+    UNOBSERVED_FILLS,
+    VALUE_TOL,
+    WINDOW,
+    RunSpec,
+    check_gamma,
+    check_steps,
+    check_work,
+)
+from uwmarl_cli.marl.train import (
+    correlation,
+    grid_inputs,
+    grid_survey,
+    require_current_grid,
+    reward_map,
+    tv_distance,
+)
 
 if TYPE_CHECKING:
     import pandas as pd
 
     from uwmarl_cli.grid import GridMaps
+    from uwmarl_cli.marl.findings import Finding
 
 TABLE = "runs"
 COMMS_TABLE = "comms_runs"
 VISITS = "visits.npy"
 FINDINGS = "findings.md"
 PAPER_PICK = 200.0
+#: The half-lives the paper's visit-map findings use.
+PAPER_VISITS_HALF = 100.0
+#: The discount of the γ control: far-sighted, ten times the default horizon.
+CONTROL_GAMMA = 0.99
+#: A default sweep is ~2 × 10^8 agent-steps; this is ~8 minutes of the engine on two threads.
+SWEEP_WORK_LIMIT = 1e10
+MAIN, RESCALED_CONTROL, UPDATE_CONTROL, GAMMA_CONTROL, PAPER_VISITS = (
+    "main",
+    "rescaled raw",
+    "decay per update",
+    "gamma 0.99",
+    "paper visits",
+)
 
 
 @dataclass(frozen=True)
@@ -45,22 +85,51 @@ class SweepConfig:
     t_half: tuple[float, ...] = (50.0, 100.0, 200.0, 500.0, 1000.0)
     seeds: int = 20
     steps: int = 5000
-    gamma: float = GAMMA
+    gamma: tuple[float, ...] = (GAMMA,)  # one number is taken as a one-value list
     window: int = WINDOW
     value_tol: float = VALUE_TOL
     layer: int = 0
     jobs: int | None = None
     comms: str = "ideal"
     surface_every: tuple[float, ...] = ()  # underwater study, seconds; () = 1, 2, 5, 10, 20 survey slots
+    decay_per: str = "step"
+    unobserved: str = UNOBSERVED
+    allow_long: bool = field(default=False, compare=False)  # permission, not a parameter of the result
 
     def __post_init__(self) -> None:
-        """Reject empty lists and counts, naming the parameter."""
-        if not (self.agents and self.a_half and self.t_half):
-            raise ConfigError("sweep: agents, a_half and t_half each need at least one value")
-        if self.seeds < 1 or self.steps < 1:
-            raise ConfigError(f"seeds = {self.seeds}, steps = {self.steps}: both must be >= 1")
+        """Reject empty lists, values the runs cannot use and hours of work, naming the field."""
+        if isinstance(self.gamma, int | float):
+            object.__setattr__(self, "gamma", (float(self.gamma),))
+        if not (self.agents and self.a_half and self.t_half and self.gamma):
+            raise ConfigError("sweep: agents, a_half, t_half and gamma each need at least one value")
+        if self.seeds < 1:
+            raise ConfigError(f"seeds = {self.seeds}: need at least 1")
+        check_steps(self.steps, self.window)
+        for g in self.gamma:
+            check_gamma(g)
+        if not (math.isfinite(self.value_tol) and self.value_tol > 0):
+            raise ConfigError(f"value_tol = {self.value_tol}: need a finite tolerance > 0")
+        if self.decay_per not in DECAY_UNITS:
+            raise ConfigError(f"decay_per = {self.decay_per!r}: choose one of {', '.join(DECAY_UNITS)}")
+        if self.unobserved not in UNOBSERVED_FILLS:
+            raise ConfigError(
+                f"unobserved = {self.unobserved!r}: choose one of {', '.join(UNOBSERVED_FILLS)}"
+            )
         for every in self.surface_every or (None,):
             Comms(self.comms, every)
+        # Count the work before planning it: 10^5 seeds would build millions of run records first.
+        per_seed = len(self.gamma) * len(REWARD_KINDS) * sum(k for k, _, _ in _combos(self)) + sum(
+            k for k, _ in _control_agents(self)
+        )
+        check_work(
+            float(per_seed) * self.seeds * self.steps,
+            SWEEP_WORK_LIMIT,
+            self.allow_long,
+            f"seeds × steps = {self.seeds} × {self.steps}",
+        )
+        for k, t, a in _combos(self):  # every setting a run can refuse, once
+            for g in (*self.gamma, CONTROL_GAMMA):
+                RunSpec(agents=k, t_half=t, a_half=a, seed=0, gamma=g, decay_per=self.decay_per)
 
     @classmethod
     def from_parameters(cls, parameters: Mapping[str, Any]) -> SweepConfig:
@@ -72,12 +141,15 @@ class SweepConfig:
                 t_half=tuple(float(v) for v in parameters["t_half"]),
                 seeds=int(parameters["seeds"]),
                 steps=int(parameters["steps"]),
-                gamma=float(parameters["gamma"]),
+                gamma=tuple(float(v) for v in np.atleast_1d(parameters["gamma"])),
                 window=int(parameters["window"]),
                 value_tol=float(parameters["value_tol"]),
                 layer=int(parameters["layer"]),
                 comms=str(parameters.get("comms", "ideal")),
                 surface_every=tuple(float(v) for v in parameters.get("surface_every", ())),
+                decay_per=str(parameters.get("decay_per", "step")),
+                unobserved=str(parameters.get("unobserved", "zero")),
+                allow_long=True,  # it ran: never refuse to read it back
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ArtifactError(
@@ -94,10 +166,15 @@ class SweepConfig:
         """The aHalf held fixed while other parameters vary."""
         return _closest(self.a_half, PAPER_PICK)
 
+    @property
+    def ref_gamma(self) -> float:
+        """The γ of the findings and of every control but the γ control."""
+        return self.gamma[0]
+
 
 @dataclass(frozen=True)
 class SweepResult:
-    """The tidy table (one row per run) and the verdict lines of `findings.md`."""
+    """The tidy table (one row per run), the findings and their verdict lines."""
 
     table: pd.DataFrame
     visits: np.ndarray  # (runs, rows, cols), in table order
@@ -105,51 +182,121 @@ class SweepResult:
     reward_spread: dict[str, float]  # per reward kind: highest − lowest observed reward
     comms_table: pd.DataFrame | None  # the comms study (None for ideal): one row per run
     example: BatchResult | None  # one comms run (most agents ≤ 5, seed 0) for the time breakdown
+    findings: tuple[Finding, ...] = ()
 
 
 def _closest(values: tuple[float, ...], target: float) -> float:
     return min(values, key=lambda v: (abs(v - target), v))
 
 
-def planned_runs(config: SweepConfig) -> list[RunSpec]:
-    """Every run of the sweep, in table order."""
+def _combos(config: SweepConfig) -> list[tuple[int, float, float]]:
+    """(agents, tHalf, aHalf) of the main study."""
     combos = []
     for agents in sorted(set(config.agents)):
         for t_half in sorted(set(config.t_half)):
             for a_half in sorted(set(config.a_half)):
                 if agents == 1 or t_half == config.ref_t_half or a_half == config.ref_a_half:
                     combos.append((agents, t_half, a_half))
+    return combos
+
+
+def _control_agents(config: SweepConfig) -> list[tuple[int, str]]:
+    """(agents, study) of the control runs, per seed."""
+    ones = [(1, RESCALED_CONTROL) for _ in itertools.product(set(config.t_half), set(config.a_half))]
+    counts = sorted(set(config.agents))
     return [
-        RunSpec(agents=k, t_half=t, a_half=a, seed=seed, reward=kind, gamma=config.gamma)
-        for kind in REWARD_KINDS
-        for k, t, a in combos
-        for seed in range(config.seeds)
+        *ones,
+        *((k, UPDATE_CONTROL) for k in counts),
+        *((k, GAMMA_CONTROL) for k in counts),
+        (1, PAPER_VISITS),
+        (5, PAPER_VISITS),
     ]
+
+
+def planned_runs(config: SweepConfig) -> list[RunSpec]:
+    """Every run of the sweep, in table order (`planned_studies` names each one's study)."""
+    return [spec for spec, _ in _planned(config)]
+
+
+def planned_studies(config: SweepConfig) -> list[str]:
+    """The study of every planned run, in table order."""
+    return [study for _, study in _planned(config)]
+
+
+def _planned(config: SweepConfig) -> list[tuple[RunSpec, str]]:
+    """Every run of the sweep with the study it belongs to: the main one first, then the controls."""
+    g0, decay = config.ref_gamma, config.decay_per
+    seeds = range(config.seeds)
+    out = [
+        (RunSpec(agents=k, t_half=t, a_half=a, seed=seed, reward=kind, gamma=g, decay_per=decay), MAIN)
+        for g in config.gamma
+        for kind in REWARD_KINDS
+        for k, t, a in _combos(config)
+        for seed in seeds
+    ]
+    out += [
+        (
+            RunSpec(agents=1, t_half=t, a_half=a, seed=seed, reward=RESCALED, gamma=g0, decay_per=decay),
+            RESCALED_CONTROL,
+        )
+        for t in sorted(set(config.t_half))
+        for a in sorted(set(config.a_half))
+        for seed in seeds
+    ]
+    t_ref, a_ref = config.ref_t_half, config.ref_a_half
+    for study, gamma, per in ((UPDATE_CONTROL, g0, "update"), (GAMMA_CONTROL, CONTROL_GAMMA, decay)):
+        out += [
+            (RunSpec(agents=k, t_half=t_ref, a_half=a_ref, seed=seed, gamma=gamma, decay_per=per), study)
+            for k in sorted(set(config.agents))
+            for seed in seeds
+        ]
+    half = PAPER_VISITS_HALF
+    out += [
+        (RunSpec(agents=k, t_half=half, a_half=half, seed=seed, gamma=g0, decay_per=decay), PAPER_VISITS)
+        for k in (1, 5)
+        for seed in seeds
+    ]
+    return out
+
+
+def rescaled_raw(raw: np.ndarray, expanded: np.ndarray) -> np.ndarray:
+    """The raw reward mapped linearly onto the expanded reward's observed range (NaN stays NaN)."""
+    if not np.isfinite(raw).any():
+        return raw
+    lo, hi = float(np.nanmin(raw)), float(np.nanmax(raw))
+    e_lo, e_hi = float(np.nanmin(expanded)), float(np.nanmax(expanded))
+    if hi == lo:
+        return np.where(np.isfinite(raw), e_lo, np.nan)
+    return e_lo + (raw - lo) * ((e_hi - e_lo) / (hi - lo))
 
 
 def run_sweep(
     maps: GridMaps, config: SweepConfig, progress: Callable[[int], None] | None = None
 ) -> SweepResult:
     """Run every planned run on `maps` and tabulate steps to convergence and visit measures."""
-    from uwmarl_cli.marl.findings import verdicts
+    from uwmarl_cli.marl.findings import findings, verdict_lines
 
-    runs = planned_runs(config)
+    planned = _planned(config)
+    runs = [spec for spec, _ in planned]
     rewards = {kind: reward_map(maps, kind) for kind in REWARD_KINDS}
+    rewards[RESCALED] = rescaled_raw(rewards["raw"], rewards["expanded"])
     common: dict[str, Any] = {
         "window": config.window,
         "value_tol": config.value_tol,
         "jobs": config.jobs,
         "survey": grid_survey(maps.spec),
+        "unobserved": config.unobserved,
     }
     batch = run_batch(rewards, runs, config.steps, progress=progress, comms=Comms(config.comms), **common)
-    table = _table(batch, rewards, config)
+    table = _table(batch, rewards, config, [study for _, study in planned])
     visits = batch.visits.reshape(len(runs), maps.spec.rows, maps.spec.cols)
     spread = {
         kind: float(np.nanmax(r) - np.nanmin(r)) if np.isfinite(r).any() else 0.0
         for kind, r in rewards.items()
     }
     comms_table, example = (None, None) if config.comms == "ideal" else _comms_study(rewards, config, common)
-    return SweepResult(table, visits, verdicts(table, config), spread, comms_table, example)
+    found = findings(table, config)
+    return SweepResult(table, visits, verdict_lines(found), spread, comms_table, example, tuple(found))
 
 
 def study_intervals(config: SweepConfig, slot_s: float) -> tuple[float | None, ...]:
@@ -166,7 +313,14 @@ def _comms_study(
     import pandas as pd
 
     runs = [
-        RunSpec(agents=k, t_half=config.ref_t_half, a_half=config.ref_a_half, seed=seed, gamma=config.gamma)
+        RunSpec(
+            agents=k,
+            t_half=config.ref_t_half,
+            a_half=config.ref_a_half,
+            seed=seed,
+            gamma=config.ref_gamma,
+            decay_per=config.decay_per,
+        )
         for k in sorted(set(config.agents))
         for seed in range(config.seeds)
     ]
@@ -202,38 +356,48 @@ def _comms_study(
     return pd.concat(frames, ignore_index=True), example
 
 
-def _table(batch: BatchResult, rewards: dict[str, np.ndarray], config: SweepConfig) -> pd.DataFrame:
+def _table(
+    batch: BatchResult, rewards: dict[str, np.ndarray], config: SweepConfig, studies: list[str]
+) -> pd.DataFrame:
     import pandas as pd
 
     top_reward = {k: int(np.nanargmax(r)) if np.isfinite(r).any() else -1 for k, r in rewards.items()}
+    assert batch.policy_loss is not None and batch.optimal_action_share is not None
     records = []
     for i, spec in enumerate(batch.runs):
         visits = batch.visits[i]
         reward = rewards[spec.reward].ravel()
         records.append(
             {
+                "study": studies[i],
                 "reward": spec.reward,
                 "agents": spec.agents,
                 "t_half": spec.t_half,
                 "a_half": spec.a_half,
                 "gamma": spec.gamma,
+                "decay_per": spec.decay_per,
                 "seed": spec.seed,
                 "steps": config.steps,
                 "policy_steps": batch.policy_steps[i],
                 "value_steps": batch.value_steps[i],
+                "action_steps": batch.action_steps[i],
                 "policy_last_change": batch.policy_last_change[i],
+                "action_last_change": batch.action_last_change[i],
+                "policy_loss": float(batch.policy_loss[i]),
+                "optimal_action_share": float(batch.optimal_action_share[i]),
                 "mission_s": batch.clock.mission_s(i),
                 "policy_s": batch.clock.policy_s(i),
                 "most_visited_cell": int(visits.argmax()),
                 "most_visited_is_top_reward": int(visits.argmax()) == top_reward[spec.reward],
                 "visit_reward_corr": correlation(visits, reward),
                 "visit_reward_rank_corr": correlation(visits, reward, rank=True),
+                "visit_reward_tv": tv_distance(visits, reward),
             }
         )
     table = pd.DataFrame.from_records(records)
-    for column in ("policy_steps", "value_steps"):
+    for column in ("policy_steps", "value_steps", "action_steps"):
         table[column] = table[column].astype("Int64")  # NA where a run never converged
-    for column in ("visit_reward_corr", "visit_reward_rank_corr", "policy_s"):
+    for column in ("visit_reward_corr", "visit_reward_rank_corr", "visit_reward_tv", "policy_s"):
         table[column] = table[column].astype("Float64")  # NA where flat, or (time) never converged
     return table
 
@@ -243,7 +407,8 @@ def expected_manifest(campaign: Path, config: SweepConfig) -> dict[str, Any]:
 
     A run reuses `CAMPAIGN/sweep/` exactly when its manifest equals this.
     """
-    params = {k: v for k, v in asdict(config).items() if k != "jobs"}  # threads do not change results
+    # Threads do not change results, and allowing long work is no part of what was computed.
+    params = {k: v for k, v in asdict(config).items() if k not in ("jobs", "allow_long")}
     return manifest.build("sweep", params, grid_inputs(campaign), base=campaign)
 
 

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import io
-from dataclasses import asdict, dataclass
+import json
+import math
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -11,18 +13,24 @@ import numpy as np
 
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
-from uwmarl_cli.errors import ConfigError, InputError
+from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
 from uwmarl_cli.marl.comms import PARTS, Comms, Survey
 from uwmarl_cli.marl.engine import BatchResult, random_starts, run_batch
 from uwmarl_cli.marl.params import (
     ACTIONS,
+    DECAY_UNITS,
     GAMMA,
     MAX_AGENTS,
     REWARD_KINDS,
+    UNOBSERVED,
+    UNOBSERVED_FILLS,
     VALUE_TOL,
     WINDOW,
     RunSpec,
     Schedule,
+    check_gamma,
+    check_steps,
+    check_work,
     radioactive_decay,
 )
 
@@ -34,6 +42,9 @@ ACTIONS_FILE = "actions.npy"
 CELLS = "cells.parquet"
 CONVERGENCE = "convergence.json"
 CURVE = "learning_curve.csv"
+#: One run records every agent's action at every step (a byte each): beyond this many
+#: agent-steps that table alone takes hundreds of MB, and the run minutes.
+TRAIN_WORK_LIMIT = 2e8
 
 
 @dataclass(frozen=True)
@@ -53,18 +64,39 @@ class TrainConfig:
     layer: int = 0
     comms: str = "ideal"
     surface_every_s: float | None = None  # underwater: None = one survey slot
+    decay_per: str = "step"
+    unobserved: str = UNOBSERVED
+    allow_long: bool = field(default=False, compare=False)  # permission, not a parameter of the result
 
     def __post_init__(self) -> None:
-        """Reject counts the run cannot use, naming the parameter."""
-        if self.steps < 1 or self.window < 1:
-            raise ConfigError(f"steps = {self.steps}, window = {self.window}: both must be >= 1")
+        """Reject values the run cannot use, naming the field."""
+        check_steps(self.steps, self.window)
         if self.seed < 0:
-            raise ConfigError(f"--seed {self.seed}: seeds are non-negative integers")
+            raise ConfigError(f"seed = {self.seed}: seeds are non-negative integers")
         if not 1 <= self.agents <= MAX_AGENTS:
-            raise ConfigError(f"--agents {self.agents}: need 1 to {MAX_AGENTS:,} agents")
+            raise ConfigError(f"agents = {self.agents}: need 1 to {MAX_AGENTS:,} agents")
+        for name in ("t_half", "a_half"):
+            half = getattr(self, name)
+            if not (math.isfinite(half) and half > 0):
+                raise ConfigError(f"{name} = {half}: half-lives must be finite and > 0")
+        check_gamma(self.gamma)
+        if not (math.isfinite(self.value_tol) and self.value_tol > 0):
+            raise ConfigError(f"value_tol = {self.value_tol}: need a finite tolerance > 0")
         Comms(self.comms, self.surface_every_s)
         if self.reward not in REWARD_KINDS:
             raise ConfigError(f"reward = {self.reward!r}: choose one of {', '.join(REWARD_KINDS)}")
+        if self.decay_per not in DECAY_UNITS:
+            raise ConfigError(f"decay_per = {self.decay_per!r}: choose one of {', '.join(DECAY_UNITS)}")
+        if self.unobserved not in UNOBSERVED_FILLS:
+            raise ConfigError(
+                f"unobserved = {self.unobserved!r}: choose one of {', '.join(UNOBSERVED_FILLS)}"
+            )
+        check_work(
+            self.agents * self.steps,
+            TRAIN_WORK_LIMIT,
+            self.allow_long,
+            f"agents × steps = {self.agents} × {self.steps}",
+        )
 
 
 @dataclass(frozen=True)
@@ -109,6 +141,11 @@ class TrainResult:
         """Spearman (rank) correlation of visits and reward over observed cells (None if undefined)."""
         return correlation(self.visits, self.reward, rank=True)
 
+    @property
+    def visit_reward_distance(self) -> float | None:
+        """Total-variation distance of the visit and reward distributions over observed cells."""
+        return tv_distance(self.visits, self.reward)
+
 
 def reward_map(maps: GridMaps, kind: str) -> np.ndarray:
     """Return the raw (variance) or expanded (100 ** sqrt variance) reward grid of `maps`."""
@@ -131,6 +168,19 @@ def correlation(visits: np.ndarray, reward: np.ndarray, rank: bool = False) -> f
     if rank:
         v, r = rankdata(v), rankdata(r)
     return float(np.corrcoef(v, r)[0, 1])
+
+
+def tv_distance(visits: np.ndarray, reward: np.ndarray) -> float | None:
+    """Half the L1 distance between visit shares and reward shares over cells with a finite reward.
+
+    0 when agents spend their time exactly in proportion to what cells pay, 1 when they spend
+    it all where nothing is paid; None when nothing was visited or nothing pays.
+    """
+    mask = np.isfinite(reward)
+    v, r = visits[mask].astype(np.float64), np.clip(reward[mask], 0.0, None)
+    if v.sum() == 0 or r.sum() == 0:
+        return None
+    return float(0.5 * np.abs(v / v.sum() - r / r.sum()).sum())
 
 
 def parse_cells(text: str, spec: GridSpec) -> tuple[int, ...]:
@@ -193,6 +243,7 @@ def learn(maps: GridMaps, config: TrainConfig, starts: tuple[int, ...]) -> Train
         reward=config.reward,
         gamma=config.gamma,
         starts=starts,
+        decay_per=config.decay_per,
     )
     rewards = {config.reward: reward_map(maps, config.reward)}
     common: dict[str, Any] = {
@@ -200,6 +251,7 @@ def learn(maps: GridMaps, config: TrainConfig, starts: tuple[int, ...]) -> Train
         "value_tol": config.value_tol,
         "comms": Comms(config.comms, config.surface_every_s),
         "survey": grid_survey(maps.spec),
+        "unobserved": config.unobserved,
     }
     snapshot_step = max(1, config.steps // 10)
     run = run_batch(
@@ -280,7 +332,8 @@ def _manifest(campaign: Path, config: TrainConfig, starts: tuple[int, ...]) -> d
     inputs = grid_inputs(campaign)
     if config.start == "logs":
         inputs.append(campaign / layout.SAMPLES)
-    return manifest.build("train", {**asdict(config), "starts": list(starts)}, inputs, base=campaign)
+    params = {k: v for k, v in asdict(config).items() if k != "allow_long"}
+    return manifest.build("train", {**params, "starts": list(starts)}, inputs, base=campaign)
 
 
 def train(campaign: Path, config: TrainConfig) -> TrainResult:
@@ -304,7 +357,7 @@ def train(campaign: Path, config: TrainConfig) -> TrainResult:
         write_bytes(out / ACTIONS_FILE, _npy(result.actions))
         write_bytes(out / CELLS, _cells_parquet(result))
         write_text(out / CURVE, _curve_csv(result))
-        write_text(out / CONVERGENCE, manifest.dumps({**convergence_summary(result), "manifest": stage}))
+        write_text(out / CONVERGENCE, convergence_summary(result, stage).to_json())
         save_png(policy_figure(result), out / "q_policy.png")
         save_png(visits_figure(result), out / "visits_vs_reward.png")
         save_png(learning_curve_figure(result), out / "learning_curve.png")
@@ -316,32 +369,85 @@ def train(campaign: Path, config: TrainConfig) -> TrainResult:
     return result
 
 
-def convergence_summary(result: TrainResult) -> dict[str, Any]:
-    """The run's convergence measures as JSON-ready values (null = never converged)."""
+@dataclass(frozen=True)
+class Convergence:
+    """`train/convergence.json`: the run's convergence and policy-quality measures (None = never converged).
+
+    The policy converges when the cell each greedy action leads to stops changing; the action
+    index measure counts flips between actions that lead to the same cell too.
+    """
+
+    steps: int
+    window: int
+    value_tol: float
+    policy_converged_at_step: int | None
+    value_converged_at_step: int | None
+    policy_last_changed_at_step: int
+    visit_reward_correlation: float | None
+    visit_reward_rank_correlation: float | None
+    start_cells: list[list[int]]
+    final_temperature: float
+    final_learning_rate: float
+    mission_clock: dict[str, Any]
+    manifest: dict[str, Any]
+    action_converged_at_step: int | None = None
+    action_last_changed_at_step: int | None = None
+    policy_loss: float | None = None
+    optimal_action_share: float | None = None
+    visit_reward_distance: float | None = None
+
+    def to_json(self) -> str:
+        """Serialise the way every artifact is: sorted keys, two-space indent."""
+        return manifest.dumps(asdict(self))
+
+    @classmethod
+    def from_json(cls, text: str, source: Path) -> Convergence:
+        """Read a `convergence.json` (older files lack the newer measures: None), naming `source` if damaged."""
+        try:
+            doc = json.loads(text)
+            known = {f.name for f in fields(cls)}
+            return cls(**{k: v for k, v in doc.items() if k in known})
+        except (ValueError, TypeError, AttributeError) as exc:
+            raise ArtifactError(
+                f"{source}: unreadable convergence record ({exc}); rerun `uwmarl train`"
+            ) from None
+
+
+def convergence_summary(result: TrainResult, stage: dict[str, Any]) -> Convergence:
+    """The run's convergence measures and the manifest `stage` it was made under."""
     run, config = result.run, result.config
     spec = result.maps.spec
-    return {
-        "steps": config.steps,
-        "window": config.window,
-        "value_tol": config.value_tol,
-        "policy_converged_at_step": run.policy_steps[0],
-        "value_converged_at_step": run.value_steps[0],
-        "policy_last_changed_at_step": run.policy_last_change[0],
-        "visit_reward_correlation": result.visit_reward_correlation,
-        "visit_reward_rank_correlation": result.visit_reward_rank_correlation,
-        "start_cells": [[s // spec.cols, s % spec.cols] for s in run.starts[0]],
-        "final_temperature": schedule_at(config, config.steps - 1)[0],
-        "final_learning_rate": schedule_at(config, config.steps - 1)[1],
-        "mission_clock": clock_summary(run, 0, [f"agent {k}" for k in range(config.agents)]),
-    }
+    final = schedule_at(config, config.steps - 1)
+    assert run.policy_loss is not None and run.optimal_action_share is not None
+    return Convergence(
+        steps=config.steps,
+        window=config.window,
+        value_tol=config.value_tol,
+        policy_converged_at_step=run.policy_steps[0],
+        value_converged_at_step=run.value_steps[0],
+        policy_last_changed_at_step=run.policy_last_change[0],
+        visit_reward_correlation=result.visit_reward_correlation,
+        visit_reward_rank_correlation=result.visit_reward_rank_correlation,
+        start_cells=[[s // spec.cols, s % spec.cols] for s in run.starts[0]],
+        final_temperature=final[0],
+        final_learning_rate=final[1],
+        mission_clock=clock_summary(run, 0, [f"agent {k}" for k in range(config.agents)]),
+        manifest=stage,
+        action_converged_at_step=run.action_steps[0],
+        action_last_changed_at_step=run.action_last_change[0],
+        policy_loss=float(run.policy_loss[0]),
+        optimal_action_share=float(run.optimal_action_share[0]),
+        visit_reward_distance=result.visit_reward_distance,
+    )
 
 
 def schedule_at(config: TrainConfig, t: int) -> tuple[float, float]:
     """Return (temperature, learning rate) of `config` at step index `t` (0 = first step)."""
     s = Schedule()
+    u = t * config.agents if config.decay_per == "update" else t
     return (
-        radioactive_decay(s.t_min, s.t_max, config.t_half, t),
-        radioactive_decay(s.a_min, s.a_max, config.a_half, t),
+        radioactive_decay(s.t_min, s.t_max, config.t_half, u),
+        radioactive_decay(s.a_min, s.a_max, config.a_half, u),
     )
 
 
