@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -129,80 +130,6 @@ def shared_update(
     return abs(new - old)
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def _advance(
-    q: np.ndarray,
-    pos: np.ndarray,
-    policy: np.ndarray,
-    rewards: np.ndarray,
-    reward_of_run: np.ndarray,
-    n_agents: np.ndarray,
-    t_idx: np.ndarray,
-    a_idx: np.ndarray,
-    gamma: np.ndarray,
-    value_tol: np.ndarray,
-    temperatures: np.ndarray,
-    alphas: np.ndarray,
-    rows: int,
-    cols: int,
-    t0: int,
-    uniforms: np.ndarray,
-    n_steps: int,
-    visits: np.ndarray,
-    curve: np.ndarray,
-    actions: np.ndarray,
-    conv: np.ndarray,
-    move_ms: np.ndarray,
-    sample_ms: int,
-    moving: np.ndarray,
-    conv_ms: np.ndarray,
-    snap_at: int,
-    snap_q: np.ndarray,
-) -> None:
-    """Advance every run by `n_steps` steps from step `t0` (state arrays updated in place).
-
-    `conv[i]` holds the last changes `_end_step` records; run i reads its temperature and learning
-    rate at block step j from row `t_idx[i]` of `temperatures` and row `a_idx[i]` of `alphas`
-    (see `_schedule_table`). The mission clock:
-    `moving[i, k]` sums agent k's move times (`move_ms` by action, none when a wall stops it);
-    `conv_ms[i]` holds the mission time of the last policy change; `snap_q[i]` receives Q after
-    `snap_at` steps (0: no snapshot).
-    """
-    record_curve = curve.shape[1] > 0
-    record_actions = actions.shape[1] > 0
-    for i in prange(q.shape[0]):
-        qi = q[i]
-        rew = rewards[reward_of_run[i]]
-        k_run = n_agents[i]
-        touched = np.empty(k_run, dtype=np.int64)
-        for j in range(n_steps):
-            t = t0 + j
-            temperature = temperatures[t_idx[i], j]
-            alpha = alphas[a_idx[i], j]
-            step_dq = 0.0
-            collected = 0.0
-            for k in range(k_run):
-                s = pos[i, k]
-                a = boltzmann_action(qi, s, temperature, uniforms[i, j, k])
-                s_next = move(s, a, rows, cols)
-                dq = shared_update(qi, s, a, s_next, rew[s], alpha, gamma[i])
-                step_dq = max(step_dq, dq)
-                collected += rew[s]
-                visits[i, s] += 1
-                touched[k] = s
-                pos[i, k] = s_next
-                moving[i, k] += move_ms[a] * (s_next != s)
-                if record_actions:
-                    actions[i, t, k] = a
-            if _end_step(qi, policy[i], touched, t + 1, step_dq < value_tol[i], conv[i], rows, cols):
-                # Nobody waits for anybody: the team's time is its slowest vehicle's.
-                conv_ms[i] = (t + 1) * sample_ms + moving[i, :k_run].max()
-            if t + 1 == snap_at:
-                snap_q[i] = qi
-            if record_curve:
-                curve[i, t] = collected / k_run
-
-
 @njit(cache=True, error_model="numpy", inline="always")
 def _end_step(
     q: np.ndarray,
@@ -252,39 +179,140 @@ def _schedule_table(
     return out
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def _advance_underwater(
+class Runs(NamedTuple):
+    """A chunk of runs as the kernels see it, one row per run; the state rows are updated in place."""
+
+    q: np.ndarray  # (runs, cells, 4) the team's Q-table
+    pos: np.ndarray  # (runs, agents) each agent's cell
+    policy: np.ndarray  # (runs, cells) int8 greedy action
+    visits: np.ndarray  # (runs, cells) int64
+    conv: np.ndarray  # (runs, 3) int64: the last changes `_end_step` records
+    rewards: np.ndarray  # (kinds, cells) what each cell pays, per reward kind
+    reward_of_run: np.ndarray  # (runs,) row of `rewards`
+    n_agents: np.ndarray  # (runs,) int64
+    gamma: np.ndarray  # (runs,) float64
+    value_tol: np.ndarray  # (runs,) |ΔQ| below this is no value change
+    rows: int
+    cols: int
+
+
+class Schedules(NamedTuple):
+    """Temperature and learning rate by table row and step; run i reads rows `t_idx[i]`, `a_idx[i]`."""
+
+    temperatures: np.ndarray  # (rows, steps of the block)
+    alphas: np.ndarray
+    t_idx: np.ndarray
+    a_idx: np.ndarray
+
+
+class Recorders(NamedTuple):
+    """What the kernels record beside the state: empty arrays record nothing."""
+
+    curve: np.ndarray  # (runs, steps) reward collected per agent, or (runs, 0)
+    actions: np.ndarray  # (runs, steps, agents) int8, or (runs, 0, agents)
+    snap_at: int  # keep the team's Q after this step (0: never)
+    snap_q: np.ndarray  # (runs, cells, 4), or (runs, 0, 4)
+
+
+class Clock(NamedTuple):
+    """The mission clock's inputs (ms) and per-run outputs (`comms.MissionClock`)."""
+
+    move_ms: np.ndarray  # (4,) int64 by action
+    sample_ms: int
+    surfacing_ms: int
+    slot_ms: int
+    backoff: int  # base back-off window, slots
+    period: int  # underwater: steps between surfacings
+    parts: np.ndarray  # (runs, agents, 4) int64 in PARTS order
+    total: np.ndarray  # (runs, agents) int64
+    moving: np.ndarray  # (runs, agents) int64, ideal: move time so far
+    conv_ms: np.ndarray  # (runs,) mission time of the last policy change
+    surfacings: np.ndarray  # (runs,) int64
+    collisions: np.ndarray  # (runs,) int64
+    keys: np.ndarray  # (runs,) uint64 back-off stream keys
+
+
+@njit(cache=True, error_model="numpy")
+def _store(out: np.ndarray, i: int, value: int) -> None:
+    """out[i] = value, as a call: numba's parallel loop drops a bare store into an array unpacked from a record."""
+    out[i] = value
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _agent_step(
     q: np.ndarray,
-    pos: np.ndarray,
-    policy: np.ndarray,
-    rewards: np.ndarray,
-    reward_of_run: np.ndarray,
-    n_agents: np.ndarray,
-    t_idx: np.ndarray,
-    a_idx: np.ndarray,
-    gamma: np.ndarray,
-    value_tol: np.ndarray,
-    temperatures: np.ndarray,
-    alphas: np.ndarray,
+    o: int,
+    s: int,
+    temperature: float,
+    u: float,
+    reward: float,
+    alpha: float,
+    gamma: float,
     rows: int,
     cols: int,
-    uniforms: np.ndarray,
-    steps: int,
-    period: int,
-    move_ms: np.ndarray,
-    sample_ms: int,
-    surfacing_ms: int,
-    slot_ms: int,
-    visits: np.ndarray,
-    curve: np.ndarray,
-    actions: np.ndarray,
-    conv: np.ndarray,
-    parts: np.ndarray,
-    total: np.ndarray,
-    surfacings: np.ndarray,
-    conv_ms: np.ndarray,
-    snap_at: int,
-    snap_q: np.ndarray,
+) -> tuple[int, int, float]:
+    """One agent's decision and update on the table at row offset `o`: (action, next cell, |ΔQ|).
+
+    The one agent-step every kernel takes: choose by the softmax from cell `s`, move, update.
+    """
+    a = boltzmann_action(q, o + s, temperature, u)
+    s_next = move(s, a, rows, cols)
+    dq = shared_update(q, o + s, a, o + s_next, reward, alpha, gamma)
+    return a, s_next, dq
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _advance(
+    runs: Runs, sched: Schedules, rec: Recorders, clock: Clock, uniforms: np.ndarray, t0: int
+) -> None:
+    """Advance every run `ideal` by the block's steps from step `t0` (state updated in place).
+
+    The mission clock: `moving[i, k]` sums agent k's move times (none when a wall stops it);
+    `conv_ms[i]` holds the mission time of the last policy change.
+    """
+    # numba's parallel loops cannot read fields of a mixed record: unpack them once, here.
+    q, pos, policy, visits, conv, rewards, reward_of_run, n_agents, gamma, value_tol, rows, cols = runs
+    temperatures, alphas, t_idx, a_idx = sched
+    curve, actions, snap_at, snap_q = rec
+    move_ms, sample_ms, moving, conv_ms = clock.move_ms, clock.sample_ms, clock.moving, clock.conv_ms
+    record_curve = curve.shape[1] > 0
+    record_actions = actions.shape[1] > 0
+    for i in prange(q.shape[0]):
+        qi = q[i]
+        rew = rewards[reward_of_run[i]]
+        k_run = n_agents[i]
+        touched = np.empty(k_run, dtype=np.int64)
+        for j in range(uniforms.shape[1]):
+            t = t0 + j
+            temperature = temperatures[t_idx[i], j]
+            alpha = alphas[a_idx[i], j]
+            step_dq = 0.0
+            collected = 0.0
+            for k in range(k_run):
+                s = pos[i, k]
+                a, s_next, dq = _agent_step(
+                    qi, 0, s, temperature, uniforms[i, j, k], rew[s], alpha, gamma[i], rows, cols
+                )
+                step_dq = max(step_dq, dq)
+                collected += rew[s]
+                visits[i, s] += 1
+                touched[k] = s
+                pos[i, k] = s_next
+                moving[i, k] += move_ms[a] * (s_next != s)
+                if record_actions:
+                    actions[i, t, k] = a
+            if _end_step(qi, policy[i], touched, t + 1, step_dq < value_tol[i], conv[i], rows, cols):
+                # Nobody waits for anybody: the team's time is its slowest vehicle's.
+                conv_ms[i] = (t + 1) * sample_ms + moving[i, :k_run].max()
+            if t + 1 == snap_at:
+                snap_q[i] = qi
+            if record_curve:
+                curve[i, t] = collected / k_run
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _advance_underwater(
+    runs: Runs, sched: Schedules, rec: Recorders, clock: Clock, uniforms: np.ndarray
 ) -> None:
     """Run every run whole in `underwater` mode (see `comms`): local tables, merged at each surfacing.
 
@@ -294,6 +322,24 @@ def _advance_underwater(
     surface-step decision on the shared table; all dive with copies of it. With one cell per
     surfacing nothing is logged and every step is the ideal step, bit for bit.
     """
+    # numba's parallel loops cannot read fields of a mixed record: unpack them once, here.
+    q, pos, policy, visits, conv, rewards, reward_of_run, n_agents, gammas, value_tol, rows, cols = runs
+    temperatures, alpha_table, t_idx, a_idx = sched
+    curve, actions, snap_at, snap_q = rec
+    move_ms, sample_ms, surfacing_ms, slot_ms = (
+        clock.move_ms,
+        clock.sample_ms,
+        clock.surfacing_ms,
+        clock.slot_ms,
+    )
+    period, parts, total, conv_ms, surfacings = (
+        clock.period,
+        clock.parts,
+        clock.total,
+        clock.conv_ms,
+        clock.surfacings,
+    )
+    steps = uniforms.shape[1]
     record_curve = curve.shape[1] > 0
     record_actions = actions.shape[1] > 0
     n_cells = q.shape[1]
@@ -301,6 +347,8 @@ def _advance_underwater(
         g = q[i]
         rew = rewards[reward_of_run[i]]
         k_run = n_agents[i]
+        gamma = gammas[i]
+        alphas = alpha_table[a_idx[i]]
         local = np.empty((k_run, n_cells, 4))
         for k in range(k_run):
             local[k] = g
@@ -311,7 +359,6 @@ def _advance_underwater(
         touched = np.empty(k_run * period, dtype=np.int64)
         for t in range(steps):
             temperature = temperatures[t_idx[i], t]
-            alpha = alphas[a_idx[i], t]
             e = t % period
             surfacing = e == period - 1
             n_touched = 0
@@ -323,16 +370,14 @@ def _advance_underwater(
                     table = g
                     for j in range(e):
                         s = log_s[k, j]
-                        dq = shared_update(
-                            g, s, log_a[k, j], log_n[k, j], rew[s], alphas[a_idx[i], t - e + j], gamma[i]
-                        )
+                        dq = shared_update(g, s, log_a[k, j], log_n[k, j], rew[s], alphas[t - e + j], gamma)
                         step_dq = max(step_dq, dq)
                         touched[n_touched] = s
                         n_touched += 1
                 s = pos[i, k]
-                a = boltzmann_action(table, s, temperature, uniforms[i, t, k])
-                s_next = move(s, a, rows, cols)
-                dq = shared_update(table, s, a, s_next, rew[s], alpha, gamma[i])
+                a, s_next, dq = _agent_step(
+                    table, 0, s, temperature, uniforms[i, t, k], rew[s], alphas[t], gamma, rows, cols
+                )
                 if surfacing:
                     step_dq = max(step_dq, dq)
                     touched[n_touched] = s
@@ -358,7 +403,7 @@ def _advance_underwater(
             if record_curve:
                 curve[i, t] = collected / k_run
         team_ms = np.empty(steps, dtype=np.int64)
-        surfacings[i] = underwater_clock(
+        surfaced = underwater_clock(
             legs,
             np.full(k_run, steps, dtype=np.int64),
             np.full(k_run, sample_ms, dtype=np.int64),
@@ -370,56 +415,62 @@ def _advance_underwater(
             total[i, :k_run],
             team_ms,
         )
+        _store(surfacings, i, surfaced)
         n = conv[i, 0]
-        conv_ms[i] = 0 if n == 0 else team_ms[n - 1]
+        _store(conv_ms, i, 0 if n == 0 else team_ms[n - 1])
+
+
+class Vehicles(NamedTuple):
+    """One `surface` mission's vehicles, one row each: what they do and where their time goes."""
+
+    n_steps: np.ndarray  # (K,) int64 cells each vehicle samples
+    sample_ms: np.ndarray  # (K,) int64 per cell
+    lead_ms: np.ndarray  # (K,) int64 travel before the first cell
+    legs: np.ndarray  # (K, steps) int64 move time after each cell; (K, 0) when the mission learns
+    parts: np.ndarray  # (K, 4) int64 out, in PARTS order
+    total: np.ndarray  # (K,) int64 out: each vehicle's finishing time
+
+
+class Learner(NamedTuple):
+    """What a learning `surface` mission learns with and records (one run's rows)."""
+
+    g: np.ndarray  # (cells, 4) everything delivered: the team's table
+    local: np.ndarray  # (K · cells, 4) the vehicles' tables one after another
+    pos: np.ndarray  # (K,) each vehicle's cell
+    rew: np.ndarray  # (cells,) what each cell pays
+    temperatures: np.ndarray  # (steps,)
+    alphas: np.ndarray  # (steps,)
+    gamma: float
+    uniforms: np.ndarray  # (steps, K)
+    rows: int
+    cols: int
+    move_ms: np.ndarray  # (4,) int64 by action
+    value_tol: float
+    policy: np.ndarray  # (cells,) int8
+    visits: np.ndarray  # (cells,) int64
+    curve: np.ndarray  # (steps,) or (0,)
+    actions: np.ndarray  # (steps, K) int8 or (0, K)
+    conv: np.ndarray  # (3,) int64
+    snap_at: int
+    snap_q: np.ndarray  # (cells, 4) or (0, 4)
 
 
 @njit(cache=True, error_model="numpy")
 def surface_sim(
-    g: np.ndarray,
-    local: np.ndarray,
-    pos: np.ndarray,
-    rew: np.ndarray,
-    temperatures: np.ndarray,
-    alphas: np.ndarray,
-    gamma: float,
-    uniforms: np.ndarray,
-    rows: int,
-    cols: int,
-    n_steps: np.ndarray,
-    sample_ms: np.ndarray,
-    lead_ms: np.ndarray,
-    legs: np.ndarray,
-    move_ms: np.ndarray,
-    slot_ms: int,
-    backoff: int,
-    key: np.uint64,
-    learn: bool,
-    value_tol: float,
-    policy: np.ndarray,
-    visits: np.ndarray,
-    curve: np.ndarray,
-    actions: np.ndarray,
-    conv: np.ndarray,
-    parts: np.ndarray,
-    total: np.ndarray,
-    snap_at: int,
-    snap_q: np.ndarray,
+    vehicles: Vehicles, slot_ms: int, backoff: int, key: np.uint64, learner: Learner | None
 ) -> tuple[int, int]:
     """Simulate one `surface` mission slot by slot; return (collisions, ms at the last policy change).
 
-    `local` holds the vehicles' tables one after another, (vehicles · cells, 4): indexing rows of
-    one 2-D table instead of taking a view per vehicle keeps reference counting out of the loop.
-    Vehicle k travels `lead_ms[k]`, then per cell samples, decides (when `learn`, on its local
-    table, and `legs` may be empty; else its move time is `legs[k, t]`), requests the channel at
-    the next slot start, waits for delivery, and moves. After the c-th collision of a message its
-    sender waits 1 … backoff·2^(c−1) slots (at most 2^10 times the base window). At one instant a
-    delivery comes before a decision, and both before the requests of that slot. A delivery
-    applies the sender's (s, a, s′, t) update to every other working vehicle's table and to `g`,
-    the table of everything delivered (the team's); policy convergence is judged on `g` after
-    every n deliveries for n vehicles (a team step), and `snap_q` receives `g` after team step
-    `snap_at` (0: no snapshot). `curve[t]` (if not empty) sums the rewards collected at step t,
-    in vehicle order.
+    Vehicle k travels `lead_ms[k]`, then per cell samples, decides (with a `learner`, on its
+    local table; else its move time is `legs[k, t]`), requests the channel at the next slot
+    start, waits for delivery, and moves. After the c-th collision of a message its sender waits
+    1 … backoff·2^(c−1) slots (at most 2^10 times the base window). At one instant a delivery
+    comes before a decision, and both before the requests of that slot. A delivery applies the
+    sender's (s, a, s′, t) update to every other working vehicle's table and to `g`, the table of
+    everything delivered (the team's); policy convergence is judged on `g` after every n
+    deliveries for n vehicles (a team step), and `snap_q` receives `g` after team step `snap_at`
+    (0: no snapshot). `curve[t]` (if not empty) sums the rewards collected at step t, in vehicle
+    order. Without a learner (`None`) numba compiles the clock alone: no table, no decision.
 
     Only the requests of a slot are events. A request alone in slot n is delivered at the start
     of slot n + 2 and nothing else can happen before (requests in slot n + 1 are heard over the
@@ -429,8 +480,14 @@ def surface_sim(
     was at its time: the simulation steps from request slot to request slot, never through the
     decisions' times.
     """
+    n_steps, sample_ms, lead_ms, parts, total = (
+        vehicles.n_steps,
+        vehicles.sample_ms,
+        vehicles.lead_ms,
+        vehicles.parts,
+        vehicles.total,
+    )
     k_all = n_steps.size
-    n_cells = g.shape[0]
     decide_at = np.full(k_all, _FAR, dtype=np.int64)  # ready[k] while its decision is not taken yet
     ready = np.zeros(k_all, dtype=np.int64)
     # The slot each vehicle requests next, _FAR while it sends or when done: the one array a scan
@@ -449,10 +506,13 @@ def surface_sim(
             req[k] = (ready[k] + slot_ms - 1) // slot_ms
             parts[k, 0] += lead_ms[k]
             parts[k, 1] += sample_ms[k]
-    record_curve = curve.size > 0
+    n_cells, n_curve = 0, 0
+    if learner is not None:
+        n_cells, n_curve = learner.g.shape[0], learner.curve.size
+    record_curve = n_curve > 0
     # Rewards collected by step and vehicle: decisions are taken out of time order, and the
     # curve's sums must not depend on that.
-    taken = np.zeros((curve.size if record_curve else 0, k_all))
+    taken = np.zeros((n_curve, k_all))
     delivered = 0
     team_step = 0  # deliveries // vehicles
     draws = 0
@@ -498,34 +558,41 @@ def surface_sim(
             if decide_at[j] < d:
                 decide_at[j] = _FAR
                 t = step[j]
-                if learn:
-                    sj = pos[j]
-                    o = j * n_cells
-                    aj = boltzmann_action(local, o + sj, temperatures[t], uniforms[t, j])
-                    nj = move(sj, aj, rows, cols)
-                    shared_update(local, o + sj, aj, o + nj, rew[sj], alphas[t], gamma)
+                if learner is not None:
+                    sj = learner.pos[j]
+                    aj, nj, _ = _agent_step(
+                        learner.local,
+                        j * n_cells,
+                        sj,
+                        learner.temperatures[t],
+                        learner.uniforms[t, j],
+                        learner.rew[sj],
+                        learner.alphas[t],
+                        learner.gamma,
+                        learner.rows,
+                        learner.cols,
+                    )
                     exp_s[j], exp_a[j], exp_n[j] = sj, aj, nj
-                    leg[j] = move_ms[aj] * (nj != sj)
-                    visits[sj] += 1
+                    leg[j] = learner.move_ms[aj] * (nj != sj)
+                    learner.visits[sj] += 1
                     if record_curve:
-                        taken[t, j] = rew[sj]
-                    if actions.shape[0] > 0:
-                        actions[t, j] = aj
+                        taken[t, j] = learner.rew[sj]
+                    if learner.actions.shape[0] > 0:
+                        learner.actions[t, j] = aj
                 else:
-                    leg[j] = legs[j, t]
-            if not learn:
-                continue
-            if i == 0:
-                s, a, s_next = exp_s[k], exp_a[k], exp_n[k]
-                reward, alpha = rew[s], alphas[step[k]]
-            else:  # a finished vehicle's table too: nothing reads it again, and no branch is cheaper
-                o = j * n_cells
-                shared_update(local, o + s, a, o + s_next, reward, alpha, gamma)
-        if learn:
-            team_dq = max(team_dq, shared_update(g, s, a, s_next, reward, alpha, gamma))
+                    leg[j] = vehicles.legs[j, t]
+            if learner is not None:
+                if i == 0:
+                    s, a, s_next = exp_s[k], exp_a[k], exp_n[k]
+                    reward, alpha = learner.rew[s], learner.alphas[step[k]]
+                else:  # a finished vehicle's table too: nothing reads it again, and no branch is cheaper
+                    o = j * n_cells
+                    shared_update(learner.local, o + s, a, o + s_next, reward, alpha, learner.gamma)
+        if learner is not None:
+            team_dq = max(team_dq, shared_update(learner.g, s, a, s_next, reward, alpha, learner.gamma))
             touched[n_touched] = s
             n_touched += 1
-            pos[k] = s_next
+            learner.pos[k] = s_next
         parts[k, 3] += d - ready[k]
         parts[k, 0] += leg[k]
         step[k] += 1
@@ -538,65 +605,70 @@ def surface_sim(
             tries[k] = 0
             parts[k, 1] += sample_ms[k]
         delivered += 1
-        if learn and delivered == k_all * (team_step + 1):
-            team_step += 1
-            if _end_step(g, policy, touched[:n_touched], team_step, team_dq < value_tol, conv, rows, cols):
-                last_change_ms = d
-            if team_step == snap_at:
-                snap_q[:] = g
-            n_touched = 0
-            team_dq = 0.0
-    for t in range(taken.shape[0]):
-        collected = 0.0
-        for k in range(k_all):
-            collected += taken[t, k]
-        curve[t] = collected
+        # numba drops a branch only on a bare `learner is None` test: a joint condition would
+        # have it type `learner.g` on None.
+        if learner is not None:  # noqa: SIM102
+            if delivered == k_all * (team_step + 1):
+                team_step += 1
+                if _end_step(
+                    learner.g,
+                    learner.policy,
+                    touched[:n_touched],
+                    team_step,
+                    team_dq < learner.value_tol,
+                    learner.conv,
+                    learner.rows,
+                    learner.cols,
+                ):
+                    last_change_ms = d
+                if team_step == learner.snap_at:
+                    learner.snap_q[:] = learner.g
+                n_touched = 0
+                team_dq = 0.0
+    if learner is not None:
+        for t in range(taken.shape[0]):
+            collected = 0.0
+            for k in range(k_all):
+                collected += taken[t, k]
+            learner.curve[t] = collected
     return collisions, last_change_ms
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _advance_surface(
-    q: np.ndarray,
-    pos: np.ndarray,
-    policy: np.ndarray,
-    rewards: np.ndarray,
-    reward_of_run: np.ndarray,
-    n_agents: np.ndarray,
-    t_idx: np.ndarray,
-    a_idx: np.ndarray,
-    gamma: np.ndarray,
-    value_tol: np.ndarray,
-    temperatures: np.ndarray,
-    alphas: np.ndarray,
-    rows: int,
-    cols: int,
-    uniforms: np.ndarray,
-    steps: int,
-    move_ms: np.ndarray,
-    sample_ms: int,
-    slot_ms: int,
-    backoff: int,
-    keys: np.ndarray,
-    visits: np.ndarray,
-    curve: np.ndarray,
-    actions: np.ndarray,
-    conv: np.ndarray,
-    parts: np.ndarray,
-    total: np.ndarray,
-    collisions: np.ndarray,
-    conv_ms: np.ndarray,
-    snap_at: int,
-    snap_q: np.ndarray,
+    runs: Runs, sched: Schedules, rec: Recorders, clock: Clock, uniforms: np.ndarray
 ) -> None:
     """Run every run whole in `surface` mode: one `surface_sim` per run, in parallel over runs."""
+    # numba's parallel loops cannot read fields of a mixed record: unpack them once, here.
+    q, pos, policy, visits, conv, rewards, reward_of_run, n_agents, gamma, value_tol, rows, cols = runs
+    temperatures, alphas, t_idx, a_idx = sched
+    curve, actions, snap_at, snap_q = rec
+    move_ms, sample_ms, slot_ms, backoff = clock.move_ms, clock.sample_ms, clock.slot_ms, clock.backoff
+    parts, total, conv_ms, collisions, keys = (
+        clock.parts,
+        clock.total,
+        clock.conv_ms,
+        clock.collisions,
+        clock.keys,
+    )
+    steps = uniforms.shape[1]
+    n_cells = q.shape[1]
     # Learning runs time their moves as they go: no per-run table of legs (a large allocation
     # per run, which threads contend for).
     no_legs = np.zeros((n_agents.max(), 0), dtype=np.int64)
     for i in prange(q.shape[0]):
         k_run = n_agents[i]
-        collisions[i], conv_ms[i] = surface_sim(
+        vehicles = Vehicles(
+            np.full(k_run, steps, dtype=np.int64),
+            np.full(k_run, sample_ms, dtype=np.int64),
+            np.zeros(k_run, dtype=np.int64),
+            no_legs[:k_run],
+            parts[i, :k_run],
+            total[i, :k_run],
+        )
+        learner = Learner(
             q[i],
-            np.zeros((k_run * q.shape[1], 4)),
+            np.zeros((k_run * n_cells, 4)),
             pos[i, :k_run],
             rewards[reward_of_run[i]],
             temperatures[t_idx[i]],
@@ -605,26 +677,19 @@ def _advance_surface(
             uniforms[i],
             rows,
             cols,
-            np.full(k_run, steps, dtype=np.int64),
-            np.full(k_run, sample_ms, dtype=np.int64),
-            np.zeros(k_run, dtype=np.int64),
-            no_legs,
             move_ms,
-            slot_ms,
-            backoff,
-            keys[i],
-            True,
             value_tol[i],
             policy[i],
             visits[i],
             curve[i],
             actions[i],
             conv[i],
-            parts[i, :k_run],
-            total[i, :k_run],
             snap_at,
             snap_q[i],
         )
+        collided, changed_ms = surface_sim(vehicles, slot_ms, backoff, keys[i], learner)
+        _store(collisions, i, collided)
+        _store(conv_ms, i, changed_ms)
         for t in range(curve.shape[1]):
             curve[i, t] /= k_run
 
@@ -666,41 +731,8 @@ def route_clock(
             np.empty(0, dtype=np.int64),
         )
         return parts, total, int(surfacings), 0
-    # The simulation without learning: one-cell dummies stand in for the tables it leaves alone,
-    # and no curve is kept.
-    steps = legs_ms.shape[1]
-    none = np.zeros(steps)
-    collisions, _ = surface_sim(
-        np.zeros((1, 4)),
-        np.zeros((k_all, 4)),
-        np.zeros(k_all, dtype=np.int64),
-        np.zeros(1),
-        none,
-        none,
-        0.0,
-        np.zeros((steps, k_all)),
-        1,
-        1,
-        n_steps,
-        sample_ms,
-        lead_ms,
-        legs_ms,
-        np.zeros(4, dtype=np.int64),
-        to_ms(comms.slot_s),
-        comms.backoff_slots,
-        key,
-        False,
-        0.0,
-        np.zeros(1, dtype=np.int8),
-        np.zeros(1, dtype=np.int64),
-        np.zeros(0),
-        np.zeros((0, k_all), dtype=np.int8),
-        np.zeros(3, dtype=np.int64),
-        parts,
-        total,
-        0,
-        np.zeros((0, 4)),
-    )
+    vehicles = Vehicles(n_steps, sample_ms, lead_ms, legs_ms, parts, total)
+    collisions, _ = surface_sim(vehicles, to_ms(comms.slot_s), comms.backoff_slots, key, None)
     return parts, total, 0, int(collisions)
 
 
@@ -920,7 +952,6 @@ def _tables(batch: _Batch, t0: int, n: int) -> tuple[np.ndarray, np.ndarray]:
 def _run_chunk(batch: _Batch, out: _Recorders, idx: np.ndarray) -> None:
     """Run the runs `idx` of `batch` to the end in its comms mode, filling their rows of `out`."""
     runs, steps, comms = batch.runs, batch.steps, batch.comms
-    rows, cols, snap_at = batch.rows, batch.cols, batch.snap_at
     chunk = [runs[i] for i in idx]
     k_chunk = max(spec.agents for spec in chunk)
     whole = comms.mode != "ideal"
@@ -929,56 +960,67 @@ def _run_chunk(batch: _Batch, out: _Recorders, idx: np.ndarray) -> None:
     pos = np.zeros((len(chunk), k_chunk), dtype=np.int64)
     for row, i in enumerate(idx):
         pos[row, : runs[i].agents] = batch.starts[i]
-    q_c, pol_c, vis_c, conv_c = out.q[idx], out.policy[idx], out.visits[idx], out.conv[idx]
-    curve_c, act_c = out.curve[idx], out.actions[idx]
-    parts_c, total_c, conv_ms_c, snap_c = out.parts[idx], out.total[idx], out.conv_ms[idx], out.snap_q[idx]
-    moving_c = parts_c[:, :, 0].copy()
-    args = (
-        np.array([batch.kinds.index(s.reward) for s in chunk], dtype=np.int64),
-        np.array([s.agents for s in chunk], dtype=np.int64),
-        np.array([batch.t_keys.index((s.t_half, s.decay_scale)) for s in chunk], dtype=np.int64),
-        np.array([batch.a_keys.index((s.a_half, s.decay_scale)) for s in chunk], dtype=np.int64),
-        np.array([s.gamma for s in chunk], dtype=np.float64),
-        np.array([batch.tol_of_kind[batch.kinds.index(s.reward)] for s in chunk]),
+    state = Runs(
+        q=out.q[idx],
+        pos=pos,
+        policy=out.policy[idx],
+        visits=out.visits[idx],
+        conv=out.conv[idx],
+        rewards=batch.rewards,
+        reward_of_run=np.array([batch.kinds.index(s.reward) for s in chunk], dtype=np.int64),
+        n_agents=np.array([s.agents for s in chunk], dtype=np.int64),
+        gamma=np.array([s.gamma for s in chunk], dtype=np.float64),
+        value_tol=np.array([batch.tol_of_kind[batch.kinds.index(s.reward)] for s in chunk]),
+        rows=batch.rows,
+        cols=batch.cols,
     )
-    move_ms, sample_ms, stacked = batch.move_ms, batch.sample_ms, batch.rewards
+    rec = Recorders(out.curve[idx], out.actions[idx], batch.snap_at, out.snap_q[idx])
+    parts = out.parts[idx]
+    clock = Clock(
+        move_ms=batch.move_ms,
+        sample_ms=batch.sample_ms,
+        surfacing_ms=to_ms(comms.surfacing_s),
+        slot_ms=to_ms(comms.slot_s),
+        backoff=comms.backoff_slots,
+        period=batch.period,
+        parts=parts,
+        total=out.total[idx],
+        moving=parts[:, :, 0].copy(),
+        conv_ms=out.conv_ms[idx],
+        surfacings=np.zeros(len(chunk), dtype=np.int64),
+        collisions=np.zeros(len(chunk), dtype=np.int64),
+        keys=np.array(
+            [backoff_key(spec.seed) for spec in chunk] if comms.mode == "surface" else [], dtype=np.uint64
+        ),
+    )
+    t_idx = np.array([batch.t_keys.index((s.t_half, s.decay_scale)) for s in chunk], dtype=np.int64)
+    a_idx = np.array([batch.a_keys.index((s.a_half, s.decay_scale)) for s in chunk], dtype=np.int64)
+    kernel = {"underwater": _advance_underwater, "surface": _advance_surface}.get(comms.mode)
     uniforms = np.zeros((len(chunk), block, k_chunk))
     for t0 in range(0, steps, block):
         n = min(block, steps - t0)
         for row, (spec, gen) in enumerate(zip(chunk, gens, strict=True)):
             uniforms[row, :n, : spec.agents] = gen.random((n, spec.agents))
-        tables = _tables(batch, t0, n)
-        if comms.mode == "ideal":
-            _advance(
-                q_c, pos, pol_c, stacked, *args, *tables, rows, cols, t0, uniforms, n, vis_c, curve_c,
-                act_c, conv_c, move_ms, sample_ms, moving_c, conv_ms_c, snap_at, snap_c,
-            )  # fmt: skip
-        elif comms.mode == "underwater":
-            surf_c = np.zeros(len(chunk), dtype=np.int64)
-            _advance_underwater(
-                q_c, pos, pol_c, stacked, *args, *tables, rows, cols, uniforms, steps, batch.period,
-                move_ms, sample_ms, to_ms(comms.surfacing_s), to_ms(comms.slot_s), vis_c, curve_c,
-                act_c, conv_c, parts_c, total_c, surf_c, conv_ms_c, snap_at, snap_c,
-            )  # fmt: skip
-            out.surfacings[idx] = surf_c
+        sched = Schedules(*_tables(batch, t0, n), t_idx, a_idx)
+        if kernel is None:
+            _advance(state, sched, rec, clock, uniforms[:, :n], t0)
         else:
-            keys = np.array([backoff_key(spec.seed) for spec in chunk], dtype=np.uint64)
-            coll_c = np.zeros(len(chunk), dtype=np.int64)
-            _advance_surface(
-                q_c, pos, pol_c, stacked, *args, *tables, rows, cols, uniforms, steps, move_ms,
-                sample_ms, to_ms(comms.slot_s), comms.backoff_slots, keys, vis_c, curve_c, act_c,
-                conv_c, parts_c, total_c, coll_c, conv_ms_c, snap_at, snap_c,
-            )  # fmt: skip
-            out.collisions[idx] = coll_c
+            kernel(state, sched, rec, clock, uniforms)
     if comms.mode == "ideal":
         # Nobody waits in the ideal mission: each vehicle's time is its cells and its moves.
-        parts_c[:, :, 0] = moving_c
+        parts[:, :, 0] = clock.moving
         for row, spec in enumerate(chunk):
-            parts_c[row, : spec.agents, 1] = steps * sample_ms
-        total_c[:] = parts_c.sum(axis=2)
-    out.q[idx], out.policy[idx], out.visits[idx], out.conv[idx] = q_c, pol_c, vis_c, conv_c
-    out.curve[idx], out.actions[idx] = curve_c, act_c
-    out.parts[idx], out.total[idx], out.conv_ms[idx], out.snap_q[idx] = parts_c, total_c, conv_ms_c, snap_c
+            parts[row, : spec.agents, 1] = steps * batch.sample_ms
+        clock.total[:] = parts.sum(axis=2)
+    out.q[idx], out.policy[idx], out.visits[idx], out.conv[idx] = (
+        state.q,
+        state.policy,
+        state.visits,
+        state.conv,
+    )
+    out.curve[idx], out.actions[idx], out.snap_q[idx] = rec.curve, rec.actions, rec.snap_q
+    out.parts[idx], out.total[idx], out.conv_ms[idx] = parts, clock.total, clock.conv_ms
+    out.surfacings[idx], out.collisions[idx] = clock.surfacings, clock.collisions
 
 
 def _assemble(batch: _Batch, out: _Recorders, record_curve: bool, record_actions: bool) -> BatchResult:
