@@ -485,3 +485,33 @@ def test_a_stage_refuses_a_grid_made_from_another_samples_table(
         f"error: grid/ was made from another samples.parquet; rerun `uwmarl grid {campaign}`" in result.stderr
     )
     assert not (campaign / command[0]).exists()
+
+
+def test_compared_panels_share_one_colour_scale_and_legends_stay_inside(campaign: Path) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from uwmarl_cli.marl.figures import policy_figure, steps_figure, visit_maps_figure
+    from uwmarl_cli.marl.train import TrainConfig, learn
+
+    maps = load_grid(campaign)
+    result = learn(maps, TrainConfig(agents=2, steps=300), (0, 5))
+    fig = policy_figure(result)
+    limits = {im.get_clim() for ax in fig.axes for im in ax.images}
+    assert len(limits) == 1  # early and final Q on one scale
+    visits = result.visits.astype(float)
+    fig = visit_maps_figure([("a", visits), ("b", 3 * visits + 1)], maps.spec, "t", ("reward", result.reward))
+    assert len({ax.images[0].get_clim() for ax in fig.axes[:2]}) == 1
+    table = pd.DataFrame(
+        {
+            "agents": [1, 1, 5, 5],
+            "series": ["x"] * 4,
+            "policy_steps": pd.array([10, pd.NA, 5, pd.NA], "Int64"),
+        }
+    )
+    fig = steps_figure(table, "agents", "series", "title", "agents", "", limit=100)
+    FigureCanvasAgg(fig).draw()
+    legend = fig.legends[0]
+    box, page = legend.get_window_extent(), fig.bbox
+    assert page.x0 <= box.x0 and box.x1 <= page.x1 and page.y0 <= box.y0 and box.y1 <= page.y1
+    texts = [t.get_text() for t in legend.get_texts()]
+    assert "x (2 of 4 runs never converged)" in texts

@@ -21,65 +21,150 @@ if TYPE_CHECKING:
     from uwmarl_cli.marl.train import TrainResult
 
 
-def cell_map(fig: Figure, ax: Axes, data: np.ndarray, spec: GridSpec, title: str, label: str) -> None:
-    """Draw a (rows, cols) map on metre axes (row 0 at the north edge) with a labelled colour bar."""
+#: Unobserved cells: light grey and hatched, so they read as "no data" in greyscale too.
+_UNOBSERVED = "#d9d9d9"
+
+
+def cell_map(
+    fig: Figure,
+    ax: Axes,
+    data: np.ndarray,
+    spec: GridSpec,
+    title: str,
+    label: str,
+    limits: tuple[float, float] | None = None,
+    colorbar: bool = True,
+) -> None:
+    """Draw a (rows, cols) map on metre axes (row 0 at the north edge) with a labelled colour bar.
+
+    NaN cells are unobserved: hatched grey. Compared panels pass the same `limits` so one colour
+    means one value in all of them.
+    """
+    from matplotlib.patches import Rectangle
+
     width, height = spec.cols * spec.cell_width_m, spec.rows * spec.cell_height_m
-    ax.set_facecolor("#d9d9d9")  # unobserved (NaN) cells show as grey
+    vmin, vmax = limits if limits is not None else (None, None)
     image = ax.imshow(
         np.ma.masked_invalid(data),
         extent=(0.0, width, 0.0, height),
         origin="upper",
-        cmap="magma",
+        cmap="viridis",
         interpolation="nearest",
+        vmin=vmin,
+        vmax=vmax,
     )
-    fig.colorbar(image, ax=ax, label=label, shrink=0.8)
+    for row, col in zip(*np.nonzero(~np.isfinite(data)), strict=True):
+        y = height - (row + 1) * spec.cell_height_m
+        ax.add_patch(
+            Rectangle(
+                (col * spec.cell_width_m, y),
+                spec.cell_width_m,
+                spec.cell_height_m,
+                facecolor=_UNOBSERVED,
+                edgecolor="#808080",
+                hatch="///",
+                linewidth=0.0,
+            )
+        )
+    if colorbar:
+        fig.colorbar(image, ax=ax, label=label, shrink=0.8)
     ax.set_xlabel("east of the west edge (m)")
     ax.set_ylabel("north of the south edge (m)")
     ax.set_title(title)
 
 
-def _policy_arrows(ax: Axes, policy: np.ndarray, spec: GridSpec) -> None:
+def shared_limits(*maps: np.ndarray) -> tuple[float, float]:
+    """One colour range covering every finite value of `maps` (0 … 1 if none)."""
+    values = np.concatenate([m[np.isfinite(m)].ravel() for m in maps])
+    if not values.size:
+        return 0.0, 1.0
+    lo, hi = float(values.min()), float(values.max())
+    return (lo, hi) if hi > lo else (lo - 0.5, hi + 0.5)
+
+
+def _policy_arrows(ax: Axes, policy: np.ndarray, spec: GridSpec, observed: np.ndarray) -> None:
+    """Arrows of the greedy moves on observed cells; a dot where the greedy move runs into the edge (stay)."""
     rows, cols = np.indices(policy.shape)
-    x = (cols + 0.5) * spec.cell_width_m
-    y = (spec.rows - rows - 0.5) * spec.cell_height_m
-    dx = np.array(ACTION_DCOL)[policy] * spec.cell_width_m * 0.35
-    dy = -np.array(ACTION_DROW)[policy] * spec.cell_height_m * 0.35  # row − 1 is north, up the page
+    x = np.asarray((cols + 0.5) * spec.cell_width_m, dtype=np.float64)
+    y = np.asarray((spec.rows - rows - 0.5) * spec.cell_height_m, dtype=np.float64)
+    d_row, d_col = np.array(ACTION_DROW)[policy], np.array(ACTION_DCOL)[policy]
+    stays = ~(
+        (rows + d_row >= 0) & (rows + d_row < spec.rows) & (cols + d_col >= 0) & (cols + d_col < spec.cols)
+    )
+    moves = observed & ~stays
+    dx = d_col * spec.cell_width_m * 0.35
+    dy = -d_row * spec.cell_height_m * 0.35  # row − 1 is north, up the page
     ax.quiver(
-        x - dx / 2, y - dy / 2, dx, dy, angles="xy", scale_units="xy", scale=1, color="#00c0ff", width=0.012
+        (x - dx / 2)[moves],
+        (y - dy / 2)[moves],
+        dx[moves],
+        dy[moves],
+        angles="xy",
+        scale_units="xy",
+        scale=1,
+        color="white",
+        edgecolor="black",
+        linewidth=0.6,
+        width=0.012,
+        label="greedy move",
+    )
+    ax.scatter(
+        x[observed & stays],
+        y[observed & stays],
+        s=40,
+        c="white",
+        edgecolors="black",
+        zorder=3,
+        label="stays put",
     )
 
 
 def policy_figure(result: TrainResult) -> Figure:
-    """max_a Q per cell with the greedy policy's arrows, at two moments, annotated with N, T and A."""
+    """max_a Q per cell with the greedy policy's arrows, at two moments, on one colour scale."""
     from uwmarl_cli.marl.train import schedule_at
 
     spec, config = result.maps.spec, result.config
-    fig = new_figure(12.0, 5.0)
+    observed = np.asarray(result.maps.observed, dtype=bool)
+    fig = new_figure(12.0, 5.6)
     snapshots = [(result.snapshot_step, result.snapshot_q), (config.steps, result.q)]
-    for i, (n, q) in enumerate(snapshots):
+    values = [np.where(observed, q.max(axis=2), np.nan) for _, q in snapshots]
+    limits = shared_limits(*values)
+    axes = []
+    for i, ((n, q), value) in enumerate(zip(snapshots, values, strict=True)):
         temperature, alpha = schedule_at(config, n - 1)
         ax = fig.add_subplot(1, 2, i + 1)
+        axes.append(ax)
         cell_map(
             fig,
             ax,
-            q.max(axis=2),
+            value,
             spec,
-            f"N = {n}, T = {temperature:.3g}, A = {alpha:.3g}",
-            f"max Q ({config.reward} reward units)",
+            f"after N = {n} steps\ntemperature T = {temperature:.3g}, learning rate α = {alpha:.3g}",
+            "",
+            limits,
+            colorbar=False,
         )
-        _policy_arrows(ax, q.argmax(axis=2), spec)
+        _policy_arrows(ax, q.argmax(axis=2), spec, observed)
+    fig.colorbar(
+        axes[-1].images[0], ax=axes, label=f"max Q over actions ({config.reward} reward units)", shrink=0.8
+    )
+    handles, labels = axes[-1].get_legend_handles_labels()
+    fig.legend(
+        handles, [*labels[:2]], loc="outside lower center", ncols=3, title="hatched: unobserved (no arrow)"
+    )
     fig.suptitle(
-        f"Greedy policy, {config.agents} agent(s), tHalf = {config.t_half:g}, aHalf = {config.a_half:g}, "
-        f"γ = {config.gamma:g}"
+        f"Greedy policy early and at the end: {config.agents} agent(s), tHalf = {config.t_half:g}, "
+        f"aHalf = {config.a_half:g}, γ = {config.gamma:g}"
     )
     return fig
 
 
 def visits_figure(result: TrainResult) -> Figure:
-    """The visit-percentage heatmap beside the reward heatmap, with their correlation."""
+    """The visit-percentage heatmap beside the reward heatmap, with how alike they are and what the numbers mean."""
     spec, config = result.maps.spec, result.config
-    fig = new_figure(12.0, 5.0)
-    share = 100.0 * result.visits / result.visits.sum()
+    fig = new_figure(12.0, 5.6)
+    observed = np.isfinite(result.reward)
+    share = np.where(observed, 100.0 * result.visits / result.visits.sum(), np.nan)
     cell_map(fig, fig.add_subplot(1, 2, 1), share, spec, "Visits (all agents)", "visits (% of all)")
     cell_map(
         fig,
@@ -89,33 +174,73 @@ def visits_figure(result: TrainResult) -> Figure:
         f"{config.reward} reward",
         f"{config.reward} reward ({result.maps.variable} variance based)",
     )
-    r, rho = result.visit_reward_correlation, result.visit_reward_rank_correlation
-    fig.suptitle(
-        f"{config.agents} agent(s), {config.steps} steps: correlation of visits and reward "
-        + ("undefined" if r is None or rho is None else f"Pearson r = {r:.2f}, Spearman ρ = {rho:.2f}")
+    r, rho, tv = (
+        result.visit_reward_correlation,
+        result.visit_reward_rank_correlation,
+        result.visit_reward_distance,
     )
+    fig.suptitle(f"Where {config.agents} agent(s) spent {config.steps} steps, beside what each cell pays")
+    fig.text(
+        0.5,
+        0.01,
+        "Pearson r (linear; led by the most visited cells) = "
+        + ("undefined" if r is None else f"{r:.2f}")
+        + "; Spearman ρ (do cells rank alike by visits and reward?) = "
+        + ("undefined" if rho is None else f"{rho:.2f}")
+        + "; total-variation distance of the two distributions (0 = same, 1 = disjoint) = "
+        + ("undefined" if tv is None else f"{tv:.2f}"),
+        ha="center",
+        va="bottom",
+        fontsize="small",
+        wrap=True,
+    )
+    fig.get_layout_engine().set(rect=(0.0, 0.06, 1.0, 0.94))  # type: ignore[union-attr, call-arg]
     return fig
 
 
 def learning_curve_figure(result: TrainResult) -> Figure:
-    """Mean reward collected per agent and step, raw and smoothed over the convergence window."""
+    """Mean reward collected per agent and step, smoothed, with the temperature and both convergence marks."""
+    from uwmarl_cli.marl.train import schedule_at
+
+    run, config = result.run, result.config
     curve = result.curve
     steps = np.arange(1, curve.size + 1)
-    width = min(result.config.window, curve.size)
+    width = min(config.window, curve.size)
     smooth = np.convolve(curve, np.ones(width) / width, mode="valid")
-    fig = new_figure(8.0, 4.5)
+    fig = new_figure(9.0, 5.0)
     ax = fig.add_subplot()
-    ax.plot(steps, curve, linewidth=0.5, alpha=0.4, label="per step")
-    ax.plot(steps[width - 1 :], smooth, linewidth=1.5, label=f"mean over {width} steps")
-    converged = result.run.policy_steps[0]
-    if converged is not None:
-        ax.axvline(
-            converged, color="k", linestyle="--", linewidth=1, label=f"policy converged (N = {converged})"
-        )
+    ax.plot(steps, curve, linewidth=0.5, alpha=0.4, color="tab:blue", label="per step")
+    ax.plot(steps[width - 1 :], smooth, linewidth=1.5, color="tab:blue", label=f"mean over {width} steps")
+    marks = (
+        (run.policy_steps[0], "k", "--", "policy converged: its last change of where a cell leads"),
+        (run.action_steps[0], "tab:gray", ":", "action index converged (equal moves counted as changes)"),
+    )
+    for step, colour, style, label in marks:
+        if step is not None:
+            ax.axvline(step, color=colour, linestyle=style, linewidth=1, label=f"{label} (N = {step})")
+    temp = ax.twinx()
+    temp.plot(steps, [schedule_at(config, t)[0] for t in range(curve.size)], color="tab:red", linewidth=1)
+    temp.set_yscale("log")
+    temp.set_ylabel("temperature T (log scale)", color="tab:red")
     ax.set_xlabel("step (iteration)")
-    ax.set_ylabel(f"mean {result.config.reward} reward per agent (reward units)")
-    ax.set_title(f"Learning curve, {result.config.agents} agent(s)")
-    ax.legend(loc="best")
+    ax.set_ylabel(f"mean {config.reward} reward per agent (reward units)")
+    assert run.policy_loss is not None and run.optimal_action_share is not None
+    ax.set_title(
+        f"Learning curve, {config.agents} agent(s): final policy loss {run.policy_loss[0]:.3f}, "
+        f"{run.optimal_action_share[0]:.0%} of cells on an optimal move"
+    )
+    fig.legend(loc="outside lower center", ncols=2, fontsize="small")
+    fig.text(
+        0.01,
+        0.99,
+        "After the policy converges it no longer changes where it leads, but the reward collected can still "
+        "climb: T keeps falling, so the agents follow that policy more and more often.",
+        ha="left",
+        va="top",
+        fontsize="x-small",
+        wrap=True,
+    )
+    fig.get_layout_engine().set(rect=(0.0, 0.0, 1.0, 0.95))  # type: ignore[union-attr, call-arg]
     return fig
 
 
@@ -127,49 +252,83 @@ def steps_figure(
     x_label: str,
     series_label: str,
     value: str = "policy_steps",
-    y_label: str = "steps to policy convergence (median, IQR over seeds)",
+    y_label: str = "steps to policy convergence (censored median, IQR over seeds)",
+    limit: float | None = None,
 ) -> Figure:
-    """Median `value` (steps to policy convergence) vs `x`, one line per `series` value, IQR shaded over seeds.
+    """Censored median `value` vs `x`, one line per `series` value, IQR as whiskers, never-converged runs shown.
 
-    Runs that never converged are left out of the median and counted in the legend.
+    A run that never converged counts as more than `limit` (the runs' steps; default the largest
+    value seen); a median or quartile beyond it is drawn at the limit as an open triangle ▲, and
+    each series' legend entry says how many of its runs never converged.
     """
-    fig = new_figure(7.5, 5.0)
+    from uwmarl_cli.marl.findings import censored
+
+    fig = new_figure(7.5, 5.6)
     ax = fig.add_subplot()
-    for key, part in table.groupby(series, sort=True):
-        stats = _spread(part, x, value)
+    top = limit if limit is not None else float(np.nanmax(table[value].astype(float), initial=1.0))
+    keys = sorted(set(table[series]), key=lambda k: (isinstance(k, str), k))
+    xs = sorted(set(table[x]))
+    log = x != "agents" or max(xs) > 10
+    for j, key in enumerate(keys):
+        part = table[table[series] == key]
+        at, med, q1, q3 = [], [], [], []
+        for v in xs:
+            c = censored(part.loc[part[x] == v, value])
+            if c.size:
+                at.append(v)
+                lo, mid, hi = np.quantile(c, [0.25, 0.5, 0.75], method="inverted_cdf")
+                med.append(min(mid, top))
+                q1.append(min(lo, top))
+                q3.append(min(hi, top))
+        # Dodge the series sideways so their whiskers do not overlap.
+        shift = (j - (len(keys) - 1) / 2) * 0.04
+        xpos = np.array(at, dtype=float) * (10**shift if log else 1.0) + (0.0 if log else shift * 10)
+        med_a = np.array(med)
         never = int(part[value].isna().sum())
-        name = f"{series_label} = {key:g}" if isinstance(key, int | float) else f"{key} {series_label}"
-        label = name + (f" ({never} runs never converged)" if never else "")
-        (line,) = ax.plot(stats.index, stats["median"], marker="o", label=label)
-        ax.fill_between(stats.index, stats["q1"], stats["q3"], color=line.get_color(), alpha=0.2)
-    if table[value].notna().any():
-        ax.set_xscale("log" if x != "agents" or table[x].max() > 10 else "linear")
-        ticks = sorted(set(table[x]))
-        ax.set_xticks(ticks, [f"{v:g}" for v in ticks])
-        ax.minorticks_off()
-    else:
-        ax.text(0.5, 0.5, "no run converged", transform=ax.transAxes, ha="center")
+        name = (
+            f"{series_label} = {key:g}" if isinstance(key, int | float) else f"{key} {series_label}".strip()
+        )
+        label = f"{name} ({never} of {len(part)} run{'s' if len(part) != 1 else ''} never converged)"
+        (line,) = ax.plot(xpos, med_a, marker="o", label=label)
+        ax.vlines(xpos, q1, q3, color=line.get_color(), linewidth=1.5, alpha=0.8)
+        over = med_a >= top
+        if over.any():
+            ax.plot(xpos[over], med_a[over], linestyle="none", marker="^", markersize=10, markerfacecolor="white",
+                    markeredgecolor=line.get_color())  # fmt: skip
+    ax.axhline(
+        top,
+        color="k",
+        linewidth=0.8,
+        linestyle=":",
+        label=f"run length ({top:g} steps): ▲ = median never converged",
+    )
+    if log:
+        ax.set_xscale("log")
+    ax.set_xticks(xs, [f"{v:g}" for v in xs])
+    ax.minorticks_off()
     ax.set_xlabel(x_label)
     ax.set_ylabel(y_label)
     ax.set_title(title)
-    ax.legend(fontsize="small")
+    fig.legend(loc="outside lower center", ncols=2, fontsize="small")
     return fig
-
-
-def _spread(part: pd.DataFrame, x: str, value: str) -> pd.DataFrame:
-    kept = part.dropna(subset=[value])
-    grouped = kept[value].astype(float).groupby(kept[x])
-    return grouped.agg(median="median", q1=lambda v: v.quantile(0.25), q3=lambda v: v.quantile(0.75))
 
 
 def visit_maps_figure(
     panels: Sequence[tuple[str, np.ndarray]], spec: GridSpec, title: str, reward: tuple[str, np.ndarray]
 ) -> Figure:
-    """Visit-percentage heatmaps (mean over seeds), one per panel, then the reward map for comparison."""
-    fig = new_figure(5.5 * (len(panels) + 1), 5.0)
-    for i, (name, visits) in enumerate(panels):
-        share = 100.0 * visits / np.nansum(visits)
-        cell_map(fig, fig.add_subplot(1, len(panels) + 1, i + 1), share, spec, name, "visits (% of all)")
+    """Visit-percentage heatmaps (mean over seeds) on one colour scale, then the reward map for comparison."""
+    fig = new_figure(5.0 * (len(panels) + 1), 5.0)
+    shares = [100.0 * visits / np.nansum(visits) for _, visits in panels]
+    limits = shared_limits(*shares)
+    axes = []
+    for i, ((name, _), share) in enumerate(zip(panels, shares, strict=True)):
+        ax = fig.add_subplot(1, len(panels) + 1, i + 1)
+        axes.append(ax)
+        cell_map(fig, ax, share, spec, name, "", limits, colorbar=False)
+    if axes:
+        fig.colorbar(
+            axes[0].images[0], ax=axes, label="visits (% of all, one scale for every panel)", shrink=0.8
+        )
     cell_map(
         fig,
         fig.add_subplot(1, len(panels) + 1, len(panels) + 1),
@@ -183,8 +342,12 @@ def visit_maps_figure(
 
 
 def sweep_figures(result: SweepResult, maps: GridMaps, config: SweepConfig) -> list[tuple[str, Figure]]:
-    """The paper's parameter-study figures (Fig. 4c, 5a, 5b, 5c), raw vs expanded, visit heatmaps."""
-    table = result.table
+    """The paper's parameter-study figures (Fig. 4c, 5a, 5b, 5c), raw vs expanded, visit heatmaps (main study)."""
+    from uwmarl_cli.marl.findings import study_rows
+
+    main = study_rows(result.table, "main", config.ref_gamma)
+    visits_all = result.visits[main.index.to_numpy()]
+    table = main.reset_index(drop=True)
     t_ref, a_ref = config.ref_t_half, config.ref_a_half
     expanded = table[table["reward"] == "expanded"]
     one = expanded[expanded["agents"] == 1]
@@ -194,13 +357,25 @@ def sweep_figures(result: SweepResult, maps: GridMaps, config: SweepConfig) -> l
         (
             "steps_vs_t_half_1_agent.png",
             steps_figure(
-                one, "t_half", "a_half", "1 agent, expanded reward (Fig. 4c)", "tHalf (steps)", "aHalf"
+                one,
+                "t_half",
+                "a_half",
+                "1 agent, expanded reward (Fig. 4c)",
+                "tHalf (steps)",
+                "aHalf",
+                limit=config.steps,
             ),
         ),
         (
             "steps_vs_a_half_1_agent.png",
             steps_figure(
-                one, "a_half", "t_half", "1 agent, expanded reward (Fig. 5a)", "aHalf (steps)", "tHalf"
+                one,
+                "a_half",
+                "t_half",
+                "1 agent, expanded reward (Fig. 5a)",
+                "aHalf (steps)",
+                "tHalf",
+                limit=config.steps,
             ),
         ),
         (
@@ -212,6 +387,7 @@ def sweep_figures(result: SweepResult, maps: GridMaps, config: SweepConfig) -> l
                 f"tHalf = {t_ref:g}, expanded reward (Fig. 5b)",
                 "number of agents",
                 "aHalf",
+                limit=config.steps,
             ),
         ),
         (
@@ -223,6 +399,7 @@ def sweep_figures(result: SweepResult, maps: GridMaps, config: SweepConfig) -> l
                 f"aHalf = {a_ref:g}, expanded reward (Fig. 5c)",
                 "number of agents",
                 "tHalf",
+                limit=config.steps,
             ),
         ),
     ]
@@ -234,12 +411,13 @@ def sweep_figures(result: SweepResult, maps: GridMaps, config: SweepConfig) -> l
         f"Raw vs expanded reward, tHalf = {t_ref:g}, aHalf = {a_ref:g}",
         "number of agents",
         "reward",
+        limit=config.steps,
     )
     figures.append(("steps_raw_vs_expanded.png", fig))
 
     def mean_visits(mask: pd.Series) -> np.ndarray:
-        picked = result.visits[mask.to_numpy()]
-        return picked.mean(axis=0) if len(picked) else np.full(result.visits.shape[1:], np.nan)
+        picked = visits_all[mask.to_numpy()]
+        return picked.mean(axis=0) if len(picked) else np.full(visits_all.shape[1:], np.nan)
 
     ref = (table["reward"] == "expanded") & (table["t_half"] == t_ref)
     agents_panels = [
@@ -365,19 +543,20 @@ def time_breakdown_figure(
 
     clock = run.clock
     agents = run.runs[index].agents
-    labels = list(names) if names is not None else [f"agent {k}" for k in range(agents)]
+    labels = list(names) if names is not None else [f"agent {k + 1}" for k in range(agents)]
     minutes = clock.parts[index, :agents].astype(np.float64) / 60_000.0
-    fig = new_figure(8.0, 1.5 + 0.45 * agents)
+    fig = new_figure(8.0, 2.2 + 0.4 * agents)
     ax = fig.add_subplot()
     left = np.zeros(agents)
     for p, part in enumerate(PARTS):
         ax.barh(labels, minutes[:, p], left=left, label=part)
         left += minutes[:, p]
+    ax.set_xlim(0.0, max(float(left.max()), 1e-9) * 1.02)
     ax.invert_yaxis()
     ax.set_xlabel("mission time (min)")
     ax.set_ylabel("vehicle")
     comms = clock.comms
     detail = f", surfacing every {clock.period} cell(s)" if comms.mode == "underwater" else ""
-    ax.set_title(f"Where the time goes: {comms.mode} comms{detail}; {title}")
-    ax.legend(loc="lower right", fontsize="small")
+    ax.set_title(f"Where the time goes: {comms.mode} comms{detail}\n{title}", fontsize="medium")
+    fig.legend(loc="outside lower center", ncols=len(PARTS), fontsize="small")
     return fig

@@ -45,7 +45,7 @@ class Finding:
     depends: str = ""
 
 
-def _study(table: pd.DataFrame, name: str, gamma: float | None = None) -> pd.DataFrame:
+def study_rows(table: pd.DataFrame, name: str, gamma: float | None = None) -> pd.DataFrame:
     """The rows of one study (a table from before studies existed is all main), at `gamma` if given."""
     if "study" not in table.columns:
         rows = table if name == "main" else table.iloc[:0]
@@ -155,7 +155,7 @@ def _f1_expanded(table: pd.DataFrame, config: SweepConfig) -> Finding:
     import pandas as pd
 
     claim = "Convergence is faster on the expanded variance than on the raw variance."
-    main = _study(table, "main", config.ref_gamma)
+    main = study_rows(table, "main", config.ref_gamma)
     one = main[(main["agents"] == 1) & main["reward"].isin(["raw", "expanded"])]
     if one.empty or one["reward"].nunique() < 2:
         setting = "one agent, every (tHalf, aHalf) pair, value convergence"
@@ -174,7 +174,7 @@ def _f1_expanded(table: pd.DataFrame, config: SweepConfig) -> Finding:
         f"({_ci(lo, hi, '.0f')})"
     )
     verdict = NOT_TESTABLE if np.isnan(diff) else (REPRODUCED if lo > 0 else NOT_REPRODUCED)
-    control = _study(table, "rescaled raw", config.ref_gamma)
+    control = study_rows(table, "rescaled raw", config.ref_gamma)
     depends = "no rescaled-raw control in the table"
     if not control.empty:
         paired = columns(pd.concat([one[one["reward"] == "expanded"], control]))
@@ -194,7 +194,7 @@ def _f1_expanded(table: pd.DataFrame, config: SweepConfig) -> Finding:
 
 def _f2_half_lives(table: pd.DataFrame, config: SweepConfig) -> list[Finding]:
     """F2: one agent, lower half-lives need fewer steps — with the policy loss beside the steps."""
-    main = _study(table, "main", config.ref_gamma)
+    main = study_rows(table, "main", config.ref_gamma)
     c = columns(main[(main["agents"] == 1) & (main["reward"] == "expanded")])
     out = []
     for x, label in (("t_half", "tHalf"), ("a_half", "aHalf")):
@@ -266,7 +266,7 @@ def _f3_agents(table: pd.DataFrame, config: SweepConfig) -> Finding:
             rows[(rows["t_half"] == t_ref) & (rows["a_half"] == a_ref) & (rows["reward"] == "expanded")]
         )
 
-    main = at_ref(_study(table, "main", config.ref_gamma))
+    main = at_ref(study_rows(table, "main", config.ref_gamma))
     verdict, ours = _f3_verdict(main, config.steps)
     if "action_steps" in main and main["seed"].size:
         keys, by_action = by(main, "agents", "action_steps")
@@ -275,7 +275,7 @@ def _f3_agents(table: pd.DataFrame, config: SweepConfig) -> Finding:
         )
     controls = []
     for study, label in (("decay per update", "half-lives per agent update"), ("gamma 0.99", "γ = 0.99")):
-        rows = at_ref(_study(table, study)) if "study" in table.columns else {}
+        rows = at_ref(study_rows(table, study)) if "study" in table.columns else {}
         if rows and rows["seed"].size:
             v, numbers = _f3_verdict(rows, config.steps)
             controls.append(f"with {label}: {v} ({numbers})")
@@ -289,7 +289,7 @@ def _f4_visits(table: pd.DataFrame, config: SweepConfig) -> Finding:
     claim = "With one agent the visit heatmap resembles the reward heatmap more than with five."
     half = PAPER_VISITS_HALF
     setting = f"tHalf = aHalf = {half:g}, expanded reward, per run"
-    rows = _study(table, "paper visits")
+    rows = study_rows(table, "paper visits")
     if "study" not in table.columns:
         rows = table[(table["t_half"] == half) & (table["a_half"] == half) & (table["reward"] == "expanded")]
     rows = rows[rows["agents"].isin([1, 5])]
@@ -335,7 +335,7 @@ def _f5_t_half_50(table: pd.DataFrame, config: SweepConfig) -> Finding:
     claim = "tHalf = 50 is bad: the most visited state is not the highest-variance one."
     a_half = PAPER_VISITS_HALF
     setting = f"one agent, aHalf = {a_half:g}, expanded reward"
-    main = _study(table, "main", config.ref_gamma)
+    main = study_rows(table, "main", config.ref_gamma)
     rows = main[(main["agents"] == 1) & (main["a_half"] == a_half) & (main["reward"] == "expanded")]
     if not ((rows["t_half"] == 50).any() and (rows["t_half"] != 50).any()):
         return Finding(
@@ -364,7 +364,7 @@ def _f6_pick(table: pd.DataFrame, config: SweepConfig) -> Finding:
     """The paper's pick: fewer than 10 agents, half-lives around 200."""
     claim = "The paper's pick: fewer than 10 agents, aHalf and tHalf around 200."
     setting = "one agent for the half-lives; the reference half-lives for the agents"
-    main = _study(table, "main", config.ref_gamma)
+    main = study_rows(table, "main", config.ref_gamma)
     one = main[(main["agents"] == 1) & (main["reward"] == "expanded")]
     if one.empty:
         return Finding(claim, "the sweep has no one-agent runs", NOT_TESTABLE, setting)

@@ -277,6 +277,16 @@ def learn(maps: GridMaps, config: TrainConfig, starts: tuple[int, ...]) -> Train
     )
 
 
+def agent_names(config: TrainConfig, campaign: Path) -> list[str]:
+    """Agents by number, and by the vehicle whose last logged cell each starts from when starting from logs."""
+    if config.start != "logs":
+        return [f"agent {k + 1}" for k in range(config.agents)]
+    from uwmarl_cli.grid import load_grid
+
+    vehicles = list(log_starts(campaign / layout.SAMPLES, load_grid(campaign, config.layer).spec))
+    return [f"agent {k + 1} ({vehicles[k % len(vehicles)].split('@')[0]})" for k in range(config.agents)]
+
+
 def grid_survey(spec: GridSpec) -> Survey:
     """The mission clock's survey of a grid: its cell size at BlueROV2 speed, ~6 s per cell."""
     return Survey(spec.cell_width_m, spec.cell_height_m)
@@ -362,7 +372,12 @@ def train(campaign: Path, config: TrainConfig) -> TrainResult:
         save_png(visits_figure(result), out / "visits_vs_reward.png")
         save_png(learning_curve_figure(result), out / "learning_curve.png")
         save_png(
-            time_breakdown_figure(result.run, 0, f"{config.agents} agent(s), {config.steps} steps"),
+            time_breakdown_figure(
+                result.run,
+                0,
+                f"{config.agents} agent(s), {config.steps} steps",
+                agent_names(config, campaign),
+            ),
             out / "time_breakdown.png",
         )
         manifest.seal(out, stage)
