@@ -192,6 +192,7 @@ def test_sweep_writes_the_runs_table_figures_and_findings(cli: CliRunner, campai
     assert SweepConfig.from_parameters(recorded) == config
     text = (out / "findings.md").read_text()
     assert text.count("| **") == 7  # one table row per finding, verdict in bold
+    assert text.count("- Verdict: **") == 7  # and one section each
     assert {p.name for p in out.glob("*.png")} >= {
         "steps_vs_t_half_1_agent.png",
         "steps_vs_agents_by_a_half.png",

@@ -444,6 +444,15 @@ def findings_markdown(result: SweepResult, config: SweepConfig) -> str:
         *findings_table(list(result.findings)),
         "",
     ]
+    for f in result.findings:
+        lines += [
+            f"## {f.claim}",
+            "",
+            f"- Tested at: {f.setting}.",
+            f"- Ours: {f.ours}.",
+            f"- Verdict: **{f.verdict}**.",
+        ]
+        lines += [f"- Depends on: {f.depends}.", ""] if f.depends else [""]
     lines += _exploration_note(result.reward_spread)
     if result.comms_table is not None:
         lines += comms_cost(result.comms_table, config)
