@@ -17,7 +17,8 @@ from benchmarks._timing import best_of
 from tests.marl.reference import reference_run
 from uwmarl_cli.marl import RunSpec, run_batch
 from uwmarl_cli.marl.comms import Comms, Survey
-from uwmarl_cli.marl.sweep import SweepConfig, planned_runs
+from uwmarl_cli.marl.params import RESCALED
+from uwmarl_cli.marl.sweep import SweepConfig, planned_runs, rescaled_raw
 
 ROWS = COLS = 4
 AGENTS = 5
@@ -111,9 +112,11 @@ def run() -> None:
 
     config = SweepConfig()
     planned = planned_runs(config)
-    start = time.perf_counter()
+    rewards[RESCALED] = rescaled_raw(rewards["raw"], rewards["expanded"])
+    start, start_cpu = time.perf_counter(), time.process_time()
     run_batch(rewards, planned, config.steps, window=config.window)
     print(
-        f"default sweep: {len(planned)} runs × {config.steps} steps learned in "
-        f"{time.perf_counter() - start:.1f} s (figures and files not included)"
+        f"default sweep: {len(planned)} runs × {config.steps} steps (main study and controls) learned in "
+        f"{time.perf_counter() - start:.1f} s, {time.process_time() - start_cpu:.1f} s of CPU "
+        "(figures, findings and files not included)"
     )
