@@ -367,7 +367,7 @@ def train(campaign: Path, config: TrainConfig) -> TrainResult:
         write_bytes(out / ACTIONS_FILE, _npy(result.actions))
         write_bytes(out / CELLS, _cells_parquet(result))
         write_text(out / CURVE, _curve_csv(result))
-        write_text(out / CONVERGENCE, convergence_summary(result, stage).to_json())
+        write_text(out / CONVERGENCE, convergence_record(result, stage).to_json())
         save_png(policy_figure(result), out / "q_policy.png")
         save_png(visits_figure(result), out / "visits_vs_reward.png")
         save_png(learning_curve_figure(result), out / "learning_curve.png")
@@ -428,7 +428,12 @@ class Convergence:
             ) from None
 
 
-def convergence_summary(result: TrainResult, stage: dict[str, Any]) -> Convergence:
+def convergence_summary(result: TrainResult) -> dict[str, Any]:
+    """The run's convergence measures as JSON-ready values (null = never converged), without a manifest."""
+    return {k: v for k, v in asdict(convergence_record(result, {})).items() if k != "manifest"}
+
+
+def convergence_record(result: TrainResult, stage: dict[str, Any]) -> Convergence:
     """The run's convergence measures and the manifest `stage` it was made under."""
     run, config = result.run, result.config
     spec = result.maps.spec
