@@ -37,7 +37,11 @@ _Unobserved = Annotated[
     ),
 ]
 _AllowLong = Annotated[
-    bool, typer.Option("--allow-long", help="Run work estimated to take longer than the limit (minutes).")
+    bool,
+    typer.Option(
+        "--allow-long",
+        help="Run work estimated above the limit anyway (train: 2e8 agent-steps; sweep: 1e10, ~8 min).",
+    ),
 ]
 T = TypeVar("T")
 
@@ -148,7 +152,10 @@ def sweep(
         int | None, typer.Option(help="Threads for the compiled engine (default: all cores).")
     ] = None,
     gamma: Annotated[
-        str, typer.Option(help="Discount factors γ, comma-separated: the whole study runs at each.")
+        str,
+        typer.Option(
+            help="Discount factors γ, comma-separated: the whole study runs at each.", metavar="G,G…"
+        ),
     ] = "0.9",
     window: _Window = 100,
     layer: Annotated[int, typer.Option(help="Depth layer of the grid to learn on.")] = 0,
