@@ -425,6 +425,15 @@ def sweep_figures(result: SweepResult, maps: GridMaps, config: SweepConfig) -> l
         for k in (1, 5)
         if k in set(table["agents"])
     ]
+    agents_title = f"Visits, tHalf = {t_ref:g}, aHalf = {a_ref:g} (mean over seeds)"
+    paper = study_rows(result.table, "paper visits")
+    if len(paper):  # the setting the visit finding is tested at
+        agents_panels = [
+            (f"{k} agent(s)", result.visits[paper.index[paper["agents"] == k].to_numpy()].mean(axis=0))
+            for k in (1, 5)
+        ]
+        half = float(paper["t_half"].iloc[0])
+        agents_title = f"Visits, tHalf = aHalf = {half:g}, the visit finding's setting (mean over seeds)"
     a_low = min(config.a_half)
     a_panels = [
         (f"aHalf = {a:g}", mean_visits(ref & (table["agents"] == 1) & (table["a_half"] == a)))
@@ -437,7 +446,7 @@ def sweep_figures(result: SweepResult, maps: GridMaps, config: SweepConfig) -> l
             visit_maps_figure(
                 agents_panels,
                 maps.spec,
-                f"Visits, tHalf = {t_ref:g}, aHalf = {a_ref:g} (mean over seeds)",
+                agents_title,
                 reward_panel,
             ),
         )
