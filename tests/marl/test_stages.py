@@ -516,3 +516,21 @@ def test_compared_panels_share_one_colour_scale_and_legends_stay_inside(campaign
     assert page.x0 <= box.x0 and box.x1 <= page.x1 and page.y0 <= box.y0 and box.y1 <= page.y1
     texts = [t.get_text() for t in legend.get_texts()]
     assert "x (2 of 4 runs never converged)" in texts
+
+
+def test_sweep_options_reach_every_run_and_the_manifest(cli: CliRunner, campaign: Path) -> None:
+    args = ["sweep", str(campaign), "--agents", "1", "--a-half", "50", "--t-half", "50", "--seeds", "1"]
+    args += ["--steps", "200", "--gamma", "0.5,0.9", "--decay-per", "update", "--unobserved", "zero"]
+    result = cli.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    table = pd.read_parquet(campaign / "sweep" / "runs.parquet")
+    main = table[table["study"] == "main"]
+    assert sorted(set(main["gamma"])) == [0.5, 0.9] and set(main["decay_per"]) == {"update"}
+    assert set(table.loc[table["study"] == "gamma 0.99", "gamma"]) == {0.99}
+    params = json.loads((campaign / "sweep" / "manifest.json").read_text())["parameters"]
+    assert (params["gamma"], params["decay_per"], params["unobserved"]) == ([0.5, 0.9], "update", "zero")
+    assert "allow_long" not in params
+    assert (
+        "γ = 0.5, 0.9, half-lives per update, unobserved cells paid zero"
+        in (campaign / "sweep" / "findings.md").read_text()
+    )
