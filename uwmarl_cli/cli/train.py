@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import re
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, TypeVar
+from typing import Annotated
 
 import typer
 
@@ -43,7 +43,6 @@ _AllowLong = Annotated[
         help="Run work estimated above the limit anyway (train: 2e8 agent-steps; sweep: 1e10, ~8 min).",
     ),
 ]
-T = TypeVar("T")
 
 
 @contextmanager
@@ -54,12 +53,6 @@ def _as_flags() -> Iterator[None]:
     except ConfigError as exc:
         text = re.sub(r"^(\w+) = ", lambda m: f"--{m.group(1).replace('_', '-')} ", str(exc))
         raise ConfigError(text.replace("set allow_long", "pass --allow-long")) from None
-
-
-def _config(make: Callable[[], T]) -> T:
-    """Build an options dataclass, its errors naming the flags."""
-    with _as_flags():
-        return make()
 
 
 def train(
@@ -87,8 +80,8 @@ def train(
     from uwmarl_cli.marl.train import TrainConfig
     from uwmarl_cli.marl.train import train as train_stage
 
-    config = _config(
-        lambda: TrainConfig(
+    with _as_flags():
+        config = TrainConfig(
             agents=agents,
             t_half=t_half,
             a_half=a_half,
@@ -105,7 +98,6 @@ def train(
             unobserved=unobserved,
             allow_long=allow_long,
         )
-    )
     result = train_stage(campaign, config)
     run = result.run
     converged, value, action = run.policy_steps[0], run.value_steps[0], run.action_steps[0]
@@ -177,31 +169,23 @@ def sweep(
     from uwmarl_cli.marl.sweep import SweepConfig, planned_runs
     from uwmarl_cli.marl.sweep import sweep as sweep_stage
 
-    lists = (
-        _counts(agents, "--agents"),
-        _positive(a_half, "--a-half"),
-        _positive(t_half, "--t-half"),
-        numbers(gamma, "--gamma"),
-        _positive(surface_every, "--surface-every") if surface_every else (),
-    )
-    config = _config(
-        lambda: SweepConfig(
-            agents=lists[0],
-            a_half=lists[1],
-            t_half=lists[2],
+    with _as_flags():
+        config = SweepConfig(
+            agents=_counts(agents, "--agents"),
+            a_half=_positive(a_half, "--a-half"),
+            t_half=_positive(t_half, "--t-half"),
             seeds=seeds,
             steps=steps,
-            gamma=lists[3],
+            gamma=numbers(gamma, "--gamma"),
             window=window,
             layer=layer,
             jobs=jobs,
             comms=comms,
-            surface_every=lists[4],
+            surface_every=_positive(surface_every, "--surface-every") if surface_every else (),
             decay_per=decay_per,
             unobserved=unobserved,
             allow_long=allow_long,
         )
-    )
     with Progress(transient=True) as progress:
         task = progress.add_task("runs", total=len(planned_runs(config)))
         result = sweep_stage(campaign, config, progress=lambda n: progress.advance(task, n))

@@ -825,7 +825,7 @@ class _Batch:
 
 
 @dataclass(frozen=True)
-class _Recorders:
+class _Outputs:
     """The per-run arrays the kernels fill, for the whole batch."""
 
     q: np.ndarray
@@ -899,11 +899,11 @@ def _prepare(
     )
 
 
-def _recorders(batch: _Batch, record_curve: bool, record_actions: bool) -> _Recorders:
+def _outputs(batch: _Batch, record_curve: bool, record_actions: bool) -> _Outputs:
     """Zeroed arrays for every run of `batch`."""
     n_runs, steps, n_cells = len(batch.runs), batch.steps, batch.rows * batch.cols
     k_max = max(spec.agents for spec in batch.runs)
-    return _Recorders(
+    return _Outputs(
         q=np.zeros((n_runs, n_cells, 4)),
         policy=np.zeros((n_runs, n_cells), dtype=np.int8),
         visits=np.zeros((n_runs, n_cells), dtype=np.int64),
@@ -949,7 +949,7 @@ def _tables(batch: _Batch, t0: int, n: int) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
-def _run_chunk(batch: _Batch, out: _Recorders, idx: np.ndarray) -> None:
+def _run_chunk(batch: _Batch, out: _Outputs, idx: np.ndarray) -> None:
     """Run the runs `idx` of `batch` to the end in its comms mode, filling their rows of `out`."""
     runs, steps, comms = batch.runs, batch.steps, batch.comms
     chunk = [runs[i] for i in idx]
@@ -1023,7 +1023,7 @@ def _run_chunk(batch: _Batch, out: _Recorders, idx: np.ndarray) -> None:
     out.surfacings[idx], out.collisions[idx] = clock.surfacings, clock.collisions
 
 
-def _assemble(batch: _Batch, out: _Recorders, record_curve: bool, record_actions: bool) -> BatchResult:
+def _assemble(batch: _Batch, out: _Outputs, record_curve: bool, record_actions: bool) -> BatchResult:
     """Judge convergence and policy quality of every run and package the batch's result."""
     steps, window, runs = batch.steps, batch.window, batch.runs
     # Converged = the policy's last change, if it then held for a whole window to the run's end.
@@ -1108,7 +1108,7 @@ def run_batch(
     )
     if jobs is not None:
         numba.set_num_threads(max(1, min(jobs, numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
-    out = _recorders(batch, record_curve, record_actions)
+    out = _outputs(batch, record_curve, record_actions)
     for idx in _chunks(batch):
         _run_chunk(batch, out, idx)
         if progress is not None:
