@@ -36,11 +36,12 @@ def run() -> None:
     rewards = _rewards()
     runs = [RunSpec(agents=AGENTS, t_half=200, a_half=200, seed=s) for s in range(512)]
     run_batch(rewards, runs[:2], 10)  # compile (cached on disk after the first time)
-    rates = {}
+    rates, cpu_rates = {}, {}
     for jobs in (1, numba.config.NUMBA_NUM_THREADS):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         run_batch(rewards, runs, STEPS, jobs=jobs)
         rates[jobs] = len(runs) * STEPS * AGENTS / (time.perf_counter() - start)
+        cpu_rates[jobs] = len(runs) * STEPS * AGENTS / (time.process_time() - start_cpu)
     engine_rate = max(rates.values())
 
     spec = runs[0]
@@ -64,7 +65,8 @@ def run() -> None:
     for jobs, rate in rates.items():
         print(
             f"engine    {rate / 1e6:8.1f} M agent-steps/s  ({jobs} thread(s), {len(runs)} runs × {STEPS} steps, "
-            f"{ROWS} × {COLS}, {AGENTS} agents, JIT excluded)"
+            f"{ROWS} × {COLS}, {AGENTS} agents, JIT excluded; {cpu_rates[jobs] / 1e6:.1f} M per CPU-second, "
+            "steadier on a shared machine)"
         )
     print(f"reference {reference_rate / 1e6:8.2f} M agent-steps/s  (pure Python, one run, best of 3)")
     print(f"speed-up  {engine_rate / reference_rate:8.0f} ×")
