@@ -263,9 +263,9 @@ def _agent_step(
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _advance(
-    runs: Runs, sched: Schedules, rec: Recorders, clock: Clock, uniforms: np.ndarray, t0: int
+    runs: Runs, sched: Schedules, rec: Recorders, clock: Clock, uniforms: np.ndarray, t0: int, n_steps: int
 ) -> None:
-    """Advance every run `ideal` by the block's steps from step `t0` (state updated in place).
+    """Advance every run `ideal` by `n_steps` steps from step `t0` (state updated in place).
 
     The mission clock: `moving[i, k]` sums agent k's move times (none when a wall stops it);
     `conv_ms[i]` holds the mission time of the last policy change.
@@ -282,7 +282,7 @@ def _advance(
         rew = rewards[reward_of_run[i]]
         k_run = n_agents[i]
         touched = np.empty(k_run, dtype=np.int64)
-        for j in range(uniforms.shape[1]):
+        for j in range(n_steps):
             t = t0 + j
             temperature = temperatures[t_idx[i], j]
             alpha = alphas[a_idx[i], j]
@@ -1003,7 +1003,8 @@ def _run_chunk(batch: _Batch, out: _Outputs, idx: np.ndarray) -> None:
             uniforms[row, :n, : spec.agents] = gen.random((n, spec.agents))
         sched = Schedules(*_tables(batch, t0, n), t_idx, a_idx)
         if kernel is None:
-            _advance(state, sched, rec, clock, uniforms[:, :n], t0)
+            # The whole buffer, never a slice: one compiled layout for every block.
+            _advance(state, sched, rec, clock, uniforms, t0, n)
         else:
             kernel(state, sched, rec, clock, uniforms)
     if comms.mode == "ideal":
