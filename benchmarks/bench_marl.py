@@ -17,7 +17,8 @@ from benchmarks._timing import best_of
 from tests.marl.reference import reference_run
 from uwmarl_cli.marl import RunSpec, run_batch
 from uwmarl_cli.marl.comms import Comms, Survey
-from uwmarl_cli.marl.sweep import SweepConfig, planned_runs
+from uwmarl_cli.marl.params import RESCALED
+from uwmarl_cli.marl.sweep import SweepConfig, planned_runs, rescaled_raw
 
 ROWS = COLS = 4
 AGENTS = 5
@@ -35,11 +36,12 @@ def run() -> None:
     rewards = _rewards()
     runs = [RunSpec(agents=AGENTS, t_half=200, a_half=200, seed=s) for s in range(512)]
     run_batch(rewards, runs[:2], 10)  # compile (cached on disk after the first time)
-    rates = {}
+    rates, cpu_rates = {}, {}
     for jobs in (1, numba.config.NUMBA_NUM_THREADS):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         run_batch(rewards, runs, STEPS, jobs=jobs)
         rates[jobs] = len(runs) * STEPS * AGENTS / (time.perf_counter() - start)
+        cpu_rates[jobs] = len(runs) * STEPS * AGENTS / (time.process_time() - start_cpu)
     engine_rate = max(rates.values())
 
     spec = runs[0]
@@ -63,7 +65,8 @@ def run() -> None:
     for jobs, rate in rates.items():
         print(
             f"engine    {rate / 1e6:8.1f} M agent-steps/s  ({jobs} thread(s), {len(runs)} runs × {STEPS} steps, "
-            f"{ROWS} × {COLS}, {AGENTS} agents, JIT excluded)"
+            f"{ROWS} × {COLS}, {AGENTS} agents, JIT excluded; {cpu_rates[jobs] / 1e6:.1f} M per CPU-second, "
+            "steadier on a shared machine)"
         )
     print(f"reference {reference_rate / 1e6:8.2f} M agent-steps/s  (pure Python, one run, best of 3)")
     print(f"speed-up  {engine_rate / reference_rate:8.0f} ×")
@@ -111,9 +114,11 @@ def run() -> None:
 
     config = SweepConfig()
     planned = planned_runs(config)
-    start = time.perf_counter()
+    rewards[RESCALED] = rescaled_raw(rewards["raw"], rewards["expanded"])
+    start, start_cpu = time.perf_counter(), time.process_time()
     run_batch(rewards, planned, config.steps, window=config.window)
     print(
-        f"default sweep: {len(planned)} runs × {config.steps} steps learned in "
-        f"{time.perf_counter() - start:.1f} s (figures and files not included)"
+        f"default sweep: {len(planned)} runs × {config.steps} steps (main study and controls) learned in "
+        f"{time.perf_counter() - start:.1f} s, {time.process_time() - start_cpu:.1f} s of CPU "
+        "(figures, findings and files not included)"
     )

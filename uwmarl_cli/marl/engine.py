@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -36,8 +37,10 @@ from uwmarl_cli.marl.comms import (
     to_ms,
     underwater_clock,
 )
+from uwmarl_cli.marl.optimal import policy_quality
 from uwmarl_cli.marl.params import (
-    UNOBSERVED_REWARD,
+    UNOBSERVED,
+    UNOBSERVED_FILLS,
     VALUE_TOL,
     WINDOW,
     RunSpec,
@@ -127,44 +130,151 @@ def shared_update(
     return abs(new - old)
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def _advance(
+@njit(cache=True, error_model="numpy", inline="always")
+def _end_step(
     q: np.ndarray,
-    pos: np.ndarray,
     policy: np.ndarray,
-    rewards: np.ndarray,
-    reward_of_run: np.ndarray,
-    n_agents: np.ndarray,
-    t_idx: np.ndarray,
-    a_idx: np.ndarray,
-    gamma: np.ndarray,
-    value_tol: np.ndarray,
-    temperatures: np.ndarray,
-    alphas: np.ndarray,
+    touched: np.ndarray,
+    n: int,
+    small_dq: bool,
+    conv: np.ndarray,
     rows: int,
     cols: int,
-    t0: int,
-    uniforms: np.ndarray,
-    n_steps: int,
-    visits: np.ndarray,
-    curve: np.ndarray,
-    actions: np.ndarray,
-    conv: np.ndarray,
-    move_ms: np.ndarray,
-    sample_ms: int,
-    moving: np.ndarray,
-    conv_ms: np.ndarray,
-    snap_at: int,
-    snap_q: np.ndarray,
-) -> None:
-    """Advance every run by `n_steps` steps from step `t0` (state arrays updated in place).
+) -> bool:
+    """Close step `n` of one run: refresh its greedy policy and record the last change of each clock.
 
-    `conv[i]` holds (last step the greedy policy changed, last step with a big ΔQ); run i reads its temperature and learning rate at block step j from row `t_idx[i]` of
-    `temperatures` and row `a_idx[i]` of `alphas` (see `_schedule_table`). The mission clock:
-    `moving[i, k]` sums agent k's move times (`move_ms` by action, none when a wall stops it);
-    `conv_ms[i]` holds the mission time of the last policy change; `snap_q[i]` receives Q after
-    `snap_at` steps (0: no snapshot).
+    `conv` holds the last step the greedy policy's next cell changed, the last step with a big
+    ΔQ and the last step the greedy action index changed. Returns whether the next cell changed.
+    Whether the run converged is only known at its end (`converged_at`): a later change undoes
+    any quiet window before it.
     """
+    # Compare greedy policies at step boundaries: only the cells updated this step can have
+    # changed, and a flip undone by a later agent of the same step is no change. Two actions
+    # that lead to the same cell (both wall moves of a corner) are one policy.
+    changed = False
+    for s in touched:
+        g = greedy_action(q, s)
+        if g != policy[s]:
+            if move(s, g, rows, cols) != move(s, policy[s], rows, cols):
+                changed = True
+            policy[s] = g
+            conv[2] = n
+    if changed:
+        conv[0] = n
+    if not small_dq:
+        conv[1] = n
+    return changed
+
+
+@njit(cache=True, error_model="numpy")
+def _schedule_table(
+    v_min: float, v_max: float, halves: np.ndarray, scales: np.ndarray, t0: int, n: int
+) -> np.ndarray:
+    """Return the decayed value for each (half-life, updates per step) row at steps t0 … t0 + n − 1."""
+    # Runs of a batch share a handful of half-lives: one table per block, not two exps per run-step.
+    out = np.empty((halves.size, n))
+    for h in range(halves.size):
+        for j in range(n):
+            out[h, j] = _decay(v_min, v_max, halves[h], (t0 + j) * scales[h])
+    return out
+
+
+class Runs(NamedTuple):
+    """A chunk of runs as the kernels see it, one row per run; the state rows are updated in place."""
+
+    q: np.ndarray  # (runs, cells, 4) the team's Q-table
+    pos: np.ndarray  # (runs, agents) each agent's cell
+    policy: np.ndarray  # (runs, cells) int8 greedy action
+    visits: np.ndarray  # (runs, cells) int64
+    conv: np.ndarray  # (runs, 3) int64: the last changes `_end_step` records
+    rewards: np.ndarray  # (kinds, cells) what each cell pays, per reward kind
+    reward_of_run: np.ndarray  # (runs,) row of `rewards`
+    n_agents: np.ndarray  # (runs,) int64
+    gamma: np.ndarray  # (runs,) float64
+    value_tol: np.ndarray  # (runs,) |ΔQ| below this is no value change
+    rows: int
+    cols: int
+
+
+class Schedules(NamedTuple):
+    """Temperature and learning rate by table row and step; run i reads rows `t_idx[i]`, `a_idx[i]`."""
+
+    temperatures: np.ndarray  # (rows, steps of the block)
+    alphas: np.ndarray
+    t_idx: np.ndarray
+    a_idx: np.ndarray
+
+
+class Recorders(NamedTuple):
+    """What the kernels record beside the state: empty arrays record nothing."""
+
+    curve: np.ndarray  # (runs, steps) reward collected per agent, or (runs, 0)
+    actions: np.ndarray  # (runs, steps, agents) int8, or (runs, 0, agents)
+    snap_at: int  # keep the team's Q after this step (0: never)
+    snap_q: np.ndarray  # (runs, cells, 4), or (runs, 0, 4)
+
+
+class Clock(NamedTuple):
+    """The mission clock's inputs (ms) and per-run outputs (`comms.MissionClock`)."""
+
+    move_ms: np.ndarray  # (4,) int64 by action
+    sample_ms: int
+    surfacing_ms: int
+    slot_ms: int
+    backoff: int  # base back-off window, slots
+    period: int  # underwater: steps between surfacings
+    parts: np.ndarray  # (runs, agents, 4) int64 in PARTS order
+    total: np.ndarray  # (runs, agents) int64
+    moving: np.ndarray  # (runs, agents) int64, ideal: move time so far
+    conv_ms: np.ndarray  # (runs,) mission time of the last policy change
+    surfacings: np.ndarray  # (runs,) int64
+    collisions: np.ndarray  # (runs,) int64
+    keys: np.ndarray  # (runs,) uint64 back-off stream keys
+
+
+@njit(cache=True, error_model="numpy")
+def _store(out: np.ndarray, i: int, value: int) -> None:
+    """out[i] = value, as a call: numba's parallel loop drops a bare store into an array unpacked from a record."""
+    out[i] = value
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _agent_step(
+    q: np.ndarray,
+    o: int,
+    s: int,
+    temperature: float,
+    u: float,
+    reward: float,
+    alpha: float,
+    gamma: float,
+    rows: int,
+    cols: int,
+) -> tuple[int, int, float]:
+    """One agent's decision and update on the table at row offset `o`: (action, next cell, |ΔQ|).
+
+    The one agent-step every kernel takes: choose by the softmax from cell `s`, move, update.
+    """
+    a = boltzmann_action(q, o + s, temperature, u)
+    s_next = move(s, a, rows, cols)
+    dq = shared_update(q, o + s, a, o + s_next, reward, alpha, gamma)
+    return a, s_next, dq
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _advance(
+    runs: Runs, sched: Schedules, rec: Recorders, clock: Clock, uniforms: np.ndarray, t0: int, n_steps: int
+) -> None:
+    """Advance every run `ideal` by `n_steps` steps from step `t0` (state updated in place).
+
+    The mission clock: `moving[i, k]` sums agent k's move times (none when a wall stops it);
+    `conv_ms[i]` holds the mission time of the last policy change.
+    """
+    # numba's parallel loops cannot read fields of a mixed record: unpack them once, here.
+    q, pos, policy, visits, conv, rewards, reward_of_run, n_agents, gamma, value_tol, rows, cols = runs
+    temperatures, alphas, t_idx, a_idx = sched
+    curve, actions, snap_at, snap_q = rec
+    move_ms, sample_ms, moving, conv_ms = clock.move_ms, clock.sample_ms, clock.moving, clock.conv_ms
     record_curve = curve.shape[1] > 0
     record_actions = actions.shape[1] > 0
     for i in prange(q.shape[0]):
@@ -180,9 +290,9 @@ def _advance(
             collected = 0.0
             for k in range(k_run):
                 s = pos[i, k]
-                a = boltzmann_action(qi, s, temperature, uniforms[i, j, k])
-                s_next = move(s, a, rows, cols)
-                dq = shared_update(qi, s, a, s_next, rew[s], alpha, gamma[i])
+                a, s_next, dq = _agent_step(
+                    qi, 0, s, temperature, uniforms[i, j, k], rew[s], alpha, gamma[i], rows, cols
+                )
                 step_dq = max(step_dq, dq)
                 collected += rew[s]
                 visits[i, s] += 1
@@ -191,7 +301,7 @@ def _advance(
                 moving[i, k] += move_ms[a] * (s_next != s)
                 if record_actions:
                     actions[i, t, k] = a
-            if _end_step(qi, policy[i], touched, t + 1, step_dq < value_tol[i], conv[i]):
+            if _end_step(qi, policy[i], touched, t + 1, step_dq < value_tol[i], conv[i], rows, cols):
                 # Nobody waits for anybody: the team's time is its slowest vehicle's.
                 conv_ms[i] = (t + 1) * sample_ms + moving[i, :k_run].max()
             if t + 1 == snap_at:
@@ -200,79 +310,9 @@ def _advance(
                 curve[i, t] = collected / k_run
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _end_step(
-    q: np.ndarray,
-    policy: np.ndarray,
-    touched: np.ndarray,
-    n: int,
-    small_dq: bool,
-    conv: np.ndarray,
-) -> bool:
-    """Close step `n` of one run: refresh its greedy policy and record the last change of each clock.
-
-    Returns whether the greedy policy changed in this step. Whether the run converged is only
-    known at its end (`converged_at`): a later change undoes any quiet window before it.
-    """
-    # Compare greedy policies at step boundaries: only the cells updated this step can have
-    # changed, and a flip undone by a later agent of the same step is no change.
-    changed = False
-    for s in touched:
-        g = greedy_action(q, s)
-        if g != policy[s]:
-            policy[s] = g
-            changed = True
-    if changed:
-        conv[0] = n
-    if not small_dq:
-        conv[1] = n
-    return changed
-
-
-@njit(cache=True, error_model="numpy")
-def _schedule_table(v_min: float, v_max: float, halves: np.ndarray, t0: int, n: int) -> np.ndarray:
-    """Return the decayed value for each half-life (rows) at steps t0 … t0 + n − 1 (columns)."""
-    # Runs of a batch share a handful of half-lives: one table per block, not two exps per run-step.
-    out = np.empty((halves.size, n))
-    for h in range(halves.size):
-        for j in range(n):
-            out[h, j] = _decay(v_min, v_max, halves[h], t0 + j)
-    return out
-
-
 @njit(cache=True, parallel=True, error_model="numpy")
 def _advance_underwater(
-    q: np.ndarray,
-    pos: np.ndarray,
-    policy: np.ndarray,
-    rewards: np.ndarray,
-    reward_of_run: np.ndarray,
-    n_agents: np.ndarray,
-    t_idx: np.ndarray,
-    a_idx: np.ndarray,
-    gamma: np.ndarray,
-    value_tol: np.ndarray,
-    temperatures: np.ndarray,
-    alphas: np.ndarray,
-    rows: int,
-    cols: int,
-    uniforms: np.ndarray,
-    steps: int,
-    period: int,
-    move_ms: np.ndarray,
-    sample_ms: int,
-    surfacing_ms: int,
-    slot_ms: int,
-    visits: np.ndarray,
-    curve: np.ndarray,
-    actions: np.ndarray,
-    conv: np.ndarray,
-    parts: np.ndarray,
-    total: np.ndarray,
-    surfacings: np.ndarray,
-    conv_ms: np.ndarray,
-    snap_at: int,
-    snap_q: np.ndarray,
+    runs: Runs, sched: Schedules, rec: Recorders, clock: Clock, uniforms: np.ndarray
 ) -> None:
     """Run every run whole in `underwater` mode (see `comms`): local tables, merged at each surfacing.
 
@@ -282,6 +322,24 @@ def _advance_underwater(
     surface-step decision on the shared table; all dive with copies of it. With one cell per
     surfacing nothing is logged and every step is the ideal step, bit for bit.
     """
+    # numba's parallel loops cannot read fields of a mixed record: unpack them once, here.
+    q, pos, policy, visits, conv, rewards, reward_of_run, n_agents, gammas, value_tol, rows, cols = runs
+    temperatures, alpha_table, t_idx, a_idx = sched
+    curve, actions, snap_at, snap_q = rec
+    move_ms, sample_ms, surfacing_ms, slot_ms = (
+        clock.move_ms,
+        clock.sample_ms,
+        clock.surfacing_ms,
+        clock.slot_ms,
+    )
+    period, parts, total, conv_ms, surfacings = (
+        clock.period,
+        clock.parts,
+        clock.total,
+        clock.conv_ms,
+        clock.surfacings,
+    )
+    steps = uniforms.shape[1]
     record_curve = curve.shape[1] > 0
     record_actions = actions.shape[1] > 0
     n_cells = q.shape[1]
@@ -289,6 +347,8 @@ def _advance_underwater(
         g = q[i]
         rew = rewards[reward_of_run[i]]
         k_run = n_agents[i]
+        gamma = gammas[i]
+        alphas = alpha_table[a_idx[i]]
         local = np.empty((k_run, n_cells, 4))
         for k in range(k_run):
             local[k] = g
@@ -299,7 +359,6 @@ def _advance_underwater(
         touched = np.empty(k_run * period, dtype=np.int64)
         for t in range(steps):
             temperature = temperatures[t_idx[i], t]
-            alpha = alphas[a_idx[i], t]
             e = t % period
             surfacing = e == period - 1
             n_touched = 0
@@ -311,16 +370,14 @@ def _advance_underwater(
                     table = g
                     for j in range(e):
                         s = log_s[k, j]
-                        dq = shared_update(
-                            g, s, log_a[k, j], log_n[k, j], rew[s], alphas[a_idx[i], t - e + j], gamma[i]
-                        )
+                        dq = shared_update(g, s, log_a[k, j], log_n[k, j], rew[s], alphas[t - e + j], gamma)
                         step_dq = max(step_dq, dq)
                         touched[n_touched] = s
                         n_touched += 1
                 s = pos[i, k]
-                a = boltzmann_action(table, s, temperature, uniforms[i, t, k])
-                s_next = move(s, a, rows, cols)
-                dq = shared_update(table, s, a, s_next, rew[s], alpha, gamma[i])
+                a, s_next, dq = _agent_step(
+                    table, 0, s, temperature, uniforms[i, t, k], rew[s], alphas[t], gamma, rows, cols
+                )
                 if surfacing:
                     step_dq = max(step_dq, dq)
                     touched[n_touched] = s
@@ -338,13 +395,15 @@ def _advance_underwater(
                     for k in range(k_run):
                         local[k] = g
                 # The team's policy is the shared table's: it only changes at a surfacing.
-                _end_step(g, policy[i], touched[:n_touched], t + 1, step_dq < value_tol[i], conv[i])
+                _end_step(
+                    g, policy[i], touched[:n_touched], t + 1, step_dq < value_tol[i], conv[i], rows, cols
+                )
             if t + 1 == snap_at:
                 snap_q[i] = g
             if record_curve:
                 curve[i, t] = collected / k_run
         team_ms = np.empty(steps, dtype=np.int64)
-        surfacings[i] = underwater_clock(
+        surfaced = underwater_clock(
             legs,
             np.full(k_run, steps, dtype=np.int64),
             np.full(k_run, sample_ms, dtype=np.int64),
@@ -356,56 +415,62 @@ def _advance_underwater(
             total[i, :k_run],
             team_ms,
         )
+        _store(surfacings, i, surfaced)
         n = conv[i, 0]
-        conv_ms[i] = 0 if n == 0 else team_ms[n - 1]
+        _store(conv_ms, i, 0 if n == 0 else team_ms[n - 1])
+
+
+class Vehicles(NamedTuple):
+    """One `surface` mission's vehicles, one row each: what they do and where their time goes."""
+
+    n_steps: np.ndarray  # (K,) int64 cells each vehicle samples
+    sample_ms: np.ndarray  # (K,) int64 per cell
+    lead_ms: np.ndarray  # (K,) int64 travel before the first cell
+    legs: np.ndarray  # (K, steps) int64 move time after each cell; (K, 0) when the mission learns
+    parts: np.ndarray  # (K, 4) int64 out, in PARTS order
+    total: np.ndarray  # (K,) int64 out: each vehicle's finishing time
+
+
+class Learner(NamedTuple):
+    """What a learning `surface` mission learns with and records (one run's rows)."""
+
+    g: np.ndarray  # (cells, 4) everything delivered: the team's table
+    local: np.ndarray  # (K · cells, 4) the vehicles' tables one after another
+    pos: np.ndarray  # (K,) each vehicle's cell
+    rew: np.ndarray  # (cells,) what each cell pays
+    temperatures: np.ndarray  # (steps,)
+    alphas: np.ndarray  # (steps,)
+    gamma: float
+    uniforms: np.ndarray  # (steps, K)
+    rows: int
+    cols: int
+    move_ms: np.ndarray  # (4,) int64 by action
+    value_tol: float
+    policy: np.ndarray  # (cells,) int8
+    visits: np.ndarray  # (cells,) int64
+    curve: np.ndarray  # (steps,) or (0,)
+    actions: np.ndarray  # (steps, K) int8 or (0, K)
+    conv: np.ndarray  # (3,) int64
+    snap_at: int
+    snap_q: np.ndarray  # (cells, 4) or (0, 4)
 
 
 @njit(cache=True, error_model="numpy")
 def surface_sim(
-    g: np.ndarray,
-    local: np.ndarray,
-    pos: np.ndarray,
-    rew: np.ndarray,
-    temperatures: np.ndarray,
-    alphas: np.ndarray,
-    gamma: float,
-    uniforms: np.ndarray,
-    rows: int,
-    cols: int,
-    n_steps: np.ndarray,
-    sample_ms: np.ndarray,
-    lead_ms: np.ndarray,
-    legs: np.ndarray,
-    move_ms: np.ndarray,
-    slot_ms: int,
-    backoff: int,
-    key: np.uint64,
-    learn: bool,
-    value_tol: float,
-    policy: np.ndarray,
-    visits: np.ndarray,
-    curve: np.ndarray,
-    actions: np.ndarray,
-    conv: np.ndarray,
-    parts: np.ndarray,
-    total: np.ndarray,
-    snap_at: int,
-    snap_q: np.ndarray,
+    vehicles: Vehicles, slot_ms: int, backoff: int, key: np.uint64, learner: Learner | None
 ) -> tuple[int, int]:
     """Simulate one `surface` mission slot by slot; return (collisions, ms at the last policy change).
 
-    `local` holds the vehicles' tables one after another, (vehicles · cells, 4): indexing rows of
-    one 2-D table instead of taking a view per vehicle keeps reference counting out of the loop.
-    Vehicle k travels `lead_ms[k]`, then per cell samples, decides (when `learn`, on its local
-    table, and `legs` may be empty; else its move time is `legs[k, t]`), requests the channel at
-    the next slot start, waits for delivery, and moves. After the c-th collision of a message its
-    sender waits 1 … backoff·2^(c−1) slots (at most 2^10 times the base window). At one instant a
-    delivery comes before a decision, and both before the requests of that slot. A delivery
-    applies the sender's (s, a, s′, t) update to every other working vehicle's table and to `g`,
-    the table of everything delivered (the team's); policy convergence is judged on `g` after
-    every n deliveries for n vehicles (a team step), and `snap_q` receives `g` after team step
-    `snap_at` (0: no snapshot). `curve[t]` (if not empty) sums the rewards collected at step t,
-    in vehicle order.
+    Vehicle k travels `lead_ms[k]`, then per cell samples, decides (with a `learner`, on its
+    local table; else its move time is `legs[k, t]`), requests the channel at the next slot
+    start, waits for delivery, and moves. After the c-th collision of a message its sender waits
+    1 … backoff·2^(c−1) slots (at most 2^10 times the base window). At one instant a delivery
+    comes before a decision, and both before the requests of that slot. A delivery applies the
+    sender's (s, a, s′, t) update to every other working vehicle's table and to `g`, the table of
+    everything delivered (the team's); policy convergence is judged on `g` after every n
+    deliveries for n vehicles (a team step), and `snap_q` receives `g` after team step `snap_at`
+    (0: no snapshot). `curve[t]` (if not empty) sums the rewards collected at step t, in vehicle
+    order. Without a learner (`None`) numba compiles the clock alone: no table, no decision.
 
     Only the requests of a slot are events. A request alone in slot n is delivered at the start
     of slot n + 2 and nothing else can happen before (requests in slot n + 1 are heard over the
@@ -415,8 +480,14 @@ def surface_sim(
     was at its time: the simulation steps from request slot to request slot, never through the
     decisions' times.
     """
+    n_steps, sample_ms, lead_ms, parts, total = (
+        vehicles.n_steps,
+        vehicles.sample_ms,
+        vehicles.lead_ms,
+        vehicles.parts,
+        vehicles.total,
+    )
     k_all = n_steps.size
-    n_cells = g.shape[0]
     decide_at = np.full(k_all, _FAR, dtype=np.int64)  # ready[k] while its decision is not taken yet
     ready = np.zeros(k_all, dtype=np.int64)
     # The slot each vehicle requests next, _FAR while it sends or when done: the one array a scan
@@ -435,10 +506,13 @@ def surface_sim(
             req[k] = (ready[k] + slot_ms - 1) // slot_ms
             parts[k, 0] += lead_ms[k]
             parts[k, 1] += sample_ms[k]
-    record_curve = curve.size > 0
+    n_cells, n_curve = 0, 0
+    if learner is not None:
+        n_cells, n_curve = learner.g.shape[0], learner.curve.size
+    record_curve = n_curve > 0
     # Rewards collected by step and vehicle: decisions are taken out of time order, and the
     # curve's sums must not depend on that.
-    taken = np.zeros((curve.size if record_curve else 0, k_all))
+    taken = np.zeros((n_curve, k_all))
     delivered = 0
     team_step = 0  # deliveries // vehicles
     draws = 0
@@ -484,34 +558,41 @@ def surface_sim(
             if decide_at[j] < d:
                 decide_at[j] = _FAR
                 t = step[j]
-                if learn:
-                    sj = pos[j]
-                    o = j * n_cells
-                    aj = boltzmann_action(local, o + sj, temperatures[t], uniforms[t, j])
-                    nj = move(sj, aj, rows, cols)
-                    shared_update(local, o + sj, aj, o + nj, rew[sj], alphas[t], gamma)
+                if learner is not None:
+                    sj = learner.pos[j]
+                    aj, nj, _ = _agent_step(
+                        learner.local,
+                        j * n_cells,
+                        sj,
+                        learner.temperatures[t],
+                        learner.uniforms[t, j],
+                        learner.rew[sj],
+                        learner.alphas[t],
+                        learner.gamma,
+                        learner.rows,
+                        learner.cols,
+                    )
                     exp_s[j], exp_a[j], exp_n[j] = sj, aj, nj
-                    leg[j] = move_ms[aj] * (nj != sj)
-                    visits[sj] += 1
+                    leg[j] = learner.move_ms[aj] * (nj != sj)
+                    learner.visits[sj] += 1
                     if record_curve:
-                        taken[t, j] = rew[sj]
-                    if actions.shape[0] > 0:
-                        actions[t, j] = aj
+                        taken[t, j] = learner.rew[sj]
+                    if learner.actions.shape[0] > 0:
+                        learner.actions[t, j] = aj
                 else:
-                    leg[j] = legs[j, t]
-            if not learn:
-                continue
-            if i == 0:
-                s, a, s_next = exp_s[k], exp_a[k], exp_n[k]
-                reward, alpha = rew[s], alphas[step[k]]
-            else:  # a finished vehicle's table too: nothing reads it again, and no branch is cheaper
-                o = j * n_cells
-                shared_update(local, o + s, a, o + s_next, reward, alpha, gamma)
-        if learn:
-            team_dq = max(team_dq, shared_update(g, s, a, s_next, reward, alpha, gamma))
+                    leg[j] = vehicles.legs[j, t]
+            if learner is not None:
+                if i == 0:
+                    s, a, s_next = exp_s[k], exp_a[k], exp_n[k]
+                    reward, alpha = learner.rew[s], learner.alphas[step[k]]
+                else:  # a finished vehicle's table too: nothing reads it again, and no branch is cheaper
+                    o = j * n_cells
+                    shared_update(learner.local, o + s, a, o + s_next, reward, alpha, learner.gamma)
+        if learner is not None:
+            team_dq = max(team_dq, shared_update(learner.g, s, a, s_next, reward, alpha, learner.gamma))
             touched[n_touched] = s
             n_touched += 1
-            pos[k] = s_next
+            learner.pos[k] = s_next
         parts[k, 3] += d - ready[k]
         parts[k, 0] += leg[k]
         step[k] += 1
@@ -524,65 +605,70 @@ def surface_sim(
             tries[k] = 0
             parts[k, 1] += sample_ms[k]
         delivered += 1
-        if learn and delivered == k_all * (team_step + 1):
-            team_step += 1
-            if _end_step(g, policy, touched[:n_touched], team_step, team_dq < value_tol, conv):
-                last_change_ms = d
-            if team_step == snap_at:
-                snap_q[:] = g
-            n_touched = 0
-            team_dq = 0.0
-    for t in range(taken.shape[0]):
-        collected = 0.0
-        for k in range(k_all):
-            collected += taken[t, k]
-        curve[t] = collected
+        # numba drops a branch only on a bare `learner is None` test: a joint condition would
+        # have it type `learner.g` on None.
+        if learner is not None:  # noqa: SIM102
+            if delivered == k_all * (team_step + 1):
+                team_step += 1
+                if _end_step(
+                    learner.g,
+                    learner.policy,
+                    touched[:n_touched],
+                    team_step,
+                    team_dq < learner.value_tol,
+                    learner.conv,
+                    learner.rows,
+                    learner.cols,
+                ):
+                    last_change_ms = d
+                if team_step == learner.snap_at:
+                    learner.snap_q[:] = learner.g
+                n_touched = 0
+                team_dq = 0.0
+    if learner is not None:
+        for t in range(taken.shape[0]):
+            collected = 0.0
+            for k in range(k_all):
+                collected += taken[t, k]
+            learner.curve[t] = collected
     return collisions, last_change_ms
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _advance_surface(
-    q: np.ndarray,
-    pos: np.ndarray,
-    policy: np.ndarray,
-    rewards: np.ndarray,
-    reward_of_run: np.ndarray,
-    n_agents: np.ndarray,
-    t_idx: np.ndarray,
-    a_idx: np.ndarray,
-    gamma: np.ndarray,
-    value_tol: np.ndarray,
-    temperatures: np.ndarray,
-    alphas: np.ndarray,
-    rows: int,
-    cols: int,
-    uniforms: np.ndarray,
-    steps: int,
-    move_ms: np.ndarray,
-    sample_ms: int,
-    slot_ms: int,
-    backoff: int,
-    keys: np.ndarray,
-    visits: np.ndarray,
-    curve: np.ndarray,
-    actions: np.ndarray,
-    conv: np.ndarray,
-    parts: np.ndarray,
-    total: np.ndarray,
-    collisions: np.ndarray,
-    conv_ms: np.ndarray,
-    snap_at: int,
-    snap_q: np.ndarray,
+    runs: Runs, sched: Schedules, rec: Recorders, clock: Clock, uniforms: np.ndarray
 ) -> None:
     """Run every run whole in `surface` mode: one `surface_sim` per run, in parallel over runs."""
+    # numba's parallel loops cannot read fields of a mixed record: unpack them once, here.
+    q, pos, policy, visits, conv, rewards, reward_of_run, n_agents, gamma, value_tol, rows, cols = runs
+    temperatures, alphas, t_idx, a_idx = sched
+    curve, actions, snap_at, snap_q = rec
+    move_ms, sample_ms, slot_ms, backoff = clock.move_ms, clock.sample_ms, clock.slot_ms, clock.backoff
+    parts, total, conv_ms, collisions, keys = (
+        clock.parts,
+        clock.total,
+        clock.conv_ms,
+        clock.collisions,
+        clock.keys,
+    )
+    steps = uniforms.shape[1]
+    n_cells = q.shape[1]
     # Learning runs time their moves as they go: no per-run table of legs (a large allocation
     # per run, which threads contend for).
     no_legs = np.zeros((n_agents.max(), 0), dtype=np.int64)
     for i in prange(q.shape[0]):
         k_run = n_agents[i]
-        collisions[i], conv_ms[i] = surface_sim(
+        vehicles = Vehicles(
+            np.full(k_run, steps, dtype=np.int64),
+            np.full(k_run, sample_ms, dtype=np.int64),
+            np.zeros(k_run, dtype=np.int64),
+            no_legs[:k_run],
+            parts[i, :k_run],
+            total[i, :k_run],
+        )
+        learner = Learner(
             q[i],
-            np.zeros((k_run * q.shape[1], 4)),
+            np.zeros((k_run * n_cells, 4)),
             pos[i, :k_run],
             rewards[reward_of_run[i]],
             temperatures[t_idx[i]],
@@ -591,26 +677,19 @@ def _advance_surface(
             uniforms[i],
             rows,
             cols,
-            np.full(k_run, steps, dtype=np.int64),
-            np.full(k_run, sample_ms, dtype=np.int64),
-            np.zeros(k_run, dtype=np.int64),
-            no_legs,
             move_ms,
-            slot_ms,
-            backoff,
-            keys[i],
-            True,
             value_tol[i],
             policy[i],
             visits[i],
             curve[i],
             actions[i],
             conv[i],
-            parts[i, :k_run],
-            total[i, :k_run],
             snap_at,
             snap_q[i],
         )
+        collided, changed_ms = surface_sim(vehicles, slot_ms, backoff, keys[i], learner)
+        _store(collisions, i, collided)
+        _store(conv_ms, i, changed_ms)
         for t in range(curve.shape[1]):
             curve[i, t] /= k_run
 
@@ -652,41 +731,8 @@ def route_clock(
             np.empty(0, dtype=np.int64),
         )
         return parts, total, int(surfacings), 0
-    # The simulation without learning: one-cell dummies stand in for the tables it leaves alone,
-    # and no curve is kept.
-    steps = legs_ms.shape[1]
-    none = np.zeros(steps)
-    collisions, _ = surface_sim(
-        np.zeros((1, 4)),
-        np.zeros((k_all, 4)),
-        np.zeros(k_all, dtype=np.int64),
-        np.zeros(1),
-        none,
-        none,
-        0.0,
-        np.zeros((steps, k_all)),
-        1,
-        1,
-        n_steps,
-        sample_ms,
-        lead_ms,
-        legs_ms,
-        np.zeros(4, dtype=np.int64),
-        to_ms(comms.slot_s),
-        comms.backoff_slots,
-        key,
-        False,
-        0.0,
-        np.zeros(1, dtype=np.int8),
-        np.zeros(1, dtype=np.int64),
-        np.zeros(0),
-        np.zeros((0, k_all), dtype=np.int8),
-        np.zeros(2, dtype=np.int64),
-        parts,
-        total,
-        0,
-        np.zeros((0, 4)),
-    )
+    vehicles = Vehicles(n_steps, sample_ms, lead_ms, legs_ms, parts, total)
+    collisions, _ = surface_sim(vehicles, to_ms(comms.slot_s), comms.backoff_slots, key, None)
     return parts, total, 0, int(collisions)
 
 
@@ -701,14 +747,25 @@ def random_starts(seed: int, agents: int, n_cells: int) -> tuple[int, ...]:
     return tuple(int(c) for c in rng.integers(0, n_cells, size=agents))
 
 
-def prepare_reward(reward: np.ndarray, name: str) -> np.ndarray:
-    """Return the reward as a contiguous float64 grid, unobserved (NaN) cells paid `UNOBSERVED_REWARD`."""
+def unobserved_fill(reward: np.ndarray, unobserved: str) -> float:
+    """What an unobserved cell of `reward` pays: 0, or the mean or max of the observed cells (0 if none)."""
+    if unobserved not in UNOBSERVED_FILLS:
+        raise ConfigError(f"unobserved = {unobserved!r}: choose one of {', '.join(UNOBSERVED_FILLS)}")
+    observed = reward[np.isfinite(reward)]
+    if unobserved == "zero" or observed.size == 0:
+        return 0.0
+    # A correctly rounded sum: the mean does not depend on the order the cells are added in.
+    return math.fsum(observed.tolist()) / observed.size if unobserved == "mean" else float(observed.max())
+
+
+def prepare_reward(reward: np.ndarray, name: str, unobserved: str = UNOBSERVED) -> np.ndarray:
+    """Return the reward as a contiguous float64 grid, unobserved (NaN) cells paid `unobserved_fill`."""
     arr = np.asarray(reward, dtype=np.float64)
     if arr.ndim != 2 or arr.size == 0:
         raise ConfigError(f"reward {name!r}: need a non-empty (rows, cols) array, got shape {arr.shape}")
     if np.isinf(arr).any():
         raise ConfigError(f"reward {name!r}: holds infinite values; use the raw reward or rescale")
-    return np.ascontiguousarray(np.where(np.isnan(arr), UNOBSERVED_REWARD, arr))
+    return np.ascontiguousarray(np.where(np.isnan(arr), unobserved_fill(arr, unobserved), arr))
 
 
 @dataclass(frozen=True)
@@ -716,8 +773,12 @@ class BatchResult:
     """What a batch learned and measured, one row per run in the order the runs were given.
 
     Convergence steps count completed steps; `None` means the run never converged within
-    its `steps` (never a number). `q` and `policy` are the team's table: the shared one
-    (`ideal`, `underwater` after its last surfacing) or everything delivered (`surface`).
+    its `steps` (never a number). The policy converges when the cell its greedy action leads to
+    stops changing anywhere (`policy_*`); `action_*` counts any change of the greedy action index,
+    also between two actions that lead to the same cell. `q` and `policy` are the team's table:
+    the shared one (`ideal`, `underwater` after its last surfacing) or everything delivered
+    (`surface`). `policy_loss` and `optimal_action_share` judge the final greedy policy against
+    value iteration on the same MDP (`optimal.policy_quality`).
     """
 
     runs: tuple[RunSpec, ...]
@@ -733,7 +794,271 @@ class BatchResult:
     curve: np.ndarray | None  # (runs, steps) mean reward collected per agent, if recorded
     actions: np.ndarray | None  # (runs, steps, max agents) int8, −1 past a run's agents
     clock: MissionClock
+    action_steps: tuple[int | None, ...] = ()
+    action_last_change: tuple[int, ...] = ()
+    policy_loss: np.ndarray | None = None  # (runs,) float64
+    optimal_action_share: np.ndarray | None = None  # (runs,) float64
     snapshot_q: np.ndarray | None = None  # (runs, cells, 4): Q after `snapshot_at` steps, if asked
+
+
+@dataclass(frozen=True)
+class _Batch:
+    """A checked batch: what every chunk of runs reads."""
+
+    runs: Sequence[RunSpec]
+    steps: int
+    window: int
+    schedule: Schedule
+    comms: Comms
+    kinds: list[str]
+    rewards: np.ndarray  # (kinds, cells), unobserved cells filled
+    tol_of_kind: list[float]
+    starts: tuple[tuple[int, ...], ...]
+    rows: int
+    cols: int
+    t_keys: list[tuple[float, int]]  # (half-life, updates per step) of each temperature table row
+    a_keys: list[tuple[float, int]]
+    snap_at: int
+    period: int
+    move_ms: np.ndarray
+    sample_ms: int
+
+
+@dataclass(frozen=True)
+class _Outputs:
+    """The per-run arrays the kernels fill, for the whole batch."""
+
+    q: np.ndarray
+    policy: np.ndarray
+    visits: np.ndarray
+    conv: np.ndarray  # (runs, 3): last next-cell change, last big ΔQ, last action-index change
+    curve: np.ndarray
+    actions: np.ndarray
+    parts: np.ndarray
+    total: np.ndarray
+    surfacings: np.ndarray
+    collisions: np.ndarray
+    conv_ms: np.ndarray
+    snap_q: np.ndarray
+
+
+def _prepare(
+    rewards: Mapping[str, np.ndarray],
+    runs: Sequence[RunSpec],
+    steps: int,
+    schedule: Schedule,
+    window: int,
+    value_tol: float,
+    comms: Comms,
+    survey: Survey,
+    snapshot_at: int | None,
+    unobserved: str,
+) -> _Batch:
+    """Check the batch and turn it into the arrays and tables the kernels read."""
+    if steps < 1 or window < 1:
+        raise ConfigError(f"steps = {steps}, window = {window}: both must be >= 1")
+    if snapshot_at is not None and not 1 <= snapshot_at <= steps:
+        raise ConfigError(f"snapshot after {snapshot_at} steps: need 1 … {steps}")
+    if not runs:
+        raise ConfigError("no runs to do")
+    kinds = sorted({spec.reward for spec in runs})
+    missing = [k for k in kinds if k not in rewards]
+    if missing:
+        raise ConfigError(f"reward {missing[0]!r} requested by a run but not given")
+    grids = [prepare_reward(rewards[k], k, unobserved) for k in kinds]
+    if len({g.shape for g in grids}) != 1:
+        raise ConfigError(f"reward grids differ in shape: {[g.shape for g in grids]}")
+    rows, cols = grids[0].shape
+    n_cells = rows * cols
+    starts = tuple(
+        random_starts(spec.seed, spec.agents, n_cells) if spec.starts is None else spec.starts
+        for spec in runs
+    )
+    for cells in starts:
+        bad = [c for c in cells if not 0 <= c < n_cells]
+        if bad:
+            raise ConfigError(f"start cell {bad[0]} is off the {rows} × {cols} grid")
+    return _Batch(
+        runs=runs,
+        steps=steps,
+        window=window,
+        schedule=schedule,
+        comms=comms,
+        kinds=kinds,
+        rewards=np.ascontiguousarray(np.stack(grids).reshape(len(grids), n_cells)),
+        tol_of_kind=[value_tol * (float(np.abs(g).max()) or 1.0) for g in grids],
+        starts=starts,
+        rows=rows,
+        cols=cols,
+        t_keys=sorted({(spec.t_half, spec.decay_scale) for spec in runs}),
+        a_keys=sorted({(spec.a_half, spec.decay_scale) for spec in runs}),
+        snap_at=snapshot_at or 0,
+        period=comms.period_steps(survey.slot_s),
+        move_ms=survey.move_ms(),
+        sample_ms=to_ms(survey.sample_s),
+    )
+
+
+def _outputs(batch: _Batch, record_curve: bool, record_actions: bool) -> _Outputs:
+    """Zeroed arrays for every run of `batch`."""
+    n_runs, steps, n_cells = len(batch.runs), batch.steps, batch.rows * batch.cols
+    k_max = max(spec.agents for spec in batch.runs)
+    return _Outputs(
+        q=np.zeros((n_runs, n_cells, 4)),
+        policy=np.zeros((n_runs, n_cells), dtype=np.int8),
+        visits=np.zeros((n_runs, n_cells), dtype=np.int64),
+        conv=np.zeros((n_runs, 3), dtype=np.int64),
+        curve=np.zeros((n_runs, steps if record_curve else 0)),
+        actions=np.full((n_runs, steps if record_actions else 0, k_max), -1, dtype=np.int8),
+        parts=np.zeros((n_runs, k_max, 4), dtype=np.int64),
+        total=np.zeros((n_runs, k_max), dtype=np.int64),
+        surfacings=np.zeros(n_runs, dtype=np.int64),
+        collisions=np.zeros(n_runs, dtype=np.int64),
+        conv_ms=np.zeros(n_runs, dtype=np.int64),
+        snap_q=np.zeros((n_runs, n_cells if batch.snap_at else 0, 4)),
+    )
+
+
+def _chunks(batch: _Batch) -> list[np.ndarray]:
+    """The runs' indices in chunks of similar agent counts, which keep the uniform buffer small and dense.
+
+    The comms kernels run each run whole (a surface vehicle may be steps ahead of another), so
+    their chunks hold only as many runs as the budget has room for all their uniforms.
+    """
+    runs, steps = batch.runs, batch.steps
+    k_max = max(spec.agents for spec in runs)
+    whole = batch.comms.mode != "ideal"
+    chunk_runs = max(1, min(_RUN_CHUNK, _UNIFORM_BUDGET // (steps * k_max))) if whole else _RUN_CHUNK
+    order = sorted(range(len(runs)), key=lambda i: runs[i].agents)
+    return [np.array(order[lo : lo + chunk_runs]) for lo in range(0, len(runs), chunk_runs)]
+
+
+def _tables(batch: _Batch, t0: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The temperature and learning-rate tables of steps t0 … t0 + n − 1 (rows: `t_keys`, `a_keys`)."""
+    s = batch.schedule
+    return tuple(  # type: ignore[return-value]
+        _schedule_table(
+            lo,
+            hi,
+            np.array([half for half, _ in keys], dtype=np.float64),
+            np.array([scale for _, scale in keys], dtype=np.int64),
+            t0,
+            n,
+        )
+        for lo, hi, keys in ((s.t_min, s.t_max, batch.t_keys), (s.a_min, s.a_max, batch.a_keys))
+    )
+
+
+def _run_chunk(batch: _Batch, out: _Outputs, idx: np.ndarray) -> None:
+    """Run the runs `idx` of `batch` to the end in its comms mode, filling their rows of `out`."""
+    runs, steps, comms = batch.runs, batch.steps, batch.comms
+    chunk = [runs[i] for i in idx]
+    k_chunk = max(spec.agents for spec in chunk)
+    whole = comms.mode != "ideal"
+    block = steps if whole else max(1, min(steps, _UNIFORM_BUDGET // (len(chunk) * k_chunk)))
+    gens = [np.random.default_rng(spec.seed) for spec in chunk]
+    pos = np.zeros((len(chunk), k_chunk), dtype=np.int64)
+    for row, i in enumerate(idx):
+        pos[row, : runs[i].agents] = batch.starts[i]
+    state = Runs(
+        q=out.q[idx],
+        pos=pos,
+        policy=out.policy[idx],
+        visits=out.visits[idx],
+        conv=out.conv[idx],
+        rewards=batch.rewards,
+        reward_of_run=np.array([batch.kinds.index(s.reward) for s in chunk], dtype=np.int64),
+        n_agents=np.array([s.agents for s in chunk], dtype=np.int64),
+        gamma=np.array([s.gamma for s in chunk], dtype=np.float64),
+        value_tol=np.array([batch.tol_of_kind[batch.kinds.index(s.reward)] for s in chunk]),
+        rows=batch.rows,
+        cols=batch.cols,
+    )
+    rec = Recorders(out.curve[idx], out.actions[idx], batch.snap_at, out.snap_q[idx])
+    parts = out.parts[idx]
+    clock = Clock(
+        move_ms=batch.move_ms,
+        sample_ms=batch.sample_ms,
+        surfacing_ms=to_ms(comms.surfacing_s),
+        slot_ms=to_ms(comms.slot_s),
+        backoff=comms.backoff_slots,
+        period=batch.period,
+        parts=parts,
+        total=out.total[idx],
+        moving=parts[:, :, 0].copy(),
+        conv_ms=out.conv_ms[idx],
+        surfacings=np.zeros(len(chunk), dtype=np.int64),
+        collisions=np.zeros(len(chunk), dtype=np.int64),
+        keys=np.array(
+            [backoff_key(spec.seed) for spec in chunk] if comms.mode == "surface" else [], dtype=np.uint64
+        ),
+    )
+    t_idx = np.array([batch.t_keys.index((s.t_half, s.decay_scale)) for s in chunk], dtype=np.int64)
+    a_idx = np.array([batch.a_keys.index((s.a_half, s.decay_scale)) for s in chunk], dtype=np.int64)
+    kernel = {"underwater": _advance_underwater, "surface": _advance_surface}.get(comms.mode)
+    uniforms = np.zeros((len(chunk), block, k_chunk))
+    for t0 in range(0, steps, block):
+        n = min(block, steps - t0)
+        for row, (spec, gen) in enumerate(zip(chunk, gens, strict=True)):
+            uniforms[row, :n, : spec.agents] = gen.random((n, spec.agents))
+        sched = Schedules(*_tables(batch, t0, n), t_idx, a_idx)
+        if kernel is None:
+            # The whole buffer, never a slice: one compiled layout for every block.
+            _advance(state, sched, rec, clock, uniforms, t0, n)
+        else:
+            kernel(state, sched, rec, clock, uniforms)
+    if comms.mode == "ideal":
+        # Nobody waits in the ideal mission: each vehicle's time is its cells and its moves.
+        parts[:, :, 0] = clock.moving
+        for row, spec in enumerate(chunk):
+            parts[row, : spec.agents, 1] = steps * batch.sample_ms
+        clock.total[:] = parts.sum(axis=2)
+    out.q[idx], out.policy[idx], out.visits[idx], out.conv[idx] = (
+        state.q,
+        state.policy,
+        state.visits,
+        state.conv,
+    )
+    out.curve[idx], out.actions[idx], out.snap_q[idx] = rec.curve, rec.actions, rec.snap_q
+    out.parts[idx], out.total[idx], out.conv_ms[idx] = parts, clock.total, clock.conv_ms
+    out.surfacings[idx], out.collisions[idx] = clock.surfacings, clock.collisions
+
+
+def _assemble(batch: _Batch, out: _Outputs, record_curve: bool, record_actions: bool) -> BatchResult:
+    """Judge convergence and policy quality of every run and package the batch's result."""
+    steps, window, runs = batch.steps, batch.window, batch.runs
+    # Converged = the policy's last change, if it then held for a whole window to the run's end.
+    policy_at = [converged_at(int(n), steps, window) for n in out.conv[:, 0]]
+    policy_ms = np.array(
+        [-1 if n is None else ms for n, ms in zip(policy_at, out.conv_ms, strict=True)], dtype=np.int64
+    )
+    clock = MissionClock(
+        batch.comms, batch.period, out.parts, out.total, out.surfacings, out.collisions, policy_ms
+    )
+    paid = batch.rewards[[batch.kinds.index(spec.reward) for spec in runs]]
+    quality = policy_quality(
+        paid, np.array([spec.gamma for spec in runs]), out.policy, batch.rows, batch.cols
+    )
+    return BatchResult(
+        runs=tuple(runs),
+        steps=steps,
+        window=window,
+        starts=batch.starts,
+        q=out.q,
+        policy=out.policy,
+        visits=out.visits,
+        policy_steps=tuple(policy_at),
+        value_steps=tuple(converged_at(int(n), steps, window) for n in out.conv[:, 1]),
+        policy_last_change=tuple(int(c) for c in out.conv[:, 0]),
+        curve=out.curve if record_curve else None,
+        actions=out.actions if record_actions else None,
+        clock=clock,
+        action_steps=tuple(converged_at(int(n), steps, window) for n in out.conv[:, 2]),
+        action_last_change=tuple(int(c) for c in out.conv[:, 2]),
+        policy_loss=quality.policy_loss,
+        optimal_action_share=quality.optimal_action_share,
+        snapshot_q=out.snap_q if batch.snap_at else None,
+    )
 
 
 def run_batch(
@@ -751,6 +1076,7 @@ def run_batch(
     comms: Comms | None = None,
     survey: Survey | None = None,
     snapshot_at: int | None = None,
+    unobserved: str = UNOBSERVED,
 ) -> BatchResult:
     """Run every `RunSpec` for `steps` steps on its reward grid (`rewards[spec.reward]`).
 
@@ -763,214 +1089,29 @@ def run_batch(
         comms: how agents share updates (default `ideal`: one synchronous table).
         survey: cell size, speed and sampling time for the mission clock (default 1 m cells).
         snapshot_at: also keep each run's (team) Q-table after this many steps, 1 … steps.
+        unobserved: what unobserved cells pay, one of `params.UNOBSERVED_FILLS`.
 
     Raises:
         ConfigError: a reward kind is missing, a start cell is off the grid, or a
             count is not positive.
     """
-    schedule = schedule or Schedule()
-    comms = comms or Comms()
-    survey = survey or Survey(1.0, 1.0)
-    if steps < 1 or window < 1:
-        raise ConfigError(f"steps = {steps}, window = {window}: both must be >= 1")
-    if snapshot_at is not None and not 1 <= snapshot_at <= steps:
-        raise ConfigError(f"snapshot after {snapshot_at} steps: need 1 … {steps}")
-    if not runs:
-        raise ConfigError("no runs to do")
-    kinds = sorted({spec.reward for spec in runs})
-    missing = [k for k in kinds if k not in rewards]
-    if missing:
-        raise ConfigError(f"reward {missing[0]!r} requested by a run but not given")
-    grids = [prepare_reward(rewards[k], k) for k in kinds]
-    if len({g.shape for g in grids}) != 1:
-        raise ConfigError(f"reward grids differ in shape: {[g.shape for g in grids]}")
-    rows, cols = grids[0].shape
-    n_cells = rows * cols
-    stacked = np.ascontiguousarray(np.stack(grids).reshape(len(grids), n_cells))
-    tol_of_kind = [value_tol * (float(np.abs(g).max()) or 1.0) for g in grids]
-    starts = tuple(
-        random_starts(spec.seed, spec.agents, n_cells) if spec.starts is None else spec.starts
-        for spec in runs
+    batch = _prepare(
+        rewards,
+        runs,
+        steps,
+        schedule or Schedule(),
+        window,
+        value_tol,
+        comms or Comms(),
+        survey or Survey(1.0, 1.0),
+        snapshot_at,
+        unobserved,
     )
-    for cells in starts:
-        bad = [c for c in cells if not 0 <= c < n_cells]
-        if bad:
-            raise ConfigError(f"start cell {bad[0]} is off the {rows} × {cols} grid")
     if jobs is not None:
         numba.set_num_threads(max(1, min(jobs, numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
-
-    n_runs = len(runs)
-    k_max = max(spec.agents for spec in runs)
-    q = np.zeros((n_runs, n_cells, 4))
-    policy = np.zeros((n_runs, n_cells), dtype=np.int8)
-    visits = np.zeros((n_runs, n_cells), dtype=np.int64)
-    conv = np.zeros((n_runs, 2), dtype=np.int64)
-    curve = np.zeros((n_runs, steps if record_curve else 0))
-    actions = np.full((n_runs, steps if record_actions else 0, k_max), -1, dtype=np.int8)
-    t_halves = np.unique([spec.t_half for spec in runs]).astype(np.float64)
-    a_halves = np.unique([spec.a_half for spec in runs]).astype(np.float64)
-    parts = np.zeros((n_runs, k_max, 4), dtype=np.int64)
-    total = np.zeros((n_runs, k_max), dtype=np.int64)
-    surfacings = np.zeros(n_runs, dtype=np.int64)
-    collisions = np.zeros(n_runs, dtype=np.int64)
-    conv_ms = np.zeros(n_runs, dtype=np.int64)
-    snap_at = snapshot_at or 0
-    snap_q = np.zeros((n_runs, n_cells if snap_at else 0, 4))
-    move_ms, sample_ms = survey.move_ms(), to_ms(survey.sample_s)
-    period = comms.period_steps(survey.slot_s)
-
-    # Chunks of runs with similar agent counts keep the uniform buffer small and dense. The
-    # comms kernels run each run whole (a surface vehicle may be steps ahead of another), so
-    # their chunks hold only as many runs as the budget has room for all their uniforms.
-    whole = comms.mode != "ideal"
-    chunk_runs = max(1, min(_RUN_CHUNK, _UNIFORM_BUDGET // (steps * k_max))) if whole else _RUN_CHUNK
-    order = sorted(range(n_runs), key=lambda i: runs[i].agents)
-    for lo in range(0, n_runs, chunk_runs):
-        idx = np.array(order[lo : lo + chunk_runs])
-        chunk = [runs[i] for i in idx]
-        k_chunk = max(spec.agents for spec in chunk)
-        block = steps if whole else max(1, min(steps, _UNIFORM_BUDGET // (len(chunk) * k_chunk)))
-        gens = [np.random.default_rng(spec.seed) for spec in chunk]
-        pos = np.zeros((len(chunk), k_chunk), dtype=np.int64)
-        for row, i in enumerate(idx):
-            pos[row, : runs[i].agents] = starts[i]
-        q_c, pol_c, vis_c, conv_c = q[idx], policy[idx], visits[idx], conv[idx]
-        curve_c, act_c = curve[idx], actions[idx]
-        parts_c, total_c, conv_ms_c, snap_c = parts[idx], total[idx], conv_ms[idx], snap_q[idx]
-        moving_c = parts_c[:, :, 0].copy()
-        args = (
-            np.array([kinds.index(s.reward) for s in chunk], dtype=np.int64),
-            np.array([s.agents for s in chunk], dtype=np.int64),
-            np.searchsorted(t_halves, [s.t_half for s in chunk]).astype(np.int64),
-            np.searchsorted(a_halves, [s.a_half for s in chunk]).astype(np.int64),
-            np.array([s.gamma for s in chunk], dtype=np.float64),
-            np.array([tol_of_kind[kinds.index(s.reward)] for s in chunk]),
-        )
-        uniforms = np.zeros((len(chunk), block, k_chunk))
-        for t0 in range(0, steps, block):
-            n = min(block, steps - t0)
-            for row, (spec, gen) in enumerate(zip(chunk, gens, strict=True)):
-                uniforms[row, :n, : spec.agents] = gen.random((n, spec.agents))
-            tables = (
-                _schedule_table(schedule.t_min, schedule.t_max, t_halves, t0, n),
-                _schedule_table(schedule.a_min, schedule.a_max, a_halves, t0, n),
-            )
-            if comms.mode == "ideal":
-                _advance(
-                    q_c,
-                    pos,
-                    pol_c,
-                    stacked,
-                    *args,
-                    *tables,
-                    rows,
-                    cols,
-                    t0,
-                    uniforms,
-                    n,
-                    vis_c,
-                    curve_c,
-                    act_c,
-                    conv_c,
-                    move_ms,
-                    sample_ms,
-                    moving_c,
-                    conv_ms_c,
-                    snap_at,
-                    snap_c,
-                )
-            elif comms.mode == "underwater":
-                surf_c = np.zeros(len(chunk), dtype=np.int64)
-                _advance_underwater(
-                    q_c,
-                    pos,
-                    pol_c,
-                    stacked,
-                    *args,
-                    *tables,
-                    rows,
-                    cols,
-                    uniforms,
-                    steps,
-                    period,
-                    move_ms,
-                    sample_ms,
-                    to_ms(comms.surfacing_s),
-                    to_ms(comms.slot_s),
-                    vis_c,
-                    curve_c,
-                    act_c,
-                    conv_c,
-                    parts_c,
-                    total_c,
-                    surf_c,
-                    conv_ms_c,
-                    snap_at,
-                    snap_c,
-                )
-                surfacings[idx] = surf_c
-            else:
-                keys = np.array([backoff_key(spec.seed) for spec in chunk], dtype=np.uint64)
-                coll_c = np.zeros(len(chunk), dtype=np.int64)
-                _advance_surface(
-                    q_c,
-                    pos,
-                    pol_c,
-                    stacked,
-                    *args,
-                    *tables,
-                    rows,
-                    cols,
-                    uniforms,
-                    steps,
-                    move_ms,
-                    sample_ms,
-                    to_ms(comms.slot_s),
-                    comms.backoff_slots,
-                    keys,
-                    vis_c,
-                    curve_c,
-                    act_c,
-                    conv_c,
-                    parts_c,
-                    total_c,
-                    coll_c,
-                    conv_ms_c,
-                    snap_at,
-                    snap_c,
-                )
-                collisions[idx] = coll_c
-        if comms.mode == "ideal":
-            # Nobody waits in the ideal mission: each vehicle's time is its cells and its moves.
-            parts_c[:, :, 0] = moving_c
-            for row, spec in enumerate(chunk):
-                parts_c[row, : spec.agents, 1] = steps * sample_ms
-            total_c[:] = parts_c.sum(axis=2)
-        q[idx], policy[idx], visits[idx], conv[idx] = q_c, pol_c, vis_c, conv_c
-        curve[idx], actions[idx] = curve_c, act_c
-        parts[idx], total[idx], conv_ms[idx], snap_q[idx] = parts_c, total_c, conv_ms_c, snap_c
+    out = _outputs(batch, record_curve, record_actions)
+    for idx in _chunks(batch):
+        _run_chunk(batch, out, idx)
         if progress is not None:
-            progress(len(chunk))
-
-    # Converged = the policy's last change, if it then held for a whole window to the run's end.
-    policy_at = [converged_at(int(n), steps, window) for n in conv[:, 0]]
-    policy_ms = np.array(
-        [-1 if n is None else ms for n, ms in zip(policy_at, conv_ms, strict=True)], dtype=np.int64
-    )
-    clock = MissionClock(comms, period, parts, total, surfacings, collisions, policy_ms)
-    return BatchResult(
-        runs=tuple(runs),
-        steps=steps,
-        window=window,
-        starts=starts,
-        q=q,
-        policy=policy,
-        visits=visits,
-        policy_steps=tuple(policy_at),
-        value_steps=tuple(converged_at(int(n), steps, window) for n in conv[:, 1]),
-        policy_last_change=tuple(int(c) for c in conv[:, 0]),
-        curve=curve if record_curve else None,
-        actions=actions if record_actions else None,
-        clock=clock,
-        snapshot_q=snap_q if snap_at else None,
-    )
+            progress(len(idx))
+    return _assemble(batch, out, record_curve, record_actions)

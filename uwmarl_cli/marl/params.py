@@ -27,11 +27,26 @@ WINDOW = 100
 #: Value convergence: every |ΔQ| of a step below this fraction of the largest |reward|.
 VALUE_TOL = 1e-4
 
-#: Reward of a cell with too few samples: it is still traversable but pays nothing, so agents
-#: learn to cross it without lingering (its NaN reward would otherwise poison every Q-value).
-UNOBSERVED_REWARD = 0.0
+#: What a cell with too few samples pays (its NaN reward would otherwise poison every
+#: Q-value): "zero", the "mean" or the "max" of the observed cells' rewards. The mean is the
+#: default: every observed cell pays >= 1 under the expanded reward, so 0 makes unknown water a
+#: wall agents learn to avoid, and the max makes it a goal they settle in; at the mean it is
+#: neither, and the map's observed structure decides where the agents go.
+UNOBSERVED_FILLS = ("zero", "mean", "max")
+UNOBSERVED = "mean"
+
+#: Half-lives count steps (every agent acts once per step) or agent updates (n per step).
+DECAY_UNITS = ("step", "update")
 
 REWARD_KINDS = ("raw", "expanded")
+#: The raw variance mapped linearly onto the expanded reward's span: a control that separates the
+#: expansion's scale from its √-exponential shape.
+RESCALED = "rescaled"
+
+#: The engine's speed on two threads, for estimates of how long asked-for work takes.
+AGENT_STEPS_PER_S = 20e6
+#: Longest run a stage takes (every agent acts once per step).
+MAX_STEPS = 10_000_000
 
 
 def radioactive_decay(v_min: float, v_max: float, half: float, t: float) -> float:
@@ -65,7 +80,8 @@ class RunSpec:
     """One run: agent count, half-lives, discount, seed, reward kind and start cells.
 
     `starts` holds one flat cell index (row · cols + col) per agent; `None` draws them at
-    random from the run's seed (see `engine.random_starts`).
+    random from the run's seed (see `engine.random_starts`). With `decay_per = "update"` the
+    temperature and learning rate of step t are those after the t · agents updates before it.
     """
 
     agents: int
@@ -75,18 +91,50 @@ class RunSpec:
     reward: str = "expanded"
     gamma: float = GAMMA
     starts: tuple[int, ...] | None = None
+    decay_per: str = "step"
 
     def __post_init__(self) -> None:
         """Reject settings the engine cannot run, naming the parameter."""
         if not 1 <= self.agents <= MAX_AGENTS:
             raise ConfigError(f"agents = {self.agents}: need 1 to {MAX_AGENTS:,} agents")
-        if not (self.t_half > 0 and self.a_half > 0):
-            raise ConfigError(f"t_half = {self.t_half}, a_half = {self.a_half}: half-lives must be > 0")
-        if not 0.0 <= self.gamma < 1.0:
-            raise ConfigError(f"gamma = {self.gamma}: need 0 <= gamma < 1")
-        if self.reward not in REWARD_KINDS:
+        for name, half in (("t_half", self.t_half), ("a_half", self.a_half)):
+            if not (math.isfinite(half) and half > 0):
+                raise ConfigError(f"{name} = {half}: half-lives must be finite and > 0")
+        if self.decay_per not in DECAY_UNITS:
+            raise ConfigError(f"decay_per = {self.decay_per!r}: choose one of {', '.join(DECAY_UNITS)}")
+        check_gamma(self.gamma)
+        if self.reward not in (*REWARD_KINDS, RESCALED):
             raise ConfigError(f"reward = {self.reward!r}: choose one of {', '.join(REWARD_KINDS)}")
         if self.seed < 0:
             raise ConfigError(f"seed = {self.seed}: seeds are non-negative integers")
         if self.starts is not None and len(self.starts) != self.agents:
             raise ConfigError(f"{len(self.starts)} start cells given for {self.agents} agents")
+
+    @property
+    def decay_scale(self) -> int:
+        """Updates the half-lives count per step: 1 per step, or one per agent."""
+        return self.agents if self.decay_per == "update" else 1
+
+
+def check_steps(steps: int, window: int) -> None:
+    """Reject step counts and windows the engine cannot use, naming the field."""
+    if not 1 <= steps <= MAX_STEPS:
+        raise ConfigError(f"steps = {steps}: need 1 to {MAX_STEPS:,} steps")
+    if not 1 <= window <= MAX_STEPS:
+        raise ConfigError(f"window = {window}: need 1 to {MAX_STEPS:,} steps")
+
+
+def check_gamma(gamma: float) -> None:
+    """Reject a discount the update cannot use (NaN fails every comparison)."""
+    if not 0.0 <= gamma < 1.0:
+        raise ConfigError(f"gamma = {gamma}: need 0 <= gamma < 1")
+
+
+def check_work(agent_steps: float, limit: float, allow_long: bool, field: str) -> None:
+    """Refuse work of more than `limit` agent-steps unless `allow_long`, with an estimate of its time."""
+    if agent_steps > limit and not allow_long:
+        hours = agent_steps / AGENT_STEPS_PER_S / 3600.0
+        raise ConfigError(
+            f"{field}: {agent_steps:.3g} agent-steps, about {hours:.2g} h at {AGENT_STEPS_PER_S / 1e6:g} M "
+            f"agent-steps/s, above the limit of {limit:.3g}; set allow_long to run it anyway"
+        )
