@@ -11,6 +11,8 @@ TRAIN_DIR = "train"
 SWEEP_DIR = "sweep"
 PLAN_DIR = "plan"
 REPORT_DIR = "report"
+#: The page across the sites of one run, beside their campaign folders.
+INDEX_HTML = "index.html"
 
 #: The bundled synthetic sample campaign, next to the package in a source checkout.
 DATASETS_DIR = Path(__file__).resolve().parent.parent / "datasets"

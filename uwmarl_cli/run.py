@@ -30,7 +30,6 @@ if TYPE_CHECKING:
 #: The example fleet of the two BlueROV2s that recorded the bundled sample campaign.
 SAMPLE_FLEET = layout.DATASETS_DIR / "fleet.toml"
 #: The page across sites that a run over several sites writes at the top of its output.
-INDEX_HTML = "index.html"
 
 Status = Literal["reused", "computed", "skipped"]
 
@@ -178,7 +177,7 @@ def run_pipeline(
     if len(sites) == 1:
         report = campaigns[sites[0].name] / layout.REPORT_DIR / REPORT_HTML
     else:
-        report = build_index(output / INDEX_HTML, campaigns)
+        report = build_index(output / layout.INDEX_HTML, campaigns)
     return RunResult(output=output, campaigns=campaigns, outcomes=tuple(outcomes), report=report)
 
 

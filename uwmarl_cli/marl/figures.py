@@ -121,7 +121,6 @@ def _policy_arrows(ax: Axes, policy: np.ndarray, spec: GridSpec, observed: np.nd
 
 def policy_figure(result: TrainResult) -> Figure:
     """max_a Q per cell with the greedy policy's arrows, at two moments, on one colour scale."""
-    from uwmarl_cli.marl.train import schedule_at
 
     spec, config = result.maps.spec, result.config
     observed = np.asarray(result.maps.observed, dtype=bool)
@@ -131,7 +130,7 @@ def policy_figure(result: TrainResult) -> Figure:
     limits = shared_limits(*values)
     axes = []
     for i, ((n, q), value) in enumerate(zip(snapshots, values, strict=True)):
-        temperature, alpha = schedule_at(config, n - 1)
+        temperature, alpha = config.schedule_at(n - 1)
         ax = fig.add_subplot(1, 2, i + 1)
         axes.append(ax)
         cell_map(
@@ -200,7 +199,6 @@ def visits_figure(result: TrainResult) -> Figure:
 
 def learning_curve_figure(result: TrainResult) -> Figure:
     """Mean reward collected per agent and step, smoothed, with the temperature and both convergence marks."""
-    from uwmarl_cli.marl.train import schedule_at
 
     run, config = result.run, result.config
     curve = result.curve
@@ -219,7 +217,7 @@ def learning_curve_figure(result: TrainResult) -> Figure:
         if step is not None:
             ax.axvline(step, color=colour, linestyle=style, linewidth=1, label=f"{label} (N = {step})")
     temp = ax.twinx()
-    temp.plot(steps, [schedule_at(config, t)[0] for t in range(curve.size)], color="tab:red", linewidth=1)
+    temp.plot(steps, [config.schedule_at(t)[0] for t in range(curve.size)], color="tab:red", linewidth=1)
     temp.set_yscale("log")
     temp.set_ylabel("temperature T (log scale)", color="tab:red")
     ax.set_xlabel("step (iteration)")

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from uwmarl_cli.marl.params import RESCALED, T_MIN
+from uwmarl_cli.marl.params import PAPER_VISITS_HALF, RESCALED, T_MIN
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -284,7 +284,6 @@ def _f3_agents(table: pd.DataFrame, config: SweepConfig) -> Finding:
 
 def _f4_visits(table: pd.DataFrame, config: SweepConfig) -> Finding:
     """F4: at tHalf = aHalf = 100, one agent's visits resemble the reward more than five agents' do."""
-    from uwmarl_cli.marl.sweep import PAPER_VISITS_HALF
 
     claim = "With one agent the visit heatmap resembles the reward heatmap more than with five."
     half = PAPER_VISITS_HALF
@@ -330,7 +329,6 @@ def _f4_visits(table: pd.DataFrame, config: SweepConfig) -> Finding:
 
 def _f5_t_half_50(table: pd.DataFrame, config: SweepConfig) -> Finding:
     """F5: with one agent at aHalf = 100, tHalf = 50 does not make the top-reward cell the most visited."""
-    from uwmarl_cli.marl.sweep import PAPER_VISITS_HALF
 
     claim = "tHalf = 50 is bad: the most visited state is not the highest-variance one."
     a_half = PAPER_VISITS_HALF

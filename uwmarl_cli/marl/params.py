@@ -15,6 +15,8 @@ ACTION_DCOL = (-1, 1, 0, 0)
 
 #: The paper's temperature range (Boltzmann exploration) and learning-rate range.
 T_MIN, T_MAX = 0.01, 1000.0
+#: The half-lives the paper's visit-map findings use.
+PAPER_VISITS_HALF = 100.0
 A_MIN, A_MAX = 0.001, 1.0
 
 #: Discount factor. The paper gives none. 0.9 looks about ten cells ahead, longer than the

@@ -30,6 +30,7 @@ from uwmarl_cli.marl.engine import BatchResult, run_batch
 from uwmarl_cli.marl.params import (
     DECAY_UNITS,
     GAMMA,
+    PAPER_VISITS_HALF,
     RESCALED,
     REWARD_KINDS,
     UNOBSERVED,
@@ -61,8 +62,6 @@ COMMS_TABLE = "comms_runs"
 VISITS = "visits.npy"
 FINDINGS = "findings.md"
 PAPER_PICK = 200.0
-#: The half-lives the paper's visit-map findings use.
-PAPER_VISITS_HALF = 100.0
 #: The discount of the γ control: far-sighted, ten times the default horizon.
 CONTROL_GAMMA = 0.99
 #: A default sweep is ~2 × 10^8 agent-steps; this is ~8 minutes of the engine on two threads.

@@ -68,6 +68,14 @@ class TrainConfig:
     unobserved: str = UNOBSERVED
     allow_long: bool = field(default=False, compare=False)  # permission, not a parameter of the result
 
+    def schedule_at(self, t: int) -> tuple[float, float]:
+        """Return (temperature, learning rate) at step index `t` (0 = first step)."""
+        s = Schedule()
+        u = t * self.agents if self.decay_per == "update" else t
+        return (
+            radioactive_decay(s.t_min, s.t_max, self.t_half, u),
+            radioactive_decay(s.a_min, s.a_max, self.a_half, u),
+        )
     def __post_init__(self) -> None:
         """Reject values the run cannot use, naming the field."""
         check_steps(self.steps, self.window)
@@ -437,7 +445,7 @@ def convergence_record(result: TrainResult, stage: dict[str, Any]) -> Convergenc
     """The run's convergence measures and the manifest `stage` it was made under."""
     run, config = result.run, result.config
     spec = result.maps.spec
-    final = schedule_at(config, config.steps - 1)
+    final = config.schedule_at(config.steps - 1)
     assert run.policy_loss is not None and run.optimal_action_share is not None
     return Convergence(
         steps=config.steps,
@@ -458,16 +466,6 @@ def convergence_record(result: TrainResult, stage: dict[str, Any]) -> Convergenc
         policy_loss=float(run.policy_loss[0]),
         optimal_action_share=float(run.optimal_action_share[0]),
         visit_reward_distance=result.visit_reward_distance,
-    )
-
-
-def schedule_at(config: TrainConfig, t: int) -> tuple[float, float]:
-    """Return (temperature, learning rate) of `config` at step index `t` (0 = first step)."""
-    s = Schedule()
-    u = t * config.agents if config.decay_per == "update" else t
-    return (
-        radioactive_decay(s.t_min, s.t_max, config.t_half, u),
-        radioactive_decay(s.a_min, s.a_max, config.a_half, u),
     )
 
 
@@ -506,6 +504,6 @@ def _curve_csv(result: TrainResult) -> str:
     """Per step: temperature, learning rate and the mean reward collected per agent."""
     lines = ["step,temperature,learning_rate,mean_reward"]
     for t, value in enumerate(result.curve):
-        temperature, alpha = schedule_at(result.config, t)
+        temperature, alpha = result.config.schedule_at(t)
         lines.append(f"{t + 1},{temperature!r},{alpha!r},{float(value)!r}")
     return "\n".join(lines) + "\n"

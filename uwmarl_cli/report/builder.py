@@ -95,9 +95,7 @@ def _site_index(campaign: Path) -> str | None:
     sites = recorded.get("parameters", {}).get("sites", []) if recorded.get("stage") == "run" else []
     if campaign.resolve().name not in sites:
         return None
-    from uwmarl_cli.run import INDEX_HTML
-
-    return f"../../{INDEX_HTML}"
+    return f"../../{layout.INDEX_HTML}"
 
 
 def _summary_section(s: Summary) -> str:

@@ -1,0 +1,173 @@
+"""The package's import graph: no module imports one that imports it back, and no stage imports a later one.
+
+Function-local imports count: they keep start-up fast, but a circle hidden inside a function is
+still a circle. Imports under `if TYPE_CHECKING:` never run and do not count.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "uwmarl_cli"
+
+#: Each top-level unit's rank in the pipeline: a unit may import only units of a lower rank.
+LAYERS: dict[str, int] = {
+    "<package>": 0,
+    "errors": 0,
+    "_atomic": 1,
+    "_fields": 1,
+    "units": 1,
+    "layout": 1,
+    "manifest": 2,
+    "figures": 2,
+    "cluster": 2,
+    "mission": 3,
+    "mavlink": 4,
+    "ingest": 5,
+    "campaign": 6,
+    "synth": 6,
+    "accuracy": 6,
+    "grid": 7,
+    "marl": 8,
+    "planners": 8,
+    "plan": 9,
+    "evaluate": 10,
+    "report": 11,
+    "run": 12,
+    "cli": 13,
+    "__main__": 14,
+}
+
+
+def _modules() -> dict[str, Path]:
+    found = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = ("uwmarl_cli", *path.relative_to(PACKAGE).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        found[".".join(parts)] = path
+    return found
+
+
+MODULES = _modules()
+
+
+def _owner(name: str) -> str | None:
+    """The module `name` lives in: itself, or the nearest package above it."""
+    while name and name not in MODULES:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def _runtime_nodes(tree: ast.AST) -> list[ast.AST]:
+    """Every node of `tree` except what stands under `if TYPE_CHECKING:`."""
+    nodes: list[ast.AST] = []
+    todo = [tree]
+    while todo:
+        node = todo.pop()
+        nodes.append(node)
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
+            todo.extend(node.orelse)
+            continue
+        todo.extend(ast.iter_child_nodes(node))
+    return nodes
+
+
+def _imports(module: str) -> set[str]:
+    path = MODULES[module]
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    found: set[str] = set()
+    for node in _runtime_nodes(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                target = ".".join([*base, node.module] if node.module else base)
+            else:
+                target = node.module or ""
+            if not target.startswith("uwmarl_cli"):
+                continue
+            for alias in node.names:
+                owner = _owner(f"{target}.{alias.name}") if f"{target}.{alias.name}" in MODULES else _owner(target)
+                if owner:
+                    found.add(owner)
+        elif isinstance(node, ast.Import):
+            found |= {o for alias in node.names if alias.name.startswith("uwmarl_cli") and (o := _owner(alias.name))}
+    found.discard(module)
+    return found
+
+
+GRAPH = {module: _imports(module) for module in MODULES}
+
+
+def _unit(module: str) -> str:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else "<package>"
+
+
+def _circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan, iterative)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    circles = []
+    for root in graph:
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, successors = work[-1]
+            for nxt in successors:
+                if nxt not in index:
+                    index[nxt] = low[nxt] = len(index)
+                    stack.append(nxt)
+                    on_stack.add(nxt)
+                    work.append((nxt, iter(sorted(graph[nxt]))))
+                    break
+                if nxt in on_stack:
+                    low[node] = min(low[node], index[nxt])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[node])
+                if low[node] == index[node]:
+                    component = []
+                    while True:
+                        member = stack.pop()
+                        on_stack.discard(member)
+                        component.append(member)
+                        if member == node:
+                            break
+                    if len(component) > 1:
+                        circles.append(sorted(component))
+    return circles
+
+
+def test_the_circle_finder_finds_a_circle_and_no_false_one() -> None:
+    assert _circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert _circles({"a": {"b"}, "b": set(), "c": {"a", "b"}}) == []
+
+
+def test_no_module_imports_one_that_imports_it_back() -> None:
+    assert _circles(GRAPH) == []
+
+
+def test_every_unit_of_the_package_has_a_layer() -> None:
+    assert {_unit(module) for module in MODULES} <= set(LAYERS)
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_a_module_imports_only_earlier_layers_or_its_own_unit(module: str) -> None:
+    unit = _unit(module)
+    upward = sorted(
+        target
+        for target in GRAPH[module]
+        if _unit(target) != unit and LAYERS.get(_unit(target), 99) >= LAYERS.get(unit, -1)
+    )
+    assert upward == []
