@@ -29,7 +29,6 @@ if TYPE_CHECKING:
 
 #: The example fleet of the two BlueROV2s that recorded the bundled sample campaign.
 SAMPLE_FLEET = layout.DATASETS_DIR / "fleet.toml"
-#: The page across sites that a run over several sites writes at the top of its output.
 
 Status = Literal["reused", "computed", "skipped"]
 
