@@ -12,6 +12,7 @@ from collections.abc import Callable
 import typer
 
 from uwmarl_cli import __version__
+from uwmarl_cli.cli import evaluate as _evaluate
 from uwmarl_cli.cli import grid as _grid
 from uwmarl_cli.cli import ingest as _ingest
 from uwmarl_cli.cli import plan as _plan
@@ -40,6 +41,7 @@ _COMMANDS: dict[str, Callable[..., None]] = {
     "upload": _upload.upload,
     "run": _run.run,
     "report": _run.report,
+    "evaluate": _evaluate.evaluate,
 }
 for _name, _func in _COMMANDS.items():
     app.command(_name)(reports_errors(_func))

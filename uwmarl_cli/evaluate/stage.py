@@ -1,0 +1,363 @@
+"""The `evaluate` stage: per scenario and seed a truth world, its Phase-0 campaign, every method at every budget.
+
+Work is split by (scenario, seed): the seed's world, Phase-0 campaign and fitted estimator
+kernels are made once and serve every method and budget, and the pairs run in a process pool
+(`jobs`). Rows come back sorted, so the same seeds give the same `results.parquet` bytes.
+
+Budget rule: each vehicle gets `budget_s` of mission time (all vehicles fly at once). A mission
+that ends early leaves its vehicle holding at its last waypoint, sampling, until the budget is
+spent (ArduSub keeps position when a mission ends): `idle_s` reports that time. A mission the
+simulator's clock puts over the budget is cut where the budget ends: `unflown_s` reports what
+was not flown. A vehicle a method gives no mission stays ashore. `mission_s` is the longest
+time a vehicle of the fleet spent on the water; `energy_wh` is every vehicle's power over its
+time on the water.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import math
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.evaluate.estimate import bin_samples, fit_kernels, reconstruct
+from uwmarl_cli.evaluate.fly import Flight, fly, track_of
+from uwmarl_cli.evaluate.methods import METHODS, REFERENCE, plan_missions
+from uwmarl_cli.evaluate.metrics import score
+from uwmarl_cli.evaluate.phase0 import survey_phase0
+from uwmarl_cli.evaluate.scenario import Scenario, load_scenario
+from uwmarl_cli.evaluate.world import World, draw_world, truth_grid
+
+DEFAULT_SCENARIOS = ("paper-8m", "river-200m", "lake-500m")
+DEFAULT_BUDGETS = (0.25, 0.5, 1.0, 2.0)
+DEFAULT_SEEDS = 20
+EVALUATE_DIR = "evaluate"
+RESULTS = "results.parquet"
+SUMMARY = "summary.md"
+#: Columns of `results.parquet`, in order.
+COLUMNS = (
+    "scenario",
+    "method",
+    "budget_factor",
+    "budget_s",
+    "seed",
+    "variability_rmse",
+    "mean_rmse",
+    "patch_rmse",
+    "top_cell_recall",
+    "first_patch_s",
+    "energy_wh",
+    "mission_s",
+    "idle_s",
+    "unflown_s",
+    "vehicles_flown",
+)
+
+
+@dataclass(frozen=True)
+class EvaluateOptions:
+    """What to evaluate: scenarios (bundled names or files), methods, budgets (× the Phase-0 time), seeds, jobs."""
+
+    scenarios: tuple[str, ...] = DEFAULT_SCENARIOS
+    methods: tuple[str, ...] = METHODS
+    budgets: tuple[float, ...] = DEFAULT_BUDGETS
+    seeds: int = DEFAULT_SEEDS
+    seed: int = 0  # the first seed; seeds are seed, seed + 1, ...
+    jobs: int = 1
+
+    def __post_init__(self) -> None:
+        """Reject options that cannot run, naming the option."""
+        if not self.scenarios:
+            raise ConfigError("give at least one scenario")
+        unknown = [m for m in self.methods if m not in METHODS]
+        if unknown or not self.methods:
+            raise ConfigError(f"--methods {','.join(self.methods)}: choose from {', '.join(METHODS)}")
+        if len(set(self.methods)) != len(self.methods):
+            raise ConfigError(f"--methods {','.join(self.methods)}: a method is named twice")
+        if REFERENCE not in self.methods:
+            raise ConfigError(f"--methods {','.join(self.methods)}: {REFERENCE} is the reference; keep it")
+        if not self.budgets or any(not (math.isfinite(b) and 0 < b <= 16) for b in self.budgets):
+            raise ConfigError(f"--budgets {','.join(f'{b:g}' for b in self.budgets)}: give factors in (0, 16]")
+        if len(set(self.budgets)) != len(self.budgets):
+            raise ConfigError(f"--budgets {','.join(f'{b:g}' for b in self.budgets)}: a budget is named twice")
+        if self.seeds < 1:
+            raise ConfigError(f"--seeds {self.seeds}: at least 1")
+        if self.seed < 0:
+            raise ConfigError(f"--seed {self.seed}: seeds are non-negative integers")
+        if self.jobs < 1:
+            raise ConfigError(f"--jobs {self.jobs}: at least 1")
+
+    def parameters(self) -> dict[str, Any]:
+        """The options as manifest parameters (`jobs` changes no result and is left out)."""
+        return {
+            "scenarios": list(self.scenarios),
+            "methods": list(self.methods),
+            "budgets": list(self.budgets),
+            "seeds": self.seeds,
+            "seed": self.seed,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class MapPanel:
+    """One method's reconstruction of the figure seed's variability, with the samples it flew."""
+
+    method: str
+    std_c: np.ndarray  # (rows, cols) of the truth grid
+    x_m: np.ndarray  # the method's own samples (logged positions)
+    y_m: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class SeedResult:
+    """Rows for one scenario and seed; for the figure seed also the maps at the figure budget."""
+
+    rows: list[dict[str, Any]]
+    truth_std: np.ndarray | None = None  # (rows, cols)
+    phase0_xy: tuple[np.ndarray, np.ndarray] | None = None
+    panels: tuple[MapPanel, ...] = field(default_factory=tuple)
+
+
+@dataclass(frozen=True)
+class _Task:
+    scenario: Scenario
+    seed: int
+    methods: tuple[str, ...]
+    budgets: tuple[float, ...]
+    figure_budget: float | None  # keep maps at this budget (the figure seed only)
+    missions_dir: Path | None  # keep mission files here (the figure seed only)
+
+
+def figure_budget(budgets: Sequence[float]) -> float:
+    """The budget the map figures show: 1× when evaluated, else the nearest to it."""
+    return min(budgets, key=lambda b: (abs(math.log(b)), b))
+
+
+def run_seed(task: _Task) -> SeedResult:
+    """Evaluate every method at every budget for one scenario and seed."""
+    scenario, seed = task.scenario, task.seed
+    world = draw_world(scenario, seed)
+    gx, gy, shape = truth_grid(scenario)
+    with tempfile.TemporaryDirectory(prefix="uwmarl-evaluate-") as tmp:
+        work = Path(tmp)
+        phase0 = survey_phase0(world, seed, work)
+        bins0 = bin_samples(scenario, phase0.x_m, phase0.y_m, phase0.value_c)
+        kernels = fit_kernels(scenario, bins0, seed)
+
+        def phase0_std(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+            return reconstruct(scenario, kernels, bins0, x, y)[1]
+
+        t0 = phase0.duration_s
+        true_mean = world.mean_c(gx, gy, t0)
+        true_std = world.std_c(gx, gy)
+        in_patch = world.in_patch(gx, gy)
+        rows: list[dict[str, Any]] = []
+        panels: list[MapPanel] = []
+        for b, factor in enumerate(task.budgets):
+            budget = factor * phase0.duration_s
+            for method in task.methods:
+                keep = task.missions_dir is not None and factor == task.figure_budget
+                folder = (
+                    task.missions_dir / scenario.name / f"{method}-{factor:g}x"  # type: ignore[operator]
+                    if keep
+                    else work / "missions" / f"{method}-{b}"
+                )
+                items = plan_missions(method, world, phase0, budget, seed, folder, phase0_std)
+                rng = np.random.default_rng([seed, METHODS.index(method), round(factor * 1000)])
+                flights, row = _fly_all(world, items, t0, budget, rng)
+                x = np.concatenate([phase0.x_m, *(f.logged_x_m for f in flights)])
+                y = np.concatenate([phase0.y_m, *(f.logged_y_m for f in flights)])
+                v = np.concatenate([phase0.value_c, *(f.value_c for f in flights)])
+                est_mean, est_std = reconstruct(scenario, kernels, bin_samples(scenario, x, y, v), gx, gy)
+                s = score(true_mean, true_std, in_patch, est_mean, est_std)
+                rows.append(
+                    {
+                        "scenario": scenario.name,
+                        "method": method,
+                        "budget_factor": factor,
+                        "budget_s": budget,
+                        "seed": seed,
+                        "variability_rmse": s.variability_rmse,
+                        "mean_rmse": s.mean_rmse,
+                        "patch_rmse": s.patch_rmse,
+                        "top_cell_recall": s.top_cell_recall,
+                        "first_patch_s": _first_patch_s(world, flights),
+                        **row,
+                    }
+                )
+                if task.figure_budget == factor:
+                    mx = np.concatenate([f.logged_x_m for f in flights]) if flights else np.zeros(0)
+                    my = np.concatenate([f.logged_y_m for f in flights]) if flights else np.zeros(0)
+                    panels.append(MapPanel(method, est_std.reshape(shape), mx, my))
+    if task.figure_budget is None:
+        return SeedResult(rows)
+    return SeedResult(rows, true_std.reshape(shape), (phase0.x_m, phase0.y_m), tuple(panels))
+
+
+def _fly_all(
+    world: World, items: dict[str, list[Any]], t0_s: float, budget_s: float, rng: np.random.Generator
+) -> tuple[list[Flight], dict[str, Any]]:
+    """Fly every vehicle's mission for the budget; the flights and the time and energy columns."""
+    flights = []
+    on_water, idle, unflown, energy = 0.0, 0.0, 0.0, 0.0
+    for v in world.scenario.vehicles:
+        if v.id not in items:
+            continue
+        track = track_of(v, items[v.id])
+        flights.append(fly(world, v, track, t0_s, budget_s, rng))
+        on_water = max(on_water, budget_s)
+        idle += max(0.0, budget_s - track.mission_s)
+        unflown += max(0.0, track.mission_s - budget_s)
+        energy += v.power_w * budget_s / 3600.0
+    return flights, {
+        "energy_wh": energy,
+        "mission_s": on_water,
+        "idle_s": idle,
+        "unflown_s": unflown,
+        "vehicles_flown": len(flights),
+    }
+
+
+def _first_patch_s(world: World, flights: list[Flight]) -> float:
+    """Seconds from the mission's start to the first sample taken inside the most variable true patch."""
+    if not world.patches:
+        return math.nan
+    top = world.top_patch
+    firsts = [f.t_s[hits][0] for f in flights if (hits := world.in_patch(f.x_m, f.y_m, top)).any()]
+    return float(min(firsts)) if firsts else math.nan
+
+
+def _one_blas_thread() -> Any:
+    """Limit BLAS to one thread (a context manager; also applies at once): the pool uses the cores,
+    and on a busy machine threaded BLAS on the small matrices here spins more than it computes."""
+    from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]  # scikit-learn's own dependency
+
+    return threadpool_limits(1)
+
+
+def run_all(
+    scenarios: Sequence[Scenario],
+    options: EvaluateOptions,
+    missions_dir: Path | None,
+    progress: Callable[[str], None] | None = None,
+) -> dict[tuple[str, int], SeedResult]:
+    """Run every (scenario, seed) pair, in a pool of `options.jobs` processes when more than one."""
+    fig = figure_budget(options.budgets)
+    tasks = [
+        _Task(
+            s,
+            seed,
+            options.methods,
+            options.budgets,
+            fig if seed == options.seed else None,
+            missions_dir if seed == options.seed else None,
+        )
+        for s in scenarios
+        for seed in range(options.seed, options.seed + options.seeds)
+    ]
+    results: dict[tuple[str, int], SeedResult] = {}
+
+    def done(t: _Task, result: SeedResult) -> None:
+        results[(t.scenario.name, t.seed)] = result
+        if progress:
+            progress(f"{t.scenario.name} seed {t.seed}")
+
+    if options.jobs == 1:
+        with _one_blas_thread():
+            for t in tasks:
+                done(t, run_seed(t))
+        return results
+    with concurrent.futures.ProcessPoolExecutor(options.jobs, initializer=_one_blas_thread) as pool:
+        futures = {pool.submit(run_seed, t): t for t in tasks}
+        for future in concurrent.futures.as_completed(futures):
+            done(futures[future], future.result())
+    return results
+
+
+def load_scenarios(names: Sequence[str]) -> tuple[Scenario, ...]:
+    """Load every scenario; two with the same name are refused (their rows would mix)."""
+    scenarios = tuple(load_scenario(n) for n in names)
+    seen: dict[str, str] = {}
+    for s in scenarios:
+        if s.name in seen:
+            raise ConfigError(f"{s.source}: scenario name {s.name!r} is also that of {seen[s.name]}")
+        seen[s.name] = s.source
+    return scenarios
+
+
+@dataclass(frozen=True)
+class EvaluateResult:
+    """What the stage wrote and the verdicts it computed."""
+
+    folder: Path
+    rows: int
+    summary: str  # the text of summary.md
+    figures: tuple[str, ...]
+
+
+def evaluate(
+    output: Path, options: EvaluateOptions, progress: Callable[[str], None] | None = None
+) -> EvaluateResult:
+    """Evaluate every method on every scenario and write `output/evaluate/` (results, summary, figures, manifest)."""
+    import pandas as pd
+
+    from uwmarl_cli import manifest
+    from uwmarl_cli._atomic import check_replaceable_dir, replace_dir, write_bytes, write_text
+    from uwmarl_cli.evaluate.figures import maps_figure, rmse_vs_budget
+    from uwmarl_cli.evaluate.summary import summary_markdown
+    from uwmarl_cli.figures import save_png
+
+    scenarios = load_scenarios(options.scenarios)
+    folder = output / EVALUATE_DIR
+    check_replaceable_dir(folder)
+    stage = manifest.build("evaluate", options.parameters(), [_scenario_file(s) for s in scenarios])
+    stage["scenarios"] = {s.name: s.source for s in scenarios}
+    with replace_dir(folder) as tmp:
+        results = run_all(scenarios, options, tmp / "missions", progress)
+        rows = [row for key in sorted(results) for row in results[key].rows]
+        table = pd.DataFrame(rows, columns=list(COLUMNS))
+        order = {m: i for i, m in enumerate(options.methods)}
+        table = table.sort_values(
+            ["scenario", "budget_factor", "method", "seed"], key=lambda c: c.map(order) if c.name == "method" else c
+        ).reset_index(drop=True)
+        write_bytes(tmp / RESULTS, _parquet(table))
+        fig = figure_budget(options.budgets)
+        text = summary_markdown(table, options.methods, fig)
+        write_text(tmp / SUMMARY, text)
+        figures = ["rmse_vs_budget.png"]
+        names = [s.name for s in scenarios]
+        save_png(rmse_vs_budget(table, names, options.methods), tmp / figures[0])
+        for s in scenarios:
+            name = f"maps-{s.name}.png"
+            save_png(maps_figure(s, results[(s.name, options.seed)], options.seed, fig), tmp / name)
+            figures.append(name)
+        manifest.seal(tmp, stage)
+    return EvaluateResult(folder, len(table), text, tuple(figures))
+
+
+def _scenario_file(scenario: Scenario) -> Path:
+    """The file a scenario was read from (a bundled one inside the installed package)."""
+    from importlib import resources
+
+    if scenario.source.startswith("bundled:"):
+        ref = resources.files("uwmarl_cli.evaluate").joinpath("scenarios").joinpath(f"{scenario.name}.toml")
+        return Path(str(ref))
+    return Path(scenario.source)
+
+
+def _parquet(table: Any) -> bytes:
+    """The results table as Parquet bytes that depend on its values only."""
+    import io
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    buf = io.BytesIO()
+    pq.write_table(pa.Table.from_pandas(table, preserve_index=False), buf)
+    return buf.getvalue()
