@@ -45,9 +45,9 @@ def informative(inp: PlannerInput, cells: int = DEFAULT_CELLS) -> tuple[Route, .
         rate = gain / np.maximum(cost + v.hold_s, 1e-9)
         fits = cost + v.hold_s <= left[k]
         if not fits.any():
-            # Nothing fits any more: head for the best waypoint; the budget ends on the way.
-            j = int(np.argmax(rate))
-            points[k].append((float(centres[j, 0]), float(centres[j, 1])))
+            # Nothing fits with its hold any more: go on towards the waypoints in order of rate;
+            # the budget ends on the way (`fit_route` cuts it there).
+            points[k].extend((float(x), float(y)) for x, y in centres[np.argsort(-rate, kind="stable")])
             done[k] = True
             continue
         j = int(np.argmax(np.where(fits, rate, -np.inf)))
