@@ -76,7 +76,7 @@ def test_a_missing_region_or_fleet_is_named(tmp_path: Path) -> None:
 
 
 def test_unknown_names_and_bad_toml_are_input_errors(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="no such scenario; give a scenario.toml or one of paper-8m"):
+    with pytest.raises(InputError, match=r"no such scenario; give a scenario\.toml or one of paper-8m"):
         load_scenario("pond-3m")
     broken = tiny_scenario(tmp_path, "[region\n", "broken")
     with pytest.raises(InputError, match=r"broken\.toml: not valid TOML"):

@@ -15,6 +15,7 @@ samples.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -101,6 +102,7 @@ def fit_kernels(scenario: Scenario, bins: Bins, seed: int) -> Kernels:
 
 
 def _fit(xy: np.ndarray, y: np.ndarray, length_bounds: tuple[float, float], rng: np.random.Generator, seed: int) -> Any:
+    from sklearn.exceptions import ConvergenceWarning
     from sklearn.gaussian_process import GaussianProcessRegressor
     from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
@@ -111,7 +113,10 @@ def _fit(xy: np.ndarray, y: np.ndarray, length_bounds: tuple[float, float], rng:
         return signal
     pick = rng.permutation(y.size)[:FIT_BINS]
     kernel = signal + WhiteKernel(scale * 0.1, (scale * 1e-6, scale * 10))
-    tuned = GaussianProcessRegressor(kernel, random_state=seed).fit(xy[pick], y[pick] - y[pick].mean())
+    with warnings.catch_warnings():
+        # A length scale at its bound (flat water, or a patch smaller than a bin) is an answer.
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        tuned = GaussianProcessRegressor(kernel, random_state=seed).fit(xy[pick], y[pick] - y[pick].mean())
     return tuned.kernel_.k1
 
 

@@ -15,6 +15,7 @@ ends where the time runs out.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -62,6 +63,7 @@ def informative(inp: PlannerInput, cells: int = DEFAULT_CELLS) -> tuple[Route, .
 
 def _posterior(grid: Lattice, centres: np.ndarray, seed: int) -> tuple[np.ndarray, float, np.ndarray]:
     """Posterior covariance of the log variance over the cell centres, its noise, and each cell's weight."""
+    from sklearn.exceptions import ConvergenceWarning
     from sklearn.gaussian_process import GaussianProcessRegressor
     from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
@@ -80,7 +82,10 @@ def _posterior(grid: Lattice, centres: np.ndarray, seed: int) -> tuple[np.ndarra
     # posterior from every cell with a variance with them fixed.
     rng = np.random.default_rng(seed)
     fit = rng.permutation(seen.size)[:_FIT_CELLS]
-    tuned = GaussianProcessRegressor(kernel, random_state=seed).fit(centres[seen][fit], y[fit] - level)
+    with warnings.catch_warnings():
+        # A length scale at its bound (flat water, or a patch smaller than a cell) is an answer.
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        tuned = GaussianProcessRegressor(kernel, random_state=seed).fit(centres[seen][fit], y[fit] - level)
     gp = GaussianProcessRegressor(tuned.kernel_, optimizer=None).fit(centres[seen], y - level)
     mean, cov = gp.predict(centres, return_cov=True)
     noise = max(float(gp.kernel_.k2.noise_level), 1e-12)
