@@ -17,7 +17,7 @@ def run() -> None:
         result = evaluate(Path(tmp), options)
         seconds = time.perf_counter() - start
     runs = result.rows
-    print(f"default evaluation, {runs} runs, --jobs 2: {seconds:.1f} s ({seconds / runs * 2:.2f} s of a core per run)")
+    print(f"default evaluation, {runs} runs, --jobs 2: {seconds:.1f} s wall ({seconds * 2 / runs:.2f} core-seconds per run)")
     for line in result.summary.splitlines():
         if line.startswith("- ") or line.startswith("Best planner"):
             print(f"  {line.removeprefix('- ')}")
