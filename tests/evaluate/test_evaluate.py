@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from pymavlink import mavwp
+from pymavlink import mavutil, mavwp
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
@@ -79,7 +79,14 @@ def test_what_is_flown_is_exactly_the_mission_files_items(run: tuple[Path, Path,
             # Read the QGC WPL 110 twin with pymavlink, independently of the project's reader.
             loader = mavwp.MAVWPLoader()
             loader.load(str(mission_dir / f"{vid}.waypoints"))
-            wps = [loader.wp(i) for i in range(1, loader.count())]
+            every = [loader.wp(i) for i in range(1, loader.count())]
+            wps = [w for w in every if w.command == mavutil.mavlink.MAV_CMD_NAV_WAYPOINT]
+            speeds, speed = [], None
+            for w in every:
+                if w.command == mavutil.mavlink.MAV_CMD_DO_CHANGE_SPEED:
+                    speed = w.param2
+                elif w.command == mavutil.mavlink.MAV_CMD_NAV_WAYPOINT:
+                    speeds.append(speed)
             x, y = latlon_to_local(
                 scenario.centre_lat_deg,
                 scenario.centre_lon_deg,
@@ -92,6 +99,8 @@ def test_what_is_flown_is_exactly_the_mission_files_items(run: tuple[Path, Path,
             assert [f[2] for f in flown] == pytest.approx([-w.z for w in wps])
             assert [f[3] for f in flown] == [w.param1 for w in wps]
             vehicle = next(v for v in scenario.vehicles if v.id == vid)
+            # Legs before any DO_CHANGE_SPEED run at the plan's cruise speed, the vehicle's.
+            assert [f[4] for f in flown] == pytest.approx([vehicle.cruise_speed_m_s if s is None else s for s in speeds])
             track = track_of(vehicle, flown)
             # The track passes through every item, in order, and holds there for its hold time.
             arrive = track.t_s[1::2]

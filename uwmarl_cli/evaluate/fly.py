@@ -18,8 +18,8 @@ import numpy as np
 from uwmarl_cli.evaluate.scenario import Scenario, ScenarioVehicle
 from uwmarl_cli.evaluate.world import World
 
-#: (x_m, y_m, depth_m, hold_s) of one mission waypoint in the local frame.
-Item = tuple[float, float, float, float]
+#: (x_m, y_m, depth_m, hold_s, speed_m_s) of one mission waypoint in the local frame, reached at that speed.
+Item = tuple[float, float, float, float, float]
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,8 +44,8 @@ class Track:
 def track_of(vehicle: ScenarioVehicle, items: Sequence[Item]) -> Track:
     """The track of a vehicle flying `items` from its launch point on the surface."""
     t, x, y, d = [0.0], [vehicle.start_east_m], [vehicle.start_north_m], [0.0]
-    for ix, iy, idepth, hold in items:
-        leg = math.dist((x[-1], y[-1], d[-1]), (ix, iy, idepth)) / vehicle.cruise_speed_m_s
+    for ix, iy, idepth, hold, speed in items:
+        leg = math.dist((x[-1], y[-1], d[-1]), (ix, iy, idepth)) / speed
         for dt in (leg, hold):
             t.append(t[-1] + dt)
             x.append(ix)

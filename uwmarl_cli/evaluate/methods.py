@@ -10,6 +10,7 @@ is the budget's mission time at each vehicle's power. Every method's missions go
 
 from __future__ import annotations
 
+import math
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -19,10 +20,14 @@ import numpy as np
 from uwmarl_cli.evaluate.fly import Item
 from uwmarl_cli.evaluate.oracle import oracle
 from uwmarl_cli.evaluate.phase0 import Phase0
-from uwmarl_cli.evaluate.scenario import Scenario
+from uwmarl_cli.evaluate.scenario import Scenario, ScenarioVehicle
 from uwmarl_cli.evaluate.world import World
 from uwmarl_cli.mission import Mission, read_mission, validate_ardusub, waypoint, write_plan, write_waypoints
-from uwmarl_cli.mission.model import MAV_CMD_NAV_WAYPOINT
+from uwmarl_cli.mission.model import (
+    MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    MAV_CMD_NAV_WAYPOINT,
+)
 from uwmarl_cli.planners import PLANNERS, PlannerInput, PlannerVehicle, Region, Route
 from uwmarl_cli.synth import latlon_to_local, local_to_latlon
 
@@ -67,21 +72,31 @@ def plan_missions(
 
 
 def read_items(scenario: Scenario, folder: Path) -> dict[str, list[Item]]:
-    """Each vehicle's mission items from its `.plan` file in `folder`, in the local frame; vehicles without one are absent."""
+    """Each vehicle's mission items from its `.plan` file in `folder`, in the local frame; vehicles without one are absent.
+
+    The simulator flies what ArduSub would: waypoints (hold = param1), a change of speed for the
+    legs after it, and a return to launch (home, on the surface).
+    """
     out = {}
     for v in scenario.vehicles:
         path = folder / f"{v.id}.plan"
         if not path.is_file():
             continue
         mission = read_mission(path)
+        speed = mission.cruise_speed_m_s
         items = []
         for item in mission.items:
-            if item.command != MAV_CMD_NAV_WAYPOINT:
-                raise ValueError(f"{path}: item {item.name} is not a waypoint the simulator flies")
-            x, y = latlon_to_local(
-                scenario.centre_lat_deg, scenario.centre_lon_deg, np.array(item.lat_deg), np.array(item.lon_deg)
-            )
-            items.append((float(x), float(y), -item.alt_m, item.param1))
+            if item.command == MAV_CMD_DO_CHANGE_SPEED:
+                speed = item.param2
+                continue
+            if item.command == MAV_CMD_NAV_RETURN_TO_LAUNCH:
+                lat, lon, depth, hold = mission.home_lat_deg, mission.home_lon_deg, 0.0, 0.0
+            elif item.command == MAV_CMD_NAV_WAYPOINT:
+                lat, lon, depth, hold = item.lat_deg, item.lon_deg, -item.alt_m, item.param1
+            else:
+                raise ValueError(f"{path}: item {item.name} is not one the simulator flies")
+            x, y = latlon_to_local(scenario.centre_lat_deg, scenario.centre_lon_deg, np.array(lat), np.array(lon))
+            items.append((float(x), float(y), depth, hold, speed))
         out[v.id] = items
     return out
 
@@ -129,6 +144,7 @@ def fleet_toml(scenario: Scenario, budget_s: float) -> str:
         energy = v.power_w * budget_s / 3600.0
         lines += [
             f"[vehicles.{v.id}]",
+            f"position_accuracy_m = {position_accuracy_m(scenario, v, budget_s)!r}",
             f"sysid = {v.sysid}",
             f"start_lat_deg = {float(lat)!r}",
             f"start_lon_deg = {float(lon)!r}",
@@ -144,6 +160,22 @@ def fleet_toml(scenario: Scenario, budget_s: float) -> str:
     return "\n".join(lines)
 
 
+def position_accuracy_m(scenario: Scenario, vehicle: ScenarioVehicle, budget_s: float) -> float:
+    """What the fleet file tells the planner of a vehicle's position error: GPS noise, or DVL drift over the budget."""
+    error = scenario.gps_std_m if vehicle.gps else scenario.dvl_drift_m_per_sqrt_s * math.sqrt(budget_s)
+    return max(error, 0.01)
+
+
+def _refine(campaign: Path, fleet_accuracy_m: float) -> int:
+    """The plan's default split of 2 × 2, or 1 where sub-cells would be finer than the fleet can locate itself."""
+    from uwmarl_cli.accuracy import CELLS_PER_ACCURACY
+    from uwmarl_cli.grid import load_grid
+
+    spec = load_grid(campaign).spec
+    side = min(spec.cell_width_m, spec.cell_height_m)
+    return 2 if side / 2 >= 0.99 * CELLS_PER_ACCURACY * fleet_accuracy_m else 1
+
+
 def _uwmarl(scenario: Scenario, phase0: Phase0, budget_s: float, seed: int, folder: Path) -> None:
     """Run the plan stage on the Phase-0 campaign and keep its mission files in `folder`."""
     from uwmarl_cli._atomic import write_text
@@ -151,7 +183,8 @@ def _uwmarl(scenario: Scenario, phase0: Phase0, budget_s: float, seed: int, fold
 
     fleet = phase0.campaign.parent / "fleet.toml"
     write_text(fleet, fleet_toml(scenario, budget_s))
-    result = plan_campaign(phase0.campaign, fleet, PlanOptions(seed=seed))
+    worst = max(position_accuracy_m(scenario, v, budget_s) for v in scenario.vehicles)
+    result = plan_campaign(phase0.campaign, fleet, PlanOptions(seed=seed, refine=_refine(phase0.campaign, worst)))
     folder.mkdir(parents=True, exist_ok=True)
     for vid in result.missions:
         for suffix in (".plan", ".waypoints"):

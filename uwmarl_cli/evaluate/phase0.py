@@ -55,7 +55,7 @@ def phase0_items(scenario: Scenario) -> list[list[Item]]:
         lanes = max(1, round(across / scenario.lane_spacing_m))
         vehicle = PlannerVehicle(v.id, v.start_east_m, v.start_north_m, v.cruise_speed_m_s, v.hold_s, v.depth_m)
         points = lane_points(vehicle, part, lanes)
-        out.append([(x, y, v.depth_m, 0.0) for x, y in points])
+        out.append([(x, y, v.depth_m, 0.0, v.cruise_speed_m_s) for x, y in points])
     return out
 
 

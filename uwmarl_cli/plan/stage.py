@@ -537,11 +537,19 @@ def _mission(vehicle: Vehicle, route: Route, up: Sequence[tuple[int, float]], sp
     )
 
 
+#: How far outside the grid and the starts a mission item may stand (the projection's round trip is far finer).
+_MISSION_MARGIN_M = 0.5
+
+
 def _mission_polygon(maps: GridMaps, start_x: np.ndarray, start_y: np.ndarray) -> list[tuple[float, float]]:
-    """Where missions may go, as (lat, lon) vertices: the grid and the vehicles' starts (their way home)."""
+    """Where missions may go, as (lat, lon) vertices: the grid and the vehicles' starts (their way home).
+
+    A start on the box's edge would fall outside it by the projection's round trip: the box has a margin.
+    """
     spec = maps.spec
-    west, east = min(spec.west_m, *start_x), max(spec.east_m, *start_x)
-    south, north = min(spec.south_m, *start_y), max(spec.north_m, *start_y)
+    margin = _MISSION_MARGIN_M
+    west, east = min(spec.west_m, *start_x) - margin, max(spec.east_m, *start_x) + margin
+    south, north = min(spec.south_m, *start_y) - margin, max(spec.north_m, *start_y) + margin
     lat, lon = spec.to_latlon(np.array([west, east, east, west]), np.array([south, south, north, north]))
     return [(float(a), float(b)) for a, b in zip(lat, lon, strict=True)]
 
