@@ -8,10 +8,10 @@ from pathlib import Path
 from typing import Any
 
 from uwmarl_cli import __version__
-from uwmarl_cli._atomic import MANIFEST_NAME, TOOL, sha256_file, write_text
+from uwmarl_cli._atomic import MANIFEST_NAME, TOOL, manifest_damage, rebuild_message, sha256_file, write_text
 from uwmarl_cli.errors import ArtifactError
 
-__all__ = ["build", "dumps", "read", "require_current", "seal", "sha256_file", "write"]
+__all__ = ["build", "dumps", "read", "require_current", "require_vouched", "seal", "sha256_file", "write"]
 
 
 def build(
@@ -23,8 +23,11 @@ def build(
     """Return a manifest for `stage`: version, parameters and the SHA-256 of each input file.
 
     Input paths are recorded relative to `base` when given (so a moved campaign still matches),
-    and sorted, so the same run gives the same bytes.
+    and sorted, so the same run gives the same bytes. Raises `ArtifactError` when an input is an
+    artifact whose own stage has not finished writing it (`require_vouched`).
     """
+    inputs = list(inputs)
+    require_vouched(inputs)
     records: list[dict[str, Any]] = []
     for p in inputs:
         name = p.name if base is None else _relative(p, base)
@@ -77,11 +80,38 @@ def read(folder: Path) -> dict[str, Any]:
         data = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ArtifactError(f"{folder}: no {MANIFEST_NAME}; run the stage that writes it first") from None
-    except (OSError, ValueError) as exc:
-        raise ArtifactError(f"{path}: unreadable manifest ({exc})") from None
-    if not isinstance(data, dict) or data.get("tool") != TOOL:
+    except OSError as exc:
+        raise ArtifactError(f"{path}: unreadable manifest ({exc.strerror or exc})") from None
+    except ValueError:
+        raise ArtifactError(rebuild_message(folder)) from None
+    if not isinstance(data, dict):
+        raise ArtifactError(rebuild_message(folder))
+    if data.get("tool") != TOOL:
         raise ArtifactError(f"{path}: not a uwmarl manifest")
     return data
+
+
+def require_vouched(paths: Iterable[Path]) -> None:
+    """Raise `ArtifactError` when one of `paths` lies in a folder whose stage has not finished writing it.
+
+    A stage that writes into a folder it cannot swap whole (ingest, in the campaign root) first
+    records a manifest that vouches for no output and last one with every output's hash; found
+    in between (a write under way, or one killed), its files may be half old, half new.
+    """
+    for path in paths:
+        folder = path.parent
+        if path.name == MANIFEST_NAME or manifest_damage(folder) is not None:
+            continue
+        try:
+            recorded = read(folder)
+        except ArtifactError:
+            continue  # not an artifact of ours: nothing vouches for it or against it
+        if recorded.get("outputs") == {}:
+            stage = recorded.get("stage", "the stage")
+            raise ArtifactError(
+                f"{path}: the last `uwmarl {stage}` into {folder} did not finish (its {MANIFEST_NAME} "
+                f"vouches for no output yet); run `uwmarl {stage}` or `uwmarl run` again"
+            )
 
 
 def require_current(folder: Path, inputs: Iterable[Path], base: Path) -> None:
@@ -90,6 +120,8 @@ def require_current(folder: Path, inputs: Iterable[Path], base: Path) -> None:
     Paths are compared as `build` records them (relative to `base`, the campaign folder), so a
     stage refuses an artifact made from another version of its own input.
     """
+    inputs = list(inputs)
+    require_vouched(inputs)
     recorded = read(folder)
     hashes = {r.get("path"): r.get("sha256") for r in recorded.get("inputs", []) if isinstance(r, dict)}
     rerun = f"rerun `uwmarl {recorded.get('stage', folder.name)} {base}`"

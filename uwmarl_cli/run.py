@@ -16,8 +16,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
-from uwmarl_cli import layout, manifest
-from uwmarl_cli._atomic import MANIFEST_NAME, changed_files, check_replaceable_dir
+from uwmarl_cli import __version__, layout, manifest
+from uwmarl_cli._atomic import (
+    MANIFEST_NAME,
+    TOOL,
+    changed_files,
+    check_replaceable_dir,
+    locked,
+    manifest_damage,
+)
 from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
 
 if TYPE_CHECKING:
@@ -147,13 +154,19 @@ def run_pipeline(
     output: Path,
     options: RunOptions | None = None,
     on_stage: Callable[[StageOutcome], None] | None = None,
+    rebuild: bool = False,
 ) -> RunResult:
     """Run every stage for every site, reusing unchanged artifacts; return where everything went.
 
     One site is written to `output` itself; several go to `output/<site>/`, with an index page
     `output/index.html` across them and a manifest at the top that marks the folder as uwmarl's.
-    Raises `OutputError`, before anything is written, when `output` holds files uwmarl did not write.
+    `rebuild` recomputes every stage, and first turns each damaged `manifest.json` into one that
+    vouches for nothing, so the folder counts as uwmarl's again. The output folders are locked
+    while the run writes them. Raises `OutputError`, before anything is written, when `output`
+    holds files uwmarl did not write or another process is writing it, and `ConfigError` or
+    `InputError` when a fleet file is not a valid one.
     """
+    from uwmarl_cli.plan.fleet import load_fleet
     from uwmarl_cli.report import REPORT_HTML, build_index
 
     options = options or RunOptions()
@@ -162,24 +175,42 @@ def run_pipeline(
         raise ConfigError("run: no site to process")
     if len(set(names)) != len(names):
         raise ConfigError(f"run: site names must be unique, got {', '.join(names)}")
+    for fleet in sorted({s.fleet for s in sites if s.fleet is not None}):
+        load_fleet(fleet)  # a plan's fleet file is refused now, not after the stages before it ran
+    campaigns = {s.name: output if len(sites) == 1 else output / s.name for s in sites}
+    if rebuild:
+        _repair_manifests(output, [(s, campaigns[s.name]) for s in sites], options)
     check_replaceable_dir(output)
-    if len(sites) > 1:
-        # Written first, so a rerun after an interruption still finds the folder is uwmarl's.
-        manifest.write(output, manifest.build("run", {"sites": names}, []))
     outcomes: list[StageOutcome] = []
-    campaigns: dict[str, Path] = {}
-    for site in sites:
-        campaign = output if len(sites) == 1 else output / site.name
-        campaigns[site.name] = campaign
-        for outcome in _run_site(site, campaign, options):
-            outcomes.append(outcome)
-            if on_stage is not None:
-                on_stage(outcome)
-    if len(sites) == 1:
-        report = campaigns[sites[0].name] / layout.REPORT_DIR / REPORT_HTML
-    else:
-        report = build_index(output / INDEX_HTML, campaigns)
+    with locked(output):
+        if len(sites) > 1:
+            # Written first, so a rerun after an interruption still finds the folder is uwmarl's.
+            manifest.write(output, manifest.build("run", {"sites": names}, []))
+        for site in sites:
+            with locked(campaigns[site.name]):
+                for outcome in _run_site(site, campaigns[site.name], options, rebuild):
+                    outcomes.append(outcome)
+                    if on_stage is not None:
+                        on_stage(outcome)
+        if len(sites) == 1:
+            report = campaigns[sites[0].name] / layout.REPORT_DIR / REPORT_HTML
+        else:
+            report = build_index(output / INDEX_HTML, campaigns)
     return RunResult(output=output, campaigns=campaigns, outcomes=tuple(outcomes), report=report)
+
+
+def _repair_manifests(output: Path, sites: Sequence[tuple[Site, Path]], options: RunOptions) -> None:
+    """Replace each damaged manifest of a folder the run writes by one that vouches for no output.
+
+    Such a manifest says "uwmarl's, nothing trusted": the stage is recomputed and its folder
+    replaced as a whole. A skipped stage's folder is not the run's to touch.
+    """
+    folders = [(output, "run" if len(sites) > 1 else "ingest")]
+    for site, campaign in sites:
+        folders += [(step.folder, step.name) for step in _steps(site, campaign, options) if not step.skipped]
+    for folder, stage in folders:
+        if folder.is_dir() and manifest_damage(folder) is not None:
+            manifest.write(folder, {"tool": TOOL, "version": __version__, "stage": stage, "outputs": {}})
 
 
 @dataclass(frozen=True)
@@ -193,14 +224,14 @@ class _Step:
     skipped: str = ""  # why the options leave this stage out; empty when it runs
 
 
-def _run_site(site: Site, campaign: Path, options: RunOptions) -> Iterator[StageOutcome]:
-    """Run the site's stages in order, yielding each outcome as soon as it is known."""
+def _run_site(site: Site, campaign: Path, options: RunOptions, rebuild: bool) -> Iterator[StageOutcome]:
+    """Run the site's stages in order (each, with `rebuild`), yielding each outcome as soon as it is known."""
     for step in _steps(site, campaign, options):
         if step.skipped:
             # An earlier run's folder stays: the report marks it if its inputs have changed since.
             kept = "; the folder of an earlier run is kept" if (step.folder / MANIFEST_NAME).is_file() else ""
             yield StageOutcome(site.name, step.name, "skipped", step.folder, step.skipped + kept)
-        elif is_current(step.folder, step.expected()):
+        elif not rebuild and is_current(step.folder, step.expected()):
             yield StageOutcome(site.name, step.name, "reused", step.folder)
         else:
             step.compute()

@@ -8,6 +8,7 @@ from typing import Annotated, ParamSpec, TypeVar
 
 import typer
 
+from uwmarl_cli._atomic import os_reason
 from uwmarl_cli.errors import ConfigError, UwmarlError
 
 P = ParamSpec("P")
@@ -21,7 +22,8 @@ def fail(message: str) -> typer.Exit:
 
 
 def reports_errors(func: Callable[P, R]) -> Callable[P, R]:
-    """Wrap a command so a `UwmarlError` (or running out of memory) prints as `error: …` and exits 1, with no traceback."""
+    """Wrap a command so a `UwmarlError`, an operating-system error or running out of memory prints as
+    `error: …` and exits 1, with no traceback."""
 
     @functools.wraps(func)
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
@@ -31,8 +33,18 @@ def reports_errors(func: Callable[P, R]) -> Callable[P, R]:
             raise fail(str(exc)) from None
         except MemoryError as exc:
             raise fail(f"out of memory ({exc}); ask for fewer steps, runs, agents or cells") from None
+        except OSError as exc:
+            # The library names the file where it knows what it was doing; this catches the
+            # rest (a full disk or a permission met deep in a library), which still names the file.
+            raise fail(os_error_line(exc)) from None
 
     return wrapper
+
+
+def os_error_line(exc: OSError) -> str:
+    """One line for an OS error: the file it concerns (both, for a rename) and the reason."""
+    where = ": ".join(str(name) for name in (exc.filename, exc.filename2) if name is not None)
+    return f"{where}: {os_reason(exc)}" if where else os_reason(exc)
 
 
 #: `--comms` and `--surface-every`, as train, plan and run take them.

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -58,6 +59,10 @@ def run(
         str, typer.Option(help="Region criterion: variance>p75, variance>X, mean>X or mean<X.")
     ] = ("variance>p75"),
     assign: Annotated[str, typer.Option(help="paper (the paper's sorting) or optimal.")] = "paper",
+    rebuild: Annotated[
+        bool,
+        typer.Option(help="Recompute every stage, also in folders whose manifest.json is damaged."),
+    ] = False,
 ) -> None:
     """Run ingest, grid, train, (sweep), plan and report, reusing stages whose inputs are unchanged."""
     from uwmarl_cli.grid import GridOptions
@@ -73,7 +78,8 @@ def run(
             raise ConfigError(f"--campaign {campaign}: give either a campaign file or logs, not both")
         sites, ingest = campaign_sites(campaign, fleet)
     elif inputs:
-        sites = (Site(output.resolve().name, tuple(inputs), fleet),)
+        # realpath, not resolve: a link loop at `output` is refused by the run, in one line.
+        sites = (Site(Path(os.path.realpath(output)).name, tuple(inputs), fleet),)
     else:
         sites = tuple(Site(s.name, s.inputs, fleet or s.fleet) for s in sample_sites())
     options = RunOptions(
@@ -100,7 +106,7 @@ def run(
             + (f" ({outcome.note})" if outcome.note else "")
         )
 
-    result = run_pipeline(sites, output, options, on_stage=show)
+    result = run_pipeline(sites, output, options, on_stage=show, rebuild=rebuild)
     typer.echo(f"report: {result.report}")
 
 

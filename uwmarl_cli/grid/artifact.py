@@ -106,6 +106,18 @@ def load_grid(campaign: Path, layer: int = 0) -> GridMaps:
         except (TypeError, ValueError) as exc:
             raise ArtifactError(f"{path}: column {name} is not {dtype.__name__} ({exc}); {_RERUN}") from None
 
+    observed, stats = grid("observed", np.bool_), {name: grid(name, np.float64) for name in _STATS}
+    for name, values in stats.items():
+        # NaN marks an unobserved cell; an observed one has a real mean, a variance >= 0 and rewards.
+        bad = observed & (
+            np.isnan(values) | ((values < 0) if name in ("var", "std", "reward_raw") else False)
+        )
+        if bad.any():
+            r, c = (int(i) for i in np.argwhere(bad)[0])
+            raise ArtifactError(
+                f"{path}: observed cell ({r}, {c}) has {name} {values[r, c]}, which the grid stage "
+                f"never writes; {_RERUN}"
+            )
     bounds = layers[layer]
     depth = (
         None if bounds is None else (float(bounds[0]), math.inf if bounds[1] is None else float(bounds[1]))
@@ -117,8 +129,8 @@ def load_grid(campaign: Path, layer: int = 0) -> GridMaps:
         min_samples=min_samples,
         layer=depth,
         count=grid("count", np.int64),
-        observed=grid("observed", np.bool_),
-        **{name: grid(name, np.float64) for name in _STATS},
+        observed=observed,
+        **stats,
     )
 
 
