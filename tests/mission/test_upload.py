@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import math
 import socket
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 from typer.testing import CliRunner
@@ -12,11 +14,12 @@ from typer.testing import CliRunner
 from mission.vehicle_peer import PeerConfig, VehiclePeer
 from uwmarl_cli.cli import app
 from uwmarl_cli.errors import ConfigError, InputError, MissionError, UploadError
-from uwmarl_cli.mavlink.upload import read_signing_key, upload, upload_file
+from uwmarl_cli.mavlink.upload import clear_mission, read_signing_key, upload, upload_file
 from uwmarl_cli.mission import Mission, MissionItem, waypoint, write_waypoints
 
 KEY = bytes(range(32))
-# Step timeout 1.5 × the peer's re-request period, as with ArduPilot (1.5 s against 1 s).
+# Against `PeerConfig.fast`: the step timeout 1.5 × the peer's re-request period, as with
+# ArduPilot (1.5 s against 1 s), and the patience (timeout × (retries + 1)) above its cancel.
 FAST = {"timeout_s": 0.15, "retries": 8}
 
 
@@ -48,7 +51,7 @@ def silent_port() -> Iterator[int]:
 
 def test_clean_upload_reads_back_identical() -> None:
     mission = _mission()
-    with VehiclePeer() as peer:
+    with VehiclePeer(PeerConfig.fast()) as peer:
         report = upload(mission, peer.gcs_connect, **FAST)
     assert report.ack == "MAV_MISSION_ACCEPTED"
     assert report.items == len(mission.items) + 1
@@ -61,7 +64,7 @@ def test_clean_upload_reads_back_identical() -> None:
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_twenty_percent_loss_both_ways_still_completes_identical(seed: int) -> None:
     mission = _mission()
-    with VehiclePeer(PeerConfig(loss=0.2, seed=seed)) as peer:
+    with VehiclePeer(PeerConfig.fast(loss=0.2, seed=seed)) as peer:
         report = upload(mission, peer.gcs_connect, **FAST)
     assert report.ack in ("MAV_MISSION_ACCEPTED", "lost")
     assert peer.dropped > 0  # the loss was real
@@ -73,11 +76,11 @@ def test_twenty_percent_loss_both_ways_still_completes_identical(seed: int) -> N
     ("config", "ack"),
     [
         # Older firmware requests items with MISSION_REQUEST; it still gets MISSION_ITEM_INT.
-        (PeerConfig(use_mission_request=True), "MAV_MISSION_ACCEPTED"),
+        (PeerConfig.fast(use_mission_request=True), "MAV_MISSION_ACCEPTED"),
         # A final ACK lost on the link: the read-back decides.
-        (PeerConfig(drop_final_ack=True), "lost"),
+        (PeerConfig.fast(drop_final_ack=True), "lost"),
         # ArduPilot's late MAV_MISSION_ERROR for a duplicate last item must not fail the read-back.
-        (PeerConfig(late_error_ack=True), "MAV_MISSION_ACCEPTED"),
+        (PeerConfig.fast(late_error_ack=True), "MAV_MISSION_ACCEPTED"),
     ],
     ids=["mission-request", "lost-final-ack", "late-error-ack"],
 )
@@ -91,7 +94,7 @@ def test_vehicle_quirks_still_end_in_a_verified_mission(config: PeerConfig, ack:
 
 def test_denial_names_the_mission_result() -> None:
     with (
-        VehiclePeer(PeerConfig(deny=True)) as peer,
+        VehiclePeer(PeerConfig.fast(deny=True)) as peer,
         pytest.raises(UploadError, match="MAV_MISSION_DENIED") as info,
     ):
         upload(_mission(), peer.gcs_connect, **FAST)
@@ -101,7 +104,7 @@ def test_denial_names_the_mission_result() -> None:
 
 def test_too_many_items_is_no_space() -> None:
     with (
-        VehiclePeer(PeerConfig(max_items=4)) as peer,
+        VehiclePeer(PeerConfig.fast(max_items=4)) as peer,
         pytest.raises(UploadError, match="MAV_MISSION_NO_SPACE"),
     ):
         upload(_mission(), peer.gcs_connect, **FAST)
@@ -114,7 +117,7 @@ def test_no_heartbeat_is_a_clear_error(silent_port: int) -> None:
 
 def test_wrong_system_id_says_which_systems_were_heard() -> None:
     with (
-        VehiclePeer() as peer,
+        VehiclePeer(PeerConfig.fast()) as peer,
         pytest.raises(UploadError, match=r"no HEARTBEAT from system 7 .*heard only systems \[1\]"),
     ):
         upload(_mission(), peer.gcs_connect, target_system=7, timeout_s=0.1, retries=3)
@@ -122,7 +125,7 @@ def test_wrong_system_id_says_which_systems_were_heard() -> None:
 
 def test_corrupted_read_back_is_a_mismatch_naming_item_and_field() -> None:
     with (
-        VehiclePeer(PeerConfig(corrupt_readback_item=4)) as peer,
+        VehiclePeer(PeerConfig.fast(corrupt_readback_item=4)) as peer,
         pytest.raises(
             UploadError,
             match=r"read-back mismatch at item 4: param1 is 7\.0 on the vehicle, 6\.0 in the mission",
@@ -133,7 +136,7 @@ def test_corrupted_read_back_is_a_mismatch_naming_item_and_field() -> None:
 
 def test_link_dying_mid_upload_is_a_timeout_naming_the_item_never_success() -> None:
     with (
-        VehiclePeer(PeerConfig(silent_after_item=4)) as peer,
+        VehiclePeer(PeerConfig.fast(silent_after_item=4)) as peer,
         pytest.raises(UploadError, match=r"did not request item 5 of 10 .*the mission is not uploaded"),
     ):
         upload(_mission(), peer.gcs_connect, timeout_s=0.1, retries=3)
@@ -141,18 +144,112 @@ def test_link_dying_mid_upload_is_a_timeout_naming_the_item_never_success() -> N
 
 
 def test_vehicle_cancelling_after_silence_is_reported() -> None:
-    # The uplink dies after item 2: the vehicle keeps asking for item 3, hears nothing, and cancels.
+    # The uplink dies after item 2: the vehicle keeps asking for item 3, hears nothing, and cancels;
+    # the upload starts again, and the vehicle never asks for item 0 of it.
     with (
-        VehiclePeer(PeerConfig(deaf_after_item=2)) as peer,
-        pytest.raises(UploadError, match="cancelled the upload waiting for item 3 of 10"),
+        VehiclePeer(PeerConfig.fast(deaf_after_item=2)) as peer,
+        pytest.raises(
+            UploadError,
+            match=r"did not request item 0 of 10 \(home included\) within 1\.35 s; before that, the vehicle "
+            r"cancelled the upload \(it heard nothing for too long\) waiting for item 3 of 10; "
+            r"the mission is not uploaded$",
+        ),
     ):
         upload(_mission(), peer.gcs_connect, **FAST)
     assert peer.completed_uploads == 0
 
 
+def test_an_upload_the_vehicle_cancelled_is_sent_again_and_verified() -> None:
+    # The uplink is gone long enough after item 2 for the vehicle to cancel, then comes back.
+    mission = _mission()
+    with VehiclePeer(PeerConfig.fast(deaf_after_item=2, deaf_for_s=1.0)) as peer:
+        report = upload(mission, peer.gcs_connect, **FAST)
+    assert report.restarts == 1
+    assert peer.completed_uploads == 1
+    _assert_vehicle_holds(peer, mission)
+
+
+def test_a_read_back_that_fails_after_an_accepted_upload_says_the_copy_is_unverified() -> None:
+    mission = _mission(14)
+    with (
+        VehiclePeer(PeerConfig.fast(readback_silent_from=12)) as peer,
+        pytest.raises(
+            UploadError,
+            match=r"the vehicle accepted the mission; read-back failed at item 12 of 16 \(no answer within "
+            r"1\.35 s\): the vehicle's copy is unverified$",
+        ),
+    ):
+        upload(mission, peer.gcs_connect, **FAST)
+    assert peer.completed_uploads == 1  # it does hold the mission: the error says no more than is known
+    _assert_vehicle_holds(peer, mission)
+
+
+def _outcome(mission: Mission, config: PeerConfig, **options: Any) -> bool:
+    """Upload over a lossy link: True when verified (the vehicle then holds it), False on an honest failure."""
+    with VehiclePeer(config) as peer:
+        try:
+            upload(mission, peer.gcs_connect, **options)
+        except UploadError:
+            return False
+        finally:
+            assert peer.dropped > 0  # the loss was real
+    _assert_vehicle_holds(peer, mission)  # never a success the vehicle does not hold
+    return True
+
+
+@pytest.mark.parametrize(
+    ("loss", "mean_burst"), [(0.3, None), (0.5, 3.0)], ids=["30%-independent", "50%-bursts-of-3"]
+)
+def test_a_lossy_link_both_ways_still_verifies_the_mission(loss: float, mean_burst: float | None) -> None:
+    # The benchmark runs 20 seeds of a 100-item mission; a few seeds of 40 items here.
+    mission = _mission(40)
+    results = [
+        _outcome(mission, PeerConfig.fast(loss=loss, mean_burst=mean_burst, seed=seed), **FAST)
+        for seed in (1, 2, 3)
+    ]
+    assert sum(results) >= 2
+
+
+def test_a_lossy_link_at_ardupilots_own_timings_verifies_the_mission() -> None:
+    # Re-request every 1 s, cancel after 8 s; the uploader's defaults (1.5 s, 5 retries).
+    mission = _mission(20)
+    assert _outcome(mission, PeerConfig(loss=0.3, seed=4))
+
+
+def test_bursty_loss_drops_its_share_in_runs_of_the_mean_length() -> None:
+    import numpy as np
+
+    from mission.vehicle_peer import LossyLink
+
+    link = LossyLink(0.5, 3.0, np.random.default_rng(0))
+    lost = np.array([link.drops() for _ in range(200_000)])
+    assert lost.mean() == pytest.approx(0.5, abs=0.01)
+    starts = np.flatnonzero(np.diff(lost.astype(int)) == 1)
+    assert lost.sum() / len(starts) == pytest.approx(3.0, rel=0.03)
+
+
+def test_an_empty_mission_is_refused_and_clear_erases_the_vehicles_mission(tmp_path: Path) -> None:
+    empty = Mission(home_lat_deg=40.485, home_lon_deg=-74.436, items=())
+    with VehiclePeer(PeerConfig.fast()) as peer:
+        with pytest.raises(MissionError, match="no items: uploading it would erase the vehicle's mission"):
+            upload(empty, peer.gcs_connect, **FAST)
+        upload(_mission(2), peer.gcs_connect, **FAST)
+        assert len(peer.stored) == 4
+        report = clear_mission(peer.gcs_connect, **FAST)
+    assert report.ack == "MAV_MISSION_ACCEPTED" and report.items == 1
+    assert peer.cleared == 1 and len(peer.stored) == 1  # ArduPilot keeps its home
+    assert report.vehicle_home == pytest.approx(PeerConfig().home)
+
+
+@pytest.mark.parametrize("timeout", [math.inf, math.nan, 0.0])
+def test_a_timeout_that_is_not_a_finite_positive_number_is_refused(timeout: float) -> None:
+    with pytest.raises(ConfigError, match=r"--timeout .*: expected a finite number of seconds > 0"):
+        upload(_mission(1), "udpout:127.0.0.1:14550", timeout_s=timeout)
+
+
 def test_signed_upload_is_accepted_with_the_right_key() -> None:
     mission = _mission(3)
-    with VehiclePeer(PeerConfig(signing_key=KEY)) as peer:
+    with VehiclePeer(PeerConfig.fast(signing_key=KEY)) as peer:
         report = upload(mission, peer.gcs_connect, signing_key=KEY, **FAST)
     assert report.signed
     _assert_vehicle_holds(peer, mission)
@@ -161,7 +258,7 @@ def test_signed_upload_is_accepted_with_the_right_key() -> None:
 @pytest.mark.parametrize("key", [None, bytes(32)], ids=["unsigned", "wrong-key"])
 def test_vehicle_requiring_signing_refuses_unsigned_and_wrong_key(key: bytes | None) -> None:
     with (
-        VehiclePeer(PeerConfig(signing_key=KEY)) as peer,
+        VehiclePeer(PeerConfig.fast(signing_key=KEY)) as peer,
         pytest.raises(UploadError, match=r"did not request item 0 .*signing"),
     ):
         upload(_mission(3), peer.gcs_connect, signing_key=key, timeout_s=0.1, retries=2)
@@ -175,7 +272,7 @@ def test_ground_station_can_listen_with_udpin() -> None:
     port = probe.getsockname()[1]
     probe.close()
     mission = _mission(2)
-    with VehiclePeer(listen=f"udpout:127.0.0.1:{port}") as peer:
+    with VehiclePeer(PeerConfig.fast(), listen=f"udpout:127.0.0.1:{port}") as peer:
         report = upload(mission, f"udpin:127.0.0.1:{port}", **FAST)
     assert report.ack == "MAV_MISSION_ACCEPTED"
     _assert_vehicle_holds(peer, mission)
@@ -185,7 +282,10 @@ def test_invalid_mission_is_refused_before_anything_is_sent() -> None:
     bad = Mission(
         40.485, -74.436, items=(MissionItem(command=16, lat_deg=40.485, lon_deg=-74.436, alt_m=3.0),)
     )
-    with VehiclePeer() as peer, pytest.raises(MissionError, match=r"item 1 \(NAV_WAYPOINT\): altitude 3.0 m"):
+    with (
+        VehiclePeer(PeerConfig.fast()) as peer,
+        pytest.raises(MissionError, match=r"item 1 \(NAV_WAYPOINT\): altitude 3.0 m"),
+    ):
         upload(bad, peer.gcs_connect, **FAST)
     assert peer.completed_uploads == 0
 
@@ -208,7 +308,7 @@ def test_upload_file_reads_the_mission_and_a_hex_key(tmp_path: Path) -> None:
     mission = _mission(2)
     write_waypoints(tmp_path / "sys1.waypoints", mission)
     (tmp_path / "key.hex").write_text(KEY.hex() + "\n")
-    with VehiclePeer(PeerConfig(signing_key=KEY)) as peer:
+    with VehiclePeer(PeerConfig.fast(signing_key=KEY)) as peer:
         report = upload_file(
             tmp_path / "sys1.waypoints", peer.gcs_connect, signing_key_path=tmp_path / "key.hex", **FAST
         )

@@ -3,9 +3,15 @@
 Sequence (DESIGN §9): wait for the vehicle's HEARTBEAT; send MISSION_COUNT; answer each
 MISSION_REQUEST_INT or MISSION_REQUEST with MISSION_ITEM_INT (lat/lon in degE7; sequence 0 is
 home on ArduPilot); the vehicle ends with MISSION_ACK. Then MISSION_REQUEST_LIST → MISSION_COUNT
-→ MISSION_REQUEST_INT per item, and every item is compared with what was sent. Items are sent
-only when the vehicle asks for one: ArduPilot re-requests every second and answers an unasked
-item with an error. A final MISSION_ACK lost on the link is not a failure: the read-back decides.
+→ MISSION_REQUEST_INT per item, and every item is compared with what was sent.
+
+On a lossy link (radios drop up to ~60 % in bursts): each step waits a timeout adapted to the
+measured round trip (RFC 6298's smoothed estimate); when the vehicle's next request does not
+come, the last item asked for is sent again with the one after it (`_send_items`); a vehicle
+that cancels (ArduPilot does after 8 s without an item) or shows it is no longer receiving gets
+the whole upload again, a few times; the vehicle silent for `timeout × (retries + 1)` ends the
+upload, and so does the total time bound. A final MISSION_ACK lost on the link is not a failure: the read-back decides,
+and its failure says the vehicle accepted an upload whose copy is unverified.
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from uwmarl_cli.errors import ConfigError, InputError, UploadError
+from uwmarl_cli.errors import ConfigError, InputError, MissionError, UploadError
 from uwmarl_cli.mission import Mission, read_mission, validate_ardusub
 from uwmarl_cli.mission.model import MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL
 
@@ -34,6 +40,11 @@ _MAV_AUTOPILOT_INVALID = 8
 _GCS_SYSTEM = 255
 _GCS_COMPONENT = 190  # MAV_COMP_ID_MISSIONPLANNER, as QGroundControl and MAVProxy use
 _HEARTBEAT_PERIOD_S = 1.0
+#: The shortest step timeout, as a share of the given one (1.5 s → 50 ms) however fast the link.
+_MIN_TIMEOUT_SHARE = 1 / 30
+#: Uploads started again after the vehicle cancelled one, before the upload fails.
+_RESTARTS = 3
+_REQUESTS = ["MISSION_REQUEST_INT", "MISSION_REQUEST"]
 _EXACT_FIELDS = ("command", "frame", "x", "y", "autocontinue")
 _FLOAT32_FIELDS = ("param1", "param2", "param3", "param4", "z")
 _HINTS = {
@@ -46,16 +57,19 @@ _HINTS = {
 
 @dataclass(frozen=True)
 class UploadReport:
-    """What an upload did: where, how many items (home included), the ACK, and what was read back."""
+    """What an upload (or a clear) did: where, how many items (home included), the ACK, what was read back."""
 
     connect: str
     target_system: int
     target_component: int
     items: int
     ack: str  # the MAV_MISSION_RESULT name, or "lost" when the read-back proved the upload
-    vehicle_home: tuple[float, float, float]  # item 0 as the vehicle reports it (lat, lon, alt)
+    vehicle_home: tuple[float, float, float] | None  # item 0 as the vehicle reports it (lat, lon, alt)
     timeouts: int  # steps that timed out and were retried
     signed: bool
+    restarts: int = 0  # uploads started again after the vehicle cancelled
+    round_trip_s: float | None = None  # the smoothed round trip measured (None: no clean sample)
+    elapsed_s: float = 0.0
 
 
 def read_signing_key(path: Path) -> bytes:
@@ -78,20 +92,45 @@ def read_signing_key(path: Path) -> bytes:
 
 
 def upload_file(
-    path: Path,
+    path: Path | None,
     connect: str,
     *,
     target_system: int = 1,
     timeout_s: float = 1.5,
     retries: int = 5,
+    max_time_s: float | None = None,
     signing_key_path: Path | None = None,
+    clear: bool = False,
 ) -> UploadReport:
-    """Read a `.plan` or `.waypoints` file and upload it with `upload` (signing key read from a file)."""
-    mission = read_mission(path)
+    """Upload the `.plan` or `.waypoints` file `path` with `upload` (signing key read from a file).
+
+    `clear` erases the vehicle's mission instead (MISSION_CLEAR_ALL, then read back): it takes no
+    file or one without items, and is the only way an empty mission reaches the vehicle.
+    """
+    mission = read_mission(path) if path is not None else None
+    if clear and mission is not None and mission.items:
+        raise ConfigError(f"--clear erases the vehicle's mission; {path} has {len(mission.items)} items")
+    if not clear and mission is None:
+        raise ConfigError("upload needs a mission file, or --clear to erase the vehicle's mission")
     key = read_signing_key(signing_key_path) if signing_key_path is not None else None
+    if clear:
+        return clear_mission(
+            connect, target_system=target_system, timeout_s=timeout_s, retries=retries, max_time_s=max_time_s,
+            signing_key=key,
+        )  # fmt: skip
+    assert mission is not None
+    if not mission.items:
+        raise MissionError(f"{path}: {_EMPTY}")
     return upload(
-        mission, connect, target_system=target_system, timeout_s=timeout_s, retries=retries, signing_key=key
-    )
+        mission, connect, target_system=target_system, timeout_s=timeout_s, retries=retries,
+        max_time_s=max_time_s, signing_key=key,
+    )  # fmt: skip
+
+
+_EMPTY = (
+    "the mission has no items: uploading it would erase the vehicle's mission; "
+    "`uwmarl upload --clear` does that on purpose"
+)
 
 
 def upload(
@@ -101,6 +140,7 @@ def upload(
     target_system: int = 1,
     timeout_s: float = 1.5,
     retries: int = 5,
+    max_time_s: float | None = None,
     signing_key: bytes | None = None,
 ) -> UploadReport:
     """Upload `mission` to the vehicle at `connect`, read it back and compare it item by item.
@@ -108,42 +148,191 @@ def upload(
     Args:
         connect: `udpout:HOST:PORT`, `udpin:HOST:PORT`, `tcp:HOST:PORT` or `serial:DEV[,BAUD]`.
         target_system: the vehicle's MAVLink system id.
-        timeout_s: how long each step waits for the vehicle before retrying.
-        retries: how many times a step is retried before the upload fails.
+        timeout_s: a step's timeout until the round trip is measured; the vehicle silent for
+            `timeout_s * (retries + 1)` ends the upload.
+        retries: see `timeout_s`.
+        max_time_s: the longest the whole upload and read-back may take (None: a bound from the
+            mission's size and the timeout, `default_max_time_s`).
         signing_key: 32-byte MAVLink 2 signing key, for vehicles that require signed messages.
 
     Raises:
-        UploadError: no heartbeat, the vehicle refused the mission, a step timed out, or the
-            mission read back differs from the one sent; the message says which item.
+        MissionError: the mission has no items or breaks ArduSub's rules (nothing is sent).
+        UploadError: no heartbeat, the vehicle refused or kept cancelling the mission, it fell
+            silent, the time ran out, or the mission read back differs from the one sent; the
+            message says which item and whether the vehicle holds the new mission unverified.
     """
-    if not (timeout_s > 0 and retries >= 0 and 1 <= target_system <= 255):
-        raise ConfigError(
-            f"upload needs timeout > 0, retries >= 0 and a system id in 1..255 "
-            f"(got {timeout_s}, {retries}, {target_system})"
-        )
-    if signing_key is not None and len(signing_key) != 32:
-        raise ConfigError(f"a MAVLink signing key is 32 bytes, got {len(signing_key)}")
+    if not mission.items:
+        raise MissionError(_EMPTY)
     validate_ardusub(mission, max_items=None)
-    link = _Link(connect, timeout_s, signing_key)
-    try:
-        component = link.wait_heartbeat(target_system, wait_s=timeout_s * (retries + 1))
-        wire = _wire_items(link, mission, target_system, component)
-        ack = _send_items(link, wire, retries)
-        got = _read_back(link, retries)
+    with _Session(
+        connect, target_system, timeout_s, retries, max_time_s, signing_key, len(mission.items) + 1
+    ) as run:
+        wire = _wire_items(run.link, mission, target_system, run.component)
+        ack = _send_items(run, wire)
+        got = _read_back(run, wire, ack)
         _compare(wire, got)
-    finally:
-        link.close()
-    home = got[0]
-    return UploadReport(
-        connect=connect,
-        target_system=target_system,
-        target_component=component,
-        items=len(wire),
-        ack=ack,
-        vehicle_home=(home.x / 1e7, home.y / 1e7, float(home.z)),
-        timeouts=link.timeouts,
-        signed=signing_key is not None,
-    )
+        return run.report(len(wire), ack, got)
+
+
+def clear_mission(
+    connect: str,
+    *,
+    target_system: int = 1,
+    timeout_s: float = 1.5,
+    retries: int = 5,
+    max_time_s: float | None = None,
+    signing_key: bytes | None = None,
+) -> UploadReport:
+    """Erase the mission of the vehicle at `connect` (MISSION_CLEAR_ALL) and read back that it holds none.
+
+    Arguments and errors as for `upload`; ArduPilot keeps its home as item 0 after a clear.
+    """
+    with _Session(connect, target_system, timeout_s, retries, max_time_s, signing_key, 1) as run:
+        link = run.link
+        clear = link.conn.mav.mission_clear_all_encode(*link.target, MISSION_TYPE_MISSION)
+        ack = run.exchange(clear, ["MISSION_ACK"], lambda m: m.type != _INVALID_SEQUENCE, lambda m: None)
+        if ack is None:
+            raise UploadError(
+                f"{connect}: timed out: the vehicle did not answer MISSION_CLEAR_ALL within "
+                f"{run.patience_s:g} s; its mission may or may not be cleared"
+            )
+        if ack.type != _ACCEPTED:
+            name = _result_name(link.mav_module, ack.type)
+            raise UploadError(f"{connect}: the vehicle refused to clear its mission: {name}{_hint(name)}")
+        got = _read_back(run, [], "MAV_MISSION_ACCEPTED")
+        if len(got) > 1:
+            raise UploadError(
+                f"{connect}: the vehicle accepted the clear but still holds {len(got)} items (home included)"
+            )
+        return run.report(len(got), "MAV_MISSION_ACCEPTED", got)
+
+
+def default_max_time_s(items: int, timeout_s: float, retries: int) -> float:
+    """The bound on an upload's total time when none is given: a few silences, and 4 timeouts per item."""
+    return (_RESTARTS + 1) * timeout_s * (retries + 1) + 4 * timeout_s * items
+
+
+class _Timer:
+    """The step timeout from the measured round trip (RFC 6298: srtt + 4 rttvar), within bounds.
+
+    Not doubled on a miss: on a radio link a miss is loss, not congestion, and each try is one
+    more chance before the vehicle gives up (ArduPilot: 8 s after its last item).
+    """
+
+    def __init__(self, initial_s: float, floor_s: float, ceiling_s: float) -> None:
+        self.initial_s = initial_s
+        self.floor_s = floor_s
+        self.ceiling_s = ceiling_s
+        self.srtt: float | None = None
+        self.rttvar = 0.0
+
+    @property
+    def timeout_s(self) -> float:
+        base = self.initial_s if self.srtt is None else self.srtt + 4 * self.rttvar
+        return min(self.ceiling_s, max(self.floor_s, base))
+
+    def sample(self, rtt_s: float) -> None:
+        """Take one round trip, measured on a message sent once (Karn: a resent one's answer is ambiguous)."""
+        if self.srtt is None:
+            self.srtt, self.rttvar = rtt_s, rtt_s / 2
+        else:
+            self.rttvar = 0.75 * self.rttvar + 0.25 * abs(self.srtt - rtt_s)
+            self.srtt = 0.875 * self.srtt + 0.125 * rtt_s
+
+
+class _Session:
+    """One upload's link, clocks and bounds: the heartbeat wait, the step timer, the patience and the deadline."""
+
+    def __init__(
+        self,
+        connect: str,
+        target_system: int,
+        timeout_s: float,
+        retries: int,
+        max_time_s: float | None,
+        signing_key: bytes | None,
+        items: int,
+    ) -> None:
+        if not (math.isfinite(timeout_s) and timeout_s > 0):
+            raise ConfigError(f"--timeout {timeout_s:g}: expected a finite number of seconds > 0")
+        if not (retries >= 0 and 1 <= target_system <= 255):
+            raise ConfigError(
+                f"upload needs retries >= 0 and a system id in 1..255 (got {retries}, {target_system})"
+            )
+        if max_time_s is not None and not (math.isfinite(max_time_s) and max_time_s > 0):
+            raise ConfigError(f"--max-time {max_time_s:g}: expected a finite number of seconds > 0")
+        if signing_key is not None and len(signing_key) != 32:
+            raise ConfigError(f"a MAVLink signing key is 32 bytes, got {len(signing_key)}")
+        self.connect = connect
+        self.patience_s = timeout_s * (retries + 1)
+        self.max_time_s = (
+            max_time_s if max_time_s is not None else default_max_time_s(items, timeout_s, retries)
+        )
+        self.timer = _Timer(timeout_s, timeout_s * _MIN_TIMEOUT_SHARE, self.patience_s / 2)
+        self.signed = signing_key is not None
+        self.restarts = 0
+        self.started = time.monotonic()
+        self.link = _Link(connect, timeout_s, signing_key)
+        self.component = 0
+        self._target_system = target_system
+
+    def __enter__(self) -> _Session:
+        try:
+            self.component = self.link.wait_heartbeat(self._target_system, wait_s=self.patience_s)
+        except BaseException:
+            self.link.close()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.link.close()
+
+    def out_of_time(self) -> bool:
+        return time.monotonic() - self.started > self.max_time_s
+
+    def report(self, items: int, ack: str, got: list[Any]) -> UploadReport:
+        home = (got[0].x / 1e7, got[0].y / 1e7, float(got[0].z)) if got else None
+        return UploadReport(
+            connect=self.connect,
+            target_system=self.link.target[0],
+            target_component=self.component,
+            items=items,
+            ack=ack,
+            vehicle_home=home,
+            timeouts=self.link.timeouts,
+            signed=self.signed,
+            restarts=self.restarts,
+            round_trip_s=self.timer.srtt,
+            elapsed_s=time.monotonic() - self.started,
+        )
+
+    def exchange(
+        self, request: Any, types: list[str], accept: Callable[[Any], bool], serve: Callable[[Any], None]
+    ) -> Any:
+        """Send `request` and return the first reply of `types` that `accept`s, resending on each timeout.
+
+        `serve` answers the vehicle's own item requests meanwhile. Returns None when the vehicle
+        stays silent for the patience or the time bound runs out.
+        """
+        link, timer = self.link, self.timer
+        begun = time.monotonic()
+        sent_once = True
+        while time.monotonic() - begun <= self.patience_s and not self.out_of_time():
+            sent_at = time.monotonic()
+            link.send(request)
+            while (wait := sent_at + timer.timeout_s - time.monotonic()) > 0:
+                msg = link.recv([*types, *_REQUESTS], wait)
+                if msg is None:
+                    break
+                if msg.get_type() in _REQUESTS:
+                    serve(msg)
+                elif accept(msg):
+                    if sent_once:
+                        timer.sample(time.monotonic() - sent_at)
+                    return msg
+            link.timeouts += 1
+            sent_once = False
+        return None
 
 
 class _Link:
@@ -154,9 +343,9 @@ class _Link:
         from pymavlink.dialects.v20 import ardupilotmega
 
         self.connect = connect
-        self.timeout_s = timeout_s
         self.timeouts = 0
         self.mav_module: Any = ardupilotmega
+        self.last_heard = 0.0  # when anything last came from the target (heartbeats too)
         device, baud = _parse_connect(connect)
         # pymavlink prints each refused TCP attempt ("... sleeping") before it retries; the
         # upload's own error says what failed, in one line.
@@ -203,8 +392,11 @@ class _Link:
         deadline = time.monotonic() + wait_s
         while (left := deadline - time.monotonic()) > 0:
             self._heartbeat()
-            msg = self.conn.recv_match(type=types, blocking=True, timeout=min(left, self._heartbeat_period_s))
+            msg = self.conn.recv_match(blocking=True, timeout=min(left, self._heartbeat_period_s))
             if msg is None or not self._from_target(msg):
+                continue
+            self.last_heard = time.monotonic()
+            if msg.get_type() not in types:
                 continue
             if getattr(msg, "mission_type", MISSION_TYPE_MISSION) != MISSION_TYPE_MISSION:
                 continue
@@ -213,38 +405,13 @@ class _Link:
         return None
 
     def _from_target(self, msg: Any) -> bool:
+        if msg.get_type() == "BAD_DATA":
+            return False
         if self.target == (0, 0):
             return True
         if (msg.get_srcSystem(), msg.get_srcComponent()) != self.target:
             return False
         return getattr(msg, "target_system", 0) in (0, _GCS_SYSTEM)
-
-    def exchange(self, request: Any, types: list[str], seq: int | None, retries: int, what: str) -> Any:
-        """Send `request` and wait for a reply (item `seq`, when given); resend on each timeout."""
-
-        def is_reply(msg: Any) -> bool:
-            # ACKs that only say "duplicate" or "done" are echoes of earlier steps, not answers;
-            # so is a generic ERROR, ArduPilot's answer to a duplicate of the last item that
-            # arrives once the upload has ended. A real failure still ends in a timeout.
-            if msg.get_type() == "MISSION_ACK":
-                return bool(msg.type not in (_ACCEPTED, _INVALID_SEQUENCE, _ERROR))
-            return seq is None or msg.seq == seq
-
-        for attempt in range(retries + 1):
-            if attempt:
-                self.timeouts += 1
-            self.send(request)
-            msg = self.recv([*types, "MISSION_ACK"], self.timeout_s, is_reply)
-            if msg is None:
-                continue
-            if msg.get_type() == "MISSION_ACK":
-                name = _result_name(self.mav_module, msg.type)
-                raise UploadError(f"{self.connect}: the vehicle refused to {what}: {name}{_hint(name)}")
-            return msg
-        raise UploadError(
-            f"{self.connect}: timed out: the vehicle did not answer to {what} "
-            f"after {retries} retries of {self.timeout_s:g} s"
-        )
 
     def wait_heartbeat(self, target_system: int, wait_s: float) -> int:
         """Wait for the autopilot heartbeat of `target_system`; return its component id."""
@@ -304,71 +471,156 @@ def _wire_items(link: _Link, mission: Mission, target_system: int, component: in
     ]  # fmt: skip
 
 
-def _send_items(link: _Link, wire: list[Any], retries: int) -> str:
-    """Run the upload; return the final ACK's name, or "lost" when every item went out but no ACK came."""
+def _send_items(run: _Session, wire: list[Any]) -> str:
+    """Run the upload; return the final ACK's name, or "lost" when every item went out but no ACK came.
+
+    An item goes out when the vehicle asks for it. When its next request is late, the item it
+    asked for last goes out again with the one after it: the first copy or the request may have
+    been lost, and the vehicle takes whichever it waits for (ArduPilot checks only the sequence
+    number) and answers the other with INVALID_SEQUENCE, without waiting for its own 1 s
+    re-request. A request beyond these belongs to a transfer that was cancelled and is ignored.
+    """
+    link, timer = run.link, run.timer
     count = len(wire)
-    target_system, component = link.target
-    link.send(link.conn.mav.mission_count_encode(target_system, component, count, MISSION_TYPE_MISSION))
-    highest = -1  # the highest sequence number the vehicle has asked for
-    misses = 0
+    begin = link.conn.mav.mission_count_encode(*link.target, count, MISSION_TYPE_MISSION)
+    highest = -1  # the highest sequence number the vehicle has asked for in this transfer
+    top = -1  # the highest item sent in this transfer
+    cancelled = ""  # what the vehicle's last cancel interrupted, for the error if it comes to one
+    link.send(begin)
+    sent_at = progress_at = time.monotonic()
+    sent_once = True  # the last message was sent once: its answer is a clean round-trip sample
+
+    def send(seq: int) -> None:
+        nonlocal top
+        link.send(wire[seq])
+        top = max(top, seq)
+
+    def restart(why: str) -> None:
+        nonlocal highest, top, cancelled, sent_at, progress_at, sent_once
+        run.restarts += 1
+        if run.restarts > _RESTARTS:
+            raise UploadError(
+                f"{run.connect}: {why}, for the {_RESTARTS + 1}th time (waiting for item {max(highest, 0)} of "
+                f"{count}, home included); the mission is not uploaded"
+            )
+        cancelled = f"{why} waiting for item {max(highest, 0)} of {count}"
+        highest = top = -1
+        link.send(begin)
+        sent_at = progress_at = time.monotonic()
+        sent_once = True
+
     while True:
-        msg = link.recv(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], link.timeout_s)
+        if run.out_of_time():
+            raise UploadError(
+                f"{run.connect}: timed out: the upload did not end within {run.max_time_s:g} s (the vehicle had "
+                f"asked for item {max(highest, 0)} of {count}, home included); the mission is not uploaded"
+            )
+        msg = link.recv([*_REQUESTS, "MISSION_ACK"], sent_at + timer.timeout_s - time.monotonic())
+        now = time.monotonic()
         if msg is None:
-            misses += 1
             link.timeouts += 1
-            if misses > retries:
-                if highest == count - 1:
+            if now - progress_at > run.patience_s:
+                if top == count - 1:
                     return "lost"
+                if highest >= 0 and now - link.last_heard < run.patience_s:
+                    # Heard, not asked: the vehicle dropped the transfer and its cancel was lost.
+                    restart("the vehicle stopped asking for items")
+                    continue
                 # A vehicle that requires signing silently drops unsigned (or wrongly signed) messages.
                 hint = (
-                    "; if the vehicle requires MAVLink signing, pass its --signing-key" if highest < 0 else ""
+                    "; if the vehicle requires MAVLink signing, pass its --signing-key"
+                    if highest < 0 and not cancelled
+                    else ""
                 )
+                before = f"; before that, {cancelled}" if cancelled else ""
                 raise UploadError(
-                    f"{link.connect}: timed out: the vehicle did not request item {highest + 1} of {count} "
-                    f"(home included) after {retries} retries of {link.timeout_s:g} s; the mission is not "
-                    f"uploaded{hint}"
+                    f"{run.connect}: timed out: the vehicle did not request item {highest + 1} of {count} "
+                    f"(home included) within {run.patience_s:g} s{before}; the mission is not uploaded{hint}"
                 )
-            if highest < 0:  # our MISSION_COUNT or the vehicle's first request was lost
-                link.send(
-                    link.conn.mav.mission_count_encode(target_system, component, count, MISSION_TYPE_MISSION)
-                )
+            if highest < 0:
+                link.send(begin)
+            else:
+                for seq in range(highest, min(highest + 2, count)):
+                    send(seq)
+            sent_at, sent_once = now, False
             continue
         if msg.get_type() != "MISSION_ACK":
-            if msg.seq < count:
-                link.send(wire[msg.seq])
-                if msg.seq > highest:
-                    highest, misses = msg.seq, 0
+            if not highest <= msg.seq <= top + 1 or msg.seq >= count:
+                continue
+            if msg.seq > highest:
+                if sent_once and msg.seq == highest + 1:
+                    timer.sample(now - sent_at)
+                highest, progress_at, sent_once = msg.seq, now, True
+            else:
+                sent_once = False
+            send(msg.seq)
+            sent_at = now
             continue
-        if msg.type == _INVALID_SEQUENCE or (msg.type == _ACCEPTED and highest < count - 1):
-            continue  # a duplicate of an item it already has, or an echo of an earlier transfer
-        if highest == count - 1 and msg.type in (_ACCEPTED, _ERROR):
+        if msg.type == _INVALID_SEQUENCE:
+            continue  # the other item of a pair, or a duplicate of one it already has
+        if top == count - 1 and msg.type in (_ACCEPTED, _ERROR):
             # ERROR after the last item answers a duplicate of it once the transfer had ended.
             return "MAV_MISSION_ACCEPTED" if msg.type == _ACCEPTED else "lost"
-        name = _result_name(link.mav_module, msg.type)
+        if msg.type in (_ACCEPTED, _OPERATION_CANCELLED, _ERROR) and highest < 0:
+            continue  # an echo of an earlier transfer, sent before our MISSION_COUNT arrived
         if msg.type == _OPERATION_CANCELLED:
-            raise UploadError(
-                f"{link.connect}: the vehicle cancelled the upload waiting for item {max(highest, 0)} of {count} "
-                "(it heard nothing for too long); the mission is not uploaded"
-            )
+            restart("the vehicle cancelled the upload (it heard nothing for too long)")
+            continue
+        if msg.type == _ERROR:
+            # ArduPilot's answer to an item outside a transfer: it is not receiving ours any more.
+            restart("the vehicle was no longer receiving the upload")
+            continue
+        if msg.type == _ACCEPTED:
+            continue
+        name = _result_name(link.mav_module, msg.type)
         raise UploadError(
-            f"{link.connect}: the vehicle refused the mission after item {max(highest, 0)} of {count}: "
+            f"{run.connect}: the vehicle refused the mission after item {max(highest, 0)} of {count}: "
             f"{name}{_hint(name)}"
         )
 
 
-def _read_back(link: _Link, retries: int) -> list[Any]:
-    """Download the vehicle's mission (MISSION_REQUEST_LIST, then MISSION_REQUEST_INT per item)."""
-    target_system, component = link.target
+def _read_back(run: _Session, wire: list[Any], ack: str) -> list[Any]:
+    """Download the vehicle's mission (MISSION_REQUEST_LIST, then MISSION_REQUEST_INT per item).
+
+    Raises `UploadError` saying the vehicle accepted the upload (or asked for every item) and
+    where the read-back failed: the vehicle's copy is then unverified, not known to be wrong.
+    """
+    link = run.link
     mav = link.conn.mav
-    listing = mav.mission_request_list_encode(target_system, component, MISSION_TYPE_MISSION)
-    counted = link.exchange(listing, ["MISSION_COUNT"], None, retries, "list its mission for the read-back")
+
+    def serve(msg: Any) -> None:
+        # It still asks for the last item: our copy of it was lost, and the transfer goes on.
+        if msg.seq < len(wire):
+            link.send(wire[msg.seq])
+
+    listing = mav.mission_request_list_encode(*link.target, MISSION_TYPE_MISSION)
+    counted = run.exchange(listing, ["MISSION_COUNT"], lambda m: True, serve)
+    step = "listing the mission"
     items = []
-    for seq in range(counted.count):
-        request = mav.mission_request_int_encode(target_system, component, seq, MISSION_TYPE_MISSION)
-        what = f"send item {seq} for the read-back"
-        items.append(link.exchange(request, ["MISSION_ITEM_INT"], seq, retries, what))
-    link.send(mav.mission_ack_encode(target_system, component, _ACCEPTED, MISSION_TYPE_MISSION))
+    if counted is not None:
+        for seq in range(counted.count):
+            request = mav.mission_request_int_encode(*link.target, seq, MISSION_TYPE_MISSION)
+            item = run.exchange(request, ["MISSION_ITEM_INT"], _is_item(seq), serve)
+            if item is None:
+                step = f"at item {seq} of {counted.count}"
+                break
+            items.append(item)
+    if counted is None or len(items) < counted.count:
+        said = (
+            "the vehicle accepted the mission"
+            if ack == "MAV_MISSION_ACCEPTED"
+            else "the vehicle asked for every item (its final ACK was lost)"
+        )
+        why = "the time bound ran out" if run.out_of_time() else f"no answer within {run.patience_s:g} s"
+        raise UploadError(
+            f"{run.connect}: {said}; read-back failed {step} ({why}): the vehicle's copy is unverified"
+        )
+    link.send(mav.mission_ack_encode(*link.target, _ACCEPTED, MISSION_TYPE_MISSION))
     return items
+
+
+def _is_item(seq: int) -> Callable[[Any], bool]:
+    return lambda msg: bool(msg.seq == seq)
 
 
 def _compare(sent: list[Any], got: list[Any]) -> None:
