@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from uwmarl_cli._atomic import replace_dir, sha256_file, write_text
+from uwmarl_cli._atomic import locked, remove_leftovers, replace_dir, sha256_file, write_text
 from uwmarl_cli.errors import OutputError
 from uwmarl_cli.manifest import read, seal
 
@@ -129,3 +129,38 @@ def test_notes_added_while_a_stage_runs_and_links_and_empty_folders_are_carried_
     assert (stage / "gone").is_symlink() and not (stage / "gone").exists()
     assert (stage / "to-sort").is_dir() and not any((stage / "to-sort").iterdir())
     assert elsewhere.is_dir()
+
+
+def test_a_write_under_a_file_is_one_output_error_naming_the_file(tmp_path: Path) -> None:
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(OutputError, match=r"notes.txt: is a file, not a folder; choose another output$"):
+        write_text(tmp_path / "notes.txt" / "grid" / "grid.json", "{}")
+    assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
+
+
+def test_the_lock_is_reentrant_in_a_process_and_removes_the_empty_folder_it_made(tmp_path: Path) -> None:
+    folder = tmp_path / "campaign"
+    with locked(folder), locked(folder):
+        assert folder.is_dir()
+    assert not folder.exists()
+    with locked(folder):
+        write_text(folder / "kept.txt", "x")
+    assert (folder / "kept.txt").read_text() == "x"
+
+
+def test_only_temporaries_of_what_uwmarl_writes_are_removed_as_leftovers(tmp_path: Path) -> None:
+    (tmp_path / "samples.parquet").write_text("x")
+    for name in (".samples.parquet.k2j3h4g5.tmp", ".manifest.json.abcd_123.tmp"):
+        (tmp_path / name).write_text("half")
+    for name in (".grid.x1y2z3w4.tmp", ".plan.qwertyui.old"):
+        (tmp_path / name / "inner").mkdir(parents=True)
+    (tmp_path / ".notes.20240101.old").write_text("mine")  # shaped like one, of nothing uwmarl writes
+    (tmp_path / "grid.tmp").write_text("mine")
+    assert remove_leftovers(tmp_path) == [
+        ".grid.x1y2z3w4.tmp", ".manifest.json.abcd_123.tmp", ".plan.qwertyui.old", ".samples.parquet.k2j3h4g5.tmp",
+    ]  # fmt: skip
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        ".notes.20240101.old",
+        "grid.tmp",
+        "samples.parquet",
+    ]

@@ -3,7 +3,7 @@
 It speaks real MAVLink 2 over a real loopback UDP socket through its own pymavlink connection,
 in a thread: it sends HEARTBEATs, answers MISSION_COUNT by requesting each item, re-requests the
 pending item every `request_period_s` and cancels after `cancel_after_s` without an item
-(ArduPilot's own 1 s and 8 s by default; `PeerConfig.fast` runs the same clock ten times faster),
+(ArduPilot's own 1 s and 8 s by default; `PeerConfig.fast` runs the same clock faster),
 starts over on a new MISSION_COUNT from the same ground station, replies
 MAV_MISSION_INVALID_SEQUENCE to a duplicate item and MAV_MISSION_ERROR to an item outside a
 transfer, clears on MISSION_CLEAR_ALL, stores what ArduPilot stores (altitude in centimetres, a
@@ -56,9 +56,10 @@ class PeerConfig:
     home: tuple[float, float, float] = (40.4851, -74.4361, 12.0)
 
     @classmethod
-    def fast(cls, **changes: Any) -> PeerConfig:
-        """ArduPilot's clock ten times faster (heartbeat and re-request 0.1 s, cancel 0.8 s), for quick tests."""
-        return cls(**{"heartbeat_period_s": 0.1, "request_period_s": 0.1, "cancel_after_s": 0.8, **changes})
+    def fast(cls, times: float = 10, **changes: Any) -> PeerConfig:
+        """ArduPilot's clock `times` faster (by default heartbeat and re-request 0.1 s, cancel 0.8 s)."""
+        clock = {"heartbeat_period_s": 1 / times, "request_period_s": 1 / times, "cancel_after_s": 8 / times}
+        return cls(**{**clock, **changes})
 
 
 class LossyLink:

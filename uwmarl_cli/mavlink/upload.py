@@ -7,7 +7,7 @@ home on ArduPilot); the vehicle ends with MISSION_ACK. Then MISSION_REQUEST_LIST
 
 On a lossy link (radios drop up to ~60 % in bursts): each step waits a timeout adapted to the
 measured round trip (RFC 6298's smoothed estimate); when the vehicle's next request does not
-come, the last item asked for is sent again with the one after it (`_send_items`); a vehicle
+come, the last item asked for is sent again with the next few (`_send_items`); a vehicle
 that cancels (ArduPilot does after 8 s without an item) or shows it is no longer receiving gets
 the whole upload again, a few times; the vehicle silent for `timeout × (retries + 1)` ends the
 upload, and so does the total time bound. A final MISSION_ACK lost on the link is not a failure: the read-back decides,
@@ -40,8 +40,11 @@ _MAV_AUTOPILOT_INVALID = 8
 _GCS_SYSTEM = 255
 _GCS_COMPONENT = 190  # MAV_COMP_ID_MISSIONPLANNER, as QGroundControl and MAVProxy use
 _HEARTBEAT_PERIOD_S = 1.0
-#: The shortest step timeout, as a share of the given one (1.5 s → 50 ms) however fast the link.
-_MIN_TIMEOUT_SHARE = 1 / 30
+#: The shortest step timeout, as a share of the given one (1.5 s → 75 ms) however fast the link:
+#: a vehicle answers each duplicate, and a flood of them would delay what it needs to hear.
+_MIN_TIMEOUT_SHARE = 1 / 20
+#: How far past the item last asked for a late request's answer may reach.
+_AHEAD = 3
 #: Uploads started again after the vehicle cancelled one, before the upload fails.
 _RESTARTS = 3
 _REQUESTS = ["MISSION_REQUEST_INT", "MISSION_REQUEST"]
@@ -168,8 +171,15 @@ def upload(
         connect, target_system, timeout_s, retries, max_time_s, signing_key, len(mission.items) + 1
     ) as run:
         wire = _wire_items(run.link, mission, target_system, run.component)
-        ack = _send_items(run, wire)
-        got = _read_back(run, wire, ack)
+        run.measure_round_trip()
+        while True:
+            ack = _send_items(run, wire)
+            got = _read_back(run, wire, ack)
+            # No final ACK and another mission read back: the vehicle had dropped the transfer
+            # (its cancel lost) before the last item; send it again.
+            if ack != "lost" or len(got) == len(wire) or run.restarts >= _RESTARTS:
+                break
+            run.restarts += 1
         _compare(wire, got)
         return run.report(len(wire), ack, got)
 
@@ -232,7 +242,7 @@ class _Timer:
         return min(self.ceiling_s, max(self.floor_s, base))
 
     def sample(self, rtt_s: float) -> None:
-        """Take one round trip, measured on a message sent once (Karn: a resent one's answer is ambiguous)."""
+        """Take one round trip."""
         if self.srtt is None:
             self.srtt, self.rttvar = rtt_s, rtt_s / 2
         else:
@@ -287,6 +297,16 @@ class _Session:
     def __exit__(self, *exc: object) -> None:
         self.link.close()
 
+    def measure_round_trip(self) -> None:
+        """Time a MISSION_REQUEST_LIST → MISSION_COUNT exchange, so the upload's steps start adapted.
+
+        The upload itself cannot be timed: the vehicle re-requests an item on its own clock, and
+        an answer to a lost request comes a re-request period late. No answer leaves the
+        timeout as given.
+        """
+        listing = self.link.conn.mav.mission_request_list_encode(*self.link.target, MISSION_TYPE_MISSION)
+        self.exchange(listing, ["MISSION_COUNT"], lambda m: True, lambda m: None, self.timer.initial_s * 2)
+
     def out_of_time(self) -> bool:
         return time.monotonic() - self.started > self.max_time_s
 
@@ -307,17 +327,24 @@ class _Session:
         )
 
     def exchange(
-        self, request: Any, types: list[str], accept: Callable[[Any], bool], serve: Callable[[Any], None]
+        self,
+        request: Any,
+        types: list[str],
+        accept: Callable[[Any], bool],
+        serve: Callable[[Any], None],
+        patience_s: float | None = None,
     ) -> Any:
         """Send `request` and return the first reply of `types` that `accept`s, resending on each timeout.
 
-        `serve` answers the vehicle's own item requests meanwhile. Returns None when the vehicle
-        stays silent for the patience or the time bound runs out.
+        Each answer times a round trip from the last copy sent (the vehicle answers these only
+        when asked; an answer to an earlier copy can only make the estimate short, and the
+        timeout's floor bounds that). `serve` answers the vehicle's own item requests meanwhile.
+        Returns None when the vehicle stays silent for `patience_s` (default: the session's)
+        or the time bound runs out.
         """
         link, timer = self.link, self.timer
         begun = time.monotonic()
-        sent_once = True
-        while time.monotonic() - begun <= self.patience_s and not self.out_of_time():
+        while time.monotonic() - begun <= (patience_s or self.patience_s) and not self.out_of_time():
             sent_at = time.monotonic()
             link.send(request)
             while (wait := sent_at + timer.timeout_s - time.monotonic()) > 0:
@@ -327,11 +354,9 @@ class _Session:
                 if msg.get_type() in _REQUESTS:
                     serve(msg)
                 elif accept(msg):
-                    if sent_once:
-                        timer.sample(time.monotonic() - sent_at)
+                    timer.sample(time.monotonic() - sent_at)
                     return msg
             link.timeouts += 1
-            sent_once = False
         return None
 
 
@@ -388,11 +413,21 @@ class _Link:
             self.conn.mav.send(self.conn.mav.heartbeat_encode(_MAV_TYPE_GCS, _MAV_AUTOPILOT_INVALID, 0, 0, 0))
 
     def recv(self, types: list[str], wait_s: float, accept: Callable[[Any], bool] = lambda m: True) -> Any:
-        """Return the next message of `types` from the target that `accept`s, or None after `wait_s`."""
+        """Return the next message of `types` from the target that `accept`s, or None after `wait_s`.
+
+        None only once nothing is waiting on the link: a backlog is read before a step is
+        retried, or every retry would add to it.
+        """
         deadline = time.monotonic() + wait_s
-        while (left := deadline - time.monotonic()) > 0:
+        while True:
+            left = deadline - time.monotonic()
             self._heartbeat()
-            msg = self.conn.recv_match(blocking=True, timeout=min(left, self._heartbeat_period_s))
+            if left > 0:
+                msg = self.conn.recv_match(blocking=True, timeout=min(left, self._heartbeat_period_s))
+            else:
+                msg = self.conn.recv_match(blocking=False)
+                if msg is None:
+                    return None
             if msg is None or not self._from_target(msg):
                 continue
             self.last_heard = time.monotonic()
@@ -402,7 +437,6 @@ class _Link:
                 continue
             if accept(msg):
                 return msg
-        return None
 
     def _from_target(self, msg: Any) -> bool:
         if msg.get_type() == "BAD_DATA":
@@ -475,10 +509,11 @@ def _send_items(run: _Session, wire: list[Any]) -> str:
     """Run the upload; return the final ACK's name, or "lost" when every item went out but no ACK came.
 
     An item goes out when the vehicle asks for it. When its next request is late, the item it
-    asked for last goes out again with the one after it: the first copy or the request may have
-    been lost, and the vehicle takes whichever it waits for (ArduPilot checks only the sequence
-    number) and answers the other with INVALID_SEQUENCE, without waiting for its own 1 s
-    re-request. A request beyond these belongs to a transfer that was cancelled and is ignored.
+    asked for last goes out again with the ones after it up to one past the highest sent (at
+    most `_AHEAD`): the first copy or the request may have been lost, and the vehicle takes
+    whichever it waits for (ArduPilot checks only the sequence number) and answers the others
+    with INVALID_SEQUENCE, without waiting for its own 1 s re-request. A request beyond these
+    belongs to a transfer that was cancelled and is ignored.
     """
     link, timer = run.link, run.timer
     count = len(wire)
@@ -488,7 +523,7 @@ def _send_items(run: _Session, wire: list[Any]) -> str:
     cancelled = ""  # what the vehicle's last cancel interrupted, for the error if it comes to one
     link.send(begin)
     sent_at = progress_at = time.monotonic()
-    sent_once = True  # the last message was sent once: its answer is a clean round-trip sample
+    sent_once = False  # the last message went out once, on request: its answer may time a round trip
 
     def send(seq: int) -> None:
         nonlocal top
@@ -507,7 +542,7 @@ def _send_items(run: _Session, wire: list[Any]) -> str:
         highest = top = -1
         link.send(begin)
         sent_at = progress_at = time.monotonic()
-        sent_once = True
+        sent_once = False
 
     while True:
         if run.out_of_time():
@@ -540,7 +575,8 @@ def _send_items(run: _Session, wire: list[Any]) -> str:
             if highest < 0:
                 link.send(begin)
             else:
-                for seq in range(highest, min(highest + 2, count)):
+                # The vehicle waits for one of these (it asked for `highest`, has at most `top`).
+                for seq in range(highest, min(top + 2, highest + _AHEAD + 1, count)):
                     send(seq)
             sent_at, sent_once = now, False
             continue
@@ -548,11 +584,12 @@ def _send_items(run: _Session, wire: list[Any]) -> str:
             if not highest <= msg.seq <= top + 1 or msg.seq >= count:
                 continue
             if msg.seq > highest:
-                if sent_once and msg.seq == highest + 1:
+                # An answer later than the timeout may be the vehicle's own re-request, on its
+                # clock; one sooner is the round trip, and keeps the estimate from staying high.
+                if sent_once and msg.seq == highest + 1 and now - sent_at < timer.timeout_s:
                     timer.sample(now - sent_at)
-                highest, progress_at, sent_once = msg.seq, now, True
-            else:
-                sent_once = False
+                highest, progress_at = msg.seq, now
+            sent_once = msg.seq == highest and msg.seq == top + 1
             send(msg.seq)
             sent_at = now
             continue
