@@ -88,14 +88,24 @@ def write_bytes(path: Path, data: bytes) -> None:
 
 def _make_folder(folder: Path) -> None:
     """Create `folder` and its parents; raise `OutputError` when a file or a dead link is in the way."""
-    for here in (folder, *folder.parents):
+    _nearest_folder(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+
+
+def _nearest_folder(path: Path) -> Path:
+    """`path` or its nearest existing parent; `OutputError` when that is a file or a link leads nowhere."""
+    for here in (path, *path.parents):
         if here.is_symlink() and not here.exists():
             raise OutputError(f"{here}: a symbolic link to nothing (or to itself); choose another output")
         if here.exists():
-            if not here.is_dir():
-                raise OutputError(f"{here}: is a file, not a folder; choose another output")
             break
-    folder.mkdir(parents=True, exist_ok=True)
+    if not here.is_dir():
+        raise OutputError(
+            f"{here}: exists and is not a folder; choose another output"
+            if here == path
+            else f"{here}: is a file, not a folder; choose another output"
+        )
+    return here
 
 
 def write_text(path: Path, text: str) -> None:
@@ -178,18 +188,7 @@ def check_replaceable_dir(path: Path) -> None:
 
     An absent `path` must be creatable: no file or dead link where one of its folders would be.
     """
-    for here in (path, *path.parents):
-        if here.is_symlink() and not here.exists():
-            raise OutputError(f"{here}: a symbolic link to nothing (or to itself); choose another output")
-        if here.exists():
-            break
-    if not here.is_dir():
-        raise OutputError(
-            f"{here}: exists and is not a folder; choose another output"
-            if here == path
-            else f"{here}: is a file, not a folder; choose another output"
-        )
-    if here != path:
+    if _nearest_folder(path) != path:
         return
     with writing(path):
         if not any(path.iterdir()) or is_ours(path):
@@ -221,15 +220,23 @@ def locked(folder: Path) -> Iterator[None]:
         _make_folder(folder)
         fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
     try:
+        held = True
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             raise OutputError(
                 f"{folder}: busy: another uwmarl process is writing this folder; wait for it to finish"
             ) from None
+        except OSError as exc:
+            # A file system without locks (some network mounts) is written unlocked, as before,
+            # and what looks left over may be another writer's: it stays.
+            if exc.errno not in (errno.ENOLCK, errno.EOPNOTSUPP, errno.ENOTSUP, errno.EINVAL):
+                raise OutputError(f"{folder}: cannot lock it for writing ({os_reason(exc)})") from None
+            held = False
         _HELD[key] = 1
         try:
-            remove_leftovers(folder)
+            if held:
+                remove_leftovers(folder)
             yield
         finally:
             del _HELD[key]
