@@ -43,12 +43,13 @@ def _holds(peer: VehiclePeer, mission: Mission) -> bool:
 
 
 def _trial(mission: Mission, config: PeerConfig, options: dict[str, Any]) -> tuple[bool, bool, float, int]:
-    """One upload: (verified, a false success, seconds, restarts)."""
+    """One upload: (verified, a false success, seconds, restarts); a failure prints what it said."""
     with VehiclePeer(config) as peer:
         start = time.perf_counter()
         try:
             report = upload(mission, peer.gcs_connect, **options)
-        except UploadError:
+        except UploadError as exc:
+            print(f"  seed {config.seed} not verified: {str(exc).partition(': ')[2]}", flush=True)
             return False, False, time.perf_counter() - start, 0
         seconds = time.perf_counter() - start
     return True, not _holds(peer, mission), seconds, report.restarts

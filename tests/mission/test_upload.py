@@ -111,7 +111,7 @@ def test_too_many_items_is_no_space() -> None:
 
 
 def test_no_heartbeat_is_a_clear_error(silent_port: int) -> None:
-    with pytest.raises(UploadError, match=r"no HEARTBEAT from system 1 within 0\.4 s"):
+    with pytest.raises(UploadError, match=r"no HEARTBEAT from system 1 within 0\.8 s"):
         upload(_mission(), f"udpout:127.0.0.1:{silent_port}", timeout_s=0.1, retries=3)
 
 

@@ -40,9 +40,10 @@ _MAV_AUTOPILOT_INVALID = 8
 _GCS_SYSTEM = 255
 _GCS_COMPONENT = 190  # MAV_COMP_ID_MISSIONPLANNER, as QGroundControl and MAVProxy use
 _HEARTBEAT_PERIOD_S = 1.0
-#: The shortest step timeout, as a share of the given one (1.5 s → 75 ms) however fast the link:
-#: a vehicle answers each duplicate, and a flood of them would delay what it needs to hear.
+#: The shortest and longest step timeout, as shares of the given one (1.5 s → 75 ms and 0.75 s,
+#: below ArduPilot's 1 s re-request): the measured round trip decides within them.
 _MIN_TIMEOUT_SHARE = 1 / 20
+_MAX_TIMEOUT_SHARE = 1 / 2
 #: How far past the item last asked for a late request's answer may reach.
 _AHEAD = 3
 #: Uploads started again after the vehicle cancelled one, before the upload fails.
@@ -56,6 +57,11 @@ _HINTS = {
     "MAV_MISSION_UNSUPPORTED_FRAME": "an item's frame is not supported",
     "MAV_MISSION_UNSUPPORTED": "an item's command is not supported",
 }
+
+_EMPTY = (
+    "the mission has no items: uploading it would erase the vehicle's mission; "
+    "`uwmarl upload --clear` does that on purpose"
+)
 
 
 @dataclass(frozen=True)
@@ -111,29 +117,20 @@ def upload_file(
     file or one without items, and is the only way an empty mission reaches the vehicle.
     """
     mission = read_mission(path) if path is not None else None
-    if clear and mission is not None and mission.items:
-        raise ConfigError(f"--clear erases the vehicle's mission; {path} has {len(mission.items)} items")
-    if not clear and mission is None:
-        raise ConfigError("upload needs a mission file, or --clear to erase the vehicle's mission")
     key = read_signing_key(signing_key_path) if signing_key_path is not None else None
+    options: dict[str, Any] = {
+        "target_system": target_system, "timeout_s": timeout_s, "retries": retries, "max_time_s": max_time_s,
+        "signing_key": key,
+    }  # fmt: skip
     if clear:
-        return clear_mission(
-            connect, target_system=target_system, timeout_s=timeout_s, retries=retries, max_time_s=max_time_s,
-            signing_key=key,
-        )  # fmt: skip
-    assert mission is not None
+        if mission is not None and mission.items:
+            raise ConfigError(f"--clear erases the vehicle's mission; {path} has {len(mission.items)} items")
+        return clear_mission(connect, **options)
+    if mission is None:
+        raise ConfigError("upload needs a mission file, or --clear to erase the vehicle's mission")
     if not mission.items:
         raise MissionError(f"{path}: {_EMPTY}")
-    return upload(
-        mission, connect, target_system=target_system, timeout_s=timeout_s, retries=retries,
-        max_time_s=max_time_s, signing_key=key,
-    )  # fmt: skip
-
-
-_EMPTY = (
-    "the mission has no items: uploading it would erase the vehicle's mission; "
-    "`uwmarl upload --clear` does that on purpose"
-)
+    return upload(mission, connect, **options)
 
 
 def upload(
@@ -151,8 +148,9 @@ def upload(
     Args:
         connect: `udpout:HOST:PORT`, `udpin:HOST:PORT`, `tcp:HOST:PORT` or `serial:DEV[,BAUD]`.
         target_system: the vehicle's MAVLink system id.
-        timeout_s: a step's timeout until the round trip is measured; the vehicle silent for
-            `timeout_s * (retries + 1)` ends the upload.
+        timeout_s: a step waits between `timeout_s / 20` and `timeout_s / 2`, as the measured
+            round trip says; the vehicle silent for `timeout_s * (retries + 1)` ends the upload
+            (its heartbeat is awaited twice as long).
         retries: see `timeout_s`.
         max_time_s: the longest the whole upload and read-back may take (None: a bound from the
             mission's size and the timeout, `default_max_time_s`).
@@ -225,12 +223,13 @@ def default_max_time_s(items: int, timeout_s: float, retries: int) -> float:
 class _Timer:
     """The step timeout from the measured round trip (RFC 6298: srtt + 4 rttvar), within bounds.
 
-    Not doubled on a miss: on a radio link a miss is loss, not congestion, and each try is one
-    more chance before the vehicle gives up (ArduPilot: 8 s after its last item).
+    The ceiling (until a round trip is measured, too) stays below the vehicle's own re-request
+    period, or a lost request would wait for the vehicle; the floor keeps duplicates fewer
+    than a vehicle can answer. Not doubled on a miss: on a radio link a miss is loss, not
+    congestion, and each try is one more chance before the vehicle gives up.
     """
 
-    def __init__(self, initial_s: float, floor_s: float, ceiling_s: float) -> None:
-        self.initial_s = initial_s
+    def __init__(self, floor_s: float, ceiling_s: float) -> None:
         self.floor_s = floor_s
         self.ceiling_s = ceiling_s
         self.srtt: float | None = None
@@ -238,8 +237,9 @@ class _Timer:
 
     @property
     def timeout_s(self) -> float:
-        base = self.initial_s if self.srtt is None else self.srtt + 4 * self.rttvar
-        return min(self.ceiling_s, max(self.floor_s, base))
+        if self.srtt is None:
+            return self.ceiling_s
+        return min(self.ceiling_s, max(self.floor_s, self.srtt + 4 * self.rttvar))
 
     def sample(self, rtt_s: float) -> None:
         """Take one round trip."""
@@ -278,7 +278,7 @@ class _Session:
         self.max_time_s = (
             max_time_s if max_time_s is not None else default_max_time_s(items, timeout_s, retries)
         )
-        self.timer = _Timer(timeout_s, timeout_s * _MIN_TIMEOUT_SHARE, self.patience_s / 2)
+        self.timer = _Timer(timeout_s * _MIN_TIMEOUT_SHARE, timeout_s * _MAX_TIMEOUT_SHARE)
         self.signed = signing_key is not None
         self.restarts = 0
         self.started = time.monotonic()
@@ -288,7 +288,8 @@ class _Session:
 
     def __enter__(self) -> _Session:
         try:
-            self.component = self.link.wait_heartbeat(self._target_system, wait_s=self.patience_s)
+            # Twice the patience: a 1 Hz heartbeat is all a vehicle sends unasked, and it may be lost.
+            self.component = self.link.wait_heartbeat(self._target_system, wait_s=2 * self.patience_s)
         except BaseException:
             self.link.close()
             raise
@@ -305,7 +306,7 @@ class _Session:
         timeout as given.
         """
         listing = self.link.conn.mav.mission_request_list_encode(*self.link.target, MISSION_TYPE_MISSION)
-        self.exchange(listing, ["MISSION_COUNT"], lambda m: True, lambda m: None, self.timer.initial_s * 2)
+        self.exchange(listing, ["MISSION_COUNT"], lambda m: True, lambda m: None, self.timer.ceiling_s * 4)
 
     def out_of_time(self) -> bool:
         return time.monotonic() - self.started > self.max_time_s
