@@ -23,7 +23,7 @@ def upload(
     timeout: Annotated[
         float,
         typer.Option(
-            help="Seconds a step waits until the round trip is measured (then adapted to it).", min=0.01
+            help="A step waits timeout/20 to timeout/2 s, as the measured round trip says.", min=0.01
         ),
     ] = 1.5,
     retries: Annotated[
