@@ -1,4 +1,4 @@
-"""The campaign folder: where each stage reads its input and writes its artifact (DESIGN §2)."""
+"""The campaign folder: where each stage reads its input and writes its artifact (docs/design.md §2)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The plain, obviously-correct reference of DESIGN §6: one run, pure Python, one agent at a time.
+"""The plain, obviously-correct reference of docs/design.md §6: one run, pure Python, one agent at a time.
 
 It shares nothing with the engine but the contract: one uniform per agent-step from
 `np.random.default_rng(seed)`, inverse-CDF sampling of the max-subtracted softmax with the
@@ -57,7 +57,7 @@ class Timing:
 
 
 def decay(v_min: float, v_max: float, half: float, t: float) -> float:
-    """Radioactive decay of DESIGN §6."""
+    """Radioactive decay of docs/design.md §6."""
     return v_min + (v_max - v_min) * math.exp(-math.log(2.0) * t / half)
 
 
@@ -111,7 +111,7 @@ def last_true(flags: list[bool]) -> int:
 
 
 def converged(last: int, steps: int, window: int) -> int | None:
-    """DESIGN §6: the step after which nothing changes, if it then holds for `window` steps to the run's end."""
+    """docs/design.md §6: the step after which nothing changes, if it then holds for `window` steps to the run's end."""
     return last if steps - last >= window else None
 
 

@@ -1,4 +1,4 @@
-"""From a samples table to one set of per-cell maps per depth layer (DESIGN section 5)."""
+"""From a samples table to one set of per-cell maps per depth layer (docs/design.md §5)."""
 
 from __future__ import annotations
 

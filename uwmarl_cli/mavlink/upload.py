@@ -1,6 +1,6 @@
 """Mission upload over MAVLink (the mission protocol, mission_type 0), verified by reading it back.
 
-Sequence (DESIGN §9): wait for the vehicle's HEARTBEAT; send MISSION_COUNT; answer each
+Sequence (docs/design.md §9): wait for the vehicle's HEARTBEAT; send MISSION_COUNT; answer each
 MISSION_REQUEST_INT or MISSION_REQUEST with MISSION_ITEM_INT (lat/lon in degE7; sequence 0 is
 home on ArduPilot); the vehicle ends with MISSION_ACK. Then MISSION_REQUEST_LIST → MISSION_COUNT
 → MISSION_REQUEST_INT per item, and every item is compared with what was sent.
