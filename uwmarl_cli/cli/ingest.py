@@ -114,6 +114,8 @@ def ingest(
         dropped = report["timelines"].get(vehicle, {}).get("duplicates_dropped", 0)
         duplicates = f"; {dropped} duplicate samples dropped" if dropped else ""
         typer.echo(f"  {vehicle}: {info['samples']} samples ({sources}){duplicates}")
+    for note in result.notes:
+        typer.echo(f"note: {note}", err=True)
     for warning in result.warnings:
         typer.echo(f"warning: {warning}", err=True)
 
@@ -157,5 +159,7 @@ def inspect(
         typer.echo(f"  missing: {problem}")
     for damage in summary.damage:
         typer.echo(f"  {damage}")
+    for note in summary.notes:
+        typer.echo(f"  {note}")
     if summary.hints:
         typer.echo("  other variables (--variable): " + ", ".join(summary.hints))

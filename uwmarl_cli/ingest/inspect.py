@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from uwmarl_cli.ingest.options import IngestOptions
-from uwmarl_cli.ingest.stage import damage_warnings, read_file
+from uwmarl_cli.ingest.stage import damage_warnings, file_notes, read_file
 
 
 @dataclass(frozen=True)
@@ -24,6 +24,7 @@ class LogSummary:
     damage: tuple[str, ...]
     hints: tuple[str, ...]
     since_boot: bool = False  # the span counts from the autopilot's boot, not from the Unix epoch
+    notes: tuple[str, ...] = ()  # intact but unusual frames (the sender CRC quirk)
 
 
 def inspect_log(path: Path, options: IngestOptions | None = None) -> LogSummary:
@@ -55,4 +56,5 @@ def inspect_log(path: Path, options: IngestOptions | None = None) -> LogSummary:
         damage=tuple(damage_warnings(result)),
         hints=result.hints,
         since_boot=result.report.get("time_base") == "boot",
+        notes=tuple(file_notes(result)),
     )

@@ -39,6 +39,11 @@ class IngestResult:
         """Damage and data problems a user should read."""
         return list(self.report["warnings"])
 
+    @property
+    def notes(self) -> list[str]:
+        """What was unusual but intact (e.g. the sender CRC quirk); never an error, even with `--strict`."""
+        return list(self.report["notes"])
+
 
 def collect_logs(paths: Sequence[Path]) -> tuple[list[tuple[Path, Adapter]], list[Path]]:
     """Expand folders recursively and sniff each file once; return ((file, its adapter)..., files not recognised).
@@ -172,6 +177,19 @@ def damage_warnings(result: FileResult) -> list[str]:
     return [f"{result.path}: damaged: {', '.join(parts)}"] if parts else []
 
 
+def file_notes(result: FileResult) -> list[str]:
+    """Lines about a file's intact but unusual frames (the sender CRC quirk): news, not damage."""
+    quirk: dict[str, dict[str, int]] = result.report.get("sender_crc_quirk") or {}
+    lines = []
+    for sender, types in sorted(quirk.items()):
+        what = ", ".join(f"{name} {n}" for name, n in sorted(types.items()))
+        lines.append(
+            f"{result.path}: sender CRC quirk: {sum(types.values())} frames from {sender} ({what}) read as "
+            "intact: their CRC covers the payload before its trailing zeros were cut"
+        )
+    return lines
+
+
 def ingest(
     inputs: Sequence[Path],
     output: Path,
@@ -196,11 +214,13 @@ def ingest(
     pieces: list[Piece] = []
     per_file: list[dict[str, Any]] = []
     warnings: list[str] = []
+    notes: list[str] = []
     problems: list[str] = []
     damage: list[str] = []  # what was damaged, for the error when nothing could be read
     for result in results:
         lines = damage_warnings(result)
         warnings.extend(lines)
+        notes.extend(file_notes(result))
         # A lone file is already named by the error; several need each problem to say whose it is.
         problems.extend(p if len(files) == 1 else f"{result.path}: {p}" for p in result.problems)
         damage.extend(line.removeprefix(f"{result.path}: ") if len(files) == 1 else line for line in lines)
@@ -269,6 +289,7 @@ def ingest(
         "timelines": timelines,
         "ignored_files": [str(p) for p in ignored],
         "warnings": warnings,
+        "notes": notes,
     }
     check_replaceable_dir(output)
     output.mkdir(parents=True, exist_ok=True)

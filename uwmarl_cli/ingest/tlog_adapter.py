@@ -24,7 +24,8 @@ class TlogAdapter:
         """A tlog holds at least one valid timestamped MAVLink frame in its first bytes."""
         dialect = ardupilotmega()
         buf = np.frombuffer(head, np.uint8)
-        stats = _scan.scan(buf, dialect.known, dialect.crc_extra, np.zeros_like(dialect.known))[5]
+        nothing = np.zeros_like(dialect.known)
+        stats = _scan.scan(buf, dialect.known, dialect.crc_extra, dialect.full_length, nothing)[5]
         return bool(stats[4] > 0)
 
     def read(self, path: Path, options: IngestOptions) -> FileResult:

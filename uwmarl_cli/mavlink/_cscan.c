@@ -5,7 +5,11 @@
  * (0xFE) or MAVLink 2 (0xFD) frame. The scanner follows frame lengths while they validate;
  * after a failure it slides one byte at a time until the next position that holds a
  * complete frame with a known message id and a correct CRC, so a valid frame next to
- * garbage is never lost. It is C rather than numba because it runs once per command and
+ * garbage is never lost. A MAVLink 2 frame whose CRC fails but matches the computation over
+ * its untruncated payload (the header's length byte set to the message's full length, the
+ * payload zero-padded) is a sender's quirk, not damage: some senders (rust-mavlink, as BlueOS
+ * runs it) compute the CRC before the payload's trailing zeros are truncated on the way to
+ * the log. Such frames are valid and listed apart. It is C rather than numba because it runs once per command and
  * numba's start-up (about 0.6 s) would dominate a whole `uwmarl ingest`.
  *
  * Python sees `scan`, `gather` and `crc_rows`; `uwmarl_cli.mavlink._scan` wraps them
@@ -26,7 +30,7 @@
 #define STAMP 8
 #define MAX_GAP_US (3LL * 24 * 3600 * 1000000)
 
-enum { VALID, NO_MAGIC, UNKNOWN_ID, BAD_CRC, INCOMPLETE };
+enum { VALID, QUIRK, NO_MAGIC, UNKNOWN_ID, BAD_CRC, INCOMPLETE };
 
 static inline uint16_t crc_accumulate(uint8_t byte, uint16_t crc) {
     uint8_t tmp = byte ^ (uint8_t)(crc & 0xFF);
@@ -43,6 +47,7 @@ static inline int64_t stamp_at(const uint8_t *buf, Py_ssize_t i) {
 typedef struct {
     const uint8_t *known;
     const uint8_t *crc_extra;
+    const uint8_t *full_length; /* untruncated MAVLink 2 payload length, extensions included */
     Py_ssize_t n_ids;
 } Dialect;
 
@@ -80,14 +85,23 @@ static int frame_at(const uint8_t *buf, Py_ssize_t n, Py_ssize_t p, const Dialec
     Py_ssize_t end = p + header + length;
     for (Py_ssize_t k = p + 1; k < end; k++) crc = crc_accumulate(buf[k], crc);
     crc = crc_accumulate(d->crc_extra[msgid], crc);
-    if ((uint16_t)(buf[end] | (buf[end + 1] << 8)) != crc) return BAD_CRC;
-    return VALID;
+    uint16_t wire_crc = (uint16_t)(buf[end] | (buf[end + 1] << 8));
+    if (wire_crc == crc) return VALID;
+    Py_ssize_t full = d->full_length[msgid];
+    if (header != HEADER_V2 || length >= full) return BAD_CRC;
+    crc = crc_accumulate((uint8_t)full, 0xFFFF);
+    for (Py_ssize_t k = p + 2; k < end; k++) crc = crc_accumulate(buf[k], crc);
+    for (Py_ssize_t k = length; k < full; k++) crc = crc_accumulate(0, crc);
+    crc = crc_accumulate(d->crc_extra[msgid], crc);
+    return wire_crc == crc ? QUIRK : BAD_CRC;
 }
+
+static inline int accepted(int outcome) { return outcome == VALID || outcome == QUIRK; }
 
 static int frame_valid_at(const uint8_t *buf, Py_ssize_t n, Py_ssize_t p, const Dialect *d,
                           Py_ssize_t *flen) {
     long msgid;
-    return frame_at(buf, n, p, d, flen, &msgid) == VALID;
+    return accepted(frame_at(buf, n, p, d, flen, &msgid));
 }
 
 static PyObject *new_bytes(Py_ssize_t size, char **data) {
@@ -97,25 +111,27 @@ static PyObject *new_bytes(Py_ssize_t size, char **data) {
 }
 
 /*
- * scan(buf, known, crc_extra, wanted) -> (rec, stamp, ids, meta, counts, stats)
+ * scan(buf, known, crc_extra, full_length) -> (rec, stamp, ids, meta, counts, stats, quirks)
  *
  * For the valid frames whose msgid is wanted, in file order: record offsets (int64),
  * timestamps in µs (int64), msgids (int32) and meta rows (int32 sysid, compid, header
- * length, payload length); then counts[msgid] (int64) of every valid frame, and stats
+ * length, payload length); then counts[msgid] (int64) of every valid frame, stats
  * (int64) = bytes in valid records, bad CRCs, unknown ids, bytes of a cut-off last record,
- * valid frames, records dropped for a damaged timestamp. All are bytearrays.
+ * valid frames, records dropped for a damaged timestamp; and for every frame valid only
+ * by the sender's CRC quirk, an int32 row (sysid, compid, msgid). All are bytearrays.
  */
 static PyObject *scan(PyObject *Py_UNUSED(self), PyObject *args) {
-    Py_buffer vbuf, vknown, vcrc, vwanted;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*", &vbuf, &vknown, &vcrc, &vwanted)) return NULL;
+    Py_buffer vbuf, vknown, vcrc, vfull, vwanted;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*", &vbuf, &vknown, &vcrc, &vfull, &vwanted)) return NULL;
     PyObject *result = NULL;
-    PyObject *o_rec = NULL, *o_stamp = NULL, *o_ids = NULL, *o_meta = NULL, *o_counts = NULL, *o_stats = NULL;
+    PyObject *o_rec = NULL, *o_stamp = NULL, *o_ids = NULL, *o_meta = NULL, *o_counts = NULL, *o_stats = NULL,
+             *o_quirks = NULL;
     const uint8_t *buf = vbuf.buf;
     const Py_ssize_t n = vbuf.len;
     const uint8_t *wanted = vwanted.buf;
-    Dialect d = {vknown.buf, vcrc.buf, vknown.len};
-    if (vcrc.len < d.n_ids || vwanted.len < d.n_ids) {
-        PyErr_SetString(PyExc_ValueError, "known, crc_extra and wanted must have the same length");
+    Dialect d = {vknown.buf, vcrc.buf, vfull.buf, vknown.len};
+    if (vcrc.len < d.n_ids || vfull.len < d.n_ids || vwanted.len < d.n_ids) {
+        PyErr_SetString(PyExc_ValueError, "known, crc_extra, full_length and wanted must have the same length");
         goto done;
     }
     Py_ssize_t cap = n / (STAMP + 8) + 1;
@@ -123,16 +139,17 @@ static PyObject *scan(PyObject *Py_UNUSED(self), PyObject *args) {
     int64_t *stamp = malloc(cap * sizeof(int64_t));
     int32_t *ids = malloc(cap * sizeof(int32_t));
     int32_t *meta = malloc(cap * 4 * sizeof(int32_t));
+    int32_t *quirks = malloc(cap * 3 * sizeof(int32_t));
     char *counts_data;
     o_counts = new_bytes(d.n_ids * (Py_ssize_t)sizeof(int64_t), &counts_data);
-    if (!rec || !stamp || !ids || !meta || !o_counts) {
+    if (!rec || !stamp || !ids || !meta || !quirks || !o_counts) {
         PyErr_NoMemory();
         goto free_work;
     }
     int64_t *counts = (int64_t *)counts_data;
     memset(counts, 0, d.n_ids * sizeof(int64_t));
 
-    Py_ssize_t k = 0, i = 0, last_end = 0, expect = -1;
+    Py_ssize_t k = 0, q = 0, i = 0, last_end = 0, expect = -1;
     int64_t good_bytes = 0, bad_crc = 0, bad_time = 0, unknown = 0, frames = 0;
     int64_t last_t = 0;
     int have_ref = 0, in_sync = 1;
@@ -148,7 +165,7 @@ static PyObject *scan(PyObject *Py_UNUSED(self), PyObject *args) {
         int outcome = frame_at(buf, n, i + STAMP, &d, &flen, &msgid);
         int confirmed = 0;
         int64_t t = 0;
-        if (outcome == VALID) {
+        if (accepted(outcome)) {
             t = stamp_at(buf, i);
             confirmed = have_ref && llabs(t - last_t) <= MAX_GAP_US;
             if (!confirmed) {
@@ -180,7 +197,7 @@ static PyObject *scan(PyObject *Py_UNUSED(self), PyObject *args) {
                 }
             }
         }
-        if (outcome == VALID) {
+        if (accepted(outcome)) {
             Py_ssize_t p = i + STAMP;
             if (confirmed) {
                 last_t = t;
@@ -189,11 +206,17 @@ static PyObject *scan(PyObject *Py_UNUSED(self), PyObject *args) {
             counts[msgid]++;
             frames++;
             good_bytes += STAMP + flen;
+            int v2 = buf[p] == STX_V2;
+            if (outcome == QUIRK) {
+                quirks[3 * q + 0] = buf[p + 5];
+                quirks[3 * q + 1] = buf[p + 6];
+                quirks[3 * q + 2] = (int32_t)msgid;
+                q++;
+            }
             if (wanted[msgid]) {
                 rec[k] = i;
                 stamp[k] = t;
                 ids[k] = (int32_t)msgid;
-                int v2 = buf[p] == STX_V2;
                 meta[4 * k + 0] = v2 ? buf[p + 5] : buf[p + 3];
                 meta[4 * k + 1] = v2 ? buf[p + 6] : buf[p + 4];
                 meta[4 * k + 2] = v2 ? HEADER_V2 : HEADER_V1;
@@ -238,13 +261,16 @@ static PyObject *scan(PyObject *Py_UNUSED(self), PyObject *args) {
     if (!(o_stats = new_bytes(6 * 8, &p))) goto free_work;
     int64_t stats[6] = {good_bytes, bad_crc, unknown, tail, frames, bad_time};
     memcpy(p, stats, sizeof stats);
-    result = PyTuple_Pack(6, o_rec, o_stamp, o_ids, o_meta, o_counts, o_stats);
+    if (!(o_quirks = new_bytes(q * 12, &p))) goto free_work;
+    memcpy(p, quirks, q * 12);
+    result = PyTuple_Pack(7, o_rec, o_stamp, o_ids, o_meta, o_counts, o_stats, o_quirks);
 
 free_work:
     free(rec);
     free(stamp);
     free(ids);
     free(meta);
+    free(quirks);
 done:
     Py_XDECREF(o_rec);
     Py_XDECREF(o_stamp);
@@ -252,9 +278,11 @@ done:
     Py_XDECREF(o_meta);
     Py_XDECREF(o_counts);
     Py_XDECREF(o_stats);
+    Py_XDECREF(o_quirks);
     PyBuffer_Release(&vbuf);
     PyBuffer_Release(&vknown);
     PyBuffer_Release(&vcrc);
+    PyBuffer_Release(&vfull);
     PyBuffer_Release(&vwanted);
     return result;
 }

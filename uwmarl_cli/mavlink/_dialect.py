@@ -41,6 +41,7 @@ class Dialect:
     by_name: dict[str, MessageLayout]
     crc_extra: np.ndarray  # uint8 [max_id + 1]
     known: np.ndarray  # bool  [max_id + 1]
+    full_length: np.ndarray  # uint8 [max_id + 1], each message's `wire_length`
 
     def layout(self, name: str) -> MessageLayout:
         """Return the layout of a message by its MAVLink name (e.g. `SCALED_PRESSURE2`)."""
@@ -80,12 +81,15 @@ def ardupilotmega() -> Dialect:
     size = max(by_id) + 1
     crc = np.zeros(size, np.uint8)
     known = np.zeros(size, np.bool_)
+    full_length = np.zeros(size, np.uint8)
     for msgid, layout in by_id.items():
         crc[msgid] = layout.crc_extra
         known[msgid] = True
+        full_length[msgid] = layout.wire_length
     return Dialect(
         by_id=by_id,
         by_name={m.name: m for m in by_id.values()},
         crc_extra=crc,
         known=known,
+        full_length=full_length,
     )

@@ -4,6 +4,9 @@ A tlog record is an 8-byte big-endian µs timestamp followed by one MAVLink 1 (0
 MAVLink 2 (0xFD) frame. The scanner follows frame lengths while they validate; after a
 failure it slides one byte at a time until the next position that holds a complete frame
 with a known message id and a correct CRC, so a valid frame next to garbage is never lost.
+A MAVLink 2 frame is also valid when its CRC matches its untruncated payload (the header's
+length set to the message's full length, the payload zero-padded): the CRC quirk of senders
+that truncate after computing it. Those frames are listed apart, never counted as damage.
 """
 
 from __future__ import annotations
@@ -14,20 +17,21 @@ from uwmarl_cli.mavlink import _cscan
 
 
 def scan(
-    buf: np.ndarray, known: np.ndarray, crc_extra: np.ndarray, wanted: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    buf: np.ndarray, known: np.ndarray, crc_extra: np.ndarray, full_length: np.ndarray, wanted: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Find every valid record in a tlog buffer (uint8).
 
     Returns, for the valid frames whose msgid is `wanted`, in file order: record offsets,
     timestamps (µs), msgids and `meta` rows (sysid, compid, header length, payload length);
-    then `counts[msgid]` of every valid frame, and `stats` = (bytes in valid records,
-    bad CRCs, unknown ids, bytes of a cut-off last record, valid frames, records dropped for a
-    damaged timestamp).
+    then `counts[msgid]` of every valid frame, `stats` = (bytes in valid records, bad CRCs,
+    unknown ids, bytes of a cut-off last record, valid frames, records dropped for a damaged
+    timestamp), and `quirks` rows (sysid, compid, msgid) of the frames valid by the CRC quirk.
     """
-    rec, stamp, ids, meta, counts, stats = _cscan.scan(
+    rec, stamp, ids, meta, counts, stats, quirks = _cscan.scan(
         np.ascontiguousarray(buf, np.uint8),
         np.ascontiguousarray(known, np.bool_),
         np.ascontiguousarray(crc_extra, np.uint8),
+        np.ascontiguousarray(full_length, np.uint8),
         np.ascontiguousarray(wanted, np.bool_),
     )
     return (
@@ -37,6 +41,7 @@ def scan(
         np.frombuffer(meta, np.int32).reshape(-1, 4),
         np.frombuffer(counts, np.int64),
         np.frombuffer(stats, np.int64),
+        np.frombuffer(quirks, np.int32).reshape(-1, 3),
     )
 
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from uwmarl_cli.errors import InputError, LogFormatError, reading
 from uwmarl_cli.mavlink import _scan
-from uwmarl_cli.mavlink._dialect import ardupilotmega
+from uwmarl_cli.mavlink._dialect import Dialect, ardupilotmega
 
 
 @dataclass(frozen=True)
@@ -31,6 +31,9 @@ class TlogReport:
     bad_timestamps: int
     unknown_ids: int
     truncated_tail_bytes: int
+    #: Frames valid only by the sender's CRC quirk (CRC over the untruncated payload), per
+    #: sender `sys<id>/comp<id>` and message type: intact data, so not damage.
+    sender_crc_quirk: dict[str, dict[str, int]] = field(default_factory=dict)
 
     @property
     def damaged(self) -> bool:
@@ -100,7 +103,9 @@ def decode_tlog(buf: np.ndarray, path: str | Path, types: Iterable[str] | None =
                 wanted[dialect.layout(name).msgid] = True
             except KeyError:
                 raise InputError(path, f"unknown MAVLink message type {name!r}") from None
-    rec, stamp, ids, meta, counts, stats = _scan.scan(buf, dialect.known, dialect.crc_extra, wanted)
+    rec, stamp, ids, meta, counts, stats, quirks = _scan.scan(
+        buf, dialect.known, dialect.crc_extra, dialect.full_length, wanted
+    )
     good_bytes, bad_crc, unknown, tail, frames, bad_time = (int(x) for x in stats)
     if frames == 0:
         raise LogFormatError(path, "not a tlog: no valid MAVLink frame found")
@@ -115,6 +120,7 @@ def decode_tlog(buf: np.ndarray, path: str | Path, types: Iterable[str] | None =
         bad_timestamps=bad_time,
         unknown_ids=unknown,
         truncated_tail_bytes=tail,
+        sender_crc_quirk=_by_sender(quirks, dialect),
     )
     messages: dict[str, MessageTable] = {}
     if ids.size:
@@ -133,3 +139,14 @@ def decode_tlog(buf: np.ndarray, path: str | Path, types: Iterable[str] | None =
                 values=raw.view(layout.dtype).reshape(-1),
             )
     return Tlog(report=report, messages=messages)
+
+
+def _by_sender(quirks: np.ndarray, dialect: Dialect) -> dict[str, dict[str, int]]:
+    """Count (sysid, compid, msgid) rows per sender and message type."""
+    out: dict[str, dict[str, int]] = {}
+    if not len(quirks):
+        return out
+    rows, counts = np.unique(quirks, axis=0, return_counts=True)
+    for (sysid, compid, msgid), n in zip(rows.tolist(), counts.tolist(), strict=True):
+        out.setdefault(f"sys{sysid}/comp{compid}", {})[dialect.by_id[msgid].name] = int(n)
+    return out
