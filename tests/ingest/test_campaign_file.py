@@ -128,7 +128,7 @@ def test_cli_ingests_a_campaign_file_and_refuses_flags_beside_it(tmp_path: Path,
     path = _campaign(tmp_path, GOOD)
     ok = cli.invoke(app, ["ingest", str(path), "-o", str(tmp_path / "out"), "--jobs", "2"])
     assert ok.exit_code == 0, ok.stderr
-    assert "40 samples from 2 file(s)" in ok.stdout
+    assert "40 samples from 2 of 2 file(s)" in ok.stdout
     assert "rov1: 20 samples" in ok.stdout
     bad = cli.invoke(app, ["ingest", str(path), "-o", str(tmp_path / "out2"), "--water", "sea"])
     assert bad.exit_code == 1

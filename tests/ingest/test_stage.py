@@ -80,9 +80,9 @@ def test_a_foreign_manifest_does_not_hide_a_folder(tmp_path: Path) -> None:
     (tmp_path / "logs").mkdir()
     (tmp_path / "logs" / "manifest.json").write_text('{"name": "my notes"}', encoding="utf-8")
     (tmp_path / "logs" / "dive.tlog").write_bytes((SITE / "raritan-sys1-surface.tlog").read_bytes())
-    logs, ignored = collect_logs([tmp_path])
+    logs, skipped = collect_logs([tmp_path])
     assert [p.name for p, _ in logs] == ["dive.tlog"]
-    assert [p.name for p in ignored] == ["manifest.json"]
+    assert [(s.path.name, s.reason) for s in skipped] == [("manifest.json", "not a log format uwmarl reads")]
 
 
 def test_each_input_is_sniffed_once_and_a_cut_off_mcap_only_at_its_head(
@@ -97,18 +97,18 @@ def test_each_input_is_sniffed_once_and_a_cut_off_mcap_only_at_its_head(
     (tmp_path / "dive.tlog").write_bytes((SITE / "raritan-sys1-surface.tlog").read_bytes())
     sniffed: list[Path] = []
     records_read: list[object] = []
-    real_adapter_for, real_records = stage.adapter_for, _mcap._records
+    real_sniff, real_records = stage.sniff, _mcap._records
 
-    def counting_adapter_for(path: Path) -> Adapter:
+    def counting_sniff(path: Path) -> Adapter | None:
         sniffed.append(path)
-        return real_adapter_for(path)
+        return real_sniff(path)
 
     def counting_records(path: Path, emit_chunks: bool) -> Iterator[object]:
         for record in real_records(path, emit_chunks):
             records_read.append(record)
             yield record
 
-    monkeypatch.setattr(stage, "adapter_for", counting_adapter_for)
+    monkeypatch.setattr(stage, "sniff", counting_sniff)
     monkeypatch.setattr(_mcap, "_records", counting_records)
     logs, _ = collect_logs([tmp_path])
     assert sorted(p.name for p in sniffed) == ["cut.mcap", "dive.tlog"]

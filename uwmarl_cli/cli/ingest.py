@@ -108,7 +108,10 @@ def ingest(
 
         result = ingest_campaign(campaign, output, progress=advance)
     report = result.report
-    typer.echo(f"{report['samples']} samples from {len(report['files'])} file(s) -> {output}")
+    contributing = len(report["files_contributing"])
+    typer.echo(
+        f"{report['samples']} samples from {contributing} of {report['files_found']} file(s) -> {output}"
+    )
     for vehicle, info in report["vehicles"].items():
         sources = ", ".join(f"{k} {v}" for k, v in info["position_sources"].items())
         dropped = report["timelines"].get(vehicle, {}).get("duplicates_dropped", 0)

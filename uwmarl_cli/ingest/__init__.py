@@ -6,6 +6,7 @@ from uwmarl_cli.ingest.registry import Adapter, FileResult, adapter_for, adapter
 from uwmarl_cli.ingest.samples import SCHEMA, JoinCounts, join
 from uwmarl_cli.ingest.stage import (
     IngestResult,
+    Skipped,
     collect_inputs,
     collect_logs,
     expected_manifest,
@@ -25,6 +26,7 @@ __all__ = [
     "IngestResult",
     "JoinCounts",
     "LogSummary",
+    "Skipped",
     "Streams",
     "Variable",
     "adapter_for",

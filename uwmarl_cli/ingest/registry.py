@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import importlib
+import os
+import stat
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -58,14 +60,48 @@ def adapters() -> list[Adapter]:
     return [importlib.import_module(m).ADAPTER for m in ADAPTER_MODULES]
 
 
-def adapter_for(path: Path, candidates: Sequence[Adapter] | None = None) -> Adapter:
-    """Return the adapter that recognises `path`, or raise `InputError` naming the file."""
-    with reading(path), path.open("rb") as fh:
-        head = fh.read(HEAD_BYTES)
+NOT_A_LOG = "not a log format uwmarl reads"
+_KINDS = ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+          (stat.S_ISSOCK, "a socket"))  # fmt: skip
+
+
+def read_head(path: Path) -> bytes:
+    """The first `HEAD_BYTES` of a regular file; FIFOs, devices and sockets are refused by name, never opened to wait.
+
+    Raises:
+        InputError: the path is missing, a dangling link, a folder, not a regular file or unreadable.
+    """
+    if path.is_symlink() and not path.exists():
+        raise InputError(path, "a symbolic link whose target is gone")
+    with reading(path):
+        # O_NONBLOCK: opening a FIFO for reading would otherwise wait for a writer forever.
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+        try:
+            mode = os.fstat(fd).st_mode
+            if stat.S_ISDIR(mode):
+                raise IsADirectoryError(path)
+            if not stat.S_ISREG(mode):
+                kind = next((name for test, name in _KINDS if test(mode)), "a special file")
+                raise InputError(path, f"{kind}, not a regular file: uwmarl opens only regular files")
+            return os.read(fd, HEAD_BYTES)
+        finally:
+            os.close(fd)
+
+
+def sniff(path: Path, candidates: Sequence[Adapter] | None = None) -> Adapter | None:
+    """Return the adapter that recognises `path`, or None when none does; `InputError` when it cannot be read."""
+    head = read_head(path)
     if not head:
         raise InputError(path, "empty file")
-    for adapter in candidates if candidates is not None else adapters():
-        if adapter.sniff(path, head):
-            return adapter
-    known = ", ".join(a.name for a in (candidates if candidates is not None else adapters()))
-    raise InputError(path, f"not a log format uwmarl reads (it reads {known})")
+    return next(
+        (a for a in (candidates if candidates is not None else adapters()) if a.sniff(path, head)), None
+    )
+
+
+def adapter_for(path: Path, candidates: Sequence[Adapter] | None = None) -> Adapter:
+    """Return the adapter that recognises `path`, or raise `InputError` naming the file."""
+    adapter = sniff(path, candidates)
+    if adapter is None:
+        known = ", ".join(a.name for a in (candidates if candidates is not None else adapters()))
+        raise InputError(path, f"{NOT_A_LOG} (it reads {known})")
+    return adapter

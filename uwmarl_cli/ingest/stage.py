@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
+import functools
 import hashlib
 import io
 import os
@@ -18,7 +20,7 @@ from uwmarl_cli._atomic import MANIFEST_NAME, check_replaceable_dir, write_bytes
 from uwmarl_cli.errors import ArtifactError, InputError, NoDataError, UwmarlError
 from uwmarl_cli.ingest.options import IngestOptions
 from uwmarl_cli.ingest.quality import drop_frozen_fixes
-from uwmarl_cli.ingest.registry import Adapter, FileResult, adapter_for
+from uwmarl_cli.ingest.registry import NOT_A_LOG, Adapter, FileResult, adapter_for, sniff
 from uwmarl_cli.ingest.samples import JoinCounts, check_schema, empty_samples, join
 from uwmarl_cli.ingest.timeline import Piece, group_of, merge, place_boot_clocks
 
@@ -45,51 +47,82 @@ class IngestResult:
         return list(self.report["notes"])
 
 
-def collect_logs(paths: Sequence[Path]) -> tuple[list[tuple[Path, Adapter]], list[Path]]:
-    """Expand folders recursively and sniff each file once; return ((file, its adapter)..., files not recognised).
+@dataclass(frozen=True)
+class Skipped:
+    """An input that ingest did not read, and why (a note, an unreadable file, a FIFO, a failed read)."""
+
+    path: Path
+    reason: str
+
+
+def collect_logs(paths: Sequence[Path]) -> tuple[list[tuple[Path, Adapter]], list[Skipped]]:
+    """Expand folders recursively and sniff each file once; return ((file, its adapter)..., what was skipped).
 
     A file named on the command line must be a readable log; inside a folder, files that no
-    adapter recognises (notes, videos) are set aside and counted, and a sub-folder that holds a
-    uwmarl manifest (a campaign or stage folder, e.g. an earlier ingest's output) is skipped.
+    adapter recognises (notes, videos), unreadable files and sub-folders, dangling links and
+    special files (FIFOs, devices) are skipped with their reason, and a sub-folder that holds a
+    uwmarl manifest (a campaign or stage folder, e.g. an earlier ingest's output) is left out.
     """
     chosen: dict[Path, tuple[Path, Adapter]] = {}
-    ignored: list[Path] = []
+    skipped: list[Skipped] = []
     for path in paths:
         if not path.is_dir():
             # Raises with the file's name when it is not a log.
             chosen.setdefault(path.resolve(), (path, adapter_for(path)))
             continue
-        for found in _walk(path):
+        found_files, unreadable = _walk(path)
+        skipped.extend(unreadable)
+        for found in found_files:
             try:
-                adapter = adapter_for(found)
-            except InputError:
-                ignored.append(found)
+                adapter = sniff(found)
+            except InputError as exc:
+                skipped.append(Skipped(found, exc.problem))
+                continue
+            if adapter is None:
+                skipped.append(Skipped(found, NOT_A_LOG))
             else:
                 # A file named twice (on its own and inside a folder given too) is read once.
                 chosen.setdefault(found.resolve(), (found, adapter))
     if not chosen:
-        names = ", ".join(str(p) for p in paths)
-        raise InputError(names, "no log file uwmarl can read was found")
-    return list(chosen.values()), ignored
+        names = ", ".join(shown(p) for p in paths)
+        why = f" ({skip_line(skipped, len(skipped))})" if skipped else ""
+        raise InputError(names, f"no log file uwmarl can read was found{why}")
+    return list(chosen.values()), skipped
 
 
-def collect_inputs(paths: Sequence[Path]) -> tuple[list[Path], list[Path]]:
-    """The files `collect_logs` would read, and those it sets aside (what ingest records as its inputs)."""
-    logs, ignored = collect_logs(paths)
-    return [p for p, _ in logs], ignored
+def collect_inputs(paths: Sequence[Path]) -> tuple[list[Path], list[Skipped]]:
+    """The files `collect_logs` would read, and those it skips (what ingest records as its inputs)."""
+    logs, skipped = collect_logs(paths)
+    return [p for p, _ in logs], skipped
 
 
-def _walk(root: Path) -> list[Path]:
-    """Every visible file under `root`, sorted, leaving out the sub-folders uwmarl wrote."""
+def shown(path: str | Path) -> str:
+    """A path as text that any terminal, JSON or Parquet writer takes (bytes that are not UTF-8 escaped)."""
+    return str(path).encode("utf-8", "backslashreplace").decode("utf-8")
+
+
+def skip_line(skipped: Sequence[Skipped], found: int) -> str:
+    """The count line of what was skipped: `2 of 14 files skipped: a.txt (not a log ...), b (a FIFO ...)`."""
+    what = "; ".join(f"{shown(s.path)} ({s.reason})" for s in skipped)
+    return f"{len(skipped)} of {found} file(s) skipped: {what}"
+
+
+def _walk(root: Path) -> tuple[list[Path], list[Skipped]]:
+    """Every visible file under `root`, sorted, leaving out the sub-folders uwmarl wrote; and the folders it cannot read."""
     files: list[Path] = []
-    for folder, subfolders, names in os.walk(root):
+    unreadable: list[Skipped] = []
+
+    def refused(exc: OSError) -> None:
+        unreadable.append(Skipped(Path(exc.filename), f"cannot read the folder ({exc.strerror or exc})"))
+
+    for folder, subfolders, names in os.walk(root, onerror=refused):
         here = Path(folder)
         if here != root and _is_uwmarl_folder(here):
             subfolders.clear()
             continue
         subfolders[:] = [d for d in subfolders if not d.startswith(".")]
         files.extend(here / n for n in names if not n.startswith("."))
-    return sorted(files)
+    return sorted(files), unreadable
 
 
 def _is_uwmarl_folder(folder: Path) -> bool:
@@ -109,24 +142,35 @@ def read_file(path: Path, options: IngestOptions) -> FileResult:
 
 def _read_all(
     logs: list[tuple[Path, Adapter]], options: IngestOptions, progress: ProgressCallback | None
-) -> list[FileResult]:
-    total = sum(p.stat().st_size for p, _ in logs)
+) -> tuple[list[FileResult], list[Skipped]]:
+    """Read every log; with several, one that cannot be read is skipped with its reason, not fatal to the rest."""
+    sizes = {p: p.stat().st_size for p, _ in logs}
+    total = sum(sizes.values())
+    done: dict[Path, FileResult | InputError] = {}
+
+    def finished(path: Path, outcome: Callable[[], FileResult]) -> None:
+        try:
+            done[path] = outcome()
+        except InputError as exc:
+            if len(logs) == 1:
+                raise
+            done[path] = exc
+        if progress:
+            progress(path, sizes[path], total)
+
     if options.jobs == 1 or len(logs) == 1:
-        results = []
         for path, adapter in logs:
-            results.append(adapter.read(path, options))
-            if progress:
-                progress(path, path.stat().st_size, total)
-        return results
-    with concurrent.futures.ProcessPoolExecutor(max_workers=options.jobs) as pool:
-        futures = {pool.submit(adapter.read, p, options): p for p, adapter in logs}
-        done: dict[Path, FileResult] = {}
-        for future in concurrent.futures.as_completed(futures):
-            path = futures[future]
-            done[path] = future.result()
-            if progress:
-                progress(path, path.stat().st_size, total)
-    return [done[p] for p, _ in logs]
+            finished(path, functools.partial(adapter.read, path, options))
+    else:
+        with concurrent.futures.ProcessPoolExecutor(max_workers=min(options.jobs, len(logs))) as pool:
+            futures = {pool.submit(adapter.read, p, options): p for p, adapter in logs}
+            for future in concurrent.futures.as_completed(futures):
+                finished(futures[future], future.result)
+    results = [r for p, _ in logs if isinstance(r := done[p], FileResult)]
+    failed = [
+        Skipped(p, f"cannot be read: {e.problem}") for p, _ in logs if isinstance(e := done[p], InputError)
+    ]
+    return results, failed
 
 
 def _vehicle_summary(samples: pd.DataFrame, energy: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
@@ -206,9 +250,12 @@ def ingest(
     """
     options = options or IngestOptions()
     check_replaceable_dir(output)
-    logs, ignored = collect_logs(inputs)
+    logs, skipped = collect_logs(inputs)
     files = [p for p, _ in logs]
-    results = place_boot_clocks(_read_all(logs, options, progress), options.time_offset_s is not None)
+    found = len(files) + len(skipped)
+    read, failed = _read_all(logs, options, progress)
+    skipped += failed
+    results = place_boot_clocks(read, options.time_offset_s is not None)
     named = {Path(p).resolve(): v for p, v in (vehicle_names or {}).items()}
 
     pieces: list[Piece] = []
@@ -227,7 +274,9 @@ def ingest(
         joined: dict[str, JoinCounts] = {}
         frozen: dict[str, dict[str, int]] = {}
         for raw in result.streams:
-            streams, dropped = drop_frozen_fixes(raw)
+            streams, dropped = drop_frozen_fixes(
+                dataclasses.replace(raw, vehicle=shown(raw.vehicle), source_file=shown(raw.source_file))
+            )
             if dropped:
                 frozen[streams.vehicle] = dropped
                 what = ", ".join(f"{n} {source}" for source, n in sorted(dropped.items()))
@@ -265,14 +314,15 @@ def ingest(
     frames = [merged] if len(merged) else []
     variables = [v.column for v in options.variables]
     samples = pd.concat(frames, ignore_index=True) if frames else empty_samples(variables)
+    skips = [skip_line(skipped, found)] if skipped else []
     if samples.empty:
         raise NoDataError(
-            ", ".join(str(f) for f in files),
-            "no samples: " + "; ".join([*(problems or ["no reading had a position"]), *damage]),
+            ", ".join(shown(f) for f in files),
+            "no samples: " + "; ".join([*(problems or ["no reading had a position"]), *damage, *skips]),
         )
     samples = samples.sort_values(["vehicle", "time_ns"], kind="stable", ignore_index=True)
     check_schema(samples, variables)
-    warnings.extend(problems)
+    warnings = [*skips, *warnings, *problems]
     if options.strict and warnings:
         raise UwmarlError(
             f"--strict: {warnings[0]}" + (f" (and {len(warnings) - 1} more)" if len(warnings) > 1 else "")
@@ -287,7 +337,10 @@ def ingest(
         "vehicles": _vehicle_summary(samples, energy),
         "files": per_file,
         "timelines": timelines,
-        "ignored_files": [str(p) for p in ignored],
+        "files_found": found,
+        "files_contributing": sorted({str(p.path) for p in pieces if len(p.samples)}),
+        "skipped_files": [{"path": str(s.path), "reason": s.reason} for s in skipped],
+        "ignored_files": [str(s.path) for s in skipped if s.reason == NOT_A_LOG],
         "warnings": warnings,
         "notes": notes,
     }
