@@ -154,3 +154,149 @@ def test_strict_names_the_skip_first_and_counts_the_rest(tmp_path: Path) -> None
     os.mkfifo(day / "pipe")
     with pytest.raises(UwmarlError, match=r"^--strict: 1 of 2 file\(s\) skipped: .*pipe \(a FIFO"):
         ingest([day], tmp_path / "out", IngestOptions(strict=True))
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--tolerance-s", "inf"], "--tolerance-s inf: must be more than 0 and at most 3600 s"),
+        (["--tolerance-s", "nan"], "--tolerance-s nan: must be more than 0 and at most 3600 s"),
+        (["--time-offset", "inf"], "--time-offset inf: expected seconds since the Unix epoch, up to 2100"),
+        (["--surface-pressure-hpa", "nan"], "--surface-pressure-hpa nan: expected 500–1100 hPa"),
+        (["--surface-pressure-hpa", "1e9"], "--surface-pressure-hpa 1000000000.0: expected 500–1100 hPa"),
+        (["--jobs", "99999999999999999999"], "--jobs 99999999999999999999: expected 1 to 256"),
+        (["--jobs", "0"], "--jobs 0: expected 1 to 256"),
+        (
+            ["--variable", "time_ns=temperature_c"],
+            "--variable 'time_ns=temperature_c': time_ns is a column of the samples table itself",
+        ),
+        (
+            ["--variable", "lat_deg=temperature_c"],
+            "--variable 'lat_deg=temperature_c': lat_deg is a column of the samples table itself",
+        ),
+    ],
+)
+def test_options_out_of_bounds_are_one_error_line_and_nothing_written(
+    tmp_path: Path, cli: CliRunner, flags: list[str], message: str
+) -> None:
+    survey = _survey_csv(tmp_path / "survey.csv")
+    done = cli.invoke(app, ["ingest", str(survey), "-o", str(tmp_path / "out"), *flags])
+    assert done.exit_code == 1, done.output
+    assert isinstance(done.exception, SystemExit)
+    assert _one_error_line(done.stderr).startswith(f"error: {message}")
+    assert not (tmp_path / "out").exists()
+
+
+def _rows(path: Path, *extra: str) -> Path:
+    """The small survey with `extra` rows appended (time,lat,lon,depth_m,temperature_c)."""
+    _survey_csv(path)
+    path.write_text(path.read_text(encoding="utf-8") + "".join(f"{row}\n" for row in extra), encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize(
+    ("row", "message"),
+    [
+        ("10413792000,40.52,-74.53,1.5,12.0", "line 32: time '10413792000' lies outside 1970–2100 UTC"),
+        (
+            "2300-01-01T00:00:00Z,40.52,-74.53,1.5,12.0",
+            "line 32: time '2300-01-01T00:00:00Z' is not a number since the Unix epoch as the others are",
+        ),
+    ],
+)
+def test_a_csv_time_past_2100_is_refused_naming_the_line(
+    tmp_path: Path, cli: CliRunner, row: str, message: str
+) -> None:
+    survey = _rows(tmp_path / "s.csv", row)
+    done = cli.invoke(app, ["ingest", str(survey), "-o", str(tmp_path / "out")])
+    assert done.exit_code == 1 and isinstance(done.exception, SystemExit)
+    assert _one_error_line(done.stderr).startswith(f"error: {survey}: {message}")
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_iso_time_in_2300_is_refused_naming_the_line(tmp_path: Path) -> None:
+    survey = tmp_path / "iso.csv"
+    rows = [f"2019-07-16T14:00:{k:02d}Z,{40.52 + k * 1e-5:.6f},-74.53,1.5,12.0" for k in range(30)]
+    survey.write_text(
+        "\n".join(["time,lat,lon,depth_m,temperature_c", *rows, "2300-01-01T00:00:00Z,40.52,-74.53,1.5,12.0"])
+        + "\n"
+    )
+    with pytest.raises(
+        InputError, match=r"iso\.csv: line 32: time '2300-01-01T00:00:00Z' lies outside 1970–2100 UTC"
+    ):
+        ingest([survey], tmp_path / "out")
+
+
+def test_a_glitch_reading_is_dropped_and_counted_and_fahrenheit_is_refused(tmp_path: Path) -> None:
+    glitch = _rows(tmp_path / "glitch.csv", f"{T0_S + 40},40.5203,-74.5297,1.5,1e300")
+    result = ingest([glitch], tmp_path / "a")
+    assert len(result.samples) == 30 and result.samples["temperature_c"].max() < 13
+    assert f"{glitch}: csv@glitch.csv: samples dropped: 1 with an impossible temperature_c" in result.warnings
+    assert result.report["files"][0]["implausible_dropped"] == {"csv@glitch.csv": {"temperature_c": 1}}
+
+    fahrenheit = _survey_csv(tmp_path / "f.csv", temp0=57.0)
+    with pytest.raises(
+        InputError,
+        match=r"f\.csv: 30 of 30 temperature_c readings lie outside -5…45 °C \(median 57\.1.*°F",
+    ):
+        ingest([fahrenheit], tmp_path / "b")
+
+
+def test_positions_off_the_globe_or_far_from_the_survey_are_dropped_with_where(tmp_path: Path) -> None:
+    survey = _rows(
+        tmp_path / "s.csv",
+        f"{T0_S + 40},95.0,-74.53,1.5,12.5",
+        f"{T0_S + 41},40.52,200.0,1.5,12.5",
+        *(f"{T0_S + 50 + k},40.0,10.0,1.5,12.5" for k in range(3)),
+    )
+    result = ingest([survey], tmp_path / "out")
+    assert len(result.samples) == 30
+    assert result.samples["lat_deg"].between(40.5, 40.6).all()
+    far = result.report["far_positions_dropped"]
+    assert far["dropped"] == 3 and far["total"] == 33 and far["around"] == (40.0, 10.0)
+    (line,) = [w for w in result.warnings if "from the survey's centre" in w]
+    assert (
+        line.startswith("3 of 33 samples dropped: their positions lie 6,8")
+        and "around (40.00000, 10.00000); from s.csv" in line
+    )
+    assert (
+        f"{survey}: csv@s.csv: 2 position fixes dropped: latitude beyond ±90° or longitude beyond ±180°"
+        in result.warnings
+    )
+
+
+def test_the_same_dive_in_two_folders_and_a_backup_copy_appear_once(tmp_path: Path) -> None:
+    from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR
+
+    site = SAMPLE_CAMPAIGN_DIR
+    once = ingest([site / "carnegie"], tmp_path / "once").samples
+    both = ingest([site / "carnegie", site / "carnegie-blueos"], tmp_path / "both")
+    assert len(both.samples) == len(once) == 3554
+    assert list(both.samples["vehicle"].unique()) == list(once["vehicle"].unique())
+    timelines = both.report["timelines"]
+    assert timelines["sys1@carnegie-sys1-surface.mcap"]["duplicates_of"] == {
+        "sys1@carnegie-sys1-surface.tlog": 1702
+    }
+    assert (
+        "sys1@carnegie-sys1-surface.mcap: 1702 samples dropped: the same vehicle, time and values were read as sys1@carnegie-sys1-surface.tlog"
+        in both.notes
+    )
+
+    day = tmp_path / "day"
+    (day / "backup").mkdir(parents=True)
+    data = (site / "raritan" / "raritan-sys1-surface.tlog").read_bytes()
+    (day / "dive.tlog").write_bytes(data)
+    (day / "backup" / "dive-copy.tlog").write_bytes(data)
+    copied = ingest([day], tmp_path / "copied").samples
+    alone = ingest([day / "dive.tlog"], tmp_path / "alone").samples
+    assert len(copied) == len(alone)
+
+
+def test_a_csv_row_written_twice_is_one_reading(tmp_path: Path) -> None:
+    survey = _survey_csv(tmp_path / "s.csv")
+    lines = survey.read_text(encoding="utf-8").splitlines()
+    survey.write_text("\n".join([*lines, *lines[5:9]]) + "\n", encoding="utf-8")
+    result = ingest([survey], tmp_path / "out")
+    assert len(result.samples) == 30
+    assert result.report["files"][0]["report"]["rows_repeated"] == 4
+    assert f"{survey}: damaged: rows dropped: 4 repeating an earlier row exactly" in result.warnings

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from uwmarl_cli.errors import ConfigError, InputError
-from uwmarl_cli.ingest.options import IngestOptions
+from uwmarl_cli.ingest.options import UTC_RANGE_S, IngestOptions
 from uwmarl_cli.ingest.registry import FileResult
 from uwmarl_cli.ingest.streams import DEPTH_COLUMNS, ENERGY_COLUMNS, Streams, empty_frame
 
@@ -45,17 +45,28 @@ def _to_utc_ns(values: pd.Series, path: Path) -> tuple[np.ndarray, np.ndarray]:
     """Times as UTC ns and a mask of the rows that have one (a blank cell is no time, not an error).
 
     Raises:
-        InputError: a time is neither ISO 8601 nor a number; names the file and the line.
+        InputError: a time is neither ISO 8601 nor a number, or lies outside 1970–2100; names the
+            file and the line.
     """
     present = (values.notna() & (values.str.strip() != "")).to_numpy()
     text = values.where(present)
     numeric = pd.to_numeric(text, errors="coerce")
+    first, last = UTC_RANGE_S
     if present.any() and np.array_equal(numeric.notna().to_numpy(), present):
         x = numeric.to_numpy(np.float64)
         # Epoch numbers are told apart by size: s ~1e9, ms ~1e12, µs ~1e15, ns ~1e18 in this century.
         magnitude = np.median(np.abs(x[present]))
         scale = 1e9 if magnitude < 1e11 else 1e6 if magnitude < 1e14 else 1e3 if magnitude < 1e17 else 1.0
+        seconds = np.where(present, x * scale / 1e9, first)
+        _refuse_outside(values, present & ~((seconds >= first) & (seconds < last)), path)
         return np.where(present, np.round(np.nan_to_num(x) * scale), 0).astype(np.int64), present
+    numbers = numeric.notna().to_numpy()
+    if numbers.sum() * 2 > present.sum():
+        odd = int(np.flatnonzero(present & ~numbers)[0])
+        raise InputError(
+            path,
+            f"line {odd + 2}: time {values.iloc[odd]!r} is not a number since the Unix epoch as the others are",
+        )
     try:
         stamps = pd.to_datetime(text, utc=True, format="ISO8601", errors="coerce")
     except (ValueError, TypeError):
@@ -68,8 +79,20 @@ def _to_utc_ns(values: pd.Series, path: Path) -> tuple[np.ndarray, np.ndarray]:
             f"line {int(bad[0]) + 2}: time {values.iloc[bad[0]]!r} is neither ISO 8601 "
             "nor a number since the Unix epoch",
         )
+    earliest, latest = (pd.Timestamp(t, unit="s", tz="UTC") for t in UTC_RANGE_S)
+    _refuse_outside(values, parsed & ~((stamps >= earliest) & (stamps < latest)).to_numpy(), path)
     ns = stamps.dt.as_unit("ns").astype("int64").to_numpy(np.int64)
     return np.where(parsed, ns, 0), parsed
+
+
+def _refuse_outside(values: pd.Series, outside: np.ndarray, path: Path) -> None:
+    if outside.any():
+        line = int(np.flatnonzero(outside)[0])
+        raise InputError(
+            path,
+            f"line {line + 2}: time {values.iloc[line]!r} lies outside 1970–2100 UTC: a damaged clock "
+            "or a wrong unit",
+        )
 
 
 def _read_table(path: Path, text: str, delimiter: str) -> pd.DataFrame:
@@ -117,6 +140,9 @@ class CsvAdapter:
         first = text.splitlines()[0] if text else ""
         delimiter = max(_DELIMITERS, key=first.count)
         table = _read_table(path, text, delimiter)
+        repeated = table.duplicated(keep="first").to_numpy()
+        row_count = len(table)
+        table = table[~repeated].reset_index(drop=True)  # a row written twice is one reading
         header = list(table.columns)
         mapped = dict(options.csv_columns)
         unknown = set(mapped) - set(CSV_KEYS)
@@ -146,7 +172,7 @@ class CsvAdapter:
                 "map them with --csv-column KEY=NAME (time, lat, lon, depth, vehicle) and --variable COLUMN=NAME"
             )
             return FileResult(
-                path=path, format=self.name, streams=(), report={"rows": len(table)}, problems=(problem,)
+                path=path, format=self.name, streams=(), report={"rows": row_count}, problems=(problem,)
             )
         t, timed = _to_utc_ns(table[columns["time"]], path)
         lat = pd.to_numeric(table[columns["lat"]], errors="coerce").to_numpy(np.float64)
@@ -165,6 +191,8 @@ class CsvAdapter:
             "rows_without_value": int((timed & placed & ~valued).sum()),
         }
         lacking = [f"{n} without a {k.rpartition('_')[2]}" for k, n in dropped.items() if n]
+        dropped["rows_repeated"] = int(repeated.sum())
+        lacking += [f"{dropped['rows_repeated']} repeating an earlier row exactly"] if repeated.any() else []
         warnings = [f"rows dropped: {', '.join(lacking)}"] if lacking else []
         who = (
             table[columns["vehicle"]].fillna("csv").astype(str).to_numpy()
@@ -214,7 +242,7 @@ class CsvAdapter:
             path=path,
             format=self.name,
             streams=tuple(s for s in streams if len(s.positions) and len(s.variables)),
-            report={"rows": len(table), **dropped, "warnings": warnings},
+            report={"rows": row_count, **dropped, "warnings": warnings},
             contents={c: int(table[c].notna().sum()) for c in header},
             problems=() if usable.any() else ("no row has a time and a position (lat/lon empty or 0,0)",),
             span_ns=(int(t[timed].min()), int(t[timed].max())) if timed.any() else None,

@@ -2,14 +2,23 @@
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 
 import numpy as np
 
 from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.ingest.samples import SCHEMA
 
 WATER_DENSITY_KG_M3 = {"fresh": 997.0, "sea": 1025.0}
+#: Bounds of the options (the first four: what the physical world allows).
+TOLERANCE_S_MAX = 3600.0
+#: Surface pressure: the lowest weather at sea level is ~870 hPa, a lake 4,000 m up ~620 hPa.
+SURFACE_HPA_RANGE = (500.0, 1100.0)
+#: UTC time a log may carry: from the Unix epoch to 2100 (s); later is a damaged or misread clock.
+UTC_RANGE_S = (0.0, 4_102_444_800.0)
+JOBS_MAX = 256
 GRAVITY_M_S2 = 9.80665
 _COLUMN = re.compile(r"^[a-z][a-z0-9_]*$")
 
@@ -52,6 +61,10 @@ def parse_variable(text: str) -> Variable:
             f"--variable {text!r}: expected temperature_c, SOURCE or COLUMN=SOURCE "
             "(COLUMN in lower_snake_case, e.g. do_mg_l=NAMED_VALUE_FLOAT:DO)"
         )
+    if column in SCHEMA or column.endswith("_qc"):
+        raise ConfigError(
+            f"--variable {text!r}: {column} is a column of the samples table itself; name the variable otherwise"
+        )
     return Variable(column=column, source=source)
 
 
@@ -79,10 +92,29 @@ class IngestOptions:
             raise ConfigError(
                 f"water_density_kg_m3 {self.water_density_kg_m3}: expected 900–1100 (fresh 997, sea 1025)"
             )
-        if not self.tolerance_s > 0:
-            raise ConfigError(f"--tolerance-s {self.tolerance_s}: must be positive")
-        if self.jobs < 1:
-            raise ConfigError(f"--jobs {self.jobs}: must be at least 1")
+        if not 0 < self.tolerance_s <= TOLERANCE_S_MAX:
+            raise ConfigError(
+                f"--tolerance-s {self.tolerance_s}: must be more than 0 and at most {TOLERANCE_S_MAX:g} s"
+            )
+        low, high = SURFACE_HPA_RANGE
+        if self.surface_pressure_hpa is not None and not low <= self.surface_pressure_hpa <= high:
+            raise ConfigError(
+                f"--surface-pressure-hpa {self.surface_pressure_hpa}: expected {low:g}–{high:g} hPa "
+                "(sea level is about 1013)"
+            )
+        first, last = UTC_RANGE_S
+        if self.time_offset_s is not None and not first <= self.time_offset_s <= last:
+            raise ConfigError(
+                f"--time-offset {self.time_offset_s}: expected seconds since the Unix epoch, up to 2100 "
+                f"(at most {last:.0f})"
+            )
+        if not 1 <= self.jobs <= JOBS_MAX:
+            raise ConfigError(f"--jobs {self.jobs}: expected 1 to {JOBS_MAX}")
+        for v in self.variables:
+            if not (math.isfinite(v.scale) and v.scale != 0):
+                raise ConfigError(
+                    f"variable {v.column}: scale {v.scale} must be a finite number other than 0"
+                )
         if not self.variables:
             raise ConfigError("at least one --variable is needed")
 

@@ -19,6 +19,7 @@ from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import MANIFEST_NAME, check_replaceable_dir, write_bytes
 from uwmarl_cli.errors import ArtifactError, InputError, NoDataError, UwmarlError
 from uwmarl_cli.ingest.options import IngestOptions
+from uwmarl_cli.ingest.plausibility import drop_far_positions, plausible_samples, positions_in_range
 from uwmarl_cli.ingest.quality import drop_frozen_fixes
 from uwmarl_cli.ingest.registry import NOT_A_LOG, Adapter, FileResult, adapter_for, sniff
 from uwmarl_cli.ingest.samples import JoinCounts, check_schema, empty_samples, join
@@ -249,6 +250,7 @@ def ingest(
     `OutputError` when `output` holds files uwmarl did not write.
     """
     options = options or IngestOptions()
+    variables = [v.column for v in options.variables]
     check_replaceable_dir(output)
     logs, skipped = collect_logs(inputs)
     files = [p for p, _ in logs]
@@ -273,6 +275,7 @@ def ingest(
         damage.extend(line.removeprefix(f"{result.path}: ") if len(files) == 1 else line for line in lines)
         joined: dict[str, JoinCounts] = {}
         frozen: dict[str, dict[str, int]] = {}
+        dropped_implausible: dict[str, dict[str, int]] = {}
         for raw in result.streams:
             streams, dropped = drop_frozen_fixes(
                 dataclasses.replace(raw, vehicle=shown(raw.vehicle), source_file=shown(raw.source_file))
@@ -284,7 +287,18 @@ def ingest(
                     f"{result.path}: {streams.vehicle}: dropped frozen position fixes ({what}): "
                     "the same lat/lon for 10 s or more while the vehicle moved (a UGPS without lock)"
                 )
+            streams, off_globe = positions_in_range(streams)
+            if off_globe:
+                warnings.append(
+                    f"{result.path}: {streams.vehicle}: {off_globe} position fixes dropped: "
+                    "latitude beyond ±90° or longitude beyond ±180°"
+                )
             samples, counts = join(streams, options.tolerance_ns)
+            samples, implausible = plausible_samples(samples, variables, result.path)
+            if implausible:
+                what = ", ".join(f"{n} with an impossible {c}" for c, n in sorted(implausible.items()))
+                warnings.append(f"{result.path}: {streams.vehicle}: samples dropped: {what}")
+                dropped_implausible[streams.vehicle] = implausible
             pieces.append(
                 Piece(
                     samples,
@@ -307,12 +321,22 @@ def ingest(
                 "report": result.report,
                 "vehicles": {v: vars(c) for v, c in joined.items()},
                 "frozen_fixes_dropped": frozen,
+                "implausible_dropped": dropped_implausible,
                 "problems": list(result.problems),
             }
         )
     merged, timelines, energy = merge(pieces, options.tolerance_ns, named)
+    for vehicle, timeline in sorted(timelines.items()):
+        for owner, n in sorted(timeline.get("duplicates_of", {}).items()):
+            notes.append(
+                f"{vehicle}: {n} samples dropped: the same vehicle, time and values were read as {owner}"
+            )
+    far = None
+    if len(merged):
+        merged, far = drop_far_positions(merged)
+        if far is not None:
+            warnings.append(far.warning())
     frames = [merged] if len(merged) else []
-    variables = [v.column for v in options.variables]
     samples = pd.concat(frames, ignore_index=True) if frames else empty_samples(variables)
     skips = [skip_line(skipped, found)] if skipped else []
     if samples.empty:
@@ -337,6 +361,7 @@ def ingest(
         "vehicles": _vehicle_summary(samples, energy),
         "files": per_file,
         "timelines": timelines,
+        "far_positions_dropped": dataclasses.asdict(far) if far is not None else None,
         "files_found": found,
         "files_contributing": sorted({str(p.path) for p in pieces if len(p.samples)}),
         "skipped_files": [{"path": str(s.path), "reason": s.reason} for s in skipped],

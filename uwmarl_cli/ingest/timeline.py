@@ -16,11 +16,18 @@ The rules, in order:
    Two files that overlap in time but whose positions disagree (median more than
    `SAME_PLACE_M` apart) are two vehicles with the same id, not a duplicate: both are kept,
    each under its own name.
+4. **Same content, wherever it is.** Across every input of one ingest, a sample whose vehicle
+   label (before `@`), time, position, depth and values all equal a sample of another file is
+   one sample: the same dive as tlog and as MCAP in two folders, a backup copy in a
+   sub-folder. The copy from the file taken first (in the order of rule 3) is kept. Equal
+   samples of one file stay (a bag can stamp two readings alike; the CSV adapter drops rows
+   written twice itself).
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,15 +37,17 @@ import numpy as np
 import pandas as pd
 
 from uwmarl_cli.errors import InputError
+from uwmarl_cli.ingest.plausibility import distance_m
 from uwmarl_cli.ingest.registry import FileResult
 from uwmarl_cli.ingest.streams import Streams
 
 SAME_PLACE_M = 10.0
+#: Columns that say where a sample came from, not what it is (rule 4 compares the rest).
+_PROVENANCE = ("vehicle", "source_file", "position_source", "depth_source", "position_dt_ns")
 #: How far past a kept file's first/last sample its time range reaches: two recorders' stamps of
 #: one message differ by a little, while a dive split over files must lose nothing at the seam.
 SEAM_NS = 50_000_000
 FORMAT_RANK = {"tlog": 0, "blueos-mcap": 1, "dataflash": 2, "ros2-mcap": 3, "csv": 4}
-_EARTH_RADIUS_M = 6_371_000.0
 _TIME_OFFSET_HELP = (
     "its TimeUS counts from boot and it has no GPS week/ms; give the UTC time of boot with "
     "--time-offset SECONDS (s since the Unix epoch), or ingest it with a tlog/MCAP of the same dive"
@@ -138,12 +147,13 @@ def merge(
         if len(piece.samples):
             by_group.setdefault(piece.group, []).append(piece)
     frames: list[pd.DataFrame] = []
+    priority: list[tuple[int, int, str]] = []  # each frame's piece's place in rule 3's order
     report: dict[str, Any] = {}
     energy: dict[str, list[pd.DataFrame]] = {}
     for group, members in sorted(by_group.items()):
         # Each entry: (vehicle name, claimed [start, end] ranges, kept pieces' samples)
         vehicles: list[tuple[str, list[tuple[int, int]], list[pd.DataFrame]]] = []
-        order = sorted(members, key=lambda p: (-len(p.samples), FORMAT_RANK.get(p.format, 9), str(p.path)))
+        order = sorted(members, key=_taken_before)
         earliest = min(
             members,
             key=lambda p: (int(p.samples["time_ns"].min()), FORMAT_RANK.get(p.format, 9), str(p.path)),
@@ -169,6 +179,7 @@ def merge(
             kept["vehicle"] = pd.array([home[0]] * len(kept), dtype="string")
             if len(kept):
                 home[2].append(kept)
+                priority.append(_taken_before(piece))
                 home[1].append((int(t.min()), int(t.max())))
             energy.setdefault(home[0], []).append(piece.energy)
             entry = report.setdefault(home[0], {"files": [], "duplicates_dropped": 0})
@@ -176,12 +187,49 @@ def merge(
             entry["duplicates_dropped"] += int((~keep).sum())
         for _, _, kept_frames in vehicles:
             frames.extend(kept_frames)
-    merged = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+    merged = _drop_same_content(frames, priority, report)
     readings = {
         vehicle: pd.concat(found, ignore_index=True).sort_values("time_ns", kind="stable", ignore_index=True)
         for vehicle, found in energy.items()
     }
     return merged, report, readings
+
+
+def _taken_before(piece: Piece) -> tuple[int, int, str]:
+    """Rule 3's order: most samples first, then by format, then by path."""
+    return (-len(piece.samples), FORMAT_RANK.get(piece.format, 9), str(piece.path))
+
+
+def _drop_same_content(
+    frames: list[pd.DataFrame], priority: list[tuple[int, int, str]], report: dict[str, Any]
+) -> pd.DataFrame:
+    """Concatenate the kept samples, dropping every repeat of a sample's content (rule 4); counts go to `report`."""
+    if not frames:
+        return pd.DataFrame()
+    merged = pd.concat(frames, ignore_index=True)
+    key = merged.drop(columns=[c for c in _PROVENANCE if c in merged.columns])
+    key["vehicle"] = merged["vehicle"].str.partition("@")[0]
+    group = key.groupby(list(key.columns), sort=False, dropna=False).ngroup().to_numpy()
+    if len(np.unique(group)) == len(merged):
+        return merged
+    # The copy kept is the one from the frame taken first; rows keep their order otherwise.
+    rank = {p: r for r, p in enumerate(sorted(set(priority)))}
+    row_rank = np.repeat([rank[p] for p in priority], [len(f) for f in frames])
+    order = np.lexsort((np.arange(len(merged)), row_rank))
+    groups, at = np.unique(group[order], return_index=True)
+    owner_row = np.empty(int(groups.max()) + 1, np.int64)
+    owner_row[groups] = order[at]
+    first = owner_row[group]
+    # Within one file, equal samples are the file's own (a bag can stamp two readings alike).
+    row_file = np.repeat([p[2] for p in priority], [len(f) for f in frames])
+    repeat = row_file[first] != row_file
+    vehicle = merged["vehicle"].to_numpy(object)
+    for (name, owner), n in Counter(zip(vehicle[repeat], vehicle[first[repeat]], strict=True)).items():
+        entry = report[str(name)]
+        entry["duplicates_dropped"] += n
+        if owner != name:
+            entry.setdefault("duplicates_of", {})[str(owner)] = n
+    return merged[~repeat].reset_index(drop=True)
 
 
 def _inside(t: np.ndarray, ranges: list[tuple[int, int]]) -> np.ndarray:
@@ -202,14 +250,10 @@ def _same_place(candidate: pd.DataFrame, kept: list[pd.DataFrame], tolerance_ns:
     close = np.abs(rt[idx] - ct) <= tolerance_ns
     if not close.any():
         return True  # nothing to compare within tolerance: the same vehicle's gap, not a second vehicle
-    lat1, lon1 = (
-        np.radians(candidate["lat_deg"].to_numpy()[close]),
-        np.radians(candidate["lon_deg"].to_numpy()[close]),
+    distance = distance_m(
+        candidate["lat_deg"].to_numpy()[close],
+        candidate["lon_deg"].to_numpy()[close],
+        ref["lat_deg"].to_numpy()[idx[close]],
+        ref["lon_deg"].to_numpy()[idx[close]],
     )
-    lat2, lon2 = (
-        np.radians(ref["lat_deg"].to_numpy()[idx[close]]),
-        np.radians(ref["lon_deg"].to_numpy()[idx[close]]),
-    )
-    a = np.sin((lat2 - lat1) / 2) ** 2 + np.cos(lat1) * np.cos(lat2) * np.sin((lon2 - lon1) / 2) ** 2
-    distance = 2 * _EARTH_RADIUS_M * np.arcsin(np.sqrt(a))
     return bool(np.median(distance) <= SAME_PLACE_M)
