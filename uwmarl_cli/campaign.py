@@ -31,11 +31,13 @@ files = ["north/rov1/**/*.tlog", "north/rov1/**/*.mcap"]   # globs relative to t
 
 Files named by a vehicle are that vehicle (its samples carry its name); every other log
 under a site's folder (or, with no sites and no vehicles, under the campaign folder) is read
-as ingest reads a folder.
+as ingest reads a folder. Site and vehicle names become folder and file names, so they are
+names, never paths: letters, digits, `-`, `_` and `.`, starting with a letter or digit.
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,6 +50,8 @@ if TYPE_CHECKING:
     from uwmarl_cli.ingest.stage import ProgressCallback
 
 CAMPAIGN_FILE = "campaign.toml"
+#: A site's or vehicle's name: safe as one folder or file name on every system (no `/`, no `..`).
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
 _INGEST_KEYS: dict[str, type | tuple[type, ...]] = {
     "variables": list,
     "variable": str,
@@ -114,6 +118,18 @@ def _table(path: Path, data: Mapping[str, Any], key: str) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise _fail(path, f"[{key}]", "must be a table")
     return value
+
+
+def _named(path: Path, key: str, value: Any) -> str:
+    name = _typed(path, key, value, str)
+    if not _NAME.match(name) or ".." in name:
+        raise _fail(
+            path,
+            key,
+            f"{name!r} is not a name: use 1–64 letters, digits, '-', '_' or '.', starting with a letter or "
+            "digit (it names a folder or file, so no '/', no '..')",
+        )
+    return name
 
 
 def _array_of_tables(path: Path, data: Mapping[str, Any], key: str) -> list[dict[str, Any]]:
@@ -187,7 +203,7 @@ def load_campaign(path: Path) -> Campaign:
             raise _fail(
                 path, where, f"unknown key(s) {sorted(set(raw) - {'name', 'folder'})}; expected name, folder"
             )
-        site_name = _typed(path, f"{where}.name", raw.get("name"), str)
+        site_name = _named(path, f"{where}.name", raw.get("name"))
         folder = None
         if "folder" in raw:
             folder = path.parent / _typed(path, f"{where}.folder", raw["folder"], str)
@@ -208,7 +224,7 @@ def load_campaign(path: Path) -> Campaign:
                 where,
                 f"unknown key(s) {sorted(set(raw) - {'name', 'files', 'site'})}; expected name, files, site",
             )
-        vehicle_name = _typed(path, f"{where}.name", raw.get("name"), str)
+        vehicle_name = _named(path, f"{where}.name", raw.get("name"))
         site = raw.get("site")
         if site is not None and site not in site_names:
             raise _fail(

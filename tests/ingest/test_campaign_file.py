@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -108,6 +109,30 @@ def test_vehicles_take_their_names_and_options_apply(tmp_path: Path) -> None:
         ("[[sites]]\nname = 's'\nfolder = 'nowhere'\n", r"sites\[0\]\.folder: .*nowhere is not a folder"),
         ("[[sites]]\nname = 's'\n[[sites]]\nname = 's'\n", r"sites: site names must be unique"),
         ("[ingest\n", r"campaign\.toml: not valid TOML"),
+        *(
+            (f"[[sites]]\nname = {name!r}\n", rf"sites\[0\]\.name: {re.escape(repr(name))} is not a name")
+            for name in (
+                "../victim",
+                "/tmp/elsewhere",
+                "",
+                ".",
+                "..",
+                "a/b",
+                "a..b",
+                "-rf",
+                "x" * 65,
+                "caf\u00e9",
+            )
+        ),
+        (
+            "[[vehicles]]\nname = '../rov'\nfiles = ['x/*.tlog']\n",
+            r"vehicles\[0\]\.name: '\.\./rov' is not a name",
+        ),
+        ("[ingest]\ntolerance_s = inf\n", r"\[ingest\]: --tolerance-s inf: must be more than 0"),
+        (
+            "[ingest]\nsurface_pressure_hpa = nan\n",
+            r"\[ingest\]: --surface-pressure-hpa nan: expected 500–1100 hPa",
+        ),
     ],
 )
 def test_mistakes_are_named_by_file_and_key(tmp_path: Path, text: str, message: str) -> None:
