@@ -138,6 +138,20 @@ def bad_region(tmp_path: Path) -> str:
         (["--variable", "turbidity_ntu"], "no variable column 'turbidity_ntu'; it has temperature_c"),
         (["--depth-layers", "0,x"], "--depth-layers '0,x': expected comma-separated numbers"),
         (["--region", "BAD"], "geometry type 'LineString'"),
+        (
+            ["--variable", "lat_deg"],
+            "--variable lat_deg: a column the samples are placed by, not a measured variable",
+        ),
+        (["--variable", "time_ns"], "--variable time_ns: a column the samples are placed by"),
+        (
+            ["--rows", "100000"],
+            "a 100000 x 4 grid is 400,000 cells: drawing its maps would take about 53 minutes; choose fewer or "
+            "larger cells, or give --allow-large (at most 50,000 without it)",
+        ),
+        (
+            ["--rows", "300", "--cols", "100", "--depth-layers", "0,1"],
+            "a 300 x 100 grid x 2 layers is 60,000 cells",
+        ),
     ],
 )
 def test_errors_are_one_line_exit_1_and_write_nothing(

@@ -34,6 +34,9 @@ def grid(
     depth_layers: Annotated[
         str | None, typer.Option(help="Depth bounds in m, e.g. 0,1,2: layers [0,1), [1,2), [2,inf).")
     ] = None,
+    allow_large: Annotated[
+        bool, typer.Option(help="Draw a grid of more than 50,000 cells x layers (it takes many minutes).")
+    ] = False,
 ) -> None:
     """Grid the samples: per-cell count, mean, variance and the paper's rewards, with heatmaps."""
     from uwmarl_cli.grid import GridOptions, grid_campaign, highest_variance_cell
@@ -53,7 +56,7 @@ def grid(
         min_samples=min_samples,
         depth_layers=numbers(depth_layers, "--depth-layers") if depth_layers is not None else (),
     )
-    result = grid_campaign(campaign, options)
+    result = grid_campaign(campaign, options, allow_large=allow_large)
     spec = result.spec
     typer.echo(
         f"grid: {spec.rows} x {spec.cols} cells of {spec.cell_width_m:.2f} m x {spec.cell_height_m:.2f} m, "

@@ -25,21 +25,43 @@ _STATS = ("mean", "var", "std", "min", "max", "reward_raw", "reward_expanded")
 _RERUN = "rerun `uwmarl grid`"
 #: 8 decimals of a degree is about 1 mm: finer digits would only be noise in the file.
 _COORD_DECIMALS = 8
+#: Drawing the maps costs about this much per cell and depth layer (`uwmarl grid --rows 4000` on
+#: the sample campaign: 16,000 cells in about 2 minutes on 2 cores); a grid past `LARGE_CELLS`
+#: cell-layers would take many minutes, so it is refused unless asked for.
+DRAW_S_PER_CELL = 0.008
+LARGE_CELLS = 50_000
 
 
-def grid_campaign(campaign: Path, options: GridOptions) -> GridResult:
-    """Grid `CAMPAIGN/samples.parquet` and write `CAMPAIGN/grid/` (tables, GeoJSON, heatmaps)."""
+def grid_campaign(campaign: Path, options: GridOptions, allow_large: bool = False) -> GridResult:
+    """Grid `CAMPAIGN/samples.parquet` and write `CAMPAIGN/grid/` (tables, GeoJSON, heatmaps).
+
+    Raises `ConfigError` for a variable that is a position/time column, or, unless `allow_large`,
+    a grid of more than `LARGE_CELLS` cells × layers (its estimated drawing time is said).
+    """
     from uwmarl_cli.grid.figures import save_heatmaps
 
     columns = sample_columns(campaign)
+    values = [c for c in columns if c not in SCHEMA and not c.endswith("_qc")]
+    if options.variable in SCHEMA:
+        raise ConfigError(
+            f"--variable {options.variable}: a column the samples are placed by, not a measured variable; "
+            f"choose one of {', '.join(values) or 'none'}"
+        )
     if options.variable not in columns:
-        values = [c for c in columns if c not in SCHEMA]
         raise ConfigError(
             f"{campaign / layout.SAMPLES}: no variable column {options.variable!r}; "
             f"it has {', '.join(values) or 'none'}"
         )
     samples = read_samples(campaign, [*_NEEDED, options.variable])
     result = grid_samples(samples, options, _region(options))
+    cells = result.spec.rows * result.spec.cols * len(result.maps)
+    if cells > LARGE_CELLS and not allow_large:
+        layers = f" x {len(result.maps)} layers" if len(result.maps) > 1 else ""
+        raise ConfigError(
+            f"a {result.spec.rows} x {result.spec.cols} grid{layers} is {cells:,} cells: drawing its maps would "
+            f"take about {cells * DRAW_S_PER_CELL / 60:,.0f} minutes; choose fewer or larger cells, or give "
+            f"--allow-large (at most {LARGE_CELLS:,} without it)"
+        )
     stage = expected_manifest(campaign, options)
     with replace_dir(campaign / layout.GRID_DIR) as out:
         write_bytes(out / CELLS, _cells_parquet(result))
