@@ -11,15 +11,16 @@ given) or a number of seconds, ms, µs or ns since the Unix epoch (told apart by
 from __future__ import annotations
 
 import csv
-import io
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any, NoReturn
 
 import numpy as np
 import pandas as pd
 
-from uwmarl_cli.errors import ConfigError, InputError
+from uwmarl_cli.errors import ConfigError, InputError, reading
 from uwmarl_cli.ingest.options import UTC_RANGE_S, IngestOptions
-from uwmarl_cli.ingest.registry import FileResult
+from uwmarl_cli.ingest.registry import FileResult, read_head
 from uwmarl_cli.ingest.streams import DEPTH_COLUMNS, ENERGY_COLUMNS, Streams, empty_frame
 
 CSV_KEYS = ("time", "lat", "lon", "depth", "vehicle")
@@ -32,6 +33,8 @@ _DEFAULT_NAMES = {
 }
 _TEMPERATURE_NAMES = ("temperature_c", "temperature", "temp_c", "water_temp_c", "temp")
 _DELIMITERS = ",;\t"
+#: Bytes of CSV parsed at a time: big enough to be fast, small enough that memory holds the data kept.
+_BLOCK_BYTES = 16 << 20
 #: A survey header names a time, a latitude and a longitude, in some words.
 _SNIFF_WORDS = (("time", "date", "stamp"), ("lat",), ("lon", "lng"))
 
@@ -41,12 +44,12 @@ def _find(header: list[str], names: tuple[str, ...]) -> str | None:
     return next((lowered[n] for n in names if n in lowered), None)
 
 
-def _to_utc_ns(values: pd.Series, path: Path) -> tuple[np.ndarray, np.ndarray]:
+def _to_utc_ns(values: pd.Series, path: Path, line0: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """Times as UTC ns and a mask of the rows that have one (a blank cell is no time, not an error).
 
     Raises:
         InputError: a time is neither ISO 8601 nor a number, or lies outside 1970–2100; names the
-            file and the line.
+            file and the line (`values` starts at line `line0`).
     """
     present = (values.notna() & (values.str.strip() != "")).to_numpy()
     text = values.where(present)
@@ -58,7 +61,7 @@ def _to_utc_ns(values: pd.Series, path: Path) -> tuple[np.ndarray, np.ndarray]:
         magnitude = np.median(np.abs(x[present]))
         scale = 1e9 if magnitude < 1e11 else 1e6 if magnitude < 1e14 else 1e3 if magnitude < 1e17 else 1.0
         seconds = np.where(present, x * scale / 1e9, first)
-        _refuse_outside(values, present & ~((seconds >= first) & (seconds < last)), path)
+        _refuse_outside(values, present & ~((seconds >= first) & (seconds < last)), path, line0)
         return np.where(present, np.round(np.nan_to_num(x) * scale), 0).astype(np.int64), present
     numbers = numeric.notna().to_numpy()
     if numbers.sum() * 2 > present.sum():
@@ -76,38 +79,82 @@ def _to_utc_ns(values: pd.Series, path: Path) -> tuple[np.ndarray, np.ndarray]:
     if len(bad):
         raise InputError(
             path,
-            f"line {int(bad[0]) + 2}: time {values.iloc[bad[0]]!r} is neither ISO 8601 "
+            f"line {int(bad[0]) + line0}: time {values.iloc[bad[0]]!r} is neither ISO 8601 "
             "nor a number since the Unix epoch",
         )
     earliest, latest = (pd.Timestamp(t, unit="s", tz="UTC") for t in UTC_RANGE_S)
-    _refuse_outside(values, parsed & ~((stamps >= earliest) & (stamps < latest)).to_numpy(), path)
+    _refuse_outside(values, parsed & ~((stamps >= earliest) & (stamps < latest)).to_numpy(), path, line0)
     ns = stamps.dt.as_unit("ns").astype("int64").to_numpy(np.int64)
     return np.where(parsed, ns, 0), parsed
 
 
-def _refuse_outside(values: pd.Series, outside: np.ndarray, path: Path) -> None:
+def _refuse_outside(values: pd.Series, outside: np.ndarray, path: Path, line0: int) -> None:
     if outside.any():
         line = int(np.flatnonzero(outside)[0])
         raise InputError(
             path,
-            f"line {line + 2}: time {values.iloc[line]!r} lies outside 1970–2100 UTC: a damaged clock "
+            f"line {line + line0}: time {values.iloc[line]!r} lies outside 1970–2100 UTC: a damaged clock "
             "or a wrong unit",
         )
 
 
-def _read_table(path: Path, text: str, delimiter: str) -> pd.DataFrame:
-    """The CSV as strings; a row with more fields than the header is an `InputError` naming its line."""
-    try:
-        return pd.read_csv(io.StringIO(text), sep=delimiter, dtype=str, keep_default_na=True)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        lines = csv.reader(io.StringIO(text), delimiter=delimiter)
+def _header(path: Path) -> tuple[str, list[str]]:
+    """The delimiter (the most frequent of `,;\\t` on the first line) and the header's names."""
+    first = read_head(path).decode("utf-8", "replace").lstrip("\ufeff").splitlines()[:1]
+    line = first[0] if first else ""
+    delimiter = max(_DELIMITERS, key=line.count)
+    return delimiter, next(csv.reader([line], delimiter=delimiter), [])
+
+
+def _batches(
+    path: Path, delimiter: str, header: list[str], short: list[int]
+) -> Iterator[tuple[int, pd.DataFrame]]:
+    """The CSV as string columns, a block at a time (so memory holds one block, not the file), with each
+    block's first line number. A row with fewer fields than the header is skipped and its line put in
+    `short`; one with more is an `InputError` naming its line.
+    """
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    def handle(row: Any) -> str:
+        if row.actual_columns < row.expected_columns:
+            short.append(row.number or 0)
+            return "skip"
+        return "error"
+
+    convert = pacsv.ConvertOptions(column_types=dict.fromkeys(header, pa.string()), strings_can_be_null=True)
+    parse = pacsv.ParseOptions(delimiter=delimiter, invalid_row_handler=handle)
+    rows = 0
+    for encoding in ("utf8", "latin1"):  # a file that is not UTF-8 at all is read byte for byte
+        try:
+            # An open file, not the path: pyarrow cannot take a name that is not UTF-8.
+            with reading(path), path.open("rb") as fh:
+                options = pacsv.ReadOptions(block_size=_BLOCK_BYTES, encoding=encoding, use_threads=False)
+                for batch in pacsv.open_csv(fh, options, parse, convert):
+                    frame = batch.to_pandas()
+                    # Rows skipped before this block's rows shift their line numbers.
+                    yield 2 + rows + sum(1 for n in short if n <= 2 + rows), frame
+                    rows += len(frame)
+            return
+        except pa.ArrowInvalid as exc:
+            if "UTF8" not in str(exc):
+                _refuse_wide_row(path, delimiter, exc)
+            if rows:
+                raise InputError(path, f"not UTF-8 text after line {rows + 1}") from None
+    raise InputError(path, "not readable as UTF-8 or Latin-1 text")
+
+
+def _refuse_wide_row(path: Path, delimiter: str, exc: Exception) -> NoReturn:
+    """Find the first row with more fields than the header, for an error that names its line."""
+    with path.open(encoding="utf-8-sig", errors="replace", newline="") as fh:
+        lines = csv.reader(fh, delimiter=delimiter)
         width = len(next(lines, []))
         for number, row in enumerate(lines, start=2):
             if len(row) > width:
                 raise InputError(
                     path, f"line {number}: {len(row)} fields where the header has {width}"
                 ) from None
-        raise InputError(path, f"not a readable CSV ({exc})") from None
+    raise InputError(path, f"not a readable CSV ({exc})") from None
 
 
 class CsvAdapter:
@@ -136,14 +183,7 @@ class CsvAdapter:
 
     def read(self, path: Path, options: IngestOptions) -> FileResult:
         """Read the mapped columns; rows without a position or a time are dropped and counted."""
-        text = path.read_text(encoding="utf-8-sig", errors="replace")
-        first = text.splitlines()[0] if text else ""
-        delimiter = max(_DELIMITERS, key=first.count)
-        table = _read_table(path, text, delimiter)
-        repeated = table.duplicated(keep="first").to_numpy()
-        row_count = len(table)
-        table = table[~repeated].reset_index(drop=True)  # a row written twice is one reading
-        header = list(table.columns)
+        delimiter, header = _header(path)
         mapped = dict(options.csv_columns)
         unknown = set(mapped) - set(CSV_KEYS)
         if unknown:
@@ -171,37 +211,69 @@ class CsvAdapter:
                 f"no column for {', '.join(missing)}; the header has {', '.join(header)}; "
                 "map them with --csv-column KEY=NAME (time, lat, lon, depth, vehicle) and --variable COLUMN=NAME"
             )
+            rows = sum(len(frame) for _, frame in _batches(path, delimiter, header, []))
             return FileResult(
-                path=path, format=self.name, streams=(), report={"rows": row_count}, problems=(problem,)
+                path=path, format=self.name, streams=(), report={"rows": rows}, problems=(problem,)
             )
-        t, timed = _to_utc_ns(table[columns["time"]], path)
-        lat = pd.to_numeric(table[columns["lat"]], errors="coerce").to_numpy(np.float64)
-        lon = pd.to_numeric(table[columns["lon"]], errors="coerce").to_numpy(np.float64)
+        sources = [columns["lat"], columns["lon"], columns["depth"], *variables.values()]
+        parts: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "timed", "numbers", "who")}
+        names: dict[str, int] = {}
+        present = dict.fromkeys(header, 0)
+        short: list[int] = []
+        for line0, frame in _batches(path, delimiter, header, short):
+            t, timed = _to_utc_ns(frame[columns["time"]], path, line0)
+            parts["t"].append(t)
+            parts["timed"].append(timed)
+            parts["numbers"].append(
+                np.column_stack(
+                    [
+                        pd.to_numeric(frame[c], errors="coerce").to_numpy(np.float64)
+                        if c is not None
+                        else np.full(len(frame), np.nan)
+                        for c in sources
+                    ]
+                )
+            )
+            who = (
+                frame[columns["vehicle"]].fillna("csv")
+                if columns["vehicle"]
+                else pd.Series("csv", frame.index)
+            )
+            for name in who.unique():
+                names.setdefault(str(name), len(names))
+            parts["who"].append(who.map(names).to_numpy(np.int64))
+            for c in header:
+                present[c] += int(frame[c].notna().sum())
+        empty = {"t": np.zeros(0, np.int64), "timed": np.zeros(0, np.bool_), "who": np.zeros(0, np.int64)}
+        t, timed, who_code = (np.concatenate(parts[k] or [empty[k]]) for k in ("t", "timed", "who"))
+        numbers = np.concatenate(parts["numbers"]) if parts["numbers"] else np.zeros((0, len(sources)))
+        lat, lon, depth, values = numbers[:, 0], numbers[:, 1], numbers[:, 2], numbers[:, 3:]
+        row_count = len(t) + len(short)
+        # A row written twice is one reading: the same vehicle, time, position, depth and values.
+        content = pd.DataFrame(numbers)
+        content["t"], content["timed"], content["who"] = t, timed, who_code
+        repeated = content.duplicated(keep="first").to_numpy()
+        del content
+        timed &= ~repeated
         placed = np.isfinite(lat) & np.isfinite(lon) & ((lat != 0) | (lon != 0))
-        values = np.column_stack(
-            [
-                pd.to_numeric(table[source], errors="coerce").to_numpy(np.float64)
-                for source in variables.values()
-            ]
-        )
         valued = np.isfinite(values).any(axis=1)
         dropped = {
-            "rows_without_time": int((~timed).sum()),
+            "rows_without_time": int((~timed & ~repeated).sum()),
             "rows_without_position": int((timed & ~placed).sum()),
             "rows_without_value": int((timed & placed & ~valued).sum()),
         }
         lacking = [f"{n} without a {k.rpartition('_')[2]}" for k, n in dropped.items() if n]
         dropped["rows_repeated"] = int(repeated.sum())
         lacking += [f"{dropped['rows_repeated']} repeating an earlier row exactly"] if repeated.any() else []
-        warnings = [f"rows dropped: {', '.join(lacking)}"] if lacking else []
-        who = (
-            table[columns["vehicle"]].fillna("csv").astype(str).to_numpy()
-            if columns["vehicle"]
-            else np.full(len(table), "csv")
+        dropped["rows_short"] = len(short)
+        lacking += (
+            [f"{len(short)} with fewer fields than the header (first: line {short[0]})"] if short else []
         )
+        warnings = [f"rows dropped: {', '.join(lacking)}"] if lacking else []
+        label = {code: name for name, code in names.items()}
         streams = []
-        for name in sorted(set(who[timed])):
-            rows = (who == name) & timed
+        for name in sorted({label[int(c)] for c in np.unique(who_code[timed])}):
+            rows = (who_code == names[name]) & timed
             good = rows & placed
             read = good & valued  # a row stands for itself: no neighbour lends it a position
             frame = {"time_ns": t[read]}
@@ -210,7 +282,6 @@ class CsvAdapter:
             n = int(good.sum())
             depths = empty_frame(DEPTH_COLUMNS)
             if columns["depth"]:
-                depth = pd.to_numeric(table[columns["depth"]], errors="coerce").to_numpy(np.float64)
                 keep = rows & np.isfinite(depth)
                 depths = pd.DataFrame(
                     {
@@ -243,7 +314,7 @@ class CsvAdapter:
             format=self.name,
             streams=tuple(s for s in streams if len(s.positions) and len(s.variables)),
             report={"rows": row_count, **dropped, "warnings": warnings},
-            contents={c: int(table[c].notna().sum()) for c in header},
+            contents=present,
             problems=() if usable.any() else ("no row has a time and a position (lat/lon empty or 0,0)",),
             span_ns=(int(t[timed].min()), int(t[timed].max())) if timed.any() else None,
         )

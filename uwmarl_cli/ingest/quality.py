@@ -33,24 +33,37 @@ def _runs(lat: np.ndarray, lon: np.ndarray) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
 
 
-def _moves(streams: Streams, source: str, start_ns: int, end_ns: int) -> bool:
-    depths = streams.depths
-    window = depths[(depths["time_ns"] >= start_ns) & (depths["time_ns"] <= end_ns)]["depth_m"].dropna()
-    if len(window) and float(window.max() - window.min()) >= MOVING_DEPTH_M:
-        return True
-    others = streams.positions
-    others = others[
-        (others["position_source"] != source)
-        & (others["time_ns"] >= start_ns)
-        & (others["time_ns"] <= end_ns)
-    ]
-    if len(others) < 2:
-        return False
-    lat = others["lat_deg"].to_numpy(np.float64)
-    lon = others["lon_deg"].to_numpy(np.float64)
-    north = (lat.max() - lat.min()) * _M_PER_DEG
-    east = (lon.max() - lon.min()) * _M_PER_DEG * np.cos(np.radians(lat.mean()))
-    return bool(np.hypot(north, east) >= MOVING_M)
+def _window(t: np.ndarray, start_ns: int, end_ns: int) -> slice:
+    """The rows of sorted times `t` within [start_ns, end_ns]."""
+    return slice(int(np.searchsorted(t, start_ns, "left")), int(np.searchsorted(t, end_ns, "right")))
+
+
+class _Motion:
+    """A vehicle's depths and position fixes in time order, to ask whether it moved in a time window."""
+
+    def __init__(self, streams: Streams) -> None:
+        depths = streams.depths.dropna(subset=["depth_m"]).sort_values("time_ns", kind="stable")
+        self.depth_t = depths["time_ns"].to_numpy(np.int64)
+        self.depth = depths["depth_m"].to_numpy(np.float64)
+        fixes = streams.positions.sort_values("time_ns", kind="stable")
+        self.fix_t = fixes["time_ns"].to_numpy(np.int64)
+        self.source = fixes["position_source"].to_numpy(object)
+        self.lat = fixes["lat_deg"].to_numpy(np.float64)
+        self.lon = fixes["lon_deg"].to_numpy(np.float64)
+
+    def moves(self, source: str, start_ns: int, end_ns: int) -> bool:
+        """True when the depth changes by `MOVING_DEPTH_M`, or another source moves `MOVING_M`, in the window."""
+        depth = self.depth[_window(self.depth_t, start_ns, end_ns)]
+        if len(depth) and float(depth.max() - depth.min()) >= MOVING_DEPTH_M:
+            return True
+        rows = _window(self.fix_t, start_ns, end_ns)
+        others = self.source[rows] != source
+        if others.sum() < 2:
+            return False
+        lat, lon = self.lat[rows][others], self.lon[rows][others]
+        north = (lat.max() - lat.min()) * _M_PER_DEG
+        east = (lon.max() - lon.min()) * _M_PER_DEG * np.cos(np.radians(lat.mean()))
+        return bool(np.hypot(north, east) >= MOVING_M)
 
 
 def drop_frozen_fixes(streams: Streams) -> tuple[Streams, dict[str, int]]:
@@ -59,12 +72,13 @@ def drop_frozen_fixes(streams: Streams) -> tuple[Streams, dict[str, int]]:
     drop = np.zeros(len(positions), np.bool_)
     dropped: dict[str, int] = {}
     min_ns = round(STATIC_S * 1e9)
+    motion = _Motion(streams)
     for source, rows in positions.groupby("position_source", sort=True):
         rows = rows.sort_values("time_ns", kind="stable")
         t = rows["time_ns"].to_numpy(np.int64)
         where = positions.index.get_indexer(rows.index)
         for a, b in _runs(rows["lat_deg"].to_numpy(), rows["lon_deg"].to_numpy()):
-            if t[b - 1] - t[a] >= min_ns and _moves(streams, str(source), int(t[a]), int(t[b - 1])):
+            if t[b - 1] - t[a] >= min_ns and motion.moves(str(source), int(t[a]), int(t[b - 1])):
                 drop[where[a:b]] = True
                 dropped[str(source)] = dropped.get(str(source), 0) + (b - a)
     if not dropped:
