@@ -21,6 +21,7 @@ import pandas as pd
 from uwmarl_cli.errors import ConfigError, InputError, reading
 from uwmarl_cli.ingest.options import UTC_RANGE_S, IngestOptions
 from uwmarl_cli.ingest.registry import FileResult, read_head
+from uwmarl_cli.ingest.samples import constant_strings, equal_rows
 from uwmarl_cli.ingest.streams import DEPTH_COLUMNS, ENERGY_COLUMNS, Streams, empty_frame
 
 CSV_KEYS = ("time", "lat", "lon", "depth", "vehicle")
@@ -252,8 +253,10 @@ class CsvAdapter:
         # A row written twice is one reading: the same vehicle, time, position, depth and values.
         content = pd.DataFrame(numbers)
         content["t"], content["timed"], content["who"] = t, timed, who_code
-        repeated = content.duplicated(keep="first").to_numpy()
+        equal, group = equal_rows(content)
         del content
+        repeated = np.zeros(len(t), np.bool_)
+        repeated[equal] = pd.Series(equal).groupby(group).transform("min").to_numpy() != equal
         timed &= ~repeated
         placed = np.isfinite(lat) & np.isfinite(lon) & ((lat != 0) | (lon != 0))
         valued = np.isfinite(values).any(axis=1)
@@ -287,7 +290,7 @@ class CsvAdapter:
                     {
                         "time_ns": t[keep],
                         "depth_m": depth[keep],
-                        "depth_source": pd.array(["csv"] * int(keep.sum()), dtype="string"),
+                        "depth_source": constant_strings("csv", int(keep.sum())),
                     }
                 )
             streams.append(
@@ -299,7 +302,7 @@ class CsvAdapter:
                             "time_ns": t[good],
                             "lat_deg": lat[good],
                             "lon_deg": lon[good],
-                            "position_source": pd.array(["csv"] * n, dtype="string"),
+                            "position_source": constant_strings("csv", n),
                             "position_rank": np.zeros(n, np.int64),
                         }
                     ),

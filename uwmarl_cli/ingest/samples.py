@@ -49,6 +49,28 @@ def check_schema(samples: pd.DataFrame, variables: list[str]) -> None:
         raise ValueError(f"samples table does not follow the schema: {actual} != {expected}")
 
 
+def constant_strings(value: str, n: int) -> pd.api.extensions.ExtensionArray:
+    """A string column holding `value` n times, without a Python list of n items on the way."""
+    return pd.array(np.full(n, value, dtype=object), dtype="string")
+
+
+def equal_rows(frame: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of `frame` equal to another row (NaN equals NaN): their positions, and a group id per row.
+
+    Rows are hashed first and only those whose hashes repeat are compared exactly, so memory
+    stays at a few bytes per row when (as usual) nothing repeats.
+    """
+    hashes = pd.util.hash_pandas_object(frame, index=False).to_numpy()
+    _, inverse, counts = np.unique(hashes, return_inverse=True, return_counts=True)
+    candidates = np.flatnonzero(counts[inverse.reshape(-1)] > 1)
+    if not len(candidates):
+        return candidates, candidates
+    sub = frame.iloc[candidates]
+    group = sub.groupby(list(sub.columns), sort=False, dropna=False).ngroup().to_numpy()
+    real = np.bincount(group)[group] > 1
+    return candidates[real], group[real]
+
+
 def _same_dtype(actual: str, expected: str) -> bool:
     return actual == expected or (expected == "string" and actual.startswith("string"))
 
@@ -109,8 +131,8 @@ def join(streams: Streams, tolerance_ns: int) -> tuple[pd.DataFrame, JoinCounts]
     out = pd.DataFrame(
         {
             "time_ns": t[keep],
-            "vehicle": pd.array([streams.vehicle] * int(keep.sum()), dtype="string"),
-            "source_file": pd.array([streams.source_file] * int(keep.sum()), dtype="string"),
+            "vehicle": constant_strings(streams.vehicle, int(keep.sum())),
+            "source_file": constant_strings(streams.source_file, int(keep.sum())),
             "lat_deg": lat[keep],
             "lon_deg": lon[keep],
             "depth_m": depth[keep],

@@ -39,6 +39,7 @@ import pandas as pd
 from uwmarl_cli.errors import InputError
 from uwmarl_cli.ingest.plausibility import distance_m
 from uwmarl_cli.ingest.registry import FileResult
+from uwmarl_cli.ingest.samples import constant_strings, equal_rows
 from uwmarl_cli.ingest.streams import Streams
 
 SAME_PLACE_M = 10.0
@@ -176,7 +177,7 @@ def merge(
                 vehicles.append(home)
             keep = ~_inside(t, home[1])
             kept = piece.samples[keep].copy()
-            kept["vehicle"] = pd.array([home[0]] * len(kept), dtype="string")
+            kept["vehicle"] = constant_strings(home[0], len(kept))
             if len(kept):
                 home[2].append(kept)
                 priority.append(_taken_before(piece))
@@ -208,27 +209,35 @@ def _drop_same_content(
         return pd.DataFrame()
     merged = pd.concat(frames, ignore_index=True)
     key = merged.drop(columns=[c for c in _PROVENANCE if c in merged.columns])
-    key["vehicle"] = merged["vehicle"].str.partition("@")[0]
-    group = key.groupby(list(key.columns), sort=False, dropna=False).ngroup().to_numpy()
-    if len(np.unique(group)) == len(merged):
+    # Each frame is one vehicle: its label (before `@`) as a number per row, not a string per row.
+    labels = [str(f["vehicle"].iloc[0]).partition("@")[0] for f in frames]
+    label_id = {label: i for i, label in enumerate(sorted(set(labels)))}
+    key["vehicle"] = np.repeat([label_id[label] for label in labels], [len(f) for f in frames])
+    rows, group = equal_rows(key)
+    del key
+    if not len(rows):
         return merged
-    # The copy kept is the one from the frame taken first; rows keep their order otherwise.
+    # Of equal rows, the one from the frame taken first is kept (in row order within it).
     rank = {p: r for r, p in enumerate(sorted(set(priority)))}
-    row_rank = np.repeat([rank[p] for p in priority], [len(f) for f in frames])
-    order = np.lexsort((np.arange(len(merged)), row_rank))
+    row_rank = np.repeat([rank[p] for p in priority], [len(f) for f in frames])[rows]
+    order = np.lexsort((rows, row_rank))
     groups, at = np.unique(group[order], return_index=True)
-    owner_row = np.empty(int(groups.max()) + 1, np.int64)
-    owner_row[groups] = order[at]
-    first = owner_row[group]
+    owner = np.empty(int(groups.max()) + 1, np.int64)
+    owner[groups] = rows[order[at]]
+    first = np.arange(len(merged))
+    first[rows] = owner[group]
     # Within one file, equal samples are the file's own (a bag can stamp two readings alike).
-    row_file = np.repeat([p[2] for p in priority], [len(f) for f in frames])
+    file_id = {path: i for i, path in enumerate(sorted({p[2] for p in priority}))}
+    row_file = np.repeat([file_id[p[2]] for p in priority], [len(f) for f in frames])
     repeat = row_file[first] != row_file
+    if not repeat.any():
+        return merged
     vehicle = merged["vehicle"].to_numpy(object)
-    for (name, owner), n in Counter(zip(vehicle[repeat], vehicle[first[repeat]], strict=True)).items():
+    for (name, kept_as), n in Counter(zip(vehicle[repeat], vehicle[first[repeat]], strict=True)).items():
         entry = report[str(name)]
         entry["duplicates_dropped"] += n
-        if owner != name:
-            entry.setdefault("duplicates_of", {})[str(owner)] = n
+        if kept_as != name:
+            entry.setdefault("duplicates_of", {})[str(kept_as)] = n
     return merged[~repeat].reset_index(drop=True)
 
 
