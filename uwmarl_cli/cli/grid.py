@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Annotated
 
@@ -34,6 +35,13 @@ def grid(
     depth_layers: Annotated[
         str | None, typer.Option(help="Depth bounds in m, e.g. 0,1,2: layers [0,1), [1,2), [2,inf).")
     ] = None,
+    qc: Annotated[
+        str,
+        typer.Option(
+            help="QARTOD flags of the samples to use: any of good, not_evaluated, suspect, fail, missing "
+            "(comma-separated), or all."
+        ),
+    ] = "good,not_evaluated",
     allow_large: Annotated[
         bool, typer.Option(help="Draw a grid of more than 50,000 cells x layers (it takes many minutes).")
     ] = False,
@@ -56,7 +64,7 @@ def grid(
         min_samples=min_samples,
         depth_layers=numbers(depth_layers, "--depth-layers") if depth_layers is not None else (),
     )
-    result = grid_campaign(campaign, options, allow_large=allow_large)
+    result = grid_campaign(campaign, options, allow_large=allow_large, qc=_qc_flags(qc))
     spec = result.spec
     typer.echo(
         f"grid: {spec.rows} x {spec.cols} cells of {spec.cell_width_m:.2f} m x {spec.cell_height_m:.2f} m, "
@@ -67,6 +75,9 @@ def grid(
         f"{result.samples_no_position} without position, {result.samples_no_value} without {variable}, "
         f"{result.samples_no_layer} outside the depth layers"
     )
+    kept = json.loads((campaign / layout.GRID_DIR / "grid.json").read_text(encoding="utf-8"))["qc"]
+    if kept["excluded"]:
+        typer.echo(f"qc: {kept['excluded']} samples left out by their QARTOD flag (kept: --qc {qc})")
     for index, maps in enumerate(result.maps):
         depth = "all depths" if maps.layer is None else f"{maps.layer[0]:g}-{maps.layer[1]:g} m"
         line = f"layer {index} ({depth}): {int(maps.observed.sum())}/{int(result.in_region.sum())} cells observed"
@@ -79,3 +90,17 @@ def grid(
             )
         typer.echo(line)
     typer.echo(f"wrote {campaign / layout.GRID_DIR}")
+
+
+def _qc_flags(text: str) -> tuple[int, ...]:
+    """Parse `--qc`: flag names (or `all`) into QARTOD flag values."""
+    from uwmarl_cli.ingest.qc import FLAG_NAMES
+
+    by_name = {name.replace(" ", "_"): flag for flag, name in FLAG_NAMES.items()}
+    names = [part.strip() for part in text.split(",")]
+    if names == ["all"]:
+        return tuple(sorted(FLAG_NAMES))
+    unknown = [n for n in names if n not in by_name]
+    if unknown or not names:
+        raise ConfigError(f"--qc {text!r}: expected all, or some of {', '.join(by_name)}")
+    return tuple(sorted({by_name[n] for n in names}))

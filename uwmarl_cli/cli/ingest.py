@@ -117,6 +117,8 @@ def ingest(
         dropped = report["timelines"].get(vehicle, {}).get("duplicates_dropped", 0)
         duplicates = f"; {dropped} duplicate samples dropped" if dropped else ""
         typer.echo(f"  {vehicle}: {info['samples']} samples ({sources}){duplicates}")
+    for column, flags in report["qc"].items():
+        typer.echo(f"  {column} QC (QARTOD): " + ", ".join(f"{n} {flag}" for flag, n in flags.items()))
     for note in result.notes:
         typer.echo(f"note: {note}", err=True)
     for warning in result.warnings:

@@ -16,6 +16,8 @@ from uwmarl_cli.grid.maps import GridMaps, GridOptions, GridResult, grid_samples
 from uwmarl_cli.grid.region import Region, bbox_region, read_region_geojson
 from uwmarl_cli.grid.spec import GridSpec
 from uwmarl_cli.ingest import SCHEMA, read_samples, sample_columns
+from uwmarl_cli.ingest.qc import USABLE
+from uwmarl_cli.ingest.samples import qc_column
 
 CELLS = "cells.parquet"
 GRID_JSON = "grid.json"
@@ -32,16 +34,20 @@ DRAW_S_PER_CELL = 0.008
 LARGE_CELLS = 50_000
 
 
-def grid_campaign(campaign: Path, options: GridOptions, allow_large: bool = False) -> GridResult:
+def grid_campaign(
+    campaign: Path, options: GridOptions, allow_large: bool = False, qc: tuple[int, ...] = USABLE
+) -> GridResult:
     """Grid `CAMPAIGN/samples.parquet` and write `CAMPAIGN/grid/` (tables, GeoJSON, heatmaps).
 
-    Raises `ConfigError` for a variable that is a position/time column, or, unless `allow_large`,
-    a grid of more than `LARGE_CELLS` cells × layers (its estimated drawing time is said).
+    Only samples whose QARTOD flag is in `qc` count (good or not evaluated by default; a table
+    written before QC has no flags and counts whole). Raises `ConfigError` for a variable that
+    is a position/time column, or, unless `allow_large`, a grid of more than `LARGE_CELLS`
+    cells × layers (its estimated drawing time is said).
     """
     from uwmarl_cli.grid.figures import save_heatmaps
 
     columns = sample_columns(campaign)
-    values = [c for c in columns if c not in SCHEMA and not c.endswith("_qc")]
+    values = [c for c in columns if c not in SCHEMA and c not in {qc_column(v) for v in columns}]
     if options.variable in SCHEMA:
         raise ConfigError(
             f"--variable {options.variable}: a column the samples are placed by, not a measured variable; "
@@ -52,7 +58,13 @@ def grid_campaign(campaign: Path, options: GridOptions, allow_large: bool = Fals
             f"{campaign / layout.SAMPLES}: no variable column {options.variable!r}; "
             f"it has {', '.join(values) or 'none'}"
         )
-    samples = read_samples(campaign, [*_NEEDED, options.variable])
+    flags = qc_column(options.variable)
+    samples = read_samples(campaign, [*_NEEDED, options.variable, *([flags] if flags in columns else [])])
+    excluded = 0
+    if flags in samples.columns:
+        kept = samples[flags].isin(qc).to_numpy()
+        excluded = int((~kept).sum())
+        samples = samples[kept].drop(columns=flags).reset_index(drop=True)
     result = grid_samples(samples, options, _region(options))
     cells = result.spec.rows * result.spec.cols * len(result.maps)
     if cells > LARGE_CELLS and not allow_large:
@@ -62,22 +74,23 @@ def grid_campaign(campaign: Path, options: GridOptions, allow_large: bool = Fals
             f"take about {cells * DRAW_S_PER_CELL / 60:,.0f} minutes; choose fewer or larger cells, or give "
             f"--allow-large (at most {LARGE_CELLS:,} without it)"
         )
-    stage = expected_manifest(campaign, options)
+    stage = expected_manifest(campaign, options, qc)
     with replace_dir(campaign / layout.GRID_DIR) as out:
         write_bytes(out / CELLS, _cells_parquet(result))
         write_text(out / CELLS_GEOJSON, manifest.dumps(cells_geojson(result)))
         figures = save_heatmaps(result, samples, out)
-        write_text(out / GRID_JSON, manifest.dumps(_grid_json(result, figures, stage)))
+        doc = {**_grid_json(result, figures, stage), "qc": {"kept_flags": sorted(qc), "excluded": excluded}}
+        write_text(out / GRID_JSON, manifest.dumps(doc))
         manifest.seal(out, stage)
     return result
 
 
-def expected_manifest(campaign: Path, options: GridOptions) -> dict[str, Any]:
-    """The manifest `grid_campaign` records for `options` on the campaign's current inputs.
+def expected_manifest(campaign: Path, options: GridOptions, qc: tuple[int, ...] = USABLE) -> dict[str, Any]:
+    """The manifest `grid_campaign` records for `options` and `qc` on the campaign's current inputs.
 
     A run reuses `CAMPAIGN/grid/` exactly when its manifest equals this.
     """
-    params = options.parameters()
+    params = {**options.parameters(), "qc": sorted(qc)}
     inputs = [campaign / layout.SAMPLES]
     if options.region_file is not None:
         # The name only: a moved region file with the same bytes is the same region.

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.ingest.qc import DEFAULT_LIMITS, QcLimits
 from uwmarl_cli.ingest.samples import SCHEMA
 
 WATER_DENSITY_KG_M3 = {"fresh": 997.0, "sea": 1025.0}
@@ -84,6 +85,9 @@ class IngestOptions:
     csv_columns: tuple[
         tuple[str, str], ...
     ] = ()  # CSV: (key, header name), key in time/lat/lon/depth/vehicle
+    qc_limits: tuple[tuple[str, QcLimits], ...] = tuple(
+        sorted(DEFAULT_LIMITS.items())
+    )  # column -> QARTOD limits
 
     def __post_init__(self) -> None:
         if self.water not in WATER_DENSITY_KG_M3:
@@ -142,6 +146,7 @@ class IngestOptions:
             "position_topic": self.position_topic,
             "time_offset_s": self.time_offset_s,
             "csv_columns": dict(self.csv_columns),
+            "qc_limits": {column: limits.as_dict() for column, limits in self.qc_limits},
         }
 
 

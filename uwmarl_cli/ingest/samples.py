@@ -9,7 +9,8 @@ import pandas as pd
 
 from uwmarl_cli.ingest.streams import Streams
 
-#: Fixed leading columns of `samples.parquet`; one float64 column per variable follows.
+#: Fixed leading columns of `samples.parquet`; one float64 column per variable follows, then
+#: per variable its uint8 `<variable>_qc` QARTOD flag (`uwmarl_cli.ingest.qc`).
 SCHEMA: dict[str, str] = {
     "time_ns": "int64",
     "vehicle": "string",
@@ -33,8 +34,13 @@ class JoinCounts:
     no_depth: int
 
 
+def qc_column(variable: str) -> str:
+    """The column of a variable's QARTOD flags."""
+    return f"{variable}_qc"
+
+
 def empty_samples(variables: list[str]) -> pd.DataFrame:
-    """Return an empty samples table with the schema's dtypes."""
+    """Return an empty samples table with the schema's dtypes (without the flag columns QC adds)."""
     frame = pd.DataFrame({c: pd.Series(dtype=t) for c, t in SCHEMA.items()})
     for v in variables:
         frame[v] = pd.Series(dtype="float64")
@@ -43,7 +49,11 @@ def empty_samples(variables: list[str]) -> pd.DataFrame:
 
 def check_schema(samples: pd.DataFrame, variables: list[str]) -> None:
     """Raise `ValueError` when a samples table does not follow the schema (a bug, not a user error)."""
-    expected = {**SCHEMA, **dict.fromkeys(variables, "float64")}
+    expected = {
+        **SCHEMA,
+        **dict.fromkeys(variables, "float64"),
+        **dict.fromkeys((qc_column(v) for v in variables), "uint8"),
+    }
     actual = {c: str(t) for c, t in samples.dtypes.items()}
     if list(actual) != list(expected) or any(not _same_dtype(actual[c], t) for c, t in expected.items()):
         raise ValueError(f"samples table does not follow the schema: {actual} != {expected}")

@@ -20,6 +20,7 @@ from uwmarl_cli._atomic import MANIFEST_NAME, check_replaceable_dir, write_bytes
 from uwmarl_cli.errors import ArtifactError, InputError, NoDataError, UwmarlError
 from uwmarl_cli.ingest.options import IngestOptions
 from uwmarl_cli.ingest.plausibility import drop_far_positions, plausible_samples, positions_in_range
+from uwmarl_cli.ingest.qc import flag_samples
 from uwmarl_cli.ingest.quality import drop_frozen_fixes
 from uwmarl_cli.ingest.registry import NOT_A_LOG, Adapter, FileResult, adapter_for, sniff
 from uwmarl_cli.ingest.samples import JoinCounts, check_schema, empty_samples, join
@@ -345,6 +346,7 @@ def ingest(
             "no samples: " + "; ".join([*(problems or ["no reading had a position"]), *damage, *skips]),
         )
     samples = samples.sort_values(["vehicle", "time_ns"], kind="stable", ignore_index=True)
+    samples, qc_counts = flag_samples(samples, variables, dict(options.qc_limits))
     check_schema(samples, variables)
     warnings = [*skips, *warnings, *problems]
     if options.strict and warnings:
@@ -361,6 +363,7 @@ def ingest(
         "vehicles": _vehicle_summary(samples, energy),
         "files": per_file,
         "timelines": timelines,
+        "qc": qc_counts,
         "far_positions_dropped": dataclasses.asdict(far) if far is not None else None,
         "files_found": found,
         "files_contributing": sorted({str(p.path) for p in pieces if len(p.samples)}),
