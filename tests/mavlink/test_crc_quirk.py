@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from pymavlink.generator.mavcrc import x25crc
 
-from uwmarl_cli.ingest import IngestOptions, ingest
+from uwmarl_cli.ingest import IngestOptions, ingest, parse_variable
 from uwmarl_cli.mavlink._dialect import ardupilotmega
 from uwmarl_cli.mavlink.tlog import decode_tlog
 from uwmarl_cli.mavlink.writer import Message, encode_records
@@ -157,3 +157,31 @@ def test_ingest_reads_quirk_frames_as_a_note_that_strict_accepts(tmp_path: Path)
     assert report["notes"] == [note]
     assert report["files"][0]["report"]["sender_crc_quirk"] == {"sys1/comp194": {"DISTANCE_SENSOR": 20}}
     assert report["files"][0]["report"]["bad_crc"] == 0
+
+
+def test_the_sonar_gives_altitude_and_water_depth(tmp_path: Path) -> None:
+    parts = []
+    for k in range(20):
+        t = T0_US + k * 200_000
+        fix = {"time_boot_ms": k * 200, "lat": 483_861_000 + 10 * k, "lon": -1_246_306_000}
+        parts.append(_record(t, Message("GLOBAL_POSITION_INT", fix)))
+        # 1013.25 hPa at the surface, then 2 m down in fresh water.
+        press = 1013.25 + (2.0 if k else 0.0) * 997.0 * 9.80665 / 100.0
+        reading = {"time_boot_ms": k * 200 + 50, "press_abs": press, "temperature": 1250 + k}
+        parts.append(_record(t + 50_000, Message("SCALED_PRESSURE2", reading)))
+        parts.append(_with_quirk(_record(t + 80_000, _sonar(k, distance_cm=500))))
+        forward = Message("DISTANCE_SENSOR", {**_sonar(k).fields, "orientation": 0, "current_distance": 90})
+        parts.append(_record(t + 90_000, forward))
+    log = tmp_path / "dive.tlog"
+    log.write_bytes(b"".join(parts))
+    options = IngestOptions(variables=(parse_variable("altitude_m"), parse_variable("water_depth_m")))
+    samples = ingest([log], tmp_path / "out", options).samples
+    k = (samples["time_ns"].to_numpy() // 1000 - T0_US - 80_000) // 200_000
+    expected_m = (500 + k) / 100.0  # the downward sonar only: the forward sensor's 0.9 m never shows
+    altitude = samples["altitude_m"].notna().to_numpy()
+    assert altitude.sum() == 20
+    assert samples["altitude_m"].to_numpy()[altitude] == pytest.approx(expected_m[altitude])
+    depth = samples["water_depth_m"].notna().to_numpy()
+    assert depth.sum() == 20 and (samples["depth_m"].to_numpy()[depth][1:] > 1.9).all()
+    water = samples["water_depth_m"].to_numpy()[depth]
+    assert water == pytest.approx(samples["depth_m"].to_numpy()[depth] + expected_m[depth])

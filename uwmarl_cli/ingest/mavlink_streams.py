@@ -29,6 +29,11 @@ GCS_SYSID = 255
 NAMED_VALUE = "NAMED_VALUE_FLOAT"
 #: The external Bar30 on a BlueROV2 reports the water temperature (cdegC) and pressure (hPa).
 WATER_MESSAGE = "SCALED_PRESSURE2"
+#: Altimeters: DISTANCE_SENSOR facing down (MAV_SENSOR_ROTATION_PITCH_270), e.g. the Ping sonar.
+ALTIMETER = ("DISTANCE_SENSOR", "current_distance")
+DOWNWARD = 25
+#: Variables named by what they are rather than where a MAVLink log keeps them.
+ALIASES = {"altitude_m": ALTIMETER, "water_depth_m": ALTIMETER}
 BASE_TYPES = (
     "GLOBAL_POSITION_INT",
     "GPS_RAW_INT",
@@ -82,6 +87,9 @@ def source_message(variable: Variable) -> tuple[str, str, float, str | None]:
     """
     if variable.source is None:
         return WATER_MESSAGE, "temperature", 0.01 * variable.scale, None
+    if variable.source in ALIASES:
+        message, fieldname = ALIASES[variable.source]
+        return message, fieldname, 0.01 * variable.scale, None
     message, colon, name = variable.source.partition(":")
     if colon:
         if message.upper() != NAMED_VALUE:
@@ -223,7 +231,17 @@ def _variables(tables: Tables, sysid: int, options: IngestOptions) -> tuple[pd.D
     missing: list[str] = []
     for variable in options.variables:
         message, fieldname, scale, name = source_message(variable)
-        table = _one_component(tables.get(message), sysid)
+        table = tables.get(message)
+        if table is not None and variable.source in ALIASES:
+            # Only a downward sensor's reading within its own range is the distance to the bottom,
+            # whichever component sends it (the Ping sonar is not the autopilot).
+            distance = table["current_distance"]
+            table = table.where(
+                (table["orientation"] == DOWNWARD)
+                & (distance >= table["min_distance"])
+                & (distance <= table["max_distance"])
+            )
+        table = _one_component(table, sysid)
         if table is not None and name is not None:
             names = np.char.rstrip(table["name"], b"\x00")
             table = table.where(names == name.encode())

@@ -26,6 +26,10 @@ from uwmarl_cli.ingest.registry import NOT_A_LOG, Adapter, FileResult, adapter_f
 from uwmarl_cli.ingest.samples import JoinCounts, check_schema, empty_samples, join
 from uwmarl_cli.ingest.timeline import Piece, group_of, merge, place_boot_clocks
 
+#: The variable that is the vehicle's depth plus its altitude above the bottom.
+WATER_DEPTH = "water_depth_m"
+#: Formats whose `water_depth_m` is read from an altimeter (`mavlink_streams.ALIASES`), not given.
+MAVLINK_FORMATS = ("tlog", "blueos-mcap")
 #: Called as each file is read: (the file, its size in bytes, the size of every file to read).
 ProgressCallback = Callable[[Path, int, int], None]
 
@@ -295,6 +299,9 @@ def ingest(
                     "latitude beyond ±90° or longitude beyond ±180°"
                 )
             samples, counts = join(streams, options.tolerance_ns)
+            if WATER_DEPTH in samples.columns and result.format in MAVLINK_FORMATS:
+                # The bottom lies the altimeter's distance below the vehicle.
+                samples[WATER_DEPTH] = samples[WATER_DEPTH] + samples["depth_m"]
             samples, implausible = plausible_samples(samples, variables, result.path)
             if implausible:
                 what = ", ".join(f"{n} with an impossible {c}" for c, n in sorted(implausible.items()))
