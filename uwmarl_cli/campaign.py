@@ -12,6 +12,7 @@ water_density_kg_m3 = 1000.0
 surface_pressure_hpa = 1013.25
 position_topic = "/gps/fix"    # ROS 2 bags with several NavSatFix topics
 time_offset_s = 1563285000.0   # DataFlash logs without GPS time: UTC at boot
+csv_delimiter = "\t"           # survey CSVs: the field delimiter (default: chosen from the first lines)
 jobs = 2
 strict = false
 
@@ -60,6 +61,7 @@ _INGEST_KEYS: dict[str, type | tuple[type, ...]] = {
     "water_density_kg_m3": (int, float),
     "surface_pressure_hpa": (int, float),
     "position_topic": str,
+    "csv_delimiter": str,
     "time_offset_s": (int, float),
     "jobs": int,
     "strict": bool,

@@ -163,3 +163,37 @@ def test_tables_of_other_tools_are_not_taken_for_survey_csvs(tmp_path: Path) -> 
     _tlog(tmp_path / "dive.tlog")
     result = ingest([tmp_path], tmp_path / "out")
     assert [Path(p).name for p in result.report["ignored_files"]] == ["learning_curve.csv"]
+
+
+def _ctd_export(path: Path, delimiter: str = "\t") -> Path:
+    """A CTD export: tab-separated, units after a `;` in the names."""
+    rows = ["TIME;UTC", "LATITUDE;DEG", "LONGITUDE;DEG", "TEMP;DEGC"]
+    lines = [delimiter.join(rows)]
+    for k in range(12):
+        lines.append(
+            delimiter.join([str(1563285600 + k), f"{40.52 + k * 1e-5:.6f}", "-74.53", f"{12 + k / 10:.1f}"])
+        )
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+CTD_COLUMNS = (("time", "TIME;UTC"), ("lat", "LATITUDE;DEG"), ("lon", "LONGITUDE;DEG"))
+
+
+def test_the_delimiter_is_the_one_that_splits_every_line_alike(tmp_path: Path) -> None:
+    export = _ctd_export(tmp_path / "ctd.tsv")
+    options = IngestOptions(variables=(parse_variable("temperature_c=TEMP;DEGC"),), csv_columns=CTD_COLUMNS)
+    samples = ingest([export], tmp_path / "out", options).samples
+    assert len(samples) == 12
+    assert samples["temperature_c"].tolist() == pytest.approx([12 + k / 10 for k in range(12)])
+
+
+def test_csv_delimiter_overrides_the_choice(tmp_path: Path, cli: CliRunner) -> None:
+    export = _ctd_export(tmp_path / "ctd.tsv")
+    args = ["ingest", str(export), "-o", str(tmp_path / "out"), "--variable", "temperature_c=TEMP;DEGC"]
+    args += [f"--csv-column={k}={v}" for k, v in CTD_COLUMNS]
+    ok = cli.invoke(app, [*args, "--csv-delimiter", "tab"])
+    assert ok.exit_code == 0, ok.stderr
+    wrong = cli.invoke(app, [*args, "--csv-delimiter", ";"])
+    assert wrong.exit_code == 1
+    assert "csv column time='TIME;UTC' is not in the header (TIME, UTC\tLATITUDE" in wrong.stderr

@@ -61,6 +61,12 @@ def ingest(
             help="CSV column by header name: KEY=NAME, KEY one of time, lat, lon, depth, vehicle. Repeat."
         ),
     ] = None,
+    csv_delimiter: Annotated[
+        str | None,
+        typer.Option(
+            help="CSV field delimiter: , ; or tab (default: the one that splits the first lines evenly)."
+        ),
+    ] = None,
     jobs: Annotated[int, typer.Option(help="Files read in parallel (processes).")] = 1,
     strict: Annotated[
         bool, typer.Option(help="Fail on any damage or dropped data instead of reporting it.")
@@ -73,7 +79,7 @@ def ingest(
     from uwmarl_cli.errors import ConfigError
 
     if len(logs) == 1 and logs[0].suffix == ".toml":
-        flags = (variable, surface_pressure_hpa, position_topic, time_offset, csv_column)
+        flags = (variable, surface_pressure_hpa, position_topic, time_offset, csv_column, csv_delimiter)
         if any(f is not None for f in flags) or (tolerance_s, water, strict) != (1.0, "fresh", False):
             raise ConfigError(
                 f"{logs[0]}: give ingest options in the campaign file, not also on the command line"
@@ -90,6 +96,7 @@ def ingest(
             surface_pressure_hpa=surface_pressure_hpa,
             position_topic=position_topic,
             time_offset_s=time_offset,
+            csv_delimiter="\t" if csv_delimiter == "tab" else csv_delimiter,
             jobs=jobs,
             strict=strict,
         )

@@ -34,6 +34,8 @@ _DEFAULT_NAMES = {
 }
 _TEMPERATURE_NAMES = ("temperature_c", "temperature", "temp_c", "water_temp_c", "temp")
 _DELIMITERS = ",;\t"
+#: Lines of the file's head whose field counts choose the delimiter.
+_SNIFF_LINES = 20
 #: Bytes of CSV parsed at a time: big enough to be fast, small enough that memory holds the data kept.
 _BLOCK_BYTES = 16 << 20
 #: A survey header names a time, a latitude and a longitude, in some words.
@@ -99,12 +101,27 @@ def _refuse_outside(values: pd.Series, outside: np.ndarray, path: Path, line0: i
         )
 
 
-def _header(path: Path) -> tuple[str, list[str]]:
-    """The delimiter (the most frequent of `,;\\t` on the first line) and the header's names."""
-    first = read_head(path).decode("utf-8", "replace").lstrip("\ufeff").splitlines()[:1]
-    line = first[0] if first else ""
-    delimiter = max(_DELIMITERS, key=line.count)
-    return delimiter, next(csv.reader([line], delimiter=delimiter), [])
+def _header(path: Path, given: str | None) -> tuple[str, list[str]]:
+    """The delimiter and the header's names.
+
+    The delimiter is the one given, else the one of `,;\\t` that splits the first lines into the
+    same number of fields (the most fields wins a tie), else the most frequent on the first line:
+    a tab-separated export whose names hold `;` (`LATITUDE;DEG`) is read by its tabs.
+    """
+    lines = read_head(path).decode("utf-8", "replace").lstrip("\ufeff").splitlines()
+    complete = lines[:-1] if len(lines) > 1 else lines  # the head may end inside a line
+    sample = [line for line in complete[:_SNIFF_LINES] if line.strip()]
+    first = sample[0] if sample else ""
+    if given is not None:
+        delimiter = given
+    else:
+        widths = {d: {len(next(csv.reader([line], delimiter=d))) for line in sample} for d in _DELIMITERS}
+        steady = [d for d in _DELIMITERS if len(widths[d]) == 1 and widths[d] != {1}]
+        if steady:
+            delimiter = max(steady, key=lambda d: next(iter(widths[d])))
+        else:
+            delimiter = max(_DELIMITERS, key=first.count)
+    return delimiter, next(csv.reader([first], delimiter=delimiter), [])
 
 
 def _batches(
@@ -184,7 +201,7 @@ class CsvAdapter:
 
     def read(self, path: Path, options: IngestOptions) -> FileResult:
         """Read the mapped columns; rows without a position or a time are dropped and counted."""
-        delimiter, header = _header(path)
+        delimiter, header = _header(path, options.csv_delimiter)
         mapped = dict(options.csv_columns)
         unknown = set(mapped) - set(CSV_KEYS)
         if unknown:

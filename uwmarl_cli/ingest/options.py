@@ -85,6 +85,7 @@ class IngestOptions:
     csv_columns: tuple[
         tuple[str, str], ...
     ] = ()  # CSV: (key, header name), key in time/lat/lon/depth/vehicle
+    csv_delimiter: str | None = None  # CSV: the field delimiter; None chooses it from the first lines
     qc_limits: tuple[tuple[str, QcLimits], ...] = tuple(
         sorted(DEFAULT_LIMITS.items())
     )  # column -> QARTOD limits
@@ -121,6 +122,8 @@ class IngestOptions:
                 )
         if not self.variables:
             raise ConfigError("at least one --variable is needed")
+        if self.csv_delimiter is not None and len(self.csv_delimiter) != 1:
+            raise ConfigError(f"--csv-delimiter {self.csv_delimiter!r}: expected one character (, ; or tab)")
 
     @property
     def density_kg_m3(self) -> float:
@@ -146,6 +149,7 @@ class IngestOptions:
             "position_topic": self.position_topic,
             "time_offset_s": self.time_offset_s,
             "csv_columns": dict(self.csv_columns),
+            "csv_delimiter": self.csv_delimiter,
             "qc_limits": {column: limits.as_dict() for column, limits in self.qc_limits},
         }
 

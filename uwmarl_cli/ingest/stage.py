@@ -147,9 +147,15 @@ def read_file(path: Path, options: IngestOptions) -> FileResult:
 
 
 def _read_all(
-    logs: list[tuple[Path, Adapter]], options: IngestOptions, progress: ProgressCallback | None
+    logs: list[tuple[Path, Adapter]],
+    options: IngestOptions,
+    progress: ProgressCallback | None,
+    named: set[Path],
 ) -> tuple[list[FileResult], list[Skipped]]:
-    """Read every log; with several, one that cannot be read is skipped with its reason, not fatal to the rest."""
+    """Read every log; one found in a folder that cannot be read is skipped with its reason, not fatal to the rest.
+
+    A file `named` on the command line must be readable: its error is the ingest's.
+    """
     sizes = {p: p.stat().st_size for p, _ in logs}
     total = sum(sizes.values())
     done: dict[Path, FileResult | InputError] = {}
@@ -158,7 +164,7 @@ def _read_all(
         try:
             done[path] = outcome()
         except InputError as exc:
-            if len(logs) == 1:
+            if len(logs) == 1 or path.resolve() in named:
                 raise
             done[path] = exc
         if progress:
@@ -260,7 +266,7 @@ def ingest(
     logs, skipped = collect_logs(inputs)
     files = [p for p, _ in logs]
     found = len(files) + len(skipped)
-    read, failed = _read_all(logs, options, progress)
+    read, failed = _read_all(logs, options, progress, {p.resolve() for p in inputs if not p.is_dir()})
     skipped += failed
     results = place_boot_clocks(read, options.time_offset_s is not None)
     named = {Path(p).resolve(): v for p, v in (vehicle_names or {}).items()}
