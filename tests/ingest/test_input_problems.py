@@ -300,3 +300,15 @@ def test_a_csv_row_written_twice_is_one_reading(tmp_path: Path) -> None:
     assert len(result.samples) == 30
     assert result.report["files"][0]["report"]["rows_repeated"] == 4
     assert f"{survey}: damaged: rows dropped: 4 repeating an earlier row exactly" in result.warnings
+
+
+def test_run_takes_variable_and_checks_it_before_any_stage(tmp_path: Path, cli: CliRunner) -> None:
+    survey = _survey_csv(tmp_path / "survey.csv")
+    done = cli.invoke(
+        app, ["run", str(survey), "-o", str(tmp_path / "out"), "--variable", "time_ns=temperature_c"]
+    )
+    assert done.exit_code == 1
+    assert _one_error_line(done.stderr).startswith(
+        "error: --variable 'time_ns=temperature_c': time_ns is a column"
+    )
+    assert not (tmp_path / "out").exists()

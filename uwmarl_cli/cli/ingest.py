@@ -18,7 +18,8 @@ VariableOpt = Annotated[
 ]
 
 
-def _options(variable: list[str] | None, csv_column: list[str] | None = None, **kwargs: object):  # type: ignore[no-untyped-def]
+def ingest_options(variable: list[str] | None, csv_column: list[str] | None = None, **kwargs: object):  # type: ignore[no-untyped-def]
+    """The ingest options of the command line's flags (`ingest`, `inspect` and `run` share them)."""
     from uwmarl_cli.errors import ConfigError
     from uwmarl_cli.ingest import IngestOptions, parse_variable
 
@@ -88,7 +89,7 @@ def ingest(
         if jobs != 1:
             campaign = dataclasses.replace(campaign, options=dataclasses.replace(campaign.options, jobs=jobs))
     else:
-        options = _options(
+        options = ingest_options(
             variable,
             csv_column,
             tolerance_s=tolerance_s,
@@ -141,7 +142,7 @@ def inspect(
 
     from uwmarl_cli.ingest import inspect_log
 
-    summary = inspect_log(log, _options(variable))
+    summary = inspect_log(log, ingest_options(variable))
 
     def when(ns: int | None) -> str:
         if ns is None:

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from uwmarl_cli.cli.ingest import VariableOpt, ingest_options
 from uwmarl_cli.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -58,6 +59,7 @@ def run(
         str, typer.Option(help="Region criterion: variance>p75, variance>X, mean>X or mean<X.")
     ] = ("variance>p75"),
     assign: Annotated[str, typer.Option(help="paper (the paper's sorting) or optimal.")] = "paper",
+    variable: VariableOpt = None,
 ) -> None:
     """Run ingest, grid, train, (sweep), plan and report, reusing stages whose inputs are unchanged."""
     from uwmarl_cli.grid import GridOptions
@@ -67,8 +69,13 @@ def run(
     from uwmarl_cli.plan.stage import PlanOptions
     from uwmarl_cli.run import RunOptions, Site, campaign_sites, run_pipeline, sample_sites
 
-    ingest = IngestOptions()
+    # Ingest reads the variables given (the first one is gridded and planned); default the water temperature.
+    ingest = ingest_options(variable) if variable else IngestOptions()
     if campaign is not None:
+        if variable:
+            raise ConfigError(
+                f"--campaign {campaign}: give the variables in the campaign file, not --variable"
+            )
         if inputs:
             raise ConfigError(f"--campaign {campaign}: give either a campaign file or logs, not both")
         sites, ingest = campaign_sites(campaign, fleet)
@@ -78,7 +85,13 @@ def run(
         sites = tuple(Site(s.name, s.inputs, fleet or s.fleet) for s in sample_sites())
     options = RunOptions(
         ingest=ingest,
-        grid=GridOptions(rows=rows, cols=cols, cell_size_m=cell_size_m, min_samples=min_samples),
+        grid=GridOptions(
+            rows=rows,
+            cols=cols,
+            cell_size_m=cell_size_m,
+            min_samples=min_samples,
+            variable=ingest.variables[0].column,
+        ),
         train=TrainConfig(
             agents=agents, steps=steps, seed=seed, reward=reward, comms=comms, surface_every_s=surface_every
         ),
