@@ -51,6 +51,7 @@ ADAPTER_MODULES: list[str] = [
     "uwmarl_cli.ingest.ros2_mcap_adapter",
     "uwmarl_cli.ingest.dataflash_adapter",
     "uwmarl_cli.ingest.tlog_adapter",
+    "uwmarl_cli.ingest.rosbag2_sqlite_adapter",
     "uwmarl_cli.ingest.csv_adapter",  # last: any text with a header row
 ]
 

@@ -12,6 +12,7 @@ is not a ROS 2 bag, or holds nothing of this, is refused in one line that lists 
 from __future__ import annotations
 
 from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -113,59 +114,102 @@ class Ros2McapAdapter:
     def read(self, path: Path, options: IngestOptions) -> FileResult:
         """Decode the chosen NavSatFix, variable and FluidPressure topics into one vehicle's streams."""
         channels = _mcap.list_channels(path)
-        position_topic = _pick(path, channels, NAVSATFIX, options.position_topic, "--position-topic")
-        pressure_topic = _pick(path, channels, PRESSURE, None, "pressure")
-        sources = {v.column: _variable_source(path, v, channels) for v in options.variables}
-        wanted = {t for t in (position_topic, pressure_topic) if t} | {t for t, _ in sources.values() if t}
-        scan = _mcap.scan_mcap(path, lambda c: c.topic in wanted)
+        chosen = choose_topics(path, channels, options)
+        scan = _mcap.scan_mcap(path, lambda c: c.topic in chosen.wanted)
         decoded = _decode(path, scan)
-        counts = scan.topic_counts()
-        holds = describe(scan.channels.values(), counts)
-        positions = _positions(decoded.get(position_topic or "", []))
-        variables = _variables(decoded, sources)
-        lacks = []
-        if positions.empty:
-            lacks.append(
-                f"no position ({f'no {NAVSATFIX} topic' if position_topic is None else f'{position_topic} has no fix'})"
-            )
-        if variables.empty:
-            missing = ", ".join(c for c, (t, _) in sources.items() if t is None) or "every variable"
-            lacks.append(f"no variable ({missing}: no {TEMPERATURE} topic)")
-        problems = (
-            [
-                f"{' and '.join(lacks)}; it holds {holds}; map them with --position-topic TOPIC "
-                "and --variable COLUMN=TOPIC:FIELD"
-            ]
-            if lacks
-            else []
+        return bag_result(
+            path,
+            self.name,
+            scan.channels.values(),
+            scan.topic_counts(),
+            decoded,
+            chosen,
+            options,
+            scan.truncated,
         )
-        streams: tuple[Streams, ...] = ()
-        if not positions.empty and not variables.empty:
-            streams = (
-                Streams(
-                    vehicle=f"ros2@{path.name}",
-                    source_file=path.name,
-                    positions=positions,
-                    variables=variables,
-                    depths=_depths(decoded.get(pressure_topic or "", []), pressure_topic, options),
-                    energy=empty_frame(ENERGY_COLUMNS),
-                ),
-            )
-        times = [t for rows in decoded.values() for t, _ in rows]
-        return FileResult(
-            path=path,
-            format=self.name,
-            streams=streams,
-            report={
-                "messages": sum(scan.counts.values()),
-                "topics": len(scan.channels),
-                "decoded": sum(len(v) for v in decoded.values()),
-                "warnings": [scan.truncated] if scan.truncated else [],
-            },
-            contents=counts,
-            problems=tuple(problems),
-            span_ns=(min(times), max(times)) if times else None,
+
+
+@dataclass(frozen=True)
+class Topics:
+    """The topics a ROS 2 bag is read from: position, pressure, each variable's (topic, field)."""
+
+    position: str | None
+    pressure: str | None
+    sources: dict[str, tuple[str | None, str]]
+
+    @property
+    def wanted(self) -> set[str]:
+        """Every topic to decode."""
+        return {t for t in (self.position, self.pressure) if t} | {t for t, _ in self.sources.values() if t}
+
+
+def choose_topics(path: Path, channels: list[_mcap.Channel], options: IngestOptions) -> Topics:
+    """The topics to read: the ones the options name, else the only one of each kind."""
+    return Topics(
+        position=_pick(path, channels, NAVSATFIX, options.position_topic, "--position-topic"),
+        pressure=_pick(path, channels, PRESSURE, None, "pressure"),
+        sources={v.column: _variable_source(path, v, channels) for v in options.variables},
+    )
+
+
+def bag_result(
+    path: Path,
+    format_name: str,
+    channels: Iterable[_mcap.Channel],
+    counts: dict[str, int],
+    decoded: dict[str, list[tuple[int, Any]]],
+    topics: Topics,
+    options: IngestOptions,
+    truncated: str | None,
+) -> FileResult:
+    """One vehicle's streams from a ROS 2 bag's decoded messages (MCAP or SQLite storage alike)."""
+    channels = list(channels)
+    holds = describe(channels, counts)
+    positions = _positions(decoded.get(topics.position or "", []))
+    variables = _variables(decoded, topics.sources)
+    lacks = []
+    if positions.empty:
+        lacks.append(
+            f"no position ({f'no {NAVSATFIX} topic' if topics.position is None else f'{topics.position} has no fix'})"
         )
+    if variables.empty:
+        missing = ", ".join(c for c, (t, _) in topics.sources.items() if t is None) or "every variable"
+        lacks.append(f"no variable ({missing}: no {TEMPERATURE} topic)")
+    problems = (
+        [
+            f"{' and '.join(lacks)}; it holds {holds}; map them with --position-topic TOPIC "
+            "and --variable COLUMN=TOPIC:FIELD"
+        ]
+        if lacks
+        else []
+    )
+    streams: tuple[Streams, ...] = ()
+    if not positions.empty and not variables.empty:
+        streams = (
+            Streams(
+                vehicle=f"ros2@{path.name}",
+                source_file=path.name,
+                positions=positions,
+                variables=variables,
+                depths=_depths(decoded.get(topics.pressure or "", []), topics.pressure, options),
+                energy=empty_frame(ENERGY_COLUMNS),
+            ),
+        )
+    times = [t for rows in decoded.values() for t, _ in rows]
+    return FileResult(
+        path=path,
+        format=format_name,
+        streams=streams,
+        report={
+            "messages": sum(counts.values()),
+            "topics": len(channels),
+            "decoded": sum(len(v) for v in decoded.values()),
+            "warnings": [truncated] if truncated else [],
+        },
+        contents=counts,
+        problems=tuple(problems),
+        span_ns=(min(times), max(times)) if times else None,
+    )
 
 
 def _decode(path: Path, scan: _mcap.McapScan) -> dict[str, list[tuple[int, Any]]]:

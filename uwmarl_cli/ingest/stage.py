@@ -89,6 +89,9 @@ def collect_logs(paths: Sequence[Path]) -> tuple[list[tuple[Path, Adapter]], lis
             else:
                 # A file named twice (on its own and inside a folder given too) is read once.
                 chosen.setdefault(found.resolve(), (found, adapter))
+    # A rosbag2 bag's metadata.yaml is read with its SQLite file: part of a log, not skipped.
+    bags = {p.resolve().parent for p, a in chosen.values() if a.name == "rosbag2-sqlite"}
+    skipped = [s for s in skipped if not (s.path.name == "metadata.yaml" and s.path.resolve().parent in bags)]
     if not chosen:
         names = ", ".join(shown(p) for p in paths)
         why = f" ({skip_line(skipped, len(skipped))})" if skipped else ""
