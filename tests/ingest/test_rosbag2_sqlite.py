@@ -76,3 +76,17 @@ def test_the_real_sqlite_bags_are_read_as_bags_and_say_they_hold_no_position(
     ):
         ingest([real_logs / "rosbag2-sqlite" / "talker"], tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_inspect_takes_a_bag_folder(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from uwmarl_cli.cli import app
+
+    bag = _bag(tmp_path / "dive", n=10)
+    done = CliRunner().invoke(app, ["inspect", str(bag)])
+    assert done.exit_code == 0, done.stderr
+    (db3,) = bag.glob("*.db3")
+    assert done.stdout.startswith(f"{db3} (rosbag2-sqlite)\n")
+    assert "  contents: /ctd/pressure 10, /ctd/temperature 10, /gps/fix 10\n" in done.stdout
+    assert "    position: navsatfix 10\n" in done.stdout

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
+
+if TYPE_CHECKING:
+    from uwmarl_cli.ingest import LogSummary
 
 VariableOpt = Annotated[
     list[str] | None,
@@ -134,15 +137,29 @@ def ingest(
 
 
 def inspect(
-    log: Annotated[Path, typer.Argument(help="One log file.")],
+    log: Annotated[
+        Path, typer.Argument(help="One log file, or a folder: every log in it (a bag folder: its bag).")
+    ],
     variable: VariableOpt = None,
 ) -> None:
     """Print what a log holds: time span, message counts, position sources and variables."""
+    from uwmarl_cli.ingest import collect_logs, inspect_log
+    from uwmarl_cli.ingest.stage import skip_line
+
+    options = ingest_options(variable)
+    if not log.is_dir():
+        _show(inspect_log(log, options))
+        return
+    logs, skipped = collect_logs([log])
+    for path, _ in logs:
+        _show(inspect_log(path, options))
+    if skipped:
+        typer.echo(skip_line(skipped, len(logs) + len(skipped)))
+
+
+def _show(summary: LogSummary) -> None:
+    """Print one log's summary."""
     import datetime as dt
-
-    from uwmarl_cli.ingest import inspect_log
-
-    summary = inspect_log(log, ingest_options(variable))
 
     def when(ns: int | None) -> str:
         if ns is None:
