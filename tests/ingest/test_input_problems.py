@@ -312,3 +312,24 @@ def test_run_takes_variable_and_checks_it_before_any_stage(tmp_path: Path, cli: 
         "error: --variable 'time_ns=temperature_c': time_ns is a column"
     )
     assert not (tmp_path / "out").exists()
+
+
+def test_an_mcap_whose_magic_lost_its_cr_is_named_for_what_happened(
+    real_logs: Path, tmp_path: Path, cli: CliRunner
+) -> None:
+    converted = tmp_path / "talker.mcap"
+    converted.write_bytes((real_logs / "mcap" / "talker.mcap").read_bytes().replace(b"\r\n", b"\n"))
+    done = cli.invoke(app, ["inspect", str(converted)])
+    assert done.exit_code == 1
+    assert _one_error_line(done.stderr) == (
+        f"error: {converted}: an MCAP whose magic lost its \\r: a text-mode copy or line-ending conversion "
+        "changed the file (every CR LF became LF); copy it again in binary mode"
+    )
+
+
+def test_inspect_says_the_dvl_vehicle_has_all_zero_global_fixes(cli: CliRunner) -> None:
+    from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR
+
+    done = cli.invoke(app, ["inspect", str(SAMPLE_CAMPAIGN_DIR / "raritan" / "raritan-sys2-dvl.tlog")])
+    assert done.exit_code == 0, done.stderr
+    assert "    missing: GLOBAL_POSITION_INT is all zeros (no fix)" in done.stdout.splitlines()

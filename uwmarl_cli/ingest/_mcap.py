@@ -18,6 +18,8 @@ from typing import Any
 from uwmarl_cli.errors import LogFormatError
 
 MAGIC = b"\x89MCAP0\r\n"
+#: The magic after a text-mode copy or line-ending conversion turned its CR LF into LF.
+MAGIC_LF = b"\x89MCAP0\n"
 _MESSAGE = 0x05
 _CHANNEL = 0x04
 _SCHEMA = 0x03

@@ -382,7 +382,8 @@ def mavlink_result(
                 variables=variables,
                 depths=_depths(tables, sysid, options),
                 energy=_energy(tables, sysid),
-                notes=tuple(no_var),
+                # A source that is there but unusable (all-zero fixes on a DVL vehicle) is news; an absent one is not.
+                notes=(*(n for n in no_fix if not n.startswith("no ")), *no_var),
             )
         )
     if not sysids:

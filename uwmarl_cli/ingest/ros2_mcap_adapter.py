@@ -22,7 +22,7 @@ import pandas as pd
 from uwmarl_cli.errors import ConfigError, LogFormatError
 from uwmarl_cli.ingest import _mcap
 from uwmarl_cli.ingest.options import IngestOptions, Variable, depth_from_pressure_m, surface_hpa
-from uwmarl_cli.ingest.registry import FileResult
+from uwmarl_cli.ingest.registry import FileResult, read_head
 from uwmarl_cli.ingest.streams import DEPTH_COLUMNS, ENERGY_COLUMNS, POSITION_COLUMNS, Streams, empty_frame
 
 NAVSATFIX = "sensor_msgs/msg/NavSatFix"
@@ -108,11 +108,17 @@ class Ros2McapAdapter:
     name = "ros2-mcap"
 
     def sniff(self, path: Path, head: bytes) -> bool:
-        """Any MCAP the BlueOS adapter did not take (it is tried first)."""
-        return head.startswith(_mcap.MAGIC)
+        """Any MCAP the BlueOS adapter did not take (it is tried first), or one a line-ending conversion damaged."""
+        return head.startswith((_mcap.MAGIC, _mcap.MAGIC_LF))
 
     def read(self, path: Path, options: IngestOptions) -> FileResult:
         """Decode the chosen NavSatFix, variable and FluidPressure topics into one vehicle's streams."""
+        if read_head(path).startswith(_mcap.MAGIC_LF):
+            raise LogFormatError(
+                path,
+                "an MCAP whose magic lost its \\r: a text-mode copy or line-ending conversion changed the "
+                "file (every CR LF became LF); copy it again in binary mode",
+            )
         channels = _mcap.list_channels(path)
         chosen = choose_topics(path, channels, options)
         scan = _mcap.scan_mcap(path, lambda c: c.topic in chosen.wanted)
