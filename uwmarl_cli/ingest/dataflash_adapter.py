@@ -61,7 +61,8 @@ def _instance(
     """The rows of one instance of `message` (all rows when it has one instance), or None."""
     table = log.get(message)
     if table is None or "I" not in table:
-        return table if instance is None else None
+        # Logs before instance columns (ArduPlane 3.8) write a message's first instance alone.
+        return table if instance in (None, 0) else None
     ids = table["I"].astype(np.int64)
     if instance is None:
         found = np.unique(ids)
