@@ -62,6 +62,8 @@ _INGEST_KEYS: dict[str, type | tuple[type, ...]] = {
     "surface_pressure_hpa": (int, float),
     "position_topic": str,
     "csv_delimiter": str,
+    "csv_time_format": str,
+    "csv_timezone": str,
     "time_offset_s": (int, float),
     "jobs": int,
     "strict": bool,

@@ -90,7 +90,10 @@ def test_vehicles_take_their_names_and_options_apply(tmp_path: Path) -> None:
         ),
         ("[ingest]\nwater_density_kg_m3 = 10.0\n", r"water_density_kg_m3 10\.0: expected 900–1100"),
         ("[ingest]\nvariables = ['Bad Name=X']\n", r"--variable 'Bad Name=X'"),
-        ("[csv]\nwhen = 'Time'\n", r"csv\.when: unknown key; expected one of time, lat, lon, depth, vehicle"),
+        (
+            "[csv]\nwhen = 'Time'\n",
+            r"csv\.when: unknown key; expected one of time, date, lat, lon, depth, vehicle",
+        ),
         ("[mission]\n", r"campaign\.toml: mission: unknown table"),
         (
             "[[vehicles]]\nname = 'a'\nfiles = ['*.bin']\n",

@@ -197,3 +197,47 @@ def test_csv_delimiter_overrides_the_choice(tmp_path: Path, cli: CliRunner) -> N
     wrong = cli.invoke(app, [*args, "--csv-delimiter", ";"])
     assert wrong.exit_code == 1
     assert "csv column time='TIME;UTC' is not in the header (TIME, UTC\tLATITUDE" in wrong.stderr
+
+
+def _times_csv(path: Path, header: str, times: list[str]) -> Path:
+    rows = [f"{t},{40.52 + k * 1e-5:.6f},-74.53,{12 + k / 10:.1f}" for k, t in enumerate(times)]
+    path.write_text("\n".join([header, *rows]) + "\n", encoding="utf-8")
+    return path
+
+
+def test_day_first_times_by_csv_time_format(tmp_path: Path) -> None:
+    survey = _times_csv(
+        tmp_path / "s.csv",
+        "time,lat,lon,temperature_c",
+        ["30/09/2021 15:46:09.000", "01/10/2021 15:46:10.500"],
+    )
+    samples = ingest(
+        [survey], tmp_path / "out", IngestOptions(csv_time_format="%d/%m/%Y %H:%M:%S.%f")
+    ).samples
+    assert samples["time_ns"].tolist() == [
+        int(pd.Timestamp("2021-09-30T15:46:09Z").value),
+        int(pd.Timestamp("2021-10-01T15:46:10.5Z").value),
+    ]
+    with pytest.raises(InputError, match=r"line 2: time '30/09/2021 15:46:09\.000' is neither ISO 8601"):
+        ingest([survey], tmp_path / "iso")
+    with pytest.raises(
+        InputError,
+        match=r"line 2: time '30/09/2021 15:46:09\.000' is not in --csv-time-format '%m/%d/%Y %H:%M:%S\.%f'",
+    ):
+        ingest([survey], tmp_path / "us", IngestOptions(csv_time_format="%m/%d/%Y %H:%M:%S.%f"))
+
+
+def test_a_date_and_a_time_column_make_the_time_and_local_times_take_their_zone(tmp_path: Path) -> None:
+    survey = tmp_path / "qgc.csv"
+    survey.write_text(
+        "date,time,lat,lon,temperature_c\n2021-07-16,10:00:00,40.52,-74.53,12.0\n2021-07-16,10:00:01,40.52001,-74.53,12.1\n",
+        encoding="utf-8",
+    )
+    utc = ingest([survey], tmp_path / "utc").samples
+    assert utc["time_ns"].tolist() == [
+        int(pd.Timestamp("2021-07-16T10:00:00Z").value) + k * 10**9 for k in range(2)
+    ]
+    local = ingest([survey], tmp_path / "ny", IngestOptions(csv_timezone="America/New_York")).samples
+    assert (local["time_ns"] - utc["time_ns"]).tolist() == [4 * 3600 * 10**9] * 2  # EDT is UTC-4
+    with pytest.raises(ConfigError, match=r"--csv-timezone 'Mars/Olympus': not a time zone"):
+        IngestOptions(csv_timezone="Mars/Olympus")

@@ -265,7 +265,9 @@ def test_inspect_prints_a_gps_timed_span_in_utc(tmp_path: Path) -> None:
 def test_an_index_0_reads_a_log_written_before_instance_columns(real_logs: Path, tmp_path: Path) -> None:
     log = real_logs / "arduplane-px4v4-truncated.BIN"
     plain = ingest([log], tmp_path / "a", IngestOptions(variables=(parse_variable("t=BARO.Temp"),))).samples
-    first = ingest([log], tmp_path / "b", IngestOptions(variables=(parse_variable("t=BARO[0].Temp"),))).samples
+    first = ingest(
+        [log], tmp_path / "b", IngestOptions(variables=(parse_variable("t=BARO[0].Temp"),))
+    ).samples
     assert len(first) == 8
     pd.testing.assert_frame_equal(first, plain)
     with pytest.raises(NoDataError, match=r"no BARO\[1\]\.Temp for t"):

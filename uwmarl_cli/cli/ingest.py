@@ -62,7 +62,7 @@ def ingest(
     csv_column: Annotated[
         list[str] | None,
         typer.Option(
-            help="CSV column by header name: KEY=NAME, KEY one of time, lat, lon, depth, vehicle. Repeat."
+            help="CSV column by header name: KEY=NAME, KEY one of time, date, lat, lon, depth, vehicle. Repeat."
         ),
     ] = None,
     csv_delimiter: Annotated[
@@ -71,6 +71,18 @@ def ingest(
             help="CSV field delimiter: , ; or tab (default: the one that splits the first lines evenly)."
         ),
     ] = None,
+    csv_time_format: Annotated[
+        str | None,
+        typer.Option(
+            help="CSV text times in this strftime form, e.g. '%d/%m/%Y %H:%M:%S.%f' (default ISO 8601)."
+        ),
+    ] = None,
+    csv_timezone: Annotated[
+        str,
+        typer.Option(
+            help="CSV text times without a zone are in this one (QGroundControl's CSVs: local time)."
+        ),
+    ] = "UTC",
     jobs: Annotated[int, typer.Option(help="Files read in parallel (processes).")] = 1,
     strict: Annotated[
         bool, typer.Option(help="Fail on any damage or dropped data instead of reporting it.")
@@ -83,8 +95,21 @@ def ingest(
     from uwmarl_cli.errors import ConfigError
 
     if len(logs) == 1 and logs[0].suffix == ".toml":
-        flags = (variable, surface_pressure_hpa, position_topic, time_offset, csv_column, csv_delimiter)
-        if any(f is not None for f in flags) or (tolerance_s, water, strict) != (1.0, "fresh", False):
+        flags = (
+            variable,
+            surface_pressure_hpa,
+            position_topic,
+            time_offset,
+            csv_column,
+            csv_delimiter,
+            csv_time_format,
+        )
+        if any(f is not None for f in flags) or (tolerance_s, water, strict, csv_timezone) != (
+            1.0,
+            "fresh",
+            False,
+            "UTC",
+        ):
             raise ConfigError(
                 f"{logs[0]}: give ingest options in the campaign file, not also on the command line"
             )
@@ -101,6 +126,8 @@ def ingest(
             position_topic=position_topic,
             time_offset_s=time_offset,
             csv_delimiter="\t" if csv_delimiter == "tab" else csv_delimiter,
+            csv_time_format=csv_time_format,
+            csv_timezone=csv_timezone,
             jobs=jobs,
             strict=strict,
         )

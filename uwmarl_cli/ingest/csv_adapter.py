@@ -24,9 +24,10 @@ from uwmarl_cli.ingest.registry import FileResult, read_head
 from uwmarl_cli.ingest.samples import constant_strings, equal_rows
 from uwmarl_cli.ingest.streams import DEPTH_COLUMNS, ENERGY_COLUMNS, Streams, empty_frame
 
-CSV_KEYS = ("time", "lat", "lon", "depth", "vehicle")
+CSV_KEYS = ("time", "date", "lat", "lon", "depth", "vehicle")
 _DEFAULT_NAMES = {
     "time": ("time_utc", "timestamp", "time", "datetime", "time_ns", "time_s"),
+    "date": ("date",),  # with a time-of-day column: the two together are the time
     "lat": ("lat_deg", "latitude", "lat"),
     "lon": ("lon_deg", "longitude", "lon", "lng", "long"),
     "depth": ("depth_m", "depth"),
@@ -47,18 +48,23 @@ def _find(header: list[str], names: tuple[str, ...]) -> str | None:
     return next((lowered[n] for n in names if n in lowered), None)
 
 
-def _to_utc_ns(values: pd.Series, path: Path, line0: int = 2) -> tuple[np.ndarray, np.ndarray]:
+def _to_utc_ns(
+    values: pd.Series, path: Path, line0: int = 2, time_format: str | None = None, timezone: str = "UTC"
+) -> tuple[np.ndarray, np.ndarray]:
     """Times as UTC ns and a mask of the rows that have one (a blank cell is no time, not an error).
 
+    Text times follow `time_format` (strftime form) or ISO 8601; those without a zone are in
+    `timezone`. Epoch numbers are UTC by definition.
+
     Raises:
-        InputError: a time is neither ISO 8601 nor a number, or lies outside 1970–2100; names the
-            file and the line (`values` starts at line `line0`).
+        InputError: a time is neither in the format nor a number, or lies outside 1970–2100;
+            names the file and the line (`values` starts at line `line0`).
     """
     present = (values.notna() & (values.str.strip() != "")).to_numpy()
     text = values.where(present)
     numeric = pd.to_numeric(text, errors="coerce")
     first, last = UTC_RANGE_S
-    if present.any() and np.array_equal(numeric.notna().to_numpy(), present):
+    if time_format is None and present.any() and np.array_equal(numeric.notna().to_numpy(), present):
         x = numeric.to_numpy(np.float64)
         # Epoch numbers are told apart by size: s ~1e9, ms ~1e12, µs ~1e15, ns ~1e18 in this century.
         magnitude = np.median(np.abs(x[present]))
@@ -67,28 +73,45 @@ def _to_utc_ns(values: pd.Series, path: Path, line0: int = 2) -> tuple[np.ndarra
         _refuse_outside(values, present & ~((seconds >= first) & (seconds < last)), path, line0)
         return np.where(present, np.round(np.nan_to_num(x) * scale), 0).astype(np.int64), present
     numbers = numeric.notna().to_numpy()
-    if numbers.sum() * 2 > present.sum():
+    if time_format is None and numbers.sum() * 2 > present.sum():
         odd = int(np.flatnonzero(present & ~numbers)[0])
         raise InputError(
             path,
-            f"line {odd + 2}: time {values.iloc[odd]!r} is not a number since the Unix epoch as the others are",
+            f"line {odd + line0}: time {values.iloc[odd]!r} is not a number since the Unix epoch as the others are",
         )
-    try:
-        stamps = pd.to_datetime(text, utc=True, format="ISO8601", errors="coerce")
-    except (ValueError, TypeError):
-        stamps = pd.Series(pd.NaT, index=values.index, dtype="datetime64[ns, UTC]")
+    stamps = _text_times(text, time_format, timezone)
     parsed = stamps.notna().to_numpy()
     bad = np.flatnonzero(present & ~parsed)
     if len(bad):
+        expected = (
+            f"in --csv-time-format {time_format!r}"
+            if time_format
+            else "ISO 8601 nor a number since the Unix epoch"
+        )
         raise InputError(
             path,
-            f"line {int(bad[0]) + line0}: time {values.iloc[bad[0]]!r} is neither ISO 8601 "
-            "nor a number since the Unix epoch",
+            f"line {int(bad[0]) + line0}: time {values.iloc[bad[0]]!r} is "
+            + (f"not {expected}" if time_format else f"neither {expected}")
+            + (f" (or does not exist in {timezone})" if timezone != "UTC" else ""),
         )
     earliest, latest = (pd.Timestamp(t, unit="s", tz="UTC") for t in UTC_RANGE_S)
     _refuse_outside(values, parsed & ~((stamps >= earliest) & (stamps < latest)).to_numpy(), path, line0)
     ns = stamps.dt.as_unit("ns").astype("int64").to_numpy(np.int64)
     return np.where(parsed, ns, 0), parsed
+
+
+def _text_times(text: pd.Series, time_format: str | None, timezone: str) -> pd.Series:
+    """Parse text times to UTC; a time without a zone is in `timezone` (one a clock change skips or repeats: none)."""
+    try:
+        stamps = pd.to_datetime(text, format=time_format or "ISO8601", errors="coerce")
+    except (ValueError, TypeError):
+        try:  # times with different UTC offsets: each is placed by its own
+            stamps = pd.to_datetime(text, utc=True, format=time_format or "ISO8601", errors="coerce")
+        except (ValueError, TypeError):
+            return pd.Series(pd.NaT, index=text.index, dtype="datetime64[ns, UTC]")
+    if not isinstance(stamps.dtype, pd.DatetimeTZDtype):
+        stamps = stamps.dt.tz_localize(timezone, ambiguous="NaT", nonexistent="NaT")
+    return stamps.dt.tz_convert("UTC")
 
 
 def _refuse_outside(values: pd.Series, outside: np.ndarray, path: Path, line0: int) -> None:
@@ -218,6 +241,7 @@ class CsvAdapter:
         for v in options.variables:
             source = v.source if v.source is not None else _find(header, _TEMPERATURE_NAMES)
             variables[v.column] = source if source in header else None
+        columns["time"] = columns["time"] or columns["date"]  # a date column alone holds the whole time
         missing = [k for k in ("time", "lat", "lon") if columns[k] is None]
         missing += [
             f"{c} (column {v.source!r})" if v.source else c
@@ -227,7 +251,7 @@ class CsvAdapter:
         if missing:
             problem = (
                 f"no column for {', '.join(missing)}; the header has {', '.join(header)}; "
-                "map them with --csv-column KEY=NAME (time, lat, lon, depth, vehicle) and --variable COLUMN=NAME"
+                "map them with --csv-column KEY=NAME (time, date, lat, lon, depth, vehicle) and --variable COLUMN=NAME"
             )
             rows = sum(len(frame) for _, frame in _batches(path, delimiter, header, []))
             return FileResult(
@@ -239,7 +263,10 @@ class CsvAdapter:
         present = dict.fromkeys(header, 0)
         short: list[int] = []
         for line0, frame in _batches(path, delimiter, header, short):
-            t, timed = _to_utc_ns(frame[columns["time"]], path, line0)
+            times = frame[columns["time"]]
+            if columns["date"] is not None and columns["date"] != columns["time"]:
+                times = frame[columns["date"]].str.strip() + " " + times.str.strip()
+            t, timed = _to_utc_ns(times, path, line0, options.csv_time_format, options.csv_timezone)
             parts["t"].append(t)
             parts["timed"].append(timed)
             parts["numbers"].append(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
+from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
 import numpy as np
 
@@ -86,6 +87,12 @@ class IngestOptions:
         tuple[str, str], ...
     ] = ()  # CSV: (key, header name), key in time/lat/lon/depth/vehicle
     csv_delimiter: str | None = None  # CSV: the field delimiter; None chooses it from the first lines
+    csv_time_format: str | None = (
+        None  # CSV: strftime form of text times (e.g. %d/%m/%Y %H:%M:%S); None: ISO 8601
+    )
+    csv_timezone: str = (
+        "UTC"  # CSV: the zone of text times that carry none (QGroundControl writes local time)
+    )
     qc_limits: tuple[tuple[str, QcLimits], ...] = tuple(
         sorted(DEFAULT_LIMITS.items())
     )  # column -> QARTOD limits
@@ -122,6 +129,16 @@ class IngestOptions:
                 )
         if not self.variables:
             raise ConfigError("at least one --variable is needed")
+        try:
+            ZoneInfo(self.csv_timezone)
+        except (ValueError, ZoneInfoNotFoundError):
+            raise ConfigError(
+                f"--csv-timezone {self.csv_timezone!r}: not a time zone (e.g. UTC, Europe/Oslo, America/New_York)"
+            ) from None
+        if self.csv_time_format is not None and "%" not in self.csv_time_format:
+            raise ConfigError(
+                f"--csv-time-format {self.csv_time_format!r}: expected a strftime form, e.g. %d/%m/%Y %H:%M:%S"
+            )
         if self.csv_delimiter is not None and len(self.csv_delimiter) != 1:
             raise ConfigError(f"--csv-delimiter {self.csv_delimiter!r}: expected one character (, ; or tab)")
 
@@ -150,6 +167,8 @@ class IngestOptions:
             "time_offset_s": self.time_offset_s,
             "csv_columns": dict(self.csv_columns),
             "csv_delimiter": self.csv_delimiter,
+            "csv_time_format": self.csv_time_format,
+            "csv_timezone": self.csv_timezone,
             "qc_limits": {column: limits.as_dict() for column, limits in self.qc_limits},
         }
 
