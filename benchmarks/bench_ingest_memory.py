@@ -1,12 +1,11 @@
 """Peak memory of `uwmarl ingest` as a multiple of the input's size: a 5-million-row survey CSV, a 10-hour tlog.
 
 Each ingest runs as its own process and its peak resident set size is read from the kernel
-(`wait4`'s rusage), start-up included. The target is at most 2x the file's size.
+(rusage of the finished child), start-up included. The target is at most 2x the file's size.
 """
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys
@@ -42,16 +41,24 @@ def write_survey(path: Path, rows: int) -> None:
     ).to_csv(path, index=False, float_format="%.7f")
 
 
+#: Runs a command and prints its peak RSS (kB). A small process of its own, because a child forked
+#: straight from this one (which holds the generated logs) would start with their pages counted.
+_LAUNCHER = (
+    "import resource, subprocess, sys; "
+    "done = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE); "
+    "sys.stderr.write(done.stderr.decode()) if done.returncode else None; "
+    "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); sys.exit(done.returncode)"
+)
+
+
 def peak_rss_bytes(argv: list[str]) -> tuple[int, float]:
     """Run `argv` to completion; return its peak resident set size (bytes) and its wall time (s)."""
     start = time.perf_counter()
-    child = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(child.pid, 0)
-    child.returncode = os.waitstatus_to_exitcode(status)
+    done = subprocess.run([sys.executable, "-c", _LAUNCHER, *argv], capture_output=True, text=True)
     elapsed = time.perf_counter() - start
-    if child.returncode != 0:
-        raise RuntimeError(f"{' '.join(argv)} failed: {child.stderr.read().decode() if child.stderr else ''}")
-    return usage.ru_maxrss * 1024, elapsed  # Linux reports kilobytes
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(argv)} failed: {done.stderr}")
+    return int(done.stdout.split()[-1]) * 1024, elapsed  # Linux reports kilobytes
 
 
 def run(csv_rows: int = CSV_ROWS, tlog_hours: float = TLOG_HOURS) -> None:

@@ -2,17 +2,30 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from ioos_qc import qartod
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
 from uwmarl_cli.ingest import ingest
-from uwmarl_cli.ingest.qc import FAIL, FLAG_NAMES, GOOD, SUSPECT, WATER_TEMPERATURE_LIMITS, qartod_flags
+from uwmarl_cli.ingest.qc import (
+    FAIL,
+    FLAG_NAMES,
+    GOOD,
+    SUSPECT,
+    WATER_TEMPERATURE_LIMITS,
+    flat_line_flags,
+    qartod_flags,
+)
 
 T0_S = 1_563_285_600
 N = 1800  # half an hour at 1 Hz
@@ -111,3 +124,31 @@ def test_grid_leaves_flagged_samples_out_and_its_variance_is_the_clean_one(
         bad.stderr
         == "error: --qc 'great': expected all, or some of good, not_evaluated, suspect, fail, missing\n"
     )
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.integers(3, 300),
+    st.sampled_from([1.0, 1.5, 2.0, 3.0]),
+    st.integers(1, 40),
+    st.integers(40, 120),
+    st.sampled_from([1e-6, 0.5, 1.5]),
+    st.integers(1, 9),
+    st.integers(0, 2**32 - 1),
+)
+def test_the_flat_line_flags_are_ioos_qcs(
+    n: int, period_s: float, suspect_s: int, fail_s: int, tolerance: float, run: int, seed: int
+) -> None:
+    rng = np.random.default_rng(seed)
+    values = np.repeat(np.round(rng.normal(0.0, 1.0, n // run + 1), 1), run)[:n]
+    seconds = 1.5e9 + np.arange(n) * period_s
+    limits = dataclasses.replace(
+        WATER_TEMPERATURE_LIMITS,
+        flat_suspect_s=float(suspect_s),
+        flat_fail_s=float(fail_s),
+        flat_tolerance=tolerance,
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        expected = np.asarray(qartod.flat_line_test(values, seconds, suspect_s, fail_s, tolerance))
+    assert np.array_equal(flat_line_flags(values, seconds, limits), expected)

@@ -1,7 +1,8 @@
 """Sensor quality control with `ioos_qc`'s QARTOD tests: a flag per sample, so a bad reading never feeds the variance.
 
 Each variable with limits gets four tests per vehicle, in time order: gross range, spike,
-rate of change and flat line (QARTOD's own implementations, `ioos_qc.qartod`); the flags
+rate of change and flat line (QARTOD's implementations in `ioos_qc.qartod`; the flat line
+computed as ioos_qc defines it but in O(n) memory, see `flat_line_flags`); the flags
 are aggregated the QARTOD way (the worst wins) into a `<variable>_qc` column of
 `samples.parquet` with QARTOD's values: 1 good, 2 not evaluated, 3 suspect, 4 fail, 9 missing.
 A variable without limits is flagged 2 (not evaluated). The grid uses samples flagged 1 or 2
@@ -29,9 +30,6 @@ FLAG_NAMES = {
 }
 #: What the grid keeps by default.
 USABLE = (GOOD, NOT_EVALUATED)
-#: Points per flat-line evaluation: ioos_qc's flat line test holds a window per point, so long
-#: series are evaluated in pieces of this many points (each with its window of history before it).
-_FLAT_LINE_PIECE = 2048
 
 
 @dataclass(frozen=True)
@@ -90,7 +88,7 @@ def qartod_flags(values: np.ndarray, time_ns: np.ndarray, limits: QcLimits) -> n
             qartod.gross_range_test(values, limits.fail_span, limits.suspect_span),
             qartod.spike_test(values, limits.spike_suspect, limits.spike_fail),
             qartod.rate_of_change_test(values, seconds, limits.rate_per_s),
-            _flat_line(values, seconds, limits),
+            flat_line_flags(values, seconds, limits),
         ]
         flags = qartod.qartod_compare(results)
     out = np.ma.filled(flags, MISSING).astype(np.uint8)
@@ -98,29 +96,34 @@ def qartod_flags(values: np.ndarray, time_ns: np.ndarray, limits: QcLimits) -> n
     return out
 
 
-def _flat_line(values: np.ndarray, seconds: np.ndarray, limits: QcLimits) -> np.ndarray:
-    """ioos_qc's flat line test, evaluated piecewise so memory stays bounded on long series."""
-    from ioos_qc import qartod
+def flat_line_flags(values: np.ndarray, seconds: np.ndarray, limits: QcLimits) -> np.ndarray:
+    """QARTOD's flat line test exactly as `ioos_qc.qartod.flat_line_test` defines it, in O(n) memory.
 
-    interval = float(np.median(np.diff(seconds))) if len(seconds) > 1 else 0.0
-    if not interval > 0:
-        return np.full(len(values), GOOD, np.uint8)
-    # ioos_qc rounds the median interval down to whole seconds: on a clock stretched so the
-    # interval is >= 100 s (thresholds stretched alike) that rounding costs under 1 %.
-    stretch = max(1.0, 100.0 / interval)
-    history = int(np.ceil(limits.flat_fail_s / interval)) + 1
-    out = np.empty(len(values), np.uint8)
-    for start in range(0, len(values), _FLAT_LINE_PIECE):
-        end = min(start + _FLAT_LINE_PIECE, len(values))
-        first = max(0, start - history)
-        flags = qartod.flat_line_test(
-            values[first:end],
-            (seconds[first:end] - seconds[first]) * stretch,
-            limits.flat_suspect_s * stretch,
-            limits.flat_fail_s * stretch,
-            limits.flat_tolerance,
-        )
-        out[start:end] = np.ma.filled(flags, MISSING)[start - first :]
+    A reading is flagged when the range of it and the `count` readings before it is below the
+    tolerance, `count` being the threshold over the median interval in whole seconds (ioos_qc's
+    rule; an interval under 1 s, where ioos_qc fails, as it is). ioos_qc computes that range on a window per reading (n x count values: gigabytes for
+    a 10 Hz log and a 15-minute threshold); running minima and maxima give the same flags.
+    """
+    from scipy.ndimage import maximum_filter1d, minimum_filter1d
+
+    out = np.full(len(values), GOOD, np.uint8)
+    if len(values) < 3:
+        return out
+    median = float(np.median(np.diff(seconds)))
+    # ioos_qc rounds the interval down to whole seconds, which fails below 1 s: there it is taken as it is.
+    interval = float(np.floor(median)) if median >= 1 else median
+    for threshold, flag in ((limits.flat_suspect_s, SUSPECT), (limits.flat_fail_s, FAIL)):
+        count = int(int(threshold) / interval) if interval > 0 else len(values)
+        if count >= len(values):
+            continue
+        # The window of reading p is [p - count, p]: scipy's centred window starting there
+        # is the one at index p - count + width // 2.
+        width = count + 1
+        at = np.arange(count, len(values)) - count + width // 2
+        spread = maximum_filter1d(values, width)[at] - minimum_filter1d(values, width)[at]
+        flat = np.zeros(len(values), np.bool_)
+        flat[count:] = spread < limits.flat_tolerance
+        out[flat] = flag
     return out
 
 
@@ -139,6 +142,7 @@ def flag_samples(
         found = limits.get(column)
         if found is not None:
             for rows in pieces:
+                rows = rows[~np.isnan(values[rows])]  # this sensor's readings, not the rows of others
                 flags[rows] = qartod_flags(values[rows], t[rows], found)
         flags[np.isnan(values)] = MISSING
         samples[qc_column(column)] = flags
