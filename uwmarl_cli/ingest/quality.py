@@ -11,7 +11,6 @@ A vehicle that truly sits still keeps its fixes. Readings then take the next-ran
 from __future__ import annotations
 
 import dataclasses
-import itertools
 
 import numpy as np
 import pandas as pd
@@ -24,13 +23,13 @@ MOVING_M = 2.0
 _M_PER_DEG = 111_320.0
 
 
-def _runs(lat: np.ndarray, lon: np.ndarray) -> list[tuple[int, int]]:
-    """[start, end) index ranges of consecutive identical (lat, lon) pairs."""
+def _runs(lat: np.ndarray, lon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Starts and (exclusive) ends of the runs of consecutive identical (lat, lon) pairs."""
     if len(lat) == 0:
-        return []
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
     change = np.flatnonzero((np.diff(lat) != 0) | (np.diff(lon) != 0)) + 1
     bounds = np.concatenate(([0], change, [len(lat)]))
-    return [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
+    return bounds[:-1], bounds[1:]
 
 
 def _window(t: np.ndarray, start_ns: int, end_ns: int) -> slice:
@@ -77,8 +76,10 @@ def drop_frozen_fixes(streams: Streams) -> tuple[Streams, dict[str, int]]:
         rows = rows.sort_values("time_ns", kind="stable")
         t = rows["time_ns"].to_numpy(np.int64)
         where = positions.index.get_indexer(rows.index)
-        for a, b in _runs(rows["lat_deg"].to_numpy(), rows["lon_deg"].to_numpy()):
-            if t[b - 1] - t[a] >= min_ns and motion.moves(str(source), int(t[a]), int(t[b - 1])):
+        starts, ends = _runs(rows["lat_deg"].to_numpy(), rows["lon_deg"].to_numpy())
+        lasting = t[ends - 1] - t[starts] >= min_ns  # only runs this long can be frozen fixes
+        for a, b in zip(starts[lasting].tolist(), ends[lasting].tolist(), strict=True):
+            if motion.moves(str(source), int(t[a]), int(t[b - 1])):
                 drop[where[a:b]] = True
                 dropped[str(source)] = dropped.get(str(source), 0) + (b - a)
     if not dropped:
