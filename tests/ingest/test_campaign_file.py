@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -89,7 +90,10 @@ def test_vehicles_take_their_names_and_options_apply(tmp_path: Path) -> None:
         ),
         ("[ingest]\nwater_density_kg_m3 = 10.0\n", r"water_density_kg_m3 10\.0: expected 900–1100"),
         ("[ingest]\nvariables = ['Bad Name=X']\n", r"--variable 'Bad Name=X'"),
-        ("[csv]\nwhen = 'Time'\n", r"csv\.when: unknown key; expected one of time, lat, lon, depth, vehicle"),
+        (
+            "[csv]\nwhen = 'Time'\n",
+            r"csv\.when: unknown key; expected one of time, date, lat, lon, depth, vehicle",
+        ),
         ("[mission]\n", r"campaign\.toml: mission: unknown table"),
         (
             "[[vehicles]]\nname = 'a'\nfiles = ['*.bin']\n",
@@ -108,6 +112,30 @@ def test_vehicles_take_their_names_and_options_apply(tmp_path: Path) -> None:
         ("[[sites]]\nname = 's'\nfolder = 'nowhere'\n", r"sites\[0\]\.folder: .*nowhere is not a folder"),
         ("[[sites]]\nname = 's'\n[[sites]]\nname = 's'\n", r"sites: site names must be unique"),
         ("[ingest\n", r"campaign\.toml: not valid TOML"),
+        *(
+            (f"[[sites]]\nname = {name!r}\n", rf"sites\[0\]\.name: {re.escape(repr(name))} is not a name")
+            for name in (
+                "../victim",
+                "/tmp/elsewhere",
+                "",
+                ".",
+                "..",
+                "a/b",
+                "a..b",
+                "-rf",
+                "x" * 65,
+                "caf\u00e9",
+            )
+        ),
+        (
+            "[[vehicles]]\nname = '../rov'\nfiles = ['x/*.tlog']\n",
+            r"vehicles\[0\]\.name: '\.\./rov' is not a name",
+        ),
+        ("[ingest]\ntolerance_s = inf\n", r"\[ingest\]: --tolerance-s inf: must be more than 0"),
+        (
+            "[ingest]\nsurface_pressure_hpa = nan\n",
+            r"\[ingest\]: --surface-pressure-hpa nan: expected 500–1100 hPa",
+        ),
     ],
 )
 def test_mistakes_are_named_by_file_and_key(tmp_path: Path, text: str, message: str) -> None:
@@ -128,7 +156,7 @@ def test_cli_ingests_a_campaign_file_and_refuses_flags_beside_it(tmp_path: Path,
     path = _campaign(tmp_path, GOOD)
     ok = cli.invoke(app, ["ingest", str(path), "-o", str(tmp_path / "out"), "--jobs", "2"])
     assert ok.exit_code == 0, ok.stderr
-    assert "40 samples from 2 file(s)" in ok.stdout
+    assert "40 samples from 2 of 2 file(s)" in ok.stdout
     assert "rov1: 20 samples" in ok.stdout
     bad = cli.invoke(app, ["ingest", str(path), "-o", str(tmp_path / "out2"), "--water", "sea"])
     assert bad.exit_code == 1

@@ -163,3 +163,81 @@ def test_tables_of_other_tools_are_not_taken_for_survey_csvs(tmp_path: Path) -> 
     _tlog(tmp_path / "dive.tlog")
     result = ingest([tmp_path], tmp_path / "out")
     assert [Path(p).name for p in result.report["ignored_files"]] == ["learning_curve.csv"]
+
+
+def _ctd_export(path: Path, delimiter: str = "\t") -> Path:
+    """A CTD export: tab-separated, units after a `;` in the names."""
+    rows = ["TIME;UTC", "LATITUDE;DEG", "LONGITUDE;DEG", "TEMP;DEGC"]
+    lines = [delimiter.join(rows)]
+    for k in range(12):
+        lines.append(
+            delimiter.join([str(1563285600 + k), f"{40.52 + k * 1e-5:.6f}", "-74.53", f"{12 + k / 10:.1f}"])
+        )
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+CTD_COLUMNS = (("time", "TIME;UTC"), ("lat", "LATITUDE;DEG"), ("lon", "LONGITUDE;DEG"))
+
+
+def test_the_delimiter_is_the_one_that_splits_every_line_alike(tmp_path: Path) -> None:
+    export = _ctd_export(tmp_path / "ctd.tsv")
+    options = IngestOptions(variables=(parse_variable("temperature_c=TEMP;DEGC"),), csv_columns=CTD_COLUMNS)
+    samples = ingest([export], tmp_path / "out", options).samples
+    assert len(samples) == 12
+    assert samples["temperature_c"].tolist() == pytest.approx([12 + k / 10 for k in range(12)])
+
+
+def test_csv_delimiter_overrides_the_choice(tmp_path: Path, cli: CliRunner) -> None:
+    export = _ctd_export(tmp_path / "ctd.tsv")
+    args = ["ingest", str(export), "-o", str(tmp_path / "out"), "--variable", "temperature_c=TEMP;DEGC"]
+    args += [f"--csv-column={k}={v}" for k, v in CTD_COLUMNS]
+    ok = cli.invoke(app, [*args, "--csv-delimiter", "tab"])
+    assert ok.exit_code == 0, ok.stderr
+    wrong = cli.invoke(app, [*args, "--csv-delimiter", ";"])
+    assert wrong.exit_code == 1
+    assert "csv column time='TIME;UTC' is not in the header (TIME, UTC\tLATITUDE" in wrong.stderr
+
+
+def _times_csv(path: Path, header: str, times: list[str]) -> Path:
+    rows = [f"{t},{40.52 + k * 1e-5:.6f},-74.53,{12 + k / 10:.1f}" for k, t in enumerate(times)]
+    path.write_text("\n".join([header, *rows]) + "\n", encoding="utf-8")
+    return path
+
+
+def test_day_first_times_by_csv_time_format(tmp_path: Path) -> None:
+    survey = _times_csv(
+        tmp_path / "s.csv",
+        "time,lat,lon,temperature_c",
+        ["30/09/2021 15:46:09.000", "01/10/2021 15:46:10.500"],
+    )
+    samples = ingest(
+        [survey], tmp_path / "out", IngestOptions(csv_time_format="%d/%m/%Y %H:%M:%S.%f")
+    ).samples
+    assert samples["time_ns"].tolist() == [
+        int(pd.Timestamp("2021-09-30T15:46:09Z").value),
+        int(pd.Timestamp("2021-10-01T15:46:10.5Z").value),
+    ]
+    with pytest.raises(InputError, match=r"line 2: time '30/09/2021 15:46:09\.000' is neither ISO 8601"):
+        ingest([survey], tmp_path / "iso")
+    with pytest.raises(
+        InputError,
+        match=r"line 2: time '30/09/2021 15:46:09\.000' is not in --csv-time-format '%m/%d/%Y %H:%M:%S\.%f'",
+    ):
+        ingest([survey], tmp_path / "us", IngestOptions(csv_time_format="%m/%d/%Y %H:%M:%S.%f"))
+
+
+def test_a_date_and_a_time_column_make_the_time_and_local_times_take_their_zone(tmp_path: Path) -> None:
+    survey = tmp_path / "qgc.csv"
+    survey.write_text(
+        "date,time,lat,lon,temperature_c\n2021-07-16,10:00:00,40.52,-74.53,12.0\n2021-07-16,10:00:01,40.52001,-74.53,12.1\n",
+        encoding="utf-8",
+    )
+    utc = ingest([survey], tmp_path / "utc").samples
+    assert utc["time_ns"].tolist() == [
+        int(pd.Timestamp("2021-07-16T10:00:00Z").value) + k * 10**9 for k in range(2)
+    ]
+    local = ingest([survey], tmp_path / "ny", IngestOptions(csv_timezone="America/New_York")).samples
+    assert (local["time_ns"] - utc["time_ns"]).tolist() == [4 * 3600 * 10**9] * 2  # EDT is UTC-4
+    with pytest.raises(ConfigError, match=r"--csv-timezone 'Mars/Olympus': not a time zone"):
+        IngestOptions(csv_timezone="Mars/Olympus")

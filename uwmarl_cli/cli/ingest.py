@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
+
+if TYPE_CHECKING:
+    from uwmarl_cli.ingest import LogSummary
 
 VariableOpt = Annotated[
     list[str] | None,
@@ -18,7 +21,8 @@ VariableOpt = Annotated[
 ]
 
 
-def _options(variable: list[str] | None, csv_column: list[str] | None = None, **kwargs: object):  # type: ignore[no-untyped-def]
+def ingest_options(variable: list[str] | None, csv_column: list[str] | None = None, **kwargs: object):  # type: ignore[no-untyped-def]
+    """The ingest options of the command line's flags (`ingest`, `inspect` and `run` share them)."""
     from uwmarl_cli.errors import ConfigError
     from uwmarl_cli.ingest import IngestOptions, parse_variable
 
@@ -58,9 +62,27 @@ def ingest(
     csv_column: Annotated[
         list[str] | None,
         typer.Option(
-            help="CSV column by header name: KEY=NAME, KEY one of time, lat, lon, depth, vehicle. Repeat."
+            help="CSV column by header name: KEY=NAME, KEY one of time, date, lat, lon, depth, vehicle. Repeat."
         ),
     ] = None,
+    csv_delimiter: Annotated[
+        str | None,
+        typer.Option(
+            help="CSV field delimiter: , ; or tab (default: the one that splits the first lines evenly)."
+        ),
+    ] = None,
+    csv_time_format: Annotated[
+        str | None,
+        typer.Option(
+            help="CSV text times in this strftime form, e.g. '%d/%m/%Y %H:%M:%S.%f' (default ISO 8601)."
+        ),
+    ] = None,
+    csv_timezone: Annotated[
+        str,
+        typer.Option(
+            help="CSV text times without a zone are in this one (QGroundControl's CSVs: local time)."
+        ),
+    ] = "UTC",
     jobs: Annotated[int, typer.Option(help="Files read in parallel (processes).")] = 1,
     strict: Annotated[
         bool, typer.Option(help="Fail on any damage or dropped data instead of reporting it.")
@@ -73,8 +95,21 @@ def ingest(
     from uwmarl_cli.errors import ConfigError
 
     if len(logs) == 1 and logs[0].suffix == ".toml":
-        flags = (variable, surface_pressure_hpa, position_topic, time_offset, csv_column)
-        if any(f is not None for f in flags) or (tolerance_s, water, strict) != (1.0, "fresh", False):
+        flags = (
+            variable,
+            surface_pressure_hpa,
+            position_topic,
+            time_offset,
+            csv_column,
+            csv_delimiter,
+            csv_time_format,
+        )
+        if any(f is not None for f in flags) or (tolerance_s, water, strict, csv_timezone) != (
+            1.0,
+            "fresh",
+            False,
+            "UTC",
+        ):
             raise ConfigError(
                 f"{logs[0]}: give ingest options in the campaign file, not also on the command line"
             )
@@ -82,7 +117,7 @@ def ingest(
         if jobs != 1:
             campaign = dataclasses.replace(campaign, options=dataclasses.replace(campaign.options, jobs=jobs))
     else:
-        options = _options(
+        options = ingest_options(
             variable,
             csv_column,
             tolerance_s=tolerance_s,
@@ -90,6 +125,9 @@ def ingest(
             surface_pressure_hpa=surface_pressure_hpa,
             position_topic=position_topic,
             time_offset_s=time_offset,
+            csv_delimiter="\t" if csv_delimiter == "tab" else csv_delimiter,
+            csv_time_format=csv_time_format,
+            csv_timezone=csv_timezone,
             jobs=jobs,
             strict=strict,
         )
@@ -108,26 +146,47 @@ def ingest(
 
         result = ingest_campaign(campaign, output, progress=advance)
     report = result.report
-    typer.echo(f"{report['samples']} samples from {len(report['files'])} file(s) -> {output}")
+    contributing = len(report["files_contributing"])
+    typer.echo(
+        f"{report['samples']} samples from {contributing} of {report['files_found']} file(s) -> {output}"
+    )
     for vehicle, info in report["vehicles"].items():
         sources = ", ".join(f"{k} {v}" for k, v in info["position_sources"].items())
         dropped = report["timelines"].get(vehicle, {}).get("duplicates_dropped", 0)
         duplicates = f"; {dropped} duplicate samples dropped" if dropped else ""
         typer.echo(f"  {vehicle}: {info['samples']} samples ({sources}){duplicates}")
+    for column, flags in report["qc"].items():
+        typer.echo(f"  {column} QC (QARTOD): " + ", ".join(f"{n} {flag}" for flag, n in flags.items()))
+    for note in result.notes:
+        typer.echo(f"note: {note}", err=True)
     for warning in result.warnings:
         typer.echo(f"warning: {warning}", err=True)
 
 
 def inspect(
-    log: Annotated[Path, typer.Argument(help="One log file.")],
+    log: Annotated[
+        Path, typer.Argument(help="One log file, or a folder: every log in it (a bag folder: its bag).")
+    ],
     variable: VariableOpt = None,
 ) -> None:
     """Print what a log holds: time span, message counts, position sources and variables."""
+    from uwmarl_cli.ingest import collect_logs, inspect_log
+    from uwmarl_cli.ingest.stage import skip_line
+
+    options = ingest_options(variable)
+    if not log.is_dir():
+        _show(inspect_log(log, options))
+        return
+    logs, skipped = collect_logs([log])
+    for path, _ in logs:
+        _show(inspect_log(path, options))
+    if skipped:
+        typer.echo(skip_line(skipped, len(logs) + len(skipped)))
+
+
+def _show(summary: LogSummary) -> None:
+    """Print one log's summary."""
     import datetime as dt
-
-    from uwmarl_cli.ingest import inspect_log
-
-    summary = inspect_log(log, _options(variable))
 
     def when(ns: int | None) -> str:
         if ns is None:
@@ -157,5 +216,7 @@ def inspect(
         typer.echo(f"  missing: {problem}")
     for damage in summary.damage:
         typer.echo(f"  {damage}")
+    for note in summary.notes:
+        typer.echo(f"  {note}")
     if summary.hints:
         typer.echo("  other variables (--variable): " + ", ".join(summary.hints))

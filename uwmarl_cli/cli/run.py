@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from uwmarl_cli.cli.ingest import VariableOpt, ingest_options
 from uwmarl_cli.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -64,6 +65,7 @@ def run(
         bool,
         typer.Option(help="Recompute every stage, also in folders whose manifest.json is damaged."),
     ] = False,
+    variable: VariableOpt = None,
 ) -> None:
     """Run ingest, grid, train, (sweep), plan and report, reusing stages whose inputs are unchanged."""
     from uwmarl_cli.grid import GridOptions
@@ -73,8 +75,13 @@ def run(
     from uwmarl_cli.plan.stage import PlanOptions
     from uwmarl_cli.run import RunOptions, Site, campaign_sites, run_pipeline, sample_sites
 
-    ingest = IngestOptions()
+    # Ingest reads the variables given (the first one is gridded and planned); default the water temperature.
+    ingest = ingest_options(variable) if variable else IngestOptions()
     if campaign is not None:
+        if variable:
+            raise ConfigError(
+                f"--campaign {campaign}: give the variables in the campaign file, not --variable"
+            )
         if inputs:
             raise ConfigError(f"--campaign {campaign}: give either a campaign file or logs, not both")
         sites, ingest = campaign_sites(campaign, fleet)
@@ -85,7 +92,13 @@ def run(
         sites = tuple(Site(s.name, s.inputs, fleet or s.fleet) for s in sample_sites())
     options = RunOptions(
         ingest=ingest,
-        grid=GridOptions(rows=rows, cols=cols, cell_size_m=cell_size_m, min_samples=min_samples),
+        grid=GridOptions(
+            rows=rows,
+            cols=cols,
+            cell_size_m=cell_size_m,
+            min_samples=min_samples,
+            variable=ingest.variables[0].column,
+        ),
         train=TrainConfig(
             agents=agents, steps=steps, seed=seed, reward=reward, comms=comms, surface_every_s=surface_every
         ),

@@ -11,20 +11,23 @@ given) or a number of seconds, ms, µs or ns since the Unix epoch (told apart by
 from __future__ import annotations
 
 import csv
-import io
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any, NoReturn
 
 import numpy as np
 import pandas as pd
 
-from uwmarl_cli.errors import ConfigError, InputError
-from uwmarl_cli.ingest.options import IngestOptions
-from uwmarl_cli.ingest.registry import FileResult
+from uwmarl_cli.errors import ConfigError, InputError, reading
+from uwmarl_cli.ingest.options import UTC_RANGE_S, IngestOptions
+from uwmarl_cli.ingest.registry import FileResult, read_head
+from uwmarl_cli.ingest.samples import constant_strings, equal_rows
 from uwmarl_cli.ingest.streams import DEPTH_COLUMNS, ENERGY_COLUMNS, Streams, empty_frame
 
-CSV_KEYS = ("time", "lat", "lon", "depth", "vehicle")
+CSV_KEYS = ("time", "date", "lat", "lon", "depth", "vehicle")
 _DEFAULT_NAMES = {
     "time": ("time_utc", "timestamp", "time", "datetime", "time_ns", "time_s"),
+    "date": ("date",),  # with a time-of-day column: the two together are the time
     "lat": ("lat_deg", "latitude", "lat"),
     "lon": ("lon_deg", "longitude", "lon", "lng", "long"),
     "depth": ("depth_m", "depth"),
@@ -32,6 +35,10 @@ _DEFAULT_NAMES = {
 }
 _TEMPERATURE_NAMES = ("temperature_c", "temperature", "temp_c", "water_temp_c", "temp")
 _DELIMITERS = ",;\t"
+#: Lines of the file's head whose field counts choose the delimiter.
+_SNIFF_LINES = 20
+#: Bytes of CSV parsed at a time: big enough to be fast, small enough that memory holds the data kept.
+_BLOCK_BYTES = 16 << 20
 #: A survey header names a time, a latitude and a longitude, in some words.
 _SNIFF_WORDS = (("time", "date", "stamp"), ("lat",), ("lon", "lng"))
 
@@ -41,50 +48,154 @@ def _find(header: list[str], names: tuple[str, ...]) -> str | None:
     return next((lowered[n] for n in names if n in lowered), None)
 
 
-def _to_utc_ns(values: pd.Series, path: Path) -> tuple[np.ndarray, np.ndarray]:
+def _to_utc_ns(
+    values: pd.Series, path: Path, line0: int = 2, time_format: str | None = None, timezone: str = "UTC"
+) -> tuple[np.ndarray, np.ndarray]:
     """Times as UTC ns and a mask of the rows that have one (a blank cell is no time, not an error).
 
+    Text times follow `time_format` (strftime form) or ISO 8601; those without a zone are in
+    `timezone`. Epoch numbers are UTC by definition.
+
     Raises:
-        InputError: a time is neither ISO 8601 nor a number; names the file and the line.
+        InputError: a time is neither in the format nor a number, or lies outside 1970–2100;
+            names the file and the line (`values` starts at line `line0`).
     """
     present = (values.notna() & (values.str.strip() != "")).to_numpy()
     text = values.where(present)
     numeric = pd.to_numeric(text, errors="coerce")
-    if present.any() and np.array_equal(numeric.notna().to_numpy(), present):
+    first, last = UTC_RANGE_S
+    if time_format is None and present.any() and np.array_equal(numeric.notna().to_numpy(), present):
         x = numeric.to_numpy(np.float64)
         # Epoch numbers are told apart by size: s ~1e9, ms ~1e12, µs ~1e15, ns ~1e18 in this century.
         magnitude = np.median(np.abs(x[present]))
         scale = 1e9 if magnitude < 1e11 else 1e6 if magnitude < 1e14 else 1e3 if magnitude < 1e17 else 1.0
+        seconds = np.where(present, x * scale / 1e9, first)
+        _refuse_outside(values, present & ~((seconds >= first) & (seconds < last)), path, line0)
         return np.where(present, np.round(np.nan_to_num(x) * scale), 0).astype(np.int64), present
-    try:
-        stamps = pd.to_datetime(text, utc=True, format="ISO8601", errors="coerce")
-    except (ValueError, TypeError):
-        stamps = pd.Series(pd.NaT, index=values.index, dtype="datetime64[ns, UTC]")
+    numbers = numeric.notna().to_numpy()
+    if time_format is None and numbers.sum() * 2 > present.sum():
+        odd = int(np.flatnonzero(present & ~numbers)[0])
+        raise InputError(
+            path,
+            f"line {odd + line0}: time {values.iloc[odd]!r} is not a number since the Unix epoch as the others are",
+        )
+    stamps = _text_times(text, time_format, timezone)
     parsed = stamps.notna().to_numpy()
     bad = np.flatnonzero(present & ~parsed)
     if len(bad):
+        expected = (
+            f"in --csv-time-format {time_format!r}"
+            if time_format
+            else "ISO 8601 nor a number since the Unix epoch"
+        )
         raise InputError(
             path,
-            f"line {int(bad[0]) + 2}: time {values.iloc[bad[0]]!r} is neither ISO 8601 "
-            "nor a number since the Unix epoch",
+            f"line {int(bad[0]) + line0}: time {values.iloc[bad[0]]!r} is "
+            + (f"not {expected}" if time_format else f"neither {expected}")
+            + (f" (or does not exist in {timezone})" if timezone != "UTC" else ""),
         )
+    earliest, latest = (pd.Timestamp(t, unit="s", tz="UTC") for t in UTC_RANGE_S)
+    _refuse_outside(values, parsed & ~((stamps >= earliest) & (stamps < latest)).to_numpy(), path, line0)
     ns = stamps.dt.as_unit("ns").astype("int64").to_numpy(np.int64)
     return np.where(parsed, ns, 0), parsed
 
 
-def _read_table(path: Path, text: str, delimiter: str) -> pd.DataFrame:
-    """The CSV as strings; a row with more fields than the header is an `InputError` naming its line."""
+def _text_times(text: pd.Series, time_format: str | None, timezone: str) -> pd.Series:
+    """Parse text times to UTC; a time without a zone is in `timezone` (one a clock change skips or repeats: none)."""
     try:
-        return pd.read_csv(io.StringIO(text), sep=delimiter, dtype=str, keep_default_na=True)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        lines = csv.reader(io.StringIO(text), delimiter=delimiter)
+        stamps = pd.to_datetime(text, format=time_format or "ISO8601", errors="coerce")
+    except (ValueError, TypeError):
+        try:  # times with different UTC offsets: each is placed by its own
+            stamps = pd.to_datetime(text, utc=True, format=time_format or "ISO8601", errors="coerce")
+        except (ValueError, TypeError):
+            return pd.Series(pd.NaT, index=text.index, dtype="datetime64[ns, UTC]")
+    if not isinstance(stamps.dtype, pd.DatetimeTZDtype):
+        stamps = stamps.dt.tz_localize(timezone, ambiguous="NaT", nonexistent="NaT")
+    return stamps.dt.tz_convert("UTC")
+
+
+def _refuse_outside(values: pd.Series, outside: np.ndarray, path: Path, line0: int) -> None:
+    if outside.any():
+        line = int(np.flatnonzero(outside)[0])
+        raise InputError(
+            path,
+            f"line {line + line0}: time {values.iloc[line]!r} lies outside 1970–2100 UTC: a damaged clock "
+            "or a wrong unit",
+        )
+
+
+def _header(path: Path, given: str | None) -> tuple[str, list[str]]:
+    """The delimiter and the header's names.
+
+    The delimiter is the one given, else the one of `,;\\t` that splits the first lines into the
+    same number of fields (the most fields wins a tie), else the most frequent on the first line:
+    a tab-separated export whose names hold `;` (`LATITUDE;DEG`) is read by its tabs.
+    """
+    lines = read_head(path).decode("utf-8", "replace").lstrip("\ufeff").splitlines()
+    complete = lines[:-1] if len(lines) > 1 else lines  # the head may end inside a line
+    sample = [line for line in complete[:_SNIFF_LINES] if line.strip()]
+    first = sample[0] if sample else ""
+    if given is not None:
+        delimiter = given
+    else:
+        widths = {d: {len(next(csv.reader([line], delimiter=d))) for line in sample} for d in _DELIMITERS}
+        steady = [d for d in _DELIMITERS if len(widths[d]) == 1 and widths[d] != {1}]
+        if steady:
+            delimiter = max(steady, key=lambda d: next(iter(widths[d])))
+        else:
+            delimiter = max(_DELIMITERS, key=first.count)
+    return delimiter, next(csv.reader([first], delimiter=delimiter), [])
+
+
+def _batches(
+    path: Path, delimiter: str, header: list[str], short: list[int]
+) -> Iterator[tuple[int, pd.DataFrame]]:
+    """The CSV as string columns, a block at a time (so memory holds one block, not the file), with each
+    block's first line number. A row with fewer fields than the header is skipped and its line put in
+    `short`; one with more is an `InputError` naming its line.
+    """
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    def handle(row: Any) -> str:
+        if row.actual_columns < row.expected_columns:
+            short.append(row.number or 0)
+            return "skip"
+        return "error"
+
+    convert = pacsv.ConvertOptions(column_types=dict.fromkeys(header, pa.string()), strings_can_be_null=True)
+    parse = pacsv.ParseOptions(delimiter=delimiter, invalid_row_handler=handle)
+    rows = 0
+    for encoding in ("utf8", "latin1"):  # a file that is not UTF-8 at all is read byte for byte
+        try:
+            # An open file, not the path: pyarrow cannot take a name that is not UTF-8.
+            with reading(path), path.open("rb") as fh:
+                options = pacsv.ReadOptions(block_size=_BLOCK_BYTES, encoding=encoding, use_threads=False)
+                for batch in pacsv.open_csv(fh, options, parse, convert):
+                    frame = batch.to_pandas()
+                    # Rows skipped before this block's rows shift their line numbers.
+                    yield 2 + rows + sum(1 for n in short if n <= 2 + rows), frame
+                    rows += len(frame)
+            return
+        except pa.ArrowInvalid as exc:
+            if "UTF8" not in str(exc):
+                _refuse_wide_row(path, delimiter, exc)
+            if rows:
+                raise InputError(path, f"not UTF-8 text after line {rows + 1}") from None
+    raise InputError(path, "not readable as UTF-8 or Latin-1 text")
+
+
+def _refuse_wide_row(path: Path, delimiter: str, exc: Exception) -> NoReturn:
+    """Find the first row with more fields than the header, for an error that names its line."""
+    with path.open(encoding="utf-8-sig", errors="replace", newline="") as fh:
+        lines = csv.reader(fh, delimiter=delimiter)
         width = len(next(lines, []))
         for number, row in enumerate(lines, start=2):
             if len(row) > width:
                 raise InputError(
                     path, f"line {number}: {len(row)} fields where the header has {width}"
                 ) from None
-        raise InputError(path, f"not a readable CSV ({exc})") from None
+    raise InputError(path, f"not a readable CSV ({exc})") from None
 
 
 class CsvAdapter:
@@ -113,11 +224,7 @@ class CsvAdapter:
 
     def read(self, path: Path, options: IngestOptions) -> FileResult:
         """Read the mapped columns; rows without a position or a time are dropped and counted."""
-        text = path.read_text(encoding="utf-8-sig", errors="replace")
-        first = text.splitlines()[0] if text else ""
-        delimiter = max(_DELIMITERS, key=first.count)
-        table = _read_table(path, text, delimiter)
-        header = list(table.columns)
+        delimiter, header = _header(path, options.csv_delimiter)
         mapped = dict(options.csv_columns)
         unknown = set(mapped) - set(CSV_KEYS)
         if unknown:
@@ -134,6 +241,7 @@ class CsvAdapter:
         for v in options.variables:
             source = v.source if v.source is not None else _find(header, _TEMPERATURE_NAMES)
             variables[v.column] = source if source in header else None
+        columns["time"] = columns["time"] or columns["date"]  # a date column alone holds the whole time
         missing = [k for k in ("time", "lat", "lon") if columns[k] is None]
         missing += [
             f"{c} (column {v.source!r})" if v.source else c
@@ -143,37 +251,76 @@ class CsvAdapter:
         if missing:
             problem = (
                 f"no column for {', '.join(missing)}; the header has {', '.join(header)}; "
-                "map them with --csv-column KEY=NAME (time, lat, lon, depth, vehicle) and --variable COLUMN=NAME"
+                "map them with --csv-column KEY=NAME (time, date, lat, lon, depth, vehicle) and --variable COLUMN=NAME"
             )
+            rows = sum(len(frame) for _, frame in _batches(path, delimiter, header, []))
             return FileResult(
-                path=path, format=self.name, streams=(), report={"rows": len(table)}, problems=(problem,)
+                path=path, format=self.name, streams=(), report={"rows": rows}, problems=(problem,)
             )
-        t, timed = _to_utc_ns(table[columns["time"]], path)
-        lat = pd.to_numeric(table[columns["lat"]], errors="coerce").to_numpy(np.float64)
-        lon = pd.to_numeric(table[columns["lon"]], errors="coerce").to_numpy(np.float64)
+        sources = [columns["lat"], columns["lon"], columns["depth"], *variables.values()]
+        parts: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "timed", "numbers", "who")}
+        names: dict[str, int] = {}
+        present = dict.fromkeys(header, 0)
+        short: list[int] = []
+        for line0, frame in _batches(path, delimiter, header, short):
+            times = frame[columns["time"]]
+            if columns["date"] is not None and columns["date"] != columns["time"]:
+                times = frame[columns["date"]].str.strip() + " " + times.str.strip()
+            t, timed = _to_utc_ns(times, path, line0, options.csv_time_format, options.csv_timezone)
+            parts["t"].append(t)
+            parts["timed"].append(timed)
+            parts["numbers"].append(
+                np.column_stack(
+                    [
+                        pd.to_numeric(frame[c], errors="coerce").to_numpy(np.float64)
+                        if c is not None
+                        else np.full(len(frame), np.nan)
+                        for c in sources
+                    ]
+                )
+            )
+            who = (
+                frame[columns["vehicle"]].fillna("csv")
+                if columns["vehicle"]
+                else pd.Series("csv", frame.index)
+            )
+            for name in who.unique():
+                names.setdefault(str(name), len(names))
+            parts["who"].append(who.map(names).to_numpy(np.int64))
+            for c in header:
+                present[c] += int(frame[c].notna().sum())
+        empty = {"t": np.zeros(0, np.int64), "timed": np.zeros(0, np.bool_), "who": np.zeros(0, np.int64)}
+        t, timed, who_code = (np.concatenate(parts[k] or [empty[k]]) for k in ("t", "timed", "who"))
+        numbers = np.concatenate(parts["numbers"]) if parts["numbers"] else np.zeros((0, len(sources)))
+        lat, lon, depth, values = numbers[:, 0], numbers[:, 1], numbers[:, 2], numbers[:, 3:]
+        row_count = len(t) + len(short)
+        # A row written twice is one reading: the same vehicle, time, position, depth and values.
+        content = pd.DataFrame(numbers)
+        content["t"], content["timed"], content["who"] = t, timed, who_code
+        equal, group = equal_rows(content)
+        del content
+        repeated = np.zeros(len(t), np.bool_)
+        repeated[equal] = pd.Series(equal).groupby(group).transform("min").to_numpy() != equal
+        timed &= ~repeated
         placed = np.isfinite(lat) & np.isfinite(lon) & ((lat != 0) | (lon != 0))
-        values = np.column_stack(
-            [
-                pd.to_numeric(table[source], errors="coerce").to_numpy(np.float64)
-                for source in variables.values()
-            ]
-        )
         valued = np.isfinite(values).any(axis=1)
         dropped = {
-            "rows_without_time": int((~timed).sum()),
+            "rows_without_time": int((~timed & ~repeated).sum()),
             "rows_without_position": int((timed & ~placed).sum()),
             "rows_without_value": int((timed & placed & ~valued).sum()),
         }
         lacking = [f"{n} without a {k.rpartition('_')[2]}" for k, n in dropped.items() if n]
-        warnings = [f"rows dropped: {', '.join(lacking)}"] if lacking else []
-        who = (
-            table[columns["vehicle"]].fillna("csv").astype(str).to_numpy()
-            if columns["vehicle"]
-            else np.full(len(table), "csv")
+        dropped["rows_repeated"] = int(repeated.sum())
+        lacking += [f"{dropped['rows_repeated']} repeating an earlier row exactly"] if repeated.any() else []
+        dropped["rows_short"] = len(short)
+        lacking += (
+            [f"{len(short)} with fewer fields than the header (first: line {short[0]})"] if short else []
         )
+        warnings = [f"rows dropped: {', '.join(lacking)}"] if lacking else []
+        label = {code: name for name, code in names.items()}
         streams = []
-        for name in sorted(set(who[timed])):
-            rows = (who == name) & timed
+        for name in sorted({label[int(c)] for c in np.unique(who_code[timed])}):
+            rows = (who_code == names[name]) & timed
             good = rows & placed
             read = good & valued  # a row stands for itself: no neighbour lends it a position
             frame = {"time_ns": t[read]}
@@ -182,13 +329,12 @@ class CsvAdapter:
             n = int(good.sum())
             depths = empty_frame(DEPTH_COLUMNS)
             if columns["depth"]:
-                depth = pd.to_numeric(table[columns["depth"]], errors="coerce").to_numpy(np.float64)
                 keep = rows & np.isfinite(depth)
                 depths = pd.DataFrame(
                     {
                         "time_ns": t[keep],
                         "depth_m": depth[keep],
-                        "depth_source": pd.array(["csv"] * int(keep.sum()), dtype="string"),
+                        "depth_source": constant_strings("csv", int(keep.sum())),
                     }
                 )
             streams.append(
@@ -200,7 +346,7 @@ class CsvAdapter:
                             "time_ns": t[good],
                             "lat_deg": lat[good],
                             "lon_deg": lon[good],
-                            "position_source": pd.array(["csv"] * n, dtype="string"),
+                            "position_source": constant_strings("csv", n),
                             "position_rank": np.zeros(n, np.int64),
                         }
                     ),
@@ -214,8 +360,8 @@ class CsvAdapter:
             path=path,
             format=self.name,
             streams=tuple(s for s in streams if len(s.positions) and len(s.variables)),
-            report={"rows": len(table), **dropped, "warnings": warnings},
-            contents={c: int(table[c].notna().sum()) for c in header},
+            report={"rows": row_count, **dropped, "warnings": warnings},
+            contents=present,
             problems=() if usable.any() else ("no row has a time and a position (lat/lon empty or 0,0)",),
             span_ns=(int(t[timed].min()), int(t[timed].max())) if timed.any() else None,
         )

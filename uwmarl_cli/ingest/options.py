@@ -2,14 +2,25 @@
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
+from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
 import numpy as np
 
 from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.ingest.qc import DEFAULT_LIMITS, QcLimits
+from uwmarl_cli.ingest.samples import SCHEMA
 
 WATER_DENSITY_KG_M3 = {"fresh": 997.0, "sea": 1025.0}
+#: Bounds of the options (the first four: what the physical world allows).
+TOLERANCE_S_MAX = 3600.0
+#: Surface pressure: the lowest weather at sea level is ~870 hPa, a lake 4,000 m up ~620 hPa.
+SURFACE_HPA_RANGE = (500.0, 1100.0)
+#: UTC time a log may carry: from the Unix epoch to 2100 (s); later is a damaged or misread clock.
+UTC_RANGE_S = (0.0, 4_102_444_800.0)
+JOBS_MAX = 256
 GRAVITY_M_S2 = 9.80665
 _COLUMN = re.compile(r"^[a-z][a-z0-9_]*$")
 
@@ -52,6 +63,10 @@ def parse_variable(text: str) -> Variable:
             f"--variable {text!r}: expected temperature_c, SOURCE or COLUMN=SOURCE "
             "(COLUMN in lower_snake_case, e.g. do_mg_l=NAMED_VALUE_FLOAT:DO)"
         )
+    if column in SCHEMA or column.endswith("_qc"):
+        raise ConfigError(
+            f"--variable {text!r}: {column} is a column of the samples table itself; name the variable otherwise"
+        )
     return Variable(column=column, source=source)
 
 
@@ -71,6 +86,16 @@ class IngestOptions:
     csv_columns: tuple[
         tuple[str, str], ...
     ] = ()  # CSV: (key, header name), key in time/lat/lon/depth/vehicle
+    csv_delimiter: str | None = None  # CSV: the field delimiter; None chooses it from the first lines
+    csv_time_format: str | None = (
+        None  # CSV: strftime form of text times (e.g. %d/%m/%Y %H:%M:%S); None: ISO 8601
+    )
+    csv_timezone: str = (
+        "UTC"  # CSV: the zone of text times that carry none (QGroundControl writes local time)
+    )
+    qc_limits: tuple[tuple[str, QcLimits], ...] = tuple(
+        sorted(DEFAULT_LIMITS.items())
+    )  # column -> QARTOD limits
 
     def __post_init__(self) -> None:
         if self.water not in WATER_DENSITY_KG_M3:
@@ -79,12 +104,43 @@ class IngestOptions:
             raise ConfigError(
                 f"water_density_kg_m3 {self.water_density_kg_m3}: expected 900–1100 (fresh 997, sea 1025)"
             )
-        if not self.tolerance_s > 0:
-            raise ConfigError(f"--tolerance-s {self.tolerance_s}: must be positive")
-        if self.jobs < 1:
-            raise ConfigError(f"--jobs {self.jobs}: must be at least 1")
+        if not 0 < self.tolerance_s <= TOLERANCE_S_MAX:
+            raise ConfigError(
+                f"--tolerance-s {self.tolerance_s}: must be more than 0 and at most {TOLERANCE_S_MAX:g} s"
+            )
+        low, high = SURFACE_HPA_RANGE
+        if self.surface_pressure_hpa is not None and not low <= self.surface_pressure_hpa <= high:
+            raise ConfigError(
+                f"--surface-pressure-hpa {self.surface_pressure_hpa}: expected {low:g}–{high:g} hPa "
+                "(sea level is about 1013)"
+            )
+        first, last = UTC_RANGE_S
+        if self.time_offset_s is not None and not first <= self.time_offset_s <= last:
+            raise ConfigError(
+                f"--time-offset {self.time_offset_s}: expected seconds since the Unix epoch, up to 2100 "
+                f"(at most {last:.0f})"
+            )
+        if not 1 <= self.jobs <= JOBS_MAX:
+            raise ConfigError(f"--jobs {self.jobs}: expected 1 to {JOBS_MAX}")
+        for v in self.variables:
+            if not (math.isfinite(v.scale) and v.scale != 0):
+                raise ConfigError(
+                    f"variable {v.column}: scale {v.scale} must be a finite number other than 0"
+                )
         if not self.variables:
             raise ConfigError("at least one --variable is needed")
+        try:
+            ZoneInfo(self.csv_timezone)
+        except (ValueError, ZoneInfoNotFoundError):
+            raise ConfigError(
+                f"--csv-timezone {self.csv_timezone!r}: not a time zone (e.g. UTC, Europe/Oslo, America/New_York)"
+            ) from None
+        if self.csv_time_format is not None and "%" not in self.csv_time_format:
+            raise ConfigError(
+                f"--csv-time-format {self.csv_time_format!r}: expected a strftime form, e.g. %d/%m/%Y %H:%M:%S"
+            )
+        if self.csv_delimiter is not None and len(self.csv_delimiter) != 1:
+            raise ConfigError(f"--csv-delimiter {self.csv_delimiter!r}: expected one character (, ; or tab)")
 
     @property
     def density_kg_m3(self) -> float:
@@ -110,6 +166,10 @@ class IngestOptions:
             "position_topic": self.position_topic,
             "time_offset_s": self.time_offset_s,
             "csv_columns": dict(self.csv_columns),
+            "csv_delimiter": self.csv_delimiter,
+            "csv_time_format": self.csv_time_format,
+            "csv_timezone": self.csv_timezone,
+            "qc_limits": {column: limits.as_dict() for column, limits in self.qc_limits},
         }
 
 

@@ -9,7 +9,8 @@ import pandas as pd
 
 from uwmarl_cli.ingest.streams import Streams
 
-#: Fixed leading columns of `samples.parquet`; one float64 column per variable follows.
+#: Fixed leading columns of `samples.parquet`; one float64 column per variable follows, then
+#: per variable its uint8 `<variable>_qc` QARTOD flag (`uwmarl_cli.ingest.qc`).
 SCHEMA: dict[str, str] = {
     "time_ns": "int64",
     "vehicle": "string",
@@ -33,8 +34,13 @@ class JoinCounts:
     no_depth: int
 
 
+def qc_column(variable: str) -> str:
+    """The column of a variable's QARTOD flags."""
+    return f"{variable}_qc"
+
+
 def empty_samples(variables: list[str]) -> pd.DataFrame:
-    """Return an empty samples table with the schema's dtypes."""
+    """Return an empty samples table with the schema's dtypes (without the flag columns QC adds)."""
     frame = pd.DataFrame({c: pd.Series(dtype=t) for c, t in SCHEMA.items()})
     for v in variables:
         frame[v] = pd.Series(dtype="float64")
@@ -43,10 +49,36 @@ def empty_samples(variables: list[str]) -> pd.DataFrame:
 
 def check_schema(samples: pd.DataFrame, variables: list[str]) -> None:
     """Raise `ValueError` when a samples table does not follow the schema (a bug, not a user error)."""
-    expected = {**SCHEMA, **dict.fromkeys(variables, "float64")}
+    expected = {
+        **SCHEMA,
+        **dict.fromkeys(variables, "float64"),
+        **dict.fromkeys((qc_column(v) for v in variables), "uint8"),
+    }
     actual = {c: str(t) for c, t in samples.dtypes.items()}
     if list(actual) != list(expected) or any(not _same_dtype(actual[c], t) for c, t in expected.items()):
         raise ValueError(f"samples table does not follow the schema: {actual} != {expected}")
+
+
+def constant_strings(value: str, n: int) -> pd.api.extensions.ExtensionArray:
+    """A string column holding `value` n times, without a Python list of n items on the way."""
+    return pd.array(np.full(n, value, dtype=object), dtype="string")
+
+
+def equal_rows(frame: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of `frame` equal to another row (NaN equals NaN): their positions, and a group id per row.
+
+    Rows are hashed first and only those whose hashes repeat are compared exactly, so memory
+    stays at a few bytes per row when (as usual) nothing repeats.
+    """
+    hashes = pd.util.hash_pandas_object(frame, index=False).to_numpy()
+    _, inverse, counts = np.unique(hashes, return_inverse=True, return_counts=True)
+    candidates = np.flatnonzero(counts[inverse.reshape(-1)] > 1)
+    if not len(candidates):
+        return candidates, candidates
+    sub = frame.iloc[candidates]
+    group = sub.groupby(list(sub.columns), sort=False, dropna=False).ngroup().to_numpy()
+    real = np.bincount(group)[group] > 1
+    return candidates[real], group[real]
 
 
 def _same_dtype(actual: str, expected: str) -> bool:
@@ -109,8 +141,8 @@ def join(streams: Streams, tolerance_ns: int) -> tuple[pd.DataFrame, JoinCounts]
     out = pd.DataFrame(
         {
             "time_ns": t[keep],
-            "vehicle": pd.array([streams.vehicle] * int(keep.sum()), dtype="string"),
-            "source_file": pd.array([streams.source_file] * int(keep.sum()), dtype="string"),
+            "vehicle": constant_strings(streams.vehicle, int(keep.sum())),
+            "source_file": constant_strings(streams.source_file, int(keep.sum())),
             "lat_deg": lat[keep],
             "lon_deg": lon[keep],
             "depth_m": depth[keep],

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
+import functools
 import hashlib
 import io
 import os
@@ -17,11 +19,17 @@ from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import MANIFEST_NAME, check_replaceable_dir, write_bytes
 from uwmarl_cli.errors import ArtifactError, InputError, NoDataError, UwmarlError
 from uwmarl_cli.ingest.options import IngestOptions
+from uwmarl_cli.ingest.plausibility import drop_far_positions, plausible_samples, positions_in_range
+from uwmarl_cli.ingest.qc import flag_samples
 from uwmarl_cli.ingest.quality import drop_frozen_fixes
-from uwmarl_cli.ingest.registry import Adapter, FileResult, adapter_for
+from uwmarl_cli.ingest.registry import NOT_A_LOG, Adapter, FileResult, adapter_for, sniff
 from uwmarl_cli.ingest.samples import JoinCounts, check_schema, empty_samples, join
 from uwmarl_cli.ingest.timeline import Piece, group_of, merge, place_boot_clocks
 
+#: The variable that is the vehicle's depth plus its altitude above the bottom.
+WATER_DEPTH = "water_depth_m"
+#: Formats whose `water_depth_m` is read from an altimeter (`mavlink_streams.ALIASES`), not given.
+MAVLINK_FORMATS = ("tlog", "blueos-mcap")
 #: Called as each file is read: (the file, its size in bytes, the size of every file to read).
 ProgressCallback = Callable[[Path, int, int], None]
 
@@ -39,52 +47,91 @@ class IngestResult:
         """Damage and data problems a user should read."""
         return list(self.report["warnings"])
 
+    @property
+    def notes(self) -> list[str]:
+        """What was unusual but intact (e.g. the sender CRC quirk); never an error, even with `--strict`."""
+        return list(self.report["notes"])
 
-def collect_logs(paths: Sequence[Path]) -> tuple[list[tuple[Path, Adapter]], list[Path]]:
-    """Expand folders recursively and sniff each file once; return ((file, its adapter)..., files not recognised).
+
+@dataclass(frozen=True)
+class Skipped:
+    """An input that ingest did not read, and why (a note, an unreadable file, a FIFO, a failed read)."""
+
+    path: Path
+    reason: str
+
+
+def collect_logs(paths: Sequence[Path]) -> tuple[list[tuple[Path, Adapter]], list[Skipped]]:
+    """Expand folders recursively and sniff each file once; return ((file, its adapter)..., what was skipped).
 
     A file named on the command line must be a readable log; inside a folder, files that no
-    adapter recognises (notes, videos) are set aside and counted, and a sub-folder that holds a
-    uwmarl manifest (a campaign or stage folder, e.g. an earlier ingest's output) is skipped.
+    adapter recognises (notes, videos), unreadable files and sub-folders, dangling links and
+    special files (FIFOs, devices) are skipped with their reason, and a sub-folder that holds a
+    uwmarl manifest (a campaign or stage folder, e.g. an earlier ingest's output) is left out.
     """
     chosen: dict[Path, tuple[Path, Adapter]] = {}
-    ignored: list[Path] = []
+    skipped: list[Skipped] = []
     for path in paths:
         if not path.is_dir():
             # Raises with the file's name when it is not a log.
             chosen.setdefault(path.resolve(), (path, adapter_for(path)))
             continue
-        for found in _walk(path):
+        found_files, unreadable = _walk(path)
+        skipped.extend(unreadable)
+        for found in found_files:
             try:
-                adapter = adapter_for(found)
-            except InputError:
-                ignored.append(found)
+                adapter = sniff(found)
+            except InputError as exc:
+                skipped.append(Skipped(found, exc.problem))
+                continue
+            if adapter is None:
+                skipped.append(Skipped(found, NOT_A_LOG))
             else:
                 # A file named twice (on its own and inside a folder given too) is read once.
                 chosen.setdefault(found.resolve(), (found, adapter))
+    # A rosbag2 bag's metadata.yaml is read with its SQLite file: part of a log, not skipped.
+    bags = {p.resolve().parent for p, a in chosen.values() if a.name == "rosbag2-sqlite"}
+    skipped = [s for s in skipped if not (s.path.name == "metadata.yaml" and s.path.resolve().parent in bags)]
     if not chosen:
-        names = ", ".join(str(p) for p in paths)
-        raise InputError(names, "no log file uwmarl can read was found")
-    return list(chosen.values()), ignored
+        names = ", ".join(shown(p) for p in paths)
+        why = f" ({skip_line(skipped, len(skipped))})" if skipped else ""
+        raise InputError(names, f"no log file uwmarl can read was found{why}")
+    return list(chosen.values()), skipped
 
 
-def collect_inputs(paths: Sequence[Path]) -> tuple[list[Path], list[Path]]:
-    """The files `collect_logs` would read, and those it sets aside (what ingest records as its inputs)."""
-    logs, ignored = collect_logs(paths)
-    return [p for p, _ in logs], ignored
+def collect_inputs(paths: Sequence[Path]) -> tuple[list[Path], list[Skipped]]:
+    """The files `collect_logs` would read, and those it skips (what ingest records as its inputs)."""
+    logs, skipped = collect_logs(paths)
+    return [p for p, _ in logs], skipped
 
 
-def _walk(root: Path) -> list[Path]:
-    """Every visible file under `root`, sorted, leaving out the sub-folders uwmarl wrote."""
+def shown(path: str | Path) -> str:
+    """A path as text that any terminal, JSON or Parquet writer takes (bytes that are not UTF-8 escaped)."""
+    return str(path).encode("utf-8", "backslashreplace").decode("utf-8")
+
+
+def skip_line(skipped: Sequence[Skipped], found: int) -> str:
+    """The count line of what was skipped: `2 of 14 files skipped: a.txt (not a log ...), b (a FIFO ...)`."""
+    what = "; ".join(f"{shown(s.path)} ({s.reason})" for s in skipped)
+    return f"{len(skipped)} of {found} file(s) skipped: {what}"
+
+
+def _walk(root: Path) -> tuple[list[Path], list[Skipped]]:
+    """Every visible file under `root`, sorted, leaving out the sub-folders uwmarl wrote; and the folders it cannot read."""
     files: list[Path] = []
-    for folder, subfolders, names in os.walk(root):
+    unreadable: list[Skipped] = []
+
+    def refused(exc: OSError) -> None:
+        unreadable.append(Skipped(Path(exc.filename), f"cannot read the folder ({exc.strerror or exc})"))
+
+    for folder, subfolders, names in os.walk(root, onerror=refused):
         here = Path(folder)
         if here != root and _is_uwmarl_folder(here):
             subfolders.clear()
             continue
         subfolders[:] = [d for d in subfolders if not d.startswith(".")]
         files.extend(here / n for n in names if not n.startswith("."))
-    return sorted(files)
+    return sorted(files), unreadable
 
 
 def _is_uwmarl_folder(folder: Path) -> bool:
@@ -103,25 +150,42 @@ def read_file(path: Path, options: IngestOptions) -> FileResult:
 
 
 def _read_all(
-    logs: list[tuple[Path, Adapter]], options: IngestOptions, progress: ProgressCallback | None
-) -> list[FileResult]:
-    total = sum(p.stat().st_size for p, _ in logs)
+    logs: list[tuple[Path, Adapter]],
+    options: IngestOptions,
+    progress: ProgressCallback | None,
+    named: set[Path],
+) -> tuple[list[FileResult], list[Skipped]]:
+    """Read every log; one found in a folder that cannot be read is skipped with its reason, not fatal to the rest.
+
+    A file `named` on the command line must be readable: its error is the ingest's.
+    """
+    sizes = {p: p.stat().st_size for p, _ in logs}
+    total = sum(sizes.values())
+    done: dict[Path, FileResult | InputError] = {}
+
+    def finished(path: Path, outcome: Callable[[], FileResult]) -> None:
+        try:
+            done[path] = outcome()
+        except InputError as exc:
+            if len(logs) == 1 or path.resolve() in named:
+                raise
+            done[path] = exc
+        if progress:
+            progress(path, sizes[path], total)
+
     if options.jobs == 1 or len(logs) == 1:
-        results = []
         for path, adapter in logs:
-            results.append(adapter.read(path, options))
-            if progress:
-                progress(path, path.stat().st_size, total)
-        return results
-    with concurrent.futures.ProcessPoolExecutor(max_workers=options.jobs) as pool:
-        futures = {pool.submit(adapter.read, p, options): p for p, adapter in logs}
-        done: dict[Path, FileResult] = {}
-        for future in concurrent.futures.as_completed(futures):
-            path = futures[future]
-            done[path] = future.result()
-            if progress:
-                progress(path, path.stat().st_size, total)
-    return [done[p] for p, _ in logs]
+            finished(path, functools.partial(adapter.read, path, options))
+    else:
+        with concurrent.futures.ProcessPoolExecutor(max_workers=min(options.jobs, len(logs))) as pool:
+            futures = {pool.submit(adapter.read, p, options): p for p, adapter in logs}
+            for future in concurrent.futures.as_completed(futures):
+                finished(futures[future], future.result)
+    results = [r for p, _ in logs if isinstance(r := done[p], FileResult)]
+    failed = [
+        Skipped(p, f"cannot be read: {e.problem}") for p, _ in logs if isinstance(e := done[p], InputError)
+    ]
+    return results, failed
 
 
 def _vehicle_summary(samples: pd.DataFrame, energy: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
@@ -172,6 +236,19 @@ def damage_warnings(result: FileResult) -> list[str]:
     return [f"{result.path}: damaged: {', '.join(parts)}"] if parts else []
 
 
+def file_notes(result: FileResult) -> list[str]:
+    """Lines about a file's intact but unusual frames (the sender CRC quirk): news, not damage."""
+    quirk: dict[str, dict[str, int]] = result.report.get("sender_crc_quirk") or {}
+    lines = []
+    for sender, types in sorted(quirk.items()):
+        what = ", ".join(f"{name} {n}" for name, n in sorted(types.items()))
+        lines.append(
+            f"{result.path}: sender CRC quirk: {sum(types.values())} frames from {sender} ({what}) read as "
+            "intact: their CRC covers the payload before its trailing zeros were cut"
+        )
+    return lines
+
+
 def ingest(
     inputs: Sequence[Path],
     output: Path,
@@ -187,27 +264,36 @@ def ingest(
     `OutputError` when `output` holds files uwmarl did not write.
     """
     options = options or IngestOptions()
+    variables = [v.column for v in options.variables]
     check_replaceable_dir(output)
-    logs, ignored = collect_logs(inputs)
+    logs, skipped = collect_logs(inputs)
     files = [p for p, _ in logs]
-    results = place_boot_clocks(_read_all(logs, options, progress), options.time_offset_s is not None)
+    found = len(files) + len(skipped)
+    read, failed = _read_all(logs, options, progress, {p.resolve() for p in inputs if not p.is_dir()})
+    skipped += failed
+    results = place_boot_clocks(read, options.time_offset_s is not None)
     named = {Path(p).resolve(): v for p, v in (vehicle_names or {}).items()}
 
     pieces: list[Piece] = []
     per_file: list[dict[str, Any]] = []
     warnings: list[str] = []
+    notes: list[str] = []
     problems: list[str] = []
     damage: list[str] = []  # what was damaged, for the error when nothing could be read
     for result in results:
         lines = damage_warnings(result)
         warnings.extend(lines)
+        notes.extend(file_notes(result))
         # A lone file is already named by the error; several need each problem to say whose it is.
         problems.extend(p if len(files) == 1 else f"{result.path}: {p}" for p in result.problems)
         damage.extend(line.removeprefix(f"{result.path}: ") if len(files) == 1 else line for line in lines)
         joined: dict[str, JoinCounts] = {}
         frozen: dict[str, dict[str, int]] = {}
+        dropped_implausible: dict[str, dict[str, int]] = {}
         for raw in result.streams:
-            streams, dropped = drop_frozen_fixes(raw)
+            streams, dropped = drop_frozen_fixes(
+                dataclasses.replace(raw, vehicle=shown(raw.vehicle), source_file=shown(raw.source_file))
+            )
             if dropped:
                 frozen[streams.vehicle] = dropped
                 what = ", ".join(f"{n} {source}" for source, n in sorted(dropped.items()))
@@ -215,7 +301,21 @@ def ingest(
                     f"{result.path}: {streams.vehicle}: dropped frozen position fixes ({what}): "
                     "the same lat/lon for 10 s or more while the vehicle moved (a UGPS without lock)"
                 )
+            streams, off_globe = positions_in_range(streams)
+            if off_globe:
+                warnings.append(
+                    f"{result.path}: {streams.vehicle}: {off_globe} position fixes dropped: "
+                    "latitude beyond ±90° or longitude beyond ±180°"
+                )
             samples, counts = join(streams, options.tolerance_ns)
+            if WATER_DEPTH in samples.columns and result.format in MAVLINK_FORMATS:
+                # The bottom lies the altimeter's distance below the vehicle.
+                samples[WATER_DEPTH] = samples[WATER_DEPTH] + samples["depth_m"]
+            samples, implausible = plausible_samples(samples, variables, result.path)
+            if implausible:
+                what = ", ".join(f"{n} with an impossible {c}" for c, n in sorted(implausible.items()))
+                warnings.append(f"{result.path}: {streams.vehicle}: samples dropped: {what}")
+                dropped_implausible[streams.vehicle] = implausible
             pieces.append(
                 Piece(
                     samples,
@@ -238,21 +338,33 @@ def ingest(
                 "report": result.report,
                 "vehicles": {v: vars(c) for v, c in joined.items()},
                 "frozen_fixes_dropped": frozen,
+                "implausible_dropped": dropped_implausible,
                 "problems": list(result.problems),
             }
         )
     merged, timelines, energy = merge(pieces, options.tolerance_ns, named)
+    for vehicle, timeline in sorted(timelines.items()):
+        for owner, n in sorted(timeline.get("duplicates_of", {}).items()):
+            notes.append(
+                f"{vehicle}: {n} samples dropped: the same vehicle, time and values were read as {owner}"
+            )
+    far = None
+    if len(merged):
+        merged, far = drop_far_positions(merged)
+        if far is not None:
+            warnings.append(far.warning())
     frames = [merged] if len(merged) else []
-    variables = [v.column for v in options.variables]
     samples = pd.concat(frames, ignore_index=True) if frames else empty_samples(variables)
+    skips = [skip_line(skipped, found)] if skipped else []
     if samples.empty:
         raise NoDataError(
-            ", ".join(str(f) for f in files),
-            "no samples: " + "; ".join([*(problems or ["no reading had a position"]), *damage]),
+            ", ".join(shown(f) for f in files),
+            "no samples: " + "; ".join([*(problems or ["no reading had a position"]), *damage, *skips]),
         )
     samples = samples.sort_values(["vehicle", "time_ns"], kind="stable", ignore_index=True)
+    samples, qc_counts = flag_samples(samples, variables, dict(options.qc_limits))
     check_schema(samples, variables)
-    warnings.extend(problems)
+    warnings = [*skips, *warnings, *problems]
     if options.strict and warnings:
         raise UwmarlError(
             f"--strict: {warnings[0]}" + (f" (and {len(warnings) - 1} more)" if len(warnings) > 1 else "")
@@ -267,8 +379,14 @@ def ingest(
         "vehicles": _vehicle_summary(samples, energy),
         "files": per_file,
         "timelines": timelines,
-        "ignored_files": [str(p) for p in ignored],
+        "qc": qc_counts,
+        "far_positions_dropped": dataclasses.asdict(far) if far is not None else None,
+        "files_found": found,
+        "files_contributing": sorted({str(p.path) for p in pieces if len(p.samples)}),
+        "skipped_files": [{"path": str(s.path), "reason": s.reason} for s in skipped],
+        "ignored_files": [str(s.path) for s in skipped if s.reason == NOT_A_LOG],
         "warnings": warnings,
+        "notes": notes,
     }
     check_replaceable_dir(output)
     output.mkdir(parents=True, exist_ok=True)
