@@ -17,10 +17,10 @@ PACKAGE = Path(__file__).resolve().parents[1] / "uwmarl_cli"
 LAYERS: dict[str, int] = {
     "<package>": 0,
     "errors": 0,
+    "layout": 0,
     "_atomic": 1,
     "_fields": 1,
     "units": 1,
-    "layout": 1,
     "manifest": 2,
     "figures": 2,
     "cluster": 2,

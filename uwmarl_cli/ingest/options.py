@@ -12,6 +12,7 @@ import numpy as np
 from uwmarl_cli.errors import ConfigError
 from uwmarl_cli.ingest.qc import DEFAULT_LIMITS, QcLimits
 from uwmarl_cli.ingest.samples import SCHEMA
+from uwmarl_cli.mavlink.units import unit_suffix
 
 WATER_DENSITY_KG_M3 = {"fresh": 997.0, "sea": 1025.0}
 #: Bounds of the options (the first four: what the physical world allows).
@@ -49,8 +50,6 @@ def parse_variable(text: str) -> Variable:
         return WATER_TEMPERATURE
     column, sep, source = text.partition("=")
     if not sep:
-        from uwmarl_cli.ingest.mavlink_streams import unit_suffix
-
         source = text
         column = re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")
         # A MAVLink field is stored converted (cdegC to °C): its column says the unit it is in.
