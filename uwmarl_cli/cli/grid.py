@@ -89,6 +89,8 @@ def grid(
                 f"({float(lat):.6f}, {float(lon):.6f})"
             )
         typer.echo(line)
+    for warning in result.warnings:
+        typer.echo(f"warning: {warning}", err=True)
     typer.echo(f"wrote {campaign / layout.GRID_DIR}")
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import Any
@@ -22,7 +23,7 @@ from uwmarl_cli.ingest.samples import qc_column
 CELLS = "cells.parquet"
 GRID_JSON = "grid.json"
 CELLS_GEOJSON = "cells.geojson"
-_NEEDED = ("time_ns", "vehicle", "lat_deg", "lon_deg", "depth_m")
+_NEEDED = ("time_ns", "vehicle", "lat_deg", "lon_deg", "depth_m", "position_source")
 _STATS = ("mean", "var", "std", "min", "max", "reward_raw", "reward_expanded")
 _RERUN = "rerun `uwmarl grid`"
 #: 8 decimals of a degree is about 1 mm: finer digits would only be noise in the file.
@@ -74,12 +75,20 @@ def grid_campaign(
             f"take about {cells * DRAW_S_PER_CELL / 60:,.0f} minutes; choose fewer or larger cells, or give "
             f"--allow-large (at most {LARGE_CELLS:,} without it)"
         )
+    from uwmarl_cli.accuracy import resolution
+
+    found = resolution(samples).warning(result.spec.cell_width_m, result.spec.cell_height_m, "grid cells")
+    result = dataclasses.replace(result, warnings=(found,) if found else ())
     stage = expected_manifest(campaign, options, qc)
     with replace_dir(campaign / layout.GRID_DIR) as out:
         write_bytes(out / CELLS, _cells_parquet(result))
         write_text(out / CELLS_GEOJSON, manifest.dumps(cells_geojson(result)))
         figures = save_heatmaps(result, samples, out)
-        doc = {**_grid_json(result, figures, stage), "qc": {"kept_flags": sorted(qc), "excluded": excluded}}
+        doc = {
+            **_grid_json(result, figures, stage),
+            "qc": {"kept_flags": sorted(qc), "excluded": excluded},
+            "warnings": list(result.warnings),
+        }
         write_text(out / GRID_JSON, manifest.dumps(doc))
         manifest.seal(out, stage)
     return result

@@ -132,6 +132,7 @@ class GridResult:
     samples_no_position: int
     samples_no_value: int
     samples_no_layer: int
+    warnings: tuple[str, ...] = ()  # what the data cannot support (cells finer than the positions)
 
 
 def highest_variance_cell(maps: GridMaps) -> tuple[int, int] | None:
