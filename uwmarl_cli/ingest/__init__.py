@@ -1,4 +1,4 @@
-"""Ingest: logs of every format into one samples table (DESIGN §3–§4)."""
+"""Ingest: logs of every format into one samples table (docs/design.md §3–§4)."""
 
 from uwmarl_cli.ingest.inspect import LogSummary, inspect_log
 from uwmarl_cli.ingest.options import WATER_TEMPERATURE, IngestOptions, Variable, parse_variable
