@@ -18,10 +18,11 @@ mode keeps the mission clock (`comms.MissionClock`).
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -1115,3 +1116,83 @@ def run_batch(
         if progress is not None:
             progress(len(idx))
     return _assemble(batch, out, record_curve, record_actions)
+
+
+def concat_batches(parts: Sequence[BatchResult]) -> BatchResult:
+    """Join the results of chunks of one batch, in order, into what one `run_batch` of all their runs returns.
+
+    Each chunk pads its agent axis to its own widest run; the join pads every chunk to the
+    widest of all, as one batch does (actions −1, times 0).
+
+    Raises:
+        ConfigError: no parts, or parts of batches with other steps, window, comms or recordings.
+    """
+    if not parts:
+        raise ConfigError("no batches to join")
+    first = parts[0]
+    optional = ("curve", "actions", "snapshot_q", "policy_loss", "optimal_action_share")
+    kinds = {
+        (p.steps, p.window, p.clock.comms, p.clock.period, *(getattr(p, f) is None for f in optional))
+        for p in parts
+    }
+    if len(kinds) != 1:
+        raise ConfigError("batches to join differ in steps, window, comms or what they recorded")
+
+    def rows(name: str) -> tuple[Any, ...]:
+        return tuple(itertools.chain.from_iterable(getattr(p, name) for p in parts))
+
+    clocks = [p.clock for p in parts]
+    return BatchResult(
+        runs=tuple(itertools.chain.from_iterable(p.runs for p in parts)),
+        steps=first.steps,
+        window=first.window,
+        starts=tuple(itertools.chain.from_iterable(p.starts for p in parts)),
+        q=_joined([p.q for p in parts]),
+        policy=_joined([p.policy for p in parts]),
+        visits=_joined([p.visits for p in parts]),
+        policy_steps=rows("policy_steps"),
+        value_steps=rows("value_steps"),
+        policy_last_change=rows("policy_last_change"),
+        curve=_maybe_joined([p.curve for p in parts]),
+        actions=_maybe_joined([p.actions for p in parts], agent_axis=2, fill=-1),
+        clock=MissionClock(
+            first.clock.comms,
+            first.clock.period,
+            _joined([c.parts for c in clocks], agent_axis=1),
+            _joined([c.total_ms for c in clocks], agent_axis=1),
+            _joined([c.surfacings for c in clocks]),
+            _joined([c.collisions for c in clocks]),
+            _joined([c.policy_ms for c in clocks]),
+        ),
+        action_steps=rows("action_steps"),
+        action_last_change=rows("action_last_change"),
+        policy_loss=_maybe_joined([p.policy_loss for p in parts]),
+        optimal_action_share=_maybe_joined([p.optimal_action_share for p in parts]),
+        snapshot_q=_maybe_joined([p.snapshot_q for p in parts]),
+    )
+
+
+def _joined(arrays: Sequence[np.ndarray], agent_axis: int | None = None, fill: int = 0) -> np.ndarray:
+    """The arrays' rows one after another, `agent_axis` padded with `fill` to the widest."""
+    if agent_axis is not None:
+        width = max(a.shape[agent_axis] for a in arrays)
+        arrays = [
+            np.pad(
+                a,
+                [
+                    (0, width - a.shape[agent_axis]) if axis == agent_axis else (0, 0)
+                    for axis in range(a.ndim)
+                ],
+                constant_values=fill,
+            )
+            for a in arrays
+        ]
+    return np.concatenate(arrays)
+
+
+def _maybe_joined(
+    arrays: Sequence[np.ndarray | None], agent_axis: int | None = None, fill: int = 0
+) -> np.ndarray | None:
+    """`_joined`, or None where the batch did not record it (every part alike)."""
+    present = [a for a in arrays if a is not None]
+    return _joined(present, agent_axis, fill) if present else None
