@@ -3,15 +3,133 @@
 from __future__ import annotations
 
 import dataclasses
+import os
+import shutil
+import signal
+from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
+from uwmarl_cli import layout
+from uwmarl_cli.cli import app
+from uwmarl_cli.cluster import Cluster, connect, parse_scheduler, split_chunks
 from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.grid import GridOptions, grid_campaign
+from uwmarl_cli.ingest import ingest
 from uwmarl_cli.marl.comms import Comms, Survey
 from uwmarl_cli.marl.engine import BatchResult, concat_batches, run_batch
 from uwmarl_cli.marl.params import RunSpec
+from uwmarl_cli.marl.sweep import AGENT_STEP_S, SweepConfig, planned_runs, sweep
+
+#: Long enough for worker processes to start on a busy machine.
+START_TIMEOUT_S = 60.0
+#: A sweep of several chunks on two workers, with the underwater comms study; a few seconds of work.
+CONFIG = SweepConfig(
+    agents=(1, 3),
+    a_half=(100.0, 200.0),
+    t_half=(100.0, 200.0),
+    seeds=12,
+    steps=8000,
+    comms="underwater",
+    surface_every=(60.0,),
+    jobs=1,
+)
+OPTIONS = [
+    *("--agents", "1,3", "--a-half", "100,200", "--t-half", "100,200", "--seeds", "12", "--steps", "8000"),
+    *("--comms", "underwater", "--surface-every", "60", "--jobs", "1"),
+]
+
+
+@pytest.fixture(scope="module")
+def gridded(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The bundled Raritan site, ingested and gridded once per module."""
+    campaign = tmp_path_factory.mktemp("raritan") / "campaign"
+    ingest([layout.SAMPLE_CAMPAIGN_DIR / "raritan"], campaign)
+    grid_campaign(campaign, GridOptions())
+    return campaign
+
+
+@pytest.fixture
+def campaign(gridded: Path, tmp_path: Path) -> Path:
+    """A fresh copy of the gridded campaign for one test."""
+    return Path(shutil.copytree(gridded, tmp_path / "campaign"))
+
+
+@pytest.fixture(scope="module")
+def local2() -> Iterator[Cluster]:
+    """A LocalCluster of two worker processes."""
+    with connect(parse_scheduler("local:2"), timeout_s=START_TIMEOUT_S) as cluster:
+        assert cluster is not None
+        yield cluster
+
+
+def _written(folder: Path) -> dict[str, bytes]:
+    """Every file of `folder`, by name."""
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+@pytest.fixture(scope="module")
+def local_sweep(gridded: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, bytes]:
+    """What the sweep writes without a cluster, at the path every test's campaign copy has."""
+    campaign = tmp_path_factory.mktemp("local") / "campaign"
+    shutil.copytree(gridded, campaign)
+    assert CliRunner().invoke(app, ["sweep", str(campaign), *OPTIONS]).exit_code == 0
+    return _written(campaign / layout.SWEEP_DIR)
+
+
+def test_the_sweep_cuts_its_runs_into_several_chunks_of_mixed_widths() -> None:
+    runs = planned_runs(CONFIG)
+    run_s = AGENT_STEP_S * CONFIG.steps * sum(spec.agents for spec in runs) / len(runs)
+    widths = [max(spec.agents for spec in chunk) for chunk in split_chunks(runs, 2, run_s)]
+    assert widths == [1, 3, 3, 3, 3, 5]  # one-agent runs first, the paper's five agents last
+
+
+def test_a_sweep_on_two_workers_writes_the_bytes_of_the_local_sweep(
+    campaign: Path, local_sweep: dict[str, bytes]
+) -> None:
+    expected = local_sweep
+    result = CliRunner().invoke(app, ["sweep", str(campaign), *OPTIONS, "--scheduler", "local:2"])
+    assert result.exit_code == 0, result.output
+    got = _written(campaign / layout.SWEEP_DIR)
+    assert {"comms_runs.parquet", "manifest.json", "runs.parquet", "visits.npy"} <= set(got)
+    assert list(got) == list(expected)
+    assert [name for name in got if got[name] != expected[name]] == []
+
+
+def test_a_worker_killed_mid_sweep_changes_no_byte(
+    campaign: Path, local2: Cluster, local_sweep: dict[str, bytes]
+) -> None:
+    expected = local_sweep
+    victim = next(iter(local2.client.run(os.getpid).values()))
+    finished: list[int] = []
+
+    def kill_a_worker_when_the_first_chunk_is_in(runs: int) -> None:
+        if not finished:
+            os.kill(victim, signal.SIGKILL)
+        finished.append(runs)
+
+    sweep(campaign, CONFIG, progress=kill_a_worker_when_the_first_chunk_is_in, cluster=local2)
+    assert len(finished) >= 3  # chunks still came in after the kill
+    assert sum(finished) == len(planned_runs(CONFIG))  # none lost, none counted twice
+    local2.client.wait_for_workers(2, timeout=START_TIMEOUT_S)  # the nanny started another
+    assert victim not in set(local2.client.run(os.getpid).values())
+    got = _written(campaign / layout.SWEEP_DIR)
+    assert list(got) == list(expected)
+    assert [name for name in got if got[name] != expected[name]] == []
+
+
+def test_an_unreachable_scheduler_is_a_one_line_error_before_any_work(campaign: Path) -> None:
+    result = CliRunner().invoke(app, ["sweep", str(campaign), *OPTIONS, "--scheduler", "tcp://127.0.0.1:1"])
+    assert result.exit_code == 1
+    assert result.stderr.startswith(
+        "error: --scheduler tcp://127.0.0.1:1: no Dask scheduler answered within 5 s ("
+    )
+    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+    assert not (campaign / layout.SWEEP_DIR).exists()
 
 
 def _rewards() -> dict[str, np.ndarray]:
@@ -37,9 +155,11 @@ def _assert_same(got: Any, expected: Any, what: str) -> None:
 def test_joined_chunks_equal_one_batch_of_all_runs_field_by_field(comms: Comms) -> None:
     agents = [1, 1, 3, 2, 5, 1, 4, 2, 1]
     runs = [
-        RunSpec(agents=k, t_half=80, a_half=120, seed=s, reward=("raw", "expanded")[s % 2])
+        RunSpec(agents=k, t_half=80, a_half=120, seed=s, reward=("raw", "expanded")[s % 2], gamma=0.9)
         for s, k in enumerate(agents)
     ]
+    # A far-sighted run in the last chunk alone: the others' policy values must not depend on it.
+    runs[-1] = dataclasses.replace(runs[-1], gamma=0.99)
     kwargs: dict[str, Any] = {
         "record_curve": True,
         "record_actions": True,

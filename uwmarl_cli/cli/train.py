@@ -162,10 +162,19 @@ def sweep(
     decay_per: _DecayPer = "step",
     unobserved: _Unobserved = "mean",
     allow_long: _AllowLong = False,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            help="Run the runs in chunks on a Dask cluster: a running `dask scheduler`'s address, or "
+            "local:N worker processes on this machine (--jobs is then unused).",
+            metavar="tcp://HOST:PORT|local:N",
+        ),
+    ] = None,
 ) -> None:
     """Run the paper's parameter study over seeds; write sweep/ (table, figures, findings.md)."""
     from rich.progress import Progress
 
+    from uwmarl_cli.cluster import connect, parse_scheduler
     from uwmarl_cli.marl.sweep import SweepConfig, planned_runs
     from uwmarl_cli.marl.sweep import sweep as sweep_stage
 
@@ -186,9 +195,9 @@ def sweep(
             unobserved=unobserved,
             allow_long=allow_long,
         )
-    with Progress(transient=True) as progress:
+    with connect(parse_scheduler(scheduler)) as cluster, Progress(transient=True) as progress:
         task = progress.add_task("runs", total=len(planned_runs(config)))
-        result = sweep_stage(campaign, config, progress=lambda n: progress.advance(task, n))
+        result = sweep_stage(campaign, config, progress=lambda n: progress.advance(task, n), cluster=cluster)
     table = result.table
     typer.echo(
         f"{len(table)} runs of {steps} steps; {int(table['policy_steps'].isna().sum())} never converged"

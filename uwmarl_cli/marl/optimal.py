@@ -49,11 +49,18 @@ def optimal_values(reward: np.ndarray, nxt: np.ndarray, gamma: float) -> np.ndar
 def policy_values(reward: np.ndarray, nxt: np.ndarray, gamma: np.ndarray, policy: np.ndarray) -> np.ndarray:
     """Return V^π per run: `reward` and `policy` (runs, cells), `gamma` (runs,), successors (cells, 4)."""
     follow = np.take_along_axis(nxt[None, :, :], policy[:, :, None].astype(np.int64), axis=2)[:, :, 0]
-    v = np.zeros_like(reward)
-    rows = np.arange(reward.shape[0])[:, None]
-    for _ in range(_sweeps(float(gamma.max()))):
-        v = reward + gamma[:, None] * v[rows, follow]
-    return v
+    out = np.empty_like(reward)
+    # Each γ iterated its own number of sweeps: a run's values never depend on the other runs of
+    # its batch, so chunks of a batch judge their runs exactly as the whole batch does.
+    for g in np.unique(gamma):
+        runs = np.flatnonzero(gamma == g)
+        paid, step = reward[runs], follow[runs]
+        rows = np.arange(runs.size)[:, None]
+        v = np.zeros_like(paid)
+        for _ in range(_sweeps(float(g))):
+            v = paid + g * v[rows, step]
+        out[runs] = v
+    return out
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ agents at the paper's tHalf = aHalf = 100.
 
 from __future__ import annotations
 
+import functools
 import io
 import itertools
 import math
@@ -24,9 +25,10 @@ import numpy as np
 
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
+from uwmarl_cli.cluster import Cluster, map_chunks, split_chunks
 from uwmarl_cli.errors import ArtifactError, ConfigError
 from uwmarl_cli.marl.comms import Comms
-from uwmarl_cli.marl.engine import BatchResult, run_batch
+from uwmarl_cli.marl.engine import BatchResult, concat_batches, run_batch
 from uwmarl_cli.marl.params import (
     DECAY_UNITS,
     GAMMA,
@@ -67,6 +69,8 @@ PAPER_VISITS_HALF = 100.0
 CONTROL_GAMMA = 0.99
 #: A default sweep is ~2 × 10^8 agent-steps; this is ~8 minutes of the engine on two threads.
 SWEEP_WORK_LIMIT = 1e10
+#: What one agent-step of the engine takes on one core, to size a cluster's chunks of runs.
+AGENT_STEP_S = 1.5e-7
 MAIN, RESCALED_CONTROL, UPDATE_CONTROL, GAMMA_CONTROL, PAPER_VISITS = (
     "main",
     "rescaled raw",
@@ -271,9 +275,12 @@ def rescaled_raw(raw: np.ndarray, expanded: np.ndarray) -> np.ndarray:
 
 
 def run_sweep(
-    maps: GridMaps, config: SweepConfig, progress: Callable[[int], None] | None = None
+    maps: GridMaps,
+    config: SweepConfig,
+    progress: Callable[[int], None] | None = None,
+    cluster: Cluster | None = None,
 ) -> SweepResult:
-    """Run every planned run on `maps` and tabulate steps to convergence and visit measures."""
+    """Run every planned run on `maps` (here, or in chunks on `cluster`) and tabulate convergence and visits."""
     from uwmarl_cli.marl.findings import findings, verdict_lines
 
     planned = _planned(config)
@@ -283,20 +290,47 @@ def run_sweep(
     common: dict[str, Any] = {
         "window": config.window,
         "value_tol": config.value_tol,
-        "jobs": config.jobs,
         "survey": grid_survey(maps.spec),
         "unobserved": config.unobserved,
     }
-    batch = run_batch(rewards, runs, config.steps, progress=progress, comms=Comms(config.comms), **common)
+    batch = _batch(rewards, runs, config, common, Comms(config.comms), cluster, progress)
     table = _table(batch, rewards, config, [study for _, study in planned])
     visits = batch.visits.reshape(len(runs), maps.spec.rows, maps.spec.cols)
     spread = {
         kind: float(np.nanmax(r) - np.nanmin(r)) if np.isfinite(r).any() else 0.0
         for kind, r in rewards.items()
     }
-    comms_table, example = (None, None) if config.comms == "ideal" else _comms_study(rewards, config, common)
+    comms_table, example = (
+        (None, None) if config.comms == "ideal" else _comms_study(rewards, config, common, cluster)
+    )
     found = findings(table, config)
     return SweepResult(table, visits, verdict_lines(found), spread, comms_table, example, tuple(found))
+
+
+def _batch(
+    rewards: dict[str, np.ndarray],
+    runs: list[RunSpec],
+    config: SweepConfig,
+    common: dict[str, Any],
+    comms: Comms,
+    cluster: Cluster | None,
+    progress: Callable[[int], None] | None = None,
+) -> BatchResult:
+    """One batch of `runs` here on `config.jobs` threads, or chunks of it on `cluster` joined in order."""
+    if cluster is None:
+        return run_batch(
+            rewards, runs, config.steps, jobs=config.jobs, progress=progress, comms=comms, **common
+        )
+    run_s = AGENT_STEP_S * config.steps * sum(spec.agents for spec in runs) / len(runs)
+    chunks = split_chunks(runs, cluster.cores, run_s)
+    # No `jobs`: a chunk runs on its worker's one core.
+    learn = functools.partial(run_batch, rewards, steps=config.steps, comms=comms, **common)
+
+    def finished(index: int) -> None:
+        if progress is not None:
+            progress(len(chunks[index]))
+
+    return concat_batches(map_chunks(learn, chunks, cluster=cluster, progress=finished))
 
 
 def study_intervals(config: SweepConfig, slot_s: float) -> tuple[float | None, ...]:
@@ -307,7 +341,7 @@ def study_intervals(config: SweepConfig, slot_s: float) -> tuple[float | None, .
 
 
 def _comms_study(
-    rewards: dict[str, np.ndarray], config: SweepConfig, common: dict[str, Any]
+    rewards: dict[str, np.ndarray], config: SweepConfig, common: dict[str, Any], cluster: Cluster | None
 ) -> tuple[pd.DataFrame, BatchResult]:
     """At the reference half-lives and expanded reward: every agent count and seed, ideal and each interval."""
     import pandas as pd
@@ -328,7 +362,7 @@ def _comms_study(
     settings += [Comms(config.comms, every) for every in study_intervals(config, common["survey"].slot_s)]
     frames, example = [], None
     for comms in settings:
-        batch = run_batch({"expanded": rewards["expanded"]}, runs, config.steps, comms=comms, **common)
+        batch = _batch({"expanded": rewards["expanded"]}, runs, config, common, comms, cluster)
         clock = batch.clock
         frames.append(
             pd.DataFrame(
@@ -412,8 +446,16 @@ def expected_manifest(campaign: Path, config: SweepConfig) -> dict[str, Any]:
     return manifest.build("sweep", params, grid_inputs(campaign), base=campaign)
 
 
-def sweep(campaign: Path, config: SweepConfig, progress: Callable[[int], None] | None = None) -> SweepResult:
-    """Sweep on `CAMPAIGN/grid/` and write `CAMPAIGN/sweep/` (runs table, figures, findings.md)."""
+def sweep(
+    campaign: Path,
+    config: SweepConfig,
+    progress: Callable[[int], None] | None = None,
+    cluster: Cluster | None = None,
+) -> SweepResult:
+    """Sweep on `CAMPAIGN/grid/` (here, or on `cluster`) and write `CAMPAIGN/sweep/` (table, figures, findings.md).
+
+    Where the runs ran is no part of the result: the cluster is recorded nowhere, like `jobs`.
+    """
     from uwmarl_cli.figures import save_png
     from uwmarl_cli.grid import load_grid
     from uwmarl_cli.marl.figures import sweep_figures
@@ -421,7 +463,7 @@ def sweep(campaign: Path, config: SweepConfig, progress: Callable[[int], None] |
 
     maps = load_grid(campaign, config.layer)
     require_current_grid(campaign)
-    result = run_sweep(maps, config, progress)
+    result = run_sweep(maps, config, progress, cluster)
     stage = expected_manifest(campaign, config)
     with replace_dir(campaign / layout.SWEEP_DIR) as out:
         buf = io.BytesIO()
