@@ -1,8 +1,9 @@
 """Stages on a Dask LocalCluster against the local path at equal cores, and how the sweep would scale.
 
-Phase 1: 10⁵ runs (4 × 4 grid, 5 agents, tHalf = aHalf = 200), locally as `uwmarl sweep` runs
-them today (one batch, numba on every core) and as chunks on a LocalCluster of as many
-single-threaded worker processes. Ingest: reading 200 generated tlogs, one file per task, in a
+Sweep: `run_sweep` of a study of 10⁵ runs (1, 2 and 5 agents, two half-lives each) on the
+bundled Raritan site's grid, locally as `uwmarl sweep` runs it (one batch, numba on every core)
+and with `cluster=`, as chunks on a LocalCluster of as many single-threaded worker processes;
+both give the same table, checked. Ingest: reading 200 generated tlogs, one file per task, in a
 local process pool (`--jobs`) and on the same cluster. JIT compilation and the workers' start-up
 are left out (the cluster's is timed apart; the pool starts within its call, as `--jobs` does);
 results travel back to the client in both.
@@ -23,22 +24,25 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
 import numba
-import numpy as np
 
-from uwmarl_cli import synth
+from uwmarl_cli import layout, synth
 from uwmarl_cli.cluster import TASK_OVERHEAD_S, Cluster, connect, map_chunks, parse_scheduler, split_chunks
-from uwmarl_cli.ingest import IngestOptions, read_file
-from uwmarl_cli.marl import RunSpec, run_batch
+from uwmarl_cli.grid import GridOptions, grid_campaign, load_grid
+from uwmarl_cli.ingest import IngestOptions, ingest, read_file
+from uwmarl_cli.marl import run_batch
+from uwmarl_cli.marl.sweep import SweepConfig, planned_runs, rescaled_raw, reward_map, run_sweep
+from uwmarl_cli.marl.train import grid_survey
 
 T = TypeVar("T")
 CORES = numba.config.NUMBA_NUM_THREADS
-RUNS = 100_000
-STEPS = 500
+#: 32 runs a seed: 3125 seeds are 10⁵ runs.
+STUDY = SweepConfig(
+    agents=(1, 2, 5), a_half=(100.0, 200.0), t_half=(100.0, 200.0), seeds=3125, steps=500, jobs=CORES
+)
 IDLE_S = 5.0
-AGENTS = 5
 SURVEYS = 20  # distinct simulated dives, ...
 COPIES = 10  # ... each written this many times: 200 logs
 DIVE_S = 120.0
@@ -75,12 +79,6 @@ def _measure(func: Callable[[], T], cluster: Cluster | None = None) -> Cost[T]:
     return Cost(wall, _cpu_here() - own, workers() - theirs, out)
 
 
-def _rewards() -> dict[str, np.ndarray]:
-    var = np.random.default_rng(1).gamma(1.0, 0.05, (4, 4))
-    var[0, 3], var[1, 3] = 0.6, 0.3
-    return {"raw": var, "expanded": 100.0 ** np.sqrt(var)}
-
-
 def _write_logs(folder: Path) -> list[Path]:
     paths = []
     for seed in range(SURVEYS):
@@ -96,16 +94,18 @@ def _write_logs(folder: Path) -> list[Path]:
 
 def run() -> None:
     """Print local and cluster costs of a 10⁵-run sweep and a 200-log read, the overhead, and the scaling model."""
-    rewards = _rewards()
-    runs = [RunSpec(agents=AGENTS, t_half=200, a_half=200, seed=s) for s in range(RUNS)]
-    learn = functools.partial(run_batch, rewards, steps=STEPS)
-    run_batch(rewards, runs[:2], 10)  # compile (cached on disk after the first time)
-
-    local = _measure(functools.partial(run_batch, rewards, runs, STEPS, jobs=CORES))
-    run_s = local.cpu_s / RUNS
-    chunks = split_chunks(runs, CORES, run_s)
-
     with tempfile.TemporaryDirectory() as tmp:
+        campaign = Path(tmp) / "raritan"
+        ingest([layout.SAMPLE_CAMPAIGN_DIR / "raritan"], campaign)
+        grid_campaign(campaign, GridOptions())
+        maps = load_grid(campaign)
+        runs = planned_runs(STUDY)
+        rewards = {kind: reward_map(maps, kind) for kind in ("raw", "expanded")}
+        rewards["rescaled"] = rescaled_raw(rewards["raw"], rewards["expanded"])
+        learn = functools.partial(run_batch, rewards, steps=STUDY.steps, survey=grid_survey(maps.spec))
+        learn(runs[:2])  # compile (cached on disk after the first time)
+        local = _measure(functools.partial(run_sweep, maps, STUDY))
+
         logs = _write_logs(Path(tmp))
         size_mb = sum(p.stat().st_size for p in logs) / 1e6
         read = functools.partial(read_file, options=IngestOptions())
@@ -119,14 +119,26 @@ def run() -> None:
             # Each worker loads the kernels and the readers once, as it would for its first chunk.
             map_chunks(learn, [runs[:2]] * (4 * CORES), cluster=cluster)
             map_chunks(read, logs[: 4 * CORES], cluster=cluster)
-            remote = _measure(functools.partial(map_chunks, learn, chunks, cluster=cluster), cluster)
+            remote = _measure(functools.partial(run_sweep, maps, STUDY, cluster=cluster), cluster)
             remote_read = _measure(functools.partial(map_chunks, read, logs, cluster=cluster), cluster)
             idle = _measure(functools.partial(time.sleep, IDLE_S), cluster)
+        sample = learn(runs[:1000])
 
-    agent_steps = RUNS * STEPS * AGENTS
+    assert remote.result.table.equals(local.result.table), (
+        "the cluster's sweep table differs from the local one"
+    )
+    total = len(runs)
+    agent_steps = sum(spec.agents for spec in runs) * STUDY.steps
+    # Per run: the workers' CPU is its compute on one core and the sending of its result; what
+    # a worker spends at rest is left out of it.
+    client_idle, workers_idle = idle.own_cpu_s / idle.wall_s, idle.workers_cpu_s / idle.wall_s
+    blob = pickle.dumps(sample)
+    send_s = _measure(functools.partial(pickle.dumps, sample)).cpu_s / len(sample.runs)
+    run_s = (remote.workers_cpu_s - workers_idle * remote.wall_s) / total - send_s
+    chunks = split_chunks(runs, CORES, run_s)
     print(
-        f"sweep, {RUNS:,} runs × {STEPS} steps, {AGENTS} agents, {CORES} cores "
-        f"({len(chunks)} chunks of {len(chunks[0]):,} runs):"
+        f"sweep (run_sweep, table and findings included), {total:,} runs × {STUDY.steps} steps, "
+        f"1–5 agents, {CORES} cores ({len(chunks)} chunks of {len(chunks[0]):,} runs):"
     )
     _row(
         f"local, one batch, {CORES} numba threads",
@@ -139,6 +151,7 @@ def run() -> None:
         f"{agent_steps / remote.wall_s / 1e6:5.1f} M agent-steps/s",
     )
     _overhead(remote.wall_s / local.wall_s, remote.cpu_s / local.cpu_s)
+    print("  same runs table on the cluster as locally: yes")
     print(f"  LocalCluster start-up (not counted): {connect_s:.2f} s")
     files = len(logs)
     print(
@@ -153,49 +166,49 @@ def run() -> None:
 
     # What Dask spends with nothing to do (event loops, heartbeats, monitors), per second of
     # wall time: on a busy machine the wall time, and so this cost, grows with the neighbours.
-    client_idle, workers_idle = idle.own_cpu_s / idle.wall_s, idle.workers_cpu_s / idle.wall_s
     print(
         f"Dask at rest: client and scheduler {client_idle:.1%} of a core, "
         f"workers {workers_idle / CORES:.1%} of a core each"
     )
-    # Per run: its compute on one core; what a worker adds to send its result (pickling it)
-    # and what the client spends to take it in (unpickling), which no number of workers
-    # shares; per chunk, the scheduler's task cost, on the client's machine too.
-    blob = pickle.dumps(remote.result[0])
-    send_s = _measure(functools.partial(pickle.dumps, remote.result[0])).cpu_s / len(chunks[0])
-    take_s = _measure(functools.partial(pickle.loads, blob)).cpu_s / len(chunks[0])
+    # What the client does per run, which no number of workers shares: take in its result
+    # (unpickling), then tabulate it and judge the findings.
+    client_s = (remote.own_cpu_s - client_idle * remote.wall_s) / total
     free = 1.0 - workers_idle / CORES  # of each worker's core, what is left for chunks
     print(
         f"scaling model of the sweep: per run {run_s * 1e6:.1f} µs of compute on one core, "
-        f"{send_s * 1e6:.1f} µs to send its result ({len(blob) / len(chunks[0]):.0f} bytes), "
-        f"{take_s * 1e6:.1f} µs for the client to take it; {TASK_OVERHEAD_S * 1e3:.0f} ms per task"
+        f"{send_s * 1e6:.1f} µs to send its result ({len(blob) / len(sample.runs):.0f} bytes), "
+        f"{client_s * 1e6:.1f} µs on the client (taking it in, the table, the findings); "
+        f"{TASK_OVERHEAD_S * 1e3:.0f} ms per task"
     )
     print(
-        "  T(W) = max(ceil(C/W) × (n × (compute + send) + task) / (1 − worker at rest), "
-        "C × (n × take + task) / (1 − client at rest)); C chunks of n runs (split_chunks)"
+        "  T(W) = ceil(C/W) × (n × (compute + send) + task) / (1 − worker at rest) "
+        "+ C × n × client / (1 − client at rest); C chunks of n runs (split_chunks)"
     )
 
-    def predicted(total: int, workers: int) -> tuple[int, float]:
-        count = len(split_chunks(range(total), workers, run_s))
-        size = total / count
+    def predicted(runs_total: int, workers: int) -> tuple[int, float]:
+        count = len(split_chunks(range(runs_total), workers, run_s))
+        size = runs_total / count
         worker_s = math.ceil(count / workers) * (size * (run_s + send_s) + TASK_OVERHEAD_S) / free
-        client_s = count * (size * take_s + TASK_OVERHEAD_S) / (1.0 - client_idle)
-        return count, max(worker_s, client_s)
+        return count, worker_s + runs_total * client_s / (1.0 - client_idle)
 
-    alone = predicted(RUNS, CORES)[1] / (run_s * RUNS / CORES) - 1
+    # One core does it all in (compute + client) per run; the client's part never divides.
+    serial_s = run_s + client_s
+    alone = predicted(total, CORES)[1] / (total * (run_s / CORES + client_s)) - 1
     print(
-        f"  at equal cores on a machine of its own: cluster overhead {alone:+.1%} (against perfect local scaling)"
+        f"  at equal cores on a machine of its own: cluster overhead {alone:+.1%} "
+        "(against perfect local scaling of the compute)"
     )
-    for total in (RUNS, 10 * RUNS):
+    for runs_total in (total, 10 * total):
         for workers in WORKERS_MODELLED:
-            count, seconds = predicted(total, workers)
+            count, seconds = predicted(runs_total, workers)
             print(
-                f"  {total:>9,} runs, {workers:4d} workers: {count:4d} chunks, {seconds:7.2f} s, "
-                f"speed-up {total * run_s / seconds:5.1f} ×, efficiency {total * run_s / workers / seconds:4.0%}"
+                f"  {runs_total:>9,} runs, {workers:4d} workers: {count:4d} chunks, {seconds:7.2f} s, "
+                f"speed-up {runs_total * serial_s / seconds:5.1f} × over one core, "
+                f"efficiency {runs_total * serial_s / workers / seconds:4.0%}"
             )
 
 
-def _row(label: str, cost: Cost[object], rate: str) -> None:
+def _row(label: str, cost: Cost[Any], rate: str) -> None:
     print(
         f"  {label + ':':40s} {cost.wall_s:6.2f} s wall, CPU {cost.own_cpu_s:6.2f} s here "
         f"+ {cost.workers_cpu_s:6.2f} s workers  {rate}"
