@@ -13,6 +13,14 @@ from uwmarl_cli.cli._common import CommsOption, SurfaceEveryOption
 def plan(
     campaign: Annotated[Path, typer.Argument(help="Campaign folder holding samples.parquet and grid/.")],
     fleet: Annotated[Path, typer.Option(help="Fleet file (TOML): the vehicles, their starts and energy.")],
+    planner: Annotated[
+        str | None,
+        typer.Option(
+            help="paper (the paper's Phase 1 + Phase 2 on regions of interest) or a survey planner of the "
+            "whole grid: informative, greedy, lawnmower, random. Default: the one the evaluation found best "
+            "(README, plan section)."
+        ),
+    ] = None,
     roi: Annotated[
         str,
         typer.Option(
@@ -62,10 +70,11 @@ def plan(
 ) -> None:
     """Pick regions of interest, assign vehicles, plan routes and write mission files."""
     from uwmarl_cli.errors import ConfigError
-    from uwmarl_cli.plan.stage import PlanOptions, plan_campaign
+    from uwmarl_cli.plan.stage import DEFAULT_PLANNER, PlanOptions, plan_campaign
 
     try:
         options = PlanOptions(
+            planner=DEFAULT_PLANNER if planner is None else planner,  # type: ignore[arg-type]  # PlanOptions checks it
             roi=roi,
             roi_level=roi_level,
             noise_std=noise_std,
@@ -87,21 +96,24 @@ def plan(
         raise ConfigError(_as_flag(str(exc))) from None
     for warning in result.warnings:
         typer.echo(f"warning: {warning}", err=True)
-    chosen = result.assignment.chosen(result.mode)
-    typer.echo(
-        f"plan: {len(result.rois)} region(s) of interest ({result.document.criterion.text}), "
-        f"assignment {result.mode}, {comms} comms; Phase 1 from {result.document.phase1_visits_from}"
-    )
-    for decision in chosen.decisions:
-        where = f"RoI {decision.roi}" if decision.roi is not None else "left out"
-        typer.echo(f"  {decision.vehicle}: {where} ({decision.reason})")
+    if result.assignment is None:
+        typer.echo(f"plan: the {options.planner} planner over the whole grid")
+    else:
+        typer.echo(
+            f"plan: {len(result.rois)} region(s) of interest ({result.document.criterion.text}), "
+            f"assignment {result.mode}, {comms} comms; Phase 1 from {result.document.phase1_visits_from}"
+        )
+        for decision in result.assignment.chosen(result.mode).decisions:
+            where = f"RoI {decision.roi}" if decision.roi is not None else "left out"
+            typer.echo(f"  {decision.vehicle}: {where} ({decision.reason})")
     for sortie in result.sorties:
         route, time = sortie.route, sortie.time
         comms_s = time.parts_s["surfacing"] + time.parts_s["channel"]
         cost = f" ({comms_s / 60:.1f} of them surfacing and on the radio)" if comms_s else ""
         file = f"{sortie.stem}.plan, " if sortie.mission is not None else ""
+        where = "the whole grid" if result.assignment is None else f"RoI {route.roi}"
         typer.echo(
-            f"  {sortie.vehicle}: {file}RoI {route.roi}, {len(route.cells)} waypoints, {time.total_s / 60:.1f} min{cost}, "
+            f"  {sortie.vehicle}: {file}{where}, {len(route.cells)} waypoints, {time.total_s / 60:.1f} min{cost}, "
             f"{time.energy_wh:.1f} Wh; {route.end}"
         )
     for roi_id, reason in result.unassigned:

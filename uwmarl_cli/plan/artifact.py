@@ -196,8 +196,9 @@ class CommsEntry:
 
 @dataclass(frozen=True)
 class AssignmentFile:
-    """Everything the plan decided: regions, tests, assignment in both modes, routes, missions."""
+    """Everything the plan decided: the planner, regions, tests, assignment in both modes, routes, missions."""
 
+    planner: str  # `paper`, or the survey planner that made the routes
     criterion: CriterionEntry
     cell_tests: tuple[CellTestEntry, ...] | None
     weights: WeightsEntry

@@ -79,6 +79,8 @@ from uwmarl_cli.plan.route import (
     roi_survey,
     surfacings,
 )
+from uwmarl_cli.plan.survey import PLANNER_NAMES, PlannerName, as_route, planner_input, route_time
+from uwmarl_cli.planners import PLANNERS, Waypoint
 
 ASSIGNMENT = "assignment.json"
 ROIS = "rois.geojson"
@@ -89,13 +91,18 @@ HALF_LIFE = 200.0
 MAX_WEIGHT = 1000.0
 #: Phase-1 steps the plan accepts: beyond this a run takes hours.
 MAX_STEPS = 10_000_000
+#: The planner `plan` uses unless told otherwise (`paper` reproduces the paper).
+DEFAULT_PLANNER: PlannerName = "paper"
 _TEST = "one-sided chi-square of each cell's local variance against the floor, Benjamini-Hochberg"
 
 
 @dataclass(frozen=True)
 class PlanOptions:
-    """How to plan: the region criterion, priority and cost weights, refinement, mode and seed."""
+    """How to plan: the planner, the region criterion, priority and cost weights, refinement, mode and seed."""
 
+    # `paper`: Phase 1 + Phase 2; else a survey planner of the whole grid, whose fixed routes
+    # exchange nothing under way, so `comms` changes nothing for it.
+    planner: PlannerName = DEFAULT_PLANNER
     roi: str = "significant"
     roi_level: float = 0.05  # `significant`: the false-discovery rate allowed across cells
     noise_std: float | None = None  # `significant`: the sensor's stated noise; None: from the data
@@ -114,6 +121,8 @@ class PlanOptions:
 
     def __post_init__(self) -> None:
         """Reject options that cannot plan, naming the field."""
+        if self.planner not in PLANNER_NAMES:
+            raise ConfigError(f"planner = {self.planner!r}: choose one of {', '.join(PLANNER_NAMES)}")
         parse_criterion(self.roi)
         if not (math.isfinite(self.roi_level) and 0.0 < self.roi_level < 1.0):
             raise ConfigError(f"roi_level = {self.roi_level}: need a false-discovery rate between 0 and 1")
@@ -144,6 +153,7 @@ class PlanOptions:
     def parameters(self) -> dict[str, Any]:
         """The options as manifest parameters."""
         return {
+            "planner": self.planner,
             "roi": self.roi,
             "roi_level": self.roi_level,
             "noise_std": self.noise_std,
@@ -184,8 +194,8 @@ class PlanResult:
     """What the stage decided (and, after `write`, where it wrote it)."""
 
     folder: Path
-    rois: tuple[Roi, ...]
-    assignment: AssignmentReport
+    rois: tuple[Roi, ...]  # empty for a survey planner
+    assignment: AssignmentReport | None  # None: a survey planner, which assigns no regions
     mode: AssignMode
     routes: tuple[Route, ...]
     times: tuple[RouteTime, ...]  # the mission clock of each route, in `routes` order
@@ -242,6 +252,20 @@ def compute(campaign: Path, fleet_path: Path, options: PlanOptions) -> PlanResul
     else:
         mask, threshold = criterion_mask(criterion, maps.mean, maps.var, maps.observed)
     comms = Comms(options.comms, options.surface_every_s)
+    start_x, start_y = spec.to_xy([v.start_lat_deg for v in vehicles], [v.start_lon_deg for v in vehicles])
+    if options.planner != "paper":
+        survey = _survey_sorties(options, maps, vehicles, x, y, values, start_x, start_y)
+        stage = _manifest(campaign, fleet_path, options, None)
+        entries = _shared_entries(
+            options, str(criterion), threshold, tests, maps, vehicles, survey, comms, (), warnings, stage
+        )
+        return PlanResult(
+            folder=campaign / layout.PLAN_DIR, rois=(), assignment=None, mode=options.assign,
+            routes=tuple(s.route for s in survey), times=tuple(s.time for s in survey), teams=(),
+            missions=tuple(s.stem for s in survey if s.mission is not None), sorties=survey, unassigned=(),
+            tests=tests, warnings=tuple(warnings), document=_survey_document(options, vehicles, entries),
+            maps=maps, reward=reward, vehicles=vehicles, samples=samples, options=options,
+        )  # fmt: skip
     visits, visits_from = _phase1_visits(campaign, options, maps, reward, vehicles, comms)
     observed_mean = float(visits[maps.observed].mean()) if maps.observed.any() else 0.0
     index = visits / observed_mean if observed_mean > 0 else np.zeros(visits.shape)
@@ -255,7 +279,6 @@ def compute(campaign: Path, fleet_path: Path, options: PlanOptions) -> PlanResul
         options.connectivity,
     )
 
-    start_x, start_y = spec.to_xy([v.start_lat_deg for v in vehicles], [v.start_lon_deg for v in vehicles])
     distance = np.zeros((len(rois), len(vehicles)))
     for i, roi in enumerate(rois):
         cx, cy = spec.cell_center_xy(*np.array(roi.cells).T)
@@ -284,22 +307,25 @@ def compute(campaign: Path, fleet_path: Path, options: PlanOptions) -> PlanResul
             if reason is not None:
                 unassigned.append((roi.id, reason))
 
-    region = _mission_polygon(maps, start_x, start_y)
-    by_id = {v.id: v for v in vehicles}
-    for sortie in planner.sorties:
-        if sortie.mission is not None:
-            v = by_id[sortie.vehicle]
-            validate_ardusub(
-                sortie.mission, max_items=v.max_mission_items, region=region, max_depth_m=v.depth_rating_m
-            )
     sorties = tuple(planner.sorties)
+    _validate(sorties, vehicles, _mission_polygon(maps, start_x, start_y))
     routes = tuple(s.route for s in sorties)
     times = tuple(s.time for s in sorties)
     stage = _manifest(campaign, fleet_path, options, _train_cells(campaign, options, spec))
-    document = _document(
-        rois, report, options, str(criterion), threshold, tests, maps, visits, visits_from, vehicles,
-        sorties, planner, unassigned, comms, warnings, stage,
-    )  # fmt: skip
+    entries = _shared_entries(
+        options,
+        str(criterion),
+        threshold,
+        tests,
+        maps,
+        vehicles,
+        sorties,
+        comms,
+        planner.teams,
+        warnings,
+        stage,
+    )
+    document = _document(rois, report, options, visits, visits_from, sorties, planner, unassigned, entries)
     return PlanResult(
         folder=campaign / layout.PLAN_DIR,
         rois=rois,
@@ -411,7 +437,7 @@ class _Planner:
             self.spent_wh[j] += time.energy_wh
             self.spent_s[j] += time.total_s
             number = 1 + sum(s.vehicle == v.id for s in self.sorties)
-            mission = _mission(v, route, up, self.maps.spec) if route.cells else None
+            mission = _mission(v, _cell_stops(v, route, up), self.maps.spec) if route.cells else None
             made.append(Sortie(v.id, number, route, time, up, mission))
         self.sorties.extend(made)
         if any(s.route.cells for s in made):
@@ -516,15 +542,60 @@ def _resolution_warnings(samples: Any, vehicles: Sequence[Vehicle], spec: GridSp
     return found
 
 
-def _mission(vehicle: Vehicle, route: Route, up: Sequence[tuple[int, float]], spec: GridSpec) -> Mission:
-    """The mission of one route: the cruise speed, the cells (and surfacings) in order, then the end."""
-    lat, lon = spec.to_latlon(np.array(route.x_m), np.array(route.y_m))
+def _survey_sorties(
+    options: PlanOptions,
+    maps: GridMaps,
+    vehicles: tuple[Vehicle, ...],
+    x: np.ndarray,
+    y: np.ndarray,
+    values: np.ndarray,
+    start_x: np.ndarray,
+    start_y: np.ndarray,
+) -> tuple[Sortie, ...]:
+    """One mission per vehicle from the survey planner of `options` over the whole grid, checked against ArduSub's rules."""
+    spec = maps.spec
+    starts = [(float(a), float(b)) for a, b in zip(start_x, start_y, strict=True)]
+    inp = planner_input(spec, x, y, values, vehicles, starts, options.seed)
+    end = f"{options.planner} planner: {inp.budget_s / 60:.1f} min of the fleet's budget before the way back"
+    sorties = []
+    for v, start, stops in zip(vehicles, starts, PLANNERS[options.planner](inp), strict=True):
+        route = as_route(v, stops, spec, start, end)
+        mission = _mission(v, stops, spec) if stops else None
+        sorties.append(Sortie(v.id, 1, route, route_time(v, route, stops), (), mission))
+    _validate(tuple(sorties), vehicles, _mission_polygon(maps, start_x, start_y))
+    return tuple(sorties)
+
+
+def _validate(
+    sorties: tuple[Sortie, ...], vehicles: Sequence[Vehicle], region: list[tuple[float, float]]
+) -> None:
+    """Check every mission against ArduSub's rules: its vehicle's item limit and depth rating, the mission region."""
+    by_id = {v.id: v for v in vehicles}
+    for sortie in sorties:
+        if sortie.mission is not None:
+            v = by_id[sortie.vehicle]
+            validate_ardusub(
+                sortie.mission, max_items=v.max_mission_items, region=region, max_depth_m=v.depth_rating_m
+            )
+
+
+def _cell_stops(vehicle: Vehicle, route: Route, up: Sequence[tuple[int, float]]) -> list[Waypoint]:
+    """The paper's route as stops: each cell at the sampling depth holding the time per cell, and its surfacings."""
     surface_after = dict(up)
-    items: list[MissionItem] = [change_speed(vehicle.cruise_speed_m_s)]
-    for t, (a, b) in enumerate(zip(lat, lon, strict=True)):
-        items.append(waypoint(float(a), float(b), vehicle.sampling_depth_m, vehicle.time_per_cell_s))
+    stops = []
+    for t, (x, y) in enumerate(zip(route.x_m, route.y_m, strict=True)):
+        stops.append(Waypoint(x, y, vehicle.sampling_depth_m, vehicle.time_per_cell_s))
         if t in surface_after:
-            items.append(waypoint(float(a), float(b), 0.0, surface_after[t]))
+            stops.append(Waypoint(x, y, 0.0, surface_after[t]))
+    return stops
+
+
+def _mission(vehicle: Vehicle, stops: Sequence[Waypoint], spec: GridSpec) -> Mission:
+    """The mission of one route, whatever planned it: the cruise speed, its stops in order, then the end."""
+    lat, lon = spec.to_latlon(np.array([w.x_m for w in stops]), np.array([w.y_m for w in stops]))
+    items: list[MissionItem] = [change_speed(vehicle.cruise_speed_m_s)]
+    for a, b, w in zip(lat, lon, stops, strict=True):
+        items.append(waypoint(float(a), float(b), w.depth_m, w.hold_s))
     if vehicle.end == "rtl":
         items.append(return_to_launch())
     else:
@@ -658,28 +729,34 @@ def _rois_geojson(rois: tuple[Roi, ...], maps: GridMaps, vehicles_for: Any) -> d
     return {"type": "FeatureCollection", "features": features}
 
 
-def _document(
-    rois: tuple[Roi, ...],
-    report: AssignmentReport,
+@dataclass(frozen=True)
+class _Entries:
+    """The parts of `assignment.json` every planner writes: criterion, tests, vehicles, routes, comms."""
+
+    criterion: art.CriterionEntry
+    cell_tests: tuple[art.CellTestEntry, ...] | None
+    vehicles: tuple[art.VehicleEntry, ...]
+    routes: tuple[art.RouteEntry, ...]
+    comms: art.CommsEntry
+    warnings: tuple[str, ...]
+    manifest: dict[str, Any]
+
+
+def _shared_entries(
     options: PlanOptions,
     criterion: str,
     threshold: float,
     tests: CellTests | None,
     maps: GridMaps,
-    visits: np.ndarray,
-    visits_from: str,
     vehicles: tuple[Vehicle, ...],
     sorties: tuple[Sortie, ...],
-    planner: _Planner,
-    unassigned: list[tuple[int, str]],
     comms: Comms,
+    teams: Sequence[TeamTime],
     warnings: list[str],
     stage: dict[str, Any],
-) -> art.AssignmentFile:
-    """Every test, Λ, D, Γ, d, cost, decision and reason, both modes, each mission and its clock."""
+) -> _Entries:
+    """The cell tests, the vehicles as planned with, each mission and its clock, the comms and the manifest."""
     usable = {v.id: v.usable_energy_wh for v in vehicles}
-    total_visits = float(visits.sum()) or 1.0
-    why_not = dict(unassigned)
     cell_tests = None
     if tests is not None:
         rows, cols = np.nonzero(tests.dof > 0)
@@ -692,7 +769,7 @@ def _document(
             for r, c in zip(rows, cols, strict=True)
         )  # fmt: skip
     comms_parameters = comms.parameters()
-    return art.AssignmentFile(
+    return _Entries(
         criterion=art.CriterionEntry(
             text=criterion,
             threshold=threshold,
@@ -703,6 +780,112 @@ def _document(
             test=None if tests is None else _TEST,
         ),
         cell_tests=cell_tests,
+        vehicles=tuple(
+            art.VehicleEntry(
+                id=v.id,
+                sysid=v.sysid,
+                role=v.role,
+                start_lat_deg=v.start_lat_deg,
+                start_lon_deg=v.start_lon_deg,
+                energy_wh=v.energy_wh,
+                usable_energy_wh=v.usable_energy_wh,
+                mission_time_s=None if math.isinf(v.mission_time_s) else v.mission_time_s,
+                sampling_depth_m=v.sampling_depth_m,
+                position_accuracy_m=v.position_accuracy_m,
+            )
+            for v in vehicles
+        ),
+        routes=tuple(
+            art.RouteEntry(
+                vehicle=s.vehicle,
+                roi=s.route.roi,
+                sortie=s.number,
+                cells=s.route.cells,
+                waypoints=len(s.route.cells),
+                travel_m=s.route.travel_m,
+                time_s=s.time.total_s,
+                energy_wh=s.time.energy_wh,
+                within_usable_energy=s.time.energy_wh <= usable[s.vehicle],
+                mission_clock={
+                    **{f"{part}_s": value for part, value in s.time.parts_s.items()},
+                    "total_s": s.time.total_s,
+                },
+                cells_below_threshold=s.route.below_threshold,
+                end=s.route.end,
+                surfacings=tuple(art.SurfacingEntry(after_cell=t, surface_s=w) for t, w in s.surfacings),
+                mission_items=0 if s.mission is None else len(s.mission.items),
+                mission_files=() if s.mission is None else (f"{s.stem}.plan", f"{s.stem}.waypoints"),
+            )
+            for s in sorties
+        ),
+        comms=art.CommsEntry(
+            comms=str(comms_parameters["comms"]),
+            surface_every_s=comms.surface_every_s,
+            surfacing_s=comms.surfacing_s,
+            slot_s=comms.slot_s,
+            backoff_slots=comms.backoff_slots,
+            teams=tuple(
+                art.TeamEntry(
+                    roi=t.roi,
+                    cells_between_surfacings=t.cells_between_surfacings,
+                    surfacings=t.surfacings,
+                    collisions=t.collisions,
+                )
+                for t in teams
+            ),
+        ),
+        warnings=tuple(warnings),
+        manifest=stage,
+    )
+
+
+def _survey_document(
+    options: PlanOptions, vehicles: tuple[Vehicle, ...], entries: _Entries
+) -> art.AssignmentFile:
+    """`assignment.json` of a survey planner: no regions or assignment, one mission per vehicle over the whole grid."""
+    why = f"the {options.planner} planner plans every vehicle over the whole grid"
+    decisions = tuple(
+        art.DecisionEntry(vehicle=v.id, roi=None, decision="whole grid", reason=why) for v in vehicles
+    )
+    return art.AssignmentFile(
+        planner=options.planner,
+        criterion=entries.criterion,
+        cell_tests=entries.cell_tests,
+        weights=art.WeightsEntry(mu=options.mu, beta=options.beta, psi=options.psi),
+        mode=options.assign,
+        rois=(),
+        unassigned=(),
+        vehicles=entries.vehicles,
+        pairs=(),
+        assignments={options.assign: art.ModeEntry(total_cost=0.0, decisions=decisions)},
+        routes=entries.routes,
+        searched_cells=(),
+        searched_cells_resolution=f"none: the {options.planner} planner's waypoints are not tied to cells",
+        comms=entries.comms,
+        phase1_visits_from=f"not used by the {options.planner} planner",
+        warnings=entries.warnings,
+        manifest=entries.manifest,
+    )
+
+
+def _document(
+    rois: tuple[Roi, ...],
+    report: AssignmentReport,
+    options: PlanOptions,
+    visits: np.ndarray,
+    visits_from: str,
+    sorties: tuple[Sortie, ...],
+    planner: _Planner,
+    unassigned: list[tuple[int, str]],
+    entries: _Entries,
+) -> art.AssignmentFile:
+    """Every test, Λ, D, Γ, d, cost, decision and reason, both modes, each mission and its clock."""
+    total_visits = float(visits.sum()) or 1.0
+    why_not = dict(unassigned)
+    return art.AssignmentFile(
+        planner=options.planner,
+        criterion=entries.criterion,
+        cell_tests=entries.cell_tests,
         weights=art.WeightsEntry(mu=options.mu, beta=options.beta, psi=options.psi),
         mode=options.assign,
         rois=tuple(
@@ -725,21 +908,7 @@ def _document(
             for r, slots in zip(rois, report.slots, strict=True)
         ),
         unassigned=tuple(art.UnassignedEntry(roi=i, reason=why) for i, why in unassigned),
-        vehicles=tuple(
-            art.VehicleEntry(
-                id=v.id,
-                sysid=v.sysid,
-                role=v.role,
-                start_lat_deg=v.start_lat_deg,
-                start_lon_deg=v.start_lon_deg,
-                energy_wh=v.energy_wh,
-                usable_energy_wh=v.usable_energy_wh,
-                mission_time_s=None if math.isinf(v.mission_time_s) else v.mission_time_s,
-                sampling_depth_m=v.sampling_depth_m,
-                position_accuracy_m=v.position_accuracy_m,
-            )
-            for v in vehicles
-        ),
+        vehicles=entries.vehicles,
         pairs=tuple(
             art.PairEntry(
                 roi=p.roi,
@@ -769,50 +938,13 @@ def _document(
             )
             for a in (report.paper, report.optimal)
         },
-        routes=tuple(
-            art.RouteEntry(
-                vehicle=s.vehicle,
-                roi=s.route.roi,
-                sortie=s.number,
-                cells=s.route.cells,
-                waypoints=len(s.route.cells),
-                travel_m=s.route.travel_m,
-                time_s=s.time.total_s,
-                energy_wh=s.time.energy_wh,
-                within_usable_energy=s.time.energy_wh <= usable[s.vehicle],
-                mission_clock={
-                    **{f"{part}_s": value for part, value in s.time.parts_s.items()},
-                    "total_s": s.time.total_s,
-                },
-                cells_below_threshold=s.route.below_threshold,
-                end=s.route.end,
-                surfacings=tuple(art.SurfacingEntry(after_cell=t, surface_s=w) for t, w in s.surfacings),
-                mission_items=0 if s.mission is None else len(s.mission.items),
-                mission_files=() if s.mission is None else (f"{s.stem}.plan", f"{s.stem}.waypoints"),
-            )
-            for s in sorties
-        ),
+        routes=entries.routes,
         searched_cells=tuple(
             art.SearchedEntry(row=r, col=c, vehicle=v) for (r, c), v in sorted(planner.searched.items())
         ),
         searched_cells_resolution=f"the grid's cells split {options.refine} x {options.refine}",
-        comms=art.CommsEntry(
-            comms=str(comms_parameters["comms"]),
-            surface_every_s=comms.surface_every_s,
-            surfacing_s=comms.surfacing_s,
-            slot_s=comms.slot_s,
-            backoff_slots=comms.backoff_slots,
-            teams=tuple(
-                art.TeamEntry(
-                    roi=t.roi,
-                    cells_between_surfacings=t.cells_between_surfacings,
-                    surfacings=t.surfacings,
-                    collisions=t.collisions,
-                )
-                for t in planner.teams
-            ),
-        ),
+        comms=entries.comms,
         phase1_visits_from=visits_from,
-        warnings=tuple(warnings),
-        manifest=stage,
+        warnings=entries.warnings,
+        manifest=entries.manifest,
     )
