@@ -92,7 +92,7 @@ def campaign(tmp_path_factory: pytest.TempPathFactory) -> Path:
             agents=(1, 5), a_half=(50.0, 200.0), t_half=(50.0, 200.0), seeds=2, steps=400,
             comms="underwater", surface_every=(20.0, 60.0),
         ),
-        plan=PlanOptions(steps=300, comms="underwater", surface_every_s=30.0),
+        plan=PlanOptions(planner="paper", steps=300, comms="underwater", surface_every_s=30.0),
     )  # fmt: skip
     run_pipeline([Site("raritan", (logs,), SAMPLE_FLEET)], out, options)
     return out

@@ -21,8 +21,8 @@ from uwmarl_cli.run import SAMPLE_FLEET, sample_sites
 # The sites the sample campaign ships, as its own record of its files says: one folder each.
 _TRUTH = json.loads((SAMPLE_CAMPAIGN_DIR / "truth.json").read_text(encoding="utf-8"))
 SITES = tuple(sorted({Path(name).parts[0] for name in _TRUTH["files"]}))
-# Small learning runs keep the whole chain of every site to a few seconds.
-FAST = ["--steps", "300"]
+# Small learning runs keep the whole chain of every site to a few seconds; the plan is the paper's.
+FAST = ["--steps", "300", "--planner", "paper"]
 STATUS = re.compile(r"^([\w.-]+): (\w+)\s+(reused|computed|skipped)", re.MULTILINE)
 
 
@@ -294,3 +294,19 @@ def test_comms_options_reach_train_and_its_mission_clock_reaches_the_report(
     assert (clock["comms"], clock["surface_every_s"]) == ("underwater", 30.0) and clock["surfacings"] > 0
     page = parse(out / "report" / "index.html")
     assert [r[0] for r in body(page, "train-clock")] == list(clock["vehicles"])
+
+
+def test_a_run_plans_with_the_default_planner_and_reports_its_routes(cli: CliRunner, tmp_path: Path) -> None:
+    from uwmarl_cli.plan.stage import DEFAULT_PLANNER
+
+    out = tmp_path / "lake"
+    args = ["run", str(SAMPLE_CAMPAIGN_DIR / "carnegie"), "-o", str(out), "--fleet", str(SAMPLE_FLEET)]
+    result = cli.invoke(app, [*args, "--steps", "300"])
+    assert result.exit_code == 0, result.output
+    doc = json.loads((out / "plan" / "assignment.json").read_text())
+    assert doc["planner"] == DEFAULT_PLANNER != "paper" and doc["rois"] == []
+    routes = body(parse(out / "report" / "index.html"), "routes")
+    assert [(r[0], int(r[2])) for r in routes] == [(r["vehicle"], r["waypoints"]) for r in doc["routes"]]
+    assert all(
+        r["waypoints"] > 0 and (out / "plan" / f"{r['vehicle']}.plan").is_file() for r in doc["routes"]
+    )

@@ -22,6 +22,8 @@ from uwmarl_cli.plan.artifact import AssignmentFile
 from uwmarl_cli.plan.stage import PlanOptions, plan_campaign
 
 LAT0, LON0 = 40.0, -74.0
+#: These tests check the paper's method, which is not the default planner.
+PAPER = ["--planner", "paper"]
 M_PER_DEG_LAT = 111_000.0
 M_PER_DEG_LON = 111_000.0 * np.cos(np.radians(LAT0))
 
@@ -89,7 +91,7 @@ def test_with_two_vehicles_and_three_regions_a_vehicle_with_budget_left_takes_th
     tmp_path: Path,
 ) -> None:
     campaign = _campaign(tmp_path, THREE)
-    result = plan_campaign(campaign, _fleet(tmp_path), PlanOptions(steps=300))
+    result = plan_campaign(campaign, _fleet(tmp_path), PlanOptions(planner="paper", steps=300))
     doc = AssignmentFile.read(campaign / "plan" / "assignment.json")
     assert sorted(c for r in doc.rois for c in r.cells) == sorted(THREE)
     assert doc.unassigned == () and result.unassigned == ()
@@ -107,7 +109,7 @@ def test_with_two_vehicles_and_three_regions_a_vehicle_with_budget_left_takes_th
 def test_a_region_no_vehicle_can_afford_is_listed_with_the_reason(tmp_path: Path) -> None:
     campaign = _campaign(tmp_path, THREE)
     # Enough for one region each, not for a second: the lowest-priority region is left out.
-    plan_campaign(campaign, _fleet(tmp_path, energy_wh=6), PlanOptions(steps=300))
+    plan_campaign(campaign, _fleet(tmp_path, energy_wh=6), PlanOptions(planner="paper", steps=300))
     doc = AssignmentFile.read(campaign / "plan" / "assignment.json")
     (left,) = doc.unassigned
     assert left.roi == doc.rois[-1].id
@@ -118,7 +120,7 @@ def test_a_region_no_vehicle_can_afford_is_listed_with_the_reason(tmp_path: Path
 
 def test_a_mission_time_budget_is_kept_and_named(tmp_path: Path) -> None:
     campaign = _campaign(tmp_path, [(0, 0), (0, 1), (1, 0), (1, 1)])
-    plan_campaign(campaign, _fleet(tmp_path, "mission_time_s = 150"), PlanOptions(steps=300))
+    plan_campaign(campaign, _fleet(tmp_path, "mission_time_s = 150"), PlanOptions(planner="paper", steps=300))
     doc = AssignmentFile.read(campaign / "plan" / "assignment.json")
     assert all(0 < r.time_s <= 150 for r in doc.routes)
     assert all(v.mission_time_s == 150 for v in doc.vehicles)
@@ -131,7 +133,7 @@ def underwater(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Assignme
     folder = tmp_path_factory.mktemp("underwater")
     campaign = _campaign(folder, [(0, 2), (0, 3), (1, 2), (1, 3)])
     plan_campaign(campaign, _fleet(folder, sys2='role = "surface"\nposition_accuracy_m = 1.0'),
-                  PlanOptions(steps=300, comms="underwater"))  # fmt: skip
+                  PlanOptions(planner="paper", steps=300, comms="underwater"))  # fmt: skip
     return campaign, AssignmentFile.read(campaign / "plan" / "assignment.json")
 
 
@@ -211,7 +213,9 @@ def test_the_bundled_raritan_site_sends_a_vehicle_to_each_shaded_patch_and_none_
     site = layout.DATASETS_DIR / "sample-campaign" / "raritan"
     assert cli.invoke(app, ["ingest", str(site), "-o", str(campaign)]).exit_code == 0
     assert cli.invoke(app, ["grid", str(campaign)]).exit_code == 0
-    planned = cli.invoke(app, ["plan", str(campaign), "--fleet", str(layout.DATASETS_DIR / "fleet.toml")])
+    planned = cli.invoke(
+        app, ["plan", str(campaign), *PAPER, "--fleet", str(layout.DATASETS_DIR / "fleet.toml")]
+    )
     assert planned.exit_code == 0, planned.output
     doc = AssignmentFile.read(campaign / "plan" / "assignment.json")
     served = {c for r in doc.rois if r.vehicles for c in r.cells}
@@ -256,7 +260,7 @@ def test_the_plan_figures_keep_every_label_and_legend_on_the_page(tmp_path: Path
     from uwmarl_cli.plan.stage import compute
 
     campaign = _campaign(tmp_path, THREE)
-    result = compute(campaign, _fleet(tmp_path, energy_wh=6), PlanOptions(steps=300))
+    result = compute(campaign, _fleet(tmp_path, energy_wh=6), PlanOptions(planner="paper", steps=300))
     assert result.unassigned
     fig = plan_figure(result.maps, result.reward, "expanded", result.rois, result.routes, result.vehicles,
                       dict(result.unassigned))  # fmt: skip

@@ -154,3 +154,22 @@ def test_an_unknown_planner_is_a_one_line_error(tmp_path: Path, cli: CliRunner) 
     assert result.output.strip().splitlines() == [
         "error: --planner 'nope': choose one of paper, informative, greedy, lawnmower, random"
     ]
+
+
+def test_a_route_longer_than_the_vehicle_stores_ends_at_its_last_storable_waypoint(tmp_path: Path) -> None:
+    campaign = _campaign(tmp_path, [(0, 0)])
+    fleet = _fleet(tmp_path, "mission_time_s = 600\nmax_mission_items = 12")
+    plan_campaign(campaign, fleet, PlanOptions(planner="lawnmower"))
+    doc = AssignmentFile.read(campaign / "plan" / "assignment.json")
+    for route in doc.routes:
+        mission = read_mission(campaign / "plan" / f"{route.vehicle}.plan")
+        validate_ardusub(mission, max_items=12)
+        assert len(mission.items) + 1 == 12 and route.waypoints == 9
+        assert route.end.endswith("cut to the 12 mission items it stores") and route.time_s < 600
+
+
+def test_plan_help_names_the_default_planner(cli: CliRunner) -> None:
+    from uwmarl_cli.plan.stage import DEFAULT_PLANNER
+
+    shown = " ".join(cli.invoke(app, ["plan", "--help"]).output.split())
+    assert f"Default: {DEFAULT_PLANNER}, the evaluation's best" in shown

@@ -21,6 +21,8 @@ from uwmarl_cli.mission import read_mission
 from uwmarl_cli.plan.stage import PlanOptions, plan_campaign
 
 LAT0, LON0 = 40.0, -74.0
+#: These tests check the paper's method, which is not the default planner.
+PAPER = ["--planner", "paper"]
 M_PER_DEG_LAT = 111_000.0
 M_PER_DEG_LON = 111_000.0 * np.cos(np.radians(LAT0))
 
@@ -77,7 +79,7 @@ def planned(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     campaign = _campaign(tmp_path)
     fleet = tmp_path / "fleet.toml"
     fleet.write_text(FLEET, encoding="utf-8")
-    plan_campaign(campaign, fleet, PlanOptions(steps=500, seed=3))
+    plan_campaign(campaign, fleet, PlanOptions(planner="paper", steps=500, seed=3))
     return campaign, fleet
 
 
@@ -174,7 +176,7 @@ def test_rois_geojson_and_final_map(planned: tuple[Path, Path]) -> None:
 def test_same_inputs_give_the_same_bytes(planned: tuple[Path, Path], tmp_path: Path) -> None:
     campaign, fleet = planned
     before = {p.name: p.read_bytes() for p in (campaign / "plan").iterdir()}
-    plan_campaign(campaign, fleet, PlanOptions(steps=500, seed=3))
+    plan_campaign(campaign, fleet, PlanOptions(planner="paper", steps=500, seed=3))
     after = {p.name: p.read_bytes() for p in (campaign / "plan").iterdir()}
     assert before == after
 
@@ -183,7 +185,7 @@ def test_left_out_vehicle_gets_no_mission_and_a_reason(tmp_path: Path) -> None:
     campaign = _campaign(tmp_path)
     fleet = tmp_path / "fleet.toml"
     fleet.write_text(FLEET.replace("energy_wh = 150", "energy_wh = 50"), encoding="utf-8")
-    result = plan_campaign(campaign, fleet, PlanOptions(steps=200, assign="optimal"))
+    result = plan_campaign(campaign, fleet, PlanOptions(planner="paper", steps=200, assign="optimal"))
     assert result.missions == ("sys1",)
     left = result.assignment.optimal.decisions[1]
     assert left.roi is None
@@ -214,18 +216,18 @@ def test_plan_options_are_checked_naming_the_field(options: dict[str, object], m
 def test_cli_plan_summarises_and_reports_errors(planned: tuple[Path, Path], cli: CliRunner) -> None:
     campaign, fleet = planned
     result = cli.invoke(
-        app, ["plan", str(campaign), "--fleet", str(fleet), "--steps", "300", "--assign", "optimal"]
+        app, ["plan", str(campaign), *PAPER, "--fleet", str(fleet), "--steps", "300", "--assign", "optimal"]
     )
     assert result.exit_code == 0, result.output
     assert "1 region(s) of interest (significant), assignment optimal" in result.output
     assert "sys1: RoI 1" in result.output
     assert "sys1: sys1.plan, RoI 1, " in result.output
-    bad = cli.invoke(app, ["plan", str(campaign), "--fleet", str(fleet), "--roi", "variance>=2"])
+    bad = cli.invoke(app, ["plan", str(campaign), *PAPER, "--fleet", str(fleet), "--roi", "variance>=2"])
     assert bad.exit_code == 1
     assert "error: --roi 'variance>=2'" in bad.output
     for flag, value, shown in (("--psi", "-1e308", "--psi -1e+308: need a finite number"),
                                ("--roi-level", "0", "--roi-level 0.0: need a false-discovery rate")):  # fmt: skip
-        bad = cli.invoke(app, ["plan", str(campaign), "--fleet", str(fleet), flag, value])
+        bad = cli.invoke(app, ["plan", str(campaign), *PAPER, "--fleet", str(fleet), flag, value])
         assert bad.exit_code == 1 and f"error: {shown}" in bad.stderr
         assert len(bad.stderr.strip().splitlines()) == 1 and "Traceback" not in bad.output
 
@@ -237,7 +239,7 @@ def test_phase1_visits_come_from_the_train_stage_when_it_exists(tmp_path: Path) 
     fleet = tmp_path / "fleet.toml"
     fleet.write_text(FLEET, encoding="utf-8")
     trained = train(campaign, TrainConfig(agents=2, steps=300, seed=5))
-    plan_campaign(campaign, fleet, PlanOptions(steps=200))
+    plan_campaign(campaign, fleet, PlanOptions(planner="paper", steps=200))
     doc = json.loads((campaign / "plan" / "assignment.json").read_text())
     assert doc["phase1_visits_from"] == "train/"
     (roi,) = doc["rois"]
@@ -289,7 +291,7 @@ def test_comms_plan_times_surfacing_and_channel_and_the_parts_add_up(
 
     source, fleet = planned
     campaign = Path(shutil.copytree(source, tmp_path / "campaign"))
-    args = ["plan", str(campaign), "--fleet", str(fleet), "--steps", "500", "--seed", "3"]
+    args = ["plan", str(campaign), *PAPER, "--fleet", str(fleet), "--steps", "500", "--seed", "3"]
     planned_ideal = cli.invoke(app, args)
     assert planned_ideal.exit_code == 0
     assert "surfacing and on the radio" not in planned_ideal.stdout  # ideal: none of it
@@ -328,9 +330,9 @@ def test_underwater_plan_cuts_the_routes_surfacing_puts_over_budget_to_a_part_of
 
     source, fleet = planned
     campaign = Path(shutil.copytree(source, tmp_path / "campaign"))
-    plan_campaign(campaign, fleet, PlanOptions(steps=500, seed=3))
+    plan_campaign(campaign, fleet, PlanOptions(planner="paper", steps=500, seed=3))
     ideal = json.loads((campaign / "plan" / "assignment.json").read_text())
-    plan_campaign(campaign, fleet, PlanOptions(steps=500, seed=3, comms="underwater"))
+    plan_campaign(campaign, fleet, PlanOptions(planner="paper", steps=500, seed=3, comms="underwater"))
     whole = json.loads((campaign / "plan" / "assignment.json").read_text())
     # Halfway between what each route takes in ideal and underwater: enough for ideal, too little
     # once every cell adds a surfacing.
@@ -345,10 +347,10 @@ def test_underwater_plan_cuts_the_routes_surfacing_puts_over_budget_to_a_part_of
         .replace("[defaults]", "[defaults]\ncapacity_wh = 1000"),
         encoding="utf-8",
     )
-    plan_campaign(campaign, tight, PlanOptions(steps=500, seed=3))
+    plan_campaign(campaign, tight, PlanOptions(planner="paper", steps=500, seed=3))
     as_before = json.loads((campaign / "plan" / "assignment.json").read_text())
     assert [r["cells"] for r in as_before["routes"]] == [r["cells"] for r in ideal["routes"]]
-    plan_campaign(campaign, tight, PlanOptions(steps=500, seed=3, comms="underwater"))
+    plan_campaign(campaign, tight, PlanOptions(planner="paper", steps=500, seed=3, comms="underwater"))
     doc = json.loads((campaign / "plan" / "assignment.json").read_text())
     for route, uncut in zip(doc["routes"], ideal["routes"], strict=True):
         assert route["within_usable_energy"] and route["energy_wh"] <= energy[route["vehicle"]]
@@ -365,7 +367,7 @@ def test_underwater_plan_cuts_the_routes_surfacing_puts_over_budget_to_a_part_of
 
 def test_plan_refuses_an_unknown_comms_mode(planned: tuple[Path, Path], cli: CliRunner) -> None:
     campaign, fleet = planned
-    bad = cli.invoke(app, ["plan", str(campaign), "--fleet", str(fleet), "--comms", "acoustic"])
+    bad = cli.invoke(app, ["plan", str(campaign), *PAPER, "--fleet", str(fleet), "--comms", "acoustic"])
     assert bad.exit_code == 1
     assert "error: --comms 'acoustic': choose one of ideal, surface, underwater" in bad.stderr
 
@@ -387,7 +389,7 @@ def test_plan_records_its_expected_manifest_relearns_past_a_stale_train_and_refu
     campaign = _campaign(tmp_path)
     fleet = tmp_path / "fleet.toml"
     fleet.write_text(FLEET, encoding="utf-8")
-    options = PlanOptions(steps=200)
+    options = PlanOptions(planner="paper", steps=200)
     for _ in ("without train/", "with train/"):
         plan_campaign(campaign, fleet, options)
         recorded = sealed_manifest(campaign / "plan")
@@ -398,7 +400,7 @@ def test_plan_records_its_expected_manifest_relearns_past_a_stale_train_and_refu
     # The grid is made again with other options: train/ learned on a grid that is gone, so the plan
     # learns Phase 1 itself and says why.
     assert cli.invoke(app, ["grid", str(campaign), "--min-samples", "6"]).exit_code == 0
-    relearned = cli.invoke(app, ["plan", str(campaign), "--fleet", str(fleet), "--steps", "200"])
+    relearned = cli.invoke(app, ["plan", str(campaign), *PAPER, "--fleet", str(fleet), "--steps", "200"])
     assert relearned.exit_code == 0, relearned.output
     assert "Phase 1 from learned here (train/ was made from another grid)" in relearned.stdout
     recorded = sealed_manifest(campaign / "plan")
@@ -408,7 +410,7 @@ def test_plan_records_its_expected_manifest_relearns_past_a_stale_train_and_refu
     samples = pd.read_parquet(campaign / layout.SAMPLES)
     samples["temperature_c"] += 0.5
     samples.to_parquet(campaign / layout.SAMPLES)
-    stale = cli.invoke(app, ["plan", str(campaign), "--fleet", str(fleet), "--steps", "200"])
+    stale = cli.invoke(app, ["plan", str(campaign), *PAPER, "--fleet", str(fleet), "--steps", "200"])
     assert stale.exit_code == 1
     assert (
         f"error: grid/ was made from another samples.parquet; rerun `uwmarl grid {campaign}`" in stale.stderr

@@ -17,8 +17,8 @@ def plan(
         str | None,
         typer.Option(
             help="paper (the paper's Phase 1 + Phase 2 on regions of interest) or a survey planner of the "
-            "whole grid: informative, greedy, lawnmower, random. Default: the one the evaluation found best "
-            "(README, plan section)."
+            "whole grid: informative, greedy, lawnmower, random. Default: informative, the evaluation's "
+            "best (README, plan section)."
         ),
     ] = None,
     roi: Annotated[

@@ -54,6 +54,13 @@ def run(
             help="underwater: seconds between surfacings in train and plan (the study compares several)."
         ),
     ] = None,
+    planner: Annotated[
+        str | None,
+        typer.Option(
+            help="Plan with paper (Phase 1 + Phase 2) or informative, greedy, lawnmower, random; "
+            "default: the one the evaluation found best."
+        ),
+    ] = None,
     roi: Annotated[
         str,
         typer.Option(help="Region criterion: significant, variance>p75, variance>X, mean>X or mean<X."),
@@ -65,7 +72,7 @@ def run(
     from uwmarl_cli.ingest import IngestOptions
     from uwmarl_cli.marl.sweep import SweepConfig
     from uwmarl_cli.marl.train import TrainConfig
-    from uwmarl_cli.plan.stage import PlanOptions
+    from uwmarl_cli.plan.stage import DEFAULT_PLANNER, PlanOptions
     from uwmarl_cli.run import RunOptions, Site, campaign_sites, run_pipeline, sample_sites
 
     ingest = IngestOptions()
@@ -85,6 +92,7 @@ def run(
         ),
         sweep=SweepConfig(seeds=sweep_seeds, steps=sweep_steps, comms=comms) if sweep else None,
         plan=PlanOptions(
+            planner=DEFAULT_PLANNER if planner is None else planner,  # type: ignore[arg-type]  # PlanOptions checks it
             roi=roi,
             assign=assign,  # type: ignore[arg-type]  # PlanOptions checks the value
             seed=seed,

@@ -16,6 +16,7 @@ from uwmarl_cli.grid.figures import heatmap_layout, variable_unit
 from uwmarl_cli.plan.fleet import Vehicle
 from uwmarl_cli.plan.roi import Roi
 from uwmarl_cli.plan.route import Route, layer_samples
+from uwmarl_cli.plan.survey import WHOLE_GRID
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -207,7 +208,8 @@ def plan_figure(
         xs = np.array([x0, *(x - spec.west_m for x in route.x_m), x0])
         ys = np.array([y0, *(y - spec.south_m for y in route.y_m), y0])
         colour = colours[route.vehicle]
-        ax.plot(xs, ys, "-", color=colour, linewidth=1.2, path_effects=_outlined(), label=f"{route.vehicle} → RoI {route.roi} "
+        target = f"RoI {route.roi}" if route.roi != WHOLE_GRID else "the whole grid"
+        ax.plot(xs, ys, "-", color=colour, linewidth=1.2, path_effects=_outlined(), label=f"{route.vehicle} → {target} "
                 f"({len(route.cells)} waypoints, numbered in order)")  # fmt: skip
         for xa, ya, xb, yb in zip(xs[:-1], ys[:-1], xs[1:], ys[1:], strict=True):
             # One arrow head at the middle of each leg shows the direction of travel.

@@ -91,8 +91,9 @@ HALF_LIFE = 200.0
 MAX_WEIGHT = 1000.0
 #: Phase-1 steps the plan accepts: beyond this a run takes hours.
 MAX_STEPS = 10_000_000
-#: The planner `plan` uses unless told otherwise (`paper` reproduces the paper).
-DEFAULT_PLANNER: PlannerName = "paper"
+#: The planner `plan` uses unless told otherwise: the evaluation's best on `river-200m` and
+#: `lake-500m` at equal mission time (README, plan section). `paper` reproduces the paper.
+DEFAULT_PLANNER: PlannerName = "informative"
 _TEST = "one-sided chi-square of each cell's local variance against the floor, Benjamini-Hochberg"
 
 
@@ -552,14 +553,20 @@ def _survey_sorties(
     start_x: np.ndarray,
     start_y: np.ndarray,
 ) -> tuple[Sortie, ...]:
-    """One mission per vehicle from the survey planner of `options` over the whole grid, checked against ArduSub's rules."""
+    """One mission per vehicle from the survey planner of `options` over the whole grid, checked against ArduSub's rules.
+
+    A route longer than its vehicle's mission-item limit ends at the last waypoint the vehicle can store.
+    """
     spec = maps.spec
     starts = [(float(a), float(b)) for a, b in zip(start_x, start_y, strict=True)]
     inp = planner_input(spec, x, y, values, vehicles, starts, options.seed)
     end = f"{options.planner} planner: {inp.budget_s / 60:.1f} min of the fleet's budget before the way back"
     sorties = []
-    for v, start, stops in zip(vehicles, starts, PLANNERS[options.planner](inp), strict=True):
-        route = as_route(v, stops, spec, start, end)
+    for v, start, planned in zip(vehicles, starts, PLANNERS[options.planner](inp), strict=True):
+        # Home, DO_CHANGE_SPEED and the end take three of the items the vehicle stores.
+        stops = planned[: v.max_mission_items - 3]
+        why = end if stops == planned else f"{end}; cut to the {v.max_mission_items} mission items it stores"
+        route = as_route(v, stops, spec, start, why)
         mission = _mission(v, stops, spec) if stops else None
         sorties.append(Sortie(v.id, 1, route, route_time(v, route, stops), (), mission))
     _validate(tuple(sorties), vehicles, _mission_polygon(maps, start_x, start_y))
@@ -648,8 +655,8 @@ def _manifest(campaign: Path, fleet: Path, options: PlanOptions, train_cells: Pa
 
 
 def _train_cells(campaign: Path, options: PlanOptions, spec: GridSpec) -> Path | None:
-    """`train/cells.parquet` when the plan takes its Phase-1 visits from it, else None."""
-    return _train_stage(campaign, options, spec)[0]
+    """`train/cells.parquet` when the plan takes its Phase-1 visits from it, else None (always for a survey planner)."""
+    return _train_stage(campaign, options, spec)[0] if options.planner == "paper" else None
 
 
 def _train_stage(campaign: Path, options: PlanOptions, spec: GridSpec) -> tuple[Path | None, str]:
