@@ -173,3 +173,14 @@ def test_plan_help_names_the_default_planner(cli: CliRunner) -> None:
 
     shown = " ".join(cli.invoke(app, ["plan", "--help"]).output.split())
     assert f"Default: {DEFAULT_PLANNER}, the evaluation's best" in shown
+
+
+def test_a_refinement_the_positions_do_not_support_stops_only_the_paper(tmp_path: Path) -> None:
+    campaign = _campaign(tmp_path, [(0, 0)])
+    fleet = _fleet(tmp_path, "mission_time_s = 300\nposition_accuracy_m = 3.0")
+    with pytest.raises(
+        ConfigError, match=r"^refine = 2: sub-cells of .* are finer than the positions support: vehicle sys1"
+    ):
+        plan_campaign(campaign, fleet, PlanOptions(planner="paper", steps=100))
+    plan_campaign(campaign, fleet, PlanOptions(planner="greedy"))
+    assert AssignmentFile.read(campaign / "plan" / "assignment.json").planner == "greedy"

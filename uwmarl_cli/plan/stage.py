@@ -234,7 +234,10 @@ def compute(campaign: Path, fleet_path: Path, options: PlanOptions) -> PlanResul
         load_fleet(fleet_path), samples, samples_path, _ingest_vehicles(ingest_path), ingest_path
     )
     spec = maps.spec
-    warnings = _resolution_warnings(samples, vehicles, spec, options.refine)
+    # Only the paper's planner splits cells; a survey planner's waypoints are not tied to them.
+    warnings = _resolution_warnings(
+        samples, vehicles, spec, options.refine if options.planner == "paper" else 1
+    )
     x, y, values = layer_samples(samples, maps)
     reward = maps.reward_raw if options.reward == "raw" else maps.reward_expanded
     criterion = parse_criterion(options.roi)
