@@ -184,7 +184,8 @@ def _uwmarl(scenario: Scenario, phase0: Phase0, budget_s: float, seed: int, fold
     fleet = phase0.campaign.parent / "fleet.toml"
     write_text(fleet, fleet_toml(scenario, budget_s))
     worst = max(position_accuracy_m(scenario, v, budget_s) for v in scenario.vehicles)
-    result = plan_campaign(phase0.campaign, fleet, PlanOptions(seed=seed, refine=_refine(phase0.campaign, worst)))
+    options = PlanOptions(planner="paper", seed=seed, refine=_refine(phase0.campaign, worst))
+    result = plan_campaign(phase0.campaign, fleet, options)
     folder.mkdir(parents=True, exist_ok=True)
     for vid in result.missions:
         for suffix in (".plan", ".waypoints"):

@@ -1,4 +1,4 @@
-"""The mission record: typed items as ArduSub stores them, home first on the wire (DESIGN §9)."""
+"""The mission record: typed items as ArduSub stores them, home first on the wire (docs/design.md §9)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Which vehicle goes to which region of interest (DESIGN §7, the paper's Algorithm 1).
+"""Which vehicle goes to which region of interest (docs/design.md §7, the paper's Algorithm 1).
 
 Rules, in order:
 

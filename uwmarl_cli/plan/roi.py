@@ -1,4 +1,4 @@
-"""Regions of interest (DESIGN §7): connected groups of cells that meet a criterion, and their priority.
+"""Regions of interest (docs/design.md §7): connected groups of cells that meet a criterion, and their priority.
 
 - The default criterion, `significant`, keeps the cells whose local variance is significantly
   above the noise floor (`significant_cells`): a one-sided χ² test per cell with Benjamini–Hochberg

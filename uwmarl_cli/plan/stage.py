@@ -85,7 +85,7 @@ from uwmarl_cli.planners import PLANNERS, Waypoint
 ASSIGNMENT = "assignment.json"
 ROIS = "rois.geojson"
 FINAL_MAP = "final_map.parquet"
-#: The paper's pick for both half-lives (DESIGN §6).
+#: The paper's pick for both half-lives (docs/design.md §6).
 HALF_LIFE = 200.0
 #: Bounds of the weights: a weight beyond them is a typo (the scaled terms lie in [0, 1]).
 MAX_WEIGHT = 1000.0
