@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from typer.testing import CliRunner
@@ -9,6 +10,7 @@ from typer.testing import CliRunner
 from mission.vehicle_peer import PeerConfig, VehiclePeer
 from uwmarl_cli.cli import app
 from uwmarl_cli.mission import Mission, waypoint, write_plan
+from uwmarl_cli.mission.qgc_plan import plan_json
 
 KEY = bytes(range(32))
 
@@ -54,7 +56,8 @@ def test_upload_command_refuses_a_bad_connection_string(tmp_path: Path, cli: Cli
 
 def test_an_empty_mission_is_refused_unless_clear_is_given(tmp_path: Path, cli: CliRunner) -> None:
     empty = tmp_path / "empty.plan"
-    write_plan(empty, Mission(40.485, -74.436, items=()))
+    # The project's writers refuse an empty mission; a ground station may still save one.
+    empty.write_text(json.dumps(plan_json(Mission(40.485, -74.436, items=()))))
     with VehiclePeer(PeerConfig.fast()) as peer:
         args = ["upload", "--connect", peer.gcs_connect, "--timeout", "0.15", "--retries", "8"]
         assert cli.invoke(app, [*args, str(_plan(tmp_path))]).exit_code == 0

@@ -126,7 +126,7 @@ def test_waypoint_refuses_non_finite_depth() -> None:
 
 
 def test_an_empty_mission_is_refused_unless_asked_for() -> None:
-    with pytest.raises(MissionError, match="mission has no items; uploading it would only erase"):
+    with pytest.raises(MissionError, match="the mission has no items: uploading it would erase"):
         validate_ardusub(Mission(*HOME, items=()), max_items=None)
     validate_ardusub(Mission(*HOME, items=()), max_items=None, allow_empty=True)
 

@@ -29,6 +29,7 @@ from typing import Any
 from uwmarl_cli.errors import ConfigError, InputError, MissionError, UploadError
 from uwmarl_cli.mission import Mission, read_mission, validate_ardusub
 from uwmarl_cli.mission.model import MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL
+from uwmarl_cli.mission.rules import EMPTY_MISSION
 
 MISSION_TYPE_MISSION = 0
 _ACCEPTED = 0
@@ -57,12 +58,6 @@ _HINTS = {
     "MAV_MISSION_UNSUPPORTED_FRAME": "an item's frame is not supported",
     "MAV_MISSION_UNSUPPORTED": "an item's command is not supported",
 }
-
-_EMPTY = (
-    "the mission has no items: uploading it would erase the vehicle's mission; "
-    "`uwmarl upload --clear` does that on purpose"
-)
-
 
 @dataclass(frozen=True)
 class UploadReport:
@@ -129,7 +124,7 @@ def upload_file(
     if mission is None:
         raise ConfigError("upload needs a mission file, or --clear to erase the vehicle's mission")
     if not mission.items:
-        raise MissionError(f"{path}: {_EMPTY}")
+        raise MissionError(f"{path}: {EMPTY_MISSION}")
     return upload(mission, connect, **options)
 
 
@@ -162,8 +157,6 @@ def upload(
             silent, the time ran out, or the mission read back differs from the one sent; the
             message says which item and whether the vehicle holds the new mission unverified.
     """
-    if not mission.items:
-        raise MissionError(_EMPTY)
     validate_ardusub(mission, max_items=None)
     with _Session(
         connect, target_system, timeout_s, retries, max_time_s, signing_key, len(mission.items) + 1

@@ -19,6 +19,13 @@ from uwmarl_cli.mission.model import (
 Region = Sequence[tuple[float, float]]
 
 
+#: Why an empty mission is refused, and the way to erase a vehicle's mission on purpose.
+EMPTY_MISSION = (
+    "the mission has no items: uploading it would erase the vehicle's mission; "
+    "`uwmarl upload --clear` does that on purpose"
+)
+
+
 def validate_ardusub(
     mission: Mission,
     *,
@@ -39,7 +46,7 @@ def validate_ardusub(
     checked).
     """
     if not mission.items and not allow_empty:
-        raise MissionError("mission has no items; uploading it would only erase the vehicle's mission")
+        raise MissionError(EMPTY_MISSION)
     _check_position(0, "home", mission.home_lat_deg, mission.home_lon_deg, mission.home_alt_m)
     for seq, item in enumerate(mission.items, start=1):
         _check_item(seq, item, region)
