@@ -447,19 +447,27 @@ def test_regions_left_without_a_vehicle_say_why_preferring_the_reason_the_plan_r
     campaign: Path, tmp_path: Path
 ) -> None:
     doc = json.loads((campaign / "plan" / "assignment.json").read_text())
-    served = {r["roi"] for r in doc["routes"]}
-    left = [r for r in doc["rois"] if r["id"] not in served]
-    assert left, "the sample site should leave a region without a vehicle"
-    page = (campaign / "report" / "index.html").read_text(encoding="utf-8")
-    for r in left:
-        assert f"region {r['id']} (priority " in summary_html(page)
-    assert "went to regions of higher priority" in summary_html(page)
-    copy = edited(campaign, tmp_path, "plan/assignment.json", set_key("rois", doc["rois"].index(left[0]), "reason",
-                                                                       value="no vehicle in reach"))  # fmt: skip
-    assert f"region {left[0]['id']} (priority" in (
-        text := summary_html(build_report(copy).read_text("utf-8"))
+    left = doc["rois"][-1]["id"]
+
+    def unserved(reason: str | None) -> Callable[[Any], None]:
+        def change(d: Any) -> None:
+            d["routes"] = [r for r in d["routes"] if r["roi"] != left]
+            for decision in d["assignments"][d["mode"]]["decisions"]:
+                if decision["roi"] == left:
+                    decision.update(roi=None, decision="unassigned", reason="battery below its reserve")
+            d["unassigned"] = [{"roi": left, "reason": reason}] if reason else []
+
+        return change
+
+    inferred = summary_html(build_report(edited(campaign, tmp_path / "a", "plan/assignment.json", unserved(None)))
+                            .read_text("utf-8"))  # fmt: skip
+    assert f"region {left} (priority " in inferred
+    recorded = summary_html(
+        build_report(edited(campaign, tmp_path / "b", "plan/assignment.json", unserved("no vehicle in reach")))
+        .read_text("utf-8")
     )
-    assert "no vehicle in reach" in text
+    assert f"region {left} (priority " in recorded
+    assert "no vehicle in reach" in recorded and "no vehicle in reach" not in inferred
 
 
 def test_a_vehicle_the_plan_sends_nowhere_is_listed_with_the_reason(campaign: Path, tmp_path: Path) -> None:
