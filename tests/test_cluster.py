@@ -5,10 +5,12 @@ from __future__ import annotations
 import dataclasses
 import functools
 import os
+import shutil
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -259,6 +261,9 @@ class _Processes:
         self.port = _free_port()
         self.address = f"tcp://127.0.0.1:{self.port}"
         self.started: list[subprocess.Popen[bytes]] = []
+        # `python -m` puts its working folder first on the path: a checkout's own build metadata
+        # (uwmarl.egg-info) there would hide the environment the test gives the worker.
+        self.cwd = tempfile.mkdtemp(prefix="uwmarl-dask-")
 
     def _start(self, args: list[str], pythonpath: str) -> None:
         env = {**os.environ, "PYTHONPATH": pythonpath}
@@ -266,6 +271,7 @@ class _Processes:
             subprocess.Popen(
                 [sys.executable, "-m", "dask", *args],
                 env=env,
+                cwd=self.cwd,
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.DEVNULL,
                 start_new_session=True,
@@ -312,6 +318,7 @@ class _Processes:
             except subprocess.TimeoutExpired:
                 os.killpg(process.pid, signal.SIGKILL)
                 process.wait()
+        shutil.rmtree(self.cwd, ignore_errors=True)
 
 
 @pytest.fixture

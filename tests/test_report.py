@@ -489,8 +489,10 @@ def test_a_vehicle_the_plan_sends_nowhere_is_listed_with_the_reason(campaign: Pa
 def test_synthetic_logs_are_a_warning_and_a_real_log_is_not(campaign: Path, tmp_path: Path) -> None:
     from uwmarl_cli.report import read_summary
 
-    kinds = [a.kind for a in read_summary(campaign).alerts]
-    assert kinds == ["synthetic"]
+    alerts = read_summary(campaign).alerts
+    # The sample site's 2 m cells are also finer than a GPS fix supports: the grid's warning.
+    assert [a.kind for a in alerts] == ["synthetic", "grid"]
+    assert "finer than the positions support" in alerts[1].text
     assert "synthetic data: 2 of 2 log(s) were made by a simulator" in summary_html(
         (campaign / "report" / "index.html").read_text(encoding="utf-8")
     )
@@ -598,7 +600,9 @@ def test_quality_flag_counts_ingest_records_are_tabled(campaign: Path, tmp_path:
         ["all samples temperature_c", "good", "3000"],
         ["all samples temperature_c", "suspect", "68"],
     ]
-    assert 'id="qc"' not in (campaign / "report" / "index.html").read_text(encoding="utf-8")
+    # As ingest recorded it: every sample of the sample site passed QC.
+    samples = json.loads((campaign / "ingest.json").read_text())["samples"]
+    assert body(parse(campaign / "report" / "index.html"), "qc") == [["all samples temperature_c", "good", str(samples)]]
 
 
 def test_the_index_shows_each_sites_dates_vehicles_warnings_and_a_thumbnail_and_links_both_ways(
@@ -615,7 +619,7 @@ def test_the_index_shows_each_sites_dates_vehicles_warnings_and_a_thumbnail_and_
             "sys2",
         }
         assert int(row[3]) == ingest_doc["samples"]
-        assert int(row[8]) == 1  # the synthetic-data warning
+        assert int(row[8]) == 2  # synthetic data, and cells finer than a GPS fix supports
         assert "../../index.html" in parse(season / site / "report" / "index.html").links
     text = (season / "index.html").read_text(encoding="utf-8")
     assert text.count("<img ") == 2 and text.count("synthetic data:") == 2
