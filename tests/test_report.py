@@ -438,7 +438,7 @@ def test_the_summary_gives_each_vehicles_mission_files_and_what_the_plan_says_th
         energy, share = re.fullmatch(r"([\d.]+) Wh \(([\d.]+) % of usable\)", row[5]).groups()  # type: ignore[union-attr]
         assert abs(float(energy) - route["energy_wh"]) <= 0.05
         assert abs(float(share) - 100 * route["energy_wh"] / usable[vehicle]) <= 0.05
-        depths = {round(-i.alt_m, 2) for i in mission.items if i.positional}
+        depths = {round(-i.alt_m, 2) + 0.0 for i in mission.items if i.positional}  # + 0.0: the surface is 0, not -0
         assert row[6] == " to ".join(f"{d:.2f} m" for d in sorted(depths))
     assert {f"../plan/{r['vehicle']}{s}" for r in routes for s in (".plan", ".waypoints")} <= set(page.links)
 

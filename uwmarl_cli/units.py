@@ -34,7 +34,8 @@ def metres(value: float | None) -> str:
     if value is None or not _finite(value):
         return NONE
     decimals = 2 if abs(value) < 10 else 1 if abs(value) < 100 else 0
-    return f"{value:.{decimals}f} m"
+    # A depth of 0 is often −0.0 (the negative of a zero altitude): "0.00 m", never "-0.00 m".
+    return f"{round(value, decimals) + 0.0:.{decimals}f} m"
 
 
 def cell_size(width_m: float, height_m: float) -> str:

@@ -40,3 +40,9 @@ def test_a_time_span_writes_the_date_once_within_a_day() -> None:
     start = 1563285600038608000  # 2019-07-16 14:00:00 UTC
     assert time_span(start, start + 341 * 10**9) == "2019-07-16 14:00–14:05 UTC"
     assert time_span(start, start + 86400 * 10**9) == "2019-07-16 14:00–2019-07-17 14:00 UTC"
+
+
+def test_a_negative_zero_or_a_length_that_rounds_to_zero_has_no_minus_sign() -> None:
+    assert metres(-0.0) == "0.00 m"
+    assert metres(-0.001) == "0.00 m"
+    assert metres(-1.5) == "-1.50 m"
