@@ -866,24 +866,31 @@ def _survey_document(
         art.DecisionEntry(vehicle=v.id, roi=None, decision="whole grid", reason=why) for v in vehicles
     )
     return art.AssignmentFile(
-        planner=options.planner,
-        criterion=entries.criterion,
-        cell_tests=entries.cell_tests,
-        weights=art.WeightsEntry(mu=options.mu, beta=options.beta, psi=options.psi),
-        mode=options.assign,
+        **_shared_fields(options, entries),
         rois=(),
         unassigned=(),
-        vehicles=entries.vehicles,
         pairs=(),
         assignments={options.assign: art.ModeEntry(total_cost=0.0, decisions=decisions)},
-        routes=entries.routes,
         searched_cells=(),
         searched_cells_resolution=f"none: the {options.planner} planner's waypoints are not tied to cells",
-        comms=entries.comms,
         phase1_visits_from=f"not used by the {options.planner} planner",
-        warnings=entries.warnings,
-        manifest=entries.manifest,
     )
+
+
+def _shared_fields(options: PlanOptions, entries: _Entries) -> dict[str, Any]:
+    """What `assignment.json` says the same way whatever the planner: options, tests, vehicles, routes, comms."""
+    return {
+        "planner": options.planner,
+        "criterion": entries.criterion,
+        "cell_tests": entries.cell_tests,
+        "weights": art.WeightsEntry(mu=options.mu, beta=options.beta, psi=options.psi),
+        "mode": options.assign,
+        "vehicles": entries.vehicles,
+        "routes": entries.routes,
+        "comms": entries.comms,
+        "warnings": entries.warnings,
+        "manifest": entries.manifest,
+    }
 
 
 def _document(
@@ -901,11 +908,7 @@ def _document(
     total_visits = float(visits.sum()) or 1.0
     why_not = dict(unassigned)
     return art.AssignmentFile(
-        planner=options.planner,
-        criterion=entries.criterion,
-        cell_tests=entries.cell_tests,
-        weights=art.WeightsEntry(mu=options.mu, beta=options.beta, psi=options.psi),
-        mode=options.assign,
+        **_shared_fields(options, entries),
         rois=tuple(
             art.RoiEntry(
                 id=r.id,
@@ -926,7 +929,6 @@ def _document(
             for r, slots in zip(rois, report.slots, strict=True)
         ),
         unassigned=tuple(art.UnassignedEntry(roi=i, reason=why) for i, why in unassigned),
-        vehicles=entries.vehicles,
         pairs=tuple(
             art.PairEntry(
                 roi=p.roi,
@@ -956,13 +958,9 @@ def _document(
             )
             for a in (report.paper, report.optimal)
         },
-        routes=entries.routes,
         searched_cells=tuple(
             art.SearchedEntry(row=r, col=c, vehicle=v) for (r, c), v in sorted(planner.searched.items())
         ),
         searched_cells_resolution=f"the grid's cells split {options.refine} x {options.refine}",
-        comms=entries.comms,
         phase1_visits_from=visits_from,
-        warnings=entries.warnings,
-        manifest=entries.manifest,
     )
