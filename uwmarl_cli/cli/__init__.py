@@ -20,6 +20,7 @@ from uwmarl_cli.cli import run as _run
 from uwmarl_cli.cli import train as _train
 from uwmarl_cli.cli import upload as _upload
 from uwmarl_cli.cli._common import reports_errors
+from uwmarl_cli.cli._help import Command
 
 app = typer.Typer(
     name="uwmarl",
@@ -46,7 +47,7 @@ _COMMANDS: dict[str, Callable[..., None]] = {
 for _name, _func in _COMMANDS.items():
     # Click cuts a summary drawn from the docstring at 45 characters: give it the whole first line.
     _summary = (_func.__doc__ or "").strip().splitlines()[0]
-    app.command(_name, short_help=_summary)(reports_errors(_func))
+    app.command(_name, short_help=_summary, cls=Command)(reports_errors(_func))
 
 
 def _version(value: bool) -> None:
