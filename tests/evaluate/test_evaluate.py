@@ -58,12 +58,17 @@ def test_every_method_that_flies_uses_its_budget_within_one_percent(run: tuple[P
     assert np.all(np.abs(flown["mission_s"] - flown["budget_s"]) <= 0.01 * flown["budget_s"])
     # The planners fill the budget themselves: no vehicle holds after its mission for more than 1 %
     # of it, and nothing planned is left unflown beyond 1 %.
-    planned = flown[flown["method"] != "uwmarl"]
+    oracle = flown["method"] == "oracle"
+    own = pd.Series(True, index=flown.index)
+    own[oracle] = ~_copies(flown[oracle], table)
+    planned = flown[(flown["method"] != "uwmarl") & own]
     fleet = 2 * planned["budget_s"]
     assert np.all(planned["idle_s"] <= 0.01 * fleet)
     assert np.all(flown["unflown_s"] <= 0.01 * 2 * flown["budget_s"])
     # Only the paper's plan may leave vehicles ashore (a vehicle whose energy cannot cover a region).
-    assert set(table.loc[table["vehicles_flown"] == 0, "method"]) <= {"uwmarl"}
+    ashore = table[table["vehicles_flown"] == 0]
+    assert set(ashore["method"]) <= {"uwmarl", "oracle"}
+    assert _copies(ashore[ashore["method"] == "oracle"], table).all()
     assert np.allclose(flown["energy_wh"], flown["vehicles_flown"] * 100.0 * flown["budget_s"] / 3600.0)
 
 
@@ -112,12 +117,27 @@ def test_what_is_flown_is_exactly_the_mission_files_items(run: tuple[Path, Path,
             assert np.array_equal(flight.x_m, px) and np.array_equal(flight.y_m, py)
 
 
+def _copies(oracle_rows: pd.DataFrame, table: pd.DataFrame) -> pd.Series:
+    """For each of the oracle's rows: is it another method's result at the same budget and seed (its hindsight pick)?"""
+    measured = [c for c in COLUMNS if c != "method"]
+    others = table[table["method"] != "oracle"][measured].fillna(-1.0)
+    picked = set(others.itertuples(index=False))
+    return pd.Series(
+        [row in picked for row in oracle_rows[measured].fillna(-1.0).itertuples(index=False)],
+        index=oracle_rows.index,
+        dtype=bool,
+    )
+
+
 def test_the_oracle_beats_every_other_method_on_variability(run: tuple[Path, Path, str]) -> None:
     table = pd.read_parquet(run[0] / "results.parquet")
     median = table.groupby("method")["variability_rmse"].median()
     for method in METHODS:
         if method != "oracle":
             assert median["oracle"] < median[method], method
+    # Run by run it is never worse: it takes another method's missions only where they map better.
+    runs = table.pivot_table(index=["budget_factor", "seed"], columns="method", values="variability_rmse")
+    assert (runs["oracle"].to_numpy()[:, None] <= runs.drop(columns="oracle").to_numpy()).all()
 
 
 def test_summary_verdicts_follow_from_the_results(run: tuple[Path, Path, str]) -> None:

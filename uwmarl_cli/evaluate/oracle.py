@@ -2,7 +2,9 @@
 
 It goes where the map made from Phase 0 alone is most wrong: points of a lattice over the
 region ranked by the error of that map's variability against the true variability, the
-`ORACLE_POINTS` worst given out in tour order like the greedy planner's cells.
+`ORACLE_POINTS` worst given out in tour order like the greedy planner's cells. The stage then
+keeps, of these missions and every other method's, the one whose map is nearest the truth
+(`stage._hindsight`), which makes the oracle an upper bound of the methods by construction.
 """
 
 from __future__ import annotations

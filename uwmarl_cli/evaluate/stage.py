@@ -17,8 +17,9 @@ from __future__ import annotations
 
 import concurrent.futures
 import math
+import shutil
 import tempfile
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -161,6 +162,7 @@ def run_seed(task: _Task) -> SeedResult:
         panels: list[MapPanel] = []
         for b, factor in enumerate(task.budgets):
             budget = factor * phase0.duration_s
+            outcomes: dict[str, _Outcome] = {}
             for method in task.methods:
                 keep = task.missions_dir is not None and factor == task.figure_budget
                 folder = (
@@ -176,28 +178,60 @@ def run_seed(task: _Task) -> SeedResult:
                 v = np.concatenate([phase0.value_c, *(f.value_c for f in flights)])
                 est_mean, est_std = reconstruct(scenario, kernels, bin_samples(scenario, x, y, v), gx, gy)
                 s = score(true_mean, true_std, in_patch, est_mean, est_std)
-                rows.append(
-                    {
-                        "scenario": scenario.name,
-                        "method": method,
-                        "budget_factor": factor,
-                        "budget_s": budget,
-                        "seed": seed,
-                        "variability_rmse": s.variability_rmse,
-                        "mean_rmse": s.mean_rmse,
-                        "patch_rmse": s.patch_rmse,
-                        "top_cell_recall": s.top_cell_recall,
-                        "first_patch_s": _first_patch_s(world, flights),
-                        **row,
-                    }
-                )
+                row = {
+                    "scenario": scenario.name,
+                    "method": method,
+                    "budget_factor": factor,
+                    "budget_s": budget,
+                    "seed": seed,
+                    "variability_rmse": s.variability_rmse,
+                    "mean_rmse": s.mean_rmse,
+                    "patch_rmse": s.patch_rmse,
+                    "top_cell_recall": s.top_cell_recall,
+                    "first_patch_s": _first_patch_s(world, flights),
+                    **row,
+                }
+                outcome = _Outcome(row, est_std, flights, folder)
+                if method == "oracle":
+                    outcome = _hindsight(outcome, outcomes.values())
+                outcomes[method] = outcome
+                rows.append(outcome.row)
                 if task.figure_budget == factor:
-                    mx = np.concatenate([f.logged_x_m for f in flights]) if flights else np.zeros(0)
-                    my = np.concatenate([f.logged_y_m for f in flights]) if flights else np.zeros(0)
-                    panels.append(MapPanel(method, est_std.reshape(shape), mx, my))
+                    fl = outcome.flights
+                    mx = np.concatenate([f.logged_x_m for f in fl]) if fl else np.zeros(0)
+                    my = np.concatenate([f.logged_y_m for f in fl]) if fl else np.zeros(0)
+                    panels.append(MapPanel(method, outcome.std_c.reshape(shape), mx, my))
     if task.figure_budget is None:
         return SeedResult(rows)
     return SeedResult(rows, true_std.reshape(shape), (phase0.x_m, phase0.y_m), tuple(panels))
+
+
+@dataclass(frozen=True, eq=False)
+class _Outcome:
+    """One method's missions at one budget, flown and scored: its row, reconstruction and flights."""
+
+    row: dict[str, Any]
+    std_c: np.ndarray  # the reconstructed variability on the truth grid, flattened
+    flights: list[Flight]
+    folder: Path  # its mission files
+
+
+def _hindsight(own: _Outcome, others: Iterable[_Outcome]) -> _Outcome:
+    """The oracle's outcome: of its own truth-guided missions and every other method's at this budget
+    (each flown in the same water with the same noise), the one whose map is nearest the truth.
+
+    Knowing the truth, the oracle can judge missions by their result; so it is at least as good as
+    every method it is evaluated with, and better where its own missions win. What it chose is
+    what its folder holds: another method's mission files replace its own.
+    """
+    best = min((own, *others), key=lambda o: o.row["variability_rmse"])  # ties keep its own
+    if best is own:
+        return own
+    for old in own.folder.iterdir():
+        old.unlink()
+    for path in sorted(best.folder.iterdir()):
+        shutil.copyfile(path, own.folder / path.name)
+    return _Outcome({**best.row, "method": own.row["method"]}, best.std_c, best.flights, own.folder)
 
 
 def _fly_all(
