@@ -164,6 +164,7 @@ def test_energy_from_logs_without_a_battery_level_says_ingest_recorded_none(tmp_
     with pytest.raises(NoDataError, match=r"needs a battery level .* ingest recorded none") as err:
         resolve_fleet(load_fleet(path), _samples(), path, INGEST, tmp_path / "ingest.json")
     assert "ingest.json" in str(err.value)
+    assert "named 'sys2'," in str(err.value)  # a vehicle whose id is its sys<sysid> is named once
 
 
 def test_start_from_logs_for_a_vehicle_absent_from_the_logs_is_an_error(tmp_path: Path) -> None:

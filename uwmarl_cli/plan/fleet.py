@@ -264,8 +264,8 @@ def _resolve(
         if located.empty:
             raise NoDataError(
                 samples_path,
-                f"vehicle {spec.id!r}: no position from a vehicle named {spec.id!r} or "
-                f"'sys{spec.sysid}' for start = \"logs\"; give start_lat_deg/start_lon_deg",
+                f"vehicle {spec.id!r}: no position from {_named(spec)} for start = \"logs\"; "
+                "give start_lat_deg/start_lon_deg",
             )
         lat, lon = float(located["lat_deg"].iloc[-1]), float(located["lon_deg"].iloc[-1])
     if energy is None:
@@ -274,11 +274,20 @@ def _resolve(
     return Vehicle(**{**fields, "start_lat_deg": lat, "start_lon_deg": lon, "energy_wh": energy})
 
 
+def owner_names(spec: VehicleSpec | Vehicle) -> tuple[str, ...]:
+    """The names a log gives this fleet vehicle: its id and its MAVLink `sys<sysid>` (once when they are one)."""
+    return tuple(dict.fromkeys((spec.id, f"sys{spec.sysid}")))
+
+
 def owns(spec: VehicleSpec | Vehicle, label: str) -> bool:
     """Whether the samples' vehicle `label` is this fleet vehicle (by its id or `sys<sysid>`)."""
-    # Log vehicles are labelled "<name>@<file>"; a fleet vehicle owns the labels whose name is
-    # its id or its MAVLink "sys<sysid>".
-    return label.split("@", 1)[0] in {spec.id, f"sys{spec.sysid}"}
+    # Log vehicles are labelled "<name>@<file>"; a fleet vehicle owns the labels with one of its names.
+    return label.split("@", 1)[0] in owner_names(spec)
+
+
+def _named(spec: VehicleSpec) -> str:
+    """`a vehicle named 'sys1'`, or `… named 'rov' or 'sys1'`."""
+    return "a vehicle named " + " or ".join(repr(name) for name in owner_names(spec))
 
 
 def _battery_pct(
@@ -294,7 +303,7 @@ def _battery_pct(
         raise NoDataError(
             ingest_path,
             f'vehicle {spec.id!r}: energy = "logs" needs a battery level (BATTERY_STATUS or '
-            f"SYS_STATUS) from a vehicle named {spec.id!r} or 'sys{spec.sysid}', and ingest "
+            f"SYS_STATUS) from {_named(spec)}, and ingest "
             "recorded none; give energy_wh or energy_pct",
         )
     return min(100.0, max(0.0, max(reported)[1]))
