@@ -96,9 +96,8 @@ def test_time_offset_places_a_log_without_gps_time(tmp_path: Path) -> None:
     assert samples["time_ns"].iloc[0] == round(boot_s * 1e9) + (BOOT_US + 30) * 1000
 
 
-def test_an_overlapping_tlog_of_the_same_boot_puts_the_log_on_utc(tmp_path: Path) -> None:
-    write_dataflash(tmp_path / "dive.BIN", FORMATS, _records(with_gps=False))
-    boot_utc_us = 1_563_285_600_000_000
+def _overlapping_tlog(path: Path, boot_utc_us: int) -> None:
+    """A tlog of the same boot as `_records()`: its SYSTEM-time stamps put the BIN's clock on UTC."""
     tlog = [
         (
             boot_utc_us + BOOT_US + k * 250_000,
@@ -118,13 +117,35 @@ def test_an_overlapping_tlog_of_the_same_boot_puts_the_log_on_utc(tmp_path: Path
         )
         for k in range(16)
     ]
-    write_tlog(tmp_path / "dive.tlog", sorted(tlog, key=lambda r: r[0]))
+    write_tlog(path, sorted(tlog, key=lambda r: r[0]))
+
+
+def test_an_overlapping_tlog_of_the_same_boot_puts_the_log_on_utc(tmp_path: Path) -> None:
+    write_dataflash(tmp_path / "dive.BIN", FORMATS, _records(with_gps=False))
+    boot_utc_us = 1_563_285_600_000_000
+    _overlapping_tlog(tmp_path / "dive.tlog", boot_utc_us)
     result = ingest([tmp_path], tmp_path / "c")
     from_bin = result.samples[result.samples["source_file"] == "dive.BIN"]
     assert len(from_bin) > 0
     assert from_bin["time_ns"].min() >= boot_utc_us * 1000 + BOOT_US * 1000
     bin_report = next(f for f in result.report["files"] if f["path"].endswith(".BIN"))
     assert bin_report["report"]["time_base"] == "boot_clock_of"
+
+
+def test_a_dataflash_variable_reads_with_the_tlog_that_puts_the_log_on_utc(tmp_path: Path) -> None:
+    write_dataflash(tmp_path / "dive.BIN", FORMATS, _records(with_gps=False))
+    boot_utc_us = 1_563_285_600_000_000
+    _overlapping_tlog(tmp_path / "dive.tlog", boot_utc_us)
+    options = IngestOptions(variables=(parse_variable("air_c=BARO[0].Temp"),))
+    result = ingest([tmp_path / "dive.BIN", tmp_path / "dive.tlog"], tmp_path / "c", options)
+    assert set(result.samples["source_file"]) == {"dive.BIN"}
+    assert result.samples["air_c"].to_numpy() == pytest.approx(47.0)
+    assert result.samples["time_ns"].min() >= boot_utc_us * 1000 + BOOT_US * 1000  # placed by the tlog
+    tlog_report = next(f for f in result.report["files"] if f["path"].endswith(".tlog"))
+    assert any("no BARO[0].Temp for air_c (a DataFlash message)" in p for p in tlog_report["problems"])
+    # Without a DataFlash log a DataFlash source is a mistake: MAVLink has no such message.
+    with pytest.raises(ConfigError, match=r"--variable 'BARO\[0\]\.Temp': no MAVLink message .* give that log too"):
+        ingest([tmp_path / "dive.tlog"], tmp_path / "d", options)
 
 
 def test_ardusub_log_without_position_is_refused_listing_its_messages(real_logs: Path) -> None:

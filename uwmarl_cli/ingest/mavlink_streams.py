@@ -7,6 +7,8 @@ position, depth, variable and energy streams a vehicle gets.
 
 from __future__ import annotations
 
+import contextlib
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -50,6 +52,18 @@ BASE_TYPES = (
 _SUFFIXES = {suffix for _, suffix, _ in UNITS.values()}
 
 
+class ForeignSource(ConfigError):
+    """A variable's source names a DataFlash message (`BARO[0].Temp`) that MAVLink does not have.
+
+    In an ingest that also reads DataFlash logs it is theirs: a MAVLink log (e.g. the tlog that
+    gives a BIN its UTC time) simply holds none of it. Raised only when no input could hold it.
+    """
+
+
+#: A DataFlash source: `MESSAGE.Column` or `MESSAGE[INSTANCE].Column`.
+_DATAFLASH_SOURCE = re.compile(r"^[A-Z0-9_]+(?:\[\d+\])?\.\w+$")
+
+
 def source_message(variable: Variable) -> tuple[str, str, float, str | None]:
     """Resolve a variable to (message, field, scale to the stored unit, NAMED_VALUE_FLOAT name or None).
 
@@ -71,6 +85,11 @@ def source_message(variable: Variable) -> tuple[str, str, float, str | None]:
     try:
         layout = dialect.layout(message)
     except KeyError:
+        if _DATAFLASH_SOURCE.match(variable.source):
+            raise ForeignSource(
+                f"--variable {variable.source!r}: no MAVLink message {message!r}; a DataFlash message "
+                "is read from the autopilot's .BIN log, so give that log too"
+            ) from None
         raise ConfigError(f"--variable {variable.source!r}: no MAVLink message {message!r}") from None
     names = layout.dtype.names or ()
     if not dot or fieldname not in names or layout.dtype[fieldname].shape:
@@ -191,7 +210,11 @@ def _variables(tables: Tables, sysid: int, options: IngestOptions) -> tuple[pd.D
     frames: list[pd.DataFrame] = []
     missing: list[str] = []
     for variable in options.variables:
-        message, fieldname, scale, name = source_message(variable)
+        try:
+            message, fieldname, scale, name = source_message(variable)
+        except ForeignSource:
+            missing.append(f"no {variable.source} for {variable.column} (a DataFlash message)")
+            continue
         table = tables.get(message)
         if table is not None and variable.source in ALIASES:
             # Only a downward sensor's reading within its own range is the distance to the bottom,
@@ -309,7 +332,9 @@ def boot_clocks(tables: Tables) -> dict[str, dict[str, Any]]:
 def wanted_types(options: IngestOptions) -> list[str]:
     """The MAVLink message types a reader must decode for these options, sorted."""
     types = set(BASE_TYPES)
-    types.update(source_message(v)[0] for v in options.variables)
+    for variable in options.variables:
+        with contextlib.suppress(ForeignSource):
+            types.add(source_message(variable)[0])
     return sorted(types)
 
 

@@ -18,6 +18,7 @@ import pandas as pd
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import MANIFEST_NAME, check_replaceable_dir, write_bytes
 from uwmarl_cli.errors import ArtifactError, InputError, NoDataError, UwmarlError
+from uwmarl_cli.ingest.mavlink_streams import source_message
 from uwmarl_cli.ingest.options import IngestOptions
 from uwmarl_cli.ingest.plausibility import drop_far_positions, plausible_samples, positions_in_range
 from uwmarl_cli.ingest.qc import flag_samples
@@ -267,6 +268,10 @@ def ingest(
     variables = [v.column for v in options.variables]
     check_replaceable_dir(output)
     logs, skipped = collect_logs(inputs)
+    if logs and all(adapter.name in MAVLINK_FORMATS for _, adapter in logs):
+        # Only MAVLink logs: a DataFlash source is a mistake here, not another format's variable.
+        for variable in options.variables:
+            source_message(variable)
     files = [p for p, _ in logs]
     found = len(files) + len(skipped)
     read, failed = _read_all(logs, options, progress, {p.resolve() for p in inputs if not p.is_dir()})
