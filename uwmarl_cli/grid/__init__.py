@@ -1,6 +1,13 @@
 """The grid stage: samples on a metric grid, per-cell statistics and the paper's reward maps."""
 
-from uwmarl_cli.grid.artifact import cells_geojson, expected_manifest, grid_campaign, load_grid
+from uwmarl_cli.grid.artifact import (
+    cells_geojson,
+    expected_manifest,
+    grid_campaign,
+    grid_inputs,
+    load_grid,
+    require_current_grid,
+)
 from uwmarl_cli.grid.maps import (
     DEFAULT_DDOF,
     DEFAULT_MIN_SAMPLES,
@@ -36,11 +43,13 @@ __all__ = [
     "expected_manifest",
     "grid_campaign",
     "grid_crs",
+    "grid_inputs",
     "grid_samples",
     "highest_variance_cell",
     "load_grid",
     "make_spec",
     "project",
     "read_region_geojson",
+    "require_current_grid",
     "utm_crs",
 ]

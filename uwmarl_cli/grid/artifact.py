@@ -290,3 +290,14 @@ def _grid_json(result: GridResult, figures: list[dict[str, Any]], stage: dict[st
         "figures": figures,
         "manifest": stage,
     }
+
+
+def grid_inputs(campaign: Path) -> list[Path]:
+    """The grid files a later stage learns or plans from (what its manifest records of `grid/`)."""
+    grid_dir = campaign / layout.GRID_DIR
+    return [grid_dir / CELLS, grid_dir / GRID_JSON]
+
+
+def require_current_grid(campaign: Path) -> None:
+    """Raise `ArtifactError` when `grid/` was made from another `samples.parquet` than the campaign's."""
+    manifest.require_current(campaign / layout.GRID_DIR, [campaign / layout.SAMPLES], campaign)

@@ -46,9 +46,7 @@ from uwmarl_cli.marl.params import (
 )
 from uwmarl_cli.marl.train import (
     correlation,
-    grid_inputs,
     grid_survey,
-    require_current_grid,
     reward_map,
     tv_distance,
 )
@@ -440,6 +438,8 @@ def expected_manifest(campaign: Path, config: SweepConfig) -> dict[str, Any]:
 
     A run reuses `CAMPAIGN/sweep/` exactly when its manifest equals this.
     """
+    from uwmarl_cli.grid import grid_inputs
+
     # Threads do not change results, and allowing long work is no part of what was computed.
     params = {k: v for k, v in asdict(config).items() if k not in ("jobs", "allow_long")}
     return manifest.build("sweep", params, grid_inputs(campaign), base=campaign)
@@ -456,7 +456,7 @@ def sweep(
     Where the runs ran is no part of the result: the cluster is recorded nowhere, like `jobs`.
     """
     from uwmarl_cli.figures import save_png
-    from uwmarl_cli.grid import load_grid
+    from uwmarl_cli.grid import load_grid, require_current_grid
     from uwmarl_cli.marl.figures import sweep_figures
     from uwmarl_cli.marl.findings import findings_markdown
 

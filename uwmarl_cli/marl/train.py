@@ -320,20 +320,6 @@ def clock_summary(run: BatchResult, index: int, vehicles: list[str]) -> dict[str
     }
 
 
-def grid_inputs(campaign: Path) -> list[Path]:
-    """The grid files a Phase-1 stage learns from (what its manifest records of `grid/`)."""
-    from uwmarl_cli.grid.artifact import CELLS as GRID_CELLS
-    from uwmarl_cli.grid.artifact import GRID_JSON
-
-    grid_dir = campaign / layout.GRID_DIR
-    return [grid_dir / GRID_CELLS, grid_dir / GRID_JSON]
-
-
-def require_current_grid(campaign: Path) -> None:
-    """Raise `ArtifactError` when `grid/` was made from another `samples.parquet` than the campaign's."""
-    manifest.require_current(campaign / layout.GRID_DIR, [campaign / layout.SAMPLES], campaign)
-
-
 def expected_manifest(campaign: Path, config: TrainConfig) -> dict[str, Any]:
     """The manifest `train` records for `config` on the campaign's current inputs.
 
@@ -347,6 +333,8 @@ def expected_manifest(campaign: Path, config: TrainConfig) -> dict[str, Any]:
 
 def _manifest(campaign: Path, config: TrainConfig, starts: tuple[int, ...]) -> dict[str, Any]:
     """The train manifest once the start cells are known: the grid, and the samples when starting from them."""
+    from uwmarl_cli.grid import grid_inputs
+
     inputs = grid_inputs(campaign)
     if config.start == "logs":
         inputs.append(campaign / layout.SAMPLES)
@@ -357,7 +345,7 @@ def _manifest(campaign: Path, config: TrainConfig, starts: tuple[int, ...]) -> d
 def train(campaign: Path, config: TrainConfig) -> TrainResult:
     """Learn on `CAMPAIGN/grid/` and write `CAMPAIGN/train/` (tables, convergence, figures, manifest)."""
     from uwmarl_cli.figures import save_png
-    from uwmarl_cli.grid import load_grid
+    from uwmarl_cli.grid import load_grid, require_current_grid
     from uwmarl_cli.marl.figures import (
         learning_curve_figure,
         policy_figure,

@@ -37,13 +37,12 @@ from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli.accuracy import Resolution, resolution
 from uwmarl_cli.errors import ArtifactError, ConfigError
-from uwmarl_cli.grid import GridMaps, GridSpec, load_grid
+from uwmarl_cli.grid import GridMaps, GridSpec, grid_inputs, load_grid, require_current_grid
 from uwmarl_cli.ingest import read_samples
 from uwmarl_cli.marl.comms import Comms, Survey
 from uwmarl_cli.marl.engine import run_batch
 from uwmarl_cli.marl.params import MAX_AGENTS, REWARD_KINDS, RunSpec
 from uwmarl_cli.marl.train import CELLS as TRAIN_CELLS
-from uwmarl_cli.marl.train import grid_inputs, require_current_grid
 from uwmarl_cli.mission import (
     Mission,
     MissionItem,
