@@ -170,6 +170,22 @@ def encode_records(
     return bytes(out)
 
 
+def encode_frames(records: Iterable[tuple[int, Message]], mavlink_version: int = 2) -> list[bytes]:
+    """Return the frame pymavlink packs for each (time_us, Message), as `encode_records` writes it, without the timestamp."""
+    sender = _Sender(mavlink_version, None)
+    return [sender.pack(message, int(time_us)) for time_us, message in records]
+
+
+def extension_fields(name: str) -> tuple[str, ...]:
+    """The MAVLink 2 extension fields of message `name`: those its MAVLink 1 definition lacks.
+
+    Raises:
+        ConfigError: no such message in the dialect.
+    """
+    base = set(_message_class(name, 1).fieldnames)
+    return tuple(f for f in _message_class(name, 2).fieldnames if f not in base)
+
+
 def write_tlog(
     path: Path, records: Iterable[Record], mavlink_version: int = 2, signing_key: bytes | None = None
 ) -> None:
