@@ -149,14 +149,25 @@ def test_a_recorder_mcap_whose_line_endings_were_converted_is_named_as_such(tmp_
         ingest([converted], tmp_path / "c")
 
 
-def _rewrite(path: Path, change: Callable[[str, bytes], bytes | None]) -> None:
-    """Rewrite the MCAP at `path` with each message's data replaced by `change(topic, data)`, or dropped on None."""
+def _rewrite(
+    path: Path,
+    change: Callable[[str, bytes], bytes | None],
+    first_topic: str | None = None,
+    chunk_size: int = 1 << 20,
+) -> None:
+    """Rewrite the MCAP at `path` with each message's data replaced by `change(topic, data)`, or dropped on None.
+
+    With `first_topic`, a JSON message on that key comes first, alone in its chunk.
+    """
     from mcap.reader import make_reader
     from mcap.writer import Writer
 
     buf = io.BytesIO()
-    writer = Writer(buf)
+    writer = Writer(buf, chunk_size=chunk_size)
     writer.start(profile="", library="test")
+    if first_topic is not None:
+        status = writer.register_channel(first_topic, "json", 0)
+        writer.add_message(status, T0_NS - 10**9, b'{"state": "disarmed"}', T0_NS - 10**9)
     channels: dict[int, int] = {}
     with path.open("rb") as fh:
         for schema, channel, message in make_reader(fh).iter_messages(log_time_order=False):
@@ -215,3 +226,11 @@ def test_a_raw_message_that_is_no_frame_is_skipped_and_counted(tmp_path: Path) -
     assert result.warnings == [f"{first}: damaged: 1 {RAW_TOPIC} messages not a valid MAVLink frame, skipped"]
     assert result.samples["do_mg_l"].count() == 60 - 1
     assert len(result.samples) == 3 * 60 - 1
+
+
+def test_a_recorder_mcap_that_begins_with_other_keys_is_still_a_blueos_mcap(tmp_path: Path) -> None:
+    first, _ = _record(tmp_path / "recorder")
+    _rewrite(first, lambda _topic, data: data, first_topic="blueos/v1/vehicle/state", chunk_size=16)
+    result = read_file(first, OPTIONS)
+    assert result.format == "blueos-mcap"
+    assert len(result.streams[0].variables) == 3 * 60

@@ -74,8 +74,8 @@ def _damage_types() -> tuple[type[BaseException], ...]:
     return (McapError, struct.error, EOFError, ValueError, RuntimeError)
 
 
-def list_channels(path: Path) -> list[Channel]:
-    """The channels of an MCAP: from its summary, or (a cut-off file has none) from a pass over it."""
+def summary_channels(path: Path) -> list[Channel]:
+    """The channels an MCAP's summary lists: read from the end of the file, none when it has no summary."""
     from mcap.reader import make_reader
 
     try:
@@ -83,10 +83,15 @@ def list_channels(path: Path) -> list[Channel]:
             summary = make_reader(fh).get_summary()
     except _damage_types():
         summary = None
-    if summary is not None and summary.channels:
-        return [_channel(c, summary.schemas.get(c.schema_id)) for c in summary.channels.values()]
+    if summary is None:
+        return []
+    return [_channel(c, summary.schemas.get(c.schema_id)) for c in summary.channels.values()]
+
+
+def list_channels(path: Path) -> list[Channel]:
+    """The channels of an MCAP: from its summary, or (a cut-off file has none) from a pass over it."""
     # Writers register a channel when its first message comes, anywhere in the file.
-    return list(scan_mcap(path, lambda _c: False).channels.values())
+    return summary_channels(path) or list(scan_mcap(path, lambda _c: False).channels.values())
 
 
 def first_channels(path: Path) -> list[Channel]:

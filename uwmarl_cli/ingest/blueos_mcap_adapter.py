@@ -122,10 +122,16 @@ class BlueosMcapAdapter:
     name = "blueos-mcap"
 
     def sniff(self, path: Path, head: bytes) -> bool:
-        """An MCAP whose first channels include `mavlink/<sysid>/<compid>/<MESSAGE>`, `mavlink/out` or `mavlink_raw/out`."""
+        """An MCAP with a `mavlink/<sysid>/<compid>/<MESSAGE>`, `mavlink/out` or `mavlink_raw/out` channel.
+
+        The channels of the file's head decide; when they do not, the summary's: the recorder
+        writes MAVLink only while the vehicle is armed, so a file can begin with other keys.
+        """
         if not head.startswith(_mcap.MAGIC):
             return False
-        return any(_is_mavlink(c.topic) for c in _mcap.first_channels(path))
+        return any(_is_mavlink(c.topic) for c in _mcap.first_channels(path)) or any(
+            _is_mavlink(c.topic) for c in _mcap.summary_channels(path)
+        )
 
     def read(self, path: Path, options: IngestOptions) -> FileResult:
         """Decode the needed message types from the raw frames where the file has them, else from the JSON."""
