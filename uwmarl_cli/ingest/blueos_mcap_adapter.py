@@ -8,8 +8,8 @@ frames mavlink-server publishes on `mavlink_raw/out` (an `application/octet-stre
 with no schema, one MAVLink frame per message); see `mcap_writer.encode_recorder_mcap`. It
 records `mavlink/…` and `mavlink_raw/…` only while the vehicle is armed: its 2025 versions open
 a file (`recorder_YYYYMMDD_HHMMSS.mcap`) each time the vehicle arms, so a day is several files,
-which the timeline joins into one vehicle as it joins tlogs; later ones keep one file per
-session, other keys recorded while disarmed.
+which the timeline joins into one vehicle as it joins tlogs; later ones keep one file from
+start to stop, other keys recorded while disarmed.
 
 A message type is decoded from the raw frames when the file has them, through the tlog decoder
 (each frame behind its log time as one tlog record), so its values are a tlog's bit for bit,
