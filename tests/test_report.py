@@ -284,9 +284,9 @@ def delete_key(*path: str | int) -> Callable[[Any], None]:
          "manifest.parameters is null; expected an object"),
         ("sweep/manifest.json", set_key("parameters", "agents", value="many"),
          "sweep manifest parameters unreadable"),
-        ("plan/assignment.json", set_key("mode", value="best"), "assignments.best is missing; expected an object"),
+        ("plan/assignment.json", set_key("mode", value="best"), "mode is 'best', not one of the assignments"),
         ("plan/assignment.json", set_key("rois", 0, "cells", value=[[1]]),
-         "rois[0].cells is [[1]]; expected a list of [row, col]"),
+         "rois[0].cells[0] is [1]; expected a list of 2 values"),
     ],
 )  # fmt: skip
 def test_a_hand_edited_artifact_is_one_error_line_naming_the_file_and_key(

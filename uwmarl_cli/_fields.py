@@ -3,15 +3,20 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
+import types
+import typing
 from collections.abc import Callable
+from functools import cache
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar, Union
 
 from uwmarl_cli.errors import ArtifactError
 
 _MISSING: Any = object()
+R = TypeVar("R")
 
 
 def is_number(value: object) -> bool:
@@ -124,3 +129,90 @@ def read_fields(path: Path, hint: str) -> Fields:
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise ArtifactError(f"{path}: unreadable ({exc}); {hint}") from None
     return Fields(data, path, hint)
+
+
+def decode_record(kind: type[R], data: object, source: Path | str, hint: str) -> R:
+    """Build the record `kind` (a dataclass) from JSON `data` read from `source`, checking every key.
+
+    A missing or mistyped key is an `ArtifactError` naming `source`, the key path and what was
+    expected, then `hint`; a key the file lacks takes the field's default when it has one
+    (files written before a field existed).
+    """
+    return typing.cast(R, _decode(kind, data, Fields({"": data}, source, hint), ""))
+
+
+def encode_record(value: Any) -> Any:
+    """A record (a dataclass, with tuples, dicts and plain values inside) as JSON-ready values."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: encode_record(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, tuple | list):
+        return [encode_record(v) for v in value]
+    if isinstance(value, dict):
+        return {k: encode_record(v) for k, v in value.items()}
+    return value
+
+
+@cache
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _decode(kind: Any, value: Any, fields: Fields, where: str) -> Any:
+    """Check `value` against the type `kind` and build it; `where` is the key path for errors."""
+    origin, args = typing.get_origin(kind), typing.get_args(kind)
+    if origin in (Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        return _decode(next(a for a in args if a is not type(None)), value, fields, where)
+    if dataclasses.is_dataclass(kind):
+        if not isinstance(value, dict):
+            raise fields.error(where or "the top level", value, "an object")
+        out = {}
+        hints = _hints(typing.cast(type, kind))
+        for field in dataclasses.fields(kind):
+            hint = hints[field.name]
+            if field.name not in value:
+                if field.default is not dataclasses.MISSING:  # a key newer than the file: its default
+                    continue
+                raise fields.error(f"{where}.{field.name}".lstrip("."), _MISSING, _expected(hint))
+            out[field.name] = _decode(hint, value[field.name], fields, f"{where}.{field.name}".lstrip("."))
+        return typing.cast(Any, kind)(**out)
+    if origin is tuple:
+        if not isinstance(value, list) or (args[-1] is not Ellipsis and len(value) != len(args)):
+            raise fields.error(where, value, _expected(kind))
+        each = [args[0]] * len(value) if args[-1] is Ellipsis else list(args)
+        return tuple(
+            _decode(a, v, fields, f"{where}[{i}]") for i, (a, v) in enumerate(zip(each, value, strict=True))
+        )
+    if origin is list:
+        if not isinstance(value, list):
+            raise fields.error(where, value, "a list")
+        return [_decode(args[0], v, fields, f"{where}[{i}]") for i, v in enumerate(value)]
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise fields.error(where, value, "an object")
+        return {k: _decode(args[1], v, fields, f"{where}.{k}") for k, v in value.items()}
+    if kind is Any:
+        return value
+    ok = {
+        bool: lambda v: isinstance(v, bool),
+        int: lambda v: isinstance(v, int) and not isinstance(v, bool),
+        float: is_number,
+        str: lambda v: isinstance(v, str),
+    }[kind]
+    if not ok(value):
+        raise fields.error(where, value, _expected(kind))
+    return float(value) if kind is float else value
+
+
+def _expected(kind: Any) -> str:
+    names = {bool: "true or false", int: "a whole number", float: "a number", str: "a string"}
+    if kind in names:
+        return names[kind]
+    origin = typing.get_origin(kind)
+    if origin is tuple:
+        args = typing.get_args(kind)
+        return "a list" if args[-1] is Ellipsis else f"a list of {len(args)} values"
+    if origin in (Union, types.UnionType):
+        return " or ".join(_expected(a) if a is not type(None) else "null" for a in typing.get_args(kind))
+    return "an object"

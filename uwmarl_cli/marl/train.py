@@ -5,7 +5,7 @@ from __future__ import annotations
 import io
 import json
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -13,6 +13,7 @@ import numpy as np
 
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
+from uwmarl_cli._fields import decode_record, read_fields
 from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
 from uwmarl_cli.marl.comms import PARTS, Comms, Survey
 from uwmarl_cli.marl.engine import BatchResult, random_starts, run_batch
@@ -41,6 +42,7 @@ Q_TABLE = "q_table.npy"
 ACTIONS_FILE = "actions.npy"
 CELLS = "cells.parquet"
 CONVERGENCE = "convergence.json"
+HINT = "rerun `uwmarl train`"
 CURVE = "learning_curve.csv"
 #: One run records every agent's action at every step (a byte each): beyond this many
 #: agent-steps that table alone takes hundreds of MB, and the run minutes.
@@ -413,15 +415,17 @@ class Convergence:
 
     @classmethod
     def from_json(cls, text: str, source: Path) -> Convergence:
-        """Read a `convergence.json` (older files lack the newer measures: None), naming `source` if damaged."""
+        """Read a `convergence.json` (older files lack the newer measures: None), naming `source` and the key if damaged."""
         try:
             doc = json.loads(text)
-            known = {f.name for f in fields(cls)}
-            return cls(**{k: v for k, v in doc.items() if k in known})
-        except (ValueError, TypeError, AttributeError) as exc:
-            raise ArtifactError(
-                f"{source}: unreadable convergence record ({exc}); rerun `uwmarl train`"
-            ) from None
+        except ValueError as exc:
+            raise ArtifactError(f"{source}: unreadable ({exc}); {HINT}") from None
+        return decode_record(cls, doc, source, HINT)
+
+    @classmethod
+    def read(cls, path: Path) -> Convergence:
+        """Read `train/convergence.json` at `path`."""
+        return decode_record(cls, read_fields(path, HINT).value, path, HINT)
 
 
 def convergence_summary(result: TrainResult) -> dict[str, Any]:

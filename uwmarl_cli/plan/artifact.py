@@ -7,15 +7,13 @@ one is wrong (as `GridSpec.from_dict` does for the grid).
 
 from __future__ import annotations
 
-import dataclasses
-import types
 import typing
 from dataclasses import dataclass
-from functools import cache
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
-from uwmarl_cli._fields import _MISSING, Fields, is_number, read_fields
+from uwmarl_cli._fields import decode_record, encode_record, read_fields
+from uwmarl_cli.errors import ArtifactError
 
 _HINT = "rerun `uwmarl plan`"
 
@@ -218,81 +216,25 @@ class AssignmentFile:
 
     def to_json(self) -> dict[str, Any]:
         """The JSON-ready object (tuples as lists)."""
-        return typing.cast(dict[str, Any], _encode(self))
+        return typing.cast(dict[str, Any], encode_record(self))
 
     @classmethod
     def from_json(cls, data: object, source: Path | str) -> AssignmentFile:
         """Read `to_json`'s object from `source`; raise `ArtifactError` naming the key that is wrong."""
-        return typing.cast(AssignmentFile, _decode(cls, data, Fields({"": data}, source, _HINT), ""))
+        record = decode_record(cls, data, source, _HINT)
+        if record.mode not in record.assignments:
+            raise ArtifactError(
+                f"{source}: mode is {record.mode!r}, not one of the assignments "
+                f"({', '.join(sorted(record.assignments))}); {_HINT}"
+            )
+        return record
+
+    @property
+    def decisions(self) -> tuple[DecisionEntry, ...]:
+        """Where each vehicle goes first, in the mode the plan used."""
+        return self.assignments[self.mode].decisions
 
     @classmethod
     def read(cls, path: Path) -> AssignmentFile:
         """Read `assignment.json` at `path`."""
         return cls.from_json(read_fields(path, _HINT).value, path)
-
-
-def _encode(value: Any) -> Any:
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _encode(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    if isinstance(value, tuple | list):
-        return [_encode(v) for v in value]
-    if isinstance(value, dict):
-        return {k: _encode(v) for k, v in value.items()}
-    return value
-
-
-@cache
-def _hints(cls: type) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
-
-
-def _decode(kind: Any, value: Any, fields: Fields, where: str) -> Any:
-    """Check `value` against the type `kind` and build it; `where` is the key path for errors."""
-    origin, args = typing.get_origin(kind), typing.get_args(kind)
-    if origin in (Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
-        return _decode(next(a for a in args if a is not type(None)), value, fields, where)
-    if dataclasses.is_dataclass(kind):
-        if not isinstance(value, dict):
-            raise fields.error(where or "the top level", value, "an object")
-        out = {}
-        for name, hint in _hints(typing.cast(type, kind)).items():
-            if name not in value:
-                raise fields.error(f"{where}.{name}".lstrip("."), _MISSING, _expected(hint))
-            out[name] = _decode(hint, value[name], fields, f"{where}.{name}".lstrip("."))
-        return typing.cast(Any, kind)(**out)
-    if origin is tuple:
-        if not isinstance(value, list) or (args[-1] is not Ellipsis and len(value) != len(args)):
-            raise fields.error(where, value, _expected(kind))
-        each = [args[0]] * len(value) if args[-1] is Ellipsis else list(args)
-        return tuple(
-            _decode(a, v, fields, f"{where}[{i}]") for i, (a, v) in enumerate(zip(each, value, strict=True))
-        )
-    if origin is dict:
-        if not isinstance(value, dict):
-            raise fields.error(where, value, "an object")
-        return {k: _decode(args[1], v, fields, f"{where}.{k}") for k, v in value.items()}
-    if kind is Any:
-        return value
-    ok = {
-        bool: lambda v: isinstance(v, bool),
-        int: lambda v: isinstance(v, int) and not isinstance(v, bool),
-        float: is_number,
-        str: lambda v: isinstance(v, str),
-    }[kind]
-    if not ok(value):
-        raise fields.error(where, value, _expected(kind))
-    return float(value) if kind is float else value
-
-
-def _expected(kind: Any) -> str:
-    names = {bool: "true or false", int: "a whole number", float: "a number", str: "a string"}
-    if kind in names:
-        return names[kind]
-    origin = typing.get_origin(kind)
-    if origin is tuple:
-        return "a list"
-    if origin in (Union, types.UnionType):
-        return " or ".join(_expected(a) if a is not type(None) else "null" for a in typing.get_args(kind))
-    return "an object"

@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from uwmarl_cli import __version__, layout, manifest
 from uwmarl_cli._atomic import MANIFEST_NAME, replace_dir, write_text
@@ -34,6 +34,9 @@ from uwmarl_cli.report.summary import (
     read_summary,
 )
 from uwmarl_cli.units import cell_size, duration, metres, number, percent, time_span, watt_hours
+
+if TYPE_CHECKING:
+    from uwmarl_cli.plan import AssignmentFile
 
 REPORT_HTML = "index.html"
 #: The report has no parameters of its own; its manifest still records its inputs' hashes.
@@ -268,24 +271,25 @@ def _train_section(campaign: Path) -> str:
     folder = campaign / layout.TRAIN_DIR
     if not folder.is_dir():
         return _missing("learning", "Phase 1 learning", "uwmarl train CAMPAIGN")
-    from uwmarl_cli.marl.train import CONVERGENCE
+    from uwmarl_cli.marl.train import CONVERGENCE, HINT, Convergence
 
-    doc = read_fields(folder / CONVERGENCE, "rerun `uwmarl train`")
-    params = doc.obj("manifest").obj("parameters")
+    path = folder / CONVERGENCE
+    record = Convergence.read(path)
+    params = Fields(record.manifest, path, HINT, "manifest").obj("parameters")
     steps_keys = ("policy_converged_at_step", "value_converged_at_step", "policy_last_changed_at_step")
     value_keys = ("visit_reward_correlation", "visit_reward_rank_correlation", "final_temperature",
                   "final_learning_rate")  # fmt: skip
     rows: list[tuple[str, Any]] = [
-        ("agents, steps", f"{params.whole('agents')} agents, {doc.whole('steps')} steps, seed {params.whole('seed')}"),
+        ("agents, steps", f"{params.whole('agents')} agents, {record.steps} steps, seed {params.whole('seed')}"),
         ("half-lives", f"tHalf {number(params.number('t_half'))}, aHalf {number(params.number('a_half'))}, "
                        f"γ {number(params.number('gamma'))}"),
         ("reward", params.text("reward")),
     ]  # fmt: skip
-    rows += [(k.replace("_", " "), "never" if (v := doc.maybe_number(k)) is None else v) for k in steps_keys]
-    rows += [(k.replace("_", " "), doc.maybe_number(k)) for k in value_keys]
+    rows += [(k.replace("_", " "), "never" if (v := getattr(record, k)) is None else v) for k in steps_keys]
+    rows += [(k.replace("_", " "), getattr(record, k)) for k in value_keys]
     parts = [kv_table("train", rows)]
-    if "mission_clock" in doc.value:
-        parts.append(_mission_clock(doc.obj("mission_clock")))
+    if record.mission_clock:
+        parts.append(_mission_clock(Fields(record.mission_clock, path, HINT, "mission_clock")))
     parts.append(_figures(folder.glob("*.png")))
     return section("learning", "Phase 1 learning", parts)
 
@@ -413,44 +417,34 @@ def _plan_section(campaign: Path) -> str:
     folder = campaign / layout.PLAN_DIR
     if not folder.is_dir():
         return _missing("plan", "Regions of interest and plan", "uwmarl plan CAMPAIGN --fleet FLEET")
+    from uwmarl_cli.plan import AssignmentFile
     from uwmarl_cli.plan.stage import ASSIGNMENT
 
-    doc = read_fields(folder / ASSIGNMENT, "rerun `uwmarl plan`")
-    mode = doc.text("mode")
-    chosen = doc.obj("assignments").obj(mode)
-    decisions = chosen.objs("decisions")
+    doc = AssignmentFile.read(folder / ASSIGNMENT)
     by_roi: dict[int, list[str]] = {}
-    for d in decisions:
-        roi = d.maybe_number("roi")
-        if roi is not None:
-            by_roi.setdefault(int(roi), []).append(d.text("vehicle"))
-    rois = []
-    for r in doc.objs("rois"):
-        cells = r.raw("cells", _is_cell_list, "a list of [row, col]")
-        rois.append((r.whole("id"), " ".join(f"({a},{b})" for a, b in cells), r.number("D_area_m2"),
-                     r.number("Gamma_mean_reward"), r.number("Lambda_priority"), r.whole("slots"),
-                     ", ".join(by_roi.get(r.whole("id"), [])) or "none"))  # fmt: skip
-    rows = []
-    for d in decisions:
-        roi = d.maybe_number("roi")
-        rows.append((d.text("vehicle"), "–" if roi is None else roi, d.text("decision"), d.text("reason")))
+    for d in doc.decisions:
+        if d.roi is not None:
+            by_roi.setdefault(d.roi, []).append(d.vehicle)
+    rois = [
+        (r.id, " ".join(f"({a},{b})" for a, b in r.cells), r.D_area_m2, r.Gamma_mean_reward, r.Lambda_priority,
+         r.slots, ", ".join(by_roi.get(r.id, [])) or "none")
+        for r in doc.rois
+    ]  # fmt: skip
+    rows = [(d.vehicle, "–" if d.roi is None else d.roi, d.decision, d.reason) for d in doc.decisions]
     routes = []
-    for r in doc.objs("routes"):
-        vehicle = r.text("vehicle")
+    for r in doc.routes:
         missions = Markup(" ".join(
-            link(f"../{layout.PLAN_DIR}/{vehicle}{suffix}", f"{vehicle}{suffix}")
-            for suffix in (".plan", ".waypoints") if (folder / f"{vehicle}{suffix}").is_file()
+            link(f"../{layout.PLAN_DIR}/{r.vehicle}{suffix}", f"{r.vehicle}{suffix}")
+            for suffix in (".plan", ".waypoints") if (folder / f"{r.vehicle}{suffix}").is_file()
         ))  # fmt: skip
-        routes.append((vehicle, r.whole("roi"), r.whole("waypoints"), r.number("travel_m"), r.number("time_s"),
-                       r.number("energy_wh"), r.text("end"), missions))  # fmt: skip
-    criterion = doc.obj("criterion")
-    weights = doc.obj("weights")
+        routes.append((r.vehicle, r.roi, r.waypoints, r.travel_m, r.time_s, r.energy_wh, r.end, missions))
+    criterion, weights = doc.criterion, doc.weights
     return section("plan", "Regions of interest and plan", [
         _figures(folder.glob("*.png")),
-        f"<p>Regions: cells with {esc(criterion.text('text'))} (threshold {number(criterion.number('threshold'))}), "
-        f"{criterion.whole('connectivity')}-connected; priority Λ = μ·D + β·Γ with μ {number(weights.number('mu'))}, "
-        f"β {number(weights.number('beta'))}; vehicle cost d + Ψ·e with Ψ {number(weights.number('psi'))}. "
-        f"Assignment: {esc(mode)} (total cost {number(chosen.number('total_cost'))}).</p>",
+        f"<p>Regions: cells with {esc(criterion.text)} (threshold {number(criterion.threshold)}), "
+        f"{criterion.connectivity}-connected; priority Λ = μ·D + β·Γ with μ {number(weights.mu)}, "
+        f"β {number(weights.beta)}; vehicle cost d + Ψ·e with Ψ {number(weights.psi)}. "
+        f"Assignment: {esc(doc.mode)} (total cost {number(doc.assignments[doc.mode].total_cost)}).</p>",
         table("rois", ("RoI", "cells (row,col)", "area D (m²)", "Γ mean reward", "priority Λ", "vehicles wanted",
                        "assigned"), rois),
         table("assignment", ("vehicle", "RoI", "decision", "reason"), rows),
@@ -460,40 +454,30 @@ def _plan_section(campaign: Path) -> str:
     ])  # fmt: skip
 
 
-def _route_clocks(doc: Fields) -> str:
-    """Each route's estimate on the mission clock, by part, when the plan recorded them (else nothing)."""
+def _route_clocks(doc: AssignmentFile) -> str:
+    """Each route's estimate on the mission clock, by part, when the plan timed it (else nothing)."""
     from uwmarl_cli.marl.comms import PARTS
 
-    timed = [r for r in doc.objs("routes") if "mission_clock" in r.value]
+    timed = [r for r in doc.routes if r.mission_clock]
     if not timed:
         return ""
-    rows = []
-    for r in timed:
-        clock = r.obj("mission_clock")
-        within = r.value.get("within_usable_energy")
-        rows.append((r.text("vehicle"), r.whole("roi"), *(duration(clock.number(f"{part}_s")) for part in PARTS),
-                     duration(clock.number("total_s")), watt_hours(r.number("energy_wh")),
-                     "–" if not isinstance(within, bool) else ("yes" if within else "no")))  # fmt: skip
-    intro = "Each route's time on the mission clock, the vehicles of one region as one team"
-    if "comms" in doc.value:
-        comms = doc.obj("comms")
-        teams = ", ".join(
-            f"RoI {t.whole('roi')}: {t.whole('surfacings')} surfacing(s), {t.whole('collisions')} collision(s)"
-            for t in comms.objs("teams", required=False)
-        )
-        intro += f" (comms {comms.text('comms')}" + (f"; {teams}" if teams else "") + ")"
+    rows = [
+        (r.vehicle, r.roi, *(duration(r.mission_clock.get(f"{part}_s")) for part in PARTS),
+         duration(r.mission_clock.get("total_s")), watt_hours(r.energy_wh), "yes" if r.within_usable_energy else "no")
+        for r in timed
+    ]  # fmt: skip
+    teams = ", ".join(
+        f"RoI {t.roi}: {t.surfacings} surfacing(s), {t.collisions} collision(s)" for t in doc.comms.teams
+    )
+    intro = (
+        "Each route's time on the mission clock, the vehicles of one region as one team"
+        f" (comms {doc.comms.comms}" + (f"; {teams}" if teams else "") + ")"
+    )
     return "\n".join([
         "<h3>Mission clock of the plan</h3>",
         f"<p>{esc(intro)}.</p>",
         table("plan-clock", ("vehicle", "RoI", *PARTS, "total", "energy", "within usable energy"), rows),
     ])  # fmt: skip
-
-
-def _is_cell_list(value: object) -> bool:
-    return isinstance(value, list) and all(
-        isinstance(c, list) and len(c) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in c)
-        for c in value
-    )
 
 
 def _provenance_section(campaign: Path) -> str:

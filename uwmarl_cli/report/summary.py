@@ -5,12 +5,17 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from uwmarl_cli import layout
-from uwmarl_cli._fields import Fields, read_fields
+from uwmarl_cli._fields import read_fields
 from uwmarl_cli.errors import UwmarlError
 from uwmarl_cli.report.checks import Alert, map_alerts, recorded_warnings, stale_alerts, synthetic_alert
 from uwmarl_cli.units import duration, metres, number, percent, time_span, watt_hours
+
+if TYPE_CHECKING:
+    from uwmarl_cli.plan import AssignmentFile
+    from uwmarl_cli.plan.artifact import RoiEntry, RouteEntry
 
 #: Mission file suffixes the plan writes, the one QGroundControl opens first.
 MISSION_SUFFIXES = (".plan", ".waypoints")
@@ -122,42 +127,34 @@ def _plan(
     folder = campaign / layout.PLAN_DIR
     if not folder.is_dir():
         return (), (), (), ()
+    from uwmarl_cli.plan import AssignmentFile
     from uwmarl_cli.plan.stage import ASSIGNMENT
 
-    doc = read_fields(folder / ASSIGNMENT, "rerun `uwmarl plan`")
+    doc = AssignmentFile.read(folder / ASSIGNMENT)
     files = sorted(p.name for p in folder.iterdir() if p.suffix in MISSION_SUFFIXES and p.is_file())
-    usable = {v.text("id"): v.maybe_number("usable_energy_wh") for v in doc.objs("vehicles", required=False)}
-    routes: dict[str, list[Fields]] = {}
-    for r in doc.objs("routes"):
-        routes.setdefault(r.text("vehicle"), []).append(r)
+    usable = {v.id: v.usable_energy_wh for v in doc.vehicles}
+    routes: dict[str, list[RouteEntry]] = {}
+    for r in doc.routes:
+        routes.setdefault(r.vehicle, []).append(r)
     missions = []
     for vehicle, own in sorted(routes.items()):
         mine = tuple(f for f in files if _belongs(f, vehicle))
         items, depth = _mission_items(folder, mine)
         missions.append(VehicleMission(
-            vehicle=vehicle, files=mine, regions=tuple(r.whole("roi") for r in own), items=items,
-            time_s=sum(r.number("time_s") for r in own), energy_wh=sum(r.number("energy_wh") for r in own),
+            vehicle=vehicle, files=mine, regions=tuple(r.roi for r in own), items=items,
+            time_s=sum(r.time_s for r in own), energy_wh=sum(r.energy_wh for r in own),
             usable_energy_wh=usable.get(vehicle), depth_m=depth,
         ))  # fmt: skip
     claimed = {f for m in missions for f in m.files}
-    chosen = doc.obj("assignments").obj(doc.text("mode"))
-    decisions = chosen.objs("decisions")
-    served = {int(roi) for d in decisions if (roi := d.maybe_number("roi")) is not None} | {
-        r.whole("roi") for rs in routes.values() for r in rs
-    }
-    recorded = _recorded_reasons(doc)
+    served = {d.roi for d in doc.decisions if d.roi is not None} | {r.roi for r in doc.routes}
+    reasons = {r.id: r.unassigned_reason for r in doc.rois if r.unassigned_reason}
+    reasons.update((u.roi, u.reason) for u in doc.unassigned)
     unserved = tuple(
-        Unserved(
-            r.whole("id"), r.number("Lambda_priority"), recorded.get(r.whole("id")) or _why_unserved(doc, r)
-        )
-        for r in doc.objs("rois")
-        if r.whole("id") not in served
+        Unserved(r.id, r.Lambda_priority, reasons.get(r.id) or _why_unserved(doc, r))
+        for r in doc.rois
+        if r.id not in served
     )
-    idle = tuple(
-        Idle(d.text("vehicle"), d.text("reason"))
-        for d in decisions
-        if d.maybe_number("roi") is None and d.text("vehicle") not in routes
-    )
+    idle = tuple(Idle(d.vehicle, d.reason) for d in doc.decisions if d.roi is None and d.vehicle not in routes)
     return tuple(missions), tuple(f for f in files if f not in claimed), unserved, idle
 
 
@@ -182,30 +179,14 @@ def _mission_items(folder: Path, files: tuple[str, ...]) -> tuple[int | None, tu
     return sum(len(m.items) for m in missions), ((min(depths), max(depths)) if depths else None)
 
 
-def _recorded_reasons(doc: Fields) -> dict[int, str]:
-    """Why a region has no vehicle, where the plan recorded it (on the region or in an `unassigned` list)."""
-    reasons = {}
-    for r in doc.objs("rois"):
-        for key in ("reason", "unassigned_reason"):
-            if isinstance(r.value.get(key), str):
-                reasons[r.whole("id")] = r.value[key]
-    for u in doc.objs("unassigned", required=False):
-        if isinstance(u.value.get("reason"), str) and isinstance(u.value.get("roi"), int):
-            reasons[u.value["roi"]] = u.value["reason"]
-    return reasons
-
-
-def _why_unserved(doc: Fields, roi: Fields) -> str:
+def _why_unserved(doc: AssignmentFile, roi: RoiEntry) -> str:
     """What the plan's numbers say about a region left without a vehicle, when it recorded no reason."""
-    pairs = [p for p in doc.objs("pairs", required=False) if p.value.get("roi") == roi.whole("id")]
-    if pairs and not any(p.value.get("feasible") is True for p in pairs):
+    pairs = [p for p in doc.pairs if p.roi == roi.id]
+    if pairs and not any(p.feasible for p in pairs):
         return "no vehicle can reach and survey it within its usable energy"
-    if roi.whole("slots") == 0:
-        return (
-            f"no vehicle left for it: {len(doc.objs('vehicles', required=False))} vehicle(s) went to "
-            "regions of higher priority"
-        )
-    return f"it wanted {roi.whole('slots')} vehicle(s); none was free and able"
+    if roi.slots == 0:
+        return f"no vehicle left for it: {len(doc.vehicles)} vehicle(s) went to regions of higher priority"
+    return f"it wanted {roi.slots} vehicle(s); none was free and able"
 
 
 def evaluation_verdicts(campaign: Path) -> tuple[str, ...]:
