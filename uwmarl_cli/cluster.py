@@ -7,6 +7,11 @@ whenever they finished, so the client writes the same bytes as a local run. Work
 inputs by path (a shared filesystem) and need only uwmarl installed, at the client's
 version; Dask is the optional extra `uwmarl[dask]`, imported only when a scheduler is given.
 
+A stage's options carry the `Scheduler`; the stage connects with `connect(options.scheduler)`.
+A caller that runs several stages (`uwmarl run`) holds one `connect` open around them: a
+stage's `connect` to the same scheduler inside it is that connection, so a LocalCluster is
+started, and a remote one checked, once.
+
 Faults: a chunk whose worker dies is run again on another worker by the scheduler (up to its
 `distributed.scheduler.allowed-failures`, 3 by default); a chunk that raises something other
 than a uwmarl error is retried `retries` times (Dask's own retries). A uwmarl error (a bad
@@ -66,6 +71,10 @@ class Cluster:
     cores: int  # worker threads when connected
 
 
+#: The connections `connect` holds open, by scheduler: a `connect` inside one of them reuses it.
+_OPEN: dict[Scheduler, Cluster] = {}
+
+
 @dataclass(frozen=True)
 class _Failed:
     """A uwmarl error raised by a chunk, carried back as a value so that Dask does not retry it."""
@@ -113,12 +122,16 @@ def connect(scheduler: Scheduler | None, timeout_s: float = CONNECT_TIMEOUT_S) -
 
     Everything is checked before a stage does any work: the scheduler answers within
     `timeout_s`, has a worker within `timeout_s`, and every worker runs this uwmarl version.
+    Inside a `connect` to the same scheduler, this is that connection (checked once, closed by it).
 
     Raises:
         ClusterError: no scheduler answered, it has no worker, or a worker runs another uwmarl.
     """
     if scheduler is None:
         yield None
+        return
+    if scheduler in _OPEN:
+        yield _OPEN[scheduler]
         return
     distributed = _distributed(scheduler)
     where = f"{scheduler.origin} {scheduler.text}"
@@ -154,7 +167,9 @@ def connect(scheduler: Scheduler | None, timeout_s: float = CONNECT_TIMEOUT_S) -
                 f"start one with `dask worker {address}` on each machine"
             ) from None
         _check_versions(client, where)
-        yield Cluster(client, address, sum(client.nthreads().values()))
+        _OPEN[scheduler] = Cluster(client, address, sum(client.nthreads().values()))
+        stack.callback(_OPEN.pop, scheduler)
+        yield _OPEN[scheduler]
 
 
 def _check_versions(client: Any, where: str) -> None:
