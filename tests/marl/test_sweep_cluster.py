@@ -112,7 +112,9 @@ def test_a_worker_killed_mid_sweep_changes_no_byte(
             os.kill(victim, signal.SIGKILL)
         finished.append(runs)
 
-    sweep(campaign, CONFIG, progress=kill_a_worker_when_the_first_chunk_is_in, cluster=local2)
+    # The scheduler of `local2`, whose open connection the sweep's own `connect` takes.
+    on_local2 = dataclasses.replace(CONFIG, scheduler=parse_scheduler("local:2"))
+    sweep(campaign, on_local2, progress=kill_a_worker_when_the_first_chunk_is_in)
     assert len(finished) >= 3  # chunks still came in after the kill
     assert sum(finished) == len(planned_runs(CONFIG))  # none lost, none counted twice
     local2.client.wait_for_workers(2, timeout=START_TIMEOUT_S)  # the nanny started another

@@ -66,3 +66,15 @@ def numbers(text: str, option: str) -> tuple[float, ...]:
         return tuple(float(part) for part in text.split(","))
     except ValueError:
         raise ConfigError(f"{option} {text!r}: expected comma-separated numbers") from None
+
+
+#: `--scheduler`, as every command that cuts its work into tasks takes it (`uwmarl_cli.cluster`).
+SchedulerOption = Annotated[
+    str | None,
+    typer.Option(
+        "--scheduler",
+        help="Run the work in chunks on a Dask cluster: a running `dask scheduler`'s address, or "
+        "local:N worker processes on this machine (--jobs is then unused).",
+        metavar="tcp://HOST:PORT|local:N",
+    ),
+]

@@ -11,7 +11,7 @@ from typing import Annotated
 import typer
 
 from uwmarl_cli import layout
-from uwmarl_cli.cli._common import CommsOption, SurfaceEveryOption, numbers
+from uwmarl_cli.cli._common import CommsOption, SchedulerOption, SurfaceEveryOption, numbers
 from uwmarl_cli.errors import ConfigError
 
 _Campaign = Annotated[Path, typer.Argument(help="Campaign folder holding grid/ (run `uwmarl grid` first).")]
@@ -162,19 +162,12 @@ def sweep(
     decay_per: _DecayPer = "step",
     unobserved: _Unobserved = "mean",
     allow_long: _AllowLong = False,
-    scheduler: Annotated[
-        str | None,
-        typer.Option(
-            help="Run the runs in chunks on a Dask cluster: a running `dask scheduler`'s address, or "
-            "local:N worker processes on this machine (--jobs is then unused).",
-            metavar="tcp://HOST:PORT|local:N",
-        ),
-    ] = None,
+    scheduler: SchedulerOption = None,
 ) -> None:
     """Run the paper's parameter study over seeds; write sweep/ (table, figures, findings.md)."""
     from rich.progress import Progress
 
-    from uwmarl_cli.cluster import connect, parse_scheduler
+    from uwmarl_cli.cluster import parse_scheduler
     from uwmarl_cli.marl.sweep import SweepConfig, planned_runs
     from uwmarl_cli.marl.sweep import sweep as sweep_stage
 
@@ -194,10 +187,11 @@ def sweep(
             decay_per=decay_per,
             unobserved=unobserved,
             allow_long=allow_long,
+            scheduler=parse_scheduler(scheduler),
         )
-    with connect(parse_scheduler(scheduler)) as cluster, Progress(transient=True) as progress:
+    with Progress(transient=True) as progress:
         task = progress.add_task("runs", total=len(planned_runs(config)))
-        result = sweep_stage(campaign, config, progress=lambda n: progress.advance(task, n), cluster=cluster)
+        result = sweep_stage(campaign, config, progress=lambda n: progress.advance(task, n))
     table = result.table
     typer.echo(
         f"{len(table)} runs of {steps} steps; {int(table['policy_steps'].isna().sum())} never converged"

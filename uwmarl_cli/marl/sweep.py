@@ -25,7 +25,7 @@ import numpy as np
 
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
-from uwmarl_cli.cluster import Cluster, map_chunks, split_chunks
+from uwmarl_cli.cluster import Cluster, Scheduler, connect, map_chunks, split_chunks
 from uwmarl_cli.errors import ArtifactError, ConfigError
 from uwmarl_cli.marl.comms import Comms
 from uwmarl_cli.marl.engine import BatchResult, concat_batches, run_batch
@@ -98,6 +98,7 @@ class SweepConfig:
     decay_per: str = "step"
     unobserved: str = UNOBSERVED
     allow_long: bool = field(default=False, compare=False)  # permission, not a parameter of the result
+    scheduler: Scheduler | None = field(default=None, compare=False)  # where the runs run; None: here
 
     def __post_init__(self) -> None:
         """Reject empty lists, values the runs cannot use and hours of work, naming the field."""
@@ -274,12 +275,16 @@ def rescaled_raw(raw: np.ndarray, expanded: np.ndarray) -> np.ndarray:
 
 
 def run_sweep(
-    maps: GridMaps,
-    config: SweepConfig,
-    progress: Callable[[int], None] | None = None,
-    cluster: Cluster | None = None,
+    maps: GridMaps, config: SweepConfig, progress: Callable[[int], None] | None = None
 ) -> SweepResult:
-    """Run every planned run on `maps` (here, or in chunks on `cluster`) and tabulate convergence and visits."""
+    """Run every planned run on `maps` (here, or in chunks on `config.scheduler`) and tabulate convergence and visits."""
+    with connect(config.scheduler) as cluster:
+        return _run_sweep(maps, config, progress, cluster)
+
+
+def _run_sweep(
+    maps: GridMaps, config: SweepConfig, progress: Callable[[int], None] | None, cluster: Cluster | None
+) -> SweepResult:
     from uwmarl_cli.marl.findings import findings, verdict_lines
 
     planned = _planned(config)
@@ -441,7 +446,7 @@ def expected_manifest(campaign: Path, config: SweepConfig) -> dict[str, Any]:
     A run reuses `CAMPAIGN/sweep/` exactly when its manifest equals this.
     """
     # Threads do not change results, and allowing long work is no part of what was computed.
-    params = {k: v for k, v in asdict(config).items() if k not in ("jobs", "allow_long")}
+    params = {k: v for k, v in asdict(config).items() if k not in ("jobs", "allow_long", "scheduler")}
     return manifest.build("sweep", params, grid_inputs(campaign), base=campaign)
 
 
@@ -449,11 +454,10 @@ def sweep(
     campaign: Path,
     config: SweepConfig,
     progress: Callable[[int], None] | None = None,
-    cluster: Cluster | None = None,
 ) -> SweepResult:
-    """Sweep on `CAMPAIGN/grid/` (here, or on `cluster`) and write `CAMPAIGN/sweep/` (table, figures, findings.md).
+    """Sweep on `CAMPAIGN/grid/` (here, or on `config.scheduler`) and write `CAMPAIGN/sweep/` (table, figures, findings.md).
 
-    Where the runs ran is no part of the result: the cluster is recorded nowhere, like `jobs`.
+    Where the runs ran is no part of the result: the scheduler is recorded nowhere, like `jobs`.
     """
     from uwmarl_cli.figures import save_png
     from uwmarl_cli.grid import load_grid
@@ -462,7 +466,7 @@ def sweep(
 
     maps = load_grid(campaign, config.layer)
     require_current_grid(campaign)
-    result = run_sweep(maps, config, progress, cluster)
+    result = run_sweep(maps, config, progress)
     stage = expected_manifest(campaign, config)
     with replace_dir(campaign / layout.SWEEP_DIR) as out:
         buf = io.BytesIO()
