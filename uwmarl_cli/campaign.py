@@ -3,6 +3,7 @@
 ```toml
 [campaign]
 name = "hudson-july-2019"
+scheduler = "tcp://10.0.0.5:8786"   # read the files on this Dask cluster (or "local:4"); --scheduler wins
 
 [ingest]                       # every key optional; the defaults are the command line's
 variables = ["temperature_c", "do_mg_l=NAMED_VALUE_FLOAT:DO"]
@@ -40,7 +41,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -199,6 +200,12 @@ def load_campaign(path: Path) -> Campaign:
     if name is not None:
         _typed(path, "campaign.name", name, str)
     options = _options(path, _table(path, data, "ingest"), _table(path, data, "csv"))
+    if "scheduler" in header:
+        from uwmarl_cli.cluster import parse_scheduler
+
+        text = _typed(path, "campaign.scheduler", header["scheduler"], str)
+        scheduler = parse_scheduler(text, f"{path}: campaign.scheduler")
+        options = replace(options, scheduler=scheduler)
 
     sites: list[Site] = []
     for i, raw in enumerate(_array_of_tables(path, data, "sites")):

@@ -1,5 +1,10 @@
 """The whole chain in one call: ingest → grid → train → (sweep) → plan → report, per site.
 
+On a Dask cluster (`RunOptions.scheduler`) the sites still run one after another here; each
+site's ingest reads its files and its sweep learns its chunks of runs on the cluster, through
+one connection held for the whole run. Every artifact is written here, as in a local run, so
+the bytes are the same.
+
 A stage is reused when the manifest in its folder records exactly what the stage's own
 `expected_manifest` gives (tool version, stage, parameters, and the SHA-256 of every input
 file) and each output file the manifest vouches for still has its recorded hash; otherwise it
@@ -12,7 +17,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -28,6 +33,7 @@ from uwmarl_cli._atomic import (
 from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
 
 if TYPE_CHECKING:
+    from uwmarl_cli.cluster import Scheduler
     from uwmarl_cli.grid import GridOptions
     from uwmarl_cli.ingest import IngestOptions
     from uwmarl_cli.marl.sweep import SweepConfig
@@ -77,13 +83,18 @@ def _default_plan() -> PlanOptions:
 
 @dataclass(frozen=True)
 class RunOptions:
-    """Every stage's parameters; `sweep` None leaves the (slow) parameter study out."""
+    """Every stage's parameters; `sweep` None leaves the (slow) parameter study out.
+
+    `scheduler` is where ingest reads files and the sweep runs its chunks (it replaces their
+    options' own); None: here.
+    """
 
     ingest: IngestOptions = field(default_factory=_default_ingest)
     grid: GridOptions = field(default_factory=_default_grid)
     train: TrainConfig = field(default_factory=_default_train)
     sweep: SweepConfig | None = None
     plan: PlanOptions = field(default_factory=_default_plan)
+    scheduler: Scheduler | None = None
 
 
 @dataclass(frozen=True)
@@ -161,9 +172,11 @@ def run_pipeline(
     `rebuild` recomputes every stage, and first turns each damaged `manifest.json` into one that
     vouches for nothing, so the folder counts as uwmarl's again. The output folders are locked
     while the run writes them. Raises `OutputError`, before anything is written, when `output`
-    holds files uwmarl did not write or another process is writing it, and `ConfigError` or
-    `InputError` when a fleet file is not a valid one.
+    holds files uwmarl did not write or another process is writing it, `ConfigError` or
+    `InputError` when a fleet file is not a valid one, and `ClusterError`, before any stage
+    runs, when `options.scheduler` cannot be used.
     """
+    from uwmarl_cli.cluster import connect
     from uwmarl_cli.plan.fleet import load_fleet
     from uwmarl_cli.report import REPORT_HTML, build_index
 
@@ -180,7 +193,8 @@ def run_pipeline(
         _repair_manifests(output, [(s, campaigns[s.name]) for s in sites], options)
     check_replaceable_dir(output)
     outcomes: list[StageOutcome] = []
-    with locked(output):
+    # The stages' own `connect` takes this connection: one for the run, checked before any stage.
+    with connect(options.scheduler), locked(output):
         if len(sites) > 1:
             # Written first, so a rerun after an interruption still finds the folder is uwmarl's.
             manifest.write(output, manifest.build("run", {"sites": names}, []))
@@ -246,10 +260,12 @@ def _steps(site: Site, campaign: Path, options: RunOptions) -> list[_Step]:
     from uwmarl_cli.marl import sweep, train
     from uwmarl_cli.plan import stage as plan
 
-    sweep_config, fleet, names = options.sweep, site.fleet, site.vehicle_names
+    fleet, names = site.fleet, site.vehicle_names
+    ingest_options = replace(options.ingest, scheduler=options.scheduler)
+    sweep_config = None if options.sweep is None else replace(options.sweep, scheduler=options.scheduler)
     return [
-        _Step("ingest", campaign, lambda: ingest.expected_manifest(site.inputs, options.ingest, vehicle_names=names),
-              lambda: ingest.ingest(site.inputs, campaign, options.ingest, vehicle_names=names)),
+        _Step("ingest", campaign, lambda: ingest.expected_manifest(site.inputs, ingest_options, vehicle_names=names),
+              lambda: ingest.ingest(site.inputs, campaign, ingest_options, vehicle_names=names)),
         _Step("grid", campaign / layout.GRID_DIR, lambda: grid.expected_manifest(campaign, options.grid),
               lambda: grid.grid_campaign(campaign, options.grid)),
         _Step("train", campaign / layout.TRAIN_DIR, lambda: train.expected_manifest(campaign, options.train),

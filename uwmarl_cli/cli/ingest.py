@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from uwmarl_cli.cli._common import SchedulerOption
+
 if TYPE_CHECKING:
     from uwmarl_cli.ingest import LogSummary
 
@@ -87,11 +89,13 @@ def ingest(
     strict: Annotated[
         bool, typer.Option(help="Fail on any damage or dropped data instead of reporting it.")
     ] = False,
+    scheduler: SchedulerOption = None,
 ) -> None:
     """Read logs (tlog, BlueOS/ROS 2 MCAP, DataFlash, CSV) or a campaign.toml into one samples table."""
     from rich.progress import BarColumn, DownloadColumn, Progress, TextColumn, TimeRemainingColumn
 
     from uwmarl_cli.campaign import Campaign, ingest_campaign, load_campaign
+    from uwmarl_cli.cluster import parse_scheduler
     from uwmarl_cli.errors import ConfigError
 
     if len(logs) == 1 and logs[0].suffix == ".toml":
@@ -114,8 +118,13 @@ def ingest(
                 f"{logs[0]}: give ingest options in the campaign file, not also on the command line"
             )
         campaign = load_campaign(logs[0])
+        # Where the files are read is the command line's to say over the campaign file's.
+        options = campaign.options
         if jobs != 1:
-            campaign = dataclasses.replace(campaign, options=dataclasses.replace(campaign.options, jobs=jobs))
+            options = dataclasses.replace(options, jobs=jobs)
+        if scheduler:
+            options = dataclasses.replace(options, scheduler=parse_scheduler(scheduler))
+        campaign = dataclasses.replace(campaign, options=options)
     else:
         options = ingest_options(
             variable,
@@ -130,6 +139,7 @@ def ingest(
             csv_timezone=csv_timezone,
             jobs=jobs,
             strict=strict,
+            scheduler=parse_scheduler(scheduler),
         )
         campaign = Campaign(inputs=tuple(logs), options=options)
     with Progress(

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from uwmarl_cli.cli._common import SchedulerOption
 from uwmarl_cli.cli.ingest import VariableOpt, ingest_options
 from uwmarl_cli.errors import ConfigError
 
@@ -73,8 +74,10 @@ def run(
         typer.Option(help="Recompute every stage, also in folders whose manifest.json is damaged."),
     ] = False,
     variable: VariableOpt = None,
+    scheduler: SchedulerOption = None,
 ) -> None:
     """Run ingest, grid, train, (sweep), plan and report, reusing stages whose inputs are unchanged."""
+    from uwmarl_cli.cluster import parse_scheduler
     from uwmarl_cli.grid import GridOptions
     from uwmarl_cli.ingest import IngestOptions
     from uwmarl_cli.marl.sweep import SweepConfig
@@ -120,6 +123,8 @@ def run(
             comms=comms,
             surface_every_s=surface_every,
         ),
+        # The command line's scheduler wins over the campaign file's.
+        scheduler=parse_scheduler(scheduler) if scheduler else ingest.scheduler,
     )
 
     def show(outcome: StageOutcome) -> None:

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
 import numpy as np
 
+from uwmarl_cli.cluster import Scheduler
 from uwmarl_cli.errors import ConfigError
 from uwmarl_cli.ingest.qc import DEFAULT_LIMITS, QcLimits
 from uwmarl_cli.ingest.samples import SCHEMA
@@ -71,7 +72,7 @@ def parse_variable(text: str) -> Variable:
 
 @dataclass(frozen=True)
 class IngestOptions:
-    """Parameters of one ingest; all of them are recorded in the manifest."""
+    """Parameters of one ingest; all but where it runs (`jobs`, `scheduler`) are recorded in the manifest."""
 
     variables: tuple[Variable, ...] = (WATER_TEMPERATURE,)
     tolerance_s: float = 1.0
@@ -95,6 +96,7 @@ class IngestOptions:
     qc_limits: tuple[tuple[str, QcLimits], ...] = tuple(
         sorted(DEFAULT_LIMITS.items())
     )  # column -> QARTOD limits
+    scheduler: Scheduler | None = field(default=None, compare=False)  # read the files on this Dask cluster
 
     def __post_init__(self) -> None:
         if self.water not in WATER_DENSITY_KG_M3:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
 import functools
 import hashlib
@@ -17,6 +16,7 @@ import pandas as pd
 
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import MANIFEST_NAME, check_replaceable_dir, write_bytes
+from uwmarl_cli.cluster import Cluster, connect, map_chunks
 from uwmarl_cli.errors import ArtifactError, InputError, NoDataError, UwmarlError
 from uwmarl_cli.ingest.options import IngestOptions
 from uwmarl_cli.ingest.plausibility import drop_far_positions, plausible_samples, positions_in_range
@@ -154,38 +154,48 @@ def _read_all(
     options: IngestOptions,
     progress: ProgressCallback | None,
     named: set[Path],
+    cluster: Cluster | None,
 ) -> tuple[list[FileResult], list[Skipped]]:
-    """Read every log; one found in a folder that cannot be read is skipped with its reason, not fatal to the rest.
+    """Read every log (here, in `options.jobs` processes or on `cluster`, one file per task).
 
-    A file `named` on the command line must be readable: its error is the ingest's.
+    A log found in a folder that cannot be read is skipped with its reason, not fatal to the
+    rest; a file `named` on the command line (or the only one) must be readable: its error is
+    the ingest's.
     """
-    sizes = {p: p.stat().st_size for p, _ in logs}
-    total = sum(sizes.values())
-    done: dict[Path, FileResult | InputError] = {}
+    sizes = [p.stat().st_size for p, _ in logs]
+    total = sum(sizes)
+    required = len(logs) == 1
+    tasks = [(path, adapter, required or path.resolve() in named) for path, adapter in logs]
 
-    def finished(path: Path, outcome: Callable[[], FileResult]) -> None:
-        try:
-            done[path] = outcome()
-        except InputError as exc:
-            if len(logs) == 1 or path.resolve() in named:
-                raise
-            done[path] = exc
+    def finished(index: int) -> None:
         if progress:
-            progress(path, sizes[path], total)
+            progress(logs[index][0], sizes[index], total)
 
-    if options.jobs == 1 or len(logs) == 1:
-        for path, adapter in logs:
-            finished(path, functools.partial(adapter.read, path, options))
-    else:
-        with concurrent.futures.ProcessPoolExecutor(max_workers=min(options.jobs, len(logs))) as pool:
-            futures = {pool.submit(adapter.read, p, options): p for p, adapter in logs}
-            for future in concurrent.futures.as_completed(futures):
-                finished(futures[future], future.result)
-    results = [r for p, _ in logs if isinstance(r := done[p], FileResult)]
+    outcomes = map_chunks(
+        functools.partial(_read_log, options=options),
+        tasks,
+        cluster=cluster,
+        jobs=options.jobs,
+        progress=finished,
+    )
+    results = [r for r in outcomes if isinstance(r, FileResult)]
     failed = [
-        Skipped(p, f"cannot be read: {e.problem}") for p, _ in logs if isinstance(e := done[p], InputError)
+        Skipped(path, f"cannot be read: {e.problem}")
+        for (path, _), e in zip(logs, outcomes, strict=True)
+        if isinstance(e, InputError)
     ]
     return results, failed
+
+
+def _read_log(task: tuple[Path, Adapter, bool], options: IngestOptions) -> FileResult | InputError:
+    """Read one log of `_read_all`; its `InputError` is the value, unless the file must be read (then raised)."""
+    path, adapter, required = task
+    try:
+        return adapter.read(path, options)
+    except InputError as exc:
+        if required:
+            raise
+        return exc
 
 
 def _vehicle_summary(samples: pd.DataFrame, energy: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
@@ -260,16 +270,20 @@ def ingest(
 
     Files are merged onto one timeline per vehicle with no duplicated samples (see
     `uwmarl_cli.ingest.timeline`); `vehicle_names` maps files to the vehicle a campaign file names.
-    Raises `InputError`/`NoDataError` (nothing written) when no input yields a sample, and
-    `OutputError` when `output` holds files uwmarl did not write.
+    With `options.scheduler` the files are read on that Dask cluster, and the same bytes written.
+    Raises `InputError`/`NoDataError` (nothing written) when no input yields a sample,
+    `OutputError` when `output` holds files uwmarl did not write, and `ClusterError` (before
+    any file is read) when the cluster cannot be used.
     """
     options = options or IngestOptions()
     variables = [v.column for v in options.variables]
     check_replaceable_dir(output)
-    logs, skipped = collect_logs(inputs)
+    with connect(options.scheduler) as cluster:
+        logs, skipped = collect_logs(inputs)
+        given = {p.resolve() for p in inputs if not p.is_dir()}
+        read, failed = _read_all(logs, options, progress, given, cluster)
     files = [p for p, _ in logs]
     found = len(files) + len(skipped)
-    read, failed = _read_all(logs, options, progress, {p.resolve() for p in inputs if not p.is_dir()})
     skipped += failed
     results = place_boot_clocks(read, options.time_offset_s is not None)
     named = {Path(p).resolve(): v for p, v in (vehicle_names or {}).items()}
