@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from uwmarl_cli.cli._common import numbers
+from uwmarl_cli.cli._common import SchedulerOption, numbers
 
 
 def evaluate(
@@ -25,8 +25,10 @@ def evaluate(
         str, typer.Option(help="Comma-separated: lawnmower, random, greedy, informative, uwmarl, oracle.")
     ] = "lawnmower,random,greedy,informative,uwmarl,oracle",
     jobs: Annotated[int, typer.Option(help="Worker processes (one scenario and seed each).")] = 1,
+    scheduler: SchedulerOption = None,
 ) -> None:
     """Simulate truth worlds, fly every method's missions at equal mission time, and compare the maps."""
+    from uwmarl_cli.cluster import parse_scheduler
     from uwmarl_cli.evaluate import DEFAULT_SCENARIOS, EvaluateOptions
     from uwmarl_cli.evaluate import evaluate as run
 
@@ -37,6 +39,7 @@ def evaluate(
         seeds=seeds,
         seed=seed,
         jobs=jobs,
+        scheduler=parse_scheduler(scheduler),
     )
     result = run(output, options, progress=lambda line: typer.echo(f"  {line}", err=True))
     typer.echo(f"evaluate: {result.rows} runs ({len(options.scenarios)} scenario(s) x {len(options.methods)} methods x {len(options.budgets)} budgets x {seeds} seeds)")

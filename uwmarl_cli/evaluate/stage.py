@@ -1,8 +1,11 @@
 """The `evaluate` stage: per scenario and seed a truth world, its Phase-0 campaign, every method at every budget.
 
 Work is split by (scenario, seed): the seed's world, Phase-0 campaign and fitted estimator
-kernels are made once and serve every method and budget, and the pairs run in a process pool
-(`jobs`). Rows come back sorted, so the same seeds give the same `results.parquet` bytes.
+kernels are made once and serve every method and budget, and the pairs run here, in a process
+pool (`jobs`) or on a Dask cluster (`scheduler`), one pair per task. A pair's task writes no
+file the stage keeps: the mission files it keeps come back with its rows, and the stage writes
+them. Rows come back sorted, so the same seeds give the same `results.parquet` bytes wherever
+they ran.
 
 Budget rule: each vehicle gets `budget_s` of mission time (all vehicles fly at once). A mission
 that ends early leaves its vehicle holding at its last waypoint, sampling, until the budget is
@@ -15,7 +18,6 @@ time on the water.
 
 from __future__ import annotations
 
-import concurrent.futures
 import math
 import tempfile
 from collections.abc import Callable, Sequence
@@ -25,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from uwmarl_cli.cluster import Scheduler, connect, map_chunks
 from uwmarl_cli.errors import ConfigError
 from uwmarl_cli.evaluate.estimate import bin_samples, fit_kernels, reconstruct
 from uwmarl_cli.evaluate.fly import Flight, fly, track_of
@@ -62,7 +65,7 @@ COLUMNS = (
 
 @dataclass(frozen=True)
 class EvaluateOptions:
-    """What to evaluate: scenarios (bundled names or files), methods, budgets (× the Phase-0 time), seeds, jobs."""
+    """What to evaluate: scenarios (bundled names or files), methods, budgets (× the Phase-0 time), seeds; and where."""
 
     scenarios: tuple[str, ...] = DEFAULT_SCENARIOS
     methods: tuple[str, ...] = METHODS
@@ -70,6 +73,7 @@ class EvaluateOptions:
     seeds: int = DEFAULT_SEEDS
     seed: int = 0  # the first seed; seeds are seed, seed + 1, ...
     jobs: int = 1
+    scheduler: Scheduler | None = field(default=None, compare=False)  # run the pairs on this Dask cluster
 
     def __post_init__(self) -> None:
         """Reject options that cannot run, naming the option."""
@@ -94,7 +98,7 @@ class EvaluateOptions:
             raise ConfigError(f"--jobs {self.jobs}: at least 1")
 
     def parameters(self) -> dict[str, Any]:
-        """The options as manifest parameters (`jobs` changes no result and is left out)."""
+        """The options as manifest parameters (`jobs` and `scheduler` change no result and are left out)."""
         return {
             "scenarios": list(self.scenarios),
             "methods": list(self.methods),
@@ -116,12 +120,13 @@ class MapPanel:
 
 @dataclass(frozen=True, eq=False)
 class SeedResult:
-    """Rows for one scenario and seed; for the figure seed also the maps at the figure budget."""
+    """Rows for one scenario and seed; for the figure seed also the maps and mission files at the figure budget."""
 
     rows: list[dict[str, Any]]
     truth_std: np.ndarray | None = None  # (rows, cols)
     phase0_xy: tuple[np.ndarray, np.ndarray] | None = None
     panels: tuple[MapPanel, ...] = field(default_factory=tuple)
+    missions: dict[str, dict[str, bytes]] = field(default_factory=dict)  # folder -> file name -> bytes
 
 
 @dataclass(frozen=True)
@@ -130,8 +135,7 @@ class _Task:
     seed: int
     methods: tuple[str, ...]
     budgets: tuple[float, ...]
-    figure_budget: float | None  # keep maps at this budget (the figure seed only)
-    missions_dir: Path | None  # keep mission files here (the figure seed only)
+    figure_budget: float | None  # keep maps and mission files at this budget (the figure seed only)
 
 
 def figure_budget(budgets: Sequence[float]) -> float:
@@ -140,10 +144,16 @@ def figure_budget(budgets: Sequence[float]) -> float:
 
 
 def run_seed(task: _Task) -> SeedResult:
-    """Evaluate every method at every budget for one scenario and seed."""
+    """Evaluate every method at every budget for one scenario and seed, on one BLAS thread."""
+    with _one_blas_thread():
+        return _run_seed(task)
+
+
+def _run_seed(task: _Task) -> SeedResult:
     scenario, seed = task.scenario, task.seed
     world = draw_world(scenario, seed)
     gx, gy, shape = truth_grid(scenario)
+    kept: dict[str, Path] = {}
     with tempfile.TemporaryDirectory(prefix="uwmarl-evaluate-") as tmp:
         work = Path(tmp)
         phase0 = survey_phase0(world, seed, work)
@@ -162,12 +172,9 @@ def run_seed(task: _Task) -> SeedResult:
         for b, factor in enumerate(task.budgets):
             budget = factor * phase0.duration_s
             for method in task.methods:
-                keep = task.missions_dir is not None and factor == task.figure_budget
-                folder = (
-                    task.missions_dir / scenario.name / f"{method}-{factor:g}x"  # type: ignore[operator]
-                    if keep
-                    else work / "missions" / f"{method}-{b}"
-                )
+                folder = work / "missions" / f"{method}-{b}"
+                if factor == task.figure_budget:
+                    kept[f"{method}-{factor:g}x"] = folder
                 items = plan_missions(method, world, phase0, budget, seed, folder, phase0_std)
                 rng = np.random.default_rng([seed, METHODS.index(method), round(factor * 1000)])
                 flights, row = _fly_all(world, items, t0, budget, rng)
@@ -195,9 +202,12 @@ def run_seed(task: _Task) -> SeedResult:
                     mx = np.concatenate([f.logged_x_m for f in flights]) if flights else np.zeros(0)
                     my = np.concatenate([f.logged_y_m for f in flights]) if flights else np.zeros(0)
                     panels.append(MapPanel(method, est_std.reshape(shape), mx, my))
+        missions = {
+            name: {f.name: f.read_bytes() for f in sorted(folder.iterdir())} for name, folder in kept.items()
+        }
     if task.figure_budget is None:
         return SeedResult(rows)
-    return SeedResult(rows, true_std.reshape(shape), (phase0.x_m, phase0.y_m), tuple(panels))
+    return SeedResult(rows, true_std.reshape(shape), (phase0.x_m, phase0.y_m), tuple(panels), missions)
 
 
 def _fly_all(
@@ -234,7 +244,7 @@ def _first_patch_s(world: World, flights: list[Flight]) -> float:
 
 
 def _one_blas_thread() -> Any:
-    """Limit BLAS to one thread (a context manager; also applies at once): the pool uses the cores,
+    """Limit BLAS to one thread (a context manager; also applies at once): the tasks use the cores,
     and on a busy machine threaded BLAS on the small matrices here spins more than it computes."""
     from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]  # scikit-learn's own dependency
 
@@ -244,40 +254,23 @@ def _one_blas_thread() -> Any:
 def run_all(
     scenarios: Sequence[Scenario],
     options: EvaluateOptions,
-    missions_dir: Path | None,
     progress: Callable[[str], None] | None = None,
 ) -> dict[tuple[str, int], SeedResult]:
-    """Run every (scenario, seed) pair, in a pool of `options.jobs` processes when more than one."""
+    """Run every (scenario, seed) pair: here, in a pool of `options.jobs` processes, or on `options.scheduler`."""
     fig = figure_budget(options.budgets)
     tasks = [
-        _Task(
-            s,
-            seed,
-            options.methods,
-            options.budgets,
-            fig if seed == options.seed else None,
-            missions_dir if seed == options.seed else None,
-        )
+        _Task(s, seed, options.methods, options.budgets, fig if seed == options.seed else None)
         for s in scenarios
         for seed in range(options.seed, options.seed + options.seeds)
     ]
-    results: dict[tuple[str, int], SeedResult] = {}
 
-    def done(t: _Task, result: SeedResult) -> None:
-        results[(t.scenario.name, t.seed)] = result
+    def done(index: int) -> None:
         if progress:
-            progress(f"{t.scenario.name} seed {t.seed}")
+            progress(f"{tasks[index].scenario.name} seed {tasks[index].seed}")
 
-    if options.jobs == 1:
-        with _one_blas_thread():
-            for t in tasks:
-                done(t, run_seed(t))
-        return results
-    with concurrent.futures.ProcessPoolExecutor(options.jobs, initializer=_one_blas_thread) as pool:
-        futures = {pool.submit(run_seed, t): t for t in tasks}
-        for future in concurrent.futures.as_completed(futures):
-            done(futures[future], future.result())
-    return results
+    with connect(options.scheduler) as cluster:
+        results = map_chunks(run_seed, tasks, cluster=cluster, jobs=options.jobs, progress=done)
+    return {(t.scenario.name, t.seed): r for t, r in zip(tasks, results, strict=True)}
 
 
 def load_scenarios(names: Sequence[str]) -> tuple[Scenario, ...]:
@@ -318,8 +311,15 @@ def evaluate(
     check_replaceable_dir(folder)
     stage = manifest.build("evaluate", options.parameters(), [_scenario_file(s) for s in scenarios])
     stage["scenarios"] = {s.name: s.source for s in scenarios}
-    with replace_dir(folder) as tmp:
-        results = run_all(scenarios, options, tmp / "missions", progress)
+    # Connected before the folder is replaced: a cluster that cannot be used leaves it as it was.
+    with connect(options.scheduler), replace_dir(folder) as tmp:
+        results = run_all(scenarios, options, progress)
+        for (name, _), result in sorted(results.items()):
+            for mission, files in result.missions.items():
+                kept = tmp / "missions" / name / mission
+                kept.mkdir(parents=True)  # also when the method flew no vehicle
+                for file_name, data in files.items():
+                    write_bytes(kept / file_name, data)
         rows = [row for key in sorted(results) for row in results[key].rows]
         table = pd.DataFrame(rows, columns=list(COLUMNS))
         order = {m: i for i, m in enumerate(options.methods)}
