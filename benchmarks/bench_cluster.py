@@ -2,11 +2,13 @@
 
 Sweep: `run_sweep` of a study of 10⁵ runs (1, 2 and 5 agents, two half-lives each) on the
 bundled Raritan site's grid, locally as `uwmarl sweep` runs it (one batch, numba on every core)
-and with `cluster=`, as chunks on a LocalCluster of as many single-threaded worker processes;
-both give the same table, checked. Ingest: reading 200 generated tlogs, one file per task, in a
-local process pool (`--jobs`) and on the same cluster. JIT compilation and the workers' start-up
-are left out (the cluster's is timed apart; the pool starts within its call, as `--jobs` does);
-results travel back to the client in both.
+and with a `scheduler`, as chunks on a LocalCluster of as many single-threaded worker processes;
+both give the same table, checked. Ingest: the whole stage (`ingest`: reading, merging onto one
+timeline, writing samples.parquet and ingest.json) on 200 generated tlogs, in this process, in a
+local process pool (`--jobs`) and with one file per task on the same cluster; the cluster's
+files are checked byte for byte against the local ones. JIT compilation and the workers'
+start-up are left out (the cluster's is timed apart; the pool starts within its call, as
+`--jobs` does); results travel back to the client in all of them.
 
 On a shared machine wall times swing with the neighbours, so CPU time is measured too: this
 process's (the client, and the LocalCluster's scheduler) and the workers'. The scaling model
@@ -15,6 +17,7 @@ takes its numbers from those CPU times.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import pickle
@@ -29,7 +32,15 @@ from typing import Any, Generic, TypeVar
 import numba
 
 from uwmarl_cli import layout, synth
-from uwmarl_cli.cluster import TASK_OVERHEAD_S, Cluster, connect, map_chunks, parse_scheduler, split_chunks
+from uwmarl_cli.cluster import (
+    TASK_OVERHEAD_S,
+    Cluster,
+    Scheduler,
+    connect,
+    map_chunks,
+    parse_scheduler,
+    split_chunks,
+)
 from uwmarl_cli.grid import GridOptions, grid_campaign, load_grid
 from uwmarl_cli.ingest import IngestOptions, ingest, read_file
 from uwmarl_cli.marl import run_batch
@@ -92,8 +103,17 @@ def _write_logs(folder: Path) -> list[Path]:
     return paths
 
 
+def _ingest(
+    logs: list[Path], output: Path, jobs: int = 1, scheduler: Scheduler | None = None
+) -> dict[str, bytes]:
+    """Ingest `logs` into `output` and return the files written, by name."""
+    ingest(logs, output, IngestOptions(jobs=jobs, scheduler=scheduler))
+    return {p.name: p.read_bytes() for p in sorted(output.iterdir()) if p.is_file()}
+
+
 def run() -> None:
-    """Print local and cluster costs of a 10⁵-run sweep and a 200-log read, the overhead, and the scaling model."""
+    """Print local and cluster costs of a 10⁵-run sweep and a 200-log ingest, the overhead, and the scaling model."""
+    scheduler = parse_scheduler(f"local:{CORES}")
     with tempfile.TemporaryDirectory() as tmp:
         campaign = Path(tmp) / "raritan"
         ingest([layout.SAMPLE_CAMPAIGN_DIR / "raritan"], campaign)
@@ -106,27 +126,34 @@ def run() -> None:
         learn(runs[:2])  # compile (cached on disk after the first time)
         local = _measure(functools.partial(run_sweep, maps, STUDY))
 
-        logs = _write_logs(Path(tmp))
+        folder = Path(tmp) / "logs"
+        folder.mkdir()
+        logs = _write_logs(folder)
         size_mb = sum(p.stat().st_size for p in logs) / 1e6
-        read = functools.partial(read_file, options=IngestOptions())
-        here = _measure(functools.partial(map_chunks, read, logs))
-        pool = _measure(functools.partial(map_chunks, read, logs, jobs=CORES))
+        here = _measure(functools.partial(_ingest, logs, Path(tmp) / "here"))
+        pool = _measure(functools.partial(_ingest, logs, Path(tmp) / "pool", jobs=CORES))
 
         start = time.perf_counter()
-        with connect(parse_scheduler(f"local:{CORES}"), timeout_s=60.0) as cluster:
+        # The stages' own `connect` to this scheduler takes the connection held here.
+        with connect(scheduler, timeout_s=60.0) as cluster:
             assert cluster is not None
             connect_s = time.perf_counter() - start
             # Each worker loads the kernels and the readers once, as it would for its first chunk.
             map_chunks(learn, [runs[:2]] * (4 * CORES), cluster=cluster)
+            read = functools.partial(read_file, options=IngestOptions())
             map_chunks(read, logs[: 4 * CORES], cluster=cluster)
-            remote = _measure(functools.partial(run_sweep, maps, STUDY, cluster=cluster), cluster)
-            remote_read = _measure(functools.partial(map_chunks, read, logs, cluster=cluster), cluster)
+            on_cluster = dataclasses.replace(STUDY, scheduler=scheduler)
+            remote = _measure(functools.partial(run_sweep, maps, on_cluster), cluster)
+            remote_ingest = _measure(
+                functools.partial(_ingest, logs, Path(tmp) / "cluster", scheduler=scheduler), cluster
+            )
             idle = _measure(functools.partial(time.sleep, IDLE_S), cluster)
         sample = learn(runs[:1000])
 
     assert remote.result.table.equals(local.result.table), (
         "the cluster's sweep table differs from the local one"
     )
+    assert remote_ingest.result == here.result == pool.result, "the cluster's ingest wrote other bytes"
     total = len(runs)
     agent_steps = sum(spec.agents for spec in runs) * STUDY.steps
     # Per run: the workers' CPU is its compute on one core and the sending of its result; what
@@ -155,14 +182,22 @@ def run() -> None:
     print(f"  LocalCluster start-up (not counted): {connect_s:.2f} s")
     files = len(logs)
     print(
-        f"ingest read, {files} tlogs ({SURVEYS} dives × {COPIES} copies, {size_mb:.0f} MB), one file per task:"
+        f"ingest (the stage, merge and writes included), {files} tlogs ({SURVEYS} dives × {COPIES} copies, "
+        f"{size_mb:.0f} MB), one file per task:"
     )
     _row("in this process, one after another", here, f"{files / here.wall_s:5.1f} files/s")
     _row(f"local pool, --jobs {CORES}", pool, f"{files / pool.wall_s:5.1f} files/s (pool's CPU not seen)")
-    _row(f"LocalCluster, {CORES} worker processes", remote_read, f"{files / remote_read.wall_s:5.1f} files/s")
-    _overhead(
-        remote_read.wall_s / pool.wall_s, remote_read.cpu_s / here.cpu_s, "CPU over the reads in this process"
+    _row(
+        f"LocalCluster, {CORES} worker processes",
+        remote_ingest,
+        f"{files / remote_ingest.wall_s:5.1f} files/s",
     )
+    _overhead(
+        remote_ingest.wall_s / pool.wall_s,
+        remote_ingest.cpu_s / here.cpu_s,
+        "CPU over the ingest in this process",
+    )
+    print("  same samples.parquet, ingest.json and manifest.json on the cluster as locally: yes")
 
     # What Dask spends with nothing to do (event loops, heartbeats, monitors), per second of
     # wall time: on a busy machine the wall time, and so this cost, grows with the neighbours.
