@@ -154,6 +154,12 @@ def test_a_folder_of_tlogs_read_on_two_workers_equals_reading_it_here(
         _assert_files_equal(got, expected)
 
 
+def test_a_connect_inside_one_to_the_same_scheduler_is_that_connection(local2: Cluster) -> None:
+    with connect(parse_scheduler("local:2")) as inner:  # the fixture's scheduler, parsed again
+        assert inner is local2
+    assert local2.client.status == "running"  # the inner connect closed nothing
+
+
 def test_a_worker_killed_mid_map_changes_nothing(local2: Cluster) -> None:
     runs = _runs(240)
     chunks = [runs[lo : lo + 20] for lo in range(0, len(runs), 20)]
