@@ -307,7 +307,11 @@ def test_temporary_folders_of_a_killed_stage_are_removed_by_the_next_stage(
 def test_a_second_run_on_a_folder_being_written_is_told_it_is_busy(campaign: Path) -> None:
     before = files_under(campaign)
     with locked(campaign):  # a run of this process holds the campaign
-        for command in (["run", str(LOG), "-o", str(campaign)], ["grid", str(campaign)]):
+        for command in (
+            ["run", str(LOG), "-o", str(campaign)],
+            ["ingest", str(LOG), "-o", str(campaign)],
+            ["grid", str(campaign)],
+        ):
             line = one_error_line(uwmarl(*command))
             assert line == (
                 f"error: {campaign}: busy: another uwmarl process is writing this folder; wait for it to finish"

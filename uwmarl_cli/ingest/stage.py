@@ -15,7 +15,7 @@ from typing import Any
 import pandas as pd
 
 from uwmarl_cli import layout, manifest
-from uwmarl_cli._atomic import MANIFEST_NAME, check_replaceable_dir, write_bytes
+from uwmarl_cli._atomic import MANIFEST_NAME, check_replaceable_dir, locked, write_bytes
 from uwmarl_cli.cluster import Cluster, connect, map_chunks
 from uwmarl_cli.errors import ArtifactError, InputError, NoDataError, UwmarlError
 from uwmarl_cli.ingest.mavlink_streams import source_message
@@ -276,9 +276,20 @@ def ingest(
     `OutputError` when `output` holds files uwmarl did not write, and `ClusterError` (before
     any file is read) when the cluster cannot be used.
     """
-    options = options or IngestOptions()
-    variables = [v.column for v in options.variables]
     check_replaceable_dir(output)
+    with locked(output):  # a second writer of this campaign is told it is busy
+        return _ingest(inputs, output, options or IngestOptions(), progress, vehicle_names)
+
+
+def _ingest(
+    inputs: Sequence[Path],
+    output: Path,
+    options: IngestOptions,
+    progress: ProgressCallback | None,
+    vehicle_names: Mapping[Path, str] | None,
+) -> IngestResult:
+    """`ingest`, with `output` held by this process."""
+    variables = [v.column for v in options.variables]
     with connect(options.scheduler) as cluster:
         logs, skipped = collect_logs(inputs)
         if logs and all(adapter.name in MAVLINK_FORMATS for _, adapter in logs):
