@@ -230,8 +230,12 @@ def test_logs_without_a_fleet_skip_the_plan_and_the_report_says_so(cli: CliRunne
     logs = tmp_path / "logs"
     shutil.copytree(SAMPLE_CAMPAIGN_DIR / "carnegie", logs)
     out = tmp_path / "lake"
-    result = cli.invoke(app, ["run", str(logs), "-o", str(out), *FAST])
+    # The ingest flags reach the run's ingest as they would `uwmarl ingest`.
+    ingest_flags = ["--tolerance-s", "0.5", "--water", "sea", "--csv-timezone", "Europe/Paris"]
+    result = cli.invoke(app, ["run", str(logs), "-o", str(out), *FAST, *ingest_flags])
     assert result.exit_code == 0, result.output
+    recorded = json.loads((out / "ingest.json").read_text())["parameters"]
+    assert (recorded["tolerance_s"], recorded["water"], recorded["csv_timezone"]) == (0.5, "sea", "Europe/Paris")
     done = statuses(result.stdout)
     assert done[("lake", "plan")] == "skipped" and "plan    skipped (no fleet file)" in result.stdout
     assert done[("lake", "report")] == "computed" and not (out / "plan").exists()
@@ -240,6 +244,12 @@ def test_logs_without_a_fleet_skip_the_plan_and_the_report_says_so(cli: CliRunne
         in (out / "report" / "index.html").read_text()
     )
     assert result.stdout.strip().endswith(f"report: {out / 'report' / 'index.html'}")
+
+
+def test_ingest_flags_with_a_campaign_file_are_refused_naming_the_flag(cli: CliRunner, tmp_path: Path) -> None:
+    result = cli.invoke(app, ["run", "--campaign", "c.toml", "--water", "sea", "-o", str(tmp_path / "o")])
+    assert result.exit_code == 1
+    assert result.stderr.strip() == "error: --campaign c.toml: give ingest options in the campaign file, not --water"
 
 
 def test_logs_and_a_campaign_file_together_are_refused(cli: CliRunner, tmp_path: Path) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import warnings
 from pathlib import Path
 
@@ -152,3 +153,55 @@ def test_the_flat_line_flags_are_ioos_qcs(
         warnings.simplefilter("ignore")
         expected = np.asarray(qartod.flat_line_test(values, seconds, suspect_s, fail_s, tolerance))
     assert np.array_equal(flat_line_flags(values, seconds, limits), expected)
+
+
+def test_qc_limits_from_a_file_change_the_flags_and_are_recorded(tmp_path: Path, cli: CliRunner) -> None:
+    survey = _survey(tmp_path / "s.csv", _faulty())
+    limits = tmp_path / "qc.toml"
+    # The stuck sensor's 500 s pass for a sensor allowed 10 minutes of one value; the spike still fails.
+    limits.write_text("[temperature_c]\nflat_suspect_s = 600.0\nflat_fail_s = 1200.0\n")
+    done = cli.invoke(app, ["ingest", str(survey), "-o", str(tmp_path / "c"), "--qc-limits", str(limits)])
+    assert done.exit_code == 0, done.stderr
+    report = json.loads((tmp_path / "c" / "ingest.json").read_text())
+    assert report["qc"]["temperature_c"] == {"good": N - 3, "suspect": 2, "fail": 1}
+    flags = pd.read_parquet(tmp_path / "c" / "samples.parquet")["temperature_c_qc"].to_numpy()
+    assert flags[SPIKE] == FAIL and set(np.flatnonzero(flags == SUSPECT)) <= {SPIKE - 1, SPIKE + 1}
+    recorded = report["parameters"]["qc_limits"]["temperature_c"]
+    assert recorded["flat_suspect_s"] == 600.0 and recorded["spike_fail"] == 2.0  # the rest: the defaults
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            "[temperature_c]\nspike_fail = -1\n",
+            r"\[temperature_c\] spike_fail: -1: expected a number of at least 0",
+        ),
+        (
+            "[temperature_c]\nfail_span = [45, -5]\n",
+            r"\[temperature_c\] fail_span: \[45.0, -5.0\]: the low end",
+        ),
+        ("[temperature_c]\nspike = 1\n", r"\[temperature_c\] spike: not a QC limit"),
+        ("[do_mg_l]\nspike_fail = 1\n", r"\[do_mg_l\] fail_span: missing"),
+        ("temperature_c = 3\n", r"temperature_c: expected a table"),
+    ],
+)
+def test_a_mistake_in_the_qc_limits_file_is_one_line_naming_the_file_and_key(
+    tmp_path: Path, cli: CliRunner, text: str, message: str
+) -> None:
+    limits = tmp_path / "qc.toml"
+    limits.write_text(text)
+    done = cli.invoke(
+        app,
+        [
+            "ingest",
+            str(_survey(tmp_path / "s.csv", _clean())),
+            "-o",
+            str(tmp_path / "c"),
+            "--qc-limits",
+            str(limits),
+        ],
+    )
+    assert done.exit_code == 1
+    assert re.match(rf"error: {re.escape(str(limits))}: {message}", done.stderr), done.stderr
+    assert done.stderr.count("\n") == 1 and not (tmp_path / "c").exists()

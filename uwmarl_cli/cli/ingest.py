@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -23,72 +24,155 @@ VariableOpt = Annotated[
 ]
 
 
-def ingest_options(variable: list[str] | None, csv_column: list[str] | None = None, **kwargs: object):  # type: ignore[no-untyped-def]
-    """The ingest options of the command line's flags (`ingest`, `inspect` and `run` share them)."""
+ToleranceOpt = Annotated[
+    float,
+    typer.Option("--tolerance-s", help="Join a reading to a position fix at most this far away in time (s)."),
+]
+WaterOpt = Annotated[
+    str, typer.Option("--water", help="Water density for depth from pressure: fresh or sea.")
+]
+SurfacePressureOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--surface-pressure-hpa", help="Surface pressure (hPa); default: the lowest reading of each log."
+    ),
+]
+PositionTopicOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--position-topic", help="ROS 2 bags: the sensor_msgs/NavSatFix topic to use when there are several."
+    ),
+]
+TimeOffsetOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--time-offset", help="DataFlash logs without GPS time: UTC at boot, in seconds since the Unix epoch."
+    ),
+]
+CsvColumnOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--csv-column",
+        help="CSV column by header name: KEY=NAME, KEY one of time, date, lat, lon, depth, vehicle. Repeat.",
+    ),
+]
+CsvDelimiterOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--csv-delimiter",
+        help="CSV field delimiter: , ; or tab (default: the one that splits the first lines evenly).",
+    ),
+]
+CsvTimeFormatOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--csv-time-format",
+        help="CSV text times in this strftime form, e.g. '%d/%m/%Y %H:%M:%S.%f' (default ISO 8601).",
+    ),
+]
+CsvTimezoneOpt = Annotated[
+    str,
+    typer.Option(
+        "--csv-timezone",
+        help="CSV text times without a zone are in this one (QGroundControl's CSVs: local time).",
+    ),
+]
+QcLimitsOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--qc-limits",
+        help="TOML file of QARTOD limits per variable ([COLUMN] tables of QcLimits keys; default: water temperature's).",
+        dir_okay=False,
+    ),
+]
+StrictOpt = Annotated[
+    bool, typer.Option("--strict", help="Fail on any damage or dropped data instead of reporting it.")
+]
+
+#: The parameters of the ingest flags `ingest` and `run` share, by name.
+INGEST_FLAGS = (
+    "variable",
+    "tolerance_s",
+    "water",
+    "surface_pressure_hpa",
+    "position_topic",
+    "time_offset",
+    "csv_column",
+    "csv_delimiter",
+    "csv_time_format",
+    "csv_timezone",
+    "qc_limits",
+    "strict",
+)
+
+
+#: The `IngestOptions` field each flag sets, where the names differ or the value is used as it is.
+_OPTION_FIELDS = {
+    "tolerance_s": "tolerance_s",
+    "water": "water",
+    "surface_pressure_hpa": "surface_pressure_hpa",
+    "position_topic": "position_topic",
+    "time_offset": "time_offset_s",
+    "csv_delimiter": "csv_delimiter",
+    "csv_time_format": "csv_time_format",
+    "csv_timezone": "csv_timezone",
+    "strict": "strict",
+}
+
+
+def given_flags(ctx: typer.Context) -> list[str]:
+    """The ingest flags the command line set (not left at their defaults), as `--flag` names."""
+    return [
+        f"--{name.replace('_', '-')}"
+        for name in INGEST_FLAGS
+        if name in ctx.params
+        and (source := ctx.get_parameter_source(name)) is not None
+        and source.name != "DEFAULT"
+    ]
+
+
+def ingest_options(params: Mapping[str, Any], **extra: Any):  # type: ignore[no-untyped-def]
+    """The ingest options of the command line's ingest flags (`params`: the command's parameters by name)."""
     from uwmarl_cli.errors import ConfigError
     from uwmarl_cli.ingest import IngestOptions, parse_variable
+    from uwmarl_cli.ingest.qc import load_qc_limits
 
+    variable = params.get("variable")
     variables = tuple(parse_variable(v) for v in variable) if variable else IngestOptions().variables
     pairs = []
-    for text in csv_column or ():
+    for text in params.get("csv_column") or ():
         key, sep, name = text.partition("=")
         if not sep or not key.strip() or not name.strip():
             raise ConfigError(f"--csv-column {text!r}: expected KEY=NAME, e.g. time='GPS Time'")
         pairs.append((key.strip(), name.strip()))
-    return IngestOptions(variables=variables, csv_columns=tuple(pairs), **kwargs)  # type: ignore[arg-type]
+    # A flag the command does not have keeps the library's default.
+    given = {field: params[name] for name, field in _OPTION_FIELDS.items() if name in params}
+    if given.get("csv_delimiter") == "tab":
+        given["csv_delimiter"] = "\t"
+    if params.get("qc_limits") is not None:
+        given["qc_limits"] = load_qc_limits(params["qc_limits"])
+    return IngestOptions(variables=variables, csv_columns=tuple(pairs), **given, **extra)
 
 
 def ingest(
+    ctx: typer.Context,
     logs: Annotated[
         list[Path], typer.Argument(help="Log files or folders (searched recursively), or one campaign.toml.")
     ],
     output: Annotated[Path, typer.Option("-o", "--output", help="Campaign folder to write.")],
     variable: VariableOpt = None,
-    tolerance_s: Annotated[
-        float, typer.Option(help="Join a reading to a position fix at most this far away in time (s).")
-    ] = 1.0,
-    water: Annotated[
-        str, typer.Option(help="Water density for depth from pressure: fresh or sea.")
-    ] = "fresh",
-    surface_pressure_hpa: Annotated[
-        float | None, typer.Option(help="Surface pressure (hPa); default: the lowest reading of each log.")
-    ] = None,
-    position_topic: Annotated[
-        str | None,
-        typer.Option(help="ROS 2 bags: the sensor_msgs/NavSatFix topic to use when there are several."),
-    ] = None,
-    time_offset: Annotated[
-        float | None,
-        typer.Option(help="DataFlash logs without GPS time: UTC at boot, in seconds since the Unix epoch."),
-    ] = None,
-    csv_column: Annotated[
-        list[str] | None,
-        typer.Option(
-            help="CSV column by header name: KEY=NAME, KEY one of time, date, lat, lon, depth, vehicle. Repeat."
-        ),
-    ] = None,
-    csv_delimiter: Annotated[
-        str | None,
-        typer.Option(
-            help="CSV field delimiter: , ; or tab (default: the one that splits the first lines evenly)."
-        ),
-    ] = None,
-    csv_time_format: Annotated[
-        str | None,
-        typer.Option(
-            help="CSV text times in this strftime form, e.g. '%d/%m/%Y %H:%M:%S.%f' (default ISO 8601)."
-        ),
-    ] = None,
-    csv_timezone: Annotated[
-        str,
-        typer.Option(
-            help="CSV text times without a zone are in this one (QGroundControl's CSVs: local time)."
-        ),
-    ] = "UTC",
+    tolerance_s: ToleranceOpt = 1.0,
+    water: WaterOpt = "fresh",
+    surface_pressure_hpa: SurfacePressureOpt = None,
+    position_topic: PositionTopicOpt = None,
+    time_offset: TimeOffsetOpt = None,
+    csv_column: CsvColumnOpt = None,
+    csv_delimiter: CsvDelimiterOpt = None,
+    csv_time_format: CsvTimeFormatOpt = None,
+    csv_timezone: CsvTimezoneOpt = "UTC",
+    qc_limits: QcLimitsOpt = None,
     jobs: Annotated[int, typer.Option(help="Files read in parallel (processes).")] = 1,
-    strict: Annotated[
-        bool, typer.Option(help="Fail on any damage or dropped data instead of reporting it.")
-    ] = False,
+    strict: StrictOpt = False,
     scheduler: SchedulerOption = None,
 ) -> None:
     """Read logs (tlog, BlueOS/ROS 2 MCAP, DataFlash, CSV) or a campaign.toml into one samples table."""
@@ -99,23 +183,9 @@ def ingest(
     from uwmarl_cli.errors import ConfigError
 
     if len(logs) == 1 and logs[0].suffix == ".toml":
-        flags = (
-            variable,
-            surface_pressure_hpa,
-            position_topic,
-            time_offset,
-            csv_column,
-            csv_delimiter,
-            csv_time_format,
-        )
-        if any(f is not None for f in flags) or (tolerance_s, water, strict, csv_timezone) != (
-            1.0,
-            "fresh",
-            False,
-            "UTC",
-        ):
+        if given := given_flags(ctx):
             raise ConfigError(
-                f"{logs[0]}: give ingest options in the campaign file, not also on the command line"
+                f"{logs[0]}: give ingest options in the campaign file, not also on the command line ({given[0]})"
             )
         campaign = load_campaign(logs[0])
         # Where the files are read is the command line's to say over the campaign file's.
@@ -126,21 +196,7 @@ def ingest(
             options = dataclasses.replace(options, scheduler=parse_scheduler(scheduler))
         campaign = dataclasses.replace(campaign, options=options)
     else:
-        options = ingest_options(
-            variable,
-            csv_column,
-            tolerance_s=tolerance_s,
-            water=water,
-            surface_pressure_hpa=surface_pressure_hpa,
-            position_topic=position_topic,
-            time_offset_s=time_offset,
-            csv_delimiter="\t" if csv_delimiter == "tab" else csv_delimiter,
-            csv_time_format=csv_time_format,
-            csv_timezone=csv_timezone,
-            jobs=jobs,
-            strict=strict,
-            scheduler=parse_scheduler(scheduler),
-        )
+        options = ingest_options(ctx.params, jobs=jobs, scheduler=parse_scheduler(scheduler))
         campaign = Campaign(inputs=tuple(logs), options=options)
     with Progress(
         TextColumn("ingest"), BarColumn(), DownloadColumn(), TimeRemainingColumn(), transient=True, disable=True
@@ -183,7 +239,7 @@ def inspect(
     from uwmarl_cli.ingest import collect_logs, inspect_log
     from uwmarl_cli.ingest.stage import skip_line
 
-    options = ingest_options(variable)
+    options = ingest_options({"variable": variable})
     if not log.is_dir():
         _show(inspect_log(log, options))
         return

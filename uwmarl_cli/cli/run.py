@@ -9,7 +9,21 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from uwmarl_cli.cli._common import SchedulerOption
-from uwmarl_cli.cli.ingest import VariableOpt, ingest_options
+from uwmarl_cli.cli.ingest import (
+    CsvColumnOpt,
+    CsvDelimiterOpt,
+    CsvTimeFormatOpt,
+    CsvTimezoneOpt,
+    PositionTopicOpt,
+    QcLimitsOpt,
+    SurfacePressureOpt,
+    TimeOffsetOpt,
+    ToleranceOpt,
+    VariableOpt,
+    WaterOpt,
+    given_flags,
+    ingest_options,
+)
 from uwmarl_cli.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -17,6 +31,7 @@ if TYPE_CHECKING:
 
 
 def run(
+    ctx: typer.Context,
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write the campaign(s) into.")],
     inputs: Annotated[
         list[Path] | None,
@@ -74,24 +89,31 @@ def run(
         typer.Option(help="Recompute every stage, also in folders whose manifest.json is damaged."),
     ] = False,
     variable: VariableOpt = None,
+    tolerance_s: ToleranceOpt = 1.0,
+    water: WaterOpt = "fresh",
+    surface_pressure_hpa: SurfacePressureOpt = None,
+    position_topic: PositionTopicOpt = None,
+    time_offset: TimeOffsetOpt = None,
+    csv_column: CsvColumnOpt = None,
+    csv_delimiter: CsvDelimiterOpt = None,
+    csv_time_format: CsvTimeFormatOpt = None,
+    csv_timezone: CsvTimezoneOpt = "UTC",
+    qc_limits: QcLimitsOpt = None,
     scheduler: SchedulerOption = None,
 ) -> None:
     """Run ingest, grid, train, (sweep), plan and report, reusing stages whose inputs are unchanged."""
     from uwmarl_cli.cluster import parse_scheduler
     from uwmarl_cli.grid import GridOptions
-    from uwmarl_cli.ingest import IngestOptions
     from uwmarl_cli.marl.sweep import SweepConfig
     from uwmarl_cli.marl.train import TrainConfig
     from uwmarl_cli.plan.stage import DEFAULT_PLANNER, PlanOptions
     from uwmarl_cli.run import RunOptions, Site, campaign_sites, run_pipeline, sample_sites
 
     # Ingest reads the variables given (the first one is gridded and planned); default the water temperature.
-    ingest = ingest_options(variable) if variable else IngestOptions()
+    ingest = ingest_options(ctx.params)
     if campaign is not None:
-        if variable:
-            raise ConfigError(
-                f"--campaign {campaign}: give the variables in the campaign file, not --variable"
-            )
+        if given := given_flags(ctx):
+            raise ConfigError(f"--campaign {campaign}: give ingest options in the campaign file, not {given[0]}")
         if inputs:
             raise ConfigError(f"--campaign {campaign}: give either a campaign file or logs, not both")
         sites, ingest = campaign_sites(campaign, fleet)

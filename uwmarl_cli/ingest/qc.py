@@ -11,9 +11,12 @@ unless told otherwise.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -72,6 +75,55 @@ WATER_TEMPERATURE_LIMITS = QcLimits(
     flat_tolerance=1e-6,
 )
 DEFAULT_LIMITS: dict[str, QcLimits] = {"temperature_c": WATER_TEMPERATURE_LIMITS}
+_SPANS = ("fail_span", "suspect_span")
+
+
+def load_qc_limits(path: Path) -> tuple[tuple[str, QcLimits], ...]:
+    """Read QARTOD limits per variable from a TOML file, over the defaults; a mistake names the file and key.
+
+    Each table is a variable's column (`[temperature_c]`, `[do_mg_l]`) holding `QcLimits`'s keys;
+    a variable with default limits may give only the keys it changes, any other must give all.
+    """
+    from uwmarl_cli.errors import ConfigError, read_toml
+
+    doc = read_toml(path, "QC limits file")
+    limits = dict(DEFAULT_LIMITS)
+    keys = [f.name for f in fields(QcLimits)]
+    for column, table in doc.items():
+        if not isinstance(table, dict):
+            raise ConfigError(f"{path}: {column}: expected a table [{column}] of QARTOD limits")
+        unknown = sorted(set(table) - set(keys))
+        if unknown:
+            raise ConfigError(f"{path}: [{column}] {unknown[0]}: not a QC limit; the limits are {', '.join(keys)}")
+        base = limits.get(column)
+        missing = [k for k in keys if k not in table] if base is None else []
+        if missing:
+            raise ConfigError(f"{path}: [{column}] {missing[0]}: missing (a variable without default limits gives every key)")
+        values: dict[str, Any] = {} if base is None else {k: getattr(base, k) for k in keys}
+        for key, value in table.items():
+            values[key] = _limit(path, column, key, value)
+        for key in _SPANS:
+            low, high = values[key]
+            if not low < high:
+                raise ConfigError(f"{path}: [{column}] {key}: {[low, high]}: the low end must be below the high end")
+        limits[column] = QcLimits(**values)
+    return tuple(sorted(limits.items()))
+
+
+def _limit(path: Path, column: str, key: str, value: object) -> Any:
+    """One limit checked: a span is two finite numbers, any other limit a finite number ≥ 0."""
+    from uwmarl_cli.errors import ConfigError
+
+    def finite(v: object) -> bool:
+        return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+    if key in _SPANS:
+        if isinstance(value, list) and len(value) == 2 and all(finite(v) for v in value):
+            return (float(value[0]), float(value[1]))
+        raise ConfigError(f"{path}: [{column}] {key}: {value!r}: expected [low, high], two numbers")
+    if finite(value) and float(value) >= 0:  # type: ignore[arg-type]
+        return float(value)  # type: ignore[arg-type]
+    raise ConfigError(f"{path}: [{column}] {key}: {value!r}: expected a number of at least 0")
 
 
 def qartod_flags(values: np.ndarray, time_ns: np.ndarray, limits: QcLimits) -> np.ndarray:
