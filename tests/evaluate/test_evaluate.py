@@ -192,3 +192,24 @@ def test_lawnmower_with_time_to_cover_the_region_finely_gets_close_to_the_truth(
     assert fine["variability_rmse"] < table.loc[0.5, "variability_rmse"]
     assert fine["top_cell_recall"] >= 0.8
     assert not math.isnan(fine["first_patch_s"])
+
+
+def test_a_vehicles_later_missions_are_flown_after_its_first_in_order(tmp_path: Path) -> None:
+    from uwmarl_cli.evaluate.methods import _write
+    from uwmarl_cli.planners import Waypoint
+
+    scenario = load_scenario(str(tiny_scenario(tmp_path)))
+    first, second = (tmp_path / "first", tmp_path / "second")
+    v = scenario.vehicles[0]
+    empty: tuple[tuple[Waypoint, ...], ...] = tuple(() for _ in scenario.vehicles[1:])
+    _write(scenario, ((Waypoint(1.0, 0.5, v.depth_m, 2.0),), *empty), first)
+    _write(scenario, ((Waypoint(-1.0, -0.5, v.depth_m, 3.0), Waypoint(0.0, 1.0, v.depth_m, 0.0)), *empty), second)
+    day = tmp_path / "day"
+    day.mkdir()
+    for suffix in (".plan", ".waypoints"):
+        (day / f"{v.id}{suffix}").write_bytes((first / f"{v.id}{suffix}").read_bytes())
+        (day / f"{v.id}-2{suffix}").write_bytes((second / f"{v.id}{suffix}").read_bytes())
+    (day / f"{v.id}-4.plan").write_bytes((second / f"{v.id}.plan").read_bytes())  # no -3: not of this day
+    flown = read_items(scenario, day)[v.id]
+    assert flown == read_items(scenario, first)[v.id] + read_items(scenario, second)[v.id]
+    assert [f[3] for f in flown] == [2.0, 3.0, 0.0]

@@ -11,7 +11,6 @@ is the budget's mission time at each vehicle's power. Every method's missions go
 from __future__ import annotations
 
 import math
-import shutil
 from collections.abc import Callable
 from pathlib import Path
 
@@ -75,30 +74,43 @@ def read_items(scenario: Scenario, folder: Path) -> dict[str, list[Item]]:
     """Each vehicle's mission items from its `.plan` file in `folder`, in the local frame; vehicles without one are absent.
 
     The simulator flies what ArduSub would: waypoints (hold = param1), a change of speed for the
-    legs after it, and a return to launch (home, on the surface).
+    legs after it, and a return to launch (home, on the surface). A vehicle's later missions of
+    the day (`<vehicle>-2.plan`, …) follow its first, in order, as the team would upload them.
     """
     out = {}
     for v in scenario.vehicles:
-        path = folder / f"{v.id}.plan"
-        if not path.is_file():
-            continue
-        mission = read_mission(path)
-        speed = mission.cruise_speed_m_s
-        items = []
-        for item in mission.items:
-            if item.command == MAV_CMD_DO_CHANGE_SPEED:
-                speed = item.param2
-                continue
-            if item.command == MAV_CMD_NAV_RETURN_TO_LAUNCH:
-                lat, lon, depth, hold = mission.home_lat_deg, mission.home_lon_deg, 0.0, 0.0
-            elif item.command == MAV_CMD_NAV_WAYPOINT:
-                lat, lon, depth, hold = item.lat_deg, item.lon_deg, -item.alt_m, item.param1
-            else:
-                raise ValueError(f"{path}: item {item.name} is not one the simulator flies")
-            x, y = latlon_to_local(scenario.centre_lat_deg, scenario.centre_lon_deg, np.array(lat), np.array(lon))
-            items.append((float(x), float(y), depth, hold, speed))
-        out[v.id] = items
+        paths = _missions_of(folder, v.id)
+        if paths:
+            out[v.id] = [item for path in paths for item in _items(scenario, path)]
     return out
+
+
+def _missions_of(folder: Path, vehicle: str) -> list[Path]:
+    """A vehicle's mission files of the day in order: `<vehicle>.plan`, then `<vehicle>-2.plan`, …"""
+    paths = [folder / f"{vehicle}.plan"]
+    while paths[-1].is_file():
+        paths.append(folder / f"{vehicle}-{len(paths) + 1}.plan")
+    return paths[:-1]
+
+
+def _items(scenario: Scenario, path: Path) -> list[Item]:
+    """One `.plan` file's items in the local frame."""
+    mission = read_mission(path)
+    speed = mission.cruise_speed_m_s
+    items = []
+    for item in mission.items:
+        if item.command == MAV_CMD_DO_CHANGE_SPEED:
+            speed = item.param2
+            continue
+        if item.command == MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            lat, lon, depth, hold = mission.home_lat_deg, mission.home_lon_deg, 0.0, 0.0
+        elif item.command == MAV_CMD_NAV_WAYPOINT:
+            lat, lon, depth, hold = item.lat_deg, item.lon_deg, -item.alt_m, item.param1
+        else:
+            raise ValueError(f"{path}: item {item.name} is not one the simulator flies")
+        x, y = latlon_to_local(scenario.centre_lat_deg, scenario.centre_lon_deg, np.array(lat), np.array(lon))
+        items.append((float(x), float(y), depth, hold, speed))
+    return items
 
 
 def _region_polygon(scenario: Scenario) -> list[tuple[float, float]]:
@@ -177,16 +189,21 @@ def _refine(campaign: Path, fleet_accuracy_m: float) -> int:
 
 
 def _uwmarl(scenario: Scenario, phase0: Phase0, budget_s: float, seed: int, folder: Path) -> None:
-    """Run the plan stage on the Phase-0 campaign and keep its mission files in `folder`."""
+    """Plan as the plan stage does on the Phase-0 campaign and write its mission files into `folder`.
+
+    The stage's computation, `plan.stage.compute`, and its mission writers: the same missions
+    as `uwmarl plan` writes, without the figures and tables nobody reads here.
+    """
     from uwmarl_cli._atomic import write_text
-    from uwmarl_cli.plan.stage import PlanOptions, plan_campaign
+    from uwmarl_cli.plan.stage import PlanOptions, compute
 
     fleet = phase0.campaign.parent / "fleet.toml"
     write_text(fleet, fleet_toml(scenario, budget_s))
     worst = max(position_accuracy_m(scenario, v, budget_s) for v in scenario.vehicles)
     options = PlanOptions(planner="paper", seed=seed, refine=_refine(phase0.campaign, worst))
-    result = plan_campaign(phase0.campaign, fleet, options)
+    result = compute(phase0.campaign, fleet, options)
     folder.mkdir(parents=True, exist_ok=True)
-    for vid in result.missions:
-        for suffix in (".plan", ".waypoints"):
-            shutil.copyfile(result.folder / f"{vid}{suffix}", folder / f"{vid}{suffix}")
+    for sortie in result.sorties:
+        if sortie.mission is not None:
+            write_plan(folder / f"{sortie.stem}.plan", sortie.mission)
+            write_waypoints(folder / f"{sortie.stem}.waypoints", sortie.mission)

@@ -78,6 +78,7 @@ def survey_phase0(world: World, seed: int, folder: Path) -> Phase0:
     grid_campaign(
         campaign,
         GridOptions(rows=s.rows, cols=s.cols, bbox=(south, west, north, east), projection="aeqd"),
+        heatmaps=False,  # nobody looks at them; the methods read the tables
     )
     samples = read_samples(campaign, ["lat_deg", "lon_deg", "temperature_c"])
     x, y = latlon_to_local(

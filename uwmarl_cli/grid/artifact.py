@@ -36,11 +36,16 @@ LARGE_CELLS = 50_000
 
 
 def grid_campaign(
-    campaign: Path, options: GridOptions, allow_large: bool = False, qc: tuple[int, ...] = USABLE
+    campaign: Path,
+    options: GridOptions,
+    allow_large: bool = False,
+    qc: tuple[int, ...] = USABLE,
+    heatmaps: bool = True,
 ) -> GridResult:
-    """Grid `CAMPAIGN/samples.parquet` and write `CAMPAIGN/grid/` (tables, GeoJSON, heatmaps).
+    """Grid `CAMPAIGN/samples.parquet` and write `CAMPAIGN/grid/` (tables, GeoJSON and, with `heatmaps`, figures).
 
-    Only samples whose QARTOD flag is in `qc` count (good or not evaluated by default; a table
+    Drawing is most of the stage's time; a caller that only computes on the tables (the
+    evaluation's Phase-0 campaigns) leaves it out, and `grid.json` then lists no figures. Only samples whose QARTOD flag is in `qc` count (good or not evaluated by default; a table
     written before QC has no flags and counts whole). Raises `ConfigError` for a variable that
     is a position/time column, or, unless `allow_large`, a grid of more than `LARGE_CELLS`
     cells × layers (its estimated drawing time is said).
@@ -83,7 +88,7 @@ def grid_campaign(
     with replace_dir(campaign / layout.GRID_DIR) as out:
         write_bytes(out / CELLS, _cells_parquet(result))
         write_text(out / CELLS_GEOJSON, manifest.dumps(cells_geojson(result)))
-        figures = save_heatmaps(result, samples, out)
+        figures = save_heatmaps(result, samples, out) if heatmaps else []
         doc = {
             **_grid_json(result, figures, stage),
             "qc": {"kept_flags": sorted(qc), "excluded": excluded},
