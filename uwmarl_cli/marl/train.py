@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import io
 import json
 import math
@@ -70,6 +71,11 @@ class TrainConfig:
     unobserved: str = UNOBSERVED
     allow_long: bool = field(default=False, compare=False)  # permission, not a parameter of the result
 
+    @functools.cached_property
+    def sharing(self) -> Comms:
+        """How the agents share updates: `comms` and `surface_every_s` parsed."""
+        return Comms(self.comms, self.surface_every_s)
+
     def schedule_at(self, t: int) -> tuple[float, float]:
         """Return (temperature, learning rate) at step index `t` (0 = first step)."""
         s = Schedule()
@@ -92,7 +98,7 @@ class TrainConfig:
         check_gamma(self.gamma)
         if not (math.isfinite(self.value_tol) and self.value_tol > 0):
             raise ConfigError(f"value_tol = {self.value_tol}: need a finite tolerance > 0")
-        Comms(self.comms, self.surface_every_s)
+        self.sharing  # noqa: B018  # parsed once here: a bad comms mode is refused at once
         if self.reward not in REWARD_KINDS:
             raise ConfigError(f"reward = {self.reward!r}: choose one of {', '.join(REWARD_KINDS)}")
         if self.decay_per not in DECAY_UNITS:
@@ -259,7 +265,7 @@ def learn(maps: GridMaps, config: TrainConfig, starts: tuple[int, ...]) -> Train
     common: dict[str, Any] = {
         "window": config.window,
         "value_tol": config.value_tol,
-        "comms": Comms(config.comms, config.surface_every_s),
+        "comms": config.sharing,
         "survey": grid_survey(maps.spec),
         "unobserved": config.unobserved,
     }

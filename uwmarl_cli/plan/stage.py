@@ -24,6 +24,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 from collections.abc import Sequence
@@ -58,6 +59,7 @@ from uwmarl_cli.plan.assign import ASSIGN_MODES, AssignmentReport, AssignMode, a
 from uwmarl_cli.plan.fleet import Vehicle, load_fleet, owns, resolve_fleet
 from uwmarl_cli.plan.roi import (
     CellTests,
+    Criterion,
     Roi,
     Significant,
     criterion_mask,
@@ -123,7 +125,7 @@ class PlanOptions:
         """Reject options that cannot plan, naming the field."""
         if self.planner not in PLANNER_NAMES:
             raise ConfigError(f"planner = {self.planner!r}: choose one of {', '.join(PLANNER_NAMES)}")
-        parse_criterion(self.roi)
+        self.criterion  # noqa: B018  # parsed once here: a bad criterion is refused at once
         if not (math.isfinite(self.roi_level) and 0.0 < self.roi_level < 1.0):
             raise ConfigError(f"roi_level = {self.roi_level}: need a false-discovery rate between 0 and 1")
         if self.noise_std is not None and not (math.isfinite(self.noise_std) and self.noise_std > 0.0):
@@ -148,7 +150,17 @@ class PlanOptions:
             raise ConfigError(f"steps = {self.steps}: need 1 to {MAX_STEPS:,} Phase-1 steps")
         if self.layer < 0:
             raise ConfigError(f"layer = {self.layer}: layers count from 0")
-        Comms(self.comms, self.surface_every_s)
+        self.sharing  # noqa: B018  # likewise the comms mode
+
+    @functools.cached_property
+    def criterion(self) -> Criterion:
+        """`roi` parsed (a frozen dataclass keeps the parsed value beside the text it came from)."""
+        return parse_criterion(self.roi)
+
+    @functools.cached_property
+    def sharing(self) -> Comms:
+        """How the vehicles share updates: `comms` and `surface_every_s` parsed."""
+        return Comms(self.comms, self.surface_every_s)
 
     def parameters(self) -> dict[str, Any]:
         """The options as manifest parameters."""
@@ -168,7 +180,7 @@ class PlanOptions:
             "steps": self.steps,
             "layer": self.layer,
             "half_life": HALF_LIFE,
-            **Comms(self.comms, self.surface_every_s).parameters(),
+            **self.sharing.parameters(),
         }
 
 
@@ -239,7 +251,7 @@ def compute(campaign: Path, fleet_path: Path, options: PlanOptions) -> PlanResul
     )
     x, y, values = layer_samples(samples, maps)
     reward = maps.reward_raw if options.reward == "raw" else maps.reward_expanded
-    criterion = parse_criterion(options.roi)
+    criterion = options.criterion
     tests = None
     if isinstance(criterion, Significant):
         row, col = spec.cell_of(x, y)
@@ -254,7 +266,7 @@ def compute(campaign: Path, fleet_path: Path, options: PlanOptions) -> PlanResul
         mask, threshold = tests.significant, tests.floor_var
     else:
         mask, threshold = criterion_mask(criterion, maps.mean, maps.var, maps.observed)
-    comms = Comms(options.comms, options.surface_every_s)
+    comms = options.sharing
     start_x, start_y = spec.to_xy([v.start_lat_deg for v in vehicles], [v.start_lon_deg for v in vehicles])
     if options.planner != "paper":
         survey = _survey_sorties(options, maps, vehicles, x, y, values, start_x, start_y)
