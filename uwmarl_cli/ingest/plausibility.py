@@ -34,6 +34,7 @@ FAR_MIN_M = 50_000.0
 FAR_FACTOR = 20.0
 FAR_SHARE_MAX = 0.1
 _EARTH_RADIUS_M = 6_371_000.0
+_BLOCK_ROWS = 1 << 20
 
 
 def positions_in_range(streams: Streams) -> tuple[Streams, int]:
@@ -112,7 +113,10 @@ def drop_far_positions(samples: pd.DataFrame) -> tuple[pd.DataFrame, FarPosition
     lat = samples["lat_deg"].to_numpy(np.float64)
     lon = samples["lon_deg"].to_numpy(np.float64)
     centre = (float(np.median(lat)), float(np.median(lon)))
-    distance = distance_m(lat, lon, *centre)
+    distance = np.empty(len(samples))
+    for start in range(0, len(samples), _BLOCK_ROWS):  # a block at a time: the formula's scratch stays small
+        rows = slice(start, start + _BLOCK_ROWS)
+        distance[rows] = distance_m(lat[rows], lon[rows], *centre)
     radius = max(FAR_MIN_M, FAR_FACTOR * float(np.median(distance)))
     far = distance > radius
     if not far.any() or far.sum() > FAR_SHARE_MAX * len(samples):

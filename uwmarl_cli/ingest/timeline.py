@@ -39,7 +39,7 @@ import pandas as pd
 from uwmarl_cli.errors import InputError
 from uwmarl_cli.ingest.plausibility import distance_m
 from uwmarl_cli.ingest.registry import FileResult
-from uwmarl_cli.ingest.samples import constant_strings, equal_rows
+from uwmarl_cli.ingest.samples import constant_strings, equal_rows, selected_rows
 from uwmarl_cli.ingest.streams import Streams
 
 SAME_PLACE_M = 10.0
@@ -176,8 +176,9 @@ def merge(
                 home = (name, [], [])
                 vehicles.append(home)
             keep = ~_inside(t, home[1])
-            kept = piece.samples[keep].copy()
-            kept["vehicle"] = constant_strings(home[0], len(kept))
+            kept = selected_rows(piece.samples, keep).assign(
+                vehicle=constant_strings(home[0], int(keep.sum()))
+            )
             if len(kept):
                 home[2].append(kept)
                 priority.append(_taken_before(piece))
@@ -212,7 +213,9 @@ def _drop_same_content(
     # Each frame is one vehicle: its label (before `@`) as a number per row, not a string per row.
     labels = [str(f["vehicle"].iloc[0]).partition("@")[0] for f in frames]
     label_id = {label: i for i, label in enumerate(sorted(set(labels)))}
-    key["vehicle"] = np.repeat([label_id[label] for label in labels], [len(f) for f in frames])
+    key["vehicle"] = np.repeat(
+        np.array([label_id[label] for label in labels], np.int32), [len(f) for f in frames]
+    )
     rows, group = equal_rows(key)
     del key
     if not len(rows):
