@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from uwmarl_cli.ingest.samples import qc_column
+from uwmarl_cli.ingest.samples import qc_column, vehicle_runs
 
 GOOD, NOT_EVALUATED, SUSPECT, FAIL, MISSING = 1, 2, 3, 4, 9
 FLAG_NAMES = {
@@ -30,6 +30,8 @@ FLAG_NAMES = {
 }
 #: What the grid keeps by default.
 USABLE = (GOOD, NOT_EVALUATED)
+#: Readings whose tests run at a time.
+_QC_ROWS = 1 << 19
 
 
 @dataclass(frozen=True)
@@ -75,20 +77,39 @@ DEFAULT_LIMITS: dict[str, QcLimits] = {"temperature_c": WATER_TEMPERATURE_LIMITS
 
 
 def qartod_flags(values: np.ndarray, time_ns: np.ndarray, limits: QcLimits) -> np.ndarray:
-    """QARTOD flags (uint8) of one sensor's readings in time order: the worst of the four tests."""
-    from ioos_qc import qartod
+    """QARTOD flags (uint8) of one sensor's readings in time order: the worst of the four tests.
 
+    Each test looks only at a reading and its neighbours (the flat line: the `count` readings
+    before it, `count` taken from the whole series), so the tests run on blocks of `_QC_ROWS`
+    readings with those neighbours and give the flags of the whole series at once, while
+    ioos_qc's scratch arrays stay the size of a block.
+    """
     values = np.asarray(values, np.float64)
     seconds = np.asarray(time_ns, np.int64) / 1e9
-    if len(values) == 0:
-        return np.zeros(0, np.uint8)
+    windows = _flat_windows(seconds, limits)
+    before = max((count for count, _ in windows), default=0) + 1
+    out = np.empty(len(values), np.uint8)
+    for start in range(0, len(values), _QC_ROWS):
+        stop = min(start + _QC_ROWS, len(values))
+        low, high = max(start - before, 0), min(stop + 1, len(values))
+        flags = _block_flags(values[low:high], seconds[low:high], limits, windows)
+        out[start:stop] = flags[start - low : stop - low]
+    return out
+
+
+def _block_flags(
+    values: np.ndarray, seconds: np.ndarray, limits: QcLimits, windows: list[tuple[int, int]]
+) -> np.ndarray:
+    """The worst of the four tests' flags for consecutive readings (the first and last only as neighbours)."""
+    from ioos_qc import qartod
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # ioos_qc warns on masked and NaN input, which it flags itself
         results = [
             qartod.gross_range_test(values, limits.fail_span, limits.suspect_span),
             qartod.spike_test(values, limits.spike_suspect, limits.spike_fail),
             qartod.rate_of_change_test(values, seconds, limits.rate_per_s),
-            flat_line_flags(values, seconds, limits),
+            _flat_line(values, windows, limits.flat_tolerance),
         ]
         flags = qartod.qartod_compare(results)
     out = np.ma.filled(flags, MISSING).astype(np.uint8)
@@ -104,16 +125,30 @@ def flat_line_flags(values: np.ndarray, seconds: np.ndarray, limits: QcLimits) -
     rule; an interval under 1 s, where ioos_qc fails, as it is). ioos_qc computes that range on a window per reading (n x count values: gigabytes for
     a 10 Hz log and a 15-minute threshold); running minima and maxima give the same flags.
     """
-    from scipy.ndimage import maximum_filter1d, minimum_filter1d
+    return _flat_line(np.asarray(values, np.float64), _flat_windows(seconds, limits), limits.flat_tolerance)
 
-    out = np.full(len(values), GOOD, np.uint8)
-    if len(values) < 3:
-        return out
+
+def _flat_windows(seconds: np.ndarray, limits: QcLimits) -> list[tuple[int, int]]:
+    """(count, flag) of each flat-line threshold these times reach: a reading's window is it and `count` before it."""
+    if len(seconds) < 3:
+        return []
     median = float(np.median(np.diff(seconds)))
     # ioos_qc rounds the interval down to whole seconds, which fails below 1 s: there it is taken as it is.
     interval = float(np.floor(median)) if median >= 1 else median
+    windows = []
     for threshold, flag in ((limits.flat_suspect_s, SUSPECT), (limits.flat_fail_s, FAIL)):
-        count = int(int(threshold) / interval) if interval > 0 else len(values)
+        count = int(int(threshold) / interval) if interval > 0 else len(seconds)
+        if count < len(seconds):
+            windows.append((count, flag))
+    return windows
+
+
+def _flat_line(values: np.ndarray, windows: list[tuple[int, int]], tolerance: float) -> np.ndarray:
+    """Flat-line flags of consecutive readings; a reading with fewer than `count` before it is not flagged."""
+    from scipy.ndimage import maximum_filter1d, minimum_filter1d
+
+    out = np.full(len(values), GOOD, np.uint8)
+    for count, flag in windows:
         if count >= len(values):
             continue
         # The window of reading p is [p - count, p]: scipy's centred window starting there
@@ -122,7 +157,7 @@ def flat_line_flags(values: np.ndarray, seconds: np.ndarray, limits: QcLimits) -
         at = np.arange(count, len(values)) - count + width // 2
         spread = maximum_filter1d(values, width)[at] - minimum_filter1d(values, width)[at]
         flat = np.zeros(len(values), np.bool_)
-        flat[count:] = spread < limits.flat_tolerance
+        flat[count:] = spread < tolerance
         out[flat] = flag
     return out
 
@@ -132,17 +167,17 @@ def flag_samples(
 ) -> tuple[pd.DataFrame, dict[str, dict[str, int]]]:
     """Add a `<variable>_qc` column per variable (samples sorted by vehicle, then time); return the counts per flag."""
     counts: dict[str, dict[str, int]] = {}
-    vehicles = samples["vehicle"].to_numpy(object)
-    bounds = np.flatnonzero(vehicles[1:] != vehicles[:-1]) + 1 if len(samples) else np.zeros(0, np.int64)
-    pieces = np.split(np.arange(len(samples)), bounds) if len(samples) else []
+    runs = vehicle_runs(samples)
     t = samples["time_ns"].to_numpy(np.int64)
     for column in variables:
         values = samples[column].to_numpy(np.float64)
         flags = np.full(len(samples), NOT_EVALUATED, np.uint8)
         found = limits.get(column)
         if found is not None:
-            for rows in pieces:
-                rows = rows[~np.isnan(values[rows])]  # this sensor's readings, not the rows of others
+            for _, start, stop in runs:
+                # This sensor's readings, not the rows of others: a range of rows when it has them all.
+                missing = np.isnan(values[start:stop])
+                rows = slice(start, stop) if not missing.any() else start + np.flatnonzero(~missing)
                 flags[rows] = qartod_flags(values[rows], t[rows], found)
         flags[np.isnan(values)] = MISSING
         samples[qc_column(column)] = flags
