@@ -21,7 +21,7 @@ import pandas as pd
 from uwmarl_cli.errors import ConfigError, InputError, reading
 from uwmarl_cli.ingest.options import UTC_RANGE_S, IngestOptions
 from uwmarl_cli.ingest.registry import FileResult, read_head
-from uwmarl_cli.ingest.samples import constant_strings, equal_rows
+from uwmarl_cli.ingest.samples import constant_strings, equal_rows, selected
 from uwmarl_cli.ingest.streams import DEPTH_COLUMNS, ENERGY_COLUMNS, Streams, empty_frame
 
 CSV_KEYS = ("time", "date", "lat", "lon", "depth", "vehicle")
@@ -37,8 +37,11 @@ _TEMPERATURE_NAMES = ("temperature_c", "temperature", "temp_c", "water_temp_c", 
 _DELIMITERS = ",;\t"
 #: Lines of the file's head whose field counts choose the delimiter.
 _SNIFF_LINES = 20
-#: Bytes of CSV parsed at a time: big enough to be fast, small enough that memory holds the data kept.
-_BLOCK_BYTES = 16 << 20
+#: Bytes of CSV parsed at a time: big enough to be fast, small enough that memory holds the data kept
+#: (pyarrow's streaming reader reads up to 32 blocks ahead).
+_BLOCK_BYTES = 2 << 20
+#: Bytes of a `_Column` segment: glibc serves an allocation this big by mmap, whatever its threshold.
+_SEGMENT_BYTES = 32 << 20
 #: A survey header names a time, a latitude and a longitude, in some words.
 _SNIFF_WORDS = (("time", "date", "stamp"), ("lat",), ("lon", "lng"))
 
@@ -258,7 +261,8 @@ class CsvAdapter:
                 path=path, format=self.name, streams=(), report={"rows": rows}, problems=(problem,)
             )
         sources = [columns["lat"], columns["lon"], columns["depth"], *variables.values()]
-        parts: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "timed", "numbers", "who")}
+        parts = {k: _Column(dtype) for k, dtype in (("t", np.int64), ("timed", np.bool_), ("who", np.int64))}
+        numeric = [_Column(np.float64) for _ in sources]
         names: dict[str, int] = {}
         present = dict.fromkeys(header, 0)
         short: list[int] = []
@@ -269,16 +273,12 @@ class CsvAdapter:
             t, timed = _to_utc_ns(times, path, line0, options.csv_time_format, options.csv_timezone)
             parts["t"].append(t)
             parts["timed"].append(timed)
-            parts["numbers"].append(
-                np.column_stack(
-                    [
-                        pd.to_numeric(frame[c], errors="coerce").to_numpy(np.float64)
-                        if c is not None
-                        else np.full(len(frame), np.nan)
-                        for c in sources
-                    ]
+            for column, c in zip(numeric, sources, strict=True):
+                column.append(
+                    pd.to_numeric(frame[c], errors="coerce").to_numpy(np.float64)
+                    if c is not None
+                    else np.full(len(frame), np.nan)
                 )
-            )
             who = (
                 frame[columns["vehicle"]].fillna("csv")
                 if columns["vehicle"]
@@ -289,21 +289,28 @@ class CsvAdapter:
             parts["who"].append(who.map(names).to_numpy(np.int64))
             for c in header:
                 present[c] += int(frame[c].notna().sum())
-        empty = {"t": np.zeros(0, np.int64), "timed": np.zeros(0, np.bool_), "who": np.zeros(0, np.int64)}
-        t, timed, who_code = (np.concatenate(parts[k] or [empty[k]]) for k in ("t", "timed", "who"))
-        numbers = np.concatenate(parts["numbers"]) if parts["numbers"] else np.zeros((0, len(sources)))
-        lat, lon, depth, values = numbers[:, 0], numbers[:, 1], numbers[:, 2], numbers[:, 3:]
+        t, timed, who_code = (parts[k].finish() for k in ("t", "timed", "who"))
+        lat, lon, depth, *values = (column.finish() for column in numeric)
         row_count = len(t) + len(short)
         # A row written twice is one reading: the same vehicle, time, position, depth and values.
-        content = pd.DataFrame(numbers)
-        content["t"], content["timed"], content["who"] = t, timed, who_code
+        content = pd.DataFrame(
+            {
+                **{str(i): c for i, c in enumerate([lat, lon, depth, *values])},
+                "t": t,
+                "timed": timed,
+                "who": who_code,
+            },
+            copy=False,
+        )
         equal, group = equal_rows(content)
         del content
         repeated = np.zeros(len(t), np.bool_)
         repeated[equal] = pd.Series(equal).groupby(group).transform("min").to_numpy() != equal
         timed &= ~repeated
         placed = np.isfinite(lat) & np.isfinite(lon) & ((lat != 0) | (lon != 0))
-        valued = np.isfinite(values).any(axis=1)
+        valued = np.zeros(len(t), np.bool_)
+        for value_column in values:
+            valued |= np.isfinite(value_column)
         dropped = {
             "rows_without_time": int((~timed & ~repeated).sum()),
             "rows_without_position": int((timed & ~placed).sum()),
@@ -323,19 +330,17 @@ class CsvAdapter:
             rows = (who_code == names[name]) & timed
             good = rows & placed
             read = good & valued  # a row stands for itself: no neighbour lends it a position
-            frame = {"time_ns": t[read]}
-            for i, column in enumerate(variables):
-                frame[column] = values[read, i]
             n = int(good.sum())
             depths = empty_frame(DEPTH_COLUMNS)
             if columns["depth"]:
                 keep = rows & np.isfinite(depth)
                 depths = pd.DataFrame(
                     {
-                        "time_ns": t[keep],
-                        "depth_m": depth[keep],
+                        "time_ns": selected(t, keep),
+                        "depth_m": selected(depth, keep),
                         "depth_source": constant_strings("csv", int(keep.sum())),
-                    }
+                    },
+                    copy=False,
                 )
             streams.append(
                 Streams(
@@ -343,14 +348,21 @@ class CsvAdapter:
                     source_file=path.name,
                     positions=pd.DataFrame(
                         {
-                            "time_ns": t[good],
-                            "lat_deg": lat[good],
-                            "lon_deg": lon[good],
+                            "time_ns": selected(t, good),
+                            "lat_deg": selected(lat, good),
+                            "lon_deg": selected(lon, good),
                             "position_source": constant_strings("csv", n),
                             "position_rank": np.zeros(n, np.int64),
-                        }
+                        },
+                        copy=False,
                     ),
-                    variables=pd.DataFrame(frame),
+                    variables=pd.DataFrame(
+                        {
+                            "time_ns": selected(t, read),
+                            **{c: selected(v, read) for c, v in zip(variables, values, strict=True)},
+                        },
+                        copy=False,
+                    ),
                     depths=depths,
                     energy=empty_frame(ENERGY_COLUMNS),
                 )
@@ -382,6 +394,43 @@ def write_survey_csv(path: Path, samples: pd.DataFrame, variables: list[str]) ->
         }
     )
     write_text(path, out.to_csv(index=False, lineterminator="\n"))
+
+
+class _Column:
+    """A column filled a block at a time into segments of `_SEGMENT_BYTES`.
+
+    Each segment is a memory map of its own, not heap memory between the blocks' scratch
+    arrays, which would keep the heap from shrinking once those are freed.
+    """
+
+    def __init__(self, dtype: type) -> None:
+        self.dtype = np.dtype(dtype)
+        self.rows = _SEGMENT_BYTES // self.dtype.itemsize
+        self.segments: list[np.ndarray] = []
+        self.filled = self.rows  # rows used in the last segment
+
+    def append(self, values: np.ndarray) -> None:
+        """Add `values` after those appended before."""
+        done = 0
+        while done < len(values):
+            if self.filled == self.rows:
+                self.segments.append(np.empty(self.rows, self.dtype))
+                self.filled = 0
+            n = min(len(values) - done, self.rows - self.filled)
+            self.segments[-1][self.filled : self.filled + n] = values[done : done + n]
+            self.filled += n
+            done += n
+
+    def finish(self) -> np.ndarray:
+        """Every value appended, as one array; the column is emptied."""
+        if not self.segments:
+            return np.zeros(0, self.dtype)
+        last = self.segments.pop()[: self.filled]
+        if not self.segments:
+            return last  # the rest of its segment is never written, so it takes no memory
+        whole = np.concatenate([*self.segments, last])
+        self.segments.clear()
+        return whole
 
 
 def _is_number(text: str) -> bool:
