@@ -254,12 +254,12 @@ def test_a_reingest_killed_between_the_samples_and_the_report_is_refused_by_ever
     killed(f"""
         from pathlib import Path
         import uwmarl_cli.ingest.stage as stage
-        write = stage.write_bytes
-        def write_then_die(path, data):
-            write(path, data)
+        write = stage.write_with
+        def write_then_die(path, content):
+            write(path, content)
             if path.name == "samples.parquet":
                 die()
-        stage.write_bytes = write_then_die
+        stage.write_with = write_then_die
         stage.ingest([Path({str(LOG)!r}), Path({str(other)!r})], Path({str(campaign)!r}))
     """)
     assert (

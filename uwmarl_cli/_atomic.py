@@ -11,8 +11,9 @@ import os
 import re
 import shutil
 import tempfile
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
+from typing import BinaryIO
 
 from uwmarl_cli import layout
 from uwmarl_cli.errors import OutputError
@@ -70,13 +71,22 @@ def write_bytes(path: Path, data: bytes) -> None:
     Raises `OutputError` naming `path` when the system refuses (a full disk, a read-only or
     unwritable folder, a file where a folder should be); nothing is left behind.
     """
+    write_with(path, lambda fh: fh.write(data))
+
+
+def write_with(path: Path, write: Callable[[BinaryIO], object]) -> None:
+    """Let `write` fill `path` through a temporary file in the same folder and a rename, as `write_bytes` does.
+
+    For content made a part at a time (a Parquet file, row group by row group), so that it need
+    not be held in memory whole.
+    """
     with writing(path):
         _make_folder(path.parent)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         try:
             os.fchmod(fd, _FILE_MODE)
             with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
+                write(fh)
                 fh.flush()
                 os.fsync(fh.fileno())
             os.replace(tmp, path)

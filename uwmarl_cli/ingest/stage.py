@@ -6,30 +6,38 @@ import concurrent.futures
 import dataclasses
 import functools
 import hashlib
-import io
 import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import pandas as pd
 
 from uwmarl_cli import layout, manifest
-from uwmarl_cli._atomic import MANIFEST_NAME, check_replaceable_dir, write_bytes
+from uwmarl_cli._atomic import MANIFEST_NAME, check_replaceable_dir, sha256_file, write_bytes, write_with
 from uwmarl_cli.errors import ArtifactError, InputError, NoDataError, UwmarlError
 from uwmarl_cli.ingest.options import IngestOptions
 from uwmarl_cli.ingest.plausibility import drop_far_positions, plausible_samples, positions_in_range
 from uwmarl_cli.ingest.qc import flag_samples
 from uwmarl_cli.ingest.quality import drop_frozen_fixes
 from uwmarl_cli.ingest.registry import NOT_A_LOG, Adapter, FileResult, adapter_for, sniff
-from uwmarl_cli.ingest.samples import JoinCounts, check_schema, empty_samples, join
+from uwmarl_cli.ingest.samples import (
+    JoinCounts,
+    check_schema,
+    empty_samples,
+    join,
+    sort_samples,
+    vehicle_runs,
+)
 from uwmarl_cli.ingest.timeline import Piece, group_of, merge, place_boot_clocks
 
 #: The variable that is the vehicle's depth plus its altitude above the bottom.
 WATER_DEPTH = "water_depth_m"
 #: Formats whose `water_depth_m` is read from an altimeter (`mavlink_streams.ALIASES`), not given.
 MAVLINK_FORMATS = ("tlog", "blueos-mcap")
+#: pyarrow's default row group length (`pq.write_table`'s).
+_ROW_GROUP_ROWS = 1 << 20
 #: Called as each file is read: (the file, its size in bytes, the size of every file to read).
 ProgressCallback = Callable[[Path, int, int], None]
 
@@ -190,7 +198,8 @@ def _read_all(
 
 def _vehicle_summary(samples: pd.DataFrame, energy: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
     summary: dict[str, Any] = {}
-    for vehicle, rows in samples.groupby("vehicle", sort=True):
+    for vehicle, start, stop in vehicle_runs(samples):
+        rows = samples.iloc[start:stop]
         last = rows.iloc[-1]
         info: dict[str, Any] = {
             "samples": len(rows),
@@ -361,7 +370,7 @@ def ingest(
             ", ".join(shown(f) for f in files),
             "no samples: " + "; ".join([*(problems or ["no reading had a position"]), *damage, *skips]),
         )
-    samples = samples.sort_values(["vehicle", "time_ns"], kind="stable", ignore_index=True)
+    samples = sort_samples(samples)
     samples, qc_counts = flag_samples(samples, variables, dict(options.qc_limits))
     check_schema(samples, variables)
     warnings = [*skips, *warnings, *problems]
@@ -394,13 +403,13 @@ def ingest(
     # manifest is replaced first by one that vouches for no output, and written last with the
     # hash of each file: an interrupted re-ingest never leaves new samples under an old manifest.
     manifest.write(output, {**stage_manifest, "outputs": {}})
-    written = {
-        layout.SAMPLES: _parquet_bytes(samples, stage_manifest),
-        layout.INGEST_REPORT: manifest.dumps(report).encode(),
+    write_with(output / layout.SAMPLES, functools.partial(_write_parquet, samples, stage_manifest))
+    report_bytes = manifest.dumps(report).encode()
+    write_bytes(output / layout.INGEST_REPORT, report_bytes)
+    outputs = {
+        layout.SAMPLES: sha256_file(output / layout.SAMPLES),
+        layout.INGEST_REPORT: hashlib.sha256(report_bytes).hexdigest(),
     }
-    for name, data in written.items():
-        write_bytes(output / name, data)
-    outputs = {name: hashlib.sha256(data).hexdigest() for name, data in written.items()}
     manifest.write(output, {**stage_manifest, "outputs": outputs})
     return IngestResult(campaign=output, samples=samples, report=report)
 
@@ -440,17 +449,23 @@ def _common_root(inputs: Sequence[Path]) -> Path:
     return Path(os.path.commonpath([d.resolve() for d in dirs]))
 
 
-def _parquet_bytes(samples: pd.DataFrame, stage_manifest: dict[str, Any]) -> bytes:
+def _write_parquet(samples: pd.DataFrame, stage_manifest: dict[str, Any], fh: BinaryIO) -> None:
+    """Write the samples as zstd Parquet with the manifest in its metadata, one row group at a time.
+
+    Row groups of pyarrow's default length give the bytes `pq.write_table` gives, while memory
+    holds one group's Arrow copy, not the table's.
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    table = pa.Table.from_pandas(samples, preserve_index=False)
-    meta = dict(table.schema.metadata or {})
-    meta[b"uwmarl"] = manifest.dumps(stage_manifest).encode()
-    table = table.replace_schema_metadata(meta)
-    buf = io.BytesIO()
-    pq.write_table(table, buf, compression="zstd")
-    return buf.getvalue()
+    schema = pa.Schema.from_pandas(samples, preserve_index=False)
+    schema = schema.with_metadata(
+        {**(schema.metadata or {}), b"uwmarl": manifest.dumps(stage_manifest).encode()}
+    )
+    with pq.ParquetWriter(fh, schema, compression="zstd") as writer:
+        for start in range(0, len(samples), _ROW_GROUP_ROWS) or [0]:
+            part = samples.iloc[start : start + _ROW_GROUP_ROWS]
+            writer.write_table(pa.Table.from_pandas(part, schema=schema, preserve_index=False))
 
 
 def sample_columns(campaign: Path) -> list[str]:
