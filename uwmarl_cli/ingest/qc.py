@@ -31,7 +31,7 @@ FLAG_NAMES = {
 #: What the grid keeps by default.
 USABLE = (GOOD, NOT_EVALUATED)
 #: Readings whose tests run at a time.
-_QC_ROWS = 1 << 19
+_QC_ROWS = 1 << 16
 
 
 @dataclass(frozen=True)
