@@ -62,14 +62,14 @@ def test_committed_files_match_their_recorded_hash_and_size(rel: str) -> None:
 
 
 @pytest.fixture(scope="module")
-def simulated() -> list[synth.Survey]:
+def simulated() -> list[synth.SimSurvey]:
     """Every vehicle's survey, simulated afresh (not read from the files)."""
     return [survey for survey, *_ in synth.sample_campaign(TRUTH["seed"])]
 
 
 @pytest.mark.parametrize("site_key", sorted(TRUTH["sites"]))
 def test_simulated_temperatures_and_patch_cells_are_what_truth_says(
-    simulated: list[synth.Survey], site_key: str
+    simulated: list[synth.SimSurvey], site_key: str
 ) -> None:
     site_truth = TRUTH["sites"][site_key]
     surveys = [s for s in simulated if s.site.key == site_key]

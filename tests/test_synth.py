@@ -52,7 +52,7 @@ def _dense_measurements(field: synth.TemperatureField, n: int = 40_000) -> tuple
 
 
 @pytest.mark.parametrize("site", synth.SITES, ids=lambda s: s.key)
-def test_the_field_stays_in_its_range_and_its_patches_hold_the_most_variance(site: synth.Site) -> None:
+def test_the_field_stays_in_its_range_and_its_patches_hold_the_most_variance(site: synth.SimSite) -> None:
     field = site.field
     east, north, temp = _dense_measurements(field)
     low, high = field.range_c
@@ -76,7 +76,7 @@ def test_cells_follow_the_grid_orientation_row_0_north_col_0_west() -> None:
 
 
 @pytest.mark.parametrize("vehicle", RARITAN.vehicles, ids=lambda v: v.name)
-def test_lawnmower_track_covers_every_cell_inside_the_region(vehicle: synth.Vehicle) -> None:
+def test_lawnmower_track_covers_every_cell_inside_the_region(vehicle: synth.SimVehicle) -> None:
     survey = synth.simulate_survey(RARITAN, vehicle, np.random.default_rng(1))
     s = survey.samples
     row, col = RARITAN.field.cell_of(s.east_m, s.north_m)
@@ -142,7 +142,7 @@ def test_benchmark_log_sends_24_message_types_at_an_hours_rate_of_about_14_mb(tm
 
 @pytest.mark.parametrize("vehicle", RARITAN.vehicles, ids=lambda v: v.name)
 def test_blueos_records_are_the_tlogs_frames_and_pymavlink_encodes_them_back_to_its_bytes(
-    vehicle: synth.Vehicle,
+    vehicle: synth.SimVehicle,
 ) -> None:
     survey = synth.simulate_survey(RARITAN, vehicle, np.random.default_rng(2), duration_s=12.0)
     encoded = encode_streams(survey.streams)
