@@ -73,7 +73,7 @@ _TABLES = {"campaign", "ingest", "csv", "sites", "vehicles"}
 
 
 @dataclass(frozen=True)
-class Site:
+class CampaignSite:
     """A place surveyed: its name and the folder of its logs."""
 
     name: str
@@ -81,7 +81,7 @@ class Site:
 
 
 @dataclass(frozen=True)
-class Vehicle:
+class CampaignVehicle:
     """A vehicle of the campaign, the files it recorded and the site it worked."""
 
     name: str
@@ -97,8 +97,8 @@ class Campaign:
     options: IngestOptions
     name: str | None = None
     source: Path | None = None  # the campaign.toml, None when built from command-line flags
-    sites: tuple[Site, ...] = ()
-    vehicles: tuple[Vehicle, ...] = ()
+    sites: tuple[CampaignSite, ...] = ()
+    vehicles: tuple[CampaignVehicle, ...] = ()
 
     @property
     def vehicle_names(self) -> dict[Path, str]:
@@ -207,7 +207,7 @@ def load_campaign(path: Path) -> Campaign:
         scheduler = parse_scheduler(text, f"{path}: campaign.scheduler")
         options = replace(options, scheduler=scheduler)
 
-    sites: list[Site] = []
+    sites: list[CampaignSite] = []
     for i, raw in enumerate(_array_of_tables(path, data, "sites")):
         where = f"sites[{i}]"
         if set(raw) - {"name", "folder"}:
@@ -220,12 +220,12 @@ def load_campaign(path: Path) -> Campaign:
             folder = path.parent / _typed(path, f"{where}.folder", raw["folder"], str)
             if not folder.is_dir():
                 raise _fail(path, f"{where}.folder", f"{folder} is not a folder")
-        sites.append(Site(site_name, folder))
+        sites.append(CampaignSite(site_name, folder))
     site_names = [s.name for s in sites]
     if len(set(site_names)) != len(site_names):
         raise _fail(path, "sites", "site names must be unique")
 
-    vehicles: list[Vehicle] = []
+    vehicles: list[CampaignVehicle] = []
     claimed: dict[Path, str] = {}
     for i, raw in enumerate(_array_of_tables(path, data, "vehicles")):
         where = f"vehicles[{i}]"
@@ -249,7 +249,7 @@ def load_campaign(path: Path) -> Campaign:
                 if owner != vehicle_name:
                     raise _fail(path, f"{where}.files[{j}]", f"{found} already belongs to vehicle {owner!r}")
                 files.append(found)
-        vehicles.append(Vehicle(vehicle_name, tuple(dict.fromkeys(files)), site))
+        vehicles.append(CampaignVehicle(vehicle_name, tuple(dict.fromkeys(files)), site))
     if len({v.name for v in vehicles}) != len(vehicles):
         raise _fail(path, "vehicles", "vehicle names must be unique")
 
