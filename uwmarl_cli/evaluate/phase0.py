@@ -5,7 +5,7 @@ apart (the planners' strip lawnmower with a fixed lane count). The tlogs carry w
 BlueROV2 sends for this: HEARTBEAT, GLOBAL_POSITION_INT (all-zero position without GPS),
 LOCAL_POSITION_NED with GPS_GLOBAL_ORIGIN on the DVL vehicle, and the Bar30's SCALED_PRESSURE2
 (water temperature and pressure at the sensor rate); `uwmarl_cli.ingest.ingest` and
-`uwmarl_cli.grid.grid_campaign` make the campaign folder from them.
+the grid stage (`uwmarl_cli.grid.stage`) make the campaign folder from them.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uwmarl_cli import layout
 from uwmarl_cli._atomic import write_bytes
 from uwmarl_cli.evaluate.fly import Item, Track, position_error, sample_times, track_of
 from uwmarl_cli.evaluate.scenario import Scenario, ScenarioVehicle
@@ -61,7 +62,8 @@ def phase0_items(scenario: Scenario) -> list[list[Item]]:
 
 def survey_phase0(world: World, seed: int, folder: Path) -> Phase0:
     """Fly the Phase-0 survey of `world`, write its tlogs under `folder/logs`, ingest and grid into `folder/campaign`."""
-    from uwmarl_cli.grid import GridOptions, grid_campaign
+    from uwmarl_cli.grid import GridOptions
+    from uwmarl_cli.grid import stage as grid_stage
     from uwmarl_cli.ingest import ingest, read_samples
 
     s = world.scenario
@@ -75,11 +77,9 @@ def survey_phase0(world: World, seed: int, folder: Path) -> Phase0:
     campaign = folder / "campaign"
     ingest([logs], campaign)
     (south, west), (north, east) = _corners(s)
-    grid_campaign(
-        campaign,
-        GridOptions(rows=s.rows, cols=s.cols, bbox=(south, west, north, east), projection="aeqd"),
-        heatmaps=False,  # nobody looks at them; the methods read the tables
-    )
+    options = GridOptions(rows=s.rows, cols=s.cols, bbox=(south, west, north, east), projection="aeqd")
+    # The grid stage as it is, but for the heatmaps: nobody looks at them, the methods read the tables.
+    grid_stage.write(campaign / layout.GRID_DIR, grid_stage.compute(campaign, options), heatmaps=False)
     samples = read_samples(campaign, ["lat_deg", "lon_deg", "temperature_c"])
     x, y = latlon_to_local(
         s.centre_lat_deg, s.centre_lon_deg, samples["lat_deg"].to_numpy(), samples["lon_deg"].to_numpy()

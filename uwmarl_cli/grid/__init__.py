@@ -1,13 +1,5 @@
 """The grid stage: samples on a metric grid, per-cell statistics and the paper's reward maps."""
 
-from uwmarl_cli.grid.artifact import (
-    cells_geojson,
-    expected_manifest,
-    grid_campaign,
-    grid_inputs,
-    load_grid,
-    require_current_grid,
-)
 from uwmarl_cli.grid.maps import (
     DEFAULT_DDOF,
     DEFAULT_MIN_SAMPLES,
@@ -23,6 +15,14 @@ from uwmarl_cli.grid.maps import (
 )
 from uwmarl_cli.grid.region import Region, bbox_region, read_region_geojson
 from uwmarl_cli.grid.spec import GridSpec, aeqd_crs, project, utm_crs
+from uwmarl_cli.grid.stage import (
+    cells_geojson,
+    expected_manifest,
+    grid_campaign,
+    grid_inputs,
+    load_grid,
+    require_current_grid,
+)
 from uwmarl_cli.grid.stats import CellStats, cell_stats
 
 __all__ = [

@@ -242,8 +242,8 @@ def _grid_section(campaign: Path) -> str:
     if not folder.is_dir():
         return _missing("maps", "Maps", "uwmarl grid CAMPAIGN")
     from uwmarl_cli.grid import GridSpec
-    from uwmarl_cli.grid.artifact import GRID_JSON
     from uwmarl_cli.grid.figures import variance_unit
+    from uwmarl_cli.grid.stage import GRID_JSON
 
     doc = read_fields(folder / GRID_JSON, "rerun `uwmarl grid`")
     spec, counts = GridSpec.from_dict(doc.obj("spec").value, doc.source), doc.obj("samples")

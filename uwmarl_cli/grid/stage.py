@@ -1,11 +1,12 @@
-"""The grid stage's folder: read the samples, grid them, write `CAMPAIGN/grid/`, read it back."""
+"""The grid stage: `compute` grids the samples, `write` writes `CAMPAIGN/grid/`, `load_grid` reads it back."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,6 +20,9 @@ from uwmarl_cli.grid.spec import GridSpec
 from uwmarl_cli.ingest import SCHEMA, read_samples, sample_columns
 from uwmarl_cli.ingest.qc import USABLE
 from uwmarl_cli.ingest.samples import qc_column
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 CELLS = "cells.parquet"
 GRID_JSON = "grid.json"
@@ -35,23 +39,36 @@ DRAW_S_PER_CELL = 0.008
 LARGE_CELLS = 50_000
 
 
-def grid_campaign(
-    campaign: Path,
-    options: GridOptions,
-    allow_large: bool = False,
-    qc: tuple[int, ...] = USABLE,
-    heatmaps: bool = True,
-) -> GridResult:
-    """Grid `CAMPAIGN/samples.parquet` and write `CAMPAIGN/grid/` (tables, GeoJSON and, with `heatmaps`, figures).
+@dataclass(frozen=True, eq=False)
+class GridComputed:
+    """What the grid stage computed, ready to write: the maps, the samples they count, the manifest."""
 
-    Drawing is most of the stage's time; a caller that only computes on the tables (the
-    evaluation's Phase-0 campaigns) leaves it out, and `grid.json` then lists no figures. Only samples whose QARTOD flag is in `qc` count (good or not evaluated by default; a table
+    result: GridResult
+    samples: pd.DataFrame  # the samples the maps count, for the heatmaps' tracks
+    excluded: int  # samples left out by their QARTOD flag
+    qc: tuple[int, ...]
+    manifest: dict[str, Any]
+
+
+def grid_campaign(
+    campaign: Path, options: GridOptions, allow_large: bool = False, qc: tuple[int, ...] = USABLE
+) -> GridResult:
+    """Grid `CAMPAIGN/samples.parquet` and write `CAMPAIGN/grid/` (tables, GeoJSON, heatmaps): `compute`, then `write`."""
+    computed = compute(campaign, options, allow_large, qc)
+    write(campaign / layout.GRID_DIR, computed)
+    return computed.result
+
+
+def compute(
+    campaign: Path, options: GridOptions, allow_large: bool = False, qc: tuple[int, ...] = USABLE
+) -> GridComputed:
+    """Grid the campaign's samples, writing nothing.
+
+    Only samples whose QARTOD flag is in `qc` count (good or not evaluated by default; a table
     written before QC has no flags and counts whole). Raises `ConfigError` for a variable that
     is a position/time column, or, unless `allow_large`, a grid of more than `LARGE_CELLS`
     cells × layers (its estimated drawing time is said).
     """
-    from uwmarl_cli.grid.figures import save_heatmaps
-
     columns = sample_columns(campaign)
     values = [c for c in columns if c not in SCHEMA and c not in {qc_column(v) for v in columns}]
     if options.variable in SCHEMA:
@@ -84,19 +101,29 @@ def grid_campaign(
 
     found = resolution(samples).warning(result.spec.cell_width_m, result.spec.cell_height_m, "grid cells")
     result = dataclasses.replace(result, warnings=(found,) if found else ())
-    stage = expected_manifest(campaign, options, qc)
-    with replace_dir(campaign / layout.GRID_DIR) as out:
+    return GridComputed(result, samples, excluded, qc, expected_manifest(campaign, options, qc))
+
+
+def write(folder: Path, computed: GridComputed, heatmaps: bool = True) -> None:
+    """Write `computed` into `folder` (replaced whole): tables, GeoJSON, `grid.json` and, with `heatmaps`, figures.
+
+    Drawing is most of the stage's time; a caller that reads only the tables (the evaluation's
+    Phase-0 campaigns) leaves the heatmaps out, and `grid.json` then lists no figures.
+    """
+    from uwmarl_cli.grid.figures import save_heatmaps
+
+    result = computed.result
+    with replace_dir(folder) as out:
         write_bytes(out / CELLS, _cells_parquet(result))
         write_text(out / CELLS_GEOJSON, manifest.dumps(cells_geojson(result)))
-        figures = save_heatmaps(result, samples, out) if heatmaps else []
+        figures = save_heatmaps(result, computed.samples, out) if heatmaps else []
         doc = {
-            **_grid_json(result, figures, stage),
-            "qc": {"kept_flags": sorted(qc), "excluded": excluded},
+            **_grid_json(result, figures, computed.manifest),
+            "qc": {"kept_flags": sorted(computed.qc), "excluded": computed.excluded},
             "warnings": list(result.warnings),
         }
         write_text(out / GRID_JSON, manifest.dumps(doc))
-        manifest.seal(out, stage)
-    return result
+        manifest.seal(out, computed.manifest)
 
 
 def expected_manifest(campaign: Path, options: GridOptions, qc: tuple[int, ...] = USABLE) -> dict[str, Any]:
