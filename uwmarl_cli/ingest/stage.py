@@ -294,17 +294,27 @@ def ingest(
     """
     check_replaceable_dir(output)
     with locked(output):  # a second writer of this campaign is told it is busy
-        return _ingest(inputs, output, options or IngestOptions(), progress, vehicle_names)
+        computed = compute(inputs, options or IngestOptions(), progress, vehicle_names)
+        write(output, computed)
+    return IngestResult(campaign=output, samples=computed.samples, report=computed.report)
 
 
-def _ingest(
+@dataclass(frozen=True, eq=False)
+class IngestComputed:
+    """What the ingest stage computed, ready to write: the samples, `ingest.json`, the manifest."""
+
+    samples: pd.DataFrame
+    report: dict[str, Any]
+    manifest: dict[str, Any]
+
+
+def compute(
     inputs: Sequence[Path],
-    output: Path,
     options: IngestOptions,
-    progress: ProgressCallback | None,
-    vehicle_names: Mapping[Path, str] | None,
-) -> IngestResult:
-    """`ingest`, with `output` held by this process."""
+    progress: ProgressCallback | None = None,
+    vehicle_names: Mapping[Path, str] | None = None,
+) -> IngestComputed:
+    """Read, merge and check every log under `inputs`, writing nothing (the errors of `ingest`)."""
     variables = [v.column for v in options.variables]
     with connect(options.scheduler) as cluster:
         logs, skipped = collect_logs(inputs)
@@ -434,21 +444,26 @@ def _ingest(
         "warnings": warnings,
         "notes": notes,
     }
+    return IngestComputed(samples, report, stage_manifest)
+
+
+def write(output: Path, computed: IngestComputed) -> None:
+    """Write `samples.parquet`, `ingest.json` and the manifest of `computed` into the campaign folder `output`."""
     check_replaceable_dir(output)
     output.mkdir(parents=True, exist_ok=True)
+    stage_manifest = computed.manifest
     # The campaign root holds other stages' folders, so it cannot be swapped as a whole. The
     # manifest is replaced first by one that vouches for no output, and written last with the
     # hash of each file: an interrupted re-ingest never leaves new samples under an old manifest.
     manifest.write(output, {**stage_manifest, "outputs": {}})
-    write_with(output / layout.SAMPLES, functools.partial(_write_parquet, samples, stage_manifest))
-    report_bytes = manifest.dumps(report).encode()
+    write_with(output / layout.SAMPLES, functools.partial(_write_parquet, computed.samples, stage_manifest))
+    report_bytes = manifest.dumps(computed.report).encode()
     write_bytes(output / layout.INGEST_REPORT, report_bytes)
     outputs = {
         layout.SAMPLES: sha256_file(output / layout.SAMPLES),
         layout.INGEST_REPORT: hashlib.sha256(report_bytes).hexdigest(),
     }
     manifest.write(output, {**stage_manifest, "outputs": outputs})
-    return IngestResult(campaign=output, samples=samples, report=report)
 
 
 def expected_manifest(
