@@ -351,9 +351,35 @@ def _manifest(campaign: Path, config: TrainConfig, starts: tuple[int, ...]) -> d
 
 
 def train(campaign: Path, config: TrainConfig) -> TrainResult:
-    """Learn on `CAMPAIGN/grid/` and write `CAMPAIGN/train/` (tables, convergence, figures, manifest)."""
-    from uwmarl_cli.figures import save_png
+    """Learn on `CAMPAIGN/grid/` and write `CAMPAIGN/train/` (tables, convergence, figures, manifest): `compute`, then `write`."""
+    computed = compute(campaign, config)
+    write(campaign / layout.TRAIN_DIR, computed)
+    return computed.result
+
+
+@dataclass(frozen=True, eq=False)
+class TrainComputed:
+    """What the train stage computed, ready to write: the run, its manifest and the agents' names."""
+
+    result: TrainResult
+    manifest: dict[str, Any]
+    agents: list[str]
+
+
+def compute(campaign: Path, config: TrainConfig) -> TrainComputed:
+    """Learn on the campaign's current grid, writing nothing."""
     from uwmarl_cli.grid import load_grid, require_current_grid
+
+    maps = load_grid(campaign, config.layer)
+    require_current_grid(campaign)
+    starts = resolve_starts(config, maps.spec, campaign / layout.SAMPLES)
+    result = learn(maps, config, starts)
+    return TrainComputed(result, _manifest(campaign, config, starts), agent_names(config, campaign))
+
+
+def write(folder: Path, computed: TrainComputed) -> None:
+    """Write `computed` into `folder` (replaced whole): Q-table, actions, cells, curve, convergence, figures."""
+    from uwmarl_cli.figures import save_png
     from uwmarl_cli.marl.figures import (
         learning_curve_figure,
         policy_figure,
@@ -361,31 +387,23 @@ def train(campaign: Path, config: TrainConfig) -> TrainResult:
         visits_figure,
     )
 
-    maps = load_grid(campaign, config.layer)
-    require_current_grid(campaign)
-    starts = resolve_starts(config, maps.spec, campaign / layout.SAMPLES)
-    result = learn(maps, config, starts)
-    stage = _manifest(campaign, config, starts)
-    with replace_dir(campaign / layout.TRAIN_DIR) as out:
+    result, config = computed.result, computed.result.config
+    with replace_dir(folder) as out:
         write_bytes(out / Q_TABLE, _npy(result.q))
         write_bytes(out / ACTIONS_FILE, _npy(result.actions))
         write_bytes(out / CELLS, _cells_parquet(result))
         write_text(out / CURVE, _curve_csv(result))
-        write_text(out / CONVERGENCE, convergence_record(result, stage).to_json())
+        write_text(out / CONVERGENCE, convergence_record(result, computed.manifest).to_json())
         save_png(policy_figure(result), out / "q_policy.png")
         save_png(visits_figure(result), out / "visits_vs_reward.png")
         save_png(learning_curve_figure(result), out / "learning_curve.png")
         save_png(
             time_breakdown_figure(
-                result.run,
-                0,
-                f"{config.agents} agent(s), {config.steps} steps",
-                agent_names(config, campaign),
+                result.run, 0, f"{config.agents} agent(s), {config.steps} steps", computed.agents
             ),
             out / "time_breakdown.png",
         )
-        manifest.seal(out, stage)
-    return result
+        manifest.seal(out, computed.manifest)
 
 
 @dataclass(frozen=True)
