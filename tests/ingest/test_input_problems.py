@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
 from uwmarl_cli.errors import InputError, UwmarlError
-from uwmarl_cli.ingest import IngestOptions, ingest
+from uwmarl_cli.ingest import IngestOptions, ingest, parse_variable
 
 T0_S = 1_563_285_600  # 2019-07-16 14:00 UTC
 
@@ -240,6 +240,28 @@ def test_a_glitch_reading_is_dropped_and_counted_and_fahrenheit_is_refused(tmp_p
         match=r"f\.csv: 30 of 30 temperature_c readings lie outside -5…45 °C \(median 57\.1.*°F",
     ):
         ingest([fahrenheit], tmp_path / "b")
+
+
+def test_water_quality_readings_outside_their_unit_s_range_are_dropped_or_refused(tmp_path: Path) -> None:
+    def survey(name: str, do: list[float]) -> Path:
+        path = _survey_csv(tmp_path / name)
+        lines = path.read_text(encoding="utf-8").splitlines()
+        path.write_text(
+            "\n".join([f"{lines[0]},do_mg_l", *(f"{row},{v}" for row, v in zip(lines[1:], do, strict=True))]) + "\n"
+        )
+        return path
+
+    options = IngestOptions(variables=(parse_variable("temperature_c"), parse_variable("do_mg_l")))
+    one_bad = survey("one.csv", [8.0 + k * 0.01 for k in range(29)] + [-3.0])  # a negative concentration
+    result = ingest([one_bad], tmp_path / "a", options)
+    assert len(result.samples) == 29 and result.samples["do_mg_l"].min() >= 8.0
+    assert result.report["files"][0]["implausible_dropped"] == {"csv@one.csv": {"do_mg_l": 1}}
+    # Percent saturation logged into a mg/L column: most readings outside 0…50 mg/L.
+    wrong_unit = survey("pct.csv", [95.0 + k * 0.1 for k in range(30)])
+    with pytest.raises(
+        InputError, match=r"pct\.csv: 30 of 30 do_mg_l readings lie outside 0…50 mg/L .*check the unit"
+    ):
+        ingest([wrong_unit], tmp_path / "b", options)
 
 
 def test_positions_off_the_globe_or_far_from_the_survey_are_dropped_with_where(tmp_path: Path) -> None:

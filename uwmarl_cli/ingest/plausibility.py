@@ -6,8 +6,10 @@
   any log's vehicle flies over water (an aerial vehicle's log keeps its track; a pressure read
   against a wrong surface, giving −1e7 m, does not).
 - Values beyond ±`VALUE_ABS_MAX` (a glitch such as 1e300, whose square overflows the variance)
-  drop the sample; water temperature must lie in `WATER_TEMPERATURE_RANGE_C`: a few readings
-  outside are dropped, a file mostly outside is refused (°F taken for °C, most often).
+  drop the sample. A quantity with a physical range (`physical_range`: water temperature, the
+  altimeter's distances, and any column whose unit suffix is a water-quality unit such as
+  `_mg_l`, `_ph` or `_psu`) must lie in it: a few readings outside are dropped, a file mostly
+  outside is refused (a wrong unit, °F taken for °C most often).
 - A sample far from the survey's robust centre (the median position of every sample of the
   ingest) is dropped: farther than `FAR_MIN_M` and `FAR_FACTOR` times the median distance, as
   long as such samples are a few (at most `FAR_SHARE_MAX` of all): many far samples are a
@@ -30,6 +32,21 @@ from uwmarl_cli.ingest.streams import Streams
 DEPTH_RANGE_M = (-1_000.0, 11_000.0)
 VALUE_ABS_MAX = 1e9
 WATER_TEMPERATURE_RANGE_C = (-5.0, 45.0)
+#: (low, high, unit) of quantities a water survey measures, by column.
+NAMED_RANGES: dict[str, tuple[float, float, str]] = {
+    WATER_TEMPERATURE.column: (*WATER_TEMPERATURE_RANGE_C, "°C"),
+    "altitude_m": (0.0, 11_000.0, "m"),  # to the bottom: never negative, never below the deepest ocean
+    "water_depth_m": (0.0, 11_000.0, "m"),
+}
+#: The same by a column's unit suffix (`do_mg_l`, `ph`, `salinity_psu`): the unit's physical range in water.
+SUFFIX_RANGES: dict[str, tuple[float, float, str]] = {
+    "pct": (0.0, 100.0, "%"),
+    "mg_l": (0.0, 50.0, "mg/L"),  # dissolved oxygen: saturation is 7–15 mg/L, supersaturation stays far below
+    "ph": (0.0, 14.0, "pH"),
+    "psu": (0.0, 50.0, "PSU"),
+    "us_cm": (0.0, 200_000.0, "µS/cm"),
+    "ntu": (0.0, 10_000.0, "NTU"),
+}
 FAR_MIN_M = 50_000.0
 FAR_FACTOR = 20.0
 FAR_SHARE_MAX = 0.1
@@ -67,16 +84,21 @@ def plausible_samples(
     for column in variables:
         values = samples[column].to_numpy(np.float64)
         bad = np.abs(values) > VALUE_ABS_MAX
-        if column == WATER_TEMPERATURE.column:
-            cold, hot = WATER_TEMPERATURE_RANGE_C
+        allowed = physical_range(column)
+        if allowed is not None:
+            low, high, unit = allowed
             present = ~np.isnan(values)
-            bad = present & ~((values >= cold) & (values <= hot))
+            bad = present & ~((values >= low) & (values <= high))
             if present.any() and bad.sum() * 2 > present.sum():
+                hint = (
+                    "water temperature must be in °C; °F values would need converting (°C = (°F − 32) / 1.8)"
+                    if column == WATER_TEMPERATURE.column
+                    else f"{column} must be in {unit}; check the unit the sensor logs in"
+                )
                 raise InputError(
                     path,
                     f"{int(bad.sum())} of {int(present.sum())} {column} readings lie outside "
-                    f"{cold:g}…{hot:g} °C (median {float(np.median(values[present])):.4g}): water temperature "
-                    "must be in °C; °F values would need converting (°C = (°F − 32) / 1.8)",
+                    f"{low:g}…{high:g} {unit} (median {float(np.median(values[present])):.4g}): {hint}",
                 )
         if bad.any():
             counts[column] = int(bad.sum())
@@ -84,6 +106,16 @@ def plausible_samples(
     if not drop.any():
         return samples, counts
     return samples[~drop].reset_index(drop=True), counts
+
+
+def physical_range(column: str) -> tuple[float, float, str] | None:
+    """(low, high, unit) a column's readings must lie in: by its name, else by its unit suffix; None if unknown."""
+    if column in NAMED_RANGES:
+        return NAMED_RANGES[column]
+    for suffix in sorted(SUFFIX_RANGES, key=len, reverse=True):
+        if column == suffix or column.endswith(f"_{suffix}"):
+            return SUFFIX_RANGES[suffix]
+    return None
 
 
 @dataclass(frozen=True)
