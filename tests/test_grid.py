@@ -8,8 +8,8 @@ import math
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import pytest
+from common import LAT0, LON0, in_box, in_notched_square, notched_square, samples_frame, site_samples
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -26,37 +26,6 @@ from uwmarl_cli.grid import (
     read_region_geojson,
     utm_crs,
 )
-
-LAT0, LON0 = 40.7, -74.0  # a site in UTM zone 18N
-
-
-def samples_frame(
-    lat: np.ndarray, lon: np.ndarray, values: np.ndarray, depth: np.ndarray | None = None
-) -> pd.DataFrame:
-    """A samples table in the ingest schema (two vehicles, one sample every 10 ms)."""
-    n = len(lat)
-    return pd.DataFrame(
-        {
-            "time_ns": np.arange(n, dtype=np.int64) * 10_000_000,
-            "vehicle": np.where(np.arange(n) % 2 == 0, "sys1@dive1.tlog", "sys2@dive1.tlog"),
-            "source_file": "dive1.tlog",
-            "lat_deg": lat,
-            "lon_deg": lon,
-            "depth_m": np.full(n, 1.0) if depth is None else depth,
-            "position_source": "global_position_int",
-            "depth_source": "scaled_pressure2",
-            "position_dt_ns": np.zeros(n, dtype=np.int64),
-            "temperature_c": values,
-        }
-    )
-
-
-def site_samples(n: int, seed: int, span_deg: float = 0.0001) -> pd.DataFrame:
-    """Samples uniformly over a small square, temperature around 28 degC."""
-    rng = np.random.default_rng(seed)
-    lat = LAT0 + rng.random(n) * span_deg
-    lon = LON0 + rng.random(n) * span_deg
-    return samples_frame(lat, lon, 28.0 + rng.normal(0.0, 0.05, n))
 
 
 def metres_between(lat1: np.ndarray, lon1: np.ndarray, lat2: np.ndarray, lon2: np.ndarray) -> np.ndarray:
@@ -268,12 +237,6 @@ def test_highest_variance_cell_is_where_the_variable_varies_most() -> None:
     assert highest_variance_cell(grid_samples(samples, GridOptions()).maps[0]) == (2, 1)
 
 
-def in_box(samples: pd.DataFrame, bbox: tuple[float, float, float, float]) -> np.ndarray:
-    """Which samples a latitude/longitude box holds, by direct comparison."""
-    lat, lon = samples["lat_deg"].to_numpy(), samples["lon_deg"].to_numpy()
-    return (lat >= bbox[0]) & (lat <= bbox[2]) & (lon >= bbox[1]) & (lon <= bbox[3])
-
-
 def test_samples_outside_the_bbox_are_counted_and_dropped() -> None:
     samples = site_samples(1000, seed=7)
     bbox = (LAT0, LON0, LAT0 + 0.00005, LON0 + 0.00005)
@@ -440,27 +403,6 @@ def write_geojson(tmp_path: Path, doc: object) -> Path:
     path = tmp_path / "region.geojson"
     path.write_text(json.dumps(doc))
     return path
-
-
-def notched_square(span: float, notch: float) -> list[list[float]]:
-    """A square ring (lon, lat), counter-clockwise, without the north-east square of side `notch`."""
-    cut = span - notch
-    return [
-        [LON0, LAT0],
-        [LON0 + span, LAT0],
-        [LON0 + span, LAT0 + cut],
-        [LON0 + cut, LAT0 + cut],
-        [LON0 + cut, LAT0 + span],
-        [LON0, LAT0 + span],
-        [LON0, LAT0],
-    ]
-
-
-def in_notched_square(samples: pd.DataFrame, span: float, notch: float) -> np.ndarray:
-    """Which samples the notched square holds, by direct comparison."""
-    lat, lon = samples["lat_deg"].to_numpy(), samples["lon_deg"].to_numpy()
-    square = (lat >= LAT0) & (lat <= LAT0 + span) & (lon >= LON0) & (lon <= LON0 + span)
-    return square & ~((lat > LAT0 + span - notch) & (lon > LON0 + span - notch))
 
 
 def test_cells_wholly_outside_the_polygon_are_excluded_and_its_outside_samples_dropped(

@@ -11,8 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pytest
-from sealed import sealed_manifest
-from test_grid import LAT0, LON0, in_box, in_notched_square, notched_square, site_samples
+from common import LAT0, LON0, in_box, in_notched_square, notched_square, sealed_manifest, site_samples
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app

@@ -1,7 +1,8 @@
 """The package's import graph: no module imports one that imports it back, and no stage imports a later one.
 
 Function-local imports count: they keep start-up fast, but a circle hidden inside a function is
-still a circle. Imports under `if TYPE_CHECKING:` never run and do not count.
+still a circle. Imports under `if TYPE_CHECKING:` never run and do not count. The tests keep
+what they share in `tests/common.py` (or a subpackage's own module), never in a test module.
 """
 
 from __future__ import annotations
@@ -11,7 +12,8 @@ from pathlib import Path
 
 import pytest
 
-PACKAGE = Path(__file__).resolve().parents[1] / "uwmarl_cli"
+TESTS = Path(__file__).resolve().parent
+PACKAGE = TESTS.parent / "uwmarl_cli"
 
 #: Each top-level unit's rank in the pipeline: a unit may import only units of a lower rank.
 LAYERS: dict[str, int] = {
@@ -171,3 +173,14 @@ def test_a_module_imports_only_earlier_layers_or_its_own_unit(module: str) -> No
         if _unit(target) != unit and LAYERS.get(_unit(target), 99) >= LAYERS.get(unit, -1)
     )
     assert upward == []
+
+
+def test_no_test_module_imports_another() -> None:
+    found = []
+    for path in sorted(TESTS.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            if isinstance(node, ast.ImportFrom):
+                names = [node.module or "", *(a.name for a in node.names)] if node.level else [node.module or ""]
+            found += [f"{path.relative_to(TESTS)}: {n}" for n in names if n.rpartition(".")[2].startswith("test_")]
+    assert found == []

@@ -13,8 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from sealed import sealed_manifest
-from test_run import body, parse, shown
+from common import body, parse, sealed_manifest, shown
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app

@@ -5,11 +5,11 @@ from __future__ import annotations
 import json
 import re
 import shutil
-from html.parser import HTMLParser
 from pathlib import Path
 
 import numpy as np
 import pytest
+from common import body, parse, shown
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
@@ -24,65 +24,6 @@ SITES = tuple(sorted({Path(name).parts[0] for name in _TRUTH["files"]}))
 # Small learning runs keep the whole chain of every site to a few seconds; the plan is the paper's.
 FAST = ["--steps", "300", "--planner", "paper"]
 STATUS = re.compile(r"^([\w.-]+): (\w+)\s+(reused|computed|skipped)", re.MULTILINE)
-
-
-class Tables(HTMLParser):
-    """Every `<table id=...>` of a page as rows of cell texts, and every link's href."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.tables: dict[str, list[list[str]]] = {}
-        self.links: list[str] = []
-        self.ids: dict[str, str] = {}
-        self._table: str | None = None
-        self._cell: list[str] | None = None
-        self._span: str | None = None
-
-    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
-        a = dict(attrs)
-        if tag == "table":
-            self._table = a.get("id") or ""
-            self.tables[self._table] = []
-        elif tag == "tr" and self._table is not None:
-            self.tables[self._table].append([])
-        elif tag in ("td", "th") and self._table is not None:
-            self._cell = []
-        elif tag == "a" and a.get("href"):
-            self.links.append(str(a["href"]))
-        elif tag == "span" and a.get("id"):
-            self._span = str(a["id"])
-            self.ids[self._span] = ""
-
-    def handle_endtag(self, tag: str) -> None:
-        if tag == "table":
-            self._table = None
-        elif tag in ("td", "th") and self._cell is not None and self._table is not None:
-            self.tables[self._table][-1].append("".join(self._cell).strip())
-            self._cell = None
-        elif tag == "span":
-            self._span = None
-
-    def handle_data(self, data: str) -> None:
-        if self._cell is not None:
-            self._cell.append(data)
-        if self._span is not None:
-            self.ids[self._span] += data
-
-
-def parse(page: Path) -> Tables:
-    parser = Tables()
-    parser.feed(page.read_text(encoding="utf-8"))
-    return parser
-
-
-def body(tables: Tables, table_id: str) -> list[list[str]]:
-    """The rows of a table without its header row."""
-    return tables.tables[table_id][1:]
-
-
-def shown(text: str, value: float) -> bool:
-    """A number as the page shows it (four significant digits) equals the artifact's value."""
-    return bool(np.isclose(float(text), value, rtol=1e-3, atol=0))
 
 
 def statuses(output: str) -> dict[tuple[str, str], str]:

@@ -9,7 +9,7 @@ from typing import Any
 
 import pyarrow.parquet as pq
 import pytest
-from sealed import sealed_manifest
+from common import sealed_manifest
 
 from uwmarl_cli import grid, ingest, manifest, report
 from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR, SAMPLES

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from sealed import sealed_manifest
+from common import sealed_manifest
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app

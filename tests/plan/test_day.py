@@ -5,9 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
-import pandas as pd
 import pytest
+from common import survey_campaign, survey_fleet
 from matplotlib.figure import Figure
 from mission.vehicle_peer import VehiclePeer
 from typer.testing import CliRunner
@@ -15,73 +14,13 @@ from typer.testing import CliRunner
 from uwmarl_cli import layout
 from uwmarl_cli.cli import app
 from uwmarl_cli.errors import ArtifactError
-from uwmarl_cli.grid import GridOptions, grid_campaign
 from uwmarl_cli.mavlink.upload import upload_file
 from uwmarl_cli.mission import read_mission
 from uwmarl_cli.plan.artifact import AssignmentFile
 from uwmarl_cli.plan.stage import PlanOptions, plan_campaign
 
-LAT0, LON0 = 40.0, -74.0
 #: These tests check the paper's method, which is not the default planner.
 PAPER = ["--planner", "paper"]
-M_PER_DEG_LAT = 111_000.0
-M_PER_DEG_LON = 111_000.0 * np.cos(np.radians(LAT0))
-
-
-def _campaign(folder: Path, noisy: list[tuple[int, int]]) -> Path:
-    """A 40 m x 40 m lawnmower survey gridded 4 x 4 (10 m cells); the water is rough only in `noisy` cells."""
-    rng = np.random.default_rng(11)
-    east, north = np.meshgrid(np.arange(0.0, 40.0, 0.5), np.arange(0.25, 40.0, 2.0))
-    east, north = east.ravel(), north.ravel()
-    row, col = (3 - north // 10).astype(int), (east // 10).astype(int)
-    rough = np.isin(row * 4 + col, [r * 4 + c for r, c in noisy])
-    samples = pd.DataFrame(
-        {
-            "time_ns": np.arange(east.size, dtype=np.int64) * 1_000_000_000,
-            "vehicle": np.where(north < 20, "sys1@dive1.tlog", "sys2@dive2.tlog"),
-            "source_file": np.where(north < 20, "dive1.tlog", "dive2.tlog"),
-            "lat_deg": LAT0 + north / M_PER_DEG_LAT,
-            "lon_deg": LON0 + east / M_PER_DEG_LON,
-            "depth_m": np.full(east.size, 1.0),
-            "position_source": "local_ned+origin",
-            "depth_source": "scaled_pressure2",
-            "position_dt_ns": np.zeros(east.size, dtype=np.int64),
-            "temperature_c": 28.5 + rng.normal(0.0, np.where(rough, 0.6, 0.05)),
-        }
-    )
-    campaign = folder / "campaign"
-    campaign.mkdir()
-    samples.to_parquet(campaign / layout.SAMPLES)
-    grid_campaign(campaign, GridOptions(rows=4, cols=4))
-    return campaign
-
-
-def _fleet(
-    folder: Path, extra: str = "", sys2: str = "sampling_depth_m = 2.0", energy_wh: float = 200
-) -> Path:
-    path = folder / "fleet.toml"
-    path.write_text(
-        f"""
-[defaults]
-reserve_pct = 0
-{extra}
-
-[vehicles.sys1]
-sysid = 1
-start_lat_deg = {LAT0 + 20 / M_PER_DEG_LAT}
-start_lon_deg = {LON0 + 20 / M_PER_DEG_LON}
-energy_wh = {energy_wh}
-
-[vehicles.sys2]
-sysid = 2
-start_lat_deg = {LAT0 + 19 / M_PER_DEG_LAT}
-start_lon_deg = {LON0 + 21 / M_PER_DEG_LON}
-energy_wh = {energy_wh}
-{sys2}
-""",
-        encoding="utf-8",
-    )
-    return path
 
 
 THREE = [(0, 0), (0, 3), (3, 1)]
@@ -90,8 +29,8 @@ THREE = [(0, 0), (0, 3), (3, 1)]
 def test_with_two_vehicles_and_three_regions_a_vehicle_with_budget_left_takes_the_third(
     tmp_path: Path,
 ) -> None:
-    campaign = _campaign(tmp_path, THREE)
-    result = plan_campaign(campaign, _fleet(tmp_path), PlanOptions(planner="paper", steps=300))
+    campaign = survey_campaign(tmp_path, THREE)
+    result = plan_campaign(campaign, survey_fleet(tmp_path), PlanOptions(planner="paper", steps=300))
     doc = AssignmentFile.read(campaign / "plan" / "assignment.json")
     assert sorted(c for r in doc.rois for c in r.cells) == sorted(THREE)
     assert doc.unassigned == () and result.unassigned == ()
@@ -107,9 +46,9 @@ def test_with_two_vehicles_and_three_regions_a_vehicle_with_budget_left_takes_th
 
 
 def test_a_region_no_vehicle_can_afford_is_listed_with_the_reason(tmp_path: Path) -> None:
-    campaign = _campaign(tmp_path, THREE)
+    campaign = survey_campaign(tmp_path, THREE)
     # Enough for one region each, not for a second: the lowest-priority region is left out.
-    plan_campaign(campaign, _fleet(tmp_path, energy_wh=6), PlanOptions(planner="paper", steps=300))
+    plan_campaign(campaign, survey_fleet(tmp_path, energy_wh=6), PlanOptions(planner="paper", steps=300))
     doc = AssignmentFile.read(campaign / "plan" / "assignment.json")
     (left,) = doc.unassigned
     assert left.roi == doc.rois[-1].id
@@ -119,8 +58,10 @@ def test_a_region_no_vehicle_can_afford_is_listed_with_the_reason(tmp_path: Path
 
 
 def test_a_mission_time_budget_is_kept_and_named(tmp_path: Path) -> None:
-    campaign = _campaign(tmp_path, [(0, 0), (0, 1), (1, 0), (1, 1)])
-    plan_campaign(campaign, _fleet(tmp_path, "mission_time_s = 150"), PlanOptions(planner="paper", steps=300))
+    campaign = survey_campaign(tmp_path, [(0, 0), (0, 1), (1, 0), (1, 1)])
+    plan_campaign(
+        campaign, survey_fleet(tmp_path, "mission_time_s = 150"), PlanOptions(planner="paper", steps=300)
+    )
     doc = AssignmentFile.read(campaign / "plan" / "assignment.json")
     assert all(0 < r.time_s <= 150 for r in doc.routes)
     assert all(v.mission_time_s == 150 for v in doc.vehicles)
@@ -131,8 +72,8 @@ def test_a_mission_time_budget_is_kept_and_named(tmp_path: Path) -> None:
 def underwater(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, AssignmentFile]:
     """One rough 2 x 2 block both vehicles share, planned with underwater comms (surfacing after every cell)."""
     folder = tmp_path_factory.mktemp("underwater")
-    campaign = _campaign(folder, [(0, 2), (0, 3), (1, 2), (1, 3)])
-    plan_campaign(campaign, _fleet(folder, sys2='role = "surface"\nposition_accuracy_m = 1.0'),
+    campaign = survey_campaign(folder, [(0, 2), (0, 3), (1, 2), (1, 3)])
+    plan_campaign(campaign, survey_fleet(folder, sys2='role = "surface"\nposition_accuracy_m = 1.0'),
                   PlanOptions(planner="paper", steps=300, comms="underwater"))  # fmt: skip
     return campaign, AssignmentFile.read(campaign / "plan" / "assignment.json")
 
@@ -259,8 +200,8 @@ def test_the_plan_figures_keep_every_label_and_legend_on_the_page(tmp_path: Path
     from uwmarl_cli.plan.figures import final_map, final_map_figure, plan_figure
     from uwmarl_cli.plan.stage import compute
 
-    campaign = _campaign(tmp_path, THREE)
-    result = compute(campaign, _fleet(tmp_path, energy_wh=6), PlanOptions(planner="paper", steps=300))
+    campaign = survey_campaign(tmp_path, THREE)
+    result = compute(campaign, survey_fleet(tmp_path, energy_wh=6), PlanOptions(planner="paper", steps=300))
     assert result.unassigned
     fig = plan_figure(result.maps, result.reward, "expanded", result.rois, result.routes, result.vehicles,
                       dict(result.unassigned))  # fmt: skip

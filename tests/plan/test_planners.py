@@ -7,10 +7,10 @@ import shutil
 from pathlib import Path
 
 import pytest
+from common import survey_campaign, survey_fleet
 from mission.vehicle_peer import VehiclePeer
 from typer.testing import CliRunner
 
-from plan.test_day import _campaign, _fleet
 from uwmarl_cli import manifest
 from uwmarl_cli.cli import app
 from uwmarl_cli.errors import ConfigError
@@ -33,8 +33,8 @@ POWER_W = {"sys1": 100.0, "sys2": 1000.0}
 def planned(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Path, AssignmentFile]]:
     """The same campaign and fleet planned by each survey planner, in a folder of its own."""
     folder = tmp_path_factory.mktemp("survey")
-    campaign = _campaign(folder, [(0, 0), (0, 3), (3, 1)])
-    fleet = _fleet(folder, "mission_time_s = 300", sys2=SYS2)
+    campaign = survey_campaign(folder, [(0, 0), (0, 3), (3, 1)])
+    fleet = survey_fleet(folder, "mission_time_s = 300", sys2=SYS2)
     out = {}
     for name in SURVEY:
         copy = folder / name
@@ -138,12 +138,14 @@ def test_the_shortest_budget_is_the_usable_energy_or_the_mission_time() -> None:
 
 
 def test_a_budget_short_of_the_way_there_and_back_is_refused_naming_the_vehicle(tmp_path: Path) -> None:
-    campaign = _campaign(tmp_path, [(0, 0)])
+    campaign = survey_campaign(tmp_path, [(0, 0)])
     with pytest.raises(
         ConfigError,
         match=r"^vehicle sys2: its budget of 0\.5 min does not cover the way to the region and back$",
     ):
-        plan_campaign(campaign, _fleet(tmp_path, "mission_time_s = 30"), PlanOptions(planner="lawnmower"))
+        plan_campaign(
+            campaign, survey_fleet(tmp_path, "mission_time_s = 30"), PlanOptions(planner="lawnmower")
+        )
 
 
 def test_an_unknown_planner_is_a_one_line_error(tmp_path: Path, cli: CliRunner) -> None:
@@ -157,8 +159,8 @@ def test_an_unknown_planner_is_a_one_line_error(tmp_path: Path, cli: CliRunner) 
 
 
 def test_a_route_longer_than_the_vehicle_stores_ends_at_its_last_storable_waypoint(tmp_path: Path) -> None:
-    campaign = _campaign(tmp_path, [(0, 0)])
-    fleet = _fleet(tmp_path, "mission_time_s = 600\nmax_mission_items = 12")
+    campaign = survey_campaign(tmp_path, [(0, 0)])
+    fleet = survey_fleet(tmp_path, "mission_time_s = 600\nmax_mission_items = 12")
     plan_campaign(campaign, fleet, PlanOptions(planner="lawnmower"))
     doc = AssignmentFile.read(campaign / "plan" / "assignment.json")
     for route in doc.routes:
@@ -176,8 +178,8 @@ def test_plan_help_names_the_default_planner(cli: CliRunner) -> None:
 
 
 def test_a_refinement_the_positions_do_not_support_stops_only_the_paper(tmp_path: Path) -> None:
-    campaign = _campaign(tmp_path, [(0, 0)])
-    fleet = _fleet(tmp_path, "mission_time_s = 300\nposition_accuracy_m = 3.0")
+    campaign = survey_campaign(tmp_path, [(0, 0)])
+    fleet = survey_fleet(tmp_path, "mission_time_s = 300\nposition_accuracy_m = 3.0")
     with pytest.raises(
         ConfigError, match=r"^refine = 2: sub-cells of .* are finer than the positions support: vehicle sys1"
     ):

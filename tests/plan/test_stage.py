@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from common import sealed_manifest
 from pymavlink import mavwp
-from sealed import sealed_manifest
 from typer.testing import CliRunner
 
 from uwmarl_cli import layout
