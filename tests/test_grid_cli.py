@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -39,12 +40,29 @@ def campaign(tmp_path: Path) -> Path:
     return folder
 
 
-def test_grid_writes_tables_geojson_heatmaps_and_a_manifest(cli: CliRunner, campaign: Path) -> None:
-    result = cli.invoke(app, ["grid", str(campaign)])
+@pytest.fixture(scope="module")
+def gridded_once(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    """The small campaign gridded by `uwmarl grid` with the default options, once for the module
+    (tests only read it); returns the campaign and what the command printed."""
+    folder = tmp_path_factory.mktemp("gridded") / "campaign"
+    folder.mkdir()
+    site_samples(3000, seed=21).to_parquet(folder / "samples.parquet")
+    result = CliRunner().invoke(app, ["grid", str(folder)])
     assert result.exit_code == 0, result.output
-    assert "grid: 4 x 4 cells" in result.stdout and "CRS EPSG:32618" in result.stdout
-    assert "3000 inside, 0 outside the region" in result.stdout
-    assert "16/16 cells observed; highest variance" in result.stdout
+    return folder, result.stdout
+
+
+@pytest.fixture
+def gridded(gridded_once: tuple[Path, str], tmp_path: Path) -> Path:
+    """A copy of the gridded campaign, to damage."""
+    return Path(shutil.copytree(gridded_once[0], tmp_path / "campaign"))
+
+
+def test_grid_writes_tables_geojson_heatmaps_and_a_manifest(gridded_once: tuple[Path, str]) -> None:
+    campaign, stdout = gridded_once
+    assert "grid: 4 x 4 cells" in stdout and "CRS EPSG:32618" in stdout
+    assert "3000 inside, 0 outside the region" in stdout
+    assert "16/16 cells observed; highest variance" in stdout
     grid = campaign / "grid"
     assert {p.name for p in grid.iterdir()} == OUTPUTS
     doc = json.loads((grid / "grid.json").read_text())
@@ -205,16 +223,15 @@ def spec_key(key: str, value: object) -> Callable[[Any], None]:
     ],
 )
 def test_a_hand_edited_grid_json_is_one_error_line_naming_the_file_and_key(
-    cli: CliRunner, campaign: Path, change: Callable[[Any], Any], message: str
+    cli: CliRunner, gridded: Path, change: Callable[[Any], Any], message: str
 ) -> None:
-    assert cli.invoke(app, ["grid", str(campaign)]).exit_code == 0
-    grid_json = campaign / "grid" / "grid.json"
+    grid_json = gridded / "grid" / "grid.json"
     edit_json(grid_json, change)
     with pytest.raises(ArtifactError, match=re.escape(message)) as info:
-        load_grid(campaign)
+        load_grid(gridded)
     assert str(info.value).startswith(f"{grid_json}: ")
     # Through a command that reads the grid: one line, exit 1.
-    result = cli.invoke(app, ["train", str(campaign), "--steps", "10"])
+    result = cli.invoke(app, ["train", str(gridded), "--steps", "10"])
     assert result.exit_code == 1
     assert result.stderr.startswith(f"error: {grid_json}: ") and message in result.stderr
     assert result.stderr.count("\n") == 1
@@ -227,30 +244,23 @@ def test_a_hand_edited_grid_json_is_one_error_line_naming_the_file_and_key(
         ("cells.parquet", "cells.parquet: unreadable ("),
     ],
 )
-def test_damaged_grid_files_are_artifact_errors(campaign: Path, damage: str, message: str) -> None:
-    grid = build_grid(campaign)
-    (grid / damage).write_bytes(b"\x00garbage")
+def test_damaged_grid_files_are_artifact_errors(gridded: Path, damage: str, message: str) -> None:
+    (gridded / "grid" / damage).write_bytes(b"\x00garbage")
     with pytest.raises(ArtifactError, match=re.escape(message)):
-        load_grid(campaign)
+        load_grid(gridded)
 
 
-def test_a_cells_table_missing_a_cell_is_an_artifact_error(campaign: Path) -> None:
-    grid = build_grid(campaign)
+def test_a_cells_table_missing_a_cell_is_an_artifact_error(gridded: Path) -> None:
+    grid = gridded / "grid"
     cells = pd.read_parquet(grid / "cells.parquet")
     cells.iloc[1:].to_parquet(grid / "cells.parquet")
     with pytest.raises(
         ArtifactError, match=r"cells.parquet: layer 0 has 15 cells, not each of the 4 x 4 cells"
     ):
-        load_grid(campaign)
+        load_grid(gridded)
     cells.drop(columns=["var"]).to_parquet(grid / "cells.parquet")
     with pytest.raises(ArtifactError, match=r"cells.parquet: no column\(s\) var; rerun `uwmarl grid`"):
-        load_grid(campaign)
-
-
-def build_grid(campaign: Path) -> Path:
-    """Grid the campaign with the default options; return its grid folder."""
-    grid_campaign(campaign, GridOptions())
-    return campaign / "grid"
+        load_grid(gridded)
 
 
 def test_the_grid_records_exactly_the_manifest_a_run_expects(campaign: Path, tmp_path: Path) -> None:
