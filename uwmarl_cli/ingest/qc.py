@@ -104,8 +104,6 @@ def flat_line_flags(values: np.ndarray, seconds: np.ndarray, limits: QcLimits) -
     rule; an interval under 1 s, where ioos_qc fails, as it is). ioos_qc computes that range on a window per reading (n x count values: gigabytes for
     a 10 Hz log and a 15-minute threshold); running minima and maxima give the same flags.
     """
-    from scipy.ndimage import maximum_filter1d, minimum_filter1d
-
     out = np.full(len(values), GOOD, np.uint8)
     if len(values) < 3:
         return out
@@ -116,13 +114,11 @@ def flat_line_flags(values: np.ndarray, seconds: np.ndarray, limits: QcLimits) -
         count = int(int(threshold) / interval) if interval > 0 else len(values)
         if count >= len(values):
             continue
-        # The window of reading p is [p - count, p]: scipy's centred window starting there
-        # is the one at index p - count + width // 2.
-        width = count + 1
-        at = np.arange(count, len(values)) - count + width // 2
-        spread = maximum_filter1d(values, width)[at] - minimum_filter1d(values, width)[at]
-        flat = np.zeros(len(values), np.bool_)
-        flat[count:] = spread < limits.flat_tolerance
+        # The window of reading p is [p - count, p], pandas' trailing window (the first `count`
+        # readings have none and are never flat); pandas is loaded already, scipy.ndimage is not.
+        window = pd.Series(values).rolling(count + 1)
+        spread = (window.max() - window.min()).to_numpy()
+        flat = spread < limits.flat_tolerance
         out[flat] = flag
     return out
 
