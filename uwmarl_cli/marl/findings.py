@@ -130,13 +130,19 @@ def _ci(lo: float, hi: float, fmt: str = ".2f") -> str:
     return "CI n/a" if np.isnan(lo) else f"95 % CI {lo:{fmt}} … {hi:{fmt}}"
 
 
+def average_ranks(values: np.ndarray) -> np.ndarray:
+    """Ranks from 1, ties sharing their mean rank, as `scipy.stats.rankdata` gives them without its import
+    time (a NaN is left unranked)."""
+    import pandas as pd
+
+    return pd.Series(values, dtype=np.float64).rank().to_numpy()
+
+
 def _spearman(x: np.ndarray, y: np.ndarray) -> float:
     """Spearman ρ of two arrays (ranks handle censored infinities); NaN when either is flat."""
-    from scipy.stats import rankdata
-
     if x.size < 2 or np.unique(x).size < 2 or np.unique(y).size < 2:
         return float("nan")
-    return float(np.corrcoef(rankdata(x), rankdata(y))[0, 1])
+    return float(np.corrcoef(average_ranks(x), average_ranks(y))[0, 1])
 
 
 def _faster(c: Columns, slow: str, fast: str, column: str) -> float:

@@ -167,14 +167,14 @@ def correlation(visits: np.ndarray, reward: np.ndarray, rank: bool = False) -> f
     Pearson is dominated by the single most visited cell; ranks say whether the order of the
     cells by visits follows their order by reward (the paper's "resembles").
     """
-    from scipy.stats import rankdata
+    from uwmarl_cli.marl.findings import average_ranks
 
     mask = np.isfinite(reward)
     v, r = visits[mask].astype(np.float64), reward[mask]
     if v.size < 2 or np.ptp(v) == 0 or np.ptp(r) == 0:
         return None
     if rank:
-        v, r = rankdata(v), rankdata(r)
+        v, r = average_ranks(v), average_ranks(r)
     return float(np.corrcoef(v, r)[0, 1])
 
 
