@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 NOTEBOOK = Path(__file__).resolve().parent.parent / "notebooks" / "walkthrough.ipynb"
 # Runs each cell's source in one shared namespace, as a kernel would, and stops at the first
 # exception with the cell's number; the last expression of a cell is evaluated like a kernel does.
@@ -43,6 +45,7 @@ def test_notebook_has_code_and_only_uses_the_public_package() -> None:
     assert all("uwmarl_cli" not in line or "._" not in line for line in imports), imports
 
 
+@pytest.mark.slow
 def test_every_cell_of_the_notebook_runs(tmp_path: Path) -> None:
     cells_file = tmp_path / "cells.json"
     cells = code_cells(NOTEBOOK)

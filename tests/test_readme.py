@@ -60,6 +60,7 @@ def test_commands_are_read_from_sh_blocks_only_with_continuations_and_comments()
     ]
 
 
+@pytest.mark.slow
 def test_every_readme_command_succeeds(tmp_path: Path) -> None:
     commands = sh_commands(README.read_text(encoding="utf-8"))
     assert commands, f"{README}: no `uwmarl ...` line in a ```sh block; the walk-through is missing"

@@ -134,6 +134,7 @@ def mission_files(campaign: Path) -> list[str]:
     return sorted(p.name for p in (campaign / "plan").iterdir() if p.suffix in (".plan", ".waypoints"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("page", ["raritan/report/index.html", "carnegie/report/index.html", "index.html"])
 def test_every_page_renders_at_laptop_width_with_its_summary_first(
     chromium: Path, season: Path, tmp_path: Path, page: str

@@ -88,6 +88,7 @@ def test_the_sweep_cuts_its_runs_into_several_chunks_of_mixed_widths() -> None:
     assert widths == [1, 3, 3, 3, 3, 5]  # one-agent runs first, the paper's five agents last
 
 
+@pytest.mark.slow
 def test_a_sweep_on_two_workers_writes_the_bytes_of_the_local_sweep(
     campaign: Path, local_sweep: dict[str, bytes]
 ) -> None:
@@ -100,6 +101,7 @@ def test_a_sweep_on_two_workers_writes_the_bytes_of_the_local_sweep(
     assert [name for name in got if got[name] != expected[name]] == []
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_sweep_changes_no_byte(
     campaign: Path, local2: Cluster, local_sweep: dict[str, bytes]
 ) -> None:
