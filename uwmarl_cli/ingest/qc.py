@@ -197,19 +197,15 @@ def _flat_windows(seconds: np.ndarray, limits: QcLimits) -> list[tuple[int, int]
 
 def _flat_line(values: np.ndarray, windows: list[tuple[int, int]], tolerance: float) -> np.ndarray:
     """Flat-line flags of consecutive readings; a reading with fewer than `count` before it is not flagged."""
-    from scipy.ndimage import maximum_filter1d, minimum_filter1d
-
     out = np.full(len(values), GOOD, np.uint8)
     for count, flag in windows:
         if count >= len(values):
             continue
-        # The window of reading p is [p - count, p]: scipy's centred window starting there
-        # is the one at index p - count + width // 2.
-        width = count + 1
-        at = np.arange(count, len(values)) - count + width // 2
-        spread = maximum_filter1d(values, width)[at] - minimum_filter1d(values, width)[at]
-        flat = np.zeros(len(values), np.bool_)
-        flat[count:] = spread < tolerance
+        # The window of reading p is [p - count, p], pandas' trailing window (the first `count`
+        # readings have none and are never flat); pandas is loaded already, scipy.ndimage is not.
+        window = pd.Series(values).rolling(count + 1)
+        spread = (window.max() - window.min()).to_numpy()
+        flat = spread < tolerance
         out[flat] = flag
     return out
 
