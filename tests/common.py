@@ -12,6 +12,9 @@ import pandas as pd
 from uwmarl_cli import layout, manifest
 from uwmarl_cli.grid import GridOptions, grid_campaign
 
+#: Long enough for Dask worker processes to start on a busy machine.
+START_TIMEOUT_S = 60.0
+
 
 def sealed_manifest(folder: Path) -> dict[str, Any]:
     """`folder`'s manifest without `outputs`, once each file they vouch for is there with its hash."""

@@ -19,6 +19,7 @@ import dask
 import numpy as np
 import pandas as pd
 import pytest
+from common import START_TIMEOUT_S
 
 from uwmarl_cli import __version__, synth
 from uwmarl_cli.cluster import (
@@ -35,16 +36,6 @@ from uwmarl_cli.ingest import FileResult, IngestOptions, read_file
 from uwmarl_cli.marl import BatchResult, RunSpec, run_batch
 
 ROOT = Path(__file__).resolve().parent.parent
-#: Long enough for a `dask worker` process to start on a busy machine.
-START_TIMEOUT_S = 60.0
-
-
-@pytest.fixture(scope="module")
-def local2() -> Iterator[Cluster]:
-    """A LocalCluster of two worker processes, shared by the tests of this module."""
-    with connect(parse_scheduler("local:2"), timeout_s=START_TIMEOUT_S) as cluster:
-        assert cluster is not None
-        yield cluster
 
 
 def _rewards() -> dict[str, np.ndarray]:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import socket
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -13,19 +12,8 @@ from typer.testing import CliRunner
 from uwmarl_cli import synth
 from uwmarl_cli.campaign import load_campaign
 from uwmarl_cli.cli import app
-from uwmarl_cli.cluster import Cluster, connect, parse_scheduler
+from uwmarl_cli.cluster import Cluster
 from uwmarl_cli.errors import ConfigError
-
-#: Long enough for worker processes to start on a busy machine.
-START_TIMEOUT_S = 60.0
-
-
-@pytest.fixture(scope="module")
-def local2() -> Iterator[Cluster]:
-    """Two worker processes, held open: a command's `--scheduler local:2` inside the module is this cluster."""
-    with connect(parse_scheduler("local:2"), timeout_s=START_TIMEOUT_S) as cluster:
-        assert cluster is not None
-        yield cluster
 
 
 @pytest.fixture
@@ -34,11 +22,15 @@ def day(tmp_path: Path) -> Path:
     folder = tmp_path / "day"
     folder.mkdir()
     for seed in range(3):
-        encoded = synth.write_benchmark_tlog(folder / f"dive{seed}.tlog", duration_s=30.0 + 10 * seed, seed=seed)
+        encoded = synth.write_benchmark_tlog(
+            folder / f"dive{seed}.tlog", duration_s=30.0 + 10 * seed, seed=seed
+        )
     data, _ = synth.damage(encoded, np.random.default_rng(2))
     (folder / "dive2.tlog").write_bytes(data)
     (folder / "notes.txt").write_text("deck notes, not a log\n")
-    (folder / "bad.csv").write_text("time,lat,lon,depth_m,temperature_c\n1563285000,40.5,-74.5,1.0,12.0,surplus\n")
+    (folder / "bad.csv").write_text(
+        "time,lat,lon,depth_m,temperature_c\n1563285000,40.5,-74.5,1.0,12.0,surplus\n"
+    )
     return folder
 
 
@@ -62,7 +54,10 @@ def test_a_folder_ingested_on_two_workers_writes_and_reports_what_the_local_inge
     # The damaged log, the notes and the unreadable CSV are reported as they are locally.
     assert "2 of 5 file(s) skipped:" in there.stderr and "bad.csv (cannot be read: line 2:" in there.stderr
     assert f"{day / 'dive2.tlog'}: damaged:" in there.stderr
-    assert (there.stdout, there.stderr) == (here.stdout.replace(str(tmp_path / "here"), str(tmp_path / "there")), here.stderr)
+    assert (there.stdout, there.stderr) == (
+        here.stdout.replace(str(tmp_path / "here"), str(tmp_path / "there")),
+        here.stderr,
+    )
     expected, got = _written(tmp_path / "here"), _written(tmp_path / "there")
     assert list(got) == ["ingest.json", "manifest.json", "samples.parquet"]
     assert [name for name in got if got[name] != expected[name]] == []
@@ -75,7 +70,10 @@ def test_the_campaign_files_scheduler_is_used_and_the_command_line_wins(
     toml = tmp_path / "campaign.toml"
     toml.write_text(f'[campaign]\nscheduler = "{address}"\n\n[[sites]]\nname = "day"\nfolder = "day"\n')
     cli = CliRunner()
-    for args in (["ingest", str(toml), "-o", str(tmp_path / "out")], ["run", "--campaign", str(toml), "-o", str(tmp_path / "out")]):
+    for args in (
+        ["ingest", str(toml), "-o", str(tmp_path / "out")],
+        ["run", "--campaign", str(toml), "-o", str(tmp_path / "out")],
+    ):
         failed = cli.invoke(app, args)
         assert failed.exit_code == 1
         assert failed.stderr.startswith(
@@ -91,7 +89,10 @@ def test_the_campaign_files_scheduler_is_used_and_the_command_line_wins(
 @pytest.mark.parametrize(
     ("value", "problem"),
     [
-        ('"10.0.0.5:8786"', "campaign.scheduler '10.0.0.5:8786': give tcp://HOST:PORT (a running `dask scheduler`)"),
+        (
+            '"10.0.0.5:8786"',
+            "campaign.scheduler '10.0.0.5:8786': give tcp://HOST:PORT (a running `dask scheduler`)",
+        ),
         ('"local:0"', "campaign.scheduler 'local:0': local:N needs N >= 1 worker processes"),
         ("8786", "campaign.scheduler: expected str, got int 8786"),
     ],

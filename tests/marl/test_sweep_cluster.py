@@ -6,17 +6,17 @@ import dataclasses
 import os
 import shutil
 import signal
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from common import START_TIMEOUT_S
 from typer.testing import CliRunner
 
 from uwmarl_cli import layout
 from uwmarl_cli.cli import app
-from uwmarl_cli.cluster import Cluster, connect, parse_scheduler, split_chunks
+from uwmarl_cli.cluster import Cluster, parse_scheduler, split_chunks
 from uwmarl_cli.errors import ConfigError
 from uwmarl_cli.grid import GridOptions, grid_campaign
 from uwmarl_cli.ingest import ingest
@@ -25,8 +25,6 @@ from uwmarl_cli.marl.engine import BatchResult, concat_batches, run_batch
 from uwmarl_cli.marl.params import RunSpec
 from uwmarl_cli.marl.sweep import AGENT_STEP_S, SweepConfig, planned_runs, sweep
 
-#: Long enough for worker processes to start on a busy machine.
-START_TIMEOUT_S = 60.0
 #: A sweep of several chunks on two workers, with the underwater comms study; a few seconds of work.
 CONFIG = SweepConfig(
     agents=(1, 3),
@@ -57,14 +55,6 @@ def gridded(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def campaign(gridded: Path, tmp_path: Path) -> Path:
     """A fresh copy of the gridded campaign for one test."""
     return Path(shutil.copytree(gridded, tmp_path / "campaign"))
-
-
-@pytest.fixture(scope="module")
-def local2() -> Iterator[Cluster]:
-    """A LocalCluster of two worker processes."""
-    with connect(parse_scheduler("local:2"), timeout_s=START_TIMEOUT_S) as cluster:
-        assert cluster is not None
-        yield cluster
 
 
 def _written(folder: Path) -> dict[str, bytes]:
