@@ -154,9 +154,9 @@ def test_every_page_renders_at_laptop_width_with_its_summary_first(
 
 
 def test_a_page_without_a_plan_of_a_real_log_renders_with_its_summary_first(
-    chromium: Path, tmp_path: Path
+    chromium: Path, real_logs: Path, tmp_path: Path
 ) -> None:
-    real = real_campaign(tmp_path)
+    real = real_campaign(real_logs, tmp_path)
     build_report(real)
     result = render(chromium, real / "report" / "index.html", tmp_path)
     assert result["errors"] == [] and len(result["images"]) == 4 and all(result["images"])
@@ -486,7 +486,9 @@ def test_a_vehicle_the_plan_sends_nowhere_is_listed_with_the_reason(campaign: Pa
     assert 'id="other-missions"' in text and f"{self_idle[0]}.plan" in text
 
 
-def test_synthetic_logs_are_a_warning_and_a_real_log_is_not(campaign: Path, tmp_path: Path) -> None:
+def test_synthetic_logs_are_a_warning_and_a_real_log_is_not(
+    campaign: Path, real_logs: Path, tmp_path: Path
+) -> None:
     from uwmarl_cli.report import read_summary
 
     alerts = read_summary(campaign).alerts
@@ -496,24 +498,22 @@ def test_synthetic_logs_are_a_warning_and_a_real_log_is_not(campaign: Path, tmp_
     assert "synthetic data: 2 of 2 log(s) were made by a simulator" in summary_html(
         (campaign / "report" / "index.html").read_text(encoding="utf-8")
     )
-    real = real_campaign(tmp_path)
+    real = real_campaign(real_logs, tmp_path)
     assert "synthetic" not in [a.kind for a in read_summary(real).alerts]
 
 
-def real_campaign(tmp_path: Path) -> Path:
+def real_campaign(real_logs: Path, tmp_path: Path) -> Path:
     """A real ArduSub log ingested and gridded: most cells of its default grid are unobserved."""
-    from conftest import REAL_LOGS
-
     out = tmp_path / "real"
-    ingest([REAL_LOGS / "ardusub-small.tlog"], out)
+    ingest([real_logs / "ardusub-small.tlog"], out)
     grid_campaign(out, GridOptions())
     return out
 
 
 def test_a_mostly_unobserved_map_is_a_warning_on_the_page_and_the_terminal(
-    cli: CliRunner, tmp_path: Path
+    cli: CliRunner, real_logs: Path, tmp_path: Path
 ) -> None:
-    real = real_campaign(tmp_path)
+    real = real_campaign(real_logs, tmp_path)
     result = cli.invoke(app, ["report", str(real)])
     assert result.exit_code == 0, result.output
     warning = "warning: mostly unobserved: 12 of 16 cells (75 %) have fewer than 5 samples"

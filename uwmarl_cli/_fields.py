@@ -172,7 +172,8 @@ def _decode(kind: Any, value: Any, fields: Fields, where: str) -> Any:
         for field in dataclasses.fields(kind):
             hint = hints[field.name]
             if field.name not in value:
-                if field.default is not dataclasses.MISSING:  # a key newer than the file: its default
+                if field.default is not dataclasses.MISSING or field.default_factory is not dataclasses.MISSING:
+                    # A key newer than the file: the field's default.
                     continue
                 raise fields.error(f"{where}.{field.name}".lstrip("."), _MISSING, _expected(hint))
             out[field.name] = _decode(hint, value[field.name], fields, f"{where}.{field.name}".lstrip("."))

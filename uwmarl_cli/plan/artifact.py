@@ -7,6 +7,7 @@ one is wrong (as `GridSpec.from_dict` does for the grid).
 
 from __future__ import annotations
 
+import dataclasses
 import typing
 from dataclasses import dataclass
 from pathlib import Path
@@ -145,12 +146,13 @@ class RouteEntry:
     time_s: float
     energy_wh: float
     within_usable_energy: bool
-    mission_clock: dict[str, float]
     cells_below_threshold: int
     end: str
     surfacings: tuple[SurfacingEntry, ...]
     mission_items: int
     mission_files: tuple[str, ...]
+    # Each part's seconds on the mission clock and the total; empty in a plan written before it.
+    mission_clock: dict[str, float] = dataclasses.field(default_factory=dict)
 
 
 @dataclass(frozen=True)
