@@ -9,7 +9,6 @@ same vehicle (`report["time_base"] == "boot"`).
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +16,7 @@ import pandas as pd
 
 from uwmarl_cli.errors import ConfigError
 from uwmarl_cli.ingest.options import (
+    DATAFLASH_SOURCE,
     WATER_TEMPERATURE,
     IngestOptions,
     Variable,
@@ -32,9 +32,6 @@ WATER_BARO = 1
 BASE_TYPES = ("GPS", "POS", "BARO")
 
 
-#: `MESSAGE[INSTANCE].Column`, e.g. `BARO[0].Temp`; the instance is optional.
-_SOURCE = re.compile(r"^([A-Z0-9_]+)(?:\[(\d+)\])?\.(\w+)$")
-
 
 def _source(variable: Variable) -> tuple[str, int | None, str]:
     """(message, instance, column) of a variable; the default is the water temperature.
@@ -45,7 +42,7 @@ def _source(variable: Variable) -> tuple[str, int | None, str]:
     """
     if variable.source is None:
         return "BARO", WATER_BARO, "Temp"
-    match = _SOURCE.match(variable.source.strip())
+    match = DATAFLASH_SOURCE.match(variable.source.strip())
     if match is None:
         raise ConfigError(
             f"--variable {variable.source!r}: a DataFlash variable is MESSAGE.Column or "

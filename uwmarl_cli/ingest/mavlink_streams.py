@@ -8,7 +8,6 @@ position, depth, variable and energy streams a vehicle gets.
 from __future__ import annotations
 
 import contextlib
-import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -17,7 +16,13 @@ import numpy as np
 import pandas as pd
 
 from uwmarl_cli.errors import ConfigError
-from uwmarl_cli.ingest.options import IngestOptions, Variable, depth_from_pressure_m, surface_hpa
+from uwmarl_cli.ingest.options import (
+    DATAFLASH_SOURCE,
+    IngestOptions,
+    Variable,
+    depth_from_pressure_m,
+    surface_hpa,
+)
 from uwmarl_cli.ingest.registry import FileResult
 from uwmarl_cli.ingest.streams import DEPTH_COLUMNS, ENERGY_COLUMNS, POSITION_COLUMNS, Streams, empty_frame
 from uwmarl_cli.mavlink._dialect import ardupilotmega
@@ -60,9 +65,6 @@ class ForeignSource(ConfigError):
     """
 
 
-#: A DataFlash source: `MESSAGE.Column` or `MESSAGE[INSTANCE].Column`.
-_DATAFLASH_SOURCE = re.compile(r"^[A-Z0-9_]+(?:\[\d+\])?\.\w+$")
-
 
 def source_message(variable: Variable) -> tuple[str, str, float, str | None]:
     """Resolve a variable to (message, field, scale to the stored unit, NAMED_VALUE_FLOAT name or None).
@@ -85,7 +87,7 @@ def source_message(variable: Variable) -> tuple[str, str, float, str | None]:
     try:
         layout = dialect.layout(message)
     except KeyError:
-        if _DATAFLASH_SOURCE.match(variable.source):
+        if DATAFLASH_SOURCE.match(variable.source):
             raise ForeignSource(
                 f"--variable {variable.source!r}: no MAVLink message {message!r}; a DataFlash message "
                 "is read from the autopilot's .BIN log, so give that log too"

@@ -25,6 +25,8 @@ UTC_RANGE_S = (0.0, 4_102_444_800.0)
 JOBS_MAX = 256
 GRAVITY_M_S2 = 9.80665
 _COLUMN = re.compile(r"^[a-z][a-z0-9_]*$")
+#: A DataFlash variable source: `MESSAGE[INSTANCE].Column`, e.g. `BARO[0].Temp`; the instance is optional.
+DATAFLASH_SOURCE = re.compile(r"^([A-Z0-9_]+)(?:\[(\d+)\])?\.(\w+)$")
 
 
 @dataclass(frozen=True)
