@@ -12,7 +12,7 @@ import typer
 from uwmarl_cli.cli._common import SchedulerOption
 
 if TYPE_CHECKING:
-    from uwmarl_cli.ingest import LogSummary
+    from uwmarl_cli.ingest import IngestOptions, LogSummary
 
 VariableOpt = Annotated[
     list[str] | None,
@@ -131,7 +131,7 @@ def given_flags(ctx: typer.Context) -> list[str]:
     ]
 
 
-def ingest_options(params: Mapping[str, Any], **extra: Any):  # type: ignore[no-untyped-def]
+def ingest_options(params: Mapping[str, Any], **extra: Any) -> IngestOptions:
     """The ingest options of the command line's ingest flags (`params`: the command's parameters by name)."""
     from uwmarl_cli.errors import ConfigError
     from uwmarl_cli.ingest import IngestOptions, parse_variable
