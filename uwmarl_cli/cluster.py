@@ -148,6 +148,9 @@ def connect(scheduler: Scheduler | None, timeout_s: float = CONNECT_TIMEOUT_S) -
                     threads_per_worker=1,
                     processes=True,
                     dashboard_address=None,
+                    # The scheduler's HTTP routes (health, metrics) on a free loopback port,
+                    # never the fixed 8787 another cluster on this machine may hold.
+                    scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                     silence_logs=logging.ERROR,
                 )
             stack.callback(local.close)

@@ -263,7 +263,11 @@ def steps_figure(
 
     fig = new_figure(7.5, 5.6)
     ax = fig.add_subplot()
-    top = limit if limit is not None else float(np.nanmax(table[value].astype(float), initial=1.0))
+    if limit is not None:
+        top = float(limit)
+    else:
+        seen = table[value].to_numpy(float)
+        top = float(seen[~np.isnan(seen)].max(initial=1.0))
     keys = sorted(set(table[series]), key=lambda k: (isinstance(k, str), k))
     xs = sorted(set(table[x]))
     log = x != "agents" or max(xs) > 10
