@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 from pathlib import Path
+from unittest.mock import patch
 
 import numpy as np
 import pytest
@@ -13,9 +14,10 @@ from hypothesis import strategies as st
 from pymavlink import mavutil
 
 from uwmarl_cli.errors import InputError, LogFormatError, UwmarlError
+from uwmarl_cli.mavlink import tlog as tlog_module
 from uwmarl_cli.mavlink._dialect import ardupilotmega
 from uwmarl_cli.mavlink._scan import crc_rows
-from uwmarl_cli.mavlink.tlog import decode_tlog, read_tlog
+from uwmarl_cli.mavlink.tlog import Tlog, decode_tlog, read_tlog
 from uwmarl_cli.mavlink.writer import Message, encode_records
 
 T0_US = 1_563_285_600_000_000  # 2019-07-16 14:00 UTC
@@ -237,8 +239,8 @@ def test_mutated_logs_keep_every_untouched_record(mutations: list[tuple[int, str
     assert tlog.report.frames >= len(parts) - len(touched)
 
 
-def test_memory_stays_proportional_to_the_file_size(tmp_path: Path) -> None:
-    size = 32 << 20
+def test_a_long_log_is_read_a_window_at_a_time(tmp_path: Path) -> None:
+    size = 48 << 20
     path = tmp_path / "noise.tlog"
     noise = np.random.default_rng(1).integers(0, 256, size, dtype=np.uint8).tobytes()
     path.write_bytes(_CLEAN + noise + _CLEAN)
@@ -255,8 +257,40 @@ def test_memory_stays_proportional_to_the_file_size(tmp_path: Path) -> None:
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
     frames, grown = (int(x) for x in out.split())
     assert frames == 2 * 24
-    # The buffer itself plus the scanner's index arrays (≈ 2.25 bytes per input byte).
-    assert grown <= 4 * size
+    # A window of the file and the scanner's index arrays for it, not the file.
+    assert grown <= 3 * tlog_module.WINDOW_BYTES < size
+
+
+def _same_tlog(a: Tlog, b: Tlog) -> None:
+    assert a.report == b.report
+    assert list(a.messages) == list(b.messages)
+    for name, table in a.messages.items():
+        other = b.messages[name]
+        for column in ("time_us", "sysid", "compid"):
+            np.testing.assert_array_equal(getattr(table, column), getattr(other, column), err_msg=name)
+        assert table.values.tobytes() == other.values.tobytes(), name
+
+
+@settings(max_examples=100, deadline=4000)
+@given(
+    st.lists(
+        st.tuples(st.integers(0, 2 * len(_CLEAN) - 1), st.binary(min_size=1, max_size=400)),
+        max_size=5,
+    ),
+    st.integers(1, 3000),
+    st.integers(0, 40),
+)
+def test_windows_of_any_size_read_exactly_what_one_window_reads(
+    inserts: list[tuple[int, bytes]], window: int, cut: int
+) -> None:
+    # Garbage anywhere, frames straddling window edges, a cut-off tail: the windows change nothing.
+    data = bytearray(_CLEAN + _CLEAN)
+    for offset, payload in sorted(inserts, reverse=True):
+        data[offset:offset] = payload
+    buf = np.frombuffer(bytes(data[: len(data) - cut]), np.uint8)
+    whole = decode_tlog(buf, "whole")
+    with patch.object(tlog_module, "WINDOW_BYTES", window):
+        _same_tlog(decode_tlog(buf, "whole"), whole)
 
 
 def test_damaged_timestamp_drops_its_record_but_a_clock_jump_is_kept() -> None:

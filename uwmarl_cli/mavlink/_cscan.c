@@ -29,6 +29,10 @@
 #define SIGNED 0x01
 #define STAMP 8
 #define MAX_GAP_US (3LL * 24 * 3600 * 1000000)
+/* The longest record (a signed MAVLink 2 frame of 255 payload bytes) and how far past a record's
+ * start the scanner may read to judge it: that record and the two it looks ahead to. */
+#define MAX_RECORD (STAMP + HEADER_V2 + 255 + 2 + SIGNATURE)
+#define LOOKAHEAD (3 * MAX_RECORD)
 
 enum { VALID, QUIRK, NO_MAGIC, UNKNOWN_ID, BAD_CRC, INCOMPLETE };
 
@@ -111,9 +115,19 @@ static PyObject *new_bytes(Py_ssize_t size, char **data) {
 }
 
 /*
- * scan(buf, known, crc_extra, full_length) -> (rec, stamp, ids, meta, counts, stats, quirks)
+ * scan(buf, known, crc_extra, full_length, wanted, origin, stop, state)
+ *     -> (rec, stamp, ids, meta, counts, stats, quirks)
  *
- * For the valid frames whose msgid is wanted, in file order: record offsets (int64),
+ * Scans one window of a file: `buf` holds the file's bytes from offset `origin`, and records
+ * starting before `stop` are judged. `state` (int64, writable) carries the scan from one window
+ * to the next, in file offsets: the next record start, the last trusted time, whether one is
+ * trusted, whether the scan is in sync, where a damaged record's successor would start, and the
+ * end of the last valid record. A window judges its records exactly as a scan of the whole file
+ * would when `buf` reaches LOOKAHEAD bytes past `stop` (or the file's end), and starts at
+ * least LOOKAHEAD bytes before `state`'s next record (or at the file's start). The last window
+ * (its `buf` ends at the file's end and `stop` is there) also measures a cut-off tail.
+ *
+ * For the valid frames whose msgid is wanted, in file order: record offsets in `buf` (int64),
  * timestamps in µs (int64), msgids (int32) and meta rows (int32 sysid, compid, header
  * length, payload length); then counts[msgid] (int64) of every valid frame, stats
  * (int64) = bytes in valid records, bad CRCs, unknown ids, bytes of a cut-off last record,
@@ -121,8 +135,11 @@ static PyObject *new_bytes(Py_ssize_t size, char **data) {
  * by the sender's CRC quirk, an int32 row (sysid, compid, msgid). All are bytearrays.
  */
 static PyObject *scan(PyObject *Py_UNUSED(self), PyObject *args) {
-    Py_buffer vbuf, vknown, vcrc, vfull, vwanted;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*y*", &vbuf, &vknown, &vcrc, &vfull, &vwanted)) return NULL;
+    Py_buffer vbuf, vknown, vcrc, vfull, vwanted, vstate;
+    Py_ssize_t origin, stop;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*nnw*", &vbuf, &vknown, &vcrc, &vfull, &vwanted, &origin, &stop,
+                          &vstate))
+        return NULL;
     PyObject *result = NULL;
     PyObject *o_rec = NULL, *o_stamp = NULL, *o_ids = NULL, *o_meta = NULL, *o_counts = NULL, *o_stats = NULL,
              *o_quirks = NULL;
@@ -134,13 +151,22 @@ static PyObject *scan(PyObject *Py_UNUSED(self), PyObject *args) {
         PyErr_SetString(PyExc_ValueError, "known, crc_extra, full_length and wanted must have the same length");
         goto done;
     }
+    if (vstate.len != 6 * (Py_ssize_t)sizeof(int64_t)) {
+        PyErr_SetString(PyExc_ValueError, "state must hold six int64");
+        goto done;
+    }
+    int64_t *state = vstate.buf;
+    if (state[0] < origin || stop > origin + n) {
+        PyErr_SetString(PyExc_ValueError, "the window must hold the next record and reach its stop");
+        goto done;
+    }
     Py_ssize_t cap = n / (STAMP + 8) + 1;
     int64_t *rec = malloc(cap * sizeof(int64_t));
     int64_t *stamp = malloc(cap * sizeof(int64_t));
     int32_t *ids = malloc(cap * sizeof(int32_t));
     int32_t *meta = malloc(cap * 4 * sizeof(int32_t));
     int32_t *quirks = malloc(cap * 3 * sizeof(int32_t));
-    char *counts_data;
+    char *counts_data = NULL;
     o_counts = new_bytes(d.n_ids * (Py_ssize_t)sizeof(int64_t), &counts_data);
     if (!rec || !stamp || !ids || !meta || !quirks || !o_counts) {
         PyErr_NoMemory();
@@ -149,13 +175,15 @@ static PyObject *scan(PyObject *Py_UNUSED(self), PyObject *args) {
     int64_t *counts = (int64_t *)counts_data;
     memset(counts, 0, d.n_ids * sizeof(int64_t));
 
-    Py_ssize_t k = 0, q = 0, i = 0, last_end = 0, expect = -1;
+    /* Offsets in buf from here on; `state` holds them as file offsets between windows. */
+    Py_ssize_t k = 0, q = 0, i = state[0] - origin, expect = state[4] - origin, last_end = state[5] - origin;
+    const Py_ssize_t end = stop - origin;
     int64_t good_bytes = 0, bad_crc = 0, bad_time = 0, unknown = 0, frames = 0;
-    int64_t last_t = 0;
-    int have_ref = 0, in_sync = 1;
+    int64_t last_t = state[1];
+    int have_ref = (int)state[2], in_sync = (int)state[3];
 
     Py_BEGIN_ALLOW_THREADS
-    while (i + STAMP < n) {
+    while (i < end && i + STAMP < n) {
         /* Where the record after a damaged one would start if the damaged one's length is
          * right: the scanner still slides through every byte in between (trusting no
          * length), but a damaged frame found there is counted too. */
@@ -242,9 +270,10 @@ static PyObject *scan(PyObject *Py_UNUSED(self), PyObject *args) {
     }
     Py_END_ALLOW_THREADS
 
-    /* What follows the last valid record is a cut-off record when it begins like one. */
+    /* What follows the last valid record is a cut-off record when it begins like one. (A last
+     * valid record ending before this window is followed by more than a record of bytes.) */
     int64_t tail = 0;
-    if (last_end < n) {
+    if (end == n && last_end >= 0 && last_end < n) {
         Py_ssize_t flen;
         long msgid;
         if (frame_at(buf, n, last_end + STAMP, &d, &flen, &msgid) == INCOMPLETE) tail = n - last_end;
@@ -264,6 +293,8 @@ static PyObject *scan(PyObject *Py_UNUSED(self), PyObject *args) {
     if (!(o_quirks = new_bytes(q * 12, &p))) goto free_work;
     memcpy(p, quirks, q * 12);
     result = PyTuple_Pack(7, o_rec, o_stamp, o_ids, o_meta, o_counts, o_stats, o_quirks);
+    int64_t next_state[6] = {origin + i, last_t, have_ref, in_sync, origin + expect, origin + last_end};
+    memcpy(state, next_state, sizeof next_state);
 
 free_work:
     free(rec);
@@ -284,6 +315,7 @@ done:
     PyBuffer_Release(&vcrc);
     PyBuffer_Release(&vfull);
     PyBuffer_Release(&vwanted);
+    PyBuffer_Release(&vstate);
     return result;
 }
 
@@ -366,4 +398,8 @@ static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT, .m_name = "_cscan", .m_doc = NULL, .m_size = -1, .m_methods = methods,
 };
 
-PyMODINIT_FUNC PyInit__cscan(void) { return PyModule_Create(&module); }
+PyMODINIT_FUNC PyInit__cscan(void) {
+    PyObject *m = PyModule_Create(&module);
+    if (m != NULL && PyModule_AddIntConstant(m, "LOOKAHEAD", LOOKAHEAD) < 0) Py_CLEAR(m);
+    return m;
+}

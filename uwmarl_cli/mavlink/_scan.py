@@ -15,24 +15,51 @@ import numpy as np
 
 from uwmarl_cli.mavlink import _cscan
 
+#: How far past a record's start the scanner reads to judge it (that record and the two after it).
+LOOKAHEAD = _cscan.LOOKAHEAD
+
+
+def new_state() -> np.ndarray:
+    """The scan state at a file's start: what `scan` carries from one window of a file to the next."""
+    # next record, last trusted time, a time trusted, in sync, a damaged record's successor, last valid end
+    return np.array([0, 0, 0, 1, -1, 0], np.int64)
+
 
 def scan(
-    buf: np.ndarray, known: np.ndarray, crc_extra: np.ndarray, full_length: np.ndarray, wanted: np.ndarray
+    buf: np.ndarray,
+    known: np.ndarray,
+    crc_extra: np.ndarray,
+    full_length: np.ndarray,
+    wanted: np.ndarray,
+    origin: int = 0,
+    stop: int | None = None,
+    state: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Find every valid record in a tlog buffer (uint8).
+    """Find every valid record in a window of a tlog (uint8 `buf`, the file's bytes from `origin`).
 
-    Returns, for the valid frames whose msgid is `wanted`, in file order: record offsets,
-    timestamps (µs), msgids and `meta` rows (sysid, compid, header length, payload length);
+    Records starting before `stop` (default: the end of `buf`) are judged, from `state`'s next
+    record on (default: a whole buffer from its start); `state` (from `new_state`) is updated for
+    the next window. A window judges exactly as a scan of the whole file does when it starts at
+    least `LOOKAHEAD` bytes before the next record and reaches `LOOKAHEAD` bytes past `stop`
+    (or the file's start and end); the window reaching the file's end also measures a cut-off tail.
+
+    Returns, for the valid frames whose msgid is `wanted`, in file order: record offsets in
+    `buf`, timestamps (µs), msgids and `meta` rows (sysid, compid, header length, payload length);
     then `counts[msgid]` of every valid frame, `stats` = (bytes in valid records, bad CRCs,
     unknown ids, bytes of a cut-off last record, valid frames, records dropped for a damaged
     timestamp), and `quirks` rows (sysid, compid, msgid) of the frames valid by the CRC quirk.
     """
+    buf = np.ascontiguousarray(buf, np.uint8)
+    state = new_state() if state is None else state
     rec, stamp, ids, meta, counts, stats, quirks = _cscan.scan(
-        np.ascontiguousarray(buf, np.uint8),
+        buf,
         np.ascontiguousarray(known, np.bool_),
         np.ascontiguousarray(crc_extra, np.uint8),
         np.ascontiguousarray(full_length, np.uint8),
         np.ascontiguousarray(wanted, np.bool_),
+        origin,
+        origin + buf.size if stop is None else stop,
+        state,
     )
     return (
         np.frombuffer(rec, np.int64),

@@ -7,7 +7,8 @@ byte matrix and viewed through a structured dtype generated from the dialect.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import os
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -76,23 +77,49 @@ class Tlog:
         return self.messages.get(name)
 
 
+#: Bytes of a tlog judged per window: its memory is about this, whatever the file's size.
+WINDOW_BYTES = 8 << 20
+
+#: `window(start, end)` gives a file's bytes [start, end) as a uint8 array.
+Window = Callable[[int, int], np.ndarray]
+
+
 def read_tlog(path: str | Path, types: Iterable[str] | None = None) -> Tlog:
     """Read a tlog, decoding the message `types` given (all known types when None).
 
-    Damage (garbage bytes, bad CRCs, unknown ids, a cut-off tail) is skipped and counted in
-    the report. Raises `InputError` for a missing file, `LogFormatError` when no MAVLink
-    frame at all is found.
+    The file is read window by window, so a long log never sits in memory whole. Damage (garbage
+    bytes, bad CRCs, unknown ids, a cut-off tail) is skipped and counted in the report. Raises
+    `InputError` for a missing file, `LogFormatError` when no MAVLink frame at all is found.
     """
     path = Path(path)
-    with reading(path):
-        buf = np.fromfile(path, dtype=np.uint8)
-    return decode_tlog(buf, path, types)
+    with reading(path), path.open("rb") as fh:
+
+        def window(start: int, end: int) -> np.ndarray:
+            fh.seek(start)
+            return np.frombuffer(fh.read(end - start), np.uint8)
+
+        return _decode(window, os.fstat(fh.fileno()).st_size, path, types)
 
 
 def decode_tlog(buf: np.ndarray, path: str | Path, types: Iterable[str] | None = None) -> Tlog:
     """Decode tlog bytes held in a uint8 array; `path` names the source in reports and errors."""
+    buf = np.ascontiguousarray(buf, np.uint8)
+    return _decode(lambda start, end: buf[start:end], int(buf.size), path, types)
+
+
+@dataclass
+class _Parts:
+    """One message type's frames, window by window."""
+
+    stamp: list[np.ndarray] = field(default_factory=list)
+    meta: list[np.ndarray] = field(default_factory=list)
+    raw: list[np.ndarray] = field(default_factory=list)
+
+
+def _decode(window: Window, size: int, path: str | Path, types: Iterable[str] | None) -> Tlog:
+    """Scan a tlog of `size` bytes window by window and gather the wanted frames' payloads."""
     dialect = ardupilotmega()
-    if buf.size == 0:
+    if size == 0:
         raise LogFormatError(path, "empty file")
     wanted = np.zeros_like(dialect.known)
     if types is None:
@@ -103,41 +130,63 @@ def decode_tlog(buf: np.ndarray, path: str | Path, types: Iterable[str] | None =
                 wanted[dialect.layout(name).msgid] = True
             except KeyError:
                 raise InputError(path, f"unknown MAVLink message type {name!r}") from None
-    rec, stamp, ids, meta, counts, stats, quirks = _scan.scan(
-        buf, dialect.known, dialect.crc_extra, dialect.full_length, wanted
-    )
+    state = _scan.new_state()
+    counts = np.zeros(len(dialect.known), np.int64)
+    stats = np.zeros(6, np.int64)
+    quirks: list[np.ndarray] = []
+    parts: dict[int, _Parts] = {}
+    while True:
+        origin = max(0, int(state[0]) - _scan.LOOKAHEAD)
+        stop = int(state[0]) + WINDOW_BYTES
+        if stop + _scan.LOOKAHEAD >= size:
+            stop = size  # the last window: it holds the rest of the file
+        buf = window(origin, min(stop + _scan.LOOKAHEAD, size))
+        rec, stamp, ids, meta, n, s, q = _scan.scan(
+            buf, dialect.known, dialect.crc_extra, dialect.full_length, wanted, origin, stop, state
+        )
+        counts += n
+        stats += s
+        quirks.append(q)
+        if ids.size:
+            order = np.argsort(ids, kind="stable")
+            bounds = np.flatnonzero(np.diff(ids[order])) + 1
+            for chunk in np.split(order, bounds):
+                msgid = int(ids[chunk[0]])
+                one = parts.setdefault(msgid, _Parts())
+                one.stamp.append(stamp[chunk])
+                one.meta.append(meta[chunk])
+                starts = rec[chunk] + 8 + meta[chunk, 2]
+                one.raw.append(_scan.gather(buf, starts, meta[chunk, 3], dialect.by_id[msgid].wire_length))
+        if stop == size:
+            break
     good_bytes, bad_crc, unknown, tail, frames, bad_time = (int(x) for x in stats)
     if frames == 0:
         raise LogFormatError(path, "not a tlog: no valid MAVLink frame found")
     present = np.flatnonzero(counts)
     report = TlogReport(
         path=str(path),
-        bytes_total=int(buf.size),
+        bytes_total=size,
         frames=frames,
         frames_by_type={dialect.by_id[int(m)].name: int(counts[m]) for m in present},
-        bytes_skipped=int(buf.size) - good_bytes - tail,
+        bytes_skipped=size - good_bytes - tail,
         bad_crc=bad_crc,
         bad_timestamps=bad_time,
         unknown_ids=unknown,
         truncated_tail_bytes=tail,
-        sender_crc_quirk=_by_sender(quirks, dialect),
+        sender_crc_quirk=_by_sender(np.concatenate(quirks), dialect),
     )
     messages: dict[str, MessageTable] = {}
-    if ids.size:
-        order = np.argsort(ids, kind="stable")
-        sorted_ids = ids[order]
-        bounds = np.flatnonzero(np.diff(sorted_ids)) + 1
-        for chunk in np.split(order, bounds):
-            layout = dialect.by_id[int(ids[chunk[0]])]
-            starts = rec[chunk] + 8 + meta[chunk, 2]
-            raw = _scan.gather(buf, starts, meta[chunk, 3], layout.wire_length)
-            messages[layout.name] = MessageTable(
-                name=layout.name,
-                time_us=stamp[chunk],
-                sysid=meta[chunk, 0].astype(np.uint8),
-                compid=meta[chunk, 1].astype(np.uint8),
-                values=raw.view(layout.dtype).reshape(-1),
-            )
+    for msgid in sorted(parts):
+        layout = dialect.by_id[msgid]
+        one = parts.pop(msgid)
+        meta = np.concatenate(one.meta)
+        messages[layout.name] = MessageTable(
+            name=layout.name,
+            time_us=np.concatenate(one.stamp),
+            sysid=meta[:, 0].astype(np.uint8),
+            compid=meta[:, 1].astype(np.uint8),
+            values=np.concatenate(one.raw).view(layout.dtype).reshape(-1),
+        )
     return Tlog(report=report, messages=messages)
 
 
