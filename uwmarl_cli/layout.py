@@ -11,6 +11,7 @@ TRAIN_DIR = "train"
 SWEEP_DIR = "sweep"
 PLAN_DIR = "plan"
 REPORT_DIR = "report"
+REPORT_HTML = "index.html"  # the page in REPORT_DIR
 #: The page across the sites of one run, beside their campaign folders.
 INDEX_HTML = "index.html"
 

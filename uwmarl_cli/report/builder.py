@@ -16,12 +16,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from uwmarl_cli import __version__, layout, manifest
-from uwmarl_cli._atomic import MANIFEST_NAME, replace_dir, write_text
+from uwmarl_cli._atomic import MANIFEST_NAME, write_text
 from uwmarl_cli._fields import Fields, is_number, read_fields
 from uwmarl_cli.errors import ArtifactError
+from uwmarl_cli.layout import REPORT_HTML
 from uwmarl_cli.report._html import Markup, esc, figure, kv_table, link, page, section, table
 from uwmarl_cli.report.captions import caption
-from uwmarl_cli.report.checks import STAGE_DIRS, stage_manifests, stale_inputs
+from uwmarl_cli.report.checks import stage_manifests, stale_inputs
 from uwmarl_cli.report.markdown import markdown_html
 from uwmarl_cli.report.summary import (
     EVALUATE_DIR,
@@ -38,32 +39,12 @@ from uwmarl_cli.units import cell_size, duration, metres, number, percent, time_
 if TYPE_CHECKING:
     from uwmarl_cli.plan import AssignmentFile
 
-REPORT_HTML = "index.html"
-#: The report has no parameters of its own; its manifest still records its inputs' hashes.
-REPORT_PARAMETERS: dict[str, Any] = {}
 #: How `findings.md` heads its section on the cost of the communication constraint.
 COMMS_COST_HEADING = "What the communication constraint"
-#: Stage folders the report reads, in the order of the pipeline.
-_STAGE_DIRS = (*STAGE_DIRS, EVALUATE_DIR)
 
 
-def report_inputs(campaign: Path) -> list[Path]:
-    """Every file the report of `campaign` reads: the ingest report and each stage folder's files."""
-    files = [campaign / name for name in (layout.INGEST_REPORT, MANIFEST_NAME) if (campaign / name).is_file()]
-    for name in _STAGE_DIRS:
-        folder = campaign / name
-        if folder.is_dir():
-            files.extend(sorted(p for p in folder.iterdir() if p.is_file() and not p.name.startswith(".")))
-    return files
-
-
-def expected_manifest(campaign: Path) -> dict[str, Any]:
-    """The manifest `build_report` records on the campaign's current artifacts."""
-    return manifest.build("report", REPORT_PARAMETERS, report_inputs(campaign), base=campaign)
-
-
-def build_report(campaign: Path) -> Path:
-    """Write `CAMPAIGN/report/index.html` (and its manifest); return the page's path."""
+def report_page(campaign: Path) -> str:
+    """The campaign's report as one HTML page, from its artifacts; writes nothing."""
     ingest = read_fields(campaign / layout.INGEST_REPORT, "run `uwmarl ingest` first")
     summary = read_summary(campaign)
     index = _site_index(campaign)
@@ -82,11 +63,7 @@ def build_report(campaign: Path) -> Path:
         f'<p class="note">uwmarl {esc(__version__)}. Every number on this page is read from the campaign\'s '
         "artifacts; the provenance section lists them with their SHA-256.</p>",
     ]
-    stage = expected_manifest(campaign)
-    with replace_dir(campaign / layout.REPORT_DIR) as out:
-        write_text(out / REPORT_HTML, page(f"uwmarl report: {summary.site}", [s for s in sections if s]))
-        manifest.seal(out, stage)
-    return campaign / layout.REPORT_DIR / REPORT_HTML
+    return page(f"uwmarl report: {summary.site}", [s for s in sections if s])
 
 
 def _site_index(campaign: Path) -> str | None:
