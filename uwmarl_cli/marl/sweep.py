@@ -450,25 +450,38 @@ def expected_manifest(campaign: Path, config: SweepConfig) -> dict[str, Any]:
     return manifest.build("sweep", params, grid_inputs(campaign), base=campaign)
 
 
-def sweep(
-    campaign: Path,
-    config: SweepConfig,
-    progress: Callable[[int], None] | None = None,
-) -> SweepResult:
-    """Sweep on `CAMPAIGN/grid/` (here, or on `config.scheduler`) and write `CAMPAIGN/sweep/` (table, figures, findings.md).
+@dataclass(frozen=True)
+class SweepComputed:
+    """What the sweep stage computed, ready to write: the study, its configuration, the maps it ran on
+    and its manifest."""
+
+    result: SweepResult
+    config: SweepConfig
+    maps: GridMaps
+    manifest: dict[str, Any]
+
+
+def compute(campaign: Path, config: SweepConfig, progress: Callable[[int], None] | None = None) -> SweepComputed:
+    """Sweep on `CAMPAIGN/grid/` (here, or on `config.scheduler`), writing nothing.
 
     Where the runs ran is no part of the result: the scheduler is recorded nowhere, like `jobs`.
     """
-    from uwmarl_cli.figures import save_png
     from uwmarl_cli.grid import load_grid, require_current_grid
-    from uwmarl_cli.marl.figures import sweep_figures
-    from uwmarl_cli.marl.findings import findings_markdown
 
     maps = load_grid(campaign, config.layer)
     require_current_grid(campaign)
     result = run_sweep(maps, config, progress)
-    stage = expected_manifest(campaign, config)
-    with replace_dir(campaign / layout.SWEEP_DIR) as out:
+    return SweepComputed(result, config, maps, expected_manifest(campaign, config))
+
+
+def write(folder: Path, computed: SweepComputed) -> None:
+    """Write `computed` into `folder` (replaced whole): the runs' table, visits, figures and findings.md."""
+    from uwmarl_cli.figures import save_png
+    from uwmarl_cli.marl.figures import sweep_figures
+    from uwmarl_cli.marl.findings import findings_markdown
+
+    result = computed.result
+    with replace_dir(folder) as out:
         buf = io.BytesIO()
         result.table.to_parquet(buf, index=False)
         write_bytes(out / f"{TABLE}.parquet", buf.getvalue())
@@ -476,13 +489,23 @@ def sweep(
         buf = io.BytesIO()
         np.save(buf, result.visits, allow_pickle=False)
         write_bytes(out / VISITS, buf.getvalue())
-        for name, fig in sweep_figures(result, maps, config):
+        for name, fig in sweep_figures(result, computed.maps, computed.config):
             save_png(fig, out / name)
         if result.comms_table is not None:
             buf = io.BytesIO()
             result.comms_table.to_parquet(buf, index=False)
             write_bytes(out / f"{COMMS_TABLE}.parquet", buf.getvalue())
             write_text(out / f"{COMMS_TABLE}.csv", result.comms_table.to_csv(index=False, na_rep="NA"))
-        write_text(out / FINDINGS, findings_markdown(result, config))
-        manifest.seal(out, stage)
-    return result
+        write_text(out / FINDINGS, findings_markdown(result, computed.config))
+        manifest.seal(out, computed.manifest)
+
+
+def sweep(
+    campaign: Path,
+    config: SweepConfig,
+    progress: Callable[[int], None] | None = None,
+) -> SweepResult:
+    """Sweep on `CAMPAIGN/grid/` and write `CAMPAIGN/sweep/` (table, figures, findings.md): `compute`, then `write`."""
+    computed = compute(campaign, config, progress)
+    write(campaign / layout.SWEEP_DIR, computed)
+    return computed.result
