@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -50,15 +51,21 @@ def run() -> None:
         print(f"  speed-up:                       {t_pymav / t_ours:7.1f} x")
         print(f"  uwmarl read_tlog(all types):    {t_all:7.3f} s  {size_mb / t_all:7.1f} MB/s")
         uwmarl = Path(sys.executable).with_name("uwmarl")
+        # As a user's machine runs it: with the modules' bytecode cached after the first run.
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
 
         def ingest() -> None:
             out = tmp / "campaign"
             shutil.rmtree(out, ignore_errors=True)
             subprocess.run(
-                [str(uwmarl), "ingest", str(path), "-o", str(out)], check=True, capture_output=True
+                [str(uwmarl), "ingest", str(path), "-o", str(out)], check=True, capture_output=True, env=env
             )
+
+        def import_pandas() -> None:
+            subprocess.run([sys.executable, "-c", "import pandas"], check=True, env=env)
 
         ingest()
         print(f"  whole `uwmarl ingest` process:  {best_of(3, ingest):7.3f} s (best of 3, start-up included)")
+        print(f"  of which pandas' import alone:  {best_of(3, import_pandas):7.3f} s (a process that imports it)")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
