@@ -20,7 +20,8 @@ EXAMPLES: list[errors.UwmarlError] = [
     errors.LogFormatError(Path("dive2.BIN"), "not a DataFlash log", offset=12),
     errors.LogFormatError("dive3.mcap", "not an MCAP file"),
     errors.NoDataError("dive4.tlog", "no samples"),
-    errors.ConfigError("--water 'salty': expected one of fresh, sea"),
+    errors.ConfigError("fleet.toml: no vehicles; add at least one [vehicles.<id>] table"),
+    errors.OptionError("water", "'salty'", "expected one of fresh, sea"),
     errors.OutputError("out: folder holds files that uwmarl did not write"),
     errors.ArtifactError("grid/grid.json: not found"),
     errors.MissionError("waypoint 3 is deeper than the vehicle's limit"),
@@ -39,6 +40,16 @@ def test_error_round_trips_through_pickle_with_its_message_and_fields(error: err
     assert type(back) is type(error)
     assert str(back) == str(error)
     assert vars(back) == vars(error)
+
+
+def test_an_option_error_names_the_field_and_a_front_end_says_its_own_name() -> None:
+    error = errors.OptionError("water", "'salty'", "expected one of fresh, sea")
+    assert isinstance(error, errors.ConfigError)
+    assert str(error) == "water = 'salty': expected one of fresh, sea"
+    assert error.named("--water") == "--water 'salty': expected one of fresh, sea"
+    back = pickle.loads(pickle.dumps(error))
+    assert (back.field, back.value, back.problem) == ("water", "'salty'", "expected one of fresh, sea")
+    assert back.named("ingest.water") == "ingest.water 'salty': expected one of fresh, sea"
 
 
 def test_an_error_in_a_worker_process_is_one_error_line_under_jobs_2(tmp_path: Path) -> None:

@@ -47,6 +47,28 @@ class ConfigError(UwmarlError):
     """A campaign, fleet or command-line parameter is invalid."""
 
 
+class OptionError(ConfigError):
+    """One option refused: `field` as the library's caller named it (`water`, `timeout_s`), the
+    `value` as the raiser rendered it (`'salty'`, `0.5,2`) and the `problem`.
+
+    It reads `water = 'salty': expected one of fresh, sea`; a front end that calls the field
+    otherwise says it in its own words with `named` (the command line: `--water 'salty': …`).
+    """
+
+    def __init__(self, field: str, value: str, problem: str) -> None:
+        self.field = field
+        self.value = value
+        self.problem = problem
+        super().__init__(f"{field} = {value}: {problem}")
+
+    def named(self, name: str) -> str:
+        """The message with the field called `name`, the front end's name for it (`--water`)."""
+        return f"{name} {self.value}: {self.problem}"
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return type(self), (self.field, self.value, self.problem)
+
+
 class OutputError(UwmarlError):
     """An output location cannot be written without losing something the user already has."""
 

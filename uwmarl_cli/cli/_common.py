@@ -7,9 +7,11 @@ from collections.abc import Callable
 from typing import Annotated, ParamSpec, TypeVar
 
 import typer
+from typer._click.globals import get_current_context
+from typer.core import TyperOption
 
 from uwmarl_cli._atomic import os_reason
-from uwmarl_cli.errors import ConfigError, UwmarlError
+from uwmarl_cli.errors import ConfigError, OptionError, UwmarlError
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -23,12 +25,14 @@ def fail(message: str) -> typer.Exit:
 
 def reports_errors(func: Callable[P, R]) -> Callable[P, R]:
     """Wrap a command so a `UwmarlError`, an operating-system error or running out of memory prints as
-    `error: …` and exits 1, with no traceback."""
+    `error: …` and exits 1, with no traceback; a refused option is named by the command's flag."""
 
     @functools.wraps(func)
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
         try:
             return func(*args, **kwargs)
+        except OptionError as exc:
+            raise fail(option_line(exc)) from None
         except UwmarlError as exc:
             raise fail(str(exc)) from None
         except MemoryError as exc:
@@ -39,6 +43,30 @@ def reports_errors(func: Callable[P, R]) -> Callable[P, R]:
             raise fail(os_error_line(exc)) from None
 
     return wrapper
+
+
+#: Library fields whose command-line parameter has another name (`IngestOptions.variables` is `--variable`).
+_PARAMETERS = {
+    "variables": "variable",
+    "time_offset_s": "time_offset",
+    "timeout_s": "timeout",
+    "max_time_s": "max_time",
+    "surface_every_s": "surface_every",
+    "region_file": "region",
+}
+
+
+def option_line(exc: OptionError) -> str:
+    """A refused option as the running command's user gave it: by its flag (`--water 'salty': …`;
+    a switch, which takes no value, `--strict: …`), or as the library says it when the command has none."""
+    ctx = get_current_context(silent=True)
+    options = {} if ctx is None else {p.name: p for p in ctx.command.params if isinstance(p, TyperOption)}
+    param = options.get(exc.field) or options.get(_PARAMETERS.get(exc.field, exc.field))
+    flags = [opt for opt in param.opts if opt.startswith("--")] if param is not None else []
+    if param is None or not flags:
+        return str(exc)
+    flag = max(flags, key=len)
+    return f"{flag}: {exc.problem}" if param.is_flag else exc.named(flag)
 
 
 def os_error_line(exc: OSError) -> str:
