@@ -45,10 +45,10 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from uwmarl_cli.errors import ConfigError, read_toml
+from uwmarl_cli.errors import ConfigError, OptionError, read_toml
 
 if TYPE_CHECKING:
-    from uwmarl_cli.ingest import IngestOptions, IngestResult
+    from uwmarl_cli.ingest import IngestOptions, IngestResult, Variable
     from uwmarl_cli.ingest.stage import ProgressCallback
 
 CAMPAIGN_FILE = "campaign.toml"
@@ -110,6 +110,11 @@ def _fail(path: Path, key: str, problem: str) -> ConfigError:
     return ConfigError(f"{path}: {key}: {problem}")
 
 
+def _refused(path: Path, key: str, exc: OptionError) -> ConfigError:
+    """An option the file gave, refused, said at the key that gave it (`ingest.water: 'salty': …`)."""
+    return _fail(path, key, f"{exc.value}: {exc.problem}")
+
+
 def _typed(path: Path, key: str, value: Any, kind: type | tuple[type, ...]) -> Any:
     # bool is an int in Python; a flag given as 1 or a count given as true is a mistake.
     if isinstance(value, bool) != (kind is bool) or not isinstance(value, kind):
@@ -161,16 +166,19 @@ def _options(path: Path, ingest: dict[str, Any], csv: dict[str, Any]) -> IngestO
         if key not in CSV_KEYS:
             raise _fail(path, f"csv.{key}", f"unknown key; expected one of {', '.join(CSV_KEYS)}")
         _typed(path, f"csv.{key}", value, str)
+    variables: list[Variable] = []
+    for i, text in enumerate(texts):
+        key = "ingest.variable" if "variable" in ingest else f"ingest.variables[{i}]"
+        try:
+            variables.append(parse_variable(text))
+        except OptionError as exc:
+            raise _refused(path, key, exc) from None
     kwargs = {k: ingest[k] for k in _INGEST_KEYS if k in ingest and k not in ("variables", "variable")}
     try:
-        return IngestOptions(
-            variables=tuple(parse_variable(t) for t in texts),
-            csv_columns=tuple(sorted(csv.items())),
-            **kwargs,
-        )
-    except ConfigError as exc:
-        # The option checks speak in flags (--water); say where in the file the value came from.
-        raise ConfigError(f"{path}: [ingest]: {exc}") from None
+        return IngestOptions(variables=tuple(variables), csv_columns=tuple(sorted(csv.items())), **kwargs)
+    except OptionError as exc:
+        # The options' fields are the table's keys (`variables` too: only an empty list is refused here).
+        raise _refused(path, f"ingest.{exc.field}", exc) from None
 
 
 def _globbed(path: Path, key: str, pattern: Any) -> list[Path]:

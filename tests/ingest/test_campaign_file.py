@@ -86,10 +86,21 @@ def test_vehicles_take_their_names_and_options_apply(tmp_path: Path) -> None:
         ("[ingest]\ncolour = 'red'\n", r"ingest\.colour: unknown key; expected one of variables, variable"),
         (
             "[ingest]\nwater = 'salty'\n",
-            r"campaign\.toml: \[ingest\]: --water 'salty': expected one of fresh, sea",
+            r"campaign\.toml: ingest\.water: 'salty': expected one of fresh, sea$",
         ),
-        ("[ingest]\nwater_density_kg_m3 = 10.0\n", r"water_density_kg_m3 10\.0: expected 900–1100"),
-        ("[ingest]\nvariables = ['Bad Name=X']\n", r"--variable 'Bad Name=X'"),
+        (
+            "[ingest]\nwater_density_kg_m3 = 10.0\n",
+            r"campaign\.toml: ingest\.water_density_kg_m3: 10\.0: expected 900–1100",
+        ),
+        (
+            "[ingest]\nvariables = ['temperature_c', 'Bad Name=X']\n",
+            r"campaign\.toml: ingest\.variables\[1\]: 'Bad Name=X': expected temperature_c, SOURCE or",
+        ),
+        (
+            "[ingest]\nvariable = 'lat_deg=X'\n",
+            r"campaign\.toml: ingest\.variable: 'lat_deg=X': lat_deg is a column of the samples table itself",
+        ),
+        ("[ingest]\nvariables = []\n", r"campaign\.toml: ingest\.variables: \(\): at least one variable"),
         (
             "[csv]\nwhen = 'Time'\n",
             r"csv\.when: unknown key; expected one of time, date, lat, lon, depth, vehicle",
@@ -131,10 +142,14 @@ def test_vehicles_take_their_names_and_options_apply(tmp_path: Path) -> None:
             "[[vehicles]]\nname = '../rov'\nfiles = ['x/*.tlog']\n",
             r"vehicles\[0\]\.name: '\.\./rov' is not a name",
         ),
-        ("[ingest]\ntolerance_s = inf\n", r"\[ingest\]: --tolerance-s inf: must be more than 0"),
+        ("[ingest]\ntolerance_s = inf\n", r"campaign\.toml: ingest\.tolerance_s: inf: must be more than 0"),
         (
             "[ingest]\nsurface_pressure_hpa = nan\n",
-            r"\[ingest\]: --surface-pressure-hpa nan: expected 500–1100 hPa",
+            r"campaign\.toml: ingest\.surface_pressure_hpa: nan: expected 500–1100 hPa",
+        ),
+        (
+            "[ingest]\ncsv_delimiter = ';;'\n",
+            r"campaign\.toml: ingest\.csv_delimiter: ';;': expected one character",
         ),
     ],
 )
@@ -163,3 +178,15 @@ def test_cli_ingests_a_campaign_file_and_refuses_flags_beside_it(tmp_path: Path,
     assert (
         "campaign.toml: give ingest options in the campaign file, not also on the command line" in bad.stderr
     )
+
+
+def test_cli_names_a_refused_option_of_a_campaign_file_by_its_key_not_a_flag(
+    tmp_path: Path, cli: Any
+) -> None:
+    _tlog(tmp_path / "x" / "a.tlog")
+    path = _campaign(tmp_path, "[ingest]\nwater = 'salty'\n")
+    for command in (["ingest", str(path)], ["run", "--campaign", str(path)]):
+        result = cli.invoke(app, [*command, "-o", str(tmp_path / "out")])
+        assert result.exit_code == 1
+        assert result.stderr == f"error: {path}: ingest.water: 'salty': expected one of fresh, sea\n"
+    assert not (tmp_path / "out").exists()

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
-from uwmarl_cli.errors import ConfigError, InputError, NoDataError
+from uwmarl_cli.errors import ConfigError, InputError, NoDataError, OptionError
 from uwmarl_cli.ingest import IngestOptions, ingest, parse_variable
 from uwmarl_cli.ingest.csv_adapter import write_survey_csv
 from uwmarl_cli.mavlink.writer import Message, write_tlog
@@ -239,5 +239,5 @@ def test_a_date_and_a_time_column_make_the_time_and_local_times_take_their_zone(
     ]
     local = ingest([survey], tmp_path / "ny", IngestOptions(csv_timezone="America/New_York")).samples
     assert (local["time_ns"] - utc["time_ns"]).tolist() == [4 * 3600 * 10**9] * 2  # EDT is UTC-4
-    with pytest.raises(ConfigError, match=r"--csv-timezone 'Mars/Olympus': not a time zone"):
+    with pytest.raises(OptionError, match=r"^csv_timezone = 'Mars/Olympus': not a time zone"):
         IngestOptions(csv_timezone="Mars/Olympus")

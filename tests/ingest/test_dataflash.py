@@ -13,7 +13,7 @@ from pymavlink import DFReader
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
-from uwmarl_cli.errors import ConfigError, InputError, NoDataError
+from uwmarl_cli.errors import InputError, NoDataError, OptionError
 from uwmarl_cli.ingest import IngestOptions, ingest, parse_variable, read_file
 from uwmarl_cli.ingest.dataflash_adapter import read_variables
 from uwmarl_cli.ingest.stage import damage_warnings
@@ -144,7 +144,9 @@ def test_a_dataflash_variable_reads_with_the_tlog_that_puts_the_log_on_utc(tmp_p
     tlog_report = next(f for f in result.report["files"] if f["path"].endswith(".tlog"))
     assert any("no BARO[0].Temp for air_c (a DataFlash message)" in p for p in tlog_report["problems"])
     # Without a DataFlash log a DataFlash source is a mistake: MAVLink has no such message.
-    with pytest.raises(ConfigError, match=r"--variable 'BARO\[0\]\.Temp': no MAVLink message .* give that log too"):
+    with pytest.raises(
+        OptionError, match=r"^variable = 'BARO\[0\]\.Temp': no MAVLink message .* give that log too"
+    ):
         ingest([tmp_path / "dive.tlog"], tmp_path / "d", options)
 
 
@@ -209,8 +211,8 @@ def test_a_message_of_several_instances_must_name_one(tmp_path: Path) -> None:
     write_dataflash(tmp_path / "mag.BIN", formats, records)
     options = IngestOptions(variables=(parse_variable("mag_x=MAG.MagX"),))
     with pytest.raises(
-        ConfigError,
-        match=r"mag\.BIN: --variable 'MAG\.MagX': MAG has instances 0, 1; name one, e\.g\. MAG\[0\]\.MagX",
+        OptionError,
+        match=r"^variable = 'MAG\.MagX': .*mag\.BIN has MAG instances 0, 1; name one, e\.g\. MAG\[0\]\.MagX",
     ):
         ingest([tmp_path / "mag.BIN"], tmp_path / "out", options)
     one = IngestOptions(variables=(parse_variable("mag_x=MAG[1].MagX"),))

@@ -13,7 +13,7 @@ import pytest
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
-from uwmarl_cli.errors import InputError, UwmarlError
+from uwmarl_cli.errors import InputError, OptionError
 from uwmarl_cli.ingest import IngestOptions, ingest, parse_variable
 
 T0_S = 1_563_285_600  # 2019-07-16 14:00 UTC
@@ -152,7 +152,7 @@ def test_strict_names_the_skip_first_and_counts_the_rest(tmp_path: Path) -> None
     day = tmp_path / "day"
     _survey_csv(day / "survey.csv")
     os.mkfifo(day / "pipe")
-    with pytest.raises(UwmarlError, match=r"^--strict: 1 of 2 file\(s\) skipped: .*pipe \(a FIFO"):
+    with pytest.raises(OptionError, match=r"^strict = True: 1 of 2 file\(s\) skipped: .*pipe \(a FIFO"):
         ingest([day], tmp_path / "out", IngestOptions(strict=True))
 
 
@@ -166,6 +166,8 @@ def test_strict_names_the_skip_first_and_counts_the_rest(tmp_path: Path) -> None
         (["--surface-pressure-hpa", "1e9"], "--surface-pressure-hpa 1000000000.0: expected 500–1100 hPa"),
         (["--jobs", "99999999999999999999"], "--jobs 99999999999999999999: expected 1 to 256"),
         (["--jobs", "0"], "--jobs 0: expected 1 to 256"),
+        (["--water", "brackish"], "--water 'brackish': expected one of fresh, sea"),
+        (["--csv-timezone", "Mars/Olympus"], "--csv-timezone 'Mars/Olympus': not a time zone"),
         (
             ["--variable", "time_ns=temperature_c"],
             "--variable 'time_ns=temperature_c': time_ns is a column of the samples table itself",
@@ -185,6 +187,36 @@ def test_options_out_of_bounds_are_one_error_line_and_nothing_written(
     assert isinstance(done.exception, SystemExit)
     assert _one_error_line(done.stderr).startswith(f"error: {message}")
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"water": "brackish"}, "water = 'brackish': expected one of fresh, sea"),
+        ({"tolerance_s": float("inf")}, "tolerance_s = inf: must be more than 0 and at most 3600 s"),
+        ({"time_offset_s": float("inf")}, "time_offset_s = inf: expected seconds since the Unix epoch"),
+        ({"surface_pressure_hpa": 1e9}, "surface_pressure_hpa = 1000000000.0: expected 500–1100 hPa"),
+        ({"jobs": 0}, "jobs = 0: expected 1 to 256"),
+        ({"csv_delimiter": ";;"}, "csv_delimiter = ';;': expected one character (, ; or tab)"),
+        ({"variables": ()}, "variables = (): at least one variable is needed"),
+    ],
+)
+def test_options_out_of_bounds_name_the_field_a_library_caller_gave(
+    options: dict[str, object], message: str
+) -> None:
+    with pytest.raises(OptionError) as refused:
+        IngestOptions(**options)  # type: ignore[arg-type]
+    assert str(refused.value).startswith(message)
+    assert refused.value.field == next(iter(options))
+
+
+def test_a_variable_text_is_refused_naming_the_variable_not_a_flag() -> None:
+    with pytest.raises(OptionError) as refused:
+        parse_variable("time_ns=temperature_c")
+    assert str(refused.value) == (
+        "variable = 'time_ns=temperature_c': time_ns is a column of the samples table itself; "
+        "name the variable otherwise"
+    )
 
 
 def _rows(path: Path, *extra: str) -> Path:

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from uwmarl_cli.errors import NoDataError, UwmarlError
+from uwmarl_cli.errors import NoDataError, OptionError
 from uwmarl_cli.ingest import IngestOptions, ingest, parse_variable, read_file
 from uwmarl_cli.ingest.mcap_writer import encode_blueos_mcap, write_blueos_mcap
 from uwmarl_cli.mavlink.json_tables import message_to_json, table_from_json
@@ -201,5 +201,5 @@ def test_a_bad_json_message_is_skipped_and_counted_and_fails_only_under_strict(t
     assert result.warnings == [
         f"{tmp_path / 'dive.mcap'}: damaged: 1 messages not decodable (not mavlink2rest JSON), skipped"
     ]
-    with pytest.raises(UwmarlError, match=r"--strict: .*dive\.mcap: damaged: 1 messages not decodable"):
+    with pytest.raises(OptionError, match=r"^strict = True: .*dive\.mcap: damaged: 1 messages not decodable"):
         ingest([tmp_path / "dive.mcap"], tmp_path / "d", IngestOptions(strict=True))

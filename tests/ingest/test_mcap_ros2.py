@@ -11,7 +11,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from uwmarl_cli.cli import app
-from uwmarl_cli.errors import ConfigError, NoDataError
+from uwmarl_cli.errors import NoDataError, OptionError
 from uwmarl_cli.ingest import IngestOptions, ingest, parse_variable, read_file
 from uwmarl_cli.ingest.mcap_writer import write_ros2_mcap
 from uwmarl_cli.ingest.options import depth_from_pressure_m
@@ -157,8 +157,9 @@ def test_several_navsatfix_topics_need_one_named(tmp_path: Path) -> None:
     )
     _bag(tmp_path / "dive.mcap", **{"/usbl/fix": far})
     with pytest.raises(
-        ConfigError,
-        match=r"several sensor_msgs/msg/NavSatFix topics \(/gps/fix, /usbl/fix\); name one with --position-topic",
+        OptionError,
+        match=r"^position_topic = None: .*dive\.mcap has several sensor_msgs/msg/NavSatFix topics "
+        r"\(/gps/fix, /usbl/fix\); name one as TOPIC$",
     ):
         ingest([tmp_path / "dive.mcap"], tmp_path / "a")
     samples = ingest(
@@ -170,7 +171,7 @@ def test_several_navsatfix_topics_need_one_named(tmp_path: Path) -> None:
 def test_unknown_variable_topic_names_the_bags_topics(tmp_path: Path) -> None:
     _bag(tmp_path / "dive.mcap")
     options = IngestOptions(variables=(parse_variable("x=/nope:value"),))
-    with pytest.raises(ConfigError, match=r"dive\.mcap: --variable '/nope:value': no topic '/nope'"):
+    with pytest.raises(OptionError, match=r"^variable = '/nope:value': .*dive\.mcap has no topic '/nope'"):
         ingest([tmp_path / "dive.mcap"], tmp_path / "a", options)
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.errors import OptionError
 from uwmarl_cli.ingest.options import (
     DATAFLASH_SOURCE,
     WATER_TEMPERATURE,
@@ -44,9 +44,11 @@ def _source(variable: Variable) -> tuple[str, int | None, str]:
         return "BARO", WATER_BARO, "Temp"
     match = DATAFLASH_SOURCE.match(variable.source.strip())
     if match is None:
-        raise ConfigError(
-            f"--variable {variable.source!r}: a DataFlash variable is MESSAGE.Column or "
-            "MESSAGE[INSTANCE].Column, e.g. BARO.Temp (BARO instance 1, the water) or BARO[0].Temp"
+        raise OptionError(
+            "variable",
+            repr(variable.source),
+            "a DataFlash variable is MESSAGE.Column or MESSAGE[INSTANCE].Column, e.g. BARO.Temp "
+            "(BARO instance 1, the water) or BARO[0].Temp",
         )
     message, instance, column = match[1], match[2], match[3]
     return message, None if instance is None else int(instance), column
@@ -68,9 +70,11 @@ def _instance(
         if message == "BARO" and WATER_BARO in found:
             instance = WATER_BARO
     if instance is None:
-        raise ConfigError(
-            f"{log.path}: --variable {variable.source!r}: {message} has instances "
-            f"{', '.join(str(i) for i in found)}; name one, e.g. {message}[{found[0]}].{_source(variable)[2]}"
+        raise OptionError(
+            "variable",
+            repr(variable.source),
+            f"{log.path} has {message} instances {', '.join(str(i) for i in found)}; name one, "
+            f"e.g. {message}[{found[0]}].{_source(variable)[2]}",
         )
     pick = ids == instance
     return {k: v[pick] for k, v in table.items()} if pick.any() else None

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.errors import OptionError
 from uwmarl_cli.ingest.options import (
     DATAFLASH_SOURCE,
     IngestOptions,
@@ -57,7 +57,7 @@ BASE_TYPES = (
 _SUFFIXES = {suffix for _, suffix, _ in UNITS.values()}
 
 
-class ForeignSource(ConfigError):
+class ForeignSource(OptionError):
     """A variable's source names a DataFlash message (`BARO[0].Temp`) that MAVLink does not have.
 
     In an ingest that also reads DataFlash logs it is theirs: a MAVLink log (e.g. the tlog that
@@ -80,7 +80,7 @@ def source_message(variable: Variable) -> tuple[str, str, float, str | None]:
     message, colon, name = variable.source.partition(":")
     if colon:
         if message.upper() != NAMED_VALUE:
-            raise ConfigError(f"--variable {variable.source!r}: only {NAMED_VALUE}:NAME takes a name")
+            raise OptionError("variable", repr(variable.source), f"only {NAMED_VALUE}:NAME takes a name")
         return NAMED_VALUE, "value", variable.scale, name
     message, dot, fieldname = variable.source.partition(".")
     dialect = ardupilotmega()
@@ -89,24 +89,28 @@ def source_message(variable: Variable) -> tuple[str, str, float, str | None]:
     except KeyError:
         if DATAFLASH_SOURCE.match(variable.source):
             raise ForeignSource(
-                f"--variable {variable.source!r}: no MAVLink message {message!r}; a DataFlash message "
-                "is read from the autopilot's .BIN log, so give that log too"
+                "variable",
+                repr(variable.source),
+                f"no MAVLink message {message!r}; a DataFlash message is read from the autopilot's .BIN log, "
+                "so give that log too",
             ) from None
-        raise ConfigError(f"--variable {variable.source!r}: no MAVLink message {message!r}") from None
+        raise OptionError("variable", repr(variable.source), f"no MAVLink message {message!r}") from None
     names = layout.dtype.names or ()
     if not dot or fieldname not in names or layout.dtype[fieldname].shape:
         fields = ", ".join(n for n in names if not layout.dtype[n].shape)
-        raise ConfigError(f"--variable {variable.source!r}: {message} has the scalar fields {fields}")
+        raise OptionError("variable", repr(variable.source), f"{message} has the scalar fields {fields}")
     unit = layout.units.get(fieldname)
     stored, suffix, factor = UNITS.get(unit or "", (unit or "", "", 1.0))
     claimed = next(
         (s for s in sorted(_SUFFIXES, key=len, reverse=True) if variable.column.endswith(f"_{s}")), None
     )
     if claimed is not None and claimed != suffix:
-        raise ConfigError(
-            f"--variable {variable.column}={variable.source}: {layout.name}.{fieldname} is in {unit or 'no unit'}"
-            f"{f', stored in {stored}' if suffix else ''}; the column's suffix _{claimed} says otherwise"
-            + (f" (name it e.g. {variable.column.removesuffix('_' + claimed)}_{suffix})" if suffix else "")
+        raise OptionError(
+            "variable",
+            f"{variable.column}={variable.source}",
+            f"{layout.name}.{fieldname} is in {unit or 'no unit'}{f', stored in {stored}' if suffix else ''}; "
+            f"the column's suffix _{claimed} says otherwise"
+            + (f" (name it e.g. {variable.column.removesuffix('_' + claimed)}_{suffix})" if suffix else ""),
         )
     return layout.name, fieldname, factor * variable.scale, None
 

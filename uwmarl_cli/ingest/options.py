@@ -10,7 +10,7 @@ from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 import numpy as np
 
 from uwmarl_cli.cluster import Scheduler
-from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.errors import OptionError
 from uwmarl_cli.ingest.qc import DEFAULT_LIMITS, QcLimits
 from uwmarl_cli.ingest.samples import SCHEMA
 from uwmarl_cli.mavlink.units import unit_suffix
@@ -47,7 +47,7 @@ WATER_TEMPERATURE = Variable("temperature_c")
 
 
 def parse_variable(text: str) -> Variable:
-    """Parse `--variable`: `temperature_c`, `SOURCE`, or `COLUMN=SOURCE` (e.g. `do_mg_l=NAMED_VALUE_FLOAT:DO`)."""
+    """Parse a variable: `temperature_c`, `SOURCE`, or `COLUMN=SOURCE` (e.g. `do_mg_l=NAMED_VALUE_FLOAT:DO`)."""
     text = text.strip()
     if text == WATER_TEMPERATURE.column:
         return WATER_TEMPERATURE
@@ -61,13 +61,17 @@ def parse_variable(text: str) -> Variable:
     column = column.strip()
     source = source.strip()
     if not source or not _COLUMN.match(column):
-        raise ConfigError(
-            f"--variable {text!r}: expected temperature_c, SOURCE or COLUMN=SOURCE "
-            "(COLUMN in lower_snake_case, e.g. do_mg_l=NAMED_VALUE_FLOAT:DO)"
+        raise OptionError(
+            "variable",
+            repr(text),
+            "expected temperature_c, SOURCE or COLUMN=SOURCE "
+            "(COLUMN in lower_snake_case, e.g. do_mg_l=NAMED_VALUE_FLOAT:DO)",
         )
     if column in SCHEMA or column.endswith("_qc"):
-        raise ConfigError(
-            f"--variable {text!r}: {column} is a column of the samples table itself; name the variable otherwise"
+        raise OptionError(
+            "variable",
+            repr(text),
+            f"{column} is a column of the samples table itself; name the variable otherwise",
         )
     return Variable(column=column, source=source)
 
@@ -102,48 +106,58 @@ class IngestOptions:
 
     def __post_init__(self) -> None:
         if self.water not in WATER_DENSITY_KG_M3:
-            raise ConfigError(f"--water {self.water!r}: expected one of {', '.join(WATER_DENSITY_KG_M3)}")
+            raise OptionError("water", repr(self.water), f"expected one of {', '.join(WATER_DENSITY_KG_M3)}")
         if self.water_density_kg_m3 is not None and not 900.0 <= self.water_density_kg_m3 <= 1100.0:
-            raise ConfigError(
-                f"water_density_kg_m3 {self.water_density_kg_m3}: expected 900–1100 (fresh 997, sea 1025)"
+            raise OptionError(
+                "water_density_kg_m3",
+                str(self.water_density_kg_m3),
+                "expected 900–1100 (fresh 997, sea 1025)",
             )
         if not 0 < self.tolerance_s <= TOLERANCE_S_MAX:
-            raise ConfigError(
-                f"--tolerance-s {self.tolerance_s}: must be more than 0 and at most {TOLERANCE_S_MAX:g} s"
+            raise OptionError(
+                "tolerance_s", str(self.tolerance_s), f"must be more than 0 and at most {TOLERANCE_S_MAX:g} s"
             )
         low, high = SURFACE_HPA_RANGE
         if self.surface_pressure_hpa is not None and not low <= self.surface_pressure_hpa <= high:
-            raise ConfigError(
-                f"--surface-pressure-hpa {self.surface_pressure_hpa}: expected {low:g}–{high:g} hPa "
-                "(sea level is about 1013)"
+            raise OptionError(
+                "surface_pressure_hpa",
+                str(self.surface_pressure_hpa),
+                f"expected {low:g}–{high:g} hPa (sea level is about 1013)",
             )
         first, last = UTC_RANGE_S
         if self.time_offset_s is not None and not first <= self.time_offset_s <= last:
-            raise ConfigError(
-                f"--time-offset {self.time_offset_s}: expected seconds since the Unix epoch, up to 2100 "
-                f"(at most {last:.0f})"
+            raise OptionError(
+                "time_offset_s",
+                str(self.time_offset_s),
+                f"expected seconds since the Unix epoch, up to 2100 (at most {last:.0f})",
             )
         if not 1 <= self.jobs <= JOBS_MAX:
-            raise ConfigError(f"--jobs {self.jobs}: expected 1 to {JOBS_MAX}")
+            raise OptionError("jobs", str(self.jobs), f"expected 1 to {JOBS_MAX}")
         for v in self.variables:
             if not (math.isfinite(v.scale) and v.scale != 0):
-                raise ConfigError(
-                    f"variable {v.column}: scale {v.scale} must be a finite number other than 0"
+                raise OptionError(
+                    "variables", v.column, f"scale {v.scale} must be a finite number other than 0"
                 )
         if not self.variables:
-            raise ConfigError("at least one --variable is needed")
+            raise OptionError("variables", "()", "at least one variable is needed")
         try:
             ZoneInfo(self.csv_timezone)
         except (ValueError, ZoneInfoNotFoundError):
-            raise ConfigError(
-                f"--csv-timezone {self.csv_timezone!r}: not a time zone (e.g. UTC, Europe/Oslo, America/New_York)"
+            raise OptionError(
+                "csv_timezone",
+                repr(self.csv_timezone),
+                "not a time zone (e.g. UTC, Europe/Oslo, America/New_York)",
             ) from None
         if self.csv_time_format is not None and "%" not in self.csv_time_format:
-            raise ConfigError(
-                f"--csv-time-format {self.csv_time_format!r}: expected a strftime form, e.g. %d/%m/%Y %H:%M:%S"
+            raise OptionError(
+                "csv_time_format",
+                repr(self.csv_time_format),
+                "expected a strftime form, e.g. %d/%m/%Y %H:%M:%S",
             )
         if self.csv_delimiter is not None and len(self.csv_delimiter) != 1:
-            raise ConfigError(f"--csv-delimiter {self.csv_delimiter!r}: expected one character (, ; or tab)")
+            raise OptionError(
+                "csv_delimiter", repr(self.csv_delimiter), "expected one character (, ; or tab)"
+            )
 
     @property
     def density_kg_m3(self) -> float:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from uwmarl_cli.errors import ConfigError, LogFormatError
+from uwmarl_cli.errors import ConfigError, LogFormatError, OptionError
 from uwmarl_cli.ingest import _mcap
 from uwmarl_cli.ingest.options import IngestOptions, Variable, depth_from_pressure_m, surface_hpa
 from uwmarl_cli.ingest.registry import FileResult, read_head
@@ -28,6 +28,12 @@ from uwmarl_cli.ingest.streams import DEPTH_COLUMNS, ENERGY_COLUMNS, POSITION_CO
 NAVSATFIX = "sensor_msgs/msg/NavSatFix"
 TEMPERATURE = "sensor_msgs/msg/Temperature"
 PRESSURE = "sensor_msgs/msg/FluidPressure"
+#: The option that chooses among a bag's topics of a kind: its field, its value when it chose
+#: none, and how a value names one (no option chooses a FluidPressure topic).
+_CHOSEN_BY = {
+    NAVSATFIX: ("position_topic", "None", "TOPIC"),
+    TEMPERATURE: ("variable", "'temperature_c'", "temperature_c=TOPIC:FIELD"),
+}
 _FIELD = {TEMPERATURE: "temperature"}
 _NO_FIX = -1  # sensor_msgs/NavSatStatus STATUS_NO_FIX
 
@@ -50,40 +56,45 @@ def _topics_of(channels: list[_mcap.Channel], datatype: str) -> list[str]:
     return sorted({c.topic for c in channels if c.schema_name == datatype})
 
 
-def _pick(
-    path: Path, channels: list[_mcap.Channel], datatype: str, given: str | None, what: str
-) -> str | None:
-    """The topic of `datatype` to read: the one given, the only one, or None when there is none."""
+def _pick(path: Path, channels: list[_mcap.Channel], datatype: str, given: str | None = None) -> str | None:
+    """The topic of `datatype` to read: the one given (`position_topic`), the only one, or None when there is none."""
     topics = _topics_of(channels, datatype)
     if given is not None:
         if given not in {c.topic for c in channels}:
-            raise ConfigError(
-                f"{path}: {what} topic {given!r} is not in the bag (it has {', '.join(sorted({c.topic for c in channels}))})"
+            raise OptionError(
+                "position_topic",
+                repr(given),
+                f"not a topic of {path} (it has {', '.join(sorted({c.topic for c in channels}))})",
             )
         return given
     if len(topics) > 1:
-        option = "--position-topic TOPIC" if datatype == NAVSATFIX else "--variable COLUMN=TOPIC:FIELD"
-        raise ConfigError(f"{path}: several {datatype} topics ({', '.join(topics)}); name one with {option}")
+        if datatype not in _CHOSEN_BY:
+            raise ConfigError(f"{path}: several {datatype} topics ({', '.join(topics)})")
+        field, unchosen, form = _CHOSEN_BY[datatype]
+        raise OptionError(
+            field, unchosen, f"{path} has several {datatype} topics ({', '.join(topics)}); name one as {form}"
+        )
     return topics[0] if topics else None
 
 
 def _variable_source(path: Path, variable: Variable, channels: list[_mcap.Channel]) -> tuple[str | None, str]:
     """(topic, dotted field) of a variable; topic None when the bag has none of the default kind."""
     if variable.source is None:
-        return _pick(path, channels, TEMPERATURE, None, "temperature"), "temperature"
+        return _pick(path, channels, TEMPERATURE), "temperature"
     topic, colon, fieldpath = (
         variable.source.rpartition(":") if ":" in variable.source else (variable.source, "", "")
     )
     if topic not in {c.topic for c in channels}:
-        raise ConfigError(
-            f"{path}: --variable {variable.source!r}: no topic {topic!r} "
-            f"(a ROS 2 variable is TOPIC:FIELD, e.g. /ctd/temperature:temperature)"
+        raise OptionError(
+            "variable",
+            repr(variable.source),
+            f"{path} has no topic {topic!r} (a ROS 2 variable is TOPIC:FIELD, e.g. /ctd/temperature:temperature)",
         )
     if not colon:
         datatype = next(c.schema_name for c in channels if c.topic == topic)
         if datatype not in _FIELD:
-            raise ConfigError(
-                f"--variable {variable.source!r}: {topic} is {datatype}; name the field as {topic}:FIELD"
+            raise OptionError(
+                "variable", repr(variable.source), f"{topic} is {datatype}; name the field as {topic}:FIELD"
             )
         fieldpath = _FIELD[datatype]
     return topic, fieldpath
@@ -152,8 +163,8 @@ class Topics:
 def choose_topics(path: Path, channels: list[_mcap.Channel], options: IngestOptions) -> Topics:
     """The topics to read: the ones the options name, else the only one of each kind."""
     return Topics(
-        position=_pick(path, channels, NAVSATFIX, options.position_topic, "--position-topic"),
-        pressure=_pick(path, channels, PRESSURE, None, "pressure"),
+        position=_pick(path, channels, NAVSATFIX, options.position_topic),
+        pressure=_pick(path, channels, PRESSURE),
         sources={v.column: _variable_source(path, v, channels) for v in options.variables},
     )
 

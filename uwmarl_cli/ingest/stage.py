@@ -23,7 +23,7 @@ from uwmarl_cli._atomic import (
     write_with,
 )
 from uwmarl_cli.cluster import Cluster, connect, map_chunks
-from uwmarl_cli.errors import ArtifactError, InputError, NoDataError, UwmarlError
+from uwmarl_cli.errors import ArtifactError, InputError, NoDataError, OptionError
 from uwmarl_cli.ingest.mavlink_streams import source_message
 from uwmarl_cli.ingest.options import IngestOptions
 from uwmarl_cli.ingest.plausibility import drop_far_positions, plausible_samples, positions_in_range
@@ -65,7 +65,7 @@ class IngestResult:
 
     @property
     def notes(self) -> list[str]:
-        """What was unusual but intact (e.g. the sender CRC quirk); never an error, even with `--strict`."""
+        """What was unusual but intact (e.g. the sender CRC quirk); never an error, even with `strict`."""
         return list(self.report["notes"])
 
 
@@ -289,6 +289,7 @@ def ingest(
     `uwmarl_cli.ingest.timeline`); `vehicle_names` maps files to the vehicle a campaign file names.
     With `options.scheduler` the files are read on that Dask cluster, and the same bytes written.
     Raises `InputError`/`NoDataError` (nothing written) when no input yields a sample,
+    `OptionError` (field `strict`) when `options.strict` and anything was damaged or left out,
     `OutputError` when `output` holds files uwmarl did not write, and `ClusterError` (before
     any file is read) when the cluster cannot be used.
     """
@@ -422,8 +423,8 @@ def compute(
     check_schema(samples, variables)
     warnings = [*skips, *warnings, *problems]
     if options.strict and warnings:
-        raise UwmarlError(
-            f"--strict: {warnings[0]}" + (f" (and {len(warnings) - 1} more)" if len(warnings) > 1 else "")
+        raise OptionError(
+            "strict", "True", warnings[0] + (f" (and {len(warnings) - 1} more)" if len(warnings) > 1 else "")
         )
 
     # What `expected_manifest` gives, on the files already sniffed (each input is sniffed once).
