@@ -8,8 +8,8 @@ import pytest
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
-from uwmarl_cli.errors import ConfigError, InputError
-from uwmarl_cli.evaluate import BUNDLED, load_scenario
+from uwmarl_cli.errors import ConfigError, InputError, OptionError
+from uwmarl_cli.evaluate import BUNDLED, EvaluateOptions, load_scenario
 from uwmarl_cli.evaluate.world import draw_world
 
 from .tiny import TINY, tiny_scenario
@@ -106,3 +106,26 @@ def test_cli_option_mistakes_are_one_line(tmp_path: Path, cli: CliRunner, args: 
     assert result.exit_code == 1
     assert result.stderr.startswith(f"error: {message}")
     assert result.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"methods": ("random",)}, "methods = random: lawnmower is the reference; keep it"),
+        (
+            {"methods": ("lawnmower", "dijkstra")},
+            "methods = lawnmower,dijkstra: choose from lawnmower, random",
+        ),
+        ({"budgets": (1.0, 0.0)}, "budgets = 1,0: give factors in (0, 16]"),
+        ({"budgets": (0.5, 0.5)}, "budgets = 0.5,0.5: a budget is named twice"),
+        ({"seeds": 0}, "seeds = 0: at least 1"),
+        ({"seed": -1}, "seed = -1: seeds are non-negative integers"),
+    ],
+)
+def test_option_mistakes_name_the_field_a_library_caller_gave(
+    options: dict[str, object], message: str
+) -> None:
+    with pytest.raises(OptionError) as refused:
+        EvaluateOptions(**options)  # type: ignore[arg-type]
+    assert str(refused.value).startswith(message)
+    assert refused.value.field == next(iter(options))

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from uwmarl_cli.cluster import Scheduler, connect, map_chunks
-from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.errors import ConfigError, OptionError
 from uwmarl_cli.evaluate.estimate import bin_samples, fit_kernels, reconstruct
 from uwmarl_cli.evaluate.fly import Flight, fly, track_of
 from uwmarl_cli.evaluate.methods import METHODS, REFERENCE, plan_missions
@@ -79,24 +79,25 @@ class EvaluateOptions:
     def __post_init__(self) -> None:
         """Reject options that cannot run, naming the option."""
         if not self.scenarios:
-            raise ConfigError("give at least one scenario")
-        unknown = [m for m in self.methods if m not in METHODS]
-        if unknown or not self.methods:
-            raise ConfigError(f"--methods {','.join(self.methods)}: choose from {', '.join(METHODS)}")
+            raise OptionError("scenarios", "()", "give at least one scenario")
+        methods = ",".join(self.methods)
+        if not self.methods or any(m not in METHODS for m in self.methods):
+            raise OptionError("methods", methods, f"choose from {', '.join(METHODS)}")
         if len(set(self.methods)) != len(self.methods):
-            raise ConfigError(f"--methods {','.join(self.methods)}: a method is named twice")
+            raise OptionError("methods", methods, "a method is named twice")
         if REFERENCE not in self.methods:
-            raise ConfigError(f"--methods {','.join(self.methods)}: {REFERENCE} is the reference; keep it")
+            raise OptionError("methods", methods, f"{REFERENCE} is the reference; keep it")
+        budgets = ",".join(f"{b:g}" for b in self.budgets)
         if not self.budgets or any(not (math.isfinite(b) and 0 < b <= 16) for b in self.budgets):
-            raise ConfigError(f"--budgets {','.join(f'{b:g}' for b in self.budgets)}: give factors in (0, 16]")
+            raise OptionError("budgets", budgets, "give factors in (0, 16]")
         if len(set(self.budgets)) != len(self.budgets):
-            raise ConfigError(f"--budgets {','.join(f'{b:g}' for b in self.budgets)}: a budget is named twice")
+            raise OptionError("budgets", budgets, "a budget is named twice")
         if self.seeds < 1:
-            raise ConfigError(f"--seeds {self.seeds}: at least 1")
+            raise OptionError("seeds", str(self.seeds), "at least 1")
         if self.seed < 0:
-            raise ConfigError(f"--seed {self.seed}: seeds are non-negative integers")
+            raise OptionError("seed", str(self.seed), "seeds are non-negative integers")
         if self.jobs < 1:
-            raise ConfigError(f"--jobs {self.jobs}: at least 1")
+            raise OptionError("jobs", str(self.jobs), "at least 1")
 
     def parameters(self) -> dict[str, Any]:
         """The options as manifest parameters (`jobs` and `scheduler` change no result and are left out)."""
