@@ -13,7 +13,7 @@ from common import LAT0, LON0, in_box, in_notched_square, notched_square, sample
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uwmarl_cli.errors import ConfigError, InputError
+from uwmarl_cli.errors import ConfigError, InputError, OptionError
 from uwmarl_cli.grid import (
     GridOptions,
     GridSpec,
@@ -377,22 +377,25 @@ def test_a_region_away_from_every_sample_is_an_error() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"rows": 0}, "--rows 0"),
-        ({"cell_size_m": 2.0, "rows": 3}, "cannot be combined"),
-        ({"cell_size_m": -1.0}, "positive"),
-        ({"projection": "mercator"}, "expected one of utm, aeqd"),
-        ({"ddof": 1, "min_samples": 1}, "must exceed --ddof"),
-        ({"depth_layers": (0.0, 2.0, 1.0)}, "increasing"),
-        ({"bbox": (1.0, 2.0, 3.0, 4.0), "region_file": "r.geojson"}, "exclusive"),
+        ({"rows": 0}, r"^rows = 0: must be at least 1$"),
+        ({"cell_size_m": 2.0, "rows": 3}, r"^cell_size_m = 2\.0: cannot be combined with rows/cols$"),
+        ({"cell_size_m": -1.0}, r"^cell_size_m = -1\.0: must be a positive number"),
+        ({"projection": "mercator"}, r"^projection = 'mercator': expected one of utm, aeqd$"),
+        ({"ddof": 1, "min_samples": 1}, r"^min_samples = 1: must exceed ddof 1 so every observed cell"),
+        ({"depth_layers": (0.0, 2.0, 1.0)}, r"^depth_layers = 0,2,1: bounds must be finite and increasing$"),
+        (
+            {"bbox": (1.0, 2.0, 3.0, 4.0), "region_file": "r.geojson"},
+            r"^bbox = 1,2,3,4: give one region: a box or a region file, not both$",
+        ),
     ],
 )
-def test_invalid_options_are_refused(kwargs: dict[str, object], message: str) -> None:
-    with pytest.raises(ConfigError, match=message):
+def test_invalid_options_are_refused_naming_the_field(kwargs: dict[str, object], message: str) -> None:
+    with pytest.raises(OptionError, match=message):
         GridOptions(**kwargs)  # type: ignore[arg-type]
 
 
 def test_bbox_with_equal_corners_is_an_empty_region() -> None:
-    with pytest.raises(ConfigError, match="empty region"):
+    with pytest.raises(OptionError, match=r"^bbox = 40\.7,-74,40\.7,-73\.999: empty region"):
         bbox_region((LAT0, LON0, LAT0, LON0 + 0.001))
 
 

@@ -16,7 +16,7 @@ from common import LAT0, LON0, in_box, in_notched_square, notched_square, sealed
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
-from uwmarl_cli.errors import ArtifactError
+from uwmarl_cli.errors import ArtifactError, ConfigError, OptionError
 from uwmarl_cli.grid import GridOptions, grid_campaign, grid_samples, load_grid
 
 OUTPUTS = {
@@ -151,7 +151,17 @@ def bad_region(tmp_path: Path) -> str:
         (["--bbox", f"{LAT0},{LON0},{LAT0},{LON0 + 0.001}"], "empty region"),
         (["--bbox", f"{LAT0 + 1},{LON0},{LAT0 + 1.001},{LON0 + 0.001}"], "no samples inside the region"),
         (["--bbox", "1,2,3"], "expected four numbers"),
-        (["--cell-size-m", "100"], "smaller than one 100 m cell"),
+        (["--cell-size-m", "100"], "error: --cell-size-m 100: the samples' extent ("),
+        (["--cell-size-m", "100"], "smaller than one 100 m cell; choose smaller cells"),
+        (["--rows", "0"], "error: --rows 0: must be at least 1\n"),
+        (
+            ["--cell-size-m", "2", "--cols", "3"],
+            "error: --cell-size-m 2.0: cannot be combined with rows/cols\n",
+        ),
+        (["--bbox", "91,0,92,1"], "error: --bbox 91,0,92,1: latitude 91 is outside [-90, 90]\n"),
+        (["--bbox", "1,2,3,4", "--region", "r.geojson"], "error: --bbox 1,2,3,4: give one region"),
+        (["--projection", "mercator"], "error: --projection 'mercator': expected one of utm, aeqd\n"),
+        (["--ddof", "2", "--min-samples", "2"], "error: --min-samples 2: must exceed ddof 2 so every"),
         (["--variable", "turbidity_ntu"], "no variable column 'turbidity_ntu'; it has temperature_c"),
         (["--depth-layers", "0,x"], "--depth-layers '0,x': expected comma-separated numbers"),
         (["--region", "BAD"], "geometry type 'LineString'"),
@@ -179,6 +189,14 @@ def test_errors_are_one_line_exit_1_and_write_nothing(
     assert result.exit_code == 1
     assert result.stderr.startswith("error: ") and message in result.stderr
     assert result.stderr.count("\n") == 1
+    assert not (campaign / "grid").exists()
+
+
+def test_a_library_caller_is_told_the_fields_not_the_flags(campaign: Path) -> None:
+    with pytest.raises(OptionError, match=r"^variable = lat_deg: a column the samples are placed by"):
+        grid_campaign(campaign, GridOptions(variable="lat_deg"))
+    with pytest.raises(ConfigError, match=r"larger cells, or set allow_large \(at most 50,000 without it\)$"):
+        grid_campaign(campaign, GridOptions(rows=100000))
     assert not (campaign / "grid").exists()
 
 

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Annotated, ParamSpec, TypeVar
 
 import typer
@@ -67,6 +68,18 @@ def option_line(exc: OptionError) -> str:
         return str(exc)
     flag = max(flags, key=len)
     return f"{flag}: {exc.problem}" if param.is_flag else exc.named(flag)
+
+
+@contextlib.contextmanager
+def switch_as_flag(setting: str, flag: str) -> Iterator[None]:
+    """Say the way past a library limit as the command's flag: its errors' `setting`
+    (`set allow_long`) as `flag` (`pass --allow-long`)."""
+    try:
+        yield
+    except ConfigError as exc:
+        if setting not in str(exc):
+            raise
+        raise ConfigError(str(exc).replace(setting, flag)) from None
 
 
 def os_error_line(exc: OSError) -> str:

@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 
 from uwmarl_cli import layout
-from uwmarl_cli.cli._common import numbers
+from uwmarl_cli.cli._common import numbers, switch_as_flag
 from uwmarl_cli.errors import ConfigError
 
 
@@ -64,7 +64,8 @@ def grid(
         min_samples=min_samples,
         depth_layers=numbers(depth_layers, "--depth-layers") if depth_layers is not None else (),
     )
-    result = grid_campaign(campaign, options, allow_large=allow_large, qc=_qc_flags(qc))
+    with switch_as_flag("set allow_large", "give --allow-large"):
+        result = grid_campaign(campaign, options, allow_large=allow_large, qc=_qc_flags(qc))
     spec = result.spec
     typer.echo(
         f"grid: {spec.rows} x {spec.cols} cells of {spec.cell_width_m:.2f} m x {spec.cell_height_m:.2f} m, "

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.errors import ConfigError, OptionError
 from uwmarl_cli.grid._kernels import mark_crossed_cells
 from uwmarl_cli.grid.region import Region
 from uwmarl_cli.grid.spec import GridSpec, aeqd_crs, project, project_bounds, utm_crs
@@ -26,7 +26,7 @@ DEFAULT_MIN_SAMPLES = 5
 DEFAULT_DDOF = 1
 DEFAULT_VARIABLE = "temperature_c"
 PROJECTIONS = ("utm", "aeqd")
-#: A guard against a typo in --cell-size-m allocating gigabytes.
+#: A guard against a typo in the cell size allocating gigabytes.
 MAX_CELLS = 1_000_000
 #: A polygon's edges are straight in latitude/longitude, not in metres: cut into pieces this
 #: short, an edge's projected image strays from the straight pieces by micrometres.
@@ -52,27 +52,34 @@ class GridOptions:
         for name in ("rows", "cols"):
             value = getattr(self, name)
             if value is not None and value < 1:
-                raise ConfigError(f"--{name} {value}: must be at least 1")
+                raise OptionError(name, str(value), "must be at least 1")
         if self.cell_size_m is not None:
             if self.rows is not None or self.cols is not None:
-                raise ConfigError("--cell-size-m cannot be combined with --rows/--cols")
+                raise OptionError("cell_size_m", str(self.cell_size_m), "cannot be combined with rows/cols")
             if not (math.isfinite(self.cell_size_m) and self.cell_size_m > 0):
-                raise ConfigError(f"--cell-size-m {self.cell_size_m}: must be a positive number of metres")
+                raise OptionError("cell_size_m", str(self.cell_size_m), "must be a positive number of metres")
         if self.bbox is not None and self.region_file is not None:
-            raise ConfigError("--bbox and --region are exclusive: give one region")
+            raise OptionError(
+                "bbox",
+                ",".join(f"{v:g}" for v in self.bbox),
+                "give one region: a box or a region file, not both",
+            )
         if self.projection not in PROJECTIONS:
-            raise ConfigError(f"--projection {self.projection!r}: expected one of {', '.join(PROJECTIONS)}")
+            raise OptionError(
+                "projection", repr(self.projection), f"expected one of {', '.join(PROJECTIONS)}"
+            )
         if self.ddof < 0:
-            raise ConfigError(f"--ddof {self.ddof}: must be 0 or more")
+            raise OptionError("ddof", str(self.ddof), "must be 0 or more")
         if self.min_samples < max(1, self.ddof + 1):
-            raise ConfigError(
-                f"--min-samples {self.min_samples}: must exceed --ddof {self.ddof} so every observed "
-                "cell has a variance"
+            raise OptionError(
+                "min_samples",
+                str(self.min_samples),
+                f"must exceed ddof {self.ddof} so every observed cell has a variance",
             )
         bounds = self.depth_layers
         if not all(math.isfinite(b) for b in bounds) or any(b >= a for b, a in itertools.pairwise(bounds)):
-            raise ConfigError(
-                f"--depth-layers {','.join(f'{b:g}' for b in bounds)}: bounds must be finite and increasing"
+            raise OptionError(
+                "depth_layers", ",".join(f"{b:g}" for b in bounds), "bounds must be finite and increasing"
             )
 
     @property
@@ -234,13 +241,16 @@ def make_spec(
         what = "the samples' extent"
     width, height = x_max - x_min, y_max - y_min
     if not (width > 0 and height > 0):
-        raise ConfigError(f"empty region: {what} is {width:.3f} m x {height:.3f} m; give --bbox or --region")
+        raise ConfigError(
+            f"empty region: {what} is {width:.3f} m x {height:.3f} m; give a region (a box or a region file)"
+        )
     if options.cell_size_m is not None:
         size = options.cell_size_m
         if width < size and height < size:
-            raise ConfigError(
-                f"{what} ({width:.2f} m x {height:.2f} m) is smaller than one {size:g} m cell; "
-                "choose a smaller --cell-size-m"
+            raise OptionError(
+                "cell_size_m",
+                f"{size:g}",
+                f"{what} ({width:.2f} m x {height:.2f} m) is smaller than one {size:g} m cell; choose smaller cells",
             )
         # The grid starts at the north-west corner and grows east and south to cover the region.
         cols = max(1, math.ceil(width / size - 1e-9))

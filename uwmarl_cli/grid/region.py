@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from uwmarl_cli.errors import ConfigError, InputError, reading
+from uwmarl_cli.errors import InputError, OptionError, reading
 
 #: A ring as an (n, 2) array of (lon, lat) in degrees, closed (first vertex == last).
 Ring = np.ndarray
@@ -59,12 +59,12 @@ def bbox_region(bbox: tuple[float, float, float, float]) -> Region:
     text = ",".join(f"{v:g}" for v in bbox)
     for lat in (lat1, lat2):
         if not -90.0 <= lat <= 90.0:
-            raise ConfigError(f"--bbox {text}: latitude {lat:g} is outside [-90, 90]")
+            raise OptionError("bbox", text, f"latitude {lat:g} is outside [-90, 90]")
     for lon in (lon1, lon2):
         if not -180.0 <= lon <= 180.0:
-            raise ConfigError(f"--bbox {text}: longitude {lon:g} is outside [-180, 180]")
+            raise OptionError("bbox", text, f"longitude {lon:g} is outside [-180, 180]")
     if lat1 == lat2 or lon1 == lon2:
-        raise ConfigError(f"--bbox {text}: empty region (zero height or width)")
+        raise OptionError("bbox", text, "empty region (zero height or width)")
     return Region(min(lat1, lat2), min(lon1, lon2), max(lat1, lat2), max(lon1, lon2))
 
 

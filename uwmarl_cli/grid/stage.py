@@ -13,7 +13,7 @@ import numpy as np
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli._fields import is_number, read_fields
-from uwmarl_cli.errors import ArtifactError, ConfigError
+from uwmarl_cli.errors import ArtifactError, ConfigError, OptionError
 from uwmarl_cli.grid.maps import GridMaps, GridOptions, GridResult, grid_samples, highest_variance_cell
 from uwmarl_cli.grid.region import Region, bbox_region, read_region_geojson
 from uwmarl_cli.grid.spec import GridSpec
@@ -65,16 +65,18 @@ def compute(
     """Grid the campaign's samples, writing nothing.
 
     Only samples whose QARTOD flag is in `qc` count (good or not evaluated by default; a table
-    written before QC has no flags and counts whole). Raises `ConfigError` for a variable that
-    is a position/time column, or, unless `allow_large`, a grid of more than `LARGE_CELLS`
-    cells × layers (its estimated drawing time is said).
+    written before QC has no flags and counts whole). Raises `OptionError` for a variable that
+    is a position/time column, or `ConfigError`, unless `allow_large`, for a grid of more than
+    `LARGE_CELLS` cells × layers (its estimated drawing time is said).
     """
     columns = sample_columns(campaign)
     values = [c for c in columns if c not in SCHEMA and c not in {qc_column(v) for v in columns}]
     if options.variable in SCHEMA:
-        raise ConfigError(
-            f"--variable {options.variable}: a column the samples are placed by, not a measured variable; "
-            f"choose one of {', '.join(values) or 'none'}"
+        raise OptionError(
+            "variable",
+            options.variable,
+            "a column the samples are placed by, not a measured variable; "
+            f"choose one of {', '.join(values) or 'none'}",
         )
     if options.variable not in columns:
         raise ConfigError(
@@ -94,8 +96,8 @@ def compute(
         layers = f" x {len(result.maps)} layers" if len(result.maps) > 1 else ""
         raise ConfigError(
             f"a {result.spec.rows} x {result.spec.cols} grid{layers} is {cells:,} cells: drawing its maps would "
-            f"take about {cells * DRAW_S_PER_CELL / 60:,.0f} minutes; choose fewer or larger cells, or give "
-            f"--allow-large (at most {LARGE_CELLS:,} without it)"
+            f"take about {cells * DRAW_S_PER_CELL / 60:,.0f} minutes; choose fewer or larger cells, or set "
+            f"allow_large (at most {LARGE_CELLS:,} without it)"
         )
     from uwmarl_cli.accuracy import resolution
 
