@@ -199,6 +199,30 @@ def test_logs_and_a_campaign_file_together_are_refused(cli: CliRunner, tmp_path:
     assert result.stderr.strip() == "error: --campaign c.toml: give either a campaign file or logs, not both"
 
 
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--water", "brackish"], "error: --water 'brackish': expected one of fresh, sea"),
+        (["--rows", "0"], "error: --rows 0: must be at least 1"),
+        (["--steps", "0"], "error: --steps 0: need 1 to 10,000,000 steps"),
+        (
+            ["--surface-every", "0"],
+            "error: --surface-every 0.0: need a number of seconds > 0 and at most a year",
+        ),
+        (["--planner", "nope"], "error: --planner 'nope': choose one of paper, informative"),
+        (["--sweep", "--sweep-steps", "0"], "error: --sweep-steps 0: need 1 to 10,000,000 steps"),
+        (["--sweep", "--sweep-seeds", "0"], "error: --sweep-seeds 0: need at least 1"),
+    ],
+)
+def test_a_refused_option_is_named_by_the_run_flag_that_gave_it(
+    cli: CliRunner, tmp_path: Path, args: list[str], message: str
+) -> None:
+    result = cli.invoke(app, ["run", "x.tlog", "-o", str(tmp_path / "o"), *args])
+    assert result.exit_code == 1
+    assert result.stderr.startswith(message) and result.stderr.count("\n") == 1
+    assert not (tmp_path / "o").exists()
+
+
 def test_an_output_folder_uwmarl_did_not_write_is_left_alone(cli: CliRunner, tmp_path: Path) -> None:
     out = tmp_path / "mine"
     out.mkdir()

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.errors import ConfigError, OptionError
 from uwmarl_cli.marl.comms import Comms, Survey, backoff_key, backoff_uniform, to_ms
 from uwmarl_cli.marl.engine import BatchResult, run_batch
 from uwmarl_cli.marl.params import RunSpec
@@ -236,21 +236,22 @@ def test_backoff_stream_matches_the_plain_splitmix_and_is_uniform() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"mode": "radio"}, "--comms 'radio': choose one of ideal, surface, underwater"),
-        ({"surface_every_s": 0.0}, "--surface-every 0.0: need a number of seconds > 0 and at most a year"),
+        ({"mode": "radio"}, "comms = 'radio': choose one of ideal, surface, underwater"),
+        ({"surface_every_s": 0.0}, "surface_every_s = 0.0: need a number of seconds > 0 and at most a year"),
         (
             {"surface_every_s": 1e300},
-            "--surface-every 1e+300: need a number of seconds > 0 and at most a year",
+            "surface_every_s = 1e+300: need a number of seconds > 0 and at most a year",
         ),
-        ({"surfacing_s": -1.0}, "--surfacing-time -1.0: need seconds >= 0 and at most a year"),
-        ({"surfacing_s": math.inf}, "--surfacing-time inf: need seconds >= 0 and at most a year"),
-        ({"slot_s": 0.0}, "--slot 0.0: need a radio slot of at least 0.001 s and at most a year"),
-        ({"slot_s": -math.inf}, "--slot -inf: need a radio slot of at least 0.001 s and at most a year"),
-        ({"slot_s": math.nan}, "--slot nan: need a radio slot of at least 0.001 s and at most a year"),
+        ({"surfacing_s": -1.0}, "surfacing_s = -1.0: need seconds >= 0 and at most a year"),
+        ({"surfacing_s": math.inf}, "surfacing_s = inf: need seconds >= 0 and at most a year"),
+        ({"slot_s": 0.0}, "slot_s = 0.0: need a radio slot of at least 0.001 s and at most a year"),
+        ({"slot_s": -math.inf}, "slot_s = -inf: need a radio slot of at least 0.001 s and at most a year"),
+        ({"slot_s": math.nan}, "slot_s = nan: need a radio slot of at least 0.001 s and at most a year"),
+        ({"backoff_slots": 0}, "backoff_slots = 0: need at least 1"),
     ],
 )
-def test_bad_comms_settings_name_the_option(kwargs: dict[str, object], message: str) -> None:
-    with pytest.raises(ConfigError, match=re.escape(message)):
+def test_bad_comms_settings_name_the_field(kwargs: dict[str, object], message: str) -> None:
+    with pytest.raises(OptionError, match=f"^{re.escape(message)}$"):
         Comms(**kwargs)  # type: ignore[arg-type]
 
 

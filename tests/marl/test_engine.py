@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.errors import ConfigError, OptionError
 from uwmarl_cli.marl import engine
 from uwmarl_cli.marl.engine import boltzmann_action, move, random_starts, run_batch
 from uwmarl_cli.marl.params import UNOBSERVED, UNOBSERVED_FILLS, RunSpec, Schedule, radioactive_decay
@@ -259,11 +259,11 @@ def test_missing_or_infinite_reward_is_refused() -> None:
 
 
 def test_invalid_run_settings_name_the_parameter() -> None:
-    with pytest.raises(ConfigError, match="agents = 0: need 1 to 10,000 agents"):
+    with pytest.raises(OptionError, match=r"^agents = 0: need 1 to 10,000 agents"):
         RunSpec(agents=0, t_half=5, a_half=5, seed=0)
-    with pytest.raises(ConfigError, match="agents = 100000000000000000000: need 1 to 10,000 agents"):
+    with pytest.raises(OptionError, match=r"^agents = 100000000000000000000: need 1 to 10,000 agents"):
         RunSpec(agents=10**20, t_half=5, a_half=5, seed=0)
-    with pytest.raises(ConfigError, match=r"gamma = 1\.0"):
+    with pytest.raises(OptionError, match=r"^gamma = 1\.0"):
         RunSpec(agents=1, t_half=5, a_half=5, seed=0, gamma=1.0)
     with pytest.raises(ConfigError, match="2 start cells given for 1 agents"):
         RunSpec(agents=1, t_half=5, a_half=5, seed=0, starts=(0, 1))

@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 
 from uwmarl_cli import layout
 from uwmarl_cli.cli import app
-from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.errors import OptionError
 from uwmarl_cli.grid import GridOptions, grid_campaign
 from uwmarl_cli.mission import read_mission
 from uwmarl_cli.plan.stage import PlanOptions, plan_campaign
@@ -209,8 +209,9 @@ def test_left_out_vehicle_gets_no_mission_and_a_reason(tmp_path: Path) -> None:
     ],
 )
 def test_plan_options_are_checked_naming_the_field(options: dict[str, object], message: str) -> None:
-    with pytest.raises(ConfigError, match=message):
+    with pytest.raises(OptionError, match=f"^{message}") as refused:
         PlanOptions(**options)  # type: ignore[arg-type]
+    assert refused.value.field == next(iter(options))
 
 
 def test_cli_plan_summarises_and_reports_errors(planned: tuple[Path, Path], cli: CliRunner) -> None:

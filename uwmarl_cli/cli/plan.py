@@ -69,31 +69,27 @@ def plan(
     surface_every: SurfaceEveryOption = None,
 ) -> None:
     """Pick regions of interest, assign vehicles, plan routes and write mission files."""
-    from uwmarl_cli.errors import ConfigError
     from uwmarl_cli.plan.stage import DEFAULT_PLANNER, PlanOptions, plan_campaign
 
-    try:
-        options = PlanOptions(
-            planner=DEFAULT_PLANNER if planner is None else planner,  # type: ignore[arg-type]  # PlanOptions checks it
-            roi=roi,
-            roi_level=roi_level,
-            noise_std=noise_std,
-            mu=mu,
-            beta=beta,
-            psi=psi,
-            refine=refine,
-            assign=assign,  # type: ignore[arg-type]  # PlanOptions checks the value
-            seed=seed,
-            connectivity=connectivity,  # type: ignore[arg-type]
-            reward=reward,
-            steps=steps,
-            layer=layer,
-            comms=comms,
-            surface_every_s=surface_every,
-        )
-        result = plan_campaign(campaign, fleet, options)
-    except ConfigError as exc:
-        raise ConfigError(_as_flag(str(exc))) from None
+    options = PlanOptions(
+        planner=DEFAULT_PLANNER if planner is None else planner,  # type: ignore[arg-type]  # PlanOptions checks it
+        roi=roi,
+        roi_level=roi_level,
+        noise_std=noise_std,
+        mu=mu,
+        beta=beta,
+        psi=psi,
+        refine=refine,
+        assign=assign,  # type: ignore[arg-type]  # PlanOptions checks the value
+        seed=seed,
+        connectivity=connectivity,  # type: ignore[arg-type]
+        reward=reward,
+        steps=steps,
+        layer=layer,
+        comms=comms,
+        surface_every_s=surface_every,
+    )
+    result = plan_campaign(campaign, fleet, options)
     for warning in result.warnings:
         typer.echo(f"warning: {warning}", err=True)
     if result.assignment is None:
@@ -119,12 +115,3 @@ def plan(
     for roi_id, reason in result.unassigned:
         typer.echo(f"  RoI {roi_id}: no vehicle ({reason})")
     typer.echo(f"wrote {result.folder}")
-
-
-def _as_flag(message: str) -> str:
-    """A library message that starts with a field (`roi_level = 2: …`) as the flag the user typed (`--roi-level 2: …`)."""
-    field, sep, rest = message.partition(" = ")
-    if not sep or not field.isidentifier():
-        return message
-    flag = {"surface_every_s": "surface-every"}.get(field, field.replace("_", "-"))
-    return f"--{flag} {rest}"

@@ -24,9 +24,10 @@ from uwmarl_cli.cli.ingest import (
     given_flags,
     ingest_options,
 )
-from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.errors import ConfigError, OptionError
 
 if TYPE_CHECKING:
+    from uwmarl_cli.marl.sweep import SweepConfig
     from uwmarl_cli.run import StageOutcome
 
 
@@ -104,7 +105,6 @@ def run(
     """Run ingest, grid, train, (sweep), plan and report, reusing stages whose inputs are unchanged."""
     from uwmarl_cli.cluster import parse_scheduler
     from uwmarl_cli.grid import GridOptions
-    from uwmarl_cli.marl.sweep import SweepConfig
     from uwmarl_cli.marl.train import TrainConfig
     from uwmarl_cli.plan.stage import DEFAULT_PLANNER, PlanOptions
     from uwmarl_cli.run import RunOptions, Site, campaign_sites, run_pipeline, sample_sites
@@ -134,7 +134,7 @@ def run(
         train=TrainConfig(
             agents=agents, steps=steps, seed=seed, reward=reward, comms=comms, surface_every_s=surface_every
         ),
-        sweep=SweepConfig(seeds=sweep_seeds, steps=sweep_steps, comms=comms) if sweep else None,
+        sweep=_study(sweep_seeds, sweep_steps, comms) if sweep else None,
         plan=PlanOptions(
             planner=DEFAULT_PLANNER if planner is None else planner,  # type: ignore[arg-type]  # PlanOptions checks it
             roi=roi,
@@ -157,6 +157,18 @@ def run(
 
     result = run_pipeline(sites, output, options, on_stage=show, rebuild=rebuild)
     typer.echo(f"report: {result.report}")
+
+
+def _study(seeds: int, steps: int, comms: str) -> SweepConfig:
+    """The study's configuration, its seeds and steps refused as `--sweep-seeds` and `--sweep-steps`
+    (`--steps` is train's and plan's)."""
+    from uwmarl_cli.marl.sweep import SweepConfig
+
+    try:
+        return SweepConfig(seeds=seeds, steps=steps, comms=comms)
+    except OptionError as exc:
+        field = {"seeds": "sweep_seeds", "steps": "sweep_steps"}.get(exc.field, exc.field)
+        raise OptionError(field, exc.value, exc.problem) from None
 
 
 def report(

@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-import re
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from uwmarl_cli import layout
-from uwmarl_cli.cli._common import CommsOption, SchedulerOption, SurfaceEveryOption, numbers
+from uwmarl_cli.cli._common import CommsOption, SchedulerOption, SurfaceEveryOption, numbers, switch_as_flag
 from uwmarl_cli.errors import ConfigError
 
 _Campaign = Annotated[Path, typer.Argument(help="Campaign folder holding grid/ (run `uwmarl grid` first).")]
@@ -45,16 +42,6 @@ _AllowLong = Annotated[
 ]
 
 
-@contextmanager
-def _as_flags() -> Iterator[None]:
-    """Name the flags a user typed where the library's errors name its fields (`t_half = …`)."""
-    try:
-        yield
-    except ConfigError as exc:
-        text = re.sub(r"^(\w+) = ", lambda m: f"--{m.group(1).replace('_', '-')} ", str(exc))
-        raise ConfigError(text.replace("set allow_long", "pass --allow-long")) from None
-
-
 def train(
     campaign: _Campaign,
     agents: Annotated[int, typer.Option(help="Number of agents sharing one Q-table.")] = 5,
@@ -80,7 +67,7 @@ def train(
     from uwmarl_cli.marl.train import TrainConfig
     from uwmarl_cli.marl.train import train as train_stage
 
-    with _as_flags():
+    with switch_as_flag("set allow_long", "pass --allow-long"):
         config = TrainConfig(
             agents=agents,
             t_half=t_half,
@@ -171,7 +158,7 @@ def sweep(
     from uwmarl_cli.marl.sweep import SweepConfig, planned_runs
     from uwmarl_cli.marl.sweep import sweep as sweep_stage
 
-    with _as_flags():
+    with switch_as_flag("set allow_long", "pass --allow-long"):
         config = SweepConfig(
             agents=_counts(agents, "--agents"),
             a_half=_positive(a_half, "--a-half"),

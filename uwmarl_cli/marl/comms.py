@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.errors import ConfigError, OptionError
 
 COMMS_MODES = ("ideal", "surface", "underwater")
 #: Column order of `MissionClock.parts`.
@@ -64,22 +64,25 @@ class Comms:
     backoff_slots: int = BACKOFF_SLOTS
 
     def __post_init__(self) -> None:
-        """Reject settings the simulation cannot use, naming the option."""
+        """Reject settings the simulation cannot use, naming the option (the mode as `comms`, as the
+        configurations that hold it call it)."""
         if self.mode not in COMMS_MODES:
-            raise ConfigError(f"--comms {self.mode!r}: choose one of {', '.join(COMMS_MODES)}")
+            raise OptionError("comms", repr(self.mode), f"choose one of {', '.join(COMMS_MODES)}")
         # The clock counts whole milliseconds in 64 bits: a year bounds every interval it can use.
         if self.surface_every_s is not None and not (0 < self.surface_every_s <= _YEAR_S):
-            raise ConfigError(
-                f"--surface-every {self.surface_every_s}: need a number of seconds > 0 and at most a year"
+            raise OptionError(
+                "surface_every_s",
+                str(self.surface_every_s),
+                "need a number of seconds > 0 and at most a year",
             )
         if not 0 <= self.surfacing_s <= _YEAR_S:
-            raise ConfigError(f"--surfacing-time {self.surfacing_s}: need seconds >= 0 and at most a year")
+            raise OptionError("surfacing_s", str(self.surfacing_s), "need seconds >= 0 and at most a year")
         if not (0 < self.slot_s <= _YEAR_S and to_ms(self.slot_s) >= 1):
-            raise ConfigError(
-                f"--slot {self.slot_s}: need a radio slot of at least 0.001 s and at most a year"
+            raise OptionError(
+                "slot_s", str(self.slot_s), "need a radio slot of at least 0.001 s and at most a year"
             )
         if self.backoff_slots < 1:
-            raise ConfigError(f"backoff_slots = {self.backoff_slots}: need at least 1")
+            raise OptionError("backoff_slots", str(self.backoff_slots), "need at least 1")
 
     def period_steps(self, survey_slot_s: float) -> int:
         """Cells between surfacings: ⌊surface_every / slot⌋, at least 1 (the default interval is one slot)."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.errors import ConfigError, OptionError
 
 #: Action indices, in the order every Q-table column uses (grid orientation: row 0 is north).
 ACTIONS = ("Left", "Right", "Up", "Down")
@@ -98,17 +98,17 @@ class RunSpec:
     def __post_init__(self) -> None:
         """Reject settings the engine cannot run, naming the parameter."""
         if not 1 <= self.agents <= MAX_AGENTS:
-            raise ConfigError(f"agents = {self.agents}: need 1 to {MAX_AGENTS:,} agents")
+            raise OptionError("agents", str(self.agents), f"need 1 to {MAX_AGENTS:,} agents")
         for name, half in (("t_half", self.t_half), ("a_half", self.a_half)):
             if not (math.isfinite(half) and half > 0):
-                raise ConfigError(f"{name} = {half}: half-lives must be finite and > 0")
+                raise OptionError(name, str(half), "half-lives must be finite and > 0")
         if self.decay_per not in DECAY_UNITS:
-            raise ConfigError(f"decay_per = {self.decay_per!r}: choose one of {', '.join(DECAY_UNITS)}")
+            raise OptionError("decay_per", repr(self.decay_per), f"choose one of {', '.join(DECAY_UNITS)}")
         check_gamma(self.gamma)
         if self.reward not in (*REWARD_KINDS, RESCALED):
-            raise ConfigError(f"reward = {self.reward!r}: choose one of {', '.join(REWARD_KINDS)}")
+            raise OptionError("reward", repr(self.reward), f"choose one of {', '.join(REWARD_KINDS)}")
         if self.seed < 0:
-            raise ConfigError(f"seed = {self.seed}: seeds are non-negative integers")
+            raise OptionError("seed", str(self.seed), "seeds are non-negative integers")
         if self.starts is not None and len(self.starts) != self.agents:
             raise ConfigError(f"{len(self.starts)} start cells given for {self.agents} agents")
 
@@ -121,15 +121,15 @@ class RunSpec:
 def check_steps(steps: int, window: int) -> None:
     """Reject step counts and windows the engine cannot use, naming the field."""
     if not 1 <= steps <= MAX_STEPS:
-        raise ConfigError(f"steps = {steps}: need 1 to {MAX_STEPS:,} steps")
+        raise OptionError("steps", str(steps), f"need 1 to {MAX_STEPS:,} steps")
     if not 1 <= window <= MAX_STEPS:
-        raise ConfigError(f"window = {window}: need 1 to {MAX_STEPS:,} steps")
+        raise OptionError("window", str(window), f"need 1 to {MAX_STEPS:,} steps")
 
 
 def check_gamma(gamma: float) -> None:
     """Reject a discount the update cannot use (NaN fails every comparison)."""
     if not 0.0 <= gamma < 1.0:
-        raise ConfigError(f"gamma = {gamma}: need 0 <= gamma < 1")
+        raise OptionError("gamma", str(gamma), "need 0 <= gamma < 1")
 
 
 def check_work(agent_steps: float, limit: float, allow_long: bool, field: str) -> None:

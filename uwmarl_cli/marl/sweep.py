@@ -26,7 +26,7 @@ import numpy as np
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli.cluster import Cluster, Scheduler, connect, map_chunks, split_chunks
-from uwmarl_cli.errors import ArtifactError, ConfigError
+from uwmarl_cli.errors import ArtifactError, ConfigError, OptionError
 from uwmarl_cli.marl.comms import Comms
 from uwmarl_cli.marl.engine import BatchResult, concat_batches, run_batch
 from uwmarl_cli.marl.params import (
@@ -105,17 +105,17 @@ class SweepConfig:
         if not (self.agents and self.a_half and self.t_half and self.gamma):
             raise ConfigError("sweep: agents, a_half, t_half and gamma each need at least one value")
         if self.seeds < 1:
-            raise ConfigError(f"seeds = {self.seeds}: need at least 1")
+            raise OptionError("seeds", str(self.seeds), "need at least 1")
         check_steps(self.steps, self.window)
         for g in self.gamma:
             check_gamma(g)
         if not (math.isfinite(self.value_tol) and self.value_tol > 0):
-            raise ConfigError(f"value_tol = {self.value_tol}: need a finite tolerance > 0")
+            raise OptionError("value_tol", str(self.value_tol), "need a finite tolerance > 0")
         if self.decay_per not in DECAY_UNITS:
-            raise ConfigError(f"decay_per = {self.decay_per!r}: choose one of {', '.join(DECAY_UNITS)}")
+            raise OptionError("decay_per", repr(self.decay_per), f"choose one of {', '.join(DECAY_UNITS)}")
         if self.unobserved not in UNOBSERVED_FILLS:
-            raise ConfigError(
-                f"unobserved = {self.unobserved!r}: choose one of {', '.join(UNOBSERVED_FILLS)}"
+            raise OptionError(
+                "unobserved", repr(self.unobserved), f"choose one of {', '.join(UNOBSERVED_FILLS)}"
             )
         for every in self.surface_every or (None,):
             Comms(self.comms, every)

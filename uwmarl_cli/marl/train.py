@@ -15,7 +15,7 @@ import numpy as np
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli._fields import decode_record, read_fields
-from uwmarl_cli.errors import ArtifactError, ConfigError, InputError
+from uwmarl_cli.errors import ArtifactError, ConfigError, InputError, OptionError
 from uwmarl_cli.marl.comms import PARTS, Comms, Survey
 from uwmarl_cli.marl.engine import BatchResult, random_starts, run_batch
 from uwmarl_cli.marl.params import (
@@ -88,24 +88,24 @@ class TrainConfig:
         """Reject values the run cannot use, naming the field."""
         check_steps(self.steps, self.window)
         if self.seed < 0:
-            raise ConfigError(f"seed = {self.seed}: seeds are non-negative integers")
+            raise OptionError("seed", str(self.seed), "seeds are non-negative integers")
         if not 1 <= self.agents <= MAX_AGENTS:
-            raise ConfigError(f"agents = {self.agents}: need 1 to {MAX_AGENTS:,} agents")
+            raise OptionError("agents", str(self.agents), f"need 1 to {MAX_AGENTS:,} agents")
         for name in ("t_half", "a_half"):
             half = getattr(self, name)
             if not (math.isfinite(half) and half > 0):
-                raise ConfigError(f"{name} = {half}: half-lives must be finite and > 0")
+                raise OptionError(name, str(half), "half-lives must be finite and > 0")
         check_gamma(self.gamma)
         if not (math.isfinite(self.value_tol) and self.value_tol > 0):
-            raise ConfigError(f"value_tol = {self.value_tol}: need a finite tolerance > 0")
+            raise OptionError("value_tol", str(self.value_tol), "need a finite tolerance > 0")
         self.sharing  # noqa: B018  # parsed once here: a bad comms mode is refused at once
         if self.reward not in REWARD_KINDS:
-            raise ConfigError(f"reward = {self.reward!r}: choose one of {', '.join(REWARD_KINDS)}")
+            raise OptionError("reward", repr(self.reward), f"choose one of {', '.join(REWARD_KINDS)}")
         if self.decay_per not in DECAY_UNITS:
-            raise ConfigError(f"decay_per = {self.decay_per!r}: choose one of {', '.join(DECAY_UNITS)}")
+            raise OptionError("decay_per", repr(self.decay_per), f"choose one of {', '.join(DECAY_UNITS)}")
         if self.unobserved not in UNOBSERVED_FILLS:
-            raise ConfigError(
-                f"unobserved = {self.unobserved!r}: choose one of {', '.join(UNOBSERVED_FILLS)}"
+            raise OptionError(
+                "unobserved", repr(self.unobserved), f"choose one of {', '.join(UNOBSERVED_FILLS)}"
             )
         check_work(
             self.agents * self.steps,
@@ -240,7 +240,7 @@ def resolve_starts(config: TrainConfig, spec: GridSpec, samples_path: Path | Non
         return random_starts(config.seed, config.agents, spec.rows * spec.cols)
     if config.start == "logs":
         if samples_path is None:
-            raise ConfigError("start = 'logs' needs the campaign's samples table")
+            raise OptionError("start", "'logs'", "needs the campaign's samples table")
         by_vehicle = list(log_starts(samples_path, spec).values())
         return tuple(by_vehicle[i % len(by_vehicle)] for i in range(config.agents))
     cells = parse_cells(config.start, spec)

@@ -25,7 +25,7 @@ from typing import Literal
 import numpy as np
 from scipy import ndimage, stats
 
-from uwmarl_cli.errors import ConfigError, NoDataError
+from uwmarl_cli.errors import NoDataError, OptionError
 
 #: The criterion text of the significance test.
 SIGNIFICANT = "significant"
@@ -96,22 +96,24 @@ def parse_criterion(text: str) -> Criterion:
     """Parse `significant`, `variance>p75`, `variance>0.02`, `mean>29.0` or `mean<28.5`.
 
     Raises:
-        ConfigError: the text is not one of those forms or the percentile is outside 0-100.
+        OptionError: the text is not one of those forms or the percentile is outside 0-100.
     """
     if text.strip() == SIGNIFICANT:
         return Significant()
     match = _CRITERION.fullmatch(text)
     if match is None:
-        raise ConfigError(
-            f"roi = {text!r}: expected significant, or STAT OP VALUE with STAT variance or mean, OP > "
-            "or <, and VALUE a number or a percentile pNN (e.g. variance>p75, mean>29.0, mean<28.5)"
+        raise OptionError(
+            "roi",
+            repr(text),
+            "expected significant, or STAT OP VALUE with STAT variance or mean, OP > or <, and VALUE a number "
+            "or a percentile pNN (e.g. variance>p75, mean>29.0, mean<28.5)",
         )
     percentile = match["pct"] is not None
     value = float(match["pct"] if percentile else match["value"])
     if not math.isfinite(value):
-        raise ConfigError(f"roi = {text!r}: the value must be a finite number")
+        raise OptionError("roi", repr(text), "the value must be a finite number")
     if percentile and not 0.0 <= value <= 100.0:
-        raise ConfigError(f"roi = {text!r}: percentile must be between p0 and p100")
+        raise OptionError("roi", repr(text), "percentile must be between p0 and p100")
     stat: Literal["variance", "mean"] = "variance" if match["stat"] == "variance" else "mean"
     op: Literal[">", "<"] = ">" if match["op"] == ">" else "<"
     return RoiCriterion(statistic=stat, op=op, value=value, percentile=percentile)
@@ -123,11 +125,11 @@ def criterion_mask(
     """Return the cells meeting `criterion` and the threshold used, in the statistic's unit.
 
     Raises:
-        ConfigError: no cell is observed, so a percentile has nothing to rank.
+        OptionError: no cell is observed, so a percentile has nothing to rank.
     """
     values = var if criterion.statistic == "variance" else mean
     if not observed.any():
-        raise ConfigError(f"roi = {criterion}: the grid has no observed cell")
+        raise OptionError("roi", str(criterion), "the grid has no observed cell")
     threshold = (
         float(np.percentile(values[observed], criterion.value)) if criterion.percentile else criterion.value
     )

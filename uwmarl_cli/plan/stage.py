@@ -37,7 +37,7 @@ import numpy as np
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli.accuracy import Resolution, resolution
-from uwmarl_cli.errors import ArtifactError, ConfigError
+from uwmarl_cli.errors import ArtifactError, ConfigError, OptionError
 from uwmarl_cli.grid import GridMaps, GridSpec, grid_inputs, load_grid, require_current_grid
 from uwmarl_cli.ingest import read_samples
 from uwmarl_cli.marl.comms import Comms, Survey
@@ -124,32 +124,32 @@ class PlanOptions:
     def __post_init__(self) -> None:
         """Reject options that cannot plan, naming the field."""
         if self.planner not in PLANNER_NAMES:
-            raise ConfigError(f"planner = {self.planner!r}: choose one of {', '.join(PLANNER_NAMES)}")
+            raise OptionError("planner", repr(self.planner), f"choose one of {', '.join(PLANNER_NAMES)}")
         self.criterion  # noqa: B018  # parsed once here: a bad criterion is refused at once
         if not (math.isfinite(self.roi_level) and 0.0 < self.roi_level < 1.0):
-            raise ConfigError(f"roi_level = {self.roi_level}: need a false-discovery rate between 0 and 1")
+            raise OptionError("roi_level", str(self.roi_level), "need a false-discovery rate between 0 and 1")
         if self.noise_std is not None and not (math.isfinite(self.noise_std) and self.noise_std > 0.0):
-            raise ConfigError(f"noise_std = {self.noise_std}: need a finite standard deviation > 0")
+            raise OptionError("noise_std", str(self.noise_std), "need a finite standard deviation > 0")
         for name in ("mu", "beta", "psi"):
             value = getattr(self, name)
             if not (math.isfinite(value) and abs(value) <= MAX_WEIGHT):
-                raise ConfigError(f"{name} = {value}: need a finite number within ±{MAX_WEIGHT:g}")
+                raise OptionError(name, str(value), f"need a finite number within ±{MAX_WEIGHT:g}")
         if self.mu < 0 or self.beta < 0 or self.mu + self.beta == 0:
             raise ConfigError(f"mu = {self.mu}, beta = {self.beta}: need both >= 0 and not both 0")
         if not 1 <= self.refine <= 16:
-            raise ConfigError(f"refine = {self.refine}: split each cell into k x k with 1 <= k <= 16")
+            raise OptionError("refine", str(self.refine), "split each cell into k x k with 1 <= k <= 16")
         if self.assign not in ASSIGN_MODES:
-            raise ConfigError(f"assign = {self.assign!r}: choose one of {', '.join(ASSIGN_MODES)}")
+            raise OptionError("assign", repr(self.assign), f"choose one of {', '.join(ASSIGN_MODES)}")
         if self.connectivity not in (4, 8):
-            raise ConfigError(f"connectivity = {self.connectivity}: choose 4 or 8")
+            raise OptionError("connectivity", str(self.connectivity), "choose 4 or 8")
         if self.reward not in REWARD_KINDS:
-            raise ConfigError(f"reward = {self.reward!r}: choose one of {', '.join(REWARD_KINDS)}")
+            raise OptionError("reward", repr(self.reward), f"choose one of {', '.join(REWARD_KINDS)}")
         if self.seed < 0:
-            raise ConfigError(f"seed = {self.seed}: seeds are non-negative integers")
+            raise OptionError("seed", str(self.seed), "seeds are non-negative integers")
         if not 1 <= self.steps <= MAX_STEPS:
-            raise ConfigError(f"steps = {self.steps}: need 1 to {MAX_STEPS:,} Phase-1 steps")
+            raise OptionError("steps", str(self.steps), f"need 1 to {MAX_STEPS:,} Phase-1 steps")
         if self.layer < 0:
-            raise ConfigError(f"layer = {self.layer}: layers count from 0")
+            raise OptionError("layer", str(self.layer), "layers count from 0")
         self.sharing  # noqa: B018  # likewise the comms mode
 
     @functools.cached_property
@@ -536,7 +536,7 @@ def _resolution_warnings(samples: Any, vehicles: Sequence[Vehicle], spec: GridSp
     """Warn when the grid's cells are finer than the samples' positions support; refuse sub-cells finer than the fleet's.
 
     Raises:
-        ConfigError: `refine` splits cells below twice the worst `position_accuracy_m` of the fleet.
+        OptionError: `refine` splits cells below twice the worst `position_accuracy_m` of the fleet.
     """
     labels = samples["vehicle"].astype(str).unique()
     accuracy = {label: v.position_accuracy_m for v in vehicles for label in labels if owns(v, label)}
@@ -548,12 +548,10 @@ def _resolution_warnings(samples: Any, vehicles: Sequence[Vehicle], spec: GridSp
     if refine > 1:
         worst = max(vehicles, key=lambda v: v.position_accuracy_m)
         fleet = Resolution.of(worst.position_accuracy_m, f"vehicle {worst.id}")
-        fine = fleet.warning(
-            spec.cell_width_m / refine, spec.cell_height_m / refine, f"refine = {refine}: sub-cells"
-        )
+        fine = fleet.warning(spec.cell_width_m / refine, spec.cell_height_m / refine, "sub-cells")
         if fine is not None:
             k = max(1, math.floor(min(spec.cell_width_m, spec.cell_height_m) / fleet.supported_cell_m))
-            raise ConfigError(f"{fine}; use refine = {k} or a coarser grid")
+            raise OptionError("refine", str(refine), f"{fine}; use refine = {k} or a coarser grid")
     return found
 
 
