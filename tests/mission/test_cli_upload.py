@@ -75,7 +75,10 @@ def test_an_empty_mission_is_refused_unless_clear_is_given(tmp_path: Path, cli: 
         assert peer.cleared == 1 and len(peer.stored) == 1
         with_items = cli.invoke(app, [*args, str(_plan(tmp_path)), "--clear"])
     assert with_items.exit_code == 1
-    assert with_items.stderr.startswith("error: --clear erases the vehicle's mission; ")
+    assert (
+        with_items.stderr
+        == f"error: --clear: erases the vehicle's mission; {tmp_path / 'sys1.plan'} has 3 items\n"
+    )
     assert len(peer.stored) == 1
 
 

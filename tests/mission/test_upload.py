@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 
 from mission.vehicle_peer import PeerConfig, VehiclePeer
 from uwmarl_cli.cli import app
-from uwmarl_cli.errors import ConfigError, InputError, MissionError, UploadError
+from uwmarl_cli.errors import ConfigError, InputError, MissionError, OptionError, UploadError
 from uwmarl_cli.mavlink.upload import clear_mission, read_signing_key, upload, upload_file
 from uwmarl_cli.mission import Mission, MissionItem, waypoint, write_waypoints
 
@@ -243,7 +243,7 @@ def test_an_empty_mission_is_refused_and_clear_erases_the_vehicles_mission(tmp_p
 
 @pytest.mark.parametrize("timeout", [math.inf, math.nan, 0.0])
 def test_a_timeout_that_is_not_a_finite_positive_number_is_refused(timeout: float) -> None:
-    with pytest.raises(ConfigError, match=r"--timeout .*: expected a finite number of seconds > 0"):
+    with pytest.raises(OptionError, match=r"^timeout_s = .*: expected a finite number of seconds > 0$"):
         upload(_mission(1), "udpout:127.0.0.1:14550", timeout_s=timeout)
 
 
@@ -300,7 +300,7 @@ def test_invalid_mission_is_refused_before_anything_is_sent() -> None:
     ],
 )
 def test_bad_connection_strings_are_config_errors(connect: str, message: str) -> None:
-    with pytest.raises(ConfigError, match=message):
+    with pytest.raises(OptionError, match=f"^connect = {connect}: {message}"):
         upload(_mission(1), connect)
 
 
@@ -314,6 +314,23 @@ def test_upload_file_reads_the_mission_and_a_hex_key(tmp_path: Path) -> None:
         )
     assert report.signed and report.items == len(mission.items) + 1
     _assert_vehicle_holds(peer, mission)
+
+
+def test_upload_file_names_its_parameters_not_the_commands_flags(tmp_path: Path) -> None:
+    mission, path = _mission(2), tmp_path / "sys1.waypoints"
+    write_waypoints(path, mission)
+    with pytest.raises(OptionError) as refused:
+        upload_file(path, "udpout:127.0.0.1:9", clear=True)
+    assert (
+        str(refused.value)
+        == f"clear = True: erases the vehicle's mission; {path} has {len(mission.items)} items"
+    )
+    with pytest.raises(ConfigError, match=r"^upload_file needs a mission file, or clear = True to erase"):
+        upload_file(None, "udpout:127.0.0.1:9")
+    with pytest.raises(OptionError, match=r"^max_time_s = 0: expected a finite number of seconds > 0$"):
+        upload(_mission(1), "udpout:127.0.0.1:9", max_time_s=0.0)
+    with pytest.raises(OptionError, match=r"^target_system = 0: a MAVLink system id is 1\.\.255$"):
+        upload(_mission(1), "udpout:127.0.0.1:9", target_system=0)
 
 
 def test_signing_key_files(tmp_path: Path) -> None:

@@ -46,8 +46,11 @@ def upload(
     ] = False,
 ) -> None:
     """Upload a mission to a vehicle over MAVLink, then read it back and compare item by item."""
+    from uwmarl_cli.errors import ConfigError
     from uwmarl_cli.mavlink.upload import upload_file
 
+    if mission_file is None and not clear:
+        raise ConfigError("upload needs a mission file, or --clear to erase the vehicle's mission")
     report = upload_file(
         mission_file,
         connect,

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from uwmarl_cli.errors import ConfigError, InputError, MissionError, UploadError
+from uwmarl_cli.errors import ConfigError, InputError, MissionError, OptionError, UploadError
 from uwmarl_cli.mission import Mission, read_mission, validate_ardusub
 from uwmarl_cli.mission.model import MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL
 from uwmarl_cli.mission.rules import EMPTY_MISSION
@@ -119,10 +119,12 @@ def upload_file(
     }  # fmt: skip
     if clear:
         if mission is not None and mission.items:
-            raise ConfigError(f"--clear erases the vehicle's mission; {path} has {len(mission.items)} items")
+            raise OptionError(
+                "clear", "True", f"erases the vehicle's mission; {path} has {len(mission.items)} items"
+            )
         return clear_mission(connect, **options)
     if mission is None:
-        raise ConfigError("upload needs a mission file, or --clear to erase the vehicle's mission")
+        raise ConfigError("upload_file needs a mission file, or clear = True to erase the vehicle's mission")
     if not mission.items:
         raise MissionError(f"{path}: {EMPTY_MISSION}")
     return upload(mission, connect, **options)
@@ -257,15 +259,15 @@ class _Session:
         items: int,
     ) -> None:
         if not (math.isfinite(timeout_s) and timeout_s > 0):
-            raise ConfigError(f"--timeout {timeout_s:g}: expected a finite number of seconds > 0")
-        if not (retries >= 0 and 1 <= target_system <= 255):
-            raise ConfigError(
-                f"upload needs retries >= 0 and a system id in 1..255 (got {retries}, {target_system})"
-            )
+            raise OptionError("timeout_s", f"{timeout_s:g}", "expected a finite number of seconds > 0")
+        if retries < 0:
+            raise OptionError("retries", str(retries), "expected 0 or more")
+        if not 1 <= target_system <= 255:
+            raise OptionError("target_system", str(target_system), "a MAVLink system id is 1..255")
         if max_time_s is not None and not (math.isfinite(max_time_s) and max_time_s > 0):
-            raise ConfigError(f"--max-time {max_time_s:g}: expected a finite number of seconds > 0")
+            raise OptionError("max_time_s", f"{max_time_s:g}", "expected a finite number of seconds > 0")
         if signing_key is not None and len(signing_key) != 32:
-            raise ConfigError(f"a MAVLink signing key is 32 bytes, got {len(signing_key)}")
+            raise OptionError("signing_key", f"{len(signing_key)} bytes", "a MAVLink signing key is 32 bytes")
         self.connect = connect
         self.patience_s = timeout_s * (retries + 1)
         self.max_time_s = (
@@ -473,14 +475,14 @@ def _parse_connect(connect: str) -> tuple[str, int]:
             return device, 115200
         if baud.isdigit() and int(baud) > 0:
             return device, int(baud)
-        raise ConfigError(f"--connect {connect}: baud rate {baud!r} is not a positive number")
+        raise OptionError("connect", connect, f"baud rate {baud!r} is not a positive number")
     if scheme in ("udpout", "udpin", "tcp"):
         host, _, port = rest.rpartition(":")
         if host and port.isdigit() and 1 <= int(port) <= 65535:
             return connect, 115200
-        raise ConfigError(f"--connect {connect}: expected {scheme}:HOST:PORT with a port in 1..65535")
-    raise ConfigError(
-        f"--connect {connect}: expected udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT or serial:DEV[,BAUD]"
+        raise OptionError("connect", connect, f"expected {scheme}:HOST:PORT with a port in 1..65535")
+    raise OptionError(
+        "connect", connect, "expected udpout:HOST:PORT, udpin:HOST:PORT, tcp:HOST:PORT or serial:DEV[,BAUD]"
     )
 
 
