@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import inspect
 import pickle
 from pathlib import Path
@@ -9,6 +10,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+import uwmarl_cli
 from uwmarl_cli import errors
 from uwmarl_cli.cli import app
 from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR
@@ -62,3 +64,47 @@ def test_an_error_in_a_worker_process_is_one_error_line_under_jobs_2(tmp_path: P
     assert result.exit_code == 1
     assert result.stderr == f"error: {bad}: not a DataFlash log: no record found (at byte 0)\n"
     assert not out.exists()
+
+
+def _leading_text(node: ast.expr) -> str:
+    """The text a message argument starts with, as far as the source says it ("" when it starts with a value)."""
+    if isinstance(node, ast.Constant) and isinstance(node.value, str):
+        return node.value
+    if isinstance(node, ast.JoinedStr) and node.values:
+        return _leading_text(node.values[0])
+    if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Add):
+        return _leading_text(node.left)
+    return ""
+
+
+def test_no_library_config_error_starts_with_a_flag_and_every_option_error_names_a_field() -> None:
+    # The command line (uwmarl_cli/cli) names its flags; the library names the fields its callers gave.
+    package = Path(uwmarl_cli.__file__).parent
+    trees = {p: ast.parse(p.read_text(encoding="utf-8")) for p in sorted(package.rglob("*.py"))}
+    bases = {
+        node.name: {b.id for b in node.bases if isinstance(b, ast.Name)}
+        for tree in trees.values()
+        for node in ast.walk(tree)
+        if isinstance(node, ast.ClassDef)
+    }
+    raisers = {"ConfigError"}  # and every class defined on it, wherever it is
+    while grown := {name for name, on in bases.items() if on & raisers} - raisers:
+        raisers |= grown
+    assert {"OptionError", "ForeignSource"} <= raisers
+    flagged, unnamed = [], []
+    for path, tree in trees.items():
+        if package / "cli" in path.parents:
+            continue
+        for call in ast.walk(tree):
+            if not isinstance(call, ast.Call) or not isinstance(call.func, ast.Name):
+                continue
+            if call.func.id not in raisers:
+                continue
+            where = f"{path.relative_to(package)}:{call.lineno}"
+            if any(_leading_text(arg).startswith("--") for arg in call.args):
+                flagged.append(where)
+            field = call.args[0] if call.func.id != "ConfigError" and call.args else None
+            if isinstance(field, ast.Constant) and not str(field.value).isidentifier():
+                unnamed.append(where)
+    assert not flagged, f"library errors that start with a flag: {flagged}"
+    assert not unnamed, f"option errors whose field is not a name: {unnamed}"
