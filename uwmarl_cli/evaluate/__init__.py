@@ -7,9 +7,12 @@ from uwmarl_cli.evaluate.stage import (
     DEFAULT_BUDGETS,
     DEFAULT_SCENARIOS,
     DEFAULT_SEEDS,
+    EvaluateComputed,
     EvaluateOptions,
     EvaluateResult,
+    compute,
     evaluate,
+    write,
 )
 from uwmarl_cli.evaluate.world import World, draw_world
 
@@ -21,11 +24,14 @@ __all__ = [
     "DEFAULT_SEEDS",
     "METHODS",
     "REFERENCE",
+    "EvaluateComputed",
     "EvaluateOptions",
     "EvaluateResult",
     "Scenario",
     "World",
+    "compute",
     "draw_world",
     "evaluate",
     "load_scenario",
+    "write",
 ]

@@ -24,7 +24,7 @@ import tempfile
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -37,6 +37,10 @@ from uwmarl_cli.evaluate.metrics import score
 from uwmarl_cli.evaluate.phase0 import survey_phase0
 from uwmarl_cli.evaluate.scenario import Scenario, load_scenario
 from uwmarl_cli.evaluate.world import World, draw_world, truth_grid
+from uwmarl_cli.marl.params import check_seed
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 DEFAULT_SCENARIOS = ("paper-8m", "river-200m", "lake-500m")
 DEFAULT_BUDGETS = (0.25, 0.5, 1.0, 2.0)
@@ -94,8 +98,7 @@ class EvaluateOptions:
             raise OptionError("budgets", budgets, "a budget is named twice")
         if self.seeds < 1:
             raise OptionError("seeds", str(self.seeds), "at least 1")
-        if self.seed < 0:
-            raise OptionError("seed", str(self.seed), "seeds are non-negative integers")
+        check_seed(self.seed)
         if self.jobs < 1:
             raise OptionError("jobs", str(self.jobs), "at least 1")
 
@@ -329,51 +332,82 @@ class EvaluateResult:
     figures: tuple[str, ...]
 
 
-def evaluate(
-    output: Path, options: EvaluateOptions, progress: Callable[[str], None] | None = None
-) -> EvaluateResult:
-    """Evaluate every method on every scenario and write `output/evaluate/` (results, summary, figures, manifest)."""
+@dataclass(frozen=True)
+class EvaluateComputed:
+    """What the evaluation computed, ready to write: every pair's result, the table, the summary."""
+
+    options: EvaluateOptions
+    scenarios: tuple[Scenario, ...]
+    results: dict[tuple[str, int], SeedResult]
+    table: pd.DataFrame  # one row per scenario, method, budget and seed, in COLUMNS
+    summary: str  # the text of summary.md
+    manifest: dict[str, Any]
+
+
+def compute(options: EvaluateOptions, progress: Callable[[str], None] | None = None) -> EvaluateComputed:
+    """Evaluate every method on every scenario (here, or on `options.scheduler`), writing nothing."""
     import pandas as pd
 
     from uwmarl_cli import manifest
-    from uwmarl_cli._atomic import check_replaceable_dir, replace_dir, write_bytes, write_text
-    from uwmarl_cli.evaluate.figures import maps_figure, rmse_vs_budget
     from uwmarl_cli.evaluate.summary import summary_markdown
-    from uwmarl_cli.figures import save_png
 
     scenarios = load_scenarios(options.scenarios)
-    folder = output / EVALUATE_DIR
-    check_replaceable_dir(folder)
     stage = manifest.build("evaluate", options.parameters(), [_scenario_file(s) for s in scenarios])
     stage["scenarios"] = {s.name: s.source for s in scenarios}
-    # Connected before the folder is replaced: a cluster that cannot be used leaves it as it was.
-    with connect(options.scheduler), replace_dir(folder) as tmp:
+    with connect(options.scheduler):
         results = run_all(scenarios, options, progress)
+    rows = [row for key in sorted(results) for row in results[key].rows]
+    table = pd.DataFrame(rows, columns=list(COLUMNS))
+    order = {m: i for i, m in enumerate(options.methods)}
+    table = table.sort_values(
+        ["scenario", "budget_factor", "method", "seed"], key=lambda c: c.map(order) if c.name == "method" else c
+    ).reset_index(drop=True)
+    text = summary_markdown(table, options.methods, figure_budget(options.budgets))
+    return EvaluateComputed(options, scenarios, results, table, text, stage)
+
+
+def write(output: Path, computed: EvaluateComputed) -> EvaluateResult:
+    """Replace `output/evaluate/` with the results, the missions flown, the summary, figures and manifest."""
+    from uwmarl_cli import manifest
+    from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
+    from uwmarl_cli.evaluate.figures import maps_figure, rmse_vs_budget
+    from uwmarl_cli.figures import save_png
+
+    options, results = computed.options, computed.results
+    folder = output / EVALUATE_DIR
+    with replace_dir(folder) as tmp:
         for (name, _), result in sorted(results.items()):
             for mission, files in result.missions.items():
                 kept = tmp / "missions" / name / mission
                 kept.mkdir(parents=True)  # also when the method flew no vehicle
                 for file_name, data in files.items():
                     write_bytes(kept / file_name, data)
-        rows = [row for key in sorted(results) for row in results[key].rows]
-        table = pd.DataFrame(rows, columns=list(COLUMNS))
-        order = {m: i for i, m in enumerate(options.methods)}
-        table = table.sort_values(
-            ["scenario", "budget_factor", "method", "seed"], key=lambda c: c.map(order) if c.name == "method" else c
-        ).reset_index(drop=True)
-        write_bytes(tmp / RESULTS, _parquet(table))
-        fig = figure_budget(options.budgets)
-        text = summary_markdown(table, options.methods, fig)
-        write_text(tmp / SUMMARY, text)
+        write_bytes(tmp / RESULTS, _parquet(computed.table))
+        write_text(tmp / SUMMARY, computed.summary)
         figures = ["rmse_vs_budget.png"]
-        names = [s.name for s in scenarios]
-        save_png(rmse_vs_budget(table, names, options.methods), tmp / figures[0])
-        for s in scenarios:
+        names = [s.name for s in computed.scenarios]
+        save_png(rmse_vs_budget(computed.table, names, options.methods), tmp / figures[0])
+        fig = figure_budget(options.budgets)
+        for s in computed.scenarios:
             name = f"maps-{s.name}.png"
             save_png(maps_figure(s, results[(s.name, options.seed)], options.seed, fig), tmp / name)
             figures.append(name)
-        manifest.seal(tmp, stage)
-    return EvaluateResult(folder, len(table), text, tuple(figures))
+        manifest.seal(tmp, computed.manifest)
+    return EvaluateResult(folder, len(computed.table), computed.summary, tuple(figures))
+
+
+def evaluate(
+    output: Path, options: EvaluateOptions, progress: Callable[[str], None] | None = None
+) -> EvaluateResult:
+    """Evaluate every method on every scenario and write `output/evaluate/` (results, summary, figures, manifest).
+
+    A folder that cannot be replaced is refused before any work, and it is replaced only once
+    everything is computed: a failed evaluation leaves it as it was.
+    """
+    from uwmarl_cli._atomic import check_replaceable_dir
+
+    check_replaceable_dir(output / EVALUATE_DIR)
+    return write(output, compute(options, progress))
 
 
 def _scenario_file(scenario: Scenario) -> Path:

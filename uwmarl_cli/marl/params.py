@@ -107,8 +107,7 @@ class RunSpec:
         check_gamma(self.gamma)
         if self.reward not in (*REWARD_KINDS, RESCALED):
             raise OptionError("reward", repr(self.reward), f"choose one of {', '.join(REWARD_KINDS)}")
-        if self.seed < 0:
-            raise OptionError("seed", str(self.seed), "seeds are non-negative integers")
+        check_seed(self.seed)
         if self.starts is not None and len(self.starts) != self.agents:
             raise ConfigError(f"{len(self.starts)} start cells given for {self.agents} agents")
 
@@ -124,6 +123,12 @@ def check_steps(steps: int, window: int) -> None:
         raise OptionError("steps", str(steps), f"need 1 to {MAX_STEPS:,} steps")
     if not 1 <= window <= MAX_STEPS:
         raise OptionError("window", str(window), f"need 1 to {MAX_STEPS:,} steps")
+
+
+def check_seed(seed: int) -> None:
+    """Reject a seed numpy's generators cannot take."""
+    if seed < 0:
+        raise OptionError("seed", str(seed), "seeds are non-negative integers")
 
 
 def check_gamma(gamma: float) -> None:

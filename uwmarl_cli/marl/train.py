@@ -31,6 +31,7 @@ from uwmarl_cli.marl.params import (
     RunSpec,
     Schedule,
     check_gamma,
+    check_seed,
     check_steps,
     check_work,
     radioactive_decay,
@@ -87,8 +88,7 @@ class TrainConfig:
     def __post_init__(self) -> None:
         """Reject values the run cannot use, naming the field."""
         check_steps(self.steps, self.window)
-        if self.seed < 0:
-            raise OptionError("seed", str(self.seed), "seeds are non-negative integers")
+        check_seed(self.seed)
         if not 1 <= self.agents <= MAX_AGENTS:
             raise OptionError("agents", str(self.agents), f"need 1 to {MAX_AGENTS:,} agents")
         for name in ("t_half", "a_half"):

@@ -42,7 +42,7 @@ from uwmarl_cli.grid import GridMaps, GridSpec, grid_inputs, load_grid, require_
 from uwmarl_cli.ingest import read_samples
 from uwmarl_cli.marl.comms import Comms, Survey
 from uwmarl_cli.marl.engine import run_batch
-from uwmarl_cli.marl.params import MAX_AGENTS, REWARD_KINDS, RunSpec
+from uwmarl_cli.marl.params import MAX_AGENTS, REWARD_KINDS, RunSpec, check_seed
 from uwmarl_cli.marl.train import CELLS as TRAIN_CELLS
 from uwmarl_cli.mission import (
     Mission,
@@ -144,8 +144,7 @@ class PlanOptions:
             raise OptionError("connectivity", str(self.connectivity), "choose 4 or 8")
         if self.reward not in REWARD_KINDS:
             raise OptionError("reward", repr(self.reward), f"choose one of {', '.join(REWARD_KINDS)}")
-        if self.seed < 0:
-            raise OptionError("seed", str(self.seed), "seeds are non-negative integers")
+        check_seed(self.seed)
         if not 1 <= self.steps <= MAX_STEPS:
             raise OptionError("steps", str(self.steps), f"need 1 to {MAX_STEPS:,} Phase-1 steps")
         if self.layer < 0:
