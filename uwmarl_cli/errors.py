@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -115,3 +115,9 @@ def read_toml(path: Path, what: str) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(path, f"not valid TOML ({exc})") from None
+
+
+def check_choice(field: str, value: object, allowed: Sequence[str]) -> None:
+    """Refuse `value` for the option `field` unless it is one of `allowed`."""
+    if value not in allowed:
+        raise OptionError(field, repr(value), f"choose one of {', '.join(allowed)}")

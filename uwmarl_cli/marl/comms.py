@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from uwmarl_cli.errors import ConfigError, OptionError
+from uwmarl_cli.errors import ConfigError, OptionError, check_choice
 
 COMMS_MODES = ("ideal", "surface", "underwater")
 #: Column order of `MissionClock.parts`.
@@ -66,8 +66,7 @@ class Comms:
     def __post_init__(self) -> None:
         """Reject settings the simulation cannot use, naming the option (the mode as `comms`, as the
         configurations that hold it call it)."""
-        if self.mode not in COMMS_MODES:
-            raise OptionError("comms", repr(self.mode), f"choose one of {', '.join(COMMS_MODES)}")
+        check_choice("comms", self.mode, COMMS_MODES)
         # The clock counts whole milliseconds in 64 bits: a year bounds every interval it can use.
         if self.surface_every_s is not None and not (0 < self.surface_every_s <= _YEAR_S):
             raise OptionError(

@@ -28,7 +28,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from uwmarl_cli.errors import ConfigError, OptionError
+from uwmarl_cli.errors import ConfigError, check_choice
 from uwmarl_cli.marl.comms import (
     Comms,
     MissionClock,
@@ -750,8 +750,7 @@ def random_starts(seed: int, agents: int, n_cells: int) -> tuple[int, ...]:
 
 def unobserved_fill(reward: np.ndarray, unobserved: str) -> float:
     """What an unobserved cell of `reward` pays: 0, or the mean or max of the observed cells (0 if none)."""
-    if unobserved not in UNOBSERVED_FILLS:
-        raise OptionError("unobserved", repr(unobserved), f"choose one of {', '.join(UNOBSERVED_FILLS)}")
+    check_choice("unobserved", unobserved, UNOBSERVED_FILLS)
     observed = reward[np.isfinite(reward)]
     if unobserved == "zero" or observed.size == 0:
         return 0.0

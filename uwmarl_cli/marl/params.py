@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from uwmarl_cli.errors import ConfigError, OptionError
+from uwmarl_cli.errors import ConfigError, OptionError, check_choice
 
 #: Action indices, in the order every Q-table column uses (grid orientation: row 0 is north).
 ACTIONS = ("Left", "Right", "Up", "Down")
@@ -102,8 +102,7 @@ class RunSpec:
         for name, half in (("t_half", self.t_half), ("a_half", self.a_half)):
             if not (math.isfinite(half) and half > 0):
                 raise OptionError(name, str(half), "half-lives must be finite and > 0")
-        if self.decay_per not in DECAY_UNITS:
-            raise OptionError("decay_per", repr(self.decay_per), f"choose one of {', '.join(DECAY_UNITS)}")
+        check_choice("decay_per", self.decay_per, DECAY_UNITS)
         check_gamma(self.gamma)
         if self.reward not in (*REWARD_KINDS, RESCALED):
             raise OptionError("reward", repr(self.reward), f"choose one of {', '.join(REWARD_KINDS)}")

@@ -26,7 +26,7 @@ import numpy as np
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli.cluster import Cluster, Scheduler, connect, map_chunks, split_chunks
-from uwmarl_cli.errors import ArtifactError, ConfigError, OptionError
+from uwmarl_cli.errors import ArtifactError, ConfigError, OptionError, check_choice
 from uwmarl_cli.marl.comms import Comms
 from uwmarl_cli.marl.engine import BatchResult, concat_batches, run_batch
 from uwmarl_cli.marl.params import (
@@ -111,12 +111,8 @@ class SweepConfig:
             check_gamma(g)
         if not (math.isfinite(self.value_tol) and self.value_tol > 0):
             raise OptionError("value_tol", str(self.value_tol), "need a finite tolerance > 0")
-        if self.decay_per not in DECAY_UNITS:
-            raise OptionError("decay_per", repr(self.decay_per), f"choose one of {', '.join(DECAY_UNITS)}")
-        if self.unobserved not in UNOBSERVED_FILLS:
-            raise OptionError(
-                "unobserved", repr(self.unobserved), f"choose one of {', '.join(UNOBSERVED_FILLS)}"
-            )
+        check_choice("decay_per", self.decay_per, DECAY_UNITS)
+        check_choice("unobserved", self.unobserved, UNOBSERVED_FILLS)
         for every in self.surface_every or (None,):
             Comms(self.comms, every)
         # Count the work before planning it: 10^5 seeds would build millions of run records first.

@@ -15,7 +15,7 @@ import numpy as np
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli._fields import decode_record, read_fields
-from uwmarl_cli.errors import ArtifactError, ConfigError, InputError, OptionError
+from uwmarl_cli.errors import ArtifactError, ConfigError, InputError, OptionError, check_choice
 from uwmarl_cli.marl.comms import PARTS, Comms, Survey
 from uwmarl_cli.marl.engine import BatchResult, random_starts, run_batch
 from uwmarl_cli.marl.params import (
@@ -99,14 +99,9 @@ class TrainConfig:
         if not (math.isfinite(self.value_tol) and self.value_tol > 0):
             raise OptionError("value_tol", str(self.value_tol), "need a finite tolerance > 0")
         self.sharing  # noqa: B018  # parsed once here: a bad comms mode is refused at once
-        if self.reward not in REWARD_KINDS:
-            raise OptionError("reward", repr(self.reward), f"choose one of {', '.join(REWARD_KINDS)}")
-        if self.decay_per not in DECAY_UNITS:
-            raise OptionError("decay_per", repr(self.decay_per), f"choose one of {', '.join(DECAY_UNITS)}")
-        if self.unobserved not in UNOBSERVED_FILLS:
-            raise OptionError(
-                "unobserved", repr(self.unobserved), f"choose one of {', '.join(UNOBSERVED_FILLS)}"
-            )
+        check_choice("reward", self.reward, REWARD_KINDS)
+        check_choice("decay_per", self.decay_per, DECAY_UNITS)
+        check_choice("unobserved", self.unobserved, UNOBSERVED_FILLS)
         check_work(
             self.agents * self.steps,
             TRAIN_WORK_LIMIT,

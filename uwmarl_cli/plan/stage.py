@@ -37,7 +37,7 @@ import numpy as np
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli.accuracy import Resolution, resolution
-from uwmarl_cli.errors import ArtifactError, ConfigError, OptionError
+from uwmarl_cli.errors import ArtifactError, ConfigError, OptionError, check_choice
 from uwmarl_cli.grid import GridMaps, GridSpec, grid_inputs, load_grid, require_current_grid
 from uwmarl_cli.ingest import read_samples
 from uwmarl_cli.marl.comms import Comms, Survey
@@ -123,8 +123,7 @@ class PlanOptions:
 
     def __post_init__(self) -> None:
         """Reject options that cannot plan, naming the field."""
-        if self.planner not in PLANNER_NAMES:
-            raise OptionError("planner", repr(self.planner), f"choose one of {', '.join(PLANNER_NAMES)}")
+        check_choice("planner", self.planner, PLANNER_NAMES)
         self.criterion  # noqa: B018  # parsed once here: a bad criterion is refused at once
         if not (math.isfinite(self.roi_level) and 0.0 < self.roi_level < 1.0):
             raise OptionError("roi_level", str(self.roi_level), "need a false-discovery rate between 0 and 1")
@@ -138,12 +137,10 @@ class PlanOptions:
             raise ConfigError(f"mu = {self.mu}, beta = {self.beta}: need both >= 0 and not both 0")
         if not 1 <= self.refine <= 16:
             raise OptionError("refine", str(self.refine), "split each cell into k x k with 1 <= k <= 16")
-        if self.assign not in ASSIGN_MODES:
-            raise OptionError("assign", repr(self.assign), f"choose one of {', '.join(ASSIGN_MODES)}")
+        check_choice("assign", self.assign, ASSIGN_MODES)
         if self.connectivity not in (4, 8):
             raise OptionError("connectivity", str(self.connectivity), "choose 4 or 8")
-        if self.reward not in REWARD_KINDS:
-            raise OptionError("reward", repr(self.reward), f"choose one of {', '.join(REWARD_KINDS)}")
+        check_choice("reward", self.reward, REWARD_KINDS)
         check_seed(self.seed)
         if not 1 <= self.steps <= MAX_STEPS:
             raise OptionError("steps", str(self.steps), f"need 1 to {MAX_STEPS:,} Phase-1 steps")
