@@ -1,0 +1,68 @@
+"""Each command's option defaults are its library options' defaults: the help page shows what a
+notebook user of the same dataclass gets, and a changed default cannot drift between the two."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import pytest
+import typer
+
+from uwmarl_cli.cli import app
+from uwmarl_cli.evaluate import EvaluateOptions
+from uwmarl_cli.grid import GridOptions
+from uwmarl_cli.ingest import IngestOptions
+from uwmarl_cli.marl.sweep import SweepConfig
+from uwmarl_cli.marl.train import TrainConfig
+from uwmarl_cli.plan.stage import PlanOptions
+
+#: The command's options: each the library options its flags fill, and flags named otherwise there
+#: (`run`'s sweep flags are only those two: its other flags fill the single runs' options).
+COMMANDS: dict[str, tuple[tuple[Any, dict[str, str]], ...]] = {
+    "ingest": ((IngestOptions(), {"time_offset": "time_offset_s"}),),
+    "grid": ((GridOptions(), {}),),
+    "train": ((TrainConfig(), {"surface_every": "surface_every_s"}),),
+    "sweep": ((SweepConfig(), {}),),
+    "plan": ((PlanOptions(), {"surface_every": "surface_every_s"}),),
+    "evaluate": ((EvaluateOptions(), {}),),
+    "run": (
+        (IngestOptions(), {"time_offset": "time_offset_s"}),
+        (GridOptions(), {}),
+        (TrainConfig(), {"surface_every": "surface_every_s"}),
+        (SweepConfig(), {"sweep_seeds": "seeds", "sweep_steps": "steps"}),
+        (PlanOptions(), {"surface_every": "surface_every_s"}),
+    ),
+}
+
+
+def _as_field(cli_default: object, field_default: object) -> object:
+    """The command-line default read as the field's type: a comma-separated list as a tuple."""
+    if isinstance(cli_default, str) and isinstance(field_default, tuple):
+        kind = type(field_default[0]) if field_default else str
+        return tuple(kind(part) for part in cli_default.split(",") if part)
+    return cli_default
+
+
+def _pairs(command: str) -> list[tuple[str, object, object]]:
+    params = typer.main.get_command(app).commands[command].params  # type: ignore[attr-defined]
+    pairs = []
+    for options, renamed in COMMANDS[command]:
+        fields = {f.name for f in dataclasses.fields(options)}
+        for param in params:
+            name = renamed.get(param.name, param.name)
+            if command == "run" and isinstance(options, SweepConfig) and param.name not in renamed:
+                continue
+            if param.param_type_name == "option" and name in fields and param.default is not None:
+                field_default = getattr(options, name)
+                flag = max(param.opts, key=len)
+                pairs.append((f"{flag} ({type(options).__name__}.{name})", param.default, field_default))
+    return pairs
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_every_option_default_is_the_library_default(command: str) -> None:
+    pairs = _pairs(command)
+    assert len(pairs) >= 3, f"{command}: too few options matched a library field to check"
+    for flag, cli_default, field_default in pairs:
+        assert _as_field(cli_default, field_default) == field_default, flag
