@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from html.parser import HTMLParser
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from uwmarl_cli import layout, manifest
+from uwmarl_cli.errors import OptionError
 from uwmarl_cli.grid import GridOptions, grid_campaign
 
 #: Long enough for Dask worker processes to start on a busy machine.
@@ -212,3 +215,11 @@ energy_wh = {energy_wh}
         encoding="utf-8",
     )
     return path
+
+
+def assert_refuses_field(build: Callable[..., object], options: dict[str, object], message: str) -> None:
+    """`build(**options)` raises an `OptionError` naming the one option given, its text starting with `message`."""
+    with pytest.raises(OptionError) as refused:
+        build(**options)
+    assert str(refused.value).startswith(message)
+    assert refused.value.field == next(iter(options))

@@ -5,10 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from common import assert_refuses_field
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
-from uwmarl_cli.errors import ConfigError, InputError, OptionError
+from uwmarl_cli.errors import ConfigError, InputError
 from uwmarl_cli.evaluate import BUNDLED, EvaluateOptions, load_scenario
 from uwmarl_cli.evaluate.world import draw_world
 
@@ -125,7 +126,4 @@ def test_cli_option_mistakes_are_one_line(tmp_path: Path, cli: CliRunner, args: 
 def test_option_mistakes_name_the_field_a_library_caller_gave(
     options: dict[str, object], message: str
 ) -> None:
-    with pytest.raises(OptionError) as refused:
-        EvaluateOptions(**options)  # type: ignore[arg-type]
-    assert str(refused.value).startswith(message)
-    assert refused.value.field == next(iter(options))
+    assert_refuses_field(EvaluateOptions, options, message)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
+from common import assert_refuses_field
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
@@ -204,10 +205,7 @@ def test_options_out_of_bounds_are_one_error_line_and_nothing_written(
 def test_options_out_of_bounds_name_the_field_a_library_caller_gave(
     options: dict[str, object], message: str
 ) -> None:
-    with pytest.raises(OptionError) as refused:
-        IngestOptions(**options)  # type: ignore[arg-type]
-    assert str(refused.value).startswith(message)
-    assert refused.value.field == next(iter(options))
+    assert_refuses_field(IngestOptions, options, message)
 
 
 def test_a_variable_text_is_refused_naming_the_variable_not_a_flag() -> None:
