@@ -274,8 +274,8 @@ def delete_key(*path: str | int) -> Callable[[Any], None]:
     ("file", "change", "message"),
     [
         ("ingest.json", set_key("files", 0, "report", value=None), "files[0].report is null; expected an object"),
-        ("ingest.json", delete_key("samples"), "samples is missing; expected a whole number of at least 0"),
-        ("ingest.json", set_key("warnings", value="oops"), 'warnings is "oops"; expected a list of strings'),
+        ("ingest.json", delete_key("samples"), "samples is missing; expected a whole number; run `uwmarl ingest` first"),
+        ("ingest.json", set_key("warnings", value="oops"), 'warnings is "oops"; expected a list;'),
         ("grid/grid.json", delete_key("samples"), "samples is missing; expected an object"),
         ("grid/grid.json", set_key("spec", "rows", value="4"), 'spec.rows is "4"; expected a whole number'),
         ("grid/grid.json", set_key("spec", "crs", value="EPSG:9999999"), "spec.crs is \"EPSG:9999999\"; expected"),

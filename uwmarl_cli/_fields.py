@@ -141,10 +141,18 @@ def decode_record(kind: type[R], data: object, source: Path | str, hint: str) ->
     return typing.cast(R, _decode(kind, data, Fields({"": data}, source, hint), ""))
 
 
+#: Field metadata of a record's optional key: absent from the JSON when the value is None.
+OMIT_NONE = {"omit_none": True}
+
+
 def encode_record(value: Any) -> Any:
     """A record (a dataclass, with tuples, dicts and plain values inside) as JSON-ready values."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: encode_record(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return {
+            f.name: encode_record(v)
+            for f in dataclasses.fields(value)
+            if (v := getattr(value, f.name)) is not None or not f.metadata.get("omit_none")
+        }
     if isinstance(value, tuple | list):
         return [encode_record(v) for v in value]
     if isinstance(value, dict):

@@ -305,7 +305,7 @@ def test_positions_off_the_globe_or_far_from_the_survey_are_dropped_with_where(t
     assert len(result.samples) == 30
     assert result.samples["lat_deg"].between(40.5, 40.6).all()
     far = result.report["far_positions_dropped"]
-    assert far["dropped"] == 3 and far["total"] == 33 and far["around"] == (40.0, 10.0)
+    assert far["dropped"] == 3 and far["total"] == 33 and far["around"] == [40.0, 10.0]  # as ingest.json holds it
     (line,) = [w for w in result.warnings if "from the survey's centre" in w]
     assert (
         line.startswith("3 of 33 samples dropped: their positions lie 6,8")

@@ -8,7 +8,8 @@ import pandas as pd
 import pytest
 
 from uwmarl_cli.errors import ConfigError, InputError, NoDataError
-from uwmarl_cli.plan.fleet import BATTERY_COLUMN, BLUEROV2_DEFAULTS, load_fleet, resolve_fleet
+from uwmarl_cli.ingest.artifact import VehicleSummary
+from uwmarl_cli.plan.fleet import BLUEROV2_DEFAULTS, load_fleet, resolve_fleet
 
 
 def _fleet(tmp_path: Path, text: str) -> Path:
@@ -144,10 +145,14 @@ def _samples() -> pd.DataFrame:
 
 
 #: The "vehicles" summary of an ingest report: each log's last battery level.
+def _logged(last_time_ns: int, battery_pct: float | None) -> VehicleSummary:
+    return VehicleSummary(1, 0, last_time_ns, 40.0, -74.0, {"gps": 1}, None, battery_remaining_pct=battery_pct)
+
+
 INGEST = {
-    "sys1@a.tlog": {"last_time_ns": 3, BATTERY_COLUMN: 60.0},
-    "sys1@b.tlog": {"last_time_ns": 2, BATTERY_COLUMN: 90.0},
-    "sys2@c.tlog": {"last_time_ns": 5, BATTERY_COLUMN: None},
+    "sys1@a.tlog": _logged(3, 60.0),
+    "sys1@b.tlog": _logged(2, 90.0),
+    "sys2@c.tlog": _logged(5, None),
 }
 
 

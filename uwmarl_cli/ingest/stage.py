@@ -22,8 +22,10 @@ from uwmarl_cli._atomic import (
     write_bytes,
     write_with,
 )
+from uwmarl_cli._fields import encode_record
 from uwmarl_cli.cluster import Cluster, connect, map_chunks
 from uwmarl_cli.errors import ArtifactError, InputError, NoDataError, OptionError
+from uwmarl_cli.ingest.artifact import FileEntry, IngestReport, InputFile, SkippedFile, VehicleSummary
 from uwmarl_cli.ingest.mavlink_streams import source_message
 from uwmarl_cli.ingest.options import IngestOptions
 from uwmarl_cli.ingest.plausibility import drop_far_positions, plausible_samples, positions_in_range
@@ -214,35 +216,37 @@ def _read_log(task: tuple[Path, Adapter, bool], options: IngestOptions) -> FileR
         return exc
 
 
-def _vehicle_summary(samples: pd.DataFrame, energy: Mapping[str, pd.DataFrame]) -> dict[str, Any]:
-    summary: dict[str, Any] = {}
+def _vehicle_summary(samples: pd.DataFrame, energy: Mapping[str, pd.DataFrame]) -> dict[str, VehicleSummary]:
+    summary: dict[str, VehicleSummary] = {}
     for vehicle, start, stop in vehicle_runs(samples):
         rows = samples.iloc[start:stop]
         last = rows.iloc[-1]
-        info: dict[str, Any] = {
-            "samples": len(rows),
-            "first_time_ns": int(rows["time_ns"].iloc[0]),
-            "last_time_ns": int(last["time_ns"]),
-            "last_lat_deg": float(last["lat_deg"]),
-            "last_lon_deg": float(last["lon_deg"]),
-            "position_sources": {
-                str(k): int(v) for k, v in rows["position_source"].value_counts().sort_index().items()
-            },
-            "depth_m_range": _range(rows["depth_m"]),
-        }
+        battery = consumed = None
         e = energy.get(str(vehicle))
         if e is not None and not e.empty:
             pct = e["battery_remaining_pct"].dropna()
             wh = e["energy_consumed_wh"].dropna()
-            info["battery_remaining_pct"] = float(pct.iloc[-1]) if len(pct) else None
-            info["energy_consumed_wh"] = float(wh.iloc[-1]) if len(wh) else None
-        summary[str(vehicle)] = info
+            battery = float(pct.iloc[-1]) if len(pct) else None
+            consumed = float(wh.iloc[-1]) if len(wh) else None
+        summary[str(vehicle)] = VehicleSummary(
+            samples=len(rows),
+            first_time_ns=int(rows["time_ns"].iloc[0]),
+            last_time_ns=int(last["time_ns"]),
+            last_lat_deg=float(last["lat_deg"]),
+            last_lon_deg=float(last["lon_deg"]),
+            position_sources={
+                str(k): int(v) for k, v in rows["position_source"].value_counts().sort_index().items()
+            },
+            depth_m_range=_range(rows["depth_m"]),
+            battery_remaining_pct=battery,
+            energy_consumed_wh=consumed,
+        )
     return summary
 
 
-def _range(values: pd.Series) -> list[float] | None:
+def _range(values: pd.Series) -> tuple[float, float] | None:
     v = values.dropna()
-    return [float(v.min()), float(v.max())] if len(v) else None
+    return (float(v.min()), float(v.max())) if len(v) else None
 
 
 def damage_warnings(result: FileResult) -> list[str]:
@@ -297,7 +301,7 @@ def ingest(
     with locked(output):  # a second writer of this campaign is told it is busy
         computed = compute(inputs, options or IngestOptions(), progress, vehicle_names)
         write(output, computed)
-    return IngestResult(campaign=output, samples=computed.samples, report=computed.report)
+    return IngestResult(campaign=output, samples=computed.samples, report=encode_record(computed.report))
 
 
 @dataclass(frozen=True, eq=False)
@@ -305,7 +309,7 @@ class IngestComputed:
     """What the ingest stage computed, ready to write: the samples, `ingest.json`, the manifest."""
 
     samples: pd.DataFrame
-    report: dict[str, Any]
+    report: IngestReport
     manifest: dict[str, Any]
 
 
@@ -332,7 +336,7 @@ def compute(
     named = {Path(p).resolve(): v for p, v in (vehicle_names or {}).items()}
 
     pieces: list[Piece] = []
-    per_file: list[dict[str, Any]] = []
+    per_file: list[FileEntry] = []
     warnings: list[str] = []
     notes: list[str] = []
     problems: list[str] = []
@@ -389,15 +393,15 @@ def compute(
                     f"dropped: no position within {options.tolerance_s:g} s"
                 )
         per_file.append(
-            {
-                "path": str(result.path),
-                "format": result.format,
-                "report": result.report,
-                "vehicles": {v: vars(c) for v, c in joined.items()},
-                "frozen_fixes_dropped": frozen,
-                "implausible_dropped": dropped_implausible,
-                "problems": list(result.problems),
-            }
+            FileEntry(
+                path=str(result.path),
+                format=result.format,
+                report=result.report,
+                vehicles={v: vars(c) for v, c in joined.items()},
+                frozen_fixes_dropped=frozen,
+                implausible_dropped=dropped_implausible,
+                problems=list(result.problems),
+            )
         )
     merged, timelines, energy = merge(pieces, options.tolerance_ns, named)
     for vehicle, timeline in sorted(timelines.items()):
@@ -429,22 +433,26 @@ def compute(
 
     # What `expected_manifest` gives, on the files already sniffed (each input is sniffed once).
     stage_manifest = _stage_manifest(inputs, files, options, vehicle_names)
-    report = {
-        **stage_manifest,
-        "variables": variables,
-        "samples": len(samples),
-        "vehicles": _vehicle_summary(samples, energy),
-        "files": per_file,
-        "timelines": timelines,
-        "qc": qc_counts,
-        "far_positions_dropped": dataclasses.asdict(far) if far is not None else None,
-        "files_found": found,
-        "files_contributing": sorted({str(p.path) for p in pieces if len(p.samples)}),
-        "skipped_files": [{"path": str(s.path), "reason": s.reason} for s in skipped],
-        "ignored_files": [str(s.path) for s in skipped if s.reason == NOT_A_LOG],
-        "warnings": warnings,
-        "notes": notes,
-    }
+    report = IngestReport(
+        tool=stage_manifest["tool"],
+        version=stage_manifest["version"],
+        stage=stage_manifest["stage"],
+        parameters=stage_manifest["parameters"],
+        inputs=[InputFile(**record) for record in stage_manifest["inputs"]],
+        variables=variables,
+        samples=len(samples),
+        vehicles=_vehicle_summary(samples, energy),
+        files=per_file,
+        timelines=timelines,
+        qc=qc_counts,
+        far_positions_dropped=dataclasses.asdict(far) if far is not None else None,
+        files_found=found,
+        files_contributing=sorted({str(p.path) for p in pieces if len(p.samples)}),
+        skipped_files=[SkippedFile(str(s.path), s.reason) for s in skipped],
+        ignored_files=[str(s.path) for s in skipped if s.reason == NOT_A_LOG],
+        warnings=warnings,
+        notes=notes,
+    )
     return IngestComputed(samples, report, stage_manifest)
 
 
@@ -458,7 +466,7 @@ def write(output: Path, computed: IngestComputed) -> None:
     # hash of each file: an interrupted re-ingest never leaves new samples under an old manifest.
     manifest.write(output, {**stage_manifest, "outputs": {}})
     write_with(output / layout.SAMPLES, functools.partial(_write_parquet, computed.samples, stage_manifest))
-    report_bytes = manifest.dumps(computed.report).encode()
+    report_bytes = computed.report.to_json().encode()
     write_bytes(output / layout.INGEST_REPORT, report_bytes)
     outputs = {
         layout.SAMPLES: sha256_file(output / layout.SAMPLES),

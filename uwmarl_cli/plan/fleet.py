@@ -46,6 +46,8 @@ from uwmarl_cli.errors import ConfigError, NoDataError, read_toml
 if TYPE_CHECKING:
     import pandas as pd
 
+    from uwmarl_cli.ingest.artifact import VehicleSummary
+
 #: Bounds of a vehicle's cruise speed and time per cell that a survey can have.
 MIN_SPEED_M_S = 0.001
 MAX_HOLD_S = 86_400.0
@@ -79,9 +81,6 @@ MAX_DEPTH_RATING_M = 300.0
 POSITION_ACCURACY_M = {"surface": 2.5, "submerged": 1.0}
 ROLES = ("submerged", "surface")
 ENDS = ("return", "rtl")
-
-#: The key under which the ingest report gives each log vehicle's last battery level.
-BATTERY_COLUMN = "battery_remaining_pct"
 
 _FROM_LOGS = "logs"
 # Vehicle ids name the mission files, so they must be safe file names.
@@ -233,7 +232,7 @@ def resolve_fleet(
     specs: Sequence[VehicleSpec],
     samples: pd.DataFrame,
     samples_path: Path,
-    ingest_vehicles: Mapping[str, Mapping[str, Any]],
+    ingest_vehicles: Mapping[str, VehicleSummary],
     ingest_path: Path,
 ) -> tuple[Vehicle, ...]:
     """Turn "from the logs" starts and energies into numbers.
@@ -252,7 +251,7 @@ def _resolve(
     spec: VehicleSpec,
     samples: pd.DataFrame,
     samples_path: Path,
-    ingest_vehicles: Mapping[str, Mapping[str, Any]],
+    ingest_vehicles: Mapping[str, VehicleSummary],
     ingest_path: Path,
 ) -> Vehicle:
     lat, lon, energy = spec.start_lat_deg, spec.start_lon_deg, spec.energy_wh
@@ -291,13 +290,13 @@ def _named(spec: VehicleSpec) -> str:
 
 
 def _battery_pct(
-    spec: VehicleSpec, ingest_vehicles: Mapping[str, Mapping[str, Any]], ingest_path: Path
+    spec: VehicleSpec, ingest_vehicles: Mapping[str, VehicleSummary], ingest_path: Path
 ) -> float:
     """The battery percentage of the vehicle's most recent log that reported one."""
     reported = [
-        (ingest_vehicles[label].get("last_time_ns", 0), float(pct))
+        (ingest_vehicles[label].last_time_ns, pct)
         for label in sorted(ingest_vehicles)
-        if owns(spec, label) and (pct := ingest_vehicles[label].get(BATTERY_COLUMN)) is not None
+        if owns(spec, label) and (pct := ingest_vehicles[label].battery_remaining_pct) is not None
     ]
     if not reported:
         raise NoDataError(

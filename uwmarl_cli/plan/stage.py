@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -40,6 +39,7 @@ from uwmarl_cli.accuracy import Resolution, resolution
 from uwmarl_cli.errors import ArtifactError, ConfigError, OptionError, check_choice
 from uwmarl_cli.grid import GridMaps, GridSpec, grid_inputs, load_grid, require_current_grid
 from uwmarl_cli.ingest import read_samples
+from uwmarl_cli.ingest.artifact import IngestReport, VehicleSummary
 from uwmarl_cli.marl.comms import Comms, Survey
 from uwmarl_cli.marl.engine import run_batch
 from uwmarl_cli.marl.params import MAX_AGENTS, REWARD_KINDS, RunSpec, check_seed
@@ -640,15 +640,9 @@ def _mission_polygon(maps: GridMaps, start_x: np.ndarray, start_y: np.ndarray) -
     return [(float(a), float(b)) for a, b in zip(lat, lon, strict=True)]
 
 
-def _ingest_vehicles(path: Path) -> dict[str, Any]:
+def _ingest_vehicles(path: Path) -> dict[str, VehicleSummary]:
     """The per-vehicle summary of the ingest report; empty when there is no report."""
-    if not path.is_file():
-        return {}
-    try:
-        vehicles = json.loads(path.read_text(encoding="utf-8")).get("vehicles", {})
-    except (OSError, ValueError, AttributeError) as exc:
-        raise ArtifactError(f"{path}: unreadable ingest report ({exc}); rerun `uwmarl ingest`") from None
-    return vehicles if isinstance(vehicles, dict) else {}
+    return IngestReport.read(path).vehicles if path.is_file() else {}
 
 
 def expected_manifest(campaign: Path, fleet: Path, options: PlanOptions) -> dict[str, Any]:

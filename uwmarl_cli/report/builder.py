@@ -19,6 +19,7 @@ from uwmarl_cli import __version__, layout, manifest
 from uwmarl_cli._atomic import MANIFEST_NAME, write_text
 from uwmarl_cli._fields import Fields, is_number, read_fields
 from uwmarl_cli.errors import ArtifactError
+from uwmarl_cli.ingest.artifact import IngestReport
 from uwmarl_cli.layout import REPORT_HTML
 from uwmarl_cli.report._html import Markup, esc, figure, kv_table, link, page, section, table
 from uwmarl_cli.report.captions import caption
@@ -45,7 +46,7 @@ COMMS_COST_HEADING = "What the communication constraint"
 
 def report_page(campaign: Path) -> str:
     """The campaign's report as one HTML page, from its artifacts; writes nothing."""
-    ingest = read_fields(campaign / layout.INGEST_REPORT, "run `uwmarl ingest` first")
+    ingest = IngestReport.read(campaign / layout.INGEST_REPORT)
     summary = read_summary(campaign)
     index = _site_index(campaign)
     back = "" if index is None else f"<nav>{link(index, 'all sites')}</nav>"
@@ -147,56 +148,41 @@ def _is_comms_figure(png: Path) -> bool:
     return png.name.startswith("comms_") or png.name == "time_breakdown.png"
 
 
-def _ingest_section(ingest: Fields) -> str:
-    files = []
-    for f in ingest.objs("files", required=False):
-        report = f.obj("report")
-        samples = sum(v.maybe_number("samples") or 0 for _, v in f.named("vehicles"))
-        files.append((Path(f.text("path")).name, f.text("format"), report.maybe_number("bytes_skipped"),
-                      report.maybe_number("bad_crc"), samples))  # fmt: skip
-    vehicles = []
-    for name, info in ingest.named("vehicles"):
-        depth = info.raw("depth_m_range", _is_range, "null or [shallowest, deepest]")
-        first, last = info.maybe_number("first_time_ns"), info.maybe_number("last_time_ns")
-        vehicles.append(
-            (
-                name,
-                info.whole("samples"),
-                ", ".join(f"{k} {number(v)}" for k, v in info.numbers("position_sources")),
-                "–" if first is None or last is None else time_span(int(first), int(last)),
-                "–" if not depth else f"{metres(depth[0])} to {metres(depth[1])}",
-                percent(info.maybe_number("battery_remaining_pct")),
-            )
+def _ingest_section(ingest: IngestReport) -> str:
+    files = [
+        (Path(f.path).name, f.format, f.report.get("bytes_skipped"), f.report.get("bad_crc"),
+         sum(v.get("samples", 0) for v in f.vehicles.values()))
+        for f in ingest.files
+    ]  # fmt: skip
+    vehicles = [
+        (
+            name,
+            v.samples,
+            ", ".join(f"{k} {number(n)}" for k, n in v.position_sources.items()),
+            time_span(v.first_time_ns, v.last_time_ns),
+            "–" if v.depth_m_range is None else f"{metres(v.depth_m_range[0])} to {metres(v.depth_m_range[1])}",
+            percent(v.battery_remaining_pct),
         )
-    warnings = ingest.texts("warnings")
+        for name, v in ingest.vehicles.items()
+    ]
     parts = [
-        f'<p><span id="samples-total">{ingest.whole("samples")}</span> samples of '
-        f"{esc(', '.join(ingest.texts('variables')))} from {len(files)} file(s).</p>",
+        f'<p><span id="samples-total">{ingest.samples}</span> samples of '
+        f"{esc(', '.join(ingest.variables))} from {len(files)} file(s).</p>",
         table("ingest-files", ("file", "format", "bytes skipped", "bad CRC frames", "samples"), files),
         table("vehicles", ("vehicle", "samples", "position sources", "time", "depth", "battery"), vehicles),
     ]
-    qc = list(_qc_rows(ingest))
+    qc = list(_leaves("all samples", ingest.qc))
     if qc:
         parts.append(table("qc", ("quality flags of", "flag", "samples"), qc))
-    if warnings:
-        items = "".join(f'<li class="warn">{esc(w)}</li>' for w in warnings)
+    if ingest.warnings:
+        items = "".join(f'<li class="warn">{esc(w)}</li>' for w in ingest.warnings)
         parts.append(f'<h3>Notes on the logs</h3><ul id="warnings">{items}</ul>')
     else:
         parts.append('<p id="warnings">No notes on the logs.</p>')
-    ignored = ingest.texts("ignored_files")
-    if ignored:
-        parts.append(
-            f'<p class="note">Not logs, set aside: {esc(", ".join(Path(p).name for p in ignored))}</p>'
-        )
+    if ingest.ignored_files:
+        names = ", ".join(Path(p).name for p in ingest.ignored_files)
+        parts.append(f'<p class="note">Not logs, set aside: {esc(names)}</p>')
     return section("logs", "Logs", parts)
-
-
-def _qc_rows(ingest: Fields) -> Iterator[tuple[str, str, int | float]]:
-    """The quality-control flag counts ingest recorded (for the campaign and per vehicle), flattened."""
-    sources = [("all samples", ingest.value.get("qc"))]
-    sources += [(name, v.value.get("qc")) for name, v in ingest.named("vehicles")]
-    for owner, counts in sources:
-        yield from _leaves(owner, counts)
 
 
 def _leaves(owner: str, value: object) -> Iterator[tuple[str, str, int | float]]:
@@ -208,10 +194,6 @@ def _leaves(owner: str, value: object) -> Iterator[tuple[str, str, int | float]]
             yield owner, str(key), inner
         else:
             yield from _leaves(f"{owner} {key}", inner)
-
-
-def _is_range(value: object) -> bool:
-    return value is None or (isinstance(value, list) and len(value) == 2 and all(is_number(v) for v in value))
 
 
 def _grid_section(campaign: Path) -> str:

@@ -13,6 +13,7 @@ from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import MANIFEST_NAME, changed_files
 from uwmarl_cli._fields import Fields
 from uwmarl_cli.errors import ArtifactError
+from uwmarl_cli.ingest.artifact import IngestReport
 from uwmarl_cli.units import cell_size, metres, percent
 
 #: Stage folders whose manifests the report checks against their inputs, in pipeline order.
@@ -65,11 +66,11 @@ def stale_alerts(campaign: Path) -> list[Alert]:
     return alerts
 
 
-def synthetic_alert(ingest: Fields) -> Alert | None:
+def synthetic_alert(ingest: IngestReport) -> Alert | None:
     """An alert when logs read by ingest are simulator output, as a `truth.json` beside them (or the
     bundled sample campaign's, for copies of its logs) records by their SHA-256."""
-    hashes = {i.text("sha256") for i in ingest.objs("inputs", required=False)}
-    folders = {Path(f.text("path")).parent for f in ingest.objs("files", required=False)}
+    hashes = {i.sha256 for i in ingest.inputs}
+    folders = {Path(f.path).parent for f in ingest.files}
     synthetic: set[str] = set()
     description = ""
     for folder in [layout.SAMPLE_CAMPAIGN_DIR, *sorted(folders | {f.parent for f in folders})]:

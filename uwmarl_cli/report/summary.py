@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from uwmarl_cli import layout
-from uwmarl_cli._fields import read_fields
 from uwmarl_cli.errors import UwmarlError
+from uwmarl_cli.ingest.artifact import IngestReport
 from uwmarl_cli.report.checks import Alert, map_alerts, recorded_warnings, stale_alerts, synthetic_alert
 from uwmarl_cli.units import duration, metres, number, percent, time_span, watt_hours
 
@@ -83,14 +83,8 @@ class Summary:
 
 def read_summary(campaign: Path) -> Summary:
     """The summary of `campaign`; raises `ArtifactError` naming the file and key of a damaged artifact."""
-    ingest = read_fields(campaign / layout.INGEST_REPORT, "run `uwmarl ingest` first")
-    vehicles = ingest.named("vehicles")
-    times = [
-        (int(t0), int(t1))
-        for _, v in vehicles
-        if (t0 := v.maybe_number("first_time_ns")) is not None
-        and (t1 := v.maybe_number("last_time_ns")) is not None
-    ]
+    ingest = IngestReport.read(campaign / layout.INGEST_REPORT)
+    times = [(v.first_time_ns, v.last_time_ns) for v in ingest.vehicles.values()]
     missions, other, unserved, idle = _plan(campaign)
     alerts = stale_alerts(campaign)
     synthetic = synthetic_alert(ingest)
@@ -105,9 +99,9 @@ def read_summary(campaign: Path) -> Summary:
     )
     return Summary(
         site=campaign.resolve().name,
-        samples=ingest.whole("samples"),
-        variables=tuple(ingest.texts("variables")),
-        vehicles_logged=tuple(name for name, _ in vehicles),
+        samples=ingest.samples,
+        variables=tuple(ingest.variables),
+        vehicles_logged=tuple(ingest.vehicles),
         span_ns=(min(t for t, _ in times), max(t for _, t in times)) if times else None,
         planned=(campaign / layout.PLAN_DIR).is_dir(),
         missions=missions,
@@ -115,7 +109,7 @@ def read_summary(campaign: Path) -> Summary:
         unserved=unserved,
         idle=idle,
         alerts=tuple(alerts),
-        ingest_warnings=len(ingest.texts("warnings")),
+        ingest_warnings=len(ingest.warnings),
         verdicts=evaluation_verdicts(campaign),
     )
 
