@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
@@ -48,6 +47,8 @@ def grid(
 ) -> None:
     """Grid the samples: per-cell count, mean, variance and the paper's rewards, with heatmaps."""
     from uwmarl_cli.grid import GridOptions, grid_campaign, highest_variance_cell
+    from uwmarl_cli.grid.artifact import GridFile
+    from uwmarl_cli.grid.stage import GRID_JSON
 
     box = numbers(bbox, "--bbox") if bbox is not None else None
     if box is not None and len(box) != 4:
@@ -76,9 +77,9 @@ def grid(
         f"{result.samples_no_position} without position, {result.samples_no_value} without {variable}, "
         f"{result.samples_no_layer} outside the depth layers"
     )
-    kept = json.loads((campaign / layout.GRID_DIR / "grid.json").read_text(encoding="utf-8"))["qc"]
-    if kept["excluded"]:
-        typer.echo(f"qc: {kept['excluded']} samples left out by their QARTOD flag (kept: --qc {qc})")
+    kept = GridFile.read(campaign / layout.GRID_DIR / GRID_JSON).qc
+    if kept is not None and kept.excluded:
+        typer.echo(f"qc: {kept.excluded} samples left out by their QARTOD flag (kept: --qc {qc})")
     for index, maps in enumerate(result.maps):
         depth = "all depths" if maps.layer is None else f"{maps.layer[0]:g}-{maps.layer[1]:g} m"
         line = f"layer {index} ({depth}): {int(maps.observed.sum())}/{int(result.in_region.sum())} cells observed"

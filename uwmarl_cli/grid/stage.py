@@ -12,11 +12,10 @@ import numpy as np
 
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
-from uwmarl_cli._fields import is_number, read_fields
 from uwmarl_cli.errors import ArtifactError, ConfigError, OptionError
+from uwmarl_cli.grid.artifact import GridFile, Heatmap, HotCell, QcKept, SampleCounts
 from uwmarl_cli.grid.maps import GridMaps, GridOptions, GridResult, grid_samples, highest_variance_cell
 from uwmarl_cli.grid.region import Region, bbox_region, read_region_geojson
-from uwmarl_cli.grid.spec import GridSpec
 from uwmarl_cli.ingest import SCHEMA, read_samples, sample_columns
 from uwmarl_cli.ingest.qc import USABLE
 from uwmarl_cli.ingest.samples import qc_column
@@ -119,12 +118,8 @@ def write(folder: Path, computed: GridComputed, heatmaps: bool = True) -> None:
         write_bytes(out / CELLS, _cells_parquet(result))
         write_text(out / CELLS_GEOJSON, manifest.dumps(cells_geojson(result)))
         figures = save_heatmaps(result, computed.samples, out) if heatmaps else []
-        doc = {
-            **_grid_json(result, figures, computed.manifest),
-            "qc": {"kept_flags": sorted(computed.qc), "excluded": computed.excluded},
-            "warnings": list(result.warnings),
-        }
-        write_text(out / GRID_JSON, manifest.dumps(doc))
+        doc = _grid_file(result, [Heatmap(**f) for f in figures], computed)
+        write_text(out / GRID_JSON, doc.to_json())
         manifest.seal(out, computed.manifest)
 
 
@@ -152,13 +147,12 @@ def load_grid(campaign: Path, layer: int = 0) -> GridMaps:
 
     folder = campaign / layout.GRID_DIR
     manifest.read(folder)
-    doc = read_fields(folder / GRID_JSON, _RERUN)
-    spec = GridSpec.from_dict(doc.obj("spec").value, doc.source)
-    layers = doc.raw("layers", _is_layer_list, "a non-empty list of null or [top, bottom or null] depths")
+    doc = GridFile.read(folder / GRID_JSON)
+    spec = doc.grid_spec(folder / GRID_JSON)
+    layers = doc.layers
     if not 0 <= layer < len(layers):
         raise ArtifactError(f"{folder / GRID_JSON}: no layer {layer}; it has {len(layers)} layer(s)")
-    variable, ddof = doc.text("variable"), doc.whole("ddof")
-    min_samples = doc.whole("min_samples", minimum=1)
+    variable, ddof, min_samples = doc.variable, doc.ddof, doc.min_samples
     path = folder / CELLS
     try:
         table = pq.read_table(path).to_pandas()
@@ -197,9 +191,7 @@ def load_grid(campaign: Path, layer: int = 0) -> GridMaps:
                 f"never writes; {_RERUN}"
             )
     bounds = layers[layer]
-    depth = (
-        None if bounds is None else (float(bounds[0]), math.inf if bounds[1] is None else float(bounds[1]))
-    )
+    depth = None if bounds is None else (bounds[0], math.inf if bounds[1] is None else bounds[1])
     return GridMaps(
         spec=spec,
         variable=variable,
@@ -209,19 +201,6 @@ def load_grid(campaign: Path, layer: int = 0) -> GridMaps:
         count=grid("count", np.int64),
         observed=observed,
         **stats,
-    )
-
-
-def _is_layer_list(value: object) -> bool:
-    """Whether `value` is grid.json's `layers`: null (all depths) or [top, bottom] with bottom null for none."""
-    return (
-        isinstance(value, list)
-        and bool(value)
-        and all(
-            b is None
-            or (isinstance(b, list) and len(b) == 2 and is_number(b[0]) and (b[1] is None or is_number(b[1])))
-            for b in value
-        )
     )
 
 
@@ -295,35 +274,35 @@ def _json_number(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
-def _grid_json(result: GridResult, figures: list[dict[str, Any]], stage: dict[str, Any]) -> dict[str, Any]:
+def _grid_file(result: GridResult, figures: list[Heatmap], computed: GridComputed) -> GridFile:
     """The grid's description: spec, variable, layers, where the samples went, and the manifest."""
     first = result.maps[0]
-    layers = [None if m.layer is None else [m.layer[0], _json_number(m.layer[1])] for m in result.maps]
     hottest = []
     for index, maps in enumerate(result.maps):
         cell = highest_variance_cell(maps)
         if cell is not None:
-            hottest.append({"layer": index, "row": cell[0], "col": cell[1], "var": float(maps.var[cell])})
-    return {
-        "spec": result.spec.to_dict(),
-        "orientation": "row 0 is the north edge, column 0 the west edge; Up = north = row - 1",
-        "variable": first.variable,
-        "ddof": first.ddof,
-        "min_samples": first.min_samples,
-        "layers": layers,
-        "excluded_cells": [[int(r), int(c)] for r, c in zip(*np.nonzero(~result.in_region), strict=True)],
-        "samples": {
-            "total": result.samples_total,
-            "inside": result.samples_inside,
-            "outside_region": result.samples_outside_region,
-            "no_position": result.samples_no_position,
-            "no_value": result.samples_no_value,
-            "no_layer": result.samples_no_layer,
-        },
-        "highest_variance": hottest,
-        "figures": figures,
-        "manifest": stage,
-    }
+            hottest.append(HotCell(index, cell[0], cell[1], float(maps.var[cell])))
+    return GridFile(
+        spec=result.spec.to_dict(),
+        variable=first.variable,
+        ddof=first.ddof,
+        min_samples=first.min_samples,
+        layers=[None if m.layer is None else (m.layer[0], _json_number(m.layer[1])) for m in result.maps],
+        excluded_cells=[(int(r), int(c)) for r, c in zip(*np.nonzero(~result.in_region), strict=True)],
+        samples=SampleCounts(
+            total=result.samples_total,
+            inside=result.samples_inside,
+            outside_region=result.samples_outside_region,
+            no_position=result.samples_no_position,
+            no_value=result.samples_no_value,
+            no_layer=result.samples_no_layer,
+        ),
+        highest_variance=hottest,
+        figures=figures,
+        manifest=computed.manifest,
+        qc=QcKept(sorted(computed.qc), computed.excluded),
+        warnings=list(result.warnings),
+    )
 
 
 def grid_inputs(campaign: Path) -> list[Path]:

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from uwmarl_cli import __version__, layout, manifest
 from uwmarl_cli._atomic import MANIFEST_NAME, write_text
-from uwmarl_cli._fields import Fields, is_number, read_fields
+from uwmarl_cli._fields import Fields, is_number
 from uwmarl_cli.errors import ArtifactError
 from uwmarl_cli.ingest.artifact import IngestReport
 from uwmarl_cli.layout import REPORT_HTML
@@ -200,29 +200,27 @@ def _grid_section(campaign: Path) -> str:
     folder = campaign / layout.GRID_DIR
     if not folder.is_dir():
         return _missing("maps", "Maps", "uwmarl grid CAMPAIGN")
-    from uwmarl_cli.grid import GridSpec
+    from uwmarl_cli.grid.artifact import GridFile
     from uwmarl_cli.grid.figures import variance_unit
     from uwmarl_cli.grid.stage import GRID_JSON
 
-    doc = read_fields(folder / GRID_JSON, "rerun `uwmarl grid`")
-    spec, counts = GridSpec.from_dict(doc.obj("spec").value, doc.source), doc.obj("samples")
-    variable = doc.text("variable")
+    doc = GridFile.read(folder / GRID_JSON)
+    spec, counts, variable = doc.grid_spec(folder / GRID_JSON), doc.samples, doc.variable
     rows: list[tuple[str, Any]] = [
         ("grid", f"{spec.rows} × {spec.cols} cells of {cell_size(spec.cell_width_m, spec.cell_height_m)} "
                  "(row 0 north, column 0 west)"),
         ("CRS", spec.crs),
-        ("variable", f"{variable} (variance with ddof {doc.whole('ddof')}; unobserved below "
-                     f"{doc.whole('min_samples')} samples)"),
-        ("samples", f"{counts.whole('inside')} inside, {counts.whole('outside_region')} outside the region, "
-                    f"{counts.whole('no_position')} without position, {counts.whole('no_value')} without a value"),
+        ("variable", f"{variable} (variance with ddof {doc.ddof}; unobserved below {doc.min_samples} samples)"),
+        ("samples", f"{counts.inside} inside, {counts.outside_region} outside the region, "
+                    f"{counts.no_position} without position, {counts.no_value} without a value"),
     ]  # fmt: skip
     rows += [
-        (f"highest variance (layer {h.whole('layer')})",
-         f"{number(h.number('var'))} {variance_unit(variable)} at row {h.whole('row')}, col {h.whole('col')}")
-        for h in doc.objs("highest_variance", required=False)
+        (f"highest variance (layer {h.layer})",
+         f"{number(h.var)} {variance_unit(variable)} at row {h.row}, col {h.col}")
+        for h in doc.highest_variance
     ]  # fmt: skip
     # In the order the grid drew them (mean, variance, expanded reward, count), not by file name.
-    drawn = [str(f.value.get("file")) for f in doc.objs("figures", required=False)]
+    drawn = [f.file for f in doc.figures]
     return section("maps", "Maps", [kv_table("grid", rows), _figures(folder.glob("*.png"), drawn)])
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -126,15 +126,15 @@ def reward_map_is_flat(var: np.ndarray, count: np.ndarray, level: float = FLAT_L
 def map_alerts(campaign: Path) -> list[Alert]:
     """Alerts on the grid: mostly unobserved, flat, or finer than the vehicles can locate themselves."""
     from uwmarl_cli.grid import load_grid
+    from uwmarl_cli.grid.artifact import GridFile
+    from uwmarl_cli.grid.stage import GRID_JSON
 
     if not (campaign / layout.GRID_DIR / MANIFEST_NAME).is_file():
         return []
     maps = load_grid(campaign)
     spec = maps.spec
-    excluded = json.loads((campaign / layout.GRID_DIR / "grid.json").read_text(encoding="utf-8")).get(
-        "excluded_cells", []
-    )
-    in_region = spec.rows * spec.cols - (len(excluded) if isinstance(excluded, list) else 0)
+    excluded = GridFile.read(campaign / layout.GRID_DIR / GRID_JSON).excluded_cells
+    in_region = spec.rows * spec.cols - len(excluded)
     observed = int(maps.observed.sum())
     alerts = []
     if in_region and (in_region - observed) / in_region > UNOBSERVED_SHARE:
@@ -178,16 +178,6 @@ def _accuracy_alerts(campaign: Path, width_m: float, height_m: float) -> list[Al
     )]  # fmt: skip
 
 
-def recorded_warnings(docs: Iterable[tuple[str, Path]]) -> list[Alert]:
-    """The `warnings` a stage recorded in its JSON summary (as later stages add them), one alert each."""
-    alerts = []
-    for name, path in docs:
-        try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            continue
-        warnings = doc.get("warnings", []) if isinstance(doc, dict) else []
-        alerts += (
-            [Alert(name, w) for w in warnings if isinstance(w, str)] if isinstance(warnings, list) else []
-        )
-    return alerts
+def recorded_warnings(docs: Iterable[tuple[str, Sequence[str]]]) -> list[Alert]:
+    """The `warnings` each stage recorded in its description (as later stages add them), one alert each."""
+    return [Alert(name, w) for name, warnings in docs for w in warnings]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -90,13 +91,7 @@ def read_summary(campaign: Path) -> Summary:
     synthetic = synthetic_alert(ingest)
     alerts += [synthetic] if synthetic is not None else []
     alerts += map_alerts(campaign)
-    alerts += recorded_warnings(
-        (name, campaign / folder / doc)
-        for name, folder, doc in (
-            ("grid", layout.GRID_DIR, "grid.json"),
-            ("plan", layout.PLAN_DIR, "assignment.json"),
-        )
-    )
+    alerts += recorded_warnings(_recorded(campaign))
     return Summary(
         site=campaign.resolve().name,
         samples=ingest.samples,
@@ -150,6 +145,19 @@ def _plan(
     )
     idle = tuple(Idle(d.vehicle, d.reason) for d in doc.decisions if d.roi is None and d.vehicle not in routes)
     return tuple(missions), tuple(f for f in files if f not in claimed), unserved, idle
+
+
+def _recorded(campaign: Path) -> Iterator[tuple[str, tuple[str, ...]]]:
+    """The warnings the grid and the plan recorded, by stage, of those that ran."""
+    from uwmarl_cli.grid.artifact import GridFile
+    from uwmarl_cli.grid.stage import GRID_JSON
+    from uwmarl_cli.plan import AssignmentFile
+    from uwmarl_cli.plan.stage import ASSIGNMENT
+
+    if (campaign / layout.GRID_DIR / GRID_JSON).is_file():
+        yield "grid", tuple(GridFile.read(campaign / layout.GRID_DIR / GRID_JSON).warnings)
+    if (campaign / layout.PLAN_DIR / ASSIGNMENT).is_file():
+        yield "plan", AssignmentFile.read(campaign / layout.PLAN_DIR / ASSIGNMENT).warnings
 
 
 def _belongs(file: str, vehicle: str) -> bool:
