@@ -107,3 +107,22 @@ def test_a_bad_campaign_scheduler_is_refused_naming_the_file_and_the_key(
     message = str(raised.value)
     assert message.startswith(f"{toml}: {problem}")
     assert "\n" not in message
+
+
+def _tree(folder: Path) -> dict[str, bytes]:
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_a_run_on_two_workers_writes_the_bytes_of_the_local_run(
+    local2: Cluster, day: Path, tmp_path: Path
+) -> None:
+    cli = CliRunner()
+    # One folder name for both: the report is titled by it.
+    here, there = tmp_path / "here" / "site", tmp_path / "there" / "site"
+    local = cli.invoke(app, ["run", str(day), "-o", str(here), "--steps", "200"])
+    remote = cli.invoke(app, ["run", str(day), "-o", str(there), "--steps", "200", "--scheduler", "local:2"])
+    assert local.exit_code == remote.exit_code == 0, remote.output
+    expected, got = _tree(here), _tree(there)
+    assert "report/index.html" in got and "train/q_table.npy" in got
+    assert list(got) == list(expected)
+    assert [name for name in got if got[name] != expected[name]] == []
