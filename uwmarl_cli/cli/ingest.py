@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+import functools
+from collections.abc import Callable, Mapping
+from inspect import Parameter, signature
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -89,21 +91,43 @@ StrictOpt = Annotated[
     bool, typer.Option("--strict", help="Fail on any damage or dropped data instead of reporting it.")
 ]
 
-#: The parameters of the ingest flags `ingest` and `run` share, by name.
-INGEST_FLAGS = (
-    "variable",
-    "tolerance_s",
-    "water",
-    "surface_pressure_hpa",
-    "position_topic",
-    "time_offset",
-    "csv_column",
-    "csv_delimiter",
-    "csv_time_format",
-    "csv_timezone",
-    "qc_limits",
-    "strict",
+#: The ingest flags `ingest` and `run` share, as the parameters `takes_ingest_flags` gives them.
+_FLAG_PARAMETERS = tuple(
+    Parameter(name, Parameter.KEYWORD_ONLY, annotation=kind, default=default)
+    for name, kind, default in (
+        ("variable", VariableOpt, None),
+        ("tolerance_s", ToleranceOpt, 1.0),
+        ("water", WaterOpt, "fresh"),
+        ("surface_pressure_hpa", SurfacePressureOpt, None),
+        ("position_topic", PositionTopicOpt, None),
+        ("time_offset", TimeOffsetOpt, None),
+        ("csv_column", CsvColumnOpt, None),
+        ("csv_delimiter", CsvDelimiterOpt, None),
+        ("csv_time_format", CsvTimeFormatOpt, None),
+        ("csv_timezone", CsvTimezoneOpt, "UTC"),
+        ("qc_limits", QcLimitsOpt, None),
+        ("strict", StrictOpt, False),
+    )
 )
+#: The parameters of the ingest flags, by name.
+INGEST_FLAGS = tuple(p.name for p in _FLAG_PARAMETERS)
+
+
+def takes_ingest_flags(command: Callable[..., None]) -> Callable[..., None]:
+    """Give `command` the ingest flags after its own parameters, declared once for every command
+    that ingests; the command reads them from its context's `params` (`ingest_options`, `given_flags`)."""
+    own = signature(command, eval_str=True)
+
+    @functools.wraps(command)
+    def wrapper(*args: Any, **kwargs: Any) -> None:
+        for name in INGEST_FLAGS:
+            kwargs.pop(name, None)
+        command(*args, **kwargs)
+
+    wrapper.__signature__ = own.replace(  # type: ignore[attr-defined]
+        parameters=[*own.parameters.values(), *_FLAG_PARAMETERS]
+    )
+    return wrapper
 
 
 #: The `IngestOptions` field each flag sets, where the names differ or the value is used as it is.
@@ -154,25 +178,14 @@ def ingest_options(params: Mapping[str, Any], **extra: Any) -> IngestOptions:
     return IngestOptions(variables=variables, csv_columns=tuple(pairs), **given, **extra)
 
 
+@takes_ingest_flags
 def ingest(
     ctx: typer.Context,
     logs: Annotated[
         list[Path], typer.Argument(help="Log files or folders (searched recursively), or one campaign.toml.")
     ],
     output: Annotated[Path, typer.Option("-o", "--output", help="Campaign folder to write.")],
-    variable: VariableOpt = None,
-    tolerance_s: ToleranceOpt = 1.0,
-    water: WaterOpt = "fresh",
-    surface_pressure_hpa: SurfacePressureOpt = None,
-    position_topic: PositionTopicOpt = None,
-    time_offset: TimeOffsetOpt = None,
-    csv_column: CsvColumnOpt = None,
-    csv_delimiter: CsvDelimiterOpt = None,
-    csv_time_format: CsvTimeFormatOpt = None,
-    csv_timezone: CsvTimezoneOpt = "UTC",
-    qc_limits: QcLimitsOpt = None,
     jobs: Annotated[int, typer.Option(help="Files read in parallel (processes).")] = 1,
-    strict: StrictOpt = False,
     scheduler: SchedulerOption = None,
 ) -> None:
     """Read logs (tlog, BlueOS/ROS 2 MCAP, DataFlash, CSV) or a campaign.toml into one samples table."""

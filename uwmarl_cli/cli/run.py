@@ -9,21 +9,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from uwmarl_cli.cli._common import SchedulerOption
-from uwmarl_cli.cli.ingest import (
-    CsvColumnOpt,
-    CsvDelimiterOpt,
-    CsvTimeFormatOpt,
-    CsvTimezoneOpt,
-    PositionTopicOpt,
-    QcLimitsOpt,
-    SurfacePressureOpt,
-    TimeOffsetOpt,
-    ToleranceOpt,
-    VariableOpt,
-    WaterOpt,
-    given_flags,
-    ingest_options,
-)
+from uwmarl_cli.cli.ingest import given_flags, ingest_options, takes_ingest_flags
 from uwmarl_cli.errors import ConfigError, OptionError
 
 if TYPE_CHECKING:
@@ -31,6 +17,7 @@ if TYPE_CHECKING:
     from uwmarl_cli.run import StageOutcome
 
 
+@takes_ingest_flags
 def run(
     ctx: typer.Context,
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder to write the campaign(s) into.")],
@@ -89,17 +76,6 @@ def run(
         bool,
         typer.Option(help="Recompute every stage, also in folders whose manifest.json is damaged."),
     ] = False,
-    variable: VariableOpt = None,
-    tolerance_s: ToleranceOpt = 1.0,
-    water: WaterOpt = "fresh",
-    surface_pressure_hpa: SurfacePressureOpt = None,
-    position_topic: PositionTopicOpt = None,
-    time_offset: TimeOffsetOpt = None,
-    csv_column: CsvColumnOpt = None,
-    csv_delimiter: CsvDelimiterOpt = None,
-    csv_time_format: CsvTimeFormatOpt = None,
-    csv_timezone: CsvTimezoneOpt = "UTC",
-    qc_limits: QcLimitsOpt = None,
     scheduler: SchedulerOption = None,
 ) -> None:
     """Run ingest, grid, train, (sweep), plan and report, reusing stages whose inputs are unchanged."""
