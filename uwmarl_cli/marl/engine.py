@@ -695,48 +695,6 @@ def _advance_surface(
             curve[i, t] /= k_run
 
 
-def route_clock(
-    comms: Comms,
-    period: int,
-    lead_ms: np.ndarray,
-    legs_ms: np.ndarray,
-    n_steps: np.ndarray,
-    sample_ms: np.ndarray,
-    key: np.uint64,
-) -> tuple[np.ndarray, np.ndarray, int, int]:
-    """Time fixed routes (no learning) in `comms` mode: (parts (K, 4) ms, totals (K,) ms, surfacings, collisions).
-
-    Vehicle k travels `lead_ms[k]`, then per each of its `n_steps[k]` cells samples `sample_ms[k]`
-    and moves `legs_ms[k, t]` (the last leg back to its start); `key` keys the surface back-offs.
-    """
-    k_all = n_steps.size
-    parts = np.zeros((k_all, 4), dtype=np.int64)
-    total = np.zeros(k_all, dtype=np.int64)
-    if comms.mode == "ideal":
-        for k in range(k_all):
-            parts[k, 0] = lead_ms[k] + legs_ms[k, : n_steps[k]].sum()
-            parts[k, 1] = n_steps[k] * sample_ms[k]
-        total[:] = parts.sum(axis=1)
-        return parts, total, 0, 0
-    if comms.mode == "underwater":
-        surfacings = underwater_clock(
-            legs_ms,
-            n_steps,
-            sample_ms,
-            lead_ms,
-            period,
-            to_ms(comms.surfacing_s),
-            to_ms(comms.slot_s),
-            parts,
-            total,
-            np.empty(0, dtype=np.int64),
-        )
-        return parts, total, int(surfacings), 0
-    vehicles = Vehicles(n_steps, sample_ms, lead_ms, legs_ms, parts, total)
-    collisions, _ = surface_sim(vehicles, to_ms(comms.slot_s), comms.backoff_slots, key, None)
-    return parts, total, 0, int(collisions)
-
-
 def converged_at(last_change: int, steps: int, window: int) -> int | None:
     """Steps to convergence: the last change if `window` or more unchanged steps follow it to the end, else None."""
     return last_change if steps - last_change >= window else None

@@ -37,8 +37,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from uwmarl_cli.grid import GridMaps, GridSpec, cell_stats, expand_reward
-from uwmarl_cli.marl.comms import PARTS, Comms, Survey, backoff_key, to_ms
-from uwmarl_cli.marl.engine import route_clock
+from uwmarl_cli.marl.comms import PARTS, Comms, Survey, backoff_key, to_ms, underwater_clock
+from uwmarl_cli.marl.engine import Vehicles, surface_sim
 from uwmarl_cli.marl.params import ACTION_DCOL, ACTION_DROW
 from uwmarl_cli.plan.fleet import Vehicle
 
@@ -47,6 +47,48 @@ if TYPE_CHECKING:
 
 #: The shared searched-cells table: refined (row, col) over the whole grid → the vehicle's id.
 SearchedCells = dict[tuple[int, int], str]
+
+
+def route_clock(
+    comms: Comms,
+    period: int,
+    lead_ms: np.ndarray,
+    legs_ms: np.ndarray,
+    n_steps: np.ndarray,
+    sample_ms: np.ndarray,
+    key: np.uint64,
+) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """Time fixed routes (no learning) in `comms` mode: (parts (K, 4) ms, totals (K,) ms, surfacings, collisions).
+
+    Vehicle k travels `lead_ms[k]`, then per each of its `n_steps[k]` cells samples `sample_ms[k]`
+    and moves `legs_ms[k, t]` (the last leg back to its start); `key` keys the surface back-offs.
+    """
+    k_all = n_steps.size
+    parts = np.zeros((k_all, 4), dtype=np.int64)
+    total = np.zeros(k_all, dtype=np.int64)
+    if comms.mode == "ideal":
+        for k in range(k_all):
+            parts[k, 0] = lead_ms[k] + legs_ms[k, : n_steps[k]].sum()
+            parts[k, 1] = n_steps[k] * sample_ms[k]
+        total[:] = parts.sum(axis=1)
+        return parts, total, 0, 0
+    if comms.mode == "underwater":
+        surfacings = underwater_clock(
+            legs_ms,
+            n_steps,
+            sample_ms,
+            lead_ms,
+            period,
+            to_ms(comms.surfacing_s),
+            to_ms(comms.slot_s),
+            parts,
+            total,
+            np.empty(0, dtype=np.int64),
+        )
+        return parts, total, int(surfacings), 0
+    vehicles = Vehicles(n_steps, sample_ms, lead_ms, legs_ms, parts, total)
+    collisions, _ = surface_sim(vehicles, to_ms(comms.slot_s), comms.backoff_slots, key, None)
+    return parts, total, 0, int(collisions)
 
 
 @dataclass(frozen=True)
