@@ -322,3 +322,17 @@ def test_frames_with_undefined_incompat_flags_are_refused_like_pymavlink() -> No
     report = decode_tlog(np.frombuffer(b"".join(parts), np.uint8), "mem").report
     assert report.frames == 5
     assert report.bytes_skipped == len(parts[2])
+
+
+def test_a_log_cut_short_while_it_is_read_reads_as_the_bytes_that_are_left() -> None:
+    # A file truncated between its size's read and its bytes' (a recorder rotating it, say).
+    data = np.frombuffer(_CLEAN * 3, np.uint8)
+    cut = 2 * len(_CLEAN) + 37
+
+    def window(start: int, end: int) -> np.ndarray:
+        return data[start : min(end, cut)]
+
+    with patch.object(tlog_module, "WINDOW_BYTES", 500):
+        shrunk = tlog_module._decode(window, data.size, "log", None)
+    _same_tlog(shrunk, decode_tlog(data[:cut], "log"))
+    assert shrunk.report.bytes_total == cut and shrunk.report.frames == 2 * 24 + 1

@@ -140,7 +140,10 @@ def _decode(window: Window, size: int, path: str | Path, types: Iterable[str] | 
         stop = int(state[0]) + WINDOW_BYTES
         if stop + _scan.LOOKAHEAD >= size:
             stop = size  # the last window: it holds the rest of the file
-        buf = window(origin, min(stop + _scan.LOOKAHEAD, size))
+        end = min(stop + _scan.LOOKAHEAD, size)
+        buf = window(origin, end)
+        if buf.size < end - origin:  # the file shrank while it was read: what is left is all of it
+            size = stop = origin + int(buf.size)
         rec, stamp, ids, meta, n, s, q = _scan.scan(
             buf, dialect.known, dialect.crc_extra, dialect.full_length, wanted, origin, stop, state
         )
