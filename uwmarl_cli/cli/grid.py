@@ -46,9 +46,7 @@ def grid(
     ] = False,
 ) -> None:
     """Grid the samples: per-cell count, mean, variance and the paper's rewards, with heatmaps."""
-    from uwmarl_cli.grid import GridOptions, grid_campaign, highest_variance_cell
-    from uwmarl_cli.grid.artifact import GridFile
-    from uwmarl_cli.grid.stage import GRID_JSON
+    from uwmarl_cli.grid import GridOptions, highest_variance_cell, stage
 
     box = numbers(bbox, "--bbox") if bbox is not None else None
     if box is not None and len(box) != 4:
@@ -66,8 +64,9 @@ def grid(
         depth_layers=numbers(depth_layers, "--depth-layers") if depth_layers is not None else (),
     )
     with switch_as_flag("set allow_large", "give --allow-large"):
-        result = grid_campaign(campaign, options, allow_large=allow_large, qc=_qc_flags(qc))
-    spec = result.spec
+        computed = stage.compute(campaign, options, allow_large=allow_large, qc=_qc_flags(qc))
+    stage.write(campaign / layout.GRID_DIR, computed)
+    result, spec = computed.result, computed.result.spec
     typer.echo(
         f"grid: {spec.rows} x {spec.cols} cells of {spec.cell_width_m:.2f} m x {spec.cell_height_m:.2f} m, "
         f"CRS {spec.crs}"
@@ -77,9 +76,8 @@ def grid(
         f"{result.samples_no_position} without position, {result.samples_no_value} without {variable}, "
         f"{result.samples_no_layer} outside the depth layers"
     )
-    kept = GridFile.read(campaign / layout.GRID_DIR / GRID_JSON).qc
-    if kept is not None and kept.excluded:
-        typer.echo(f"qc: {kept.excluded} samples left out by their QARTOD flag (kept: --qc {qc})")
+    if computed.excluded:
+        typer.echo(f"qc: {computed.excluded} samples left out by their QARTOD flag (kept: --qc {qc})")
     for index, maps in enumerate(result.maps):
         depth = "all depths" if maps.layer is None else f"{maps.layer[0]:g}-{maps.layer[1]:g} m"
         line = f"layer {index} ({depth}): {int(maps.observed.sum())}/{int(result.in_region.sum())} cells observed"
