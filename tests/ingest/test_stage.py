@@ -117,3 +117,14 @@ def test_each_input_is_sniffed_once_and_a_cut_off_mcap_only_at_its_head(
     sniffed.clear()
     ingest([tmp_path], tmp_path / "out")
     assert sorted(p.name for p in sniffed) == ["cut.mcap", "dive.tlog"]
+
+
+def test_samples_parquet_keeps_a_dictionary_for_every_column_but_the_time(tmp_path: Path) -> None:
+    import pyarrow.parquet as pq
+
+    out = tmp_path / "campaign"
+    ingest([SITE / "raritan-sys1-surface.tlog"], out)
+    chunks = pq.ParquetFile(out / layout.SAMPLES).metadata.row_group(0)
+    encodings = {chunks.column(i).path_in_schema: chunks.column(i).encodings for i in range(chunks.num_columns)}
+    assert "RLE_DICTIONARY" not in encodings.pop("time_ns")
+    assert all("RLE_DICTIONARY" in e for e in encodings.values()), encodings

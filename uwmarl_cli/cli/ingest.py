@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from uwmarl_cli.cli._common import SchedulerOption
+from uwmarl_cli.cli._memory import return_freed_memory
 
 if TYPE_CHECKING:
     from uwmarl_cli.ingest import IngestOptions, LogSummary
@@ -189,6 +190,7 @@ def ingest(
     scheduler: SchedulerOption = None,
 ) -> None:
     """Read logs (tlog, BlueOS/ROS 2 MCAP, DataFlash, CSV) or a campaign.toml into one samples table."""
+    return_freed_memory()
     from rich.progress import BarColumn, DownloadColumn, Progress, TextColumn, TimeRemainingColumn
 
     from uwmarl_cli.campaign import Campaign, ingest_campaign, load_campaign

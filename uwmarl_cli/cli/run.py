@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from uwmarl_cli.cli._common import SchedulerOption
+from uwmarl_cli.cli._memory import return_freed_memory
 from uwmarl_cli.cli.ingest import given_flags, ingest_options, takes_ingest_flags
 from uwmarl_cli.errors import ConfigError, OptionError
 
@@ -79,6 +80,7 @@ def run(
     scheduler: SchedulerOption = None,
 ) -> None:
     """Run ingest, grid, train, (sweep), plan and report, reusing stages whose inputs are unchanged."""
+    return_freed_memory()
     from uwmarl_cli.cluster import parse_scheduler
     from uwmarl_cli.grid import GridOptions
     from uwmarl_cli.marl.train import TrainConfig

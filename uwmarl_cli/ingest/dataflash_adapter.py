@@ -24,6 +24,7 @@ from uwmarl_cli.ingest.options import (
     surface_hpa,
 )
 from uwmarl_cli.ingest.registry import FileResult
+from uwmarl_cli.ingest.samples import constant_strings
 from uwmarl_cli.ingest.streams import DEPTH_COLUMNS, ENERGY_COLUMNS, POSITION_COLUMNS, Streams, empty_frame
 from uwmarl_cli.mavlink.dataflash import FMT_ID, HEAD, DataflashLog, boot_to_utc_ns, read_dataflash
 
@@ -100,7 +101,7 @@ def _positions(log: DataflashLog, offset_ns: int) -> pd.DataFrame:
                     "time_ns": table["TimeUS"][good].astype(np.int64) * 1000 + offset_ns,
                     "lat_deg": table["Lat"][good].astype(np.float64),
                     "lon_deg": table["Lng"][good].astype(np.float64),
-                    "position_source": pd.array([source] * n, dtype="string"),
+                    "position_source": constant_strings(source, n),
                     "position_rank": np.full(n, rank, np.int64),
                 }
             )
@@ -120,7 +121,7 @@ def _depths(log: DataflashLog, offset_ns: int, options: IngestOptions) -> pd.Dat
         {
             "time_ns": baro["TimeUS"].astype(np.int64) * 1000 + offset_ns,
             "depth_m": depth_from_pressure_m(hpa, surface_hpa(hpa, options), options.density_kg_m3),
-            "depth_source": pd.array(["baro1"] * len(hpa), dtype="string"),
+            "depth_source": constant_strings("baro1", len(hpa)),
         }
     )
 

@@ -24,6 +24,7 @@ from uwmarl_cli.ingest.options import (
     surface_hpa,
 )
 from uwmarl_cli.ingest.registry import FileResult
+from uwmarl_cli.ingest.samples import constant_strings
 from uwmarl_cli.ingest.streams import DEPTH_COLUMNS, ENERGY_COLUMNS, POSITION_COLUMNS, Streams, empty_frame
 from uwmarl_cli.mavlink._dialect import ardupilotmega
 from uwmarl_cli.mavlink.tlog import MessageTable
@@ -143,7 +144,7 @@ def _positions(tables: Tables, sysid: int) -> tuple[pd.DataFrame, list[str]]:
                     "time_ns": t,
                     "lat_deg": lat,
                     "lon_deg": lon,
-                    "position_source": pd.array([source] * len(t), dtype="string"),
+                    "position_source": constant_strings(source, len(t)),
                     "position_rank": np.full(len(t), rank, np.int64),
                 }
             )
@@ -208,7 +209,7 @@ def _depths(tables: Tables, sysid: int, options: IngestOptions) -> pd.DataFrame:
         source = "local_ned_z"
         t = _ns(ned)
     return pd.DataFrame(
-        {"time_ns": t, "depth_m": depth, "depth_source": pd.array([source] * len(t), dtype="string")}
+        {"time_ns": t, "depth_m": depth, "depth_source": constant_strings(source, len(t))}
     )
 
 

@@ -23,6 +23,7 @@ from uwmarl_cli.errors import ConfigError, LogFormatError, OptionError
 from uwmarl_cli.ingest import _mcap
 from uwmarl_cli.ingest.options import IngestOptions, Variable, depth_from_pressure_m, surface_hpa
 from uwmarl_cli.ingest.registry import FileResult, read_head
+from uwmarl_cli.ingest.samples import constant_strings
 from uwmarl_cli.ingest.streams import DEPTH_COLUMNS, ENERGY_COLUMNS, POSITION_COLUMNS, Streams, empty_frame
 
 NAVSATFIX = "sensor_msgs/msg/NavSatFix"
@@ -267,7 +268,7 @@ def _positions(rows: list[tuple[int, Any]]) -> pd.DataFrame:
             "time_ns": t.astype(np.int64),
             "lat_deg": lat.astype(np.float64),
             "lon_deg": lon.astype(np.float64),
-            "position_source": pd.array(["navsatfix"] * len(t), dtype="string"),
+            "position_source": constant_strings("navsatfix", len(t)),
             "position_rank": np.zeros(len(t), np.int64),
         }
     )
@@ -304,7 +305,7 @@ def _depths(rows: list[tuple[int, Any]], topic: str | None, options: IngestOptio
         {
             "time_ns": t,
             "depth_m": depth_from_pressure_m(hpa, surface_hpa(hpa, options), options.density_kg_m3),
-            "depth_source": pd.array([f"fluidpressure:{topic}"] * len(t), dtype="string"),
+            "depth_source": constant_strings(f"fluidpressure:{topic}", len(t)),
         }
     )
 

@@ -321,88 +321,10 @@ def compute(
 ) -> IngestComputed:
     """Read, merge and check every log under `inputs`, writing nothing (the errors of `ingest`)."""
     variables = [v.column for v in options.variables]
-    with connect(options.scheduler) as cluster:
-        logs, skipped = collect_logs(inputs)
-        if logs and all(adapter.name in MAVLINK_FORMATS for _, adapter in logs):
-            # Only MAVLink logs: a DataFlash source is a mistake here, not another format's variable.
-            for variable in options.variables:
-                source_message(variable)
-        given = {p.resolve() for p in inputs if not p.is_dir()}
-        read, failed = _read_all(logs, options, progress, given, cluster)
-    files = [p for p, _ in logs]
-    found = len(files) + len(skipped)
-    skipped += failed
-    results = place_boot_clocks(read, options.time_offset_s is not None)
     named = {Path(p).resolve(): v for p, v in (vehicle_names or {}).items()}
-
-    pieces: list[Piece] = []
-    per_file: list[FileEntry] = []
-    warnings: list[str] = []
-    notes: list[str] = []
-    problems: list[str] = []
-    damage: list[str] = []  # what was damaged, for the error when nothing could be read
-    for result in results:
-        lines = damage_warnings(result)
-        warnings.extend(lines)
-        notes.extend(file_notes(result))
-        # A lone file is already named by the error; several need each problem to say whose it is.
-        problems.extend(p if len(files) == 1 else f"{result.path}: {p}" for p in result.problems)
-        damage.extend(line.removeprefix(f"{result.path}: ") if len(files) == 1 else line for line in lines)
-        joined: dict[str, JoinCounts] = {}
-        frozen: dict[str, dict[str, int]] = {}
-        dropped_implausible: dict[str, dict[str, int]] = {}
-        for raw in result.streams:
-            streams, dropped = drop_frozen_fixes(
-                dataclasses.replace(raw, vehicle=shown(raw.vehicle), source_file=shown(raw.source_file))
-            )
-            if dropped:
-                frozen[streams.vehicle] = dropped
-                what = ", ".join(f"{n} {source}" for source, n in sorted(dropped.items()))
-                warnings.append(
-                    f"{result.path}: {streams.vehicle}: dropped frozen position fixes ({what}): "
-                    "the same lat/lon for 10 s or more while the vehicle moved (a UGPS without lock)"
-                )
-            streams, off_globe = positions_in_range(streams)
-            if off_globe:
-                warnings.append(
-                    f"{result.path}: {streams.vehicle}: {off_globe} position fixes dropped: "
-                    "latitude beyond ±90° or longitude beyond ±180°"
-                )
-            samples, counts = join(streams, options.tolerance_ns)
-            if WATER_DEPTH in samples.columns and result.format in MAVLINK_FORMATS:
-                # The bottom lies the altimeter's distance below the vehicle.
-                samples[WATER_DEPTH] = samples[WATER_DEPTH] + samples["depth_m"]
-            samples, implausible = plausible_samples(samples, variables, result.path)
-            if implausible:
-                what = ", ".join(f"{n} with an impossible {c}" for c, n in sorted(implausible.items()))
-                warnings.append(f"{result.path}: {streams.vehicle}: samples dropped: {what}")
-                dropped_implausible[streams.vehicle] = implausible
-            pieces.append(
-                Piece(
-                    samples,
-                    result.path,
-                    result.format,
-                    group_of(result.path, streams.vehicle, named),
-                    streams.energy,
-                )
-            )
-            joined[streams.vehicle] = counts
-            if counts.no_position:
-                warnings.append(
-                    f"{result.path}: {streams.vehicle}: {counts.no_position} of {counts.readings} readings "
-                    f"dropped: no position within {options.tolerance_s:g} s"
-                )
-        per_file.append(
-            FileEntry(
-                path=str(result.path),
-                format=result.format,
-                report=result.report,
-                vehicles={v: vars(c) for v, c in joined.items()},
-                frozen_fixes_dropped=frozen,
-                implausible_dropped=dropped_implausible,
-                problems=list(result.problems),
-            )
-        )
+    read = _read(inputs, options, progress, named)
+    files, skipped, pieces = read.files, read.skipped, read.pieces
+    problems, damage, warnings, notes = read.problems, read.damage, read.warnings, read.notes
     merged, timelines, energy = merge(pieces, options.tolerance_ns, named)
     for vehicle, timeline in sorted(timelines.items()):
         for owner, n in sorted(timeline.get("duplicates_of", {}).items()):
@@ -416,7 +338,7 @@ def compute(
             warnings.append(far.warning())
     frames = [merged] if len(merged) else []
     samples = pd.concat(frames, ignore_index=True) if frames else empty_samples(variables)
-    skips = [skip_line(skipped, found)] if skipped else []
+    skips = [skip_line(skipped, read.found)] if skipped else []
     if samples.empty:
         raise NoDataError(
             ", ".join(shown(f) for f in files),
@@ -442,11 +364,11 @@ def compute(
         variables=variables,
         samples=len(samples),
         vehicles=_vehicle_summary(samples, energy),
-        files=per_file,
+        files=read.per_file,
         timelines=timelines,
         qc=qc_counts,
         far_positions_dropped=dataclasses.asdict(far) if far is not None else None,
-        files_found=found,
+        files_found=read.found,
         files_contributing=sorted({str(p.path) for p in pieces if len(p.samples)}),
         skipped_files=[SkippedFile(str(s.path), s.reason) for s in skipped],
         ignored_files=[str(s.path) for s in skipped if s.reason == NOT_A_LOG],
@@ -454,6 +376,105 @@ def compute(
         notes=notes,
     )
     return IngestComputed(samples, report, stage_manifest)
+
+
+@dataclass
+class _Found:
+    """What the read phase found: one piece per vehicle and file, and what each file said."""
+
+    files: list[Path]
+    found: int
+    skipped: list[Skipped]
+    pieces: list[Piece] = dataclasses.field(default_factory=list)
+    per_file: list[FileEntry] = dataclasses.field(default_factory=list)
+    warnings: list[str] = dataclasses.field(default_factory=list)
+    notes: list[str] = dataclasses.field(default_factory=list)
+    problems: list[str] = dataclasses.field(default_factory=list)
+    damage: list[str] = dataclasses.field(default_factory=list)  # for the error when nothing could be read
+
+
+def _read(
+    inputs: Sequence[Path], options: IngestOptions, progress: ProgressCallback | None, named: Mapping[Path, str]
+) -> _Found:
+    """Read every log and join each vehicle's streams into samples.
+
+    The decoded streams are dropped when this returns, so what follows (the QC's libraries among
+    it) runs beside the samples alone.
+    """
+    variables = [v.column for v in options.variables]
+    with connect(options.scheduler) as cluster:
+        logs, skipped = collect_logs(inputs)
+        if logs and all(adapter.name in MAVLINK_FORMATS for _, adapter in logs):
+            # Only MAVLink logs: a DataFlash source is a mistake here, not another format's variable.
+            for variable in options.variables:
+                source_message(variable)
+        given = {p.resolve() for p in inputs if not p.is_dir()}
+        read, failed = _read_all(logs, options, progress, given, cluster)
+    files = [p for p, _ in logs]
+    out = _Found(files, len(files) + len(skipped), skipped + failed)
+    for result in place_boot_clocks(read, options.time_offset_s is not None):
+        lines = damage_warnings(result)
+        out.warnings.extend(lines)
+        out.notes.extend(file_notes(result))
+        # A lone file is already named by the error; several need each problem to say whose it is.
+        out.problems.extend(p if len(files) == 1 else f"{result.path}: {p}" for p in result.problems)
+        out.damage.extend(line.removeprefix(f"{result.path}: ") if len(files) == 1 else line for line in lines)
+        joined: dict[str, JoinCounts] = {}
+        frozen: dict[str, dict[str, int]] = {}
+        dropped_implausible: dict[str, dict[str, int]] = {}
+        for raw in result.streams:
+            streams, dropped = drop_frozen_fixes(
+                dataclasses.replace(raw, vehicle=shown(raw.vehicle), source_file=shown(raw.source_file))
+            )
+            if dropped:
+                frozen[streams.vehicle] = dropped
+                what = ", ".join(f"{n} {source}" for source, n in sorted(dropped.items()))
+                out.warnings.append(
+                    f"{result.path}: {streams.vehicle}: dropped frozen position fixes ({what}): "
+                    "the same lat/lon for 10 s or more while the vehicle moved (a UGPS without lock)"
+                )
+            streams, off_globe = positions_in_range(streams)
+            if off_globe:
+                out.warnings.append(
+                    f"{result.path}: {streams.vehicle}: {off_globe} position fixes dropped: "
+                    "latitude beyond ±90° or longitude beyond ±180°"
+                )
+            samples, counts = join(streams, options.tolerance_ns)
+            if WATER_DEPTH in samples.columns and result.format in MAVLINK_FORMATS:
+                # The bottom lies the altimeter's distance below the vehicle.
+                samples[WATER_DEPTH] = samples[WATER_DEPTH] + samples["depth_m"]
+            samples, implausible = plausible_samples(samples, variables, result.path)
+            if implausible:
+                what = ", ".join(f"{n} with an impossible {c}" for c, n in sorted(implausible.items()))
+                out.warnings.append(f"{result.path}: {streams.vehicle}: samples dropped: {what}")
+                dropped_implausible[streams.vehicle] = implausible
+            out.pieces.append(
+                Piece(
+                    samples,
+                    result.path,
+                    result.format,
+                    group_of(result.path, streams.vehicle, named),
+                    streams.energy,
+                )
+            )
+            joined[streams.vehicle] = counts
+            if counts.no_position:
+                out.warnings.append(
+                    f"{result.path}: {streams.vehicle}: {counts.no_position} of {counts.readings} readings "
+                    f"dropped: no position within {options.tolerance_s:g} s"
+                )
+        out.per_file.append(
+            FileEntry(
+                path=str(result.path),
+                format=result.format,
+                report=result.report,
+                vehicles={v: vars(c) for v, c in joined.items()},
+                frozen_fixes_dropped=frozen,
+                implausible_dropped=dropped_implausible,
+                problems=list(result.problems),
+            )
+        )
+    return out
 
 
 def write(output: Path, computed: IngestComputed) -> None:
@@ -514,7 +535,9 @@ def _write_parquet(samples: pd.DataFrame, stage_manifest: dict[str, Any], fh: Bi
     """Write the samples as zstd Parquet with the manifest in its metadata, one row group at a time.
 
     Row groups of pyarrow's default length give the bytes `pq.write_table` gives, while memory
-    holds one group's Arrow copy, not the table's.
+    holds one group's Arrow copy, not the table's. Every column but the time is dictionary
+    encoded: the time is unique per sample, so its dictionary would only cost memory (31 MB for
+    180,000 samples) and size.
     """
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -523,7 +546,8 @@ def _write_parquet(samples: pd.DataFrame, stage_manifest: dict[str, Any], fh: Bi
     schema = schema.with_metadata(
         {**(schema.metadata or {}), b"uwmarl": manifest.dumps(stage_manifest).encode()}
     )
-    with pq.ParquetWriter(fh, schema, compression="zstd") as writer:
+    dictionary = [name for name in schema.names if name != "time_ns"]
+    with pq.ParquetWriter(fh, schema, compression="zstd", use_dictionary=dictionary) as writer:
         for start in range(0, len(samples), _ROW_GROUP_ROWS) or [0]:
             part = samples.iloc[start : start + _ROW_GROUP_ROWS]
             writer.write_table(pa.Table.from_pandas(part, schema=schema, preserve_index=False))

@@ -59,7 +59,9 @@ class MessageTable:
         return self.values[field_name]
 
     def where(self, mask: np.ndarray) -> MessageTable:
-        """Return the rows selected by a boolean mask."""
+        """Return the rows selected by a boolean mask (the table itself when it selects every row)."""
+        if mask.all():
+            return self
         return MessageTable(
             self.name, self.time_us[mask], self.sysid[mask], self.compid[mask], self.values[mask]
         )
@@ -112,7 +114,7 @@ class _Parts:
     """One message type's frames, window by window."""
 
     stamp: list[np.ndarray] = field(default_factory=list)
-    meta: list[np.ndarray] = field(default_factory=list)
+    sender: list[np.ndarray] = field(default_factory=list)  # uint8 rows (sysid, compid)
     raw: list[np.ndarray] = field(default_factory=list)
 
 
@@ -157,7 +159,7 @@ def _decode(window: Window, size: int, path: str | Path, types: Iterable[str] | 
                 msgid = int(ids[chunk[0]])
                 one = parts.setdefault(msgid, _Parts())
                 one.stamp.append(stamp[chunk])
-                one.meta.append(meta[chunk])
+                one.sender.append(meta[chunk, :2].astype(np.uint8))
                 starts = rec[chunk] + 8 + meta[chunk, 2]
                 one.raw.append(_scan.gather(buf, starts, meta[chunk, 3], dialect.by_id[msgid].wire_length))
         if stop == size:
@@ -182,12 +184,12 @@ def _decode(window: Window, size: int, path: str | Path, types: Iterable[str] | 
     for msgid in sorted(parts):
         layout = dialect.by_id[msgid]
         one = parts.pop(msgid)
-        meta = np.concatenate(one.meta)
+        sender = np.concatenate(one.sender)
         messages[layout.name] = MessageTable(
             name=layout.name,
             time_us=np.concatenate(one.stamp),
-            sysid=meta[:, 0].astype(np.uint8),
-            compid=meta[:, 1].astype(np.uint8),
+            sysid=np.ascontiguousarray(sender[:, 0]),
+            compid=np.ascontiguousarray(sender[:, 1]),
             values=np.concatenate(one.raw).view(layout.dtype).reshape(-1),
         )
     return Tlog(report=report, messages=messages)
