@@ -5,7 +5,7 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 
 class UwmarlError(Exception):
@@ -117,7 +117,13 @@ def read_toml(path: Path, what: str) -> dict[str, Any]:
         raise InputError(path, f"not valid TOML ({exc})") from None
 
 
-def check_choice(field: str, value: object, allowed: Sequence[str]) -> None:
-    """Refuse `value` for the option `field` unless it is one of `allowed`."""
-    if value not in allowed:
-        raise OptionError(field, repr(value), f"choose one of {', '.join(allowed)}")
+#: A value among fixed choices (a `Literal` type's strings).
+Choice = TypeVar("Choice", bound=str)
+
+
+def check_choice(field: str, value: object, allowed: Sequence[Choice]) -> Choice:
+    """Return `value` as the one of `allowed` it equals (so typed as they are); refuse it for the option `field` otherwise."""
+    for choice in allowed:
+        if value == choice:
+            return choice
+    raise OptionError(field, repr(value), f"choose one of {', '.join(allowed)}")

@@ -69,10 +69,15 @@ def plan(
     surface_every: SurfaceEveryOption = None,
 ) -> None:
     """Pick regions of interest, assign vehicles, plan routes and write mission files."""
+    from uwmarl_cli.errors import check_choice
+    from uwmarl_cli.marl.comms import COMMS_MODES
+    from uwmarl_cli.marl.params import REWARD_KINDS
+    from uwmarl_cli.plan.assign import ASSIGN_MODES
     from uwmarl_cli.plan.stage import DEFAULT_PLANNER, PlanOptions, plan_campaign
+    from uwmarl_cli.plan.survey import PLANNER_NAMES
 
     options = PlanOptions(
-        planner=DEFAULT_PLANNER if planner is None else planner,  # type: ignore[arg-type]  # PlanOptions checks it
+        planner=DEFAULT_PLANNER if planner is None else check_choice("planner", planner, PLANNER_NAMES),
         roi=roi,
         roi_level=roi_level,
         noise_std=noise_std,
@@ -80,13 +85,13 @@ def plan(
         beta=beta,
         psi=psi,
         refine=refine,
-        assign=assign,  # type: ignore[arg-type]  # PlanOptions checks the value
+        assign=check_choice("assign", assign, ASSIGN_MODES),
         seed=seed,
         connectivity=connectivity,  # type: ignore[arg-type]
-        reward=reward,
+        reward=check_choice("reward", reward, REWARD_KINDS),
         steps=steps,
         layer=layer,
-        comms=comms,
+        comms=check_choice("comms", comms, COMMS_MODES),
         surface_every_s=surface_every,
     )
     result = plan_campaign(campaign, fleet, options)

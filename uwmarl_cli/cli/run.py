@@ -14,6 +14,7 @@ from uwmarl_cli.cli.ingest import given_flags, ingest_options, takes_ingest_flag
 from uwmarl_cli.errors import ConfigError, OptionError
 
 if TYPE_CHECKING:
+    from uwmarl_cli.marl.comms import CommsMode
     from uwmarl_cli.marl.sweep import SweepConfig
     from uwmarl_cli.run import StageOutcome
 
@@ -82,9 +83,14 @@ def run(
     """Run ingest, grid, train, (sweep), plan and report, reusing stages whose inputs are unchanged."""
     return_freed_memory()
     from uwmarl_cli.cluster import parse_scheduler
+    from uwmarl_cli.errors import check_choice
     from uwmarl_cli.grid import GridOptions
+    from uwmarl_cli.marl.comms import COMMS_MODES
+    from uwmarl_cli.marl.params import REWARD_KINDS
     from uwmarl_cli.marl.train import TrainConfig
+    from uwmarl_cli.plan.assign import ASSIGN_MODES
     from uwmarl_cli.plan.stage import DEFAULT_PLANNER, PlanOptions
+    from uwmarl_cli.plan.survey import PLANNER_NAMES
     from uwmarl_cli.run import RunOptions, Site, campaign_sites, run_pipeline, sample_sites
 
     # Ingest reads the variables given (the first one is gridded and planned); default the water temperature.
@@ -100,6 +106,8 @@ def run(
         sites = (Site(Path(os.path.realpath(output)).name, tuple(inputs), fleet),)
     else:
         sites = tuple(Site(s.name, s.inputs, fleet or s.fleet) for s in sample_sites())
+    kind = check_choice("reward", reward, REWARD_KINDS)
+    sharing = check_choice("comms", comms, COMMS_MODES)
     options = RunOptions(
         ingest=ingest,
         grid=GridOptions(
@@ -110,17 +118,17 @@ def run(
             variable=ingest.variables[0].column,
         ),
         train=TrainConfig(
-            agents=agents, steps=steps, seed=seed, reward=reward, comms=comms, surface_every_s=surface_every
+            agents=agents, steps=steps, seed=seed, reward=kind, comms=sharing, surface_every_s=surface_every
         ),
-        sweep=_study(sweep_seeds, sweep_steps, comms) if sweep else None,
+        sweep=_study(sweep_seeds, sweep_steps, sharing) if sweep else None,
         plan=PlanOptions(
-            planner=DEFAULT_PLANNER if planner is None else planner,  # type: ignore[arg-type]  # PlanOptions checks it
+            planner=DEFAULT_PLANNER if planner is None else check_choice("planner", planner, PLANNER_NAMES),
             roi=roi,
-            assign=assign,  # type: ignore[arg-type]  # PlanOptions checks the value
+            assign=check_choice("assign", assign, ASSIGN_MODES),
             seed=seed,
-            reward=reward,
+            reward=kind,
             steps=steps,
-            comms=comms,
+            comms=sharing,
             surface_every_s=surface_every,
         ),
         # The command line's scheduler wins over the campaign file's.
@@ -137,7 +145,7 @@ def run(
     typer.echo(f"report: {result.report}")
 
 
-def _study(seeds: int, steps: int, comms: str) -> SweepConfig:
+def _study(seeds: int, steps: int, comms: CommsMode) -> SweepConfig:
     """The study's configuration, its seeds and steps refused as `--sweep-seeds` and `--sweep-steps`
     (`--steps` is train's and plan's)."""
     from uwmarl_cli.marl.sweep import SweepConfig

@@ -63,7 +63,9 @@ def train(
     allow_long: _AllowLong = False,
 ) -> None:
     """Learn where sampling pays with the paper's multi-agent Q-learning; write train/."""
-    from uwmarl_cli.marl.params import ACTIONS
+    from uwmarl_cli.errors import check_choice
+    from uwmarl_cli.marl.comms import COMMS_MODES
+    from uwmarl_cli.marl.params import ACTIONS, DECAY_UNITS, REWARD_KINDS, UNOBSERVED_FILLS
     from uwmarl_cli.marl.train import TrainConfig
     from uwmarl_cli.marl.train import train as train_stage
 
@@ -74,15 +76,15 @@ def train(
             a_half=a_half,
             steps=steps,
             seed=seed,
-            reward=reward,
+            reward=check_choice("reward", reward, REWARD_KINDS),
             gamma=gamma,
             start=start,
             window=window,
             layer=layer,
-            comms=comms,
+            comms=check_choice("comms", comms, COMMS_MODES),
             surface_every_s=surface_every,
-            decay_per=decay_per,
-            unobserved=unobserved,
+            decay_per=check_choice("decay_per", decay_per, DECAY_UNITS),
+            unobserved=check_choice("unobserved", unobserved, UNOBSERVED_FILLS),
             allow_long=allow_long,
         )
     result = train_stage(campaign, config)
@@ -155,6 +157,9 @@ def sweep(
     from rich.progress import Progress
 
     from uwmarl_cli.cluster import parse_scheduler
+    from uwmarl_cli.errors import check_choice
+    from uwmarl_cli.marl.comms import COMMS_MODES
+    from uwmarl_cli.marl.params import DECAY_UNITS, UNOBSERVED_FILLS
     from uwmarl_cli.marl.sweep import SweepConfig, planned_runs
     from uwmarl_cli.marl.sweep import sweep as sweep_stage
 
@@ -169,10 +174,10 @@ def sweep(
             window=window,
             layer=layer,
             jobs=jobs,
-            comms=comms,
+            comms=check_choice("comms", comms, COMMS_MODES),
             surface_every=_positive(surface_every, "--surface-every") if surface_every else (),
-            decay_per=decay_per,
-            unobserved=unobserved,
+            decay_per=check_choice("decay_per", decay_per, DECAY_UNITS),
+            unobserved=check_choice("unobserved", unobserved, UNOBSERVED_FILLS),
             allow_long=allow_long,
             scheduler=parse_scheduler(scheduler),
         )

@@ -23,13 +23,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import numpy as np
 from numba import njit
 
 from uwmarl_cli.errors import ConfigError, OptionError, check_choice
 
-COMMS_MODES = ("ideal", "surface", "underwater")
+#: The three ways of sharing Q-updates above.
+CommsMode = Literal["ideal", "surface", "underwater"]
+COMMS_MODES: tuple[CommsMode, ...] = get_args(CommsMode)
 #: Column order of `MissionClock.parts`.
 PARTS = ("moving", "sampling", "surfacing", "channel")
 
@@ -57,7 +60,7 @@ def to_ms(seconds: float) -> int:
 class Comms:
     """How vehicles share updates and what surfacing and the radio cost (`None` interval: one slot)."""
 
-    mode: str = "ideal"
+    mode: CommsMode = "ideal"
     surface_every_s: float | None = None
     surfacing_s: float = SURFACING_S
     slot_s: float = SLOT_S

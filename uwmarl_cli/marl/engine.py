@@ -819,7 +819,7 @@ def _prepare(
         raise ConfigError(f"snapshot after {snapshot_at} steps: need 1 … {steps}")
     if not runs:
         raise ConfigError("no runs to do")
-    kinds = sorted({spec.reward for spec in runs})
+    kinds: list[str] = sorted({spec.reward for spec in runs})
     missing = [k for k in kinds if k not in rewards]
     if missing:
         raise ConfigError(f"reward {missing[0]!r} requested by a run but not given")

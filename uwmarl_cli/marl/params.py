@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 from uwmarl_cli.errors import ConfigError, OptionError, check_choice
 
@@ -34,16 +35,19 @@ VALUE_TOL = 1e-4
 #: default: every observed cell pays >= 1 under the expanded reward, so 0 makes unknown water a
 #: wall agents learn to avoid, and the max makes it a goal they settle in; at the mean it is
 #: neither, and the map's observed structure decides where the agents go.
-UNOBSERVED_FILLS = ("zero", "mean", "max")
-UNOBSERVED = "mean"
+UnobservedFill = Literal["zero", "mean", "max"]
+UNOBSERVED_FILLS: tuple[UnobservedFill, ...] = get_args(UnobservedFill)
+UNOBSERVED: UnobservedFill = "mean"
 
 #: Half-lives count steps (every agent acts once per step) or agent updates (n per step).
-DECAY_UNITS = ("step", "update")
+DecayUnit = Literal["step", "update"]
+DECAY_UNITS: tuple[DecayUnit, ...] = get_args(DecayUnit)
 
-REWARD_KINDS = ("raw", "expanded")
+RewardKind = Literal["raw", "expanded"]
+REWARD_KINDS: tuple[RewardKind, ...] = get_args(RewardKind)
 #: The raw variance mapped linearly onto the expanded reward's span: a control that separates the
 #: expansion's scale from its √-exponential shape.
-RESCALED = "rescaled"
+RESCALED: Literal["rescaled"] = "rescaled"
 
 #: The engine's speed on two threads, for estimates of how long asked-for work takes.
 AGENT_STEPS_PER_S = 20e6
@@ -90,10 +94,10 @@ class RunSpec:
     t_half: float
     a_half: float
     seed: int
-    reward: str = "expanded"
+    reward: RewardKind | Literal["rescaled"] = "expanded"
     gamma: float = GAMMA
     starts: tuple[int, ...] | None = None
-    decay_per: str = "step"
+    decay_per: DecayUnit = "step"
 
     def __post_init__(self) -> None:
         """Reject settings the engine cannot run, naming the parameter."""

@@ -27,7 +27,7 @@ from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli.cluster import Cluster, Scheduler, connect, map_chunks, split_chunks
 from uwmarl_cli.errors import ArtifactError, ConfigError, OptionError, check_choice
-from uwmarl_cli.marl.comms import Comms
+from uwmarl_cli.marl.comms import COMMS_MODES, Comms, CommsMode
 from uwmarl_cli.marl.engine import BatchResult, concat_batches, run_batch
 from uwmarl_cli.marl.params import (
     DECAY_UNITS,
@@ -39,7 +39,9 @@ from uwmarl_cli.marl.params import (
     UNOBSERVED_FILLS,
     VALUE_TOL,
     WINDOW,
+    DecayUnit,
     RunSpec,
+    UnobservedFill,
     check_gamma,
     check_steps,
     check_work,
@@ -91,10 +93,10 @@ class SweepConfig:
     value_tol: float = VALUE_TOL
     layer: int = 0
     jobs: int | None = None
-    comms: str = "ideal"
+    comms: CommsMode = "ideal"
     surface_every: tuple[float, ...] = ()  # underwater study, seconds; () = 1, 2, 5, 10, 20 survey slots
-    decay_per: str = "step"
-    unobserved: str = UNOBSERVED
+    decay_per: DecayUnit = "step"
+    unobserved: UnobservedFill = UNOBSERVED
     allow_long: bool = field(default=False, compare=False)  # permission, not a parameter of the result
     scheduler: Scheduler | None = field(default=None, compare=False)  # where the runs run; None: here
 
@@ -143,10 +145,10 @@ class SweepConfig:
                 window=int(parameters["window"]),
                 value_tol=float(parameters["value_tol"]),
                 layer=int(parameters["layer"]),
-                comms=str(parameters.get("comms", "ideal")),
+                comms=check_choice("comms", parameters.get("comms", "ideal"), COMMS_MODES),
                 surface_every=tuple(float(v) for v in parameters.get("surface_every", ())),
-                decay_per=str(parameters.get("decay_per", "step")),
-                unobserved=str(parameters.get("unobserved", "zero")),
+                decay_per=check_choice("decay_per", parameters.get("decay_per", "step"), DECAY_UNITS),
+                unobserved=check_choice("unobserved", parameters.get("unobserved", "zero"), UNOBSERVED_FILLS),
                 allow_long=True,  # it ran: never refuse to read it back
             )
         except (KeyError, TypeError, ValueError) as exc:
@@ -242,7 +244,11 @@ def _planned(config: SweepConfig) -> list[tuple[RunSpec, str]]:
         for seed in seeds
     ]
     t_ref, a_ref = config.ref_t_half, config.ref_a_half
-    for study, gamma, per in ((UPDATE_CONTROL, g0, "update"), (GAMMA_CONTROL, CONTROL_GAMMA, decay)):
+    controls: tuple[tuple[str, float, DecayUnit], ...] = (
+        (UPDATE_CONTROL, g0, "update"),
+        (GAMMA_CONTROL, CONTROL_GAMMA, decay),
+    )
+    for study, gamma, per in controls:
         out += [
             (RunSpec(agents=k, t_half=t_ref, a_half=a_ref, seed=seed, gamma=gamma, decay_per=per), study)
             for k in sorted(set(config.agents))
@@ -283,7 +289,7 @@ def _run_sweep(
 
     planned = _planned(config)
     runs = [spec for spec, _ in planned]
-    rewards = {kind: reward_map(maps, kind) for kind in REWARD_KINDS}
+    rewards: dict[str, np.ndarray] = {kind: reward_map(maps, kind) for kind in REWARD_KINDS}
     rewards[RESCALED] = rescaled_raw(rewards["raw"], rewards["expanded"])
     common: dict[str, Any] = {
         "window": config.window,

@@ -16,7 +16,7 @@ from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli._fields import decode_record, read_fields
 from uwmarl_cli.errors import ArtifactError, ConfigError, InputError, OptionError, check_choice
-from uwmarl_cli.marl.comms import PARTS, Comms, Survey
+from uwmarl_cli.marl.comms import PARTS, Comms, CommsMode, Survey
 from uwmarl_cli.marl.engine import BatchResult, random_starts, run_batch
 from uwmarl_cli.marl.params import (
     ACTIONS,
@@ -28,8 +28,11 @@ from uwmarl_cli.marl.params import (
     UNOBSERVED_FILLS,
     VALUE_TOL,
     WINDOW,
+    DecayUnit,
+    RewardKind,
     RunSpec,
     Schedule,
+    UnobservedFill,
     check_gamma,
     check_seed,
     check_steps,
@@ -60,16 +63,16 @@ class TrainConfig:
     a_half: float = 200.0
     steps: int = 3000
     seed: int = 0
-    reward: str = "expanded"
+    reward: RewardKind = "expanded"
     gamma: float = GAMMA
     start: str = "random"  # "random", "logs", or cells "R,C;R,C" (row 0 north, col 0 west)
     window: int = WINDOW
     value_tol: float = VALUE_TOL
     layer: int = 0
-    comms: str = "ideal"
+    comms: CommsMode = "ideal"
     surface_every_s: float | None = None  # underwater: None = one survey slot
-    decay_per: str = "step"
-    unobserved: str = UNOBSERVED
+    decay_per: DecayUnit = "step"
+    unobserved: UnobservedFill = UNOBSERVED
     allow_long: bool = field(default=False, compare=False)  # permission, not a parameter of the result
 
     @functools.cached_property
@@ -256,7 +259,7 @@ def learn(maps: GridMaps, config: TrainConfig, starts: tuple[int, ...]) -> Train
         starts=starts,
         decay_per=config.decay_per,
     )
-    rewards = {config.reward: reward_map(maps, config.reward)}
+    rewards: dict[str, np.ndarray] = {config.reward: reward_map(maps, config.reward)}
     common: dict[str, Any] = {
         "window": config.window,
         "value_tol": config.value_tol,

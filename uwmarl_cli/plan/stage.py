@@ -40,9 +40,9 @@ from uwmarl_cli.errors import ArtifactError, ConfigError, OptionError, check_cho
 from uwmarl_cli.grid import GridMaps, GridSpec, grid_inputs, load_grid, require_current_grid
 from uwmarl_cli.ingest import read_samples
 from uwmarl_cli.ingest.artifact import IngestReport, VehicleSummary
-from uwmarl_cli.marl.comms import Comms, Survey
+from uwmarl_cli.marl.comms import Comms, CommsMode, Survey
 from uwmarl_cli.marl.engine import run_batch
-from uwmarl_cli.marl.params import MAX_AGENTS, REWARD_KINDS, RunSpec, check_seed
+from uwmarl_cli.marl.params import MAX_AGENTS, REWARD_KINDS, RewardKind, RunSpec, check_seed
 from uwmarl_cli.marl.train import CELLS as TRAIN_CELLS
 from uwmarl_cli.mission import (
     Mission,
@@ -115,10 +115,10 @@ class PlanOptions:
     assign: AssignMode = "paper"
     seed: int = 0
     connectivity: Literal[4, 8] = 4
-    reward: str = "expanded"
+    reward: RewardKind = "expanded"
     steps: int = 3000  # Phase-1 steps per run
     layer: int = 0
-    comms: str = "ideal"
+    comms: CommsMode = "ideal"
     surface_every_s: float | None = None  # underwater: None = one survey slot of the region's grid
 
     def __post_init__(self) -> None:
