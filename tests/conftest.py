@@ -40,3 +40,10 @@ def local2() -> Iterator[Cluster]:
     with connect(parse_scheduler("local:2"), timeout_s=START_TIMEOUT_S) as cluster:
         assert cluster is not None
         yield cluster
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Run the modules that hold a slow end-to-end test first, each kept whole (its fixtures built
+    once), so the workers of `-n auto` end on short tests rather than on the README's walk-through."""
+    slow = {getattr(item, "module", None) for item in items if item.get_closest_marker("slow") is not None}
+    items.sort(key=lambda item: getattr(item, "module", None) not in slow)
