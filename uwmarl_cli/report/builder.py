@@ -23,7 +23,7 @@ from uwmarl_cli.ingest.artifact import IngestReport
 from uwmarl_cli.layout import REPORT_HTML
 from uwmarl_cli.report._html import Markup, esc, figure, kv_table, link, page, section, table
 from uwmarl_cli.report.captions import caption
-from uwmarl_cli.report.checks import stage_manifests, stale_inputs
+from uwmarl_cli.report.checks import Artifacts, stage_manifests, stale_inputs
 from uwmarl_cli.report.markdown import markdown_html
 from uwmarl_cli.report.summary import (
     EVALUATE_DIR,
@@ -38,6 +38,7 @@ from uwmarl_cli.report.summary import (
 from uwmarl_cli.units import cell_size, duration, metres, number, percent, time_span, watt_hours
 
 if TYPE_CHECKING:
+    from uwmarl_cli.grid.artifact import GridFile
     from uwmarl_cli.plan import AssignmentFile
 
 #: How `findings.md` heads its section on the cost of the communication constraint.
@@ -46,20 +47,20 @@ COMMS_COST_HEADING = "What the communication constraint"
 
 def report_page(campaign: Path) -> str:
     """The campaign's report as one HTML page, from its artifacts; writes nothing."""
-    ingest = IngestReport.read(campaign / layout.INGEST_REPORT)
-    summary = read_summary(campaign)
+    artifacts = Artifacts.read(campaign)
+    summary = read_summary(campaign, artifacts)
     index = _site_index(campaign)
     back = "" if index is None else f"<nav>{link(index, 'all sites')}</nav>"
     sections = [
         back,
         f"<h1>{esc(summary.site)}: campaign report</h1>",
         _summary_section(summary),
-        _grid_section(campaign),
-        _plan_section(campaign),
+        _grid_section(campaign, artifacts.grid),
+        _plan_section(campaign, artifacts.assignment),
         _train_section(campaign),
         _sweep_section(campaign),
         _evaluation_section(campaign),
-        _ingest_section(ingest),
+        _ingest_section(artifacts.ingest),
         _provenance_section(campaign),
         f'<p class="note">uwmarl {esc(__version__)}. Every number on this page is read from the campaign\'s '
         "artifacts; the provenance section lists them with their SHA-256.</p>",
@@ -196,15 +197,13 @@ def _leaves(owner: str, value: object) -> Iterator[tuple[str, str, int | float]]
             yield from _leaves(f"{owner} {key}", inner)
 
 
-def _grid_section(campaign: Path) -> str:
-    folder = campaign / layout.GRID_DIR
-    if not folder.is_dir():
+def _grid_section(campaign: Path, doc: GridFile | None) -> str:
+    if doc is None:
         return _missing("maps", "Maps", "uwmarl grid CAMPAIGN")
-    from uwmarl_cli.grid.artifact import GridFile
     from uwmarl_cli.grid.figures import variance_unit
     from uwmarl_cli.grid.stage import GRID_JSON
 
-    doc = GridFile.read(folder / GRID_JSON)
+    folder = campaign / layout.GRID_DIR
     spec, counts, variable = doc.grid_spec(folder / GRID_JSON), doc.samples, doc.variable
     rows: list[tuple[str, Any]] = [
         ("grid", f"{spec.rows} × {spec.cols} cells of {cell_size(spec.cell_width_m, spec.cell_height_m)} "
@@ -370,14 +369,10 @@ def _evaluation_section(campaign: Path) -> str:
     return section("evaluation", "Evaluation against other planners", [body, _figures(folder.glob("*.png"))])
 
 
-def _plan_section(campaign: Path) -> str:
-    folder = campaign / layout.PLAN_DIR
-    if not folder.is_dir():
+def _plan_section(campaign: Path, doc: AssignmentFile | None) -> str:
+    if doc is None:
         return _missing("plan", "Regions of interest and plan", "uwmarl plan CAMPAIGN --fleet FLEET")
-    from uwmarl_cli.plan import AssignmentFile
-    from uwmarl_cli.plan.stage import ASSIGNMENT
-
-    doc = AssignmentFile.read(folder / ASSIGNMENT)
+    folder = campaign / layout.PLAN_DIR
     by_roi: dict[int, list[str]] = {}
     for d in doc.decisions:
         if d.roi is not None:

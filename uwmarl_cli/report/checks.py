@@ -6,6 +6,7 @@ import json
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -15,6 +16,10 @@ from uwmarl_cli._fields import Fields
 from uwmarl_cli.errors import ArtifactError
 from uwmarl_cli.ingest.artifact import IngestReport
 from uwmarl_cli.units import cell_size, metres, percent
+
+if TYPE_CHECKING:
+    from uwmarl_cli.grid.artifact import GridFile
+    from uwmarl_cli.plan.artifact import AssignmentFile
 
 #: Stage folders whose manifests the report checks against their inputs, in pipeline order.
 STAGE_DIRS = (layout.GRID_DIR, layout.TRAIN_DIR, layout.SWEEP_DIR, layout.PLAN_DIR)
@@ -123,18 +128,40 @@ def reward_map_is_flat(var: np.ndarray, count: np.ndarray, level: float = FLAT_L
     return bool(p.min() * ok.sum() > level)
 
 
-def map_alerts(campaign: Path) -> list[Alert]:
+@dataclass(frozen=True)
+class Artifacts:
+    """The records a report reads, each read once: `ingest.json`, and `grid.json` and
+    `assignment.json` where their stage has run (else None)."""
+
+    ingest: IngestReport
+    grid: GridFile | None
+    assignment: AssignmentFile | None
+
+    @classmethod
+    def read(cls, campaign: Path) -> Artifacts:
+        """Read the campaign's records; raises `ArtifactError` naming the file and key of a damaged one."""
+        from uwmarl_cli.grid.artifact import GridFile
+        from uwmarl_cli.grid.stage import GRID_JSON
+        from uwmarl_cli.plan.artifact import AssignmentFile
+        from uwmarl_cli.plan.stage import ASSIGNMENT
+
+        grid, plan = campaign / layout.GRID_DIR, campaign / layout.PLAN_DIR
+        return cls(
+            ingest=IngestReport.read(campaign / layout.INGEST_REPORT),
+            grid=GridFile.read(grid / GRID_JSON) if grid.is_dir() else None,
+            assignment=AssignmentFile.read(plan / ASSIGNMENT) if plan.is_dir() else None,
+        )
+
+
+def map_alerts(campaign: Path, artifacts: Artifacts) -> list[Alert]:
     """Alerts on the grid: mostly unobserved, flat, or finer than the vehicles can locate themselves."""
     from uwmarl_cli.grid import load_grid
-    from uwmarl_cli.grid.artifact import GridFile
-    from uwmarl_cli.grid.stage import GRID_JSON
 
-    if not (campaign / layout.GRID_DIR / MANIFEST_NAME).is_file():
+    if artifacts.grid is None or not (campaign / layout.GRID_DIR / MANIFEST_NAME).is_file():
         return []
     maps = load_grid(campaign)
     spec = maps.spec
-    excluded = GridFile.read(campaign / layout.GRID_DIR / GRID_JSON).excluded_cells
-    in_region = spec.rows * spec.cols - len(excluded)
+    in_region = spec.rows * spec.cols - len(artifacts.grid.excluded_cells)
     observed = int(maps.observed.sum())
     alerts = []
     if in_region and (in_region - observed) / in_region > UNOBSERVED_SHARE:
@@ -150,23 +177,14 @@ def map_alerts(campaign: Path) -> list[Alert]:
             "flat reward map: no cell's variance stands out from the median cell's beyond sampling noise, so "
             "the regions of interest and the learned policy follow noise, not the water",
         ))  # fmt: skip
-    alerts += _accuracy_alerts(campaign, spec.cell_width_m, spec.cell_height_m)
+    if artifacts.assignment is not None:
+        alerts += _accuracy_alerts(artifacts.assignment, spec.cell_width_m, spec.cell_height_m)
     return alerts
 
 
-def _accuracy_alerts(campaign: Path, width_m: float, height_m: float) -> list[Alert]:
+def _accuracy_alerts(plan: AssignmentFile, width_m: float, height_m: float) -> list[Alert]:
     """An alert when the plan records vehicles' position accuracy coarser than the grid's cells."""
-    path = campaign / layout.PLAN_DIR / "assignment.json"
-    try:
-        vehicles = json.loads(path.read_text(encoding="utf-8")).get("vehicles", [])
-    except (OSError, ValueError, AttributeError):
-        return []
-    accuracy = {
-        str(v.get("id")): float(v["position_accuracy_m"])
-        for v in vehicles
-        if isinstance(v, dict) and isinstance(v.get("position_accuracy_m"), int | float)
-    }
-    coarse = {name: a for name, a in accuracy.items() if a > min(width_m, height_m)}
+    coarse = {v.id: v.position_accuracy_m for v in plan.vehicles if v.position_accuracy_m > min(width_m, height_m)}
     if not coarse:
         return []
     worst = max(coarse.values())

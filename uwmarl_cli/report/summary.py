@@ -10,8 +10,14 @@ from typing import TYPE_CHECKING
 
 from uwmarl_cli import layout
 from uwmarl_cli.errors import UwmarlError
-from uwmarl_cli.ingest.artifact import IngestReport
-from uwmarl_cli.report.checks import Alert, map_alerts, recorded_warnings, stale_alerts, synthetic_alert
+from uwmarl_cli.report.checks import (
+    Alert,
+    Artifacts,
+    map_alerts,
+    recorded_warnings,
+    stale_alerts,
+    synthetic_alert,
+)
 from uwmarl_cli.units import duration, metres, number, percent, time_span, watt_hours
 
 if TYPE_CHECKING:
@@ -82,16 +88,18 @@ class Summary:
         return tuple(f for m in self.missions for f in m.files) + self.other_files
 
 
-def read_summary(campaign: Path) -> Summary:
-    """The summary of `campaign`; raises `ArtifactError` naming the file and key of a damaged artifact."""
-    ingest = IngestReport.read(campaign / layout.INGEST_REPORT)
+def read_summary(campaign: Path, artifacts: Artifacts | None = None) -> Summary:
+    """The summary of `campaign` (from its `artifacts`, when already read); raises `ArtifactError`
+    naming the file and key of a damaged artifact."""
+    artifacts = Artifacts.read(campaign) if artifacts is None else artifacts
+    ingest = artifacts.ingest
     times = [(v.first_time_ns, v.last_time_ns) for v in ingest.vehicles.values()]
-    missions, other, unserved, idle = _plan(campaign)
+    missions, other, unserved, idle = _plan(campaign, artifacts.assignment)
     alerts = stale_alerts(campaign)
     synthetic = synthetic_alert(ingest)
     alerts += [synthetic] if synthetic is not None else []
-    alerts += map_alerts(campaign)
-    alerts += recorded_warnings(_recorded(campaign))
+    alerts += map_alerts(campaign, artifacts)
+    alerts += recorded_warnings(_recorded(artifacts))
     return Summary(
         site=campaign.resolve().name,
         samples=ingest.samples,
@@ -110,16 +118,12 @@ def read_summary(campaign: Path) -> Summary:
 
 
 def _plan(
-    campaign: Path,
+    campaign: Path, doc: AssignmentFile | None
 ) -> tuple[tuple[VehicleMission, ...], tuple[str, ...], tuple[Unserved, ...], tuple[Idle, ...]]:
     """The plan's missions by vehicle, unclaimed mission files, regions without a vehicle and idle vehicles."""
-    folder = campaign / layout.PLAN_DIR
-    if not folder.is_dir():
+    if doc is None:
         return (), (), (), ()
-    from uwmarl_cli.plan import AssignmentFile
-    from uwmarl_cli.plan.stage import ASSIGNMENT
-
-    doc = AssignmentFile.read(folder / ASSIGNMENT)
+    folder = campaign / layout.PLAN_DIR
     files = sorted(p.name for p in folder.iterdir() if p.suffix in MISSION_SUFFIXES and p.is_file())
     usable = {v.id: v.usable_energy_wh for v in doc.vehicles}
     routes: dict[str, list[RouteEntry]] = {}
@@ -147,17 +151,12 @@ def _plan(
     return tuple(missions), tuple(f for f in files if f not in claimed), unserved, idle
 
 
-def _recorded(campaign: Path) -> Iterator[tuple[str, tuple[str, ...]]]:
+def _recorded(artifacts: Artifacts) -> Iterator[tuple[str, tuple[str, ...]]]:
     """The warnings the grid and the plan recorded, by stage, of those that ran."""
-    from uwmarl_cli.grid.artifact import GridFile
-    from uwmarl_cli.grid.stage import GRID_JSON
-    from uwmarl_cli.plan import AssignmentFile
-    from uwmarl_cli.plan.stage import ASSIGNMENT
-
-    if (campaign / layout.GRID_DIR / GRID_JSON).is_file():
-        yield "grid", tuple(GridFile.read(campaign / layout.GRID_DIR / GRID_JSON).warnings)
-    if (campaign / layout.PLAN_DIR / ASSIGNMENT).is_file():
-        yield "plan", AssignmentFile.read(campaign / layout.PLAN_DIR / ASSIGNMENT).warnings
+    if artifacts.grid is not None:
+        yield "grid", tuple(artifacts.grid.warnings)
+    if artifacts.assignment is not None:
+        yield "plan", artifacts.assignment.warnings
 
 
 def _belongs(file: str, vehicle: str) -> bool:
