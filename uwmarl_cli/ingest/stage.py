@@ -322,7 +322,7 @@ def compute(
     """Read, merge and check every log under `inputs`, writing nothing (the errors of `ingest`)."""
     variables = [v.column for v in options.variables]
     named = {Path(p).resolve(): v for p, v in (vehicle_names or {}).items()}
-    read = _read(inputs, options, progress, named)
+    read = _read_pieces(inputs, options, progress, named)
     files, skipped, pieces = read.files, read.skipped, read.pieces
     problems, damage, warnings, notes = read.problems, read.damage, read.warnings, read.notes
     merged, timelines, energy = merge(pieces, options.tolerance_ns, named)
@@ -338,7 +338,7 @@ def compute(
             warnings.append(far.warning())
     frames = [merged] if len(merged) else []
     samples = pd.concat(frames, ignore_index=True) if frames else empty_samples(variables)
-    skips = [skip_line(skipped, read.found)] if skipped else []
+    skips = [skip_line(skipped, read.files_found)] if skipped else []
     if samples.empty:
         raise NoDataError(
             ", ".join(shown(f) for f in files),
@@ -368,7 +368,7 @@ def compute(
         timelines=timelines,
         qc=qc_counts,
         far_positions_dropped=dataclasses.asdict(far) if far is not None else None,
-        files_found=read.found,
+        files_found=read.files_found,
         files_contributing=sorted({str(p.path) for p in pieces if len(p.samples)}),
         skipped_files=[SkippedFile(str(s.path), s.reason) for s in skipped],
         ignored_files=[str(s.path) for s in skipped if s.reason == NOT_A_LOG],
@@ -383,7 +383,7 @@ class _Found:
     """What the read phase found: one piece per vehicle and file, and what each file said."""
 
     files: list[Path]
-    found: int
+    files_found: int  # the logs and the files skipped
     skipped: list[Skipped]
     pieces: list[Piece] = dataclasses.field(default_factory=list)
     per_file: list[FileEntry] = dataclasses.field(default_factory=list)
@@ -393,7 +393,7 @@ class _Found:
     damage: list[str] = dataclasses.field(default_factory=list)  # for the error when nothing could be read
 
 
-def _read(
+def _read_pieces(
     inputs: Sequence[Path], options: IngestOptions, progress: ProgressCallback | None, named: Mapping[Path, str]
 ) -> _Found:
     """Read every log and join each vehicle's streams into samples.
