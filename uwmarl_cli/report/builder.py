@@ -22,8 +22,9 @@ from uwmarl_cli.errors import ArtifactError
 from uwmarl_cli.ingest.artifact import IngestReport
 from uwmarl_cli.layout import REPORT_HTML
 from uwmarl_cli.report._html import Markup, esc, figure, kv_table, link, page, section, table
+from uwmarl_cli.report.artifacts import Artifacts
 from uwmarl_cli.report.captions import caption
-from uwmarl_cli.report.checks import Artifacts, stage_manifests, stale_inputs
+from uwmarl_cli.report.checks import stage_manifests, stale_inputs
 from uwmarl_cli.report.markdown import markdown_html
 from uwmarl_cli.report.summary import (
     EVALUATE_DIR,

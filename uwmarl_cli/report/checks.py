@@ -18,8 +18,8 @@ from uwmarl_cli.ingest.artifact import IngestReport
 from uwmarl_cli.units import cell_size, metres, percent
 
 if TYPE_CHECKING:
-    from uwmarl_cli.grid.artifact import GridFile
     from uwmarl_cli.plan.artifact import AssignmentFile
+    from uwmarl_cli.report.artifacts import Artifacts
 
 #: Stage folders whose manifests the report checks against their inputs, in pipeline order.
 STAGE_DIRS = (layout.GRID_DIR, layout.TRAIN_DIR, layout.SWEEP_DIR, layout.PLAN_DIR)
@@ -126,31 +126,6 @@ def reward_map_is_flat(var: np.ndarray, count: np.ndarray, level: float = FLAT_L
         return not bool((values > 0).any())
     p = chdtrc(dof, dof * values / floor)
     return bool(p.min() * ok.sum() > level)
-
-
-@dataclass(frozen=True)
-class Artifacts:
-    """The records a report reads, each read once: `ingest.json`, and `grid.json` and
-    `assignment.json` where their stage has run (else None)."""
-
-    ingest: IngestReport
-    grid: GridFile | None
-    assignment: AssignmentFile | None
-
-    @classmethod
-    def read(cls, campaign: Path) -> Artifacts:
-        """Read the campaign's records; raises `ArtifactError` naming the file and key of a damaged one."""
-        from uwmarl_cli.grid.artifact import GridFile
-        from uwmarl_cli.grid.stage import GRID_JSON
-        from uwmarl_cli.plan.artifact import AssignmentFile
-        from uwmarl_cli.plan.stage import ASSIGNMENT
-
-        grid, plan = campaign / layout.GRID_DIR, campaign / layout.PLAN_DIR
-        return cls(
-            ingest=IngestReport.read(campaign / layout.INGEST_REPORT),
-            grid=GridFile.read(grid / GRID_JSON) if grid.is_dir() else None,
-            assignment=AssignmentFile.read(plan / ASSIGNMENT) if plan.is_dir() else None,
-        )
 
 
 def map_alerts(campaign: Path, artifacts: Artifacts) -> list[Alert]:

@@ -10,9 +10,9 @@ from typing import TYPE_CHECKING
 
 from uwmarl_cli import layout
 from uwmarl_cli.errors import UwmarlError
+from uwmarl_cli.report.artifacts import Artifacts
 from uwmarl_cli.report.checks import (
     Alert,
-    Artifacts,
     map_alerts,
     recorded_warnings,
     stale_alerts,
