@@ -111,7 +111,7 @@ def _write_logs(folder: Path, count: int) -> list[Path]:
         path = folder / f"dive{seed}.tlog"
         encoded = synth.write_benchmark_tlog(path, duration_s=20.0 + seed, seed=seed)
         if seed == count - 1:
-            data, _ = synth.damage(encoded, np.random.default_rng(seed))
+            data, _ = synth.damage_tlog(encoded, np.random.default_rng(seed))
             path.write_bytes(data)
         paths.append(path)
     return paths

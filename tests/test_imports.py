@@ -1,16 +1,22 @@
 """The package's import graph: no module imports one that imports it back, and no stage imports a later one.
 
 Function-local imports count: they keep start-up fast, but a circle hidden inside a function is
-still a circle. Imports under `if TYPE_CHECKING:` never run and do not count. The tests keep
+still a circle. Imports under `if TYPE_CHECKING:` never run and do not count, but in a package's
+`__init__` they are its exports, each imported on first use (`uwmarl_cli/_lazy.py`), and count. The tests keep
 what they share in `tests/common.py` (or a subpackage's own module), never in a test module.
 """
 
 from __future__ import annotations
 
 import ast
+import importlib
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
+
+from uwmarl_cli._lazy import export_table, exports
 
 TESTS = Path(__file__).resolve().parent
 PACKAGE = TESTS.parent / "uwmarl_cli"
@@ -18,6 +24,7 @@ PACKAGE = TESTS.parent / "uwmarl_cli"
 #: Each top-level unit's rank in the pipeline: a unit may import only units of a lower rank.
 LAYERS: dict[str, int] = {
     "<package>": 0,
+    "_lazy": 0,
     "errors": 0,
     "layout": 0,
     "_atomic": 1,
@@ -64,14 +71,15 @@ def _owner(name: str) -> str | None:
     return name or None
 
 
-def _runtime_nodes(tree: ast.AST) -> list[ast.AST]:
-    """Every node of `tree` except what stands under `if TYPE_CHECKING:`."""
+def _runtime_nodes(tree: ast.AST, exports: bool) -> list[ast.AST]:
+    """Every node of `tree` except what stands under `if TYPE_CHECKING:`, unless that is a package's `exports`."""
     nodes: list[ast.AST] = []
     todo = [tree]
     while todo:
         node = todo.pop()
         nodes.append(node)
-        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
+        type_checking = isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING"
+        if type_checking and not exports:
             todo.extend(node.orelse)
             continue
         todo.extend(ast.iter_child_nodes(node))
@@ -82,7 +90,7 @@ def _imports(module: str) -> set[str]:
     path = MODULES[module]
     package = module if path.name == "__init__.py" else module.rpartition(".")[0]
     found: set[str] = set()
-    for node in _runtime_nodes(ast.parse(path.read_text(encoding="utf-8"))):
+    for node in _runtime_nodes(ast.parse(path.read_text(encoding="utf-8")), path.name == "__init__.py"):
         if isinstance(node, ast.ImportFrom):
             if node.level:
                 base = package.split(".")[: len(package.split(".")) - node.level + 1]
@@ -184,3 +192,36 @@ def test_no_test_module_imports_another() -> None:
                 names = [node.module or "", *(a.name for a in node.names)] if node.level else [node.module or ""]
             found += [f"{path.relative_to(TESTS)}: {n}" for n in names if n.rpartition(".")[2].startswith("test_")]
     assert found == []
+
+
+PACKAGES = sorted(m for m, p in MODULES.items() if p.name == "__init__.py" and "exports(__name__" in p.read_text())
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_a_package_exports_what_its_modules_define_and_lists_each_once(package: str) -> None:
+    module = importlib.import_module(package)
+    table = export_table(MODULES[package].read_text(encoding="utf-8"))
+    assert sorted(module.__all__) == sorted(table)
+    for name, (source, attribute) in table.items():
+        assert getattr(module, name) is getattr(importlib.import_module(source), attribute)
+    assert set(table) <= set(dir(module))
+    with pytest.raises(AttributeError, match="has no attribute 'no_such_name'"):
+        module.no_such_name  # noqa: B018
+
+
+def test_an_export_named_like_a_submodule_is_refused(tmp_path: Path) -> None:
+    (tmp_path / "stage.py").write_text("")
+    init = tmp_path / "__init__.py"
+    init.write_text("if TYPE_CHECKING:\n    from pkg.stage import stage\n    from pkg.other import fine\n")
+    with pytest.raises(ImportError, match="pkg exports stage, the name of a submodule"):
+        exports("pkg", str(init))
+
+
+def test_importing_a_package_loads_none_of_its_modules() -> None:
+    probe = (
+        "import sys, uwmarl_cli.grid, uwmarl_cli.marl, uwmarl_cli.plan, uwmarl_cli.evaluate, uwmarl_cli.ingest\n"
+        "heavy = ('pandas', 'scipy', 'pyproj', 'numpy', 'numba', 'pyarrow')\n"
+        "print(','.join(m for m in heavy if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == ""

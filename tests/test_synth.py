@@ -109,7 +109,7 @@ def test_same_seed_gives_the_same_bytes_and_another_seed_does_not() -> None:
 def test_damage_is_where_it_says_and_spliced_out_leaves_only_the_flipped_frames_bad(tmp_path: Path) -> None:
     survey = synth.simulate_survey(RARITAN, RARITAN.vehicles[0], np.random.default_rng(5))
     encoded = encode_streams(survey.streams)
-    data, hurt = synth.damage(encoded, np.random.default_rng(6))
+    data, hurt = synth.damage_tlog(encoded, np.random.default_rng(6))
     assert len(data) == len(encoded.data) + sum(n for _, n in hurt.garbage)
     spliced = bytearray(data)
     for offset, length in sorted(hurt.garbage, reverse=True):

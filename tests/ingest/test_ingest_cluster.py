@@ -25,7 +25,7 @@ def day(tmp_path: Path) -> Path:
         encoded = synth.write_benchmark_tlog(
             folder / f"dive{seed}.tlog", duration_s=30.0 + 10 * seed, seed=seed
         )
-    data, _ = synth.damage(encoded, np.random.default_rng(2))
+    data, _ = synth.damage_tlog(encoded, np.random.default_rng(2))
     (folder / "dive2.tlog").write_bytes(data)
     (folder / "notes.txt").write_text("deck notes, not a log\n")
     (folder / "bad.csv").write_text(

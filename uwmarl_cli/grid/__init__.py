@@ -1,29 +1,36 @@
 """The grid stage: samples on a metric grid, per-cell statistics and the paper's reward maps."""
 
-from uwmarl_cli.grid.maps import (
-    DEFAULT_DDOF,
-    DEFAULT_MIN_SAMPLES,
-    DEFAULT_SHAPE,
-    GridMaps,
-    GridOptions,
-    GridResult,
-    expand_reward,
-    grid_crs,
-    grid_samples,
-    highest_variance_cell,
-    make_spec,
-)
-from uwmarl_cli.grid.region import Region, bbox_region, read_region_geojson
-from uwmarl_cli.grid.spec import GridSpec, aeqd_crs, project, utm_crs
-from uwmarl_cli.grid.stage import (
-    cells_geojson,
-    expected_manifest,
-    grid_campaign,
-    grid_inputs,
-    load_grid,
-    require_current_grid,
-)
-from uwmarl_cli.grid.stats import CellStats, cell_stats
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from uwmarl_cli.grid.maps import (
+        DEFAULT_DDOF,
+        DEFAULT_MIN_SAMPLES,
+        DEFAULT_SHAPE,
+        GridMaps,
+        GridOptions,
+        GridResult,
+        expand_reward,
+        grid_crs,
+        grid_samples,
+        highest_variance_cell,
+        make_spec,
+    )
+    from uwmarl_cli.grid.region import Region, bbox_region, read_region_geojson
+    from uwmarl_cli.grid.spec import GridSpec, aeqd_crs, project, utm_crs
+    from uwmarl_cli.grid.stage import (
+        cells_geojson,
+        expected_manifest,
+        grid_campaign,
+        grid_inputs,
+        load_grid,
+        require_current_grid,
+    )
+    from uwmarl_cli.grid.stats import CellStats, cell_stats
+else:
+    from uwmarl_cli._lazy import exports
+
+    __getattr__, __dir__ = exports(__name__, __file__)
 
 __all__ = [
     "DEFAULT_DDOF",

@@ -14,13 +14,20 @@ damaged on purpose), `blueos` (the dives as BlueOS MCAP) and `campaign` (the bun
 campaign's files and truth, and the benchmark log).
 """
 
-from uwmarl_cli.synth.blueos import BLUEOS_SITES, blueos_records
-from uwmarl_cli.synth.campaign import sample_campaign, write_benchmark_tlog, write_sample_campaign
-from uwmarl_cli.synth.damage import Damage, damage
-from uwmarl_cli.synth.dives import SITES, SimSite, SimVehicle, Track, lawnmower_waypoints
-from uwmarl_cli.synth.geo import latlon_to_local, local_to_latlon
-from uwmarl_cli.synth.telemetry import SimSurvey, bar30_pressure_hpa, simulate_survey
-from uwmarl_cli.synth.water import Patch, TemperatureField
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from uwmarl_cli.synth.blueos import BLUEOS_SITES, blueos_records
+    from uwmarl_cli.synth.campaign import sample_campaign, write_benchmark_tlog, write_sample_campaign
+    from uwmarl_cli.synth.damage import Damage, damage_tlog
+    from uwmarl_cli.synth.dives import SITES, SimSite, SimVehicle, Track, lawnmower_waypoints
+    from uwmarl_cli.synth.geo import latlon_to_local, local_to_latlon
+    from uwmarl_cli.synth.telemetry import SimSurvey, bar30_pressure_hpa, simulate_survey
+    from uwmarl_cli.synth.water import Patch, TemperatureField
+else:
+    from uwmarl_cli._lazy import exports
+
+    __getattr__, __dir__ = exports(__name__, __file__)
 
 __all__ = [
     "BLUEOS_SITES",
@@ -34,7 +41,7 @@ __all__ = [
     "Track",
     "bar30_pressure_hpa",
     "blueos_records",
-    "damage",
+    "damage_tlog",
     "latlon_to_local",
     "lawnmower_waypoints",
     "local_to_latlon",

@@ -15,7 +15,7 @@ from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli.ingest.mcap_writer import FIREHOSE_TOPIC, encode_blueos_mcap
 from uwmarl_cli.mavlink.writer import EncodedTlog, Message, encode_streams
 from uwmarl_cli.synth.blueos import BLUEOS_SITES, blueos_records
-from uwmarl_cli.synth.damage import Damage, damage
+from uwmarl_cli.synth.damage import Damage, damage_tlog
 from uwmarl_cli.synth.dives import SITES, SimSite
 from uwmarl_cli.synth.geo import local_to_latlon
 from uwmarl_cli.synth.telemetry import (
@@ -127,7 +127,7 @@ def sample_campaign(seed: int = 2019) -> list[tuple[SimSurvey, EncodedTlog, byte
             rng = np.random.default_rng([seed, site_index, vehicle.system_id])
             survey = simulate_survey(site, vehicle, rng)
             encoded = encode_streams(survey.streams)
-            data, hurt = damage(encoded, rng)
+            data, hurt = damage_tlog(encoded, rng)
             runs.append((survey, encoded, data, hurt))
     return runs
 

@@ -27,7 +27,7 @@ def _garbage(rng: np.random.Generator, fake_header: bool) -> bytes:
     return junk
 
 
-def damage(
+def damage_tlog(
     encoded: EncodedTlog, rng: np.random.Generator, garbage_blocks: int = 3, bit_flips: int = 2
 ) -> tuple[bytes, Damage]:
     """Insert garbage between records and flip one payload bit in a few frames, at places drawn from `rng`.
