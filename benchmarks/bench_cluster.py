@@ -44,7 +44,8 @@ from uwmarl_cli.cluster import (
 from uwmarl_cli.grid import GridOptions, grid_campaign, load_grid
 from uwmarl_cli.ingest import IngestOptions, ingest, read_file
 from uwmarl_cli.marl import run_batch
-from uwmarl_cli.marl.sweep import SweepConfig, planned_runs, rescaled_raw, reward_map, run_sweep
+from uwmarl_cli.marl.options import SweepConfig
+from uwmarl_cli.marl.sweep import planned_runs, rescaled_raw, reward_map, run_sweep
 from uwmarl_cli.marl.train import grid_survey
 
 T = TypeVar("T")

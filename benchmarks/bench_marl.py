@@ -16,9 +16,10 @@ import numpy as np
 from benchmarks._timing import best_of
 from tests.marl.reference import reference_run
 from uwmarl_cli.marl import RunSpec, run_batch
-from uwmarl_cli.marl.comms import Comms, Survey
+from uwmarl_cli.marl.comms import Survey
+from uwmarl_cli.marl.options import Comms, SweepConfig
 from uwmarl_cli.marl.params import RESCALED
-from uwmarl_cli.marl.sweep import SweepConfig, planned_runs, rescaled_raw
+from uwmarl_cli.marl.sweep import planned_runs, rescaled_raw
 
 ROWS = COLS = 4
 AGENTS = 5

@@ -7,7 +7,7 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-from uwmarl_cli.marl.sweep import SweepConfig
+from uwmarl_cli.marl.options import SweepConfig
 from uwmarl_cli.run import RunOptions, StageOutcome, run_pipeline, sample_sites
 
 

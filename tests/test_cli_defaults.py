@@ -13,9 +13,8 @@ from uwmarl_cli.cli import app
 from uwmarl_cli.evaluate import EvaluateOptions
 from uwmarl_cli.grid import GridOptions
 from uwmarl_cli.ingest import IngestOptions
-from uwmarl_cli.marl.sweep import SweepConfig
-from uwmarl_cli.marl.train import TrainConfig
-from uwmarl_cli.plan.stage import PlanOptions
+from uwmarl_cli.marl.options import SweepConfig, TrainConfig
+from uwmarl_cli.plan.options import PlanOptions
 
 #: The command's options: each the library options its flags fill, and flags named otherwise there
 #: (`run`'s sweep flags are only those two: its other flags fill the single runs' options).

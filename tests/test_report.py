@@ -20,9 +20,9 @@ from uwmarl_cli.cli import app
 from uwmarl_cli.grid import GridOptions, grid_campaign
 from uwmarl_cli.ingest import ingest
 from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR
-from uwmarl_cli.marl.sweep import SweepConfig, sweep
-from uwmarl_cli.marl.train import TrainConfig
-from uwmarl_cli.plan.stage import PlanOptions
+from uwmarl_cli.marl.options import SweepConfig, TrainConfig
+from uwmarl_cli.marl.sweep import sweep
+from uwmarl_cli.plan.options import PlanOptions
 from uwmarl_cli.report import build_report
 from uwmarl_cli.run import SAMPLE_FLEET, RunOptions, Site, run_pipeline
 

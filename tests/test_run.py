@@ -272,7 +272,7 @@ def test_comms_options_reach_train_and_its_mission_clock_reaches_the_report(
 
 
 def test_a_run_plans_with_the_default_planner_and_reports_its_routes(cli: CliRunner, tmp_path: Path) -> None:
-    from uwmarl_cli.plan.stage import DEFAULT_PLANNER
+    from uwmarl_cli.plan.options import DEFAULT_PLANNER
 
     out = tmp_path / "lake"
     args = ["run", str(SAMPLE_CAMPAIGN_DIR / "carnegie"), "-o", str(out), "--fleet", str(SAMPLE_FLEET)]

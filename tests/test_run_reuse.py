@@ -14,10 +14,9 @@ from common import sealed_manifest
 from uwmarl_cli import grid, ingest, manifest, report
 from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR, SAMPLES
 from uwmarl_cli.marl import sweep, train
-from uwmarl_cli.marl.sweep import SweepConfig
-from uwmarl_cli.marl.train import TrainConfig
+from uwmarl_cli.marl.options import SweepConfig, TrainConfig
 from uwmarl_cli.plan import stage as plan
-from uwmarl_cli.plan.stage import PlanOptions
+from uwmarl_cli.plan.options import PlanOptions
 from uwmarl_cli.run import SAMPLE_FLEET, RunOptions, Site, is_current, run_pipeline
 
 # Short learning runs and a tiny study: reuse depends on manifests and hashes, not on how long a stage learned.

@@ -36,9 +36,8 @@ if TYPE_CHECKING:
     from uwmarl_cli.cluster import Scheduler
     from uwmarl_cli.grid import GridOptions
     from uwmarl_cli.ingest import IngestOptions
-    from uwmarl_cli.marl.sweep import SweepConfig
-    from uwmarl_cli.marl.train import TrainConfig
-    from uwmarl_cli.plan.stage import PlanOptions
+    from uwmarl_cli.marl.options import SweepConfig, TrainConfig
+    from uwmarl_cli.plan.options import PlanOptions
 
 #: The example fleet of the two BlueROV2s that recorded the bundled sample campaign.
 SAMPLE_FLEET = layout.DATASETS_DIR / "fleet.toml"
@@ -70,13 +69,13 @@ def _default_grid() -> GridOptions:
 
 
 def _default_train() -> TrainConfig:
-    from uwmarl_cli.marl.train import TrainConfig
+    from uwmarl_cli.marl.options import TrainConfig
 
     return TrainConfig()
 
 
 def _default_plan() -> PlanOptions:
-    from uwmarl_cli.plan.stage import PlanOptions
+    from uwmarl_cli.plan.options import PlanOptions
 
     return PlanOptions()
 

@@ -11,7 +11,7 @@ import pytest
 from uwmarl_cli.campaign import ingest_campaign, load_campaign
 from uwmarl_cli.cli import app
 from uwmarl_cli.errors import ConfigError, InputError
-from uwmarl_cli.ingest.options import GRAVITY_M_S2
+from uwmarl_cli.ingest.samples import GRAVITY_M_S2
 from uwmarl_cli.mavlink.writer import Message, write_tlog
 
 T0_US = 1_563_285_600_000_000

@@ -14,7 +14,7 @@ from uwmarl_cli.cli import app
 from uwmarl_cli.errors import NoDataError, OptionError
 from uwmarl_cli.ingest import IngestOptions, ingest, parse_variable, read_file
 from uwmarl_cli.ingest.mcap_writer import write_ros2_mcap
-from uwmarl_cli.ingest.options import depth_from_pressure_m
+from uwmarl_cli.ingest.samples import depth_from_pressure_m
 
 T0_NS = 1_563_285_600_000_000_000
 NON_VEHICLE = [

@@ -18,15 +18,8 @@ from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
 from uwmarl_cli.ingest import ingest
-from uwmarl_cli.ingest.qc import (
-    FAIL,
-    FLAG_NAMES,
-    GOOD,
-    SUSPECT,
-    WATER_TEMPERATURE_LIMITS,
-    flat_line_flags,
-    qartod_flags,
-)
+from uwmarl_cli.ingest.options import WATER_TEMPERATURE_LIMITS
+from uwmarl_cli.ingest.qc import FAIL, FLAG_NAMES, GOOD, SUSPECT, flat_line_flags, qartod_flags
 
 T0_S = 1_563_285_600
 N = 1800  # half an hour at 1 Hz

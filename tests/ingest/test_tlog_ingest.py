@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
 from uwmarl_cli.ingest import IngestOptions, ingest, parse_variable
-from uwmarl_cli.ingest.options import GRAVITY_M_S2
+from uwmarl_cli.ingest.samples import GRAVITY_M_S2
 from uwmarl_cli.mavlink.writer import Message, write_tlog
 
 T0_US = 1_563_285_600_000_000  # 2019-07-16 14:00 UTC

@@ -11,8 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uwmarl_cli.errors import ConfigError, OptionError
-from uwmarl_cli.marl.comms import Comms, Survey, backoff_key, backoff_uniform, to_ms
+from uwmarl_cli.marl.comms import Survey, backoff_key, backoff_uniform
 from uwmarl_cli.marl.engine import BatchResult, run_batch
+from uwmarl_cli.marl.options import Comms, to_ms
 from uwmarl_cli.marl.params import RunSpec
 
 from .reference import Timing, reference_run, splitmix_uniform

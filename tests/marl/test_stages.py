@@ -15,7 +15,8 @@ from typer.testing import CliRunner
 from uwmarl_cli.cli import app
 from uwmarl_cli.grid import load_grid
 from uwmarl_cli.marl.findings import NOT_REPRODUCED, NOT_TESTABLE, REPRODUCED, findings
-from uwmarl_cli.marl.sweep import SweepConfig, planned_runs, planned_studies
+from uwmarl_cli.marl.options import SweepConfig
+from uwmarl_cli.marl.sweep import planned_runs, planned_studies
 from uwmarl_cli.marl.train import Convergence, correlation, tv_distance
 
 LAT0, LON0 = 40.0, -74.0
@@ -492,7 +493,8 @@ def test_compared_panels_share_one_colour_scale_and_legends_stay_inside(campaign
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     from uwmarl_cli.marl.figures import policy_figure, steps_figure, visit_maps_figure
-    from uwmarl_cli.marl.train import TrainConfig, learn
+    from uwmarl_cli.marl.options import TrainConfig
+    from uwmarl_cli.marl.train import learn
 
     maps = load_grid(campaign)
     result = learn(maps, TrainConfig(agents=2, steps=300), (0, 5))

@@ -20,10 +20,11 @@ from uwmarl_cli.cluster import Cluster, parse_scheduler, split_chunks
 from uwmarl_cli.errors import ConfigError
 from uwmarl_cli.grid import GridOptions, grid_campaign
 from uwmarl_cli.ingest import ingest
-from uwmarl_cli.marl.comms import Comms, Survey
+from uwmarl_cli.marl.comms import Survey
 from uwmarl_cli.marl.engine import BatchResult, concat_batches, run_batch
+from uwmarl_cli.marl.options import Comms, SweepConfig
 from uwmarl_cli.marl.params import RunSpec
-from uwmarl_cli.marl.sweep import AGENT_STEP_S, SweepConfig, planned_runs, sweep
+from uwmarl_cli.marl.sweep import AGENT_STEP_S, planned_runs, sweep
 
 #: A sweep of several chunks on two workers, with the underwater comms study; a few seconds of work.
 CONFIG = SweepConfig(

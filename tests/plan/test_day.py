@@ -17,7 +17,8 @@ from uwmarl_cli.errors import ArtifactError
 from uwmarl_cli.mavlink.upload import upload_file
 from uwmarl_cli.mission import read_mission
 from uwmarl_cli.plan.artifact import AssignmentFile
-from uwmarl_cli.plan.stage import PlanOptions, plan_campaign
+from uwmarl_cli.plan.options import PlanOptions
+from uwmarl_cli.plan.stage import plan_campaign
 
 #: These tests check the paper's method, which is not the default planner.
 PAPER = ["--planner", "paper"]

@@ -18,8 +18,9 @@ from uwmarl_cli.grid import load_grid
 from uwmarl_cli.mavlink.upload import upload_file
 from uwmarl_cli.mission import read_mission, validate_ardusub
 from uwmarl_cli.plan.artifact import AssignmentFile
-from uwmarl_cli.plan.stage import PlanOptions, plan_campaign
-from uwmarl_cli.plan.survey import PLANNER_NAMES, budget_s
+from uwmarl_cli.plan.options import PLANNER_NAMES, PlanOptions
+from uwmarl_cli.plan.stage import plan_campaign
+from uwmarl_cli.plan.survey import budget_s
 from uwmarl_cli.planners import PLANNERS
 
 SURVEY = [name for name in PLANNER_NAMES if name != "paper"]
@@ -171,7 +172,7 @@ def test_a_route_longer_than_the_vehicle_stores_ends_at_its_last_storable_waypoi
 
 
 def test_plan_help_names_the_default_planner(cli: CliRunner) -> None:
-    from uwmarl_cli.plan.stage import DEFAULT_PLANNER
+    from uwmarl_cli.plan.options import DEFAULT_PLANNER
 
     shown = " ".join(cli.invoke(app, ["plan", "--help"]).output.split())
     assert f"Default: {DEFAULT_PLANNER}, the evaluation's best" in shown

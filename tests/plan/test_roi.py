@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from uwmarl_cli.errors import ConfigError
-from uwmarl_cli.plan.roi import RoiCriterion, criterion_mask, detect_rois, label_regions, parse_criterion
+from uwmarl_cli.plan.options import RoiCriterion, parse_criterion
+from uwmarl_cli.plan.roi import criterion_mask, detect_rois, label_regions
 
 NAN = np.nan
 # Three regions above 5: A = (0,1),(0,2),(1,1) at 9; B = (1,4),(2,3),(2,4) at 8;

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from uwmarl_cli.grid import GridMaps, GridSpec, expand_reward
-from uwmarl_cli.marl.comms import Comms, Survey
+from uwmarl_cli.marl.comms import Survey
+from uwmarl_cli.marl.options import Comms
 from uwmarl_cli.plan.fleet import Vehicle
 from uwmarl_cli.plan.route import (
     RoiGrid,

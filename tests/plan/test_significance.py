@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from uwmarl_cli.errors import NoDataError
-from uwmarl_cli.plan.roi import CellTests, criterion_mask, local_variance, parse_criterion, significant_cells
+from uwmarl_cli.plan.options import parse_criterion
+from uwmarl_cli.plan.roi import CellTests, criterion_mask, local_variance, significant_cells
 from uwmarl_cli.synth import Patch, TemperatureField
 
 #: The bundled Raritan site's water: a gentle gradient and two shaded patches, at (0, 3) and (2, 0).

@@ -18,7 +18,8 @@ from uwmarl_cli.cli import app
 from uwmarl_cli.errors import OptionError
 from uwmarl_cli.grid import GridOptions, grid_campaign
 from uwmarl_cli.mission import read_mission
-from uwmarl_cli.plan.stage import PlanOptions, plan_campaign
+from uwmarl_cli.plan.options import PlanOptions
+from uwmarl_cli.plan.stage import plan_campaign
 
 LAT0, LON0 = 40.0, -74.0
 #: These tests check the paper's method, which is not the default planner.
@@ -234,7 +235,8 @@ def test_cli_plan_summarises_and_reports_errors(planned: tuple[Path, Path], cli:
 
 
 def test_phase1_visits_come_from_the_train_stage_when_it_exists(tmp_path: Path) -> None:
-    from uwmarl_cli.marl.train import TrainConfig, train
+    from uwmarl_cli.marl.options import TrainConfig
+    from uwmarl_cli.marl.train import train
 
     campaign = _campaign(tmp_path)
     fleet = tmp_path / "fleet.toml"
@@ -384,7 +386,8 @@ def test_the_bundled_example_fleet_is_valid() -> None:
 def test_plan_records_its_expected_manifest_relearns_past_a_stale_train_and_refuses_a_stale_grid(
     tmp_path: Path, cli: CliRunner
 ) -> None:
-    from uwmarl_cli.marl.train import TrainConfig, train
+    from uwmarl_cli.marl.options import TrainConfig
+    from uwmarl_cli.marl.train import train
     from uwmarl_cli.plan.stage import expected_manifest
 
     campaign = _campaign(tmp_path)

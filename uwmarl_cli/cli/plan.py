@@ -70,11 +70,10 @@ def plan(
 ) -> None:
     """Pick regions of interest, assign vehicles, plan routes and write mission files."""
     from uwmarl_cli.errors import check_choice
-    from uwmarl_cli.marl.comms import COMMS_MODES
+    from uwmarl_cli.marl.options import COMMS_MODES
     from uwmarl_cli.marl.params import REWARD_KINDS
-    from uwmarl_cli.plan.assign import ASSIGN_MODES
-    from uwmarl_cli.plan.stage import DEFAULT_PLANNER, PlanOptions, plan_campaign
-    from uwmarl_cli.plan.survey import PLANNER_NAMES
+    from uwmarl_cli.plan.options import ASSIGN_MODES, DEFAULT_PLANNER, PLANNER_NAMES, PlanOptions
+    from uwmarl_cli.plan.stage import plan_campaign
 
     options = PlanOptions(
         planner=DEFAULT_PLANNER if planner is None else check_choice("planner", planner, PLANNER_NAMES),

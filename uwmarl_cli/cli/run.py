@@ -14,8 +14,7 @@ from uwmarl_cli.cli.ingest import given_flags, ingest_options, takes_ingest_flag
 from uwmarl_cli.errors import ConfigError, OptionError
 
 if TYPE_CHECKING:
-    from uwmarl_cli.marl.comms import CommsMode
-    from uwmarl_cli.marl.sweep import SweepConfig
+    from uwmarl_cli.marl.options import CommsMode, SweepConfig
     from uwmarl_cli.run import StageOutcome
 
 
@@ -85,12 +84,9 @@ def run(
     from uwmarl_cli.cluster import parse_scheduler
     from uwmarl_cli.errors import check_choice
     from uwmarl_cli.grid import GridOptions
-    from uwmarl_cli.marl.comms import COMMS_MODES
+    from uwmarl_cli.marl.options import COMMS_MODES, TrainConfig
     from uwmarl_cli.marl.params import REWARD_KINDS
-    from uwmarl_cli.marl.train import TrainConfig
-    from uwmarl_cli.plan.assign import ASSIGN_MODES
-    from uwmarl_cli.plan.stage import DEFAULT_PLANNER, PlanOptions
-    from uwmarl_cli.plan.survey import PLANNER_NAMES
+    from uwmarl_cli.plan.options import ASSIGN_MODES, DEFAULT_PLANNER, PLANNER_NAMES, PlanOptions
     from uwmarl_cli.run import RunOptions, Site, campaign_sites, run_pipeline, sample_sites
 
     # Ingest reads the variables given (the first one is gridded and planned); default the water temperature.
@@ -148,7 +144,7 @@ def run(
 def _study(seeds: int, steps: int, comms: CommsMode) -> SweepConfig:
     """The study's configuration, its seeds and steps refused as `--sweep-seeds` and `--sweep-steps`
     (`--steps` is train's and plan's)."""
-    from uwmarl_cli.marl.sweep import SweepConfig
+    from uwmarl_cli.marl.options import SweepConfig
 
     try:
         return SweepConfig(seeds=seeds, steps=steps, comms=comms)

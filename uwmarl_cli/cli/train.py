@@ -64,9 +64,8 @@ def train(
 ) -> None:
     """Learn where sampling pays with the paper's multi-agent Q-learning; write train/."""
     from uwmarl_cli.errors import check_choice
-    from uwmarl_cli.marl.comms import COMMS_MODES
+    from uwmarl_cli.marl.options import COMMS_MODES, TrainConfig
     from uwmarl_cli.marl.params import ACTIONS, DECAY_UNITS, REWARD_KINDS, UNOBSERVED_FILLS
-    from uwmarl_cli.marl.train import TrainConfig
     from uwmarl_cli.marl.train import train as train_stage
 
     with switch_as_flag("set allow_long", "pass --allow-long"):
@@ -158,9 +157,9 @@ def sweep(
 
     from uwmarl_cli.cluster import parse_scheduler
     from uwmarl_cli.errors import check_choice
-    from uwmarl_cli.marl.comms import COMMS_MODES
+    from uwmarl_cli.marl.options import COMMS_MODES, SweepConfig
     from uwmarl_cli.marl.params import DECAY_UNITS, UNOBSERVED_FILLS
-    from uwmarl_cli.marl.sweep import SweepConfig, planned_runs
+    from uwmarl_cli.marl.sweep import planned_runs
     from uwmarl_cli.marl.sweep import sweep as sweep_stage
 
     with switch_as_flag("set allow_long", "pass --allow-long"):

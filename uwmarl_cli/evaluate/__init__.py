@@ -3,20 +3,16 @@
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from uwmarl_cli.evaluate.methods import METHODS, REFERENCE
-    from uwmarl_cli.evaluate.scenario import BUNDLED, Scenario, load_scenario
-    from uwmarl_cli.evaluate.stage import (
-        COLUMNS,
+    from uwmarl_cli.evaluate.options import (
         DEFAULT_BUDGETS,
         DEFAULT_SCENARIOS,
         DEFAULT_SEEDS,
-        EvaluateComputed,
+        METHODS,
+        REFERENCE,
         EvaluateOptions,
-        EvaluateResult,
-        compute,
-        evaluate,
-        write,
     )
+    from uwmarl_cli.evaluate.scenario import BUNDLED, Scenario, load_scenario
+    from uwmarl_cli.evaluate.stage import COLUMNS, EvaluateComputed, EvaluateResult, compute, evaluate, write
     from uwmarl_cli.evaluate.world import World, draw_world
 else:
     from uwmarl_cli._lazy import exports

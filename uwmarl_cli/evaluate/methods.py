@@ -30,10 +30,6 @@ from uwmarl_cli.mission.model import (
 from uwmarl_cli.planners import PLANNERS, PlannerInput, PlannerVehicle, Region, Route
 from uwmarl_cli.synth import latlon_to_local, local_to_latlon
 
-#: Every method, in the order tables and figures list them; `lawnmower` is the reference.
-METHODS = ("lawnmower", "random", "greedy", "informative", "uwmarl", "oracle")
-REFERENCE = "lawnmower"
-
 
 def planner_input(scenario: Scenario, phase0: Phase0, budget_s: float, seed: int) -> PlannerInput:
     """The planners' input: Phase-0 samples, the region and the vehicles in the local frame."""
@@ -195,7 +191,8 @@ def _uwmarl(scenario: Scenario, phase0: Phase0, budget_s: float, seed: int, fold
     as `uwmarl plan` writes, without the figures and tables nobody reads here.
     """
     from uwmarl_cli._atomic import write_text
-    from uwmarl_cli.plan.stage import PlanOptions, compute
+    from uwmarl_cli.plan.options import PlanOptions
+    from uwmarl_cli.plan.stage import compute
 
     fleet = phase0.campaign.parent / "fleet.toml"
     write_text(fleet, fleet_toml(scenario, budget_s))

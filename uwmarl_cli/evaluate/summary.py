@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from uwmarl_cli.evaluate.methods import REFERENCE
+from uwmarl_cli.evaluate.options import REFERENCE
 from uwmarl_cli.evaluate.statistics import Interval, median_ci, verdict
 
 if TYPE_CHECKING:

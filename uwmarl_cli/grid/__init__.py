@@ -4,11 +4,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from uwmarl_cli.grid.maps import (
-        DEFAULT_DDOF,
-        DEFAULT_MIN_SAMPLES,
-        DEFAULT_SHAPE,
         GridMaps,
-        GridOptions,
         GridResult,
         expand_reward,
         grid_crs,
@@ -16,6 +12,7 @@ if TYPE_CHECKING:
         highest_variance_cell,
         make_spec,
     )
+    from uwmarl_cli.grid.options import DEFAULT_DDOF, DEFAULT_MIN_SAMPLES, DEFAULT_SHAPE, GridOptions
     from uwmarl_cli.grid.region import Region, bbox_region, read_region_geojson
     from uwmarl_cli.grid.spec import GridSpec, aeqd_crs, project, utm_crs
     from uwmarl_cli.grid.stage import (

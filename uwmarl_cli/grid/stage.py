@@ -14,7 +14,8 @@ from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli.errors import ArtifactError, ConfigError, OptionError
 from uwmarl_cli.grid.artifact import GridFile, Heatmap, HotCell, QcKept, SampleCounts
-from uwmarl_cli.grid.maps import GridMaps, GridOptions, GridResult, grid_samples, highest_variance_cell
+from uwmarl_cli.grid.maps import GridMaps, GridResult, grid_samples, highest_variance_cell
+from uwmarl_cli.grid.options import GridOptions
 from uwmarl_cli.grid.region import Region, bbox_region, read_region_geojson
 from uwmarl_cli.ingest import SCHEMA, read_samples, sample_columns
 from uwmarl_cli.ingest.qc import USABLE

@@ -16,15 +16,9 @@ import numpy as np
 import pandas as pd
 
 from uwmarl_cli.errors import OptionError
-from uwmarl_cli.ingest.options import (
-    DATAFLASH_SOURCE,
-    IngestOptions,
-    Variable,
-    depth_from_pressure_m,
-    surface_hpa,
-)
+from uwmarl_cli.ingest.options import DATAFLASH_SOURCE, IngestOptions, Variable
 from uwmarl_cli.ingest.registry import FileResult
-from uwmarl_cli.ingest.samples import constant_strings
+from uwmarl_cli.ingest.samples import constant_strings, depth_from_pressure_m, surface_hpa
 from uwmarl_cli.ingest.streams import DEPTH_COLUMNS, ENERGY_COLUMNS, POSITION_COLUMNS, Streams, empty_frame
 from uwmarl_cli.mavlink._dialect import ardupilotmega
 from uwmarl_cli.mavlink.tlog import MessageTable

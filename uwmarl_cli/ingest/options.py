@@ -5,15 +5,13 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
-import numpy as np
-
-from uwmarl_cli.cluster import Scheduler
 from uwmarl_cli.errors import OptionError
-from uwmarl_cli.ingest.qc import DEFAULT_LIMITS, QcLimits
-from uwmarl_cli.ingest.samples import SCHEMA
-from uwmarl_cli.mavlink.units import unit_suffix
+
+if TYPE_CHECKING:
+    from uwmarl_cli.cluster import Scheduler
 
 WATER_DENSITY_KG_M3 = {"fresh": 997.0, "sea": 1025.0}
 #: Bounds of the options (the first four: what the physical world allows).
@@ -23,10 +21,49 @@ SURFACE_HPA_RANGE = (500.0, 1100.0)
 #: UTC time a log may carry: from the Unix epoch to 2100 (s); later is a damaged or misread clock.
 UTC_RANGE_S = (0.0, 4_102_444_800.0)
 JOBS_MAX = 256
-GRAVITY_M_S2 = 9.80665
 _COLUMN = re.compile(r"^[a-z][a-z0-9_]*$")
 #: A DataFlash variable source: `MESSAGE[INSTANCE].Column`, e.g. `BARO[0].Temp`; the instance is optional.
 DATAFLASH_SOURCE = re.compile(r"^([A-Z0-9_]+)(?:\[(\d+)\])?\.(\w+)$")
+
+
+@dataclass(frozen=True)
+class QcLimits:
+    """The QARTOD limits of one variable, in its own unit (per second for rates, seconds for flat lines)."""
+
+    fail_span: tuple[float, float]
+    suspect_span: tuple[float, float]
+    spike_suspect: float
+    spike_fail: float
+    rate_per_s: float
+    flat_suspect_s: float
+    flat_fail_s: float
+    flat_tolerance: float
+
+    def as_dict(self) -> dict[str, object]:
+        """The limits as plain JSON values, for manifests."""
+        return {
+            "fail_span": list(self.fail_span),
+            "suspect_span": list(self.suspect_span),
+            "spike_suspect": self.spike_suspect,
+            "spike_fail": self.spike_fail,
+            "rate_per_s": self.rate_per_s,
+            "flat_suspect_s": self.flat_suspect_s,
+            "flat_fail_s": self.flat_fail_s,
+            "flat_tolerance": self.flat_tolerance,
+        }
+#: Water temperature from a Bar30-class sensor (0.01 °C resolution): a thermocline crossed at
+#: 1 m/s stays under the rate limit; a stuck sensor repeats its last value exactly.
+WATER_TEMPERATURE_LIMITS = QcLimits(
+    fail_span=(-5.0, 45.0),
+    suspect_span=(-2.0, 40.0),
+    spike_suspect=0.5,
+    spike_fail=2.0,
+    rate_per_s=2.0,
+    flat_suspect_s=300.0,
+    flat_fail_s=900.0,
+    flat_tolerance=1e-6,
+)
+DEFAULT_LIMITS: dict[str, QcLimits] = {"temperature_c": WATER_TEMPERATURE_LIMITS}
 
 
 @dataclass(frozen=True)
@@ -48,6 +85,10 @@ WATER_TEMPERATURE = Variable("temperature_c")
 
 def parse_variable(text: str) -> Variable:
     """Parse a variable: `temperature_c`, `SOURCE`, or `COLUMN=SOURCE` (e.g. `do_mg_l=NAMED_VALUE_FLOAT:DO`)."""
+    # Here, not above: the command line reads these options at start-up, before any table or dialect.
+    from uwmarl_cli.ingest.samples import SCHEMA
+    from uwmarl_cli.mavlink.units import unit_suffix
+
     text = text.strip()
     if text == WATER_TEMPERATURE.column:
         return WATER_TEMPERATURE
@@ -188,16 +229,3 @@ class IngestOptions:
             "csv_timezone": self.csv_timezone,
             "qc_limits": {column: limits.as_dict() for column, limits in self.qc_limits},
         }
-
-
-def surface_hpa(press_abs_hpa: np.ndarray, options: IngestOptions) -> float:
-    """The surface pressure depth is measured from: the one given, else the log's lowest reading."""
-    if options.surface_pressure_hpa is not None:
-        return options.surface_pressure_hpa
-    # Without a given surface pressure, the dive's lowest reading stands for the surface.
-    return float(np.min(press_abs_hpa))
-
-
-def depth_from_pressure_m(press_abs_hpa: np.ndarray, surface_hpa: float, density_kg_m3: float) -> np.ndarray:
-    """Depth (m, positive down) from absolute pressure: (p − p_surface) / (ρ g)."""
-    return (np.asarray(press_abs_hpa, np.float64) - surface_hpa) * 100.0 / (density_kg_m3 * GRAVITY_M_S2)

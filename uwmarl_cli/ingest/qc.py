@@ -14,13 +14,14 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from uwmarl_cli.ingest.options import DEFAULT_LIMITS, QcLimits
 from uwmarl_cli.ingest.samples import qc_column, vehicle_runs
 
 GOOD, NOT_EVALUATED, SUSPECT, FAIL, MISSING = 1, 2, 3, 4, 9
@@ -37,46 +38,6 @@ USABLE = (GOOD, NOT_EVALUATED)
 _QC_ROWS = 1 << 16
 
 
-@dataclass(frozen=True)
-class QcLimits:
-    """The QARTOD limits of one variable, in its own unit (per second for rates, seconds for flat lines)."""
-
-    fail_span: tuple[float, float]
-    suspect_span: tuple[float, float]
-    spike_suspect: float
-    spike_fail: float
-    rate_per_s: float
-    flat_suspect_s: float
-    flat_fail_s: float
-    flat_tolerance: float
-
-    def as_dict(self) -> dict[str, object]:
-        """The limits as plain JSON values, for manifests."""
-        return {
-            "fail_span": list(self.fail_span),
-            "suspect_span": list(self.suspect_span),
-            "spike_suspect": self.spike_suspect,
-            "spike_fail": self.spike_fail,
-            "rate_per_s": self.rate_per_s,
-            "flat_suspect_s": self.flat_suspect_s,
-            "flat_fail_s": self.flat_fail_s,
-            "flat_tolerance": self.flat_tolerance,
-        }
-
-
-#: Water temperature from a Bar30-class sensor (0.01 °C resolution): a thermocline crossed at
-#: 1 m/s stays under the rate limit; a stuck sensor repeats its last value exactly.
-WATER_TEMPERATURE_LIMITS = QcLimits(
-    fail_span=(-5.0, 45.0),
-    suspect_span=(-2.0, 40.0),
-    spike_suspect=0.5,
-    spike_fail=2.0,
-    rate_per_s=2.0,
-    flat_suspect_s=300.0,
-    flat_fail_s=900.0,
-    flat_tolerance=1e-6,
-)
-DEFAULT_LIMITS: dict[str, QcLimits] = {"temperature_c": WATER_TEMPERATURE_LIMITS}
 _SPANS = ("fail_span", "suspect_span")
 
 

@@ -21,9 +21,9 @@ import pandas as pd
 
 from uwmarl_cli.errors import ConfigError, LogFormatError, OptionError
 from uwmarl_cli.ingest import _mcap
-from uwmarl_cli.ingest.options import IngestOptions, Variable, depth_from_pressure_m, surface_hpa
+from uwmarl_cli.ingest.options import IngestOptions, Variable
 from uwmarl_cli.ingest.registry import FileResult, read_head
-from uwmarl_cli.ingest.samples import constant_strings
+from uwmarl_cli.ingest.samples import constant_strings, depth_from_pressure_m, surface_hpa
 from uwmarl_cli.ingest.streams import DEPTH_COLUMNS, ENERGY_COLUMNS, POSITION_COLUMNS, Streams, empty_frame
 
 NAVSATFIX = "sensor_msgs/msg/NavSatFix"

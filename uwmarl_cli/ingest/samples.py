@@ -5,11 +5,15 @@ from __future__ import annotations
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from uwmarl_cli.ingest.streams import Streams
+
+if TYPE_CHECKING:
+    from uwmarl_cli.ingest.options import IngestOptions
 
 #: Fixed leading columns of `samples.parquet`; one float64 column per variable follows, then
 #: per variable its uint8 `<variable>_qc` QARTOD flag (`uwmarl_cli.ingest.qc`).
@@ -329,3 +333,18 @@ def join(streams: Streams, tolerance_ns: int) -> tuple[pd.DataFrame, JoinCounts]
         no_depth=int((keep & ~has_depth).sum()),
     )
     return out, counts
+
+GRAVITY_M_S2 = 9.80665
+
+
+def surface_hpa(press_abs_hpa: np.ndarray, options: IngestOptions) -> float:
+    """The surface pressure depth is measured from: the one given, else the log's lowest reading."""
+    if options.surface_pressure_hpa is not None:
+        return options.surface_pressure_hpa
+    # Without a given surface pressure, the dive's lowest reading stands for the surface.
+    return float(np.min(press_abs_hpa))
+
+
+def depth_from_pressure_m(press_abs_hpa: np.ndarray, surface_hpa: float, density_kg_m3: float) -> np.ndarray:
+    """Depth (m, positive down) from absolute pressure: (p − p_surface) / (ρ g)."""
+    return (np.asarray(press_abs_hpa, np.float64) - surface_hpa) * 100.0 / (density_kg_m3 * GRAVITY_M_S2)

@@ -4,6 +4,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from uwmarl_cli.marl.engine import BatchResult, random_starts, run_batch
+    from uwmarl_cli.marl.options import COMMS_MODES, Comms, CommsMode, SweepConfig, TrainConfig
     from uwmarl_cli.marl.params import ACTIONS, GAMMA, VALUE_TOL, WINDOW, RunSpec, Schedule, radioactive_decay
 else:
     from uwmarl_cli._lazy import exports
@@ -12,12 +13,17 @@ else:
 
 __all__ = [
     "ACTIONS",
+    "COMMS_MODES",
     "GAMMA",
     "VALUE_TOL",
     "WINDOW",
     "BatchResult",
+    "Comms",
+    "CommsMode",
     "RunSpec",
     "Schedule",
+    "SweepConfig",
+    "TrainConfig",
     "radioactive_decay",
     "random_starts",
     "run_batch",

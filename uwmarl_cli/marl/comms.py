@@ -21,87 +21,22 @@ others, for the token, for a free slot, back-off, and its own slots). See `docs/
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Literal, get_args
 
 import numpy as np
 from numba import njit
 
-from uwmarl_cli.errors import ConfigError, OptionError, check_choice
+from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.marl.options import Comms, to_ms
 
-#: The three ways of sharing Q-updates above.
-CommsMode = Literal["ideal", "surface", "underwater"]
-COMMS_MODES: tuple[CommsMode, ...] = get_args(CommsMode)
 #: Column order of `MissionClock.parts`.
 PARTS = ("moving", "sampling", "surfacing", "channel")
 
-#: Ascent plus descent from a survey depth of about 1-2 m at a BlueROV2's ~0.3 m/s vertical
-#: speed, plus the few seconds a surface radio takes to link again.
-SURFACING_S = 10.0
-#: One radio slot: a half-duplex surface modem's turnaround plus one short frame.
-SLOT_S = 0.5
-#: Back-off after a message's first collision: uniform over 1 … BACKOFF_SLOTS slots (then doubling).
-BACKOFF_SLOTS = 8
 #: The paper's ~6 s per cell (search it) and a BlueROV2 survey speed (see `plan.fleet`).
 SAMPLE_S = 6.0
 SPEED_M_S = 0.5
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-_YEAR_S = 365.0 * 86_400.0
-
-
-def to_ms(seconds: float) -> int:
-    """Return `seconds` as whole milliseconds (the clock's unit, so sums are exact)."""
-    return round(seconds * 1000.0)
-
-
-@dataclass(frozen=True)
-class Comms:
-    """How vehicles share updates and what surfacing and the radio cost (`None` interval: one slot)."""
-
-    mode: CommsMode = "ideal"
-    surface_every_s: float | None = None
-    surfacing_s: float = SURFACING_S
-    slot_s: float = SLOT_S
-    backoff_slots: int = BACKOFF_SLOTS
-
-    def __post_init__(self) -> None:
-        """Reject settings the simulation cannot use, naming the option (the mode as `comms`, as the
-        configurations that hold it call it)."""
-        check_choice("comms", self.mode, COMMS_MODES)
-        # The clock counts whole milliseconds in 64 bits: a year bounds every interval it can use.
-        if self.surface_every_s is not None and not (0 < self.surface_every_s <= _YEAR_S):
-            raise OptionError(
-                "surface_every_s",
-                str(self.surface_every_s),
-                "need a number of seconds > 0 and at most a year",
-            )
-        if not 0 <= self.surfacing_s <= _YEAR_S:
-            raise OptionError("surfacing_s", str(self.surfacing_s), "need seconds >= 0 and at most a year")
-        if not (0 < self.slot_s <= _YEAR_S and to_ms(self.slot_s) >= 1):
-            raise OptionError(
-                "slot_s", str(self.slot_s), "need a radio slot of at least 0.001 s and at most a year"
-            )
-        if self.backoff_slots < 1:
-            raise OptionError("backoff_slots", str(self.backoff_slots), "need at least 1")
-
-    def period_steps(self, survey_slot_s: float) -> int:
-        """Cells between surfacings: ⌊surface_every / slot⌋, at least 1 (the default interval is one slot)."""
-        if self.surface_every_s is None:
-            return 1
-        # A hair of tolerance so that "3 slots" typed as seconds is not read as 2.999… slots.
-        return max(1, math.floor(self.surface_every_s / survey_slot_s + 1e-9))
-
-    def parameters(self) -> dict[str, object]:
-        """The settings as manifest parameters."""
-        return {
-            "comms": self.mode,
-            "surface_every_s": self.surface_every_s,
-            "surfacing_s": self.surfacing_s,
-            "slot_s": self.slot_s,
-            "backoff_slots": self.backoff_slots,
-        }
 
 
 @dataclass(frozen=True)

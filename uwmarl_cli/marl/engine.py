@@ -29,16 +29,9 @@ import numpy as np
 from numba import njit, prange
 
 from uwmarl_cli.errors import ConfigError, check_choice
-from uwmarl_cli.marl.comms import (
-    Comms,
-    MissionClock,
-    Survey,
-    backoff_key,
-    backoff_uniform,
-    to_ms,
-    underwater_clock,
-)
+from uwmarl_cli.marl.comms import MissionClock, Survey, backoff_key, backoff_uniform, underwater_clock
 from uwmarl_cli.marl.optimal import policy_quality
+from uwmarl_cli.marl.options import Comms, to_ms
 from uwmarl_cli.marl.params import (
     UNOBSERVED,
     UNOBSERVED_FILLS,

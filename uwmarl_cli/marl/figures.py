@@ -17,7 +17,8 @@ if TYPE_CHECKING:
 
     from uwmarl_cli.grid import GridMaps, GridSpec
     from uwmarl_cli.marl.engine import BatchResult
-    from uwmarl_cli.marl.sweep import SweepConfig, SweepResult
+    from uwmarl_cli.marl.options import SweepConfig
+    from uwmarl_cli.marl.sweep import SweepResult
     from uwmarl_cli.marl.train import TrainResult
 
 

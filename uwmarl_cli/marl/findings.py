@@ -23,7 +23,8 @@ from uwmarl_cli.marl.params import PAPER_VISITS_HALF, RESCALED, T_MIN
 if TYPE_CHECKING:
     import pandas as pd
 
-    from uwmarl_cli.marl.sweep import SweepConfig, SweepResult
+    from uwmarl_cli.marl.options import SweepConfig
+    from uwmarl_cli.marl.sweep import SweepResult
 
 REPRODUCED = "reproduced"
 NOT_REPRODUCED = "not reproduced"

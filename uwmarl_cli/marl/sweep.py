@@ -14,10 +14,8 @@ from __future__ import annotations
 
 import functools
 import io
-import itertools
-import math
-from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -25,26 +23,25 @@ import numpy as np
 
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
-from uwmarl_cli.cluster import Cluster, Scheduler, connect, map_chunks, split_chunks
-from uwmarl_cli.errors import ArtifactError, ConfigError, OptionError, check_choice
-from uwmarl_cli.marl.comms import COMMS_MODES, Comms, CommsMode
+from uwmarl_cli.cluster import Cluster, connect, map_chunks, split_chunks
 from uwmarl_cli.marl.engine import BatchResult, concat_batches, run_batch
+from uwmarl_cli.marl.options import (
+    CONTROL_GAMMA,
+    GAMMA_CONTROL,
+    MAIN,
+    PAPER_VISITS,
+    RESCALED_CONTROL,
+    UPDATE_CONTROL,
+    Comms,
+    SweepConfig,
+    _combos,
+)
 from uwmarl_cli.marl.params import (
-    DECAY_UNITS,
-    GAMMA,
     PAPER_VISITS_HALF,
     RESCALED,
     REWARD_KINDS,
-    UNOBSERVED,
-    UNOBSERVED_FILLS,
-    VALUE_TOL,
-    WINDOW,
     DecayUnit,
     RunSpec,
-    UnobservedFill,
-    check_gamma,
-    check_steps,
-    check_work,
 )
 from uwmarl_cli.marl.train import (
     correlation,
@@ -63,113 +60,8 @@ TABLE = "runs"
 COMMS_TABLE = "comms_runs"
 VISITS = "visits.npy"
 FINDINGS = "findings.md"
-PAPER_PICK = 200.0
-#: The discount of the γ control: far-sighted, ten times the default horizon.
-CONTROL_GAMMA = 0.99
-#: A default sweep is ~2 × 10^8 agent-steps; this is ~8 minutes of the engine on two threads.
-SWEEP_WORK_LIMIT = 1e10
 #: What one agent-step of the engine takes on one core, to size a cluster's chunks of runs.
 AGENT_STEP_S = 1.5e-7
-MAIN, RESCALED_CONTROL, UPDATE_CONTROL, GAMMA_CONTROL, PAPER_VISITS = (
-    "main",
-    "rescaled raw",
-    "decay per update",
-    "gamma 0.99",
-    "paper visits",
-)
-
-
-@dataclass(frozen=True)
-class SweepConfig:
-    """The grid of parameters and seeds a sweep runs (defaults: the paper's study, ≤ 60 s on 4 × 4)."""
-
-    agents: tuple[int, ...] = (1, 2, 5, 10, 20, 50)
-    a_half: tuple[float, ...] = (50.0, 100.0, 200.0, 500.0, 1000.0)
-    t_half: tuple[float, ...] = (50.0, 100.0, 200.0, 500.0, 1000.0)
-    seeds: int = 20
-    steps: int = 5000
-    gamma: tuple[float, ...] = (GAMMA,)  # one number is taken as a one-value list
-    window: int = WINDOW
-    value_tol: float = VALUE_TOL
-    layer: int = 0
-    jobs: int | None = None
-    comms: CommsMode = "ideal"
-    surface_every: tuple[float, ...] = ()  # underwater study, seconds; () = 1, 2, 5, 10, 20 survey slots
-    decay_per: DecayUnit = "step"
-    unobserved: UnobservedFill = UNOBSERVED
-    allow_long: bool = field(default=False, compare=False)  # permission, not a parameter of the result
-    scheduler: Scheduler | None = field(default=None, compare=False)  # where the runs run; None: here
-
-    def __post_init__(self) -> None:
-        """Reject empty lists, values the runs cannot use and hours of work, naming the field."""
-        if isinstance(self.gamma, int | float):
-            object.__setattr__(self, "gamma", (float(self.gamma),))
-        if not (self.agents and self.a_half and self.t_half and self.gamma):
-            raise ConfigError("sweep: agents, a_half, t_half and gamma each need at least one value")
-        if self.seeds < 1:
-            raise OptionError("seeds", str(self.seeds), "need at least 1")
-        check_steps(self.steps, self.window)
-        for g in self.gamma:
-            check_gamma(g)
-        if not (math.isfinite(self.value_tol) and self.value_tol > 0):
-            raise OptionError("value_tol", str(self.value_tol), "need a finite tolerance > 0")
-        check_choice("decay_per", self.decay_per, DECAY_UNITS)
-        check_choice("unobserved", self.unobserved, UNOBSERVED_FILLS)
-        for every in self.surface_every or (None,):
-            Comms(self.comms, every)
-        # Count the work before planning it: 10^5 seeds would build millions of run records first.
-        per_seed = len(self.gamma) * len(REWARD_KINDS) * sum(k for k, _, _ in _combos(self)) + sum(
-            k for k, _ in _control_agents(self)
-        )
-        check_work(
-            float(per_seed) * self.seeds * self.steps,
-            SWEEP_WORK_LIMIT,
-            self.allow_long,
-            f"seeds × steps = {self.seeds} × {self.steps}",
-        )
-        for k, t, a in _combos(self):  # every setting a run can refuse, once
-            for g in (*self.gamma, CONTROL_GAMMA):
-                RunSpec(agents=k, t_half=t, a_half=a, seed=0, gamma=g, decay_per=self.decay_per)
-
-    @classmethod
-    def from_parameters(cls, parameters: Mapping[str, Any]) -> SweepConfig:
-        """Rebuild the config a sweep recorded in its manifest's `parameters` (JSON lists → tuples)."""
-        try:
-            return cls(
-                agents=tuple(int(v) for v in parameters["agents"]),
-                a_half=tuple(float(v) for v in parameters["a_half"]),
-                t_half=tuple(float(v) for v in parameters["t_half"]),
-                seeds=int(parameters["seeds"]),
-                steps=int(parameters["steps"]),
-                gamma=tuple(float(v) for v in np.atleast_1d(parameters["gamma"])),
-                window=int(parameters["window"]),
-                value_tol=float(parameters["value_tol"]),
-                layer=int(parameters["layer"]),
-                comms=check_choice("comms", parameters.get("comms", "ideal"), COMMS_MODES),
-                surface_every=tuple(float(v) for v in parameters.get("surface_every", ())),
-                decay_per=check_choice("decay_per", parameters.get("decay_per", "step"), DECAY_UNITS),
-                unobserved=check_choice("unobserved", parameters.get("unobserved", "zero"), UNOBSERVED_FILLS),
-                allow_long=True,  # it ran: never refuse to read it back
-            )
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ArtifactError(
-                f"sweep manifest parameters unreadable ({exc!r}); rerun `uwmarl sweep`"
-            ) from None
-
-    @property
-    def ref_t_half(self) -> float:
-        """The tHalf held fixed while other parameters vary."""
-        return _closest(self.t_half, PAPER_PICK)
-
-    @property
-    def ref_a_half(self) -> float:
-        """The aHalf held fixed while other parameters vary."""
-        return _closest(self.a_half, PAPER_PICK)
-
-    @property
-    def ref_gamma(self) -> float:
-        """The γ of the findings and of every control but the γ control."""
-        return self.gamma[0]
 
 
 @dataclass(frozen=True)
@@ -183,34 +75,6 @@ class SweepResult:
     comms_table: pd.DataFrame | None  # the comms study (None for ideal): one row per run
     example: BatchResult | None  # one comms run (most agents ≤ 5, seed 0) for the time breakdown
     findings: tuple[Finding, ...] = ()
-
-
-def _closest(values: tuple[float, ...], target: float) -> float:
-    return min(values, key=lambda v: (abs(v - target), v))
-
-
-def _combos(config: SweepConfig) -> list[tuple[int, float, float]]:
-    """(agents, tHalf, aHalf) of the main study."""
-    combos = []
-    for agents in sorted(set(config.agents)):
-        for t_half in sorted(set(config.t_half)):
-            for a_half in sorted(set(config.a_half)):
-                if agents == 1 or t_half == config.ref_t_half or a_half == config.ref_a_half:
-                    combos.append((agents, t_half, a_half))
-    return combos
-
-
-def _control_agents(config: SweepConfig) -> list[tuple[int, str]]:
-    """(agents, study) of the control runs, per seed."""
-    ones = [(1, RESCALED_CONTROL) for _ in itertools.product(set(config.t_half), set(config.a_half))]
-    counts = sorted(set(config.agents))
-    return [
-        *ones,
-        *((k, UPDATE_CONTROL) for k in counts),
-        *((k, GAMMA_CONTROL) for k in counts),
-        (1, PAPER_VISITS),
-        (5, PAPER_VISITS),
-    ]
 
 
 def planned_runs(config: SweepConfig) -> list[RunSpec]:

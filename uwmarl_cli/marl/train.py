@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import functools
 import io
 import json
-import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -15,29 +13,13 @@ import numpy as np
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli._fields import decode_record, read_fields
-from uwmarl_cli.errors import ArtifactError, ConfigError, InputError, OptionError, check_choice
-from uwmarl_cli.marl.comms import PARTS, Comms, CommsMode, Survey
+from uwmarl_cli.errors import ArtifactError, ConfigError, InputError, OptionError
+from uwmarl_cli.marl.comms import PARTS, Survey
 from uwmarl_cli.marl.engine import BatchResult, random_starts, run_batch
+from uwmarl_cli.marl.options import TrainConfig
 from uwmarl_cli.marl.params import (
     ACTIONS,
-    DECAY_UNITS,
-    GAMMA,
-    MAX_AGENTS,
-    REWARD_KINDS,
-    UNOBSERVED,
-    UNOBSERVED_FILLS,
-    VALUE_TOL,
-    WINDOW,
-    DecayUnit,
-    RewardKind,
     RunSpec,
-    Schedule,
-    UnobservedFill,
-    check_gamma,
-    check_seed,
-    check_steps,
-    check_work,
-    radioactive_decay,
 )
 
 if TYPE_CHECKING:
@@ -49,68 +31,6 @@ CELLS = "cells.parquet"
 CONVERGENCE = "convergence.json"
 HINT = "rerun `uwmarl train`"
 CURVE = "learning_curve.csv"
-#: One run records every agent's action at every step (a byte each): beyond this many
-#: agent-steps that table alone takes hundreds of MB, and the run minutes.
-TRAIN_WORK_LIMIT = 2e8
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """The parameters of one `train` run (the paper's pick by default: aHalf = tHalf = 200)."""
-
-    agents: int = 5
-    t_half: float = 200.0
-    a_half: float = 200.0
-    steps: int = 3000
-    seed: int = 0
-    reward: RewardKind = "expanded"
-    gamma: float = GAMMA
-    start: str = "random"  # "random", "logs", or cells "R,C;R,C" (row 0 north, col 0 west)
-    window: int = WINDOW
-    value_tol: float = VALUE_TOL
-    layer: int = 0
-    comms: CommsMode = "ideal"
-    surface_every_s: float | None = None  # underwater: None = one survey slot
-    decay_per: DecayUnit = "step"
-    unobserved: UnobservedFill = UNOBSERVED
-    allow_long: bool = field(default=False, compare=False)  # permission, not a parameter of the result
-
-    @functools.cached_property
-    def sharing(self) -> Comms:
-        """How the agents share updates: `comms` and `surface_every_s` parsed."""
-        return Comms(self.comms, self.surface_every_s)
-
-    def schedule_at(self, t: int) -> tuple[float, float]:
-        """Return (temperature, learning rate) at step index `t` (0 = first step)."""
-        s = Schedule()
-        u = t * self.agents if self.decay_per == "update" else t
-        return (
-            radioactive_decay(s.t_min, s.t_max, self.t_half, u),
-            radioactive_decay(s.a_min, s.a_max, self.a_half, u),
-        )
-    def __post_init__(self) -> None:
-        """Reject values the run cannot use, naming the field."""
-        check_steps(self.steps, self.window)
-        check_seed(self.seed)
-        if not 1 <= self.agents <= MAX_AGENTS:
-            raise OptionError("agents", str(self.agents), f"need 1 to {MAX_AGENTS:,} agents")
-        for name in ("t_half", "a_half"):
-            half = getattr(self, name)
-            if not (math.isfinite(half) and half > 0):
-                raise OptionError(name, str(half), "half-lives must be finite and > 0")
-        check_gamma(self.gamma)
-        if not (math.isfinite(self.value_tol) and self.value_tol > 0):
-            raise OptionError("value_tol", str(self.value_tol), "need a finite tolerance > 0")
-        self.sharing  # noqa: B018  # parsed once here: a bad comms mode is refused at once
-        check_choice("reward", self.reward, REWARD_KINDS)
-        check_choice("decay_per", self.decay_per, DECAY_UNITS)
-        check_choice("unobserved", self.unobserved, UNOBSERVED_FILLS)
-        check_work(
-            self.agents * self.steps,
-            TRAIN_WORK_LIMIT,
-            self.allow_long,
-            f"agents × steps = {self.agents} × {self.steps}",
-        )
 
 
 @dataclass(frozen=True)

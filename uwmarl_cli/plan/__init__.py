@@ -4,17 +4,24 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from uwmarl_cli.plan.artifact import AssignmentFile
-    from uwmarl_cli.plan.assign import ASSIGN_MODES, Assignment, AssignmentReport, AssignMode, assign_vehicles
+    from uwmarl_cli.plan.assign import Assignment, AssignmentReport, assign_vehicles
     from uwmarl_cli.plan.fleet import BLUEROV2_DEFAULTS, Vehicle, VehicleSpec, load_fleet, resolve_fleet
+    from uwmarl_cli.plan.options import (
+        ASSIGN_MODES,
+        PLANNER_NAMES,
+        AssignMode,
+        PlannerName,
+        PlanOptions,
+        RoiCriterion,
+        Significant,
+        parse_criterion,
+    )
     from uwmarl_cli.plan.roi import (
         CellTests,
         Roi,
-        RoiCriterion,
-        Significant,
         criterion_mask,
         detect_rois,
         local_variance,
-        parse_criterion,
         significant_cells,
     )
 else:
@@ -25,11 +32,14 @@ else:
 __all__ = [
     "ASSIGN_MODES",
     "BLUEROV2_DEFAULTS",
+    "PLANNER_NAMES",
     "AssignMode",
     "Assignment",
     "AssignmentFile",
     "AssignmentReport",
     "CellTests",
+    "PlanOptions",
+    "PlannerName",
     "Roi",
     "RoiCriterion",
     "Significant",

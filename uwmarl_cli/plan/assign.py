@@ -25,15 +25,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from uwmarl_cli.plan.fleet import Vehicle
-
-AssignMode = Literal["paper", "optimal"]
-ASSIGN_MODES: tuple[AssignMode, ...] = ("paper", "optimal")
+from uwmarl_cli.plan.options import AssignMode
 
 # Far above any real cost (a few units: scaled distance plus Ψ times scaled energy).
 _FILL_BONUS = 1e6

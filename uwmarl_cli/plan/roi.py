@@ -17,8 +17,6 @@
 
 from __future__ import annotations
 
-import math
-import re
 from dataclasses import dataclass
 from typing import Literal
 
@@ -26,38 +24,7 @@ import numpy as np
 from scipy import ndimage, stats
 
 from uwmarl_cli.errors import NoDataError, OptionError
-
-#: The criterion text of the significance test.
-SIGNIFICANT = "significant"
-
-_CRITERION = re.compile(
-    r"\s*(?P<stat>variance|mean)\s*(?P<op>[<>])\s*"
-    r"(?:p(?P<pct>\d+(?:\.\d*)?)|(?P<value>[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?))\s*"
-)
-
-
-@dataclass(frozen=True)
-class RoiCriterion:
-    """Which cells belong to a region: `statistic op value`, value maybe a percentile."""
-
-    statistic: Literal["variance", "mean"]
-    op: Literal[">", "<"]
-    value: float
-    percentile: bool  # value is a percentile (0-100) of the observed cells' statistic
-
-    def __str__(self) -> str:
-        return f"{self.statistic}{self.op}{'p' if self.percentile else ''}{self.value:g}"
-
-
-@dataclass(frozen=True)
-class Significant:
-    """Which cells belong to a region: those whose variance is significantly above the noise floor."""
-
-    def __str__(self) -> str:
-        return SIGNIFICANT
-
-
-Criterion = RoiCriterion | Significant
+from uwmarl_cli.plan.options import RoiCriterion
 
 
 @dataclass(frozen=True)
@@ -90,33 +57,6 @@ class Roi:
     area_scaled: float  # D̂_i
     gamma_scaled: float  # Γ̂_i
     priority: float  # Λ_i
-
-
-def parse_criterion(text: str) -> Criterion:
-    """Parse `significant`, `variance>p75`, `variance>0.02`, `mean>29.0` or `mean<28.5`.
-
-    Raises:
-        OptionError: the text is not one of those forms or the percentile is outside 0-100.
-    """
-    if text.strip() == SIGNIFICANT:
-        return Significant()
-    match = _CRITERION.fullmatch(text)
-    if match is None:
-        raise OptionError(
-            "roi",
-            repr(text),
-            "expected significant, or STAT OP VALUE with STAT variance or mean, OP > or <, and VALUE a number "
-            "or a percentile pNN (e.g. variance>p75, mean>29.0, mean<28.5)",
-        )
-    percentile = match["pct"] is not None
-    value = float(match["pct"] if percentile else match["value"])
-    if not math.isfinite(value):
-        raise OptionError("roi", repr(text), "the value must be a finite number")
-    if percentile and not 0.0 <= value <= 100.0:
-        raise OptionError("roi", repr(text), "percentile must be between p0 and p100")
-    stat: Literal["variance", "mean"] = "variance" if match["stat"] == "variance" else "mean"
-    op: Literal[">", "<"] = ">" if match["op"] == ">" else "<"
-    return RoiCriterion(statistic=stat, op=op, value=value, percentile=percentile)
 
 
 def criterion_mask(

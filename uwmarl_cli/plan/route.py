@@ -37,8 +37,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from uwmarl_cli.grid import GridMaps, GridSpec, cell_stats, expand_reward
-from uwmarl_cli.marl.comms import PARTS, Comms, Survey, backoff_key, to_ms, underwater_clock
+from uwmarl_cli.marl.comms import PARTS, Survey, backoff_key, underwater_clock
 from uwmarl_cli.marl.engine import Vehicles, surface_sim
+from uwmarl_cli.marl.options import Comms, to_ms
 from uwmarl_cli.marl.params import ACTION_DCOL, ACTION_DROW
 from uwmarl_cli.plan.fleet import Vehicle
 

@@ -24,25 +24,25 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli.accuracy import Resolution, resolution
-from uwmarl_cli.errors import ArtifactError, ConfigError, OptionError, check_choice
+from uwmarl_cli.errors import ArtifactError, OptionError
 from uwmarl_cli.grid import GridMaps, GridSpec, grid_inputs, load_grid, require_current_grid
 from uwmarl_cli.ingest import read_samples
 from uwmarl_cli.ingest.artifact import IngestReport, VehicleSummary
-from uwmarl_cli.marl.comms import Comms, CommsMode, Survey
+from uwmarl_cli.marl.comms import Survey
 from uwmarl_cli.marl.engine import run_batch
-from uwmarl_cli.marl.params import MAX_AGENTS, REWARD_KINDS, RewardKind, RunSpec, check_seed
+from uwmarl_cli.marl.options import Comms
+from uwmarl_cli.marl.params import MAX_AGENTS, RunSpec
 from uwmarl_cli.marl.train import CELLS as TRAIN_CELLS
 from uwmarl_cli.mission import (
     Mission,
@@ -55,19 +55,15 @@ from uwmarl_cli.mission import (
     write_waypoints,
 )
 from uwmarl_cli.plan import artifact as art
-from uwmarl_cli.plan.assign import ASSIGN_MODES, AssignmentReport, AssignMode, assign_vehicles, vehicle_costs
+from uwmarl_cli.plan.assign import AssignmentReport, assign_vehicles, vehicle_costs
 from uwmarl_cli.plan.fleet import Vehicle, load_fleet, owns, resolve_fleet
-from uwmarl_cli.plan.roi import (
-    CellTests,
-    Criterion,
-    Roi,
+from uwmarl_cli.plan.options import (
+    HALF_LIFE,
+    AssignMode,
+    PlanOptions,
     Significant,
-    criterion_mask,
-    detect_rois,
-    local_variance,
-    parse_criterion,
-    significant_cells,
 )
+from uwmarl_cli.plan.roi import CellTests, Roi, criterion_mask, detect_rois, local_variance, significant_cells
 from uwmarl_cli.plan.route import (
     Route,
     RouteTime,
@@ -80,104 +76,13 @@ from uwmarl_cli.plan.route import (
     roi_survey,
     surfacings,
 )
-from uwmarl_cli.plan.survey import PLANNER_NAMES, PlannerName, as_route, planner_input, route_time
+from uwmarl_cli.plan.survey import as_route, planner_input, route_time
 from uwmarl_cli.planners import PLANNERS, Waypoint
 
 ASSIGNMENT = "assignment.json"
 ROIS = "rois.geojson"
 FINAL_MAP = "final_map.parquet"
-#: The paper's pick for both half-lives (docs/design.md §6).
-HALF_LIFE = 200.0
-#: Bounds of the weights: a weight beyond them is a typo (the scaled terms lie in [0, 1]).
-MAX_WEIGHT = 1000.0
-#: Phase-1 steps the plan accepts: beyond this a run takes hours.
-MAX_STEPS = 10_000_000
-#: The planner `plan` uses unless told otherwise: the evaluation's best on `river-200m` and
-#: `lake-500m` at equal mission time (README, plan section). `paper` reproduces the paper.
-DEFAULT_PLANNER: PlannerName = "informative"
 _TEST = "one-sided chi-square of each cell's local variance against the floor, Benjamini-Hochberg"
-
-
-@dataclass(frozen=True)
-class PlanOptions:
-    """How to plan: the planner, the region criterion, priority and cost weights, refinement, mode and seed."""
-
-    # `paper`: Phase 1 + Phase 2; else a survey planner of the whole grid, whose fixed routes
-    # exchange nothing under way, so `comms` changes nothing for it.
-    planner: PlannerName = DEFAULT_PLANNER
-    roi: str = "significant"
-    roi_level: float = 0.05  # `significant`: the false-discovery rate allowed across cells
-    noise_std: float | None = None  # `significant`: the sensor's stated noise; None: from the data
-    mu: float = 0.5
-    beta: float = 0.5
-    psi: float = -0.5  # < 0: prefer vehicles with more energy
-    refine: int = 2
-    assign: AssignMode = "paper"
-    seed: int = 0
-    connectivity: Literal[4, 8] = 4
-    reward: RewardKind = "expanded"
-    steps: int = 3000  # Phase-1 steps per run
-    layer: int = 0
-    comms: CommsMode = "ideal"
-    surface_every_s: float | None = None  # underwater: None = one survey slot of the region's grid
-
-    def __post_init__(self) -> None:
-        """Reject options that cannot plan, naming the field."""
-        check_choice("planner", self.planner, PLANNER_NAMES)
-        self.criterion  # noqa: B018  # parsed once here: a bad criterion is refused at once
-        if not (math.isfinite(self.roi_level) and 0.0 < self.roi_level < 1.0):
-            raise OptionError("roi_level", str(self.roi_level), "need a false-discovery rate between 0 and 1")
-        if self.noise_std is not None and not (math.isfinite(self.noise_std) and self.noise_std > 0.0):
-            raise OptionError("noise_std", str(self.noise_std), "need a finite standard deviation > 0")
-        for name in ("mu", "beta", "psi"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and abs(value) <= MAX_WEIGHT):
-                raise OptionError(name, str(value), f"need a finite number within ±{MAX_WEIGHT:g}")
-        if self.mu < 0 or self.beta < 0 or self.mu + self.beta == 0:
-            raise ConfigError(f"mu = {self.mu}, beta = {self.beta}: need both >= 0 and not both 0")
-        if not 1 <= self.refine <= 16:
-            raise OptionError("refine", str(self.refine), "split each cell into k x k with 1 <= k <= 16")
-        check_choice("assign", self.assign, ASSIGN_MODES)
-        if self.connectivity not in (4, 8):
-            raise OptionError("connectivity", str(self.connectivity), "choose 4 or 8")
-        check_choice("reward", self.reward, REWARD_KINDS)
-        check_seed(self.seed)
-        if not 1 <= self.steps <= MAX_STEPS:
-            raise OptionError("steps", str(self.steps), f"need 1 to {MAX_STEPS:,} Phase-1 steps")
-        if self.layer < 0:
-            raise OptionError("layer", str(self.layer), "layers count from 0")
-        self.sharing  # noqa: B018  # likewise the comms mode
-
-    @functools.cached_property
-    def criterion(self) -> Criterion:
-        """`roi` parsed (a frozen dataclass keeps the parsed value beside the text it came from)."""
-        return parse_criterion(self.roi)
-
-    @functools.cached_property
-    def sharing(self) -> Comms:
-        """How the vehicles share updates: `comms` and `surface_every_s` parsed."""
-        return Comms(self.comms, self.surface_every_s)
-
-    def parameters(self) -> dict[str, Any]:
-        """The options as manifest parameters."""
-        return {
-            "planner": self.planner,
-            "roi": self.roi,
-            "roi_level": self.roi_level,
-            "noise_std": self.noise_std,
-            "mu": self.mu,
-            "beta": self.beta,
-            "psi": self.psi,
-            "refine": self.refine,
-            "assign": self.assign,
-            "seed": self.seed,
-            "connectivity": self.connectivity,
-            "reward": self.reward,
-            "steps": self.steps,
-            "layer": self.layer,
-            "half_life": HALF_LIFE,
-            **self.sharing.parameters(),
-        }
 
 
 @dataclass(frozen=True)

@@ -12,20 +12,17 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
-from typing import Literal, get_args
 
 import numpy as np
 
 from uwmarl_cli.errors import ConfigError
 from uwmarl_cli.grid import GridSpec
-from uwmarl_cli.marl.comms import PARTS, to_ms
+from uwmarl_cli.marl.comms import PARTS
+from uwmarl_cli.marl.options import to_ms
 from uwmarl_cli.plan.fleet import Vehicle
 from uwmarl_cli.plan.route import Route, RouteTime
 from uwmarl_cli.planners import PlannerInput, PlannerVehicle, Region, Waypoint
 
-#: `plan --planner`: the paper's Phase 1 + Phase 2, or one of the survey planners.
-PlannerName = Literal["paper", "informative", "greedy", "lawnmower", "random"]
-PLANNER_NAMES: tuple[PlannerName, ...] = get_args(PlannerName)
 #: A route of a survey planner serves the whole grid, not one region: its region id.
 WHOLE_GRID = 0
 # The mission clock rounds every leg and hold to the millisecond; this covers the rounding.

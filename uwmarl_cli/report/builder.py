@@ -288,7 +288,8 @@ def _sweep_section(campaign: Path) -> str:
     import pandas as pd
 
     from uwmarl_cli.marl.findings import findings
-    from uwmarl_cli.marl.sweep import FINDINGS, TABLE, SweepConfig
+    from uwmarl_cli.marl.options import SweepConfig
+    from uwmarl_cli.marl.sweep import FINDINGS, TABLE
 
     stage = Fields(manifest.read(folder), folder / MANIFEST_NAME, "rerun `uwmarl sweep`")
     try:
