@@ -1,9 +1,16 @@
 """Each command's option defaults are its library options' defaults: the help page shows what a
-notebook user of the same dataclass gets, and a changed default cannot drift between the two."""
+notebook user of the same dataclass gets, and a changed default cannot drift between the two.
+
+The commands read them from the dataclasses (`_TRAIN.agents`, `listed(_SWEEP.a_half)`); the
+tests check what the help page then shows, and that no default is written out by hand again.
+"""
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import inspect
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -65,3 +72,45 @@ def test_every_option_default_is_the_library_default(command: str) -> None:
     assert len(pairs) >= 3, f"{command}: too few options matched a library field to check"
     for flag, cli_default, field_default in pairs:
         assert _as_field(cli_default, field_default) == field_default, flag
+
+
+def _literal_defaults(function: ast.FunctionDef) -> list[str]:
+    """The parameters of `function` whose default is written out (a constant other than None)."""
+    args = [*function.args.args, *function.args.kwonlyargs]
+    defaults = [*([None] * (len(function.args.args) - len(function.args.defaults))), *function.args.defaults]
+    defaults += function.args.kw_defaults
+    return [
+        arg.arg
+        for arg, default in zip(args, defaults, strict=True)
+        if isinstance(default, ast.Constant) and default.value is not None
+    ]
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_no_option_that_a_library_field_holds_has_its_default_written_out(command: str) -> None:
+    callback = typer.main.get_command(app).commands[command].callback  # type: ignore[attr-defined]
+    source = Path(inspect.getsourcefile(inspect.unwrap(callback)) or "")
+    tree = ast.parse(source.read_text(encoding="utf-8"))
+    function = next(n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef) and n.name == command)
+    fields = {f.name for options, _ in COMMANDS[command] for f in dataclasses.fields(options)}
+    renamed = {cli: lib for _, names in COMMANDS[command] for cli, lib in names.items()}
+    written = [name for name in _literal_defaults(function) if renamed.get(name, name) in fields]
+    assert written == []
+
+
+def test_the_ingest_flags_defaults_are_the_library_defaults_not_written_out() -> None:
+    from uwmarl_cli.cli import ingest as cli_ingest
+
+    tree = ast.parse(Path(cli_ingest.__file__).read_text(encoding="utf-8"))
+    table = next(
+        n.value
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Assign) and any(getattr(t, "id", "") == "_FLAG_PARAMETERS" for t in n.targets)
+    )
+    rows = next(n for n in ast.walk(table) if isinstance(n, ast.Tuple) and len(n.elts) > 3)
+    written = [
+        row.elts[0].value  # type: ignore[attr-defined]
+        for row in rows.elts
+        if isinstance(row, ast.Tuple) and isinstance(row.elts[2], ast.Constant) and row.elts[2].value is not None
+    ]
+    assert written == []

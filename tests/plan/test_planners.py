@@ -175,7 +175,8 @@ def test_plan_help_names_the_default_planner(cli: CliRunner) -> None:
     from uwmarl_cli.plan.options import DEFAULT_PLANNER
 
     shown = " ".join(cli.invoke(app, ["plan", "--help"]).output.split())
-    assert f"Default: {DEFAULT_PLANNER}, the evaluation's best" in shown
+    assert f"{DEFAULT_PLANNER} (the evaluation's best" in shown
+    assert f"[default: {DEFAULT_PLANNER}]" in shown
 
 
 def test_a_refinement_the_positions_do_not_support_stops_only_the_paper(tmp_path: Path) -> None:

@@ -109,6 +109,11 @@ def numbers(text: str, option: str) -> tuple[float, ...]:
         raise ConfigError(f"{option} {text!r}: expected comma-separated numbers") from None
 
 
+def listed(values: tuple[float | str, ...]) -> str:
+    """A library default list as its comma-separated flag reads it (`50,100`, not `50.0,100.0`)."""
+    return ",".join(f"{v:g}" if isinstance(v, float) else str(v) for v in values)
+
+
 #: `--scheduler`, as every command that cuts its work into tasks takes it (`uwmarl_cli.cluster`).
 SchedulerOption = Annotated[
     str | None,

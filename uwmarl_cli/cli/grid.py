@@ -10,15 +10,21 @@ import typer
 from uwmarl_cli import layout
 from uwmarl_cli.cli._common import numbers, switch_as_flag
 from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.grid.options import GridOptions
+
+#: The defaults the flags below show and fall back to: the library's own.
+_GRID = GridOptions()
 
 
 def grid(
     campaign: Annotated[Path, typer.Argument(help="Campaign folder holding samples.parquet.")],
-    rows: Annotated[int | None, typer.Option(help="Rows of cells (default 4, the paper's 4 x 4).")] = None,
-    cols: Annotated[int | None, typer.Option(help="Columns of cells (default 4).")] = None,
+    rows: Annotated[
+        int | None, typer.Option(help="Rows of cells (default 4, the paper's 4 x 4).")
+    ] = _GRID.rows,
+    cols: Annotated[int | None, typer.Option(help="Columns of cells (default 4).")] = _GRID.cols,
     cell_size_m: Annotated[
         float | None, typer.Option(help="Square cells of this size in metres, instead of --rows/--cols.")
-    ] = None,
+    ] = _GRID.cell_size_m,
     region: Annotated[
         Path | None, typer.Option(help="GeoJSON Polygon/MultiPolygon; only samples inside it count.")
     ] = None,
@@ -27,10 +33,14 @@ def grid(
     ] = None,
     projection: Annotated[
         str, typer.Option(help="utm (the region's UTM zone) or aeqd (azimuthal equidistant, centred).")
-    ] = "utm",
-    variable: Annotated[str, typer.Option(help="The samples column to map.")] = "temperature_c",
-    ddof: Annotated[int, typer.Option(help="Delta degrees of freedom of the variance (1: sample).")] = 1,
-    min_samples: Annotated[int, typer.Option(help="Cells with fewer samples are unobserved.")] = 5,
+    ] = _GRID.projection,
+    variable: Annotated[str, typer.Option(help="The samples column to map.")] = _GRID.variable,
+    ddof: Annotated[
+        int, typer.Option(help="Delta degrees of freedom of the variance (1: sample).")
+    ] = _GRID.ddof,
+    min_samples: Annotated[
+        int, typer.Option(help="Cells with fewer samples are unobserved.")
+    ] = _GRID.min_samples,
     depth_layers: Annotated[
         str | None, typer.Option(help="Depth bounds in m, e.g. 0,1,2: layers [0,1), [1,2), [2,inf).")
     ] = None,
@@ -46,7 +56,7 @@ def grid(
     ] = False,
 ) -> None:
     """Grid the samples: per-cell count, mean, variance and the paper's rewards, with heatmaps."""
-    from uwmarl_cli.grid import GridOptions, highest_variance_cell, stage
+    from uwmarl_cli.grid import highest_variance_cell, stage
 
     box = numbers(bbox, "--bbox") if bbox is not None else None
     if box is not None and len(box) != 4:

@@ -13,9 +13,14 @@ import typer
 
 from uwmarl_cli.cli._common import SchedulerOption
 from uwmarl_cli.cli._memory import return_freed_memory
+from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.ingest.options import IngestOptions, parse_variable
 
 if TYPE_CHECKING:
-    from uwmarl_cli.ingest import IngestOptions, LogSummary
+    from uwmarl_cli.ingest import LogSummary
+
+#: The defaults the flags below show and fall back to: the library's own.
+_INGEST = IngestOptions()
 
 VariableOpt = Annotated[
     list[str] | None,
@@ -97,17 +102,17 @@ _FLAG_PARAMETERS = tuple(
     Parameter(name, Parameter.KEYWORD_ONLY, annotation=kind, default=default)
     for name, kind, default in (
         ("variable", VariableOpt, None),
-        ("tolerance_s", ToleranceOpt, 1.0),
-        ("water", WaterOpt, "fresh"),
+        ("tolerance_s", ToleranceOpt, _INGEST.tolerance_s),
+        ("water", WaterOpt, _INGEST.water),
         ("surface_pressure_hpa", SurfacePressureOpt, None),
         ("position_topic", PositionTopicOpt, None),
         ("time_offset", TimeOffsetOpt, None),
         ("csv_column", CsvColumnOpt, None),
         ("csv_delimiter", CsvDelimiterOpt, None),
         ("csv_time_format", CsvTimeFormatOpt, None),
-        ("csv_timezone", CsvTimezoneOpt, "UTC"),
+        ("csv_timezone", CsvTimezoneOpt, _INGEST.csv_timezone),
         ("qc_limits", QcLimitsOpt, None),
-        ("strict", StrictOpt, False),
+        ("strict", StrictOpt, _INGEST.strict),
     )
 )
 #: The parameters of the ingest flags, by name.
@@ -158,12 +163,10 @@ def given_flags(ctx: typer.Context) -> list[str]:
 
 def ingest_options(params: Mapping[str, Any], **extra: Any) -> IngestOptions:
     """The ingest options of the command line's ingest flags (`params`: the command's parameters by name)."""
-    from uwmarl_cli.errors import ConfigError
-    from uwmarl_cli.ingest import IngestOptions, parse_variable
     from uwmarl_cli.ingest.qc import load_qc_limits
 
     variable = params.get("variable")
-    variables = tuple(parse_variable(v) for v in variable) if variable else IngestOptions().variables
+    variables = tuple(parse_variable(v) for v in variable) if variable else _INGEST.variables
     pairs = []
     for text in params.get("csv_column") or ():
         key, sep, name = text.partition("=")
@@ -186,7 +189,7 @@ def ingest(
         list[Path], typer.Argument(help="Log files or folders (searched recursively), or one campaign.toml.")
     ],
     output: Annotated[Path, typer.Option("-o", "--output", help="Campaign folder to write.")],
-    jobs: Annotated[int, typer.Option(help="Files read in parallel (processes).")] = 1,
+    jobs: Annotated[int, typer.Option(help="Files read in parallel (processes).")] = _INGEST.jobs,
     scheduler: SchedulerOption = None,
 ) -> None:
     """Read logs (tlog, BlueOS/ROS 2 MCAP, DataFlash, CSV) or a campaign.toml into one samples table."""
@@ -195,7 +198,6 @@ def ingest(
 
     from uwmarl_cli.campaign import Campaign, ingest_campaign, load_campaign
     from uwmarl_cli.cluster import parse_scheduler
-    from uwmarl_cli.errors import ConfigError
 
     if len(logs) == 1 and logs[0].suffix == ".toml":
         if given := given_flags(ctx):

@@ -8,75 +8,79 @@ from typing import Annotated
 import typer
 
 from uwmarl_cli.cli._common import CommsOption, SurfaceEveryOption
+from uwmarl_cli.errors import check_choice
+from uwmarl_cli.marl.options import COMMS_MODES
+from uwmarl_cli.marl.params import REWARD_KINDS
+from uwmarl_cli.plan.options import ASSIGN_MODES, PLANNER_NAMES, PlanOptions
+
+#: The defaults the flags below show and fall back to: the library's own.
+_PLAN = PlanOptions()
 
 
 def plan(
     campaign: Annotated[Path, typer.Argument(help="Campaign folder holding samples.parquet and grid/.")],
     fleet: Annotated[Path, typer.Option(help="Fleet file (TOML): the vehicles, their starts and energy.")],
     planner: Annotated[
-        str | None,
+        str,
         typer.Option(
             help="paper (the paper's Phase 1 + Phase 2 on regions of interest) or a survey planner of the "
-            "whole grid: informative, greedy, lawnmower, random. Default: informative, the evaluation's "
-            "best (README, plan section)."
+            "whole grid: informative (the evaluation's best: README, plan section), greedy, lawnmower, random."
         ),
-    ] = None,
+    ] = _PLAN.planner,
     roi: Annotated[
         str,
         typer.Option(
             help="Region criterion: significant (variance significantly above the noise floor), "
             "variance>p75, variance>X, mean>X or mean<X."
         ),
-    ] = "significant",
+    ] = _PLAN.roi,
     roi_level: Annotated[
         float, typer.Option(help="--roi significant: false-discovery rate allowed across cells.")
-    ] = 0.05,
+    ] = _PLAN.roi_level,
     noise_std: Annotated[
         float | None,
         typer.Option(
             help="--roi significant: the sensor's stated noise (std, variable's unit); default: from the data."
         ),
-    ] = None,
-    mu: Annotated[float, typer.Option(help="Weight μ of the scaled area in the priority Λ.")] = 0.5,
-    beta: Annotated[float, typer.Option(help="Weight β of the scaled Phase-1 variation index Γ in Λ.")] = 0.5,
+    ] = _PLAN.noise_std,
+    mu: Annotated[float, typer.Option(help="Weight μ of the scaled area in the priority Λ.")] = _PLAN.mu,
+    beta: Annotated[
+        float, typer.Option(help="Weight β of the scaled Phase-1 variation index Γ in Λ.")
+    ] = _PLAN.beta,
     psi: Annotated[
         float, typer.Option(help="Energy weight Ψ in cost d + Ψ·e; < 0 prefers more energy.")
-    ] = -0.5,
+    ] = _PLAN.psi,
     refine: Annotated[
         int,
         typer.Option(
             help="Split each region cell into k x k sub-cells (refused below the fleet's position accuracy)."
         ),
-    ] = 2,
+    ] = _PLAN.refine,
     assign: Annotated[
         str, typer.Option(help="paper (the paper's sorting) or optimal (assignment problem).")
-    ] = "paper",
+    ] = _PLAN.assign,
     seed: Annotated[
         int,
         typer.Option(
             help="Seed of the learning: whole grid (when train/ is not used) and region i (seed + i)."
         ),
-    ] = 0,
+    ] = _PLAN.seed,
     connectivity: Annotated[
         int, typer.Option(help="Cells joined into regions by 4 (edges) or 8 (corners too).")
-    ] = 4,
+    ] = _PLAN.connectivity,
     reward: Annotated[
         str, typer.Option(help="Reward for Phase 1 and thresholds: expanded or raw.")
-    ] = "expanded",
-    steps: Annotated[int, typer.Option(help="Phase-1 learning steps per run.")] = 3000,
-    layer: Annotated[int, typer.Option(help="Depth layer of the grid to plan on.")] = 0,
-    comms: CommsOption = "ideal",
-    surface_every: SurfaceEveryOption = None,
+    ] = _PLAN.reward,
+    steps: Annotated[int, typer.Option(help="Phase-1 learning steps per run.")] = _PLAN.steps,
+    layer: Annotated[int, typer.Option(help="Depth layer of the grid to plan on.")] = _PLAN.layer,
+    comms: CommsOption = _PLAN.comms,
+    surface_every: SurfaceEveryOption = _PLAN.surface_every_s,
 ) -> None:
     """Pick regions of interest, assign vehicles, plan routes and write mission files."""
-    from uwmarl_cli.errors import check_choice
-    from uwmarl_cli.marl.options import COMMS_MODES
-    from uwmarl_cli.marl.params import REWARD_KINDS
-    from uwmarl_cli.plan.options import ASSIGN_MODES, DEFAULT_PLANNER, PLANNER_NAMES, PlanOptions
     from uwmarl_cli.plan.stage import plan_campaign
 
     options = PlanOptions(
-        planner=DEFAULT_PLANNER if planner is None else check_choice("planner", planner, PLANNER_NAMES),
+        planner=check_choice("planner", planner, PLANNER_NAMES),
         roi=roi,
         roi_level=roi_level,
         noise_std=noise_std,

@@ -11,11 +11,22 @@ import typer
 from uwmarl_cli.cli._common import SchedulerOption
 from uwmarl_cli.cli._memory import return_freed_memory
 from uwmarl_cli.cli.ingest import given_flags, ingest_options, takes_ingest_flags
-from uwmarl_cli.errors import ConfigError, OptionError
+from uwmarl_cli.errors import ConfigError, OptionError, check_choice
+from uwmarl_cli.grid.options import GridOptions
+from uwmarl_cli.marl.options import COMMS_MODES, SweepConfig, TrainConfig
+from uwmarl_cli.marl.params import REWARD_KINDS
+from uwmarl_cli.plan.options import ASSIGN_MODES, PLANNER_NAMES, PlanOptions
 
 if TYPE_CHECKING:
-    from uwmarl_cli.marl.options import CommsMode, SweepConfig
+    from uwmarl_cli.marl.options import CommsMode
     from uwmarl_cli.run import StageOutcome
+
+#: The defaults the flags below show and fall back to: the library's own (one flag may fill
+#: several stages' options: `--steps` is train's and each plan region's, which agree).
+_GRID = GridOptions()
+_TRAIN = TrainConfig()
+_SWEEP = SweepConfig()
+_PLAN = PlanOptions()
 
 
 @takes_ingest_flags
@@ -34,45 +45,51 @@ def run(
     fleet: Annotated[
         Path | None, typer.Option(help="Fleet file (TOML) for the plan; without one the plan is skipped.")
     ] = None,
-    rows: Annotated[int | None, typer.Option(help="Grid rows (default 4).")] = None,
-    cols: Annotated[int | None, typer.Option(help="Grid columns (default 4).")] = None,
-    cell_size_m: Annotated[float | None, typer.Option(help="Square cells of this size (m) instead.")] = None,
-    min_samples: Annotated[int, typer.Option(help="Cells with fewer samples are unobserved.")] = 5,
-    agents: Annotated[int, typer.Option(help="Phase-1 agents sharing one Q-table.")] = 5,
+    rows: Annotated[int | None, typer.Option(help="Grid rows (default 4).")] = _GRID.rows,
+    cols: Annotated[int | None, typer.Option(help="Grid columns (default 4).")] = _GRID.cols,
+    cell_size_m: Annotated[
+        float | None, typer.Option(help="Square cells of this size (m) instead.")
+    ] = _GRID.cell_size_m,
+    min_samples: Annotated[
+        int, typer.Option(help="Cells with fewer samples are unobserved.")
+    ] = _GRID.min_samples,
+    agents: Annotated[int, typer.Option(help="Phase-1 agents sharing one Q-table.")] = _TRAIN.agents,
     steps: Annotated[
         int, typer.Option(help="Phase-1 learning steps of train and of each plan region.")
-    ] = 3000,
+    ] = _TRAIN.steps,
     reward: Annotated[
         str, typer.Option(help="expanded (100 ** sqrt variance) or raw (variance).")
-    ] = "expanded",
-    seed: Annotated[int, typer.Option(help="Seed of every learning run.")] = 0,
+    ] = _TRAIN.reward,
+    seed: Annotated[int, typer.Option(help="Seed of every learning run.")] = _TRAIN.seed,
     sweep: Annotated[bool, typer.Option(help="Also run the parameter study (slower).")] = False,
-    sweep_seeds: Annotated[int, typer.Option(help="Seeds per parameter setting of the study.")] = 20,
-    sweep_steps: Annotated[int, typer.Option(help="Steps per run of the study.")] = 5000,
+    sweep_seeds: Annotated[
+        int, typer.Option(help="Seeds per parameter setting of the study.")
+    ] = _SWEEP.seeds,
+    sweep_steps: Annotated[int, typer.Option(help="Steps per run of the study.")] = _SWEEP.steps,
     comms: Annotated[
         str,
         typer.Option(
             help="How vehicles share updates in train, the study and plan: ideal, surface or underwater."
         ),
-    ] = "ideal",
+    ] = _TRAIN.comms,
     surface_every: Annotated[
         float | None,
         typer.Option(
             help="underwater: seconds between surfacings in train and plan (the study compares several)."
         ),
-    ] = None,
+    ] = _TRAIN.surface_every_s,
     planner: Annotated[
-        str | None,
+        str,
         typer.Option(
-            help="Plan with paper (Phase 1 + Phase 2) or informative, greedy, lawnmower, random; "
-            "default: the one the evaluation found best."
+            help="Plan with paper (Phase 1 + Phase 2) or informative (the evaluation's best), greedy, "
+            "lawnmower, random."
         ),
-    ] = None,
+    ] = _PLAN.planner,
     roi: Annotated[
         str,
         typer.Option(help="Region criterion: significant, variance>p75, variance>X, mean>X or mean<X."),
-    ] = "significant",
-    assign: Annotated[str, typer.Option(help="paper (the paper's sorting) or optimal.")] = "paper",
+    ] = _PLAN.roi,
+    assign: Annotated[str, typer.Option(help="paper (the paper's sorting) or optimal.")] = _PLAN.assign,
     rebuild: Annotated[
         bool,
         typer.Option(help="Recompute every stage, also in folders whose manifest.json is damaged."),
@@ -82,18 +99,15 @@ def run(
     """Run ingest, grid, train, (sweep), plan and report, reusing stages whose inputs are unchanged."""
     return_freed_memory()
     from uwmarl_cli.cluster import parse_scheduler
-    from uwmarl_cli.errors import check_choice
-    from uwmarl_cli.grid import GridOptions
-    from uwmarl_cli.marl.options import COMMS_MODES, TrainConfig
-    from uwmarl_cli.marl.params import REWARD_KINDS
-    from uwmarl_cli.plan.options import ASSIGN_MODES, DEFAULT_PLANNER, PLANNER_NAMES, PlanOptions
     from uwmarl_cli.run import RunOptions, Site, campaign_sites, run_pipeline, sample_sites
 
     # Ingest reads the variables given (the first one is gridded and planned); default the water temperature.
     ingest = ingest_options(ctx.params)
     if campaign is not None:
         if given := given_flags(ctx):
-            raise ConfigError(f"--campaign {campaign}: give ingest options in the campaign file, not {given[0]}")
+            raise ConfigError(
+                f"--campaign {campaign}: give ingest options in the campaign file, not {given[0]}"
+            )
         if inputs:
             raise ConfigError(f"--campaign {campaign}: give either a campaign file or logs, not both")
         sites, ingest = campaign_sites(campaign, fleet)
@@ -118,7 +132,7 @@ def run(
         ),
         sweep=_study(sweep_seeds, sweep_steps, sharing) if sweep else None,
         plan=PlanOptions(
-            planner=DEFAULT_PLANNER if planner is None else check_choice("planner", planner, PLANNER_NAMES),
+            planner=check_choice("planner", planner, PLANNER_NAMES),
             roi=roi,
             assign=check_choice("assign", assign, ASSIGN_MODES),
             seed=seed,
@@ -144,8 +158,6 @@ def run(
 def _study(seeds: int, steps: int, comms: CommsMode) -> SweepConfig:
     """The study's configuration, its seeds and steps refused as `--sweep-seeds` and `--sweep-steps`
     (`--steps` is train's and plan's)."""
-    from uwmarl_cli.marl.options import SweepConfig
-
     try:
         return SweepConfig(seeds=seeds, steps=steps, comms=comms)
     except OptionError as exc:

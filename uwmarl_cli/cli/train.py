@@ -8,8 +8,21 @@ from typing import Annotated
 import typer
 
 from uwmarl_cli import layout
-from uwmarl_cli.cli._common import CommsOption, SchedulerOption, SurfaceEveryOption, numbers, switch_as_flag
-from uwmarl_cli.errors import ConfigError
+from uwmarl_cli.cli._common import (
+    CommsOption,
+    SchedulerOption,
+    SurfaceEveryOption,
+    listed,
+    numbers,
+    switch_as_flag,
+)
+from uwmarl_cli.errors import ConfigError, check_choice
+from uwmarl_cli.marl.options import COMMS_MODES, SweepConfig, TrainConfig
+from uwmarl_cli.marl.params import ACTIONS, DECAY_UNITS, REWARD_KINDS, UNOBSERVED_FILLS
+
+#: The defaults the flags below show and fall back to: the library's own.
+_TRAIN = TrainConfig()
+_SWEEP = SweepConfig()
 
 _Campaign = Annotated[Path, typer.Argument(help="Campaign folder holding grid/ (run `uwmarl grid` first).")]
 _Reward = Annotated[str, typer.Option(help="raw (the cell variance) or expanded (100 ** sqrt variance).")]
@@ -44,28 +57,25 @@ _AllowLong = Annotated[
 
 def train(
     campaign: _Campaign,
-    agents: Annotated[int, typer.Option(help="Number of agents sharing one Q-table.")] = 5,
-    t_half: Annotated[float, typer.Option(help="Half-life of the temperature, in steps.")] = 200.0,
-    a_half: Annotated[float, typer.Option(help="Half-life of the learning rate, in steps.")] = 200.0,
-    steps: Annotated[int, typer.Option(help="Steps to run (every agent acts once per step).")] = 3000,
-    seed: Annotated[int, typer.Option(help="Seed of the run's random numbers.")] = 0,
-    reward: _Reward = "expanded",
-    gamma: _Gamma = 0.9,
+    agents: Annotated[int, typer.Option(help="Number of agents sharing one Q-table.")] = _TRAIN.agents,
+    t_half: Annotated[float, typer.Option(help="Half-life of the temperature, in steps.")] = _TRAIN.t_half,
+    a_half: Annotated[float, typer.Option(help="Half-life of the learning rate, in steps.")] = _TRAIN.a_half,
+    steps: Annotated[int, typer.Option(help="Steps to run (every agent acts once per step).")] = _TRAIN.steps,
+    seed: Annotated[int, typer.Option(help="Seed of the run's random numbers.")] = _TRAIN.seed,
+    reward: _Reward = _TRAIN.reward,
+    gamma: _Gamma = _TRAIN.gamma,
     start: Annotated[
         str, typer.Option(help="random, logs (vehicles' last positions) or cells R,C;R,C (row 0 north).")
-    ] = "random",
-    window: _Window = 100,
-    layer: Annotated[int, typer.Option(help="Depth layer of the grid to learn on.")] = 0,
-    comms: CommsOption = "ideal",
-    surface_every: SurfaceEveryOption = None,
-    decay_per: _DecayPer = "step",
-    unobserved: _Unobserved = "mean",
-    allow_long: _AllowLong = False,
+    ] = _TRAIN.start,
+    window: _Window = _TRAIN.window,
+    layer: Annotated[int, typer.Option(help="Depth layer of the grid to learn on.")] = _TRAIN.layer,
+    comms: CommsOption = _TRAIN.comms,
+    surface_every: SurfaceEveryOption = _TRAIN.surface_every_s,
+    decay_per: _DecayPer = _TRAIN.decay_per,
+    unobserved: _Unobserved = _TRAIN.unobserved,
+    allow_long: _AllowLong = _TRAIN.allow_long,
 ) -> None:
     """Learn where sampling pays with the paper's multi-agent Q-learning; write train/."""
-    from uwmarl_cli.errors import check_choice
-    from uwmarl_cli.marl.options import COMMS_MODES, TrainConfig
-    from uwmarl_cli.marl.params import ACTIONS, DECAY_UNITS, REWARD_KINDS, UNOBSERVED_FILLS
     from uwmarl_cli.marl.train import train as train_stage
 
     with switch_as_flag("set allow_long", "pass --allow-long"):
@@ -119,46 +129,43 @@ def train(
 
 def sweep(
     campaign: _Campaign,
-    agents: Annotated[str, typer.Option(help="Agent counts, comma-separated.")] = "1,2,5,10,20,50",
-    a_half: Annotated[
-        str, typer.Option(help="Learning-rate half-lives, comma-separated.")
-    ] = "50,100,200,500,1000",
-    t_half: Annotated[
-        str, typer.Option(help="Temperature half-lives, comma-separated.")
-    ] = "50,100,200,500,1000",
-    seeds: Annotated[int, typer.Option(help="Seeds per parameter combination (0 .. N-1).")] = 20,
-    steps: Annotated[int, typer.Option(help="Steps per run.")] = 5000,
+    agents: Annotated[str, typer.Option(help="Agent counts, comma-separated.")] = listed(_SWEEP.agents),
+    a_half: Annotated[str, typer.Option(help="Learning-rate half-lives, comma-separated.")] = listed(
+        _SWEEP.a_half
+    ),
+    t_half: Annotated[str, typer.Option(help="Temperature half-lives, comma-separated.")] = listed(
+        _SWEEP.t_half
+    ),
+    seeds: Annotated[int, typer.Option(help="Seeds per parameter combination (0 .. N-1).")] = _SWEEP.seeds,
+    steps: Annotated[int, typer.Option(help="Steps per run.")] = _SWEEP.steps,
     jobs: Annotated[
         int | None, typer.Option(help="Threads for the compiled engine (default: all cores).")
-    ] = None,
+    ] = _SWEEP.jobs,
     gamma: Annotated[
         str,
         typer.Option(
             help="Discount factors γ, comma-separated: the whole study runs at each.", metavar="G,G…"
         ),
-    ] = "0.9",
-    window: _Window = 100,
-    layer: Annotated[int, typer.Option(help="Depth layer of the grid to learn on.")] = 0,
-    comms: CommsOption = "ideal",
+    ] = listed(_SWEEP.gamma),
+    window: _Window = _SWEEP.window,
+    layer: Annotated[int, typer.Option(help="Depth layer of the grid to learn on.")] = _SWEEP.layer,
+    comms: CommsOption = _SWEEP.comms,
     surface_every: Annotated[
         str,
         typer.Option(
             help="underwater study: surfacing intervals in s, comma-separated (default: 1, 2, 5, 10 and 20 "
             "survey slots)."
         ),
-    ] = "",
-    decay_per: _DecayPer = "step",
-    unobserved: _Unobserved = "mean",
-    allow_long: _AllowLong = False,
+    ] = listed(_SWEEP.surface_every),
+    decay_per: _DecayPer = _SWEEP.decay_per,
+    unobserved: _Unobserved = _SWEEP.unobserved,
+    allow_long: _AllowLong = _SWEEP.allow_long,
     scheduler: SchedulerOption = None,
 ) -> None:
     """Run the paper's parameter study over seeds; write sweep/ (table, figures, findings.md)."""
     from rich.progress import Progress
 
     from uwmarl_cli.cluster import parse_scheduler
-    from uwmarl_cli.errors import check_choice
-    from uwmarl_cli.marl.options import COMMS_MODES, SweepConfig
-    from uwmarl_cli.marl.params import DECAY_UNITS, UNOBSERVED_FILLS
     from uwmarl_cli.marl.sweep import planned_runs
     from uwmarl_cli.marl.sweep import sweep as sweep_stage
 
