@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from uwmarl_cli.errors import ConfigError
+
 
 def upload(
     connect: Annotated[
@@ -46,7 +48,6 @@ def upload(
     ] = False,
 ) -> None:
     """Upload a mission to a vehicle over MAVLink, then read it back and compare item by item."""
-    from uwmarl_cli.errors import ConfigError
     from uwmarl_cli.mavlink.upload import upload_file
 
     if mission_file is None and not clear:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uwmarl_cli._atomic import write_text
 from uwmarl_cli.evaluate.fly import Item
 from uwmarl_cli.evaluate.oracle import oracle
 from uwmarl_cli.evaluate.phase0 import Phase0
@@ -190,7 +191,6 @@ def _uwmarl(scenario: Scenario, phase0: Phase0, budget_s: float, seed: int, fold
     The stage's computation, `plan.stage.compute`, and its mission writers: the same missions
     as `uwmarl plan` writes, without the figures and tables nobody reads here.
     """
-    from uwmarl_cli._atomic import write_text
     from uwmarl_cli.plan.options import PlanOptions
     from uwmarl_cli.plan.stage import compute
 

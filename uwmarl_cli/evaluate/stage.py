@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from uwmarl_cli._atomic import check_replaceable_dir, replace_dir, write_bytes, write_text
 from uwmarl_cli.cluster import connect, map_chunks
 from uwmarl_cli.errors import ConfigError
 from uwmarl_cli.evaluate.estimate import bin_samples, fit_kernels, reconstruct
@@ -321,7 +322,6 @@ def compute(options: EvaluateOptions, progress: Callable[[str], None] | None = N
 def write(output: Path, computed: EvaluateComputed) -> EvaluateResult:
     """Replace `output/evaluate/` with the results, the missions flown, the summary, figures and manifest."""
     from uwmarl_cli import manifest
-    from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
     from uwmarl_cli.evaluate.figures import maps_figure, rmse_vs_budget
     from uwmarl_cli.figures import save_png
 
@@ -356,7 +356,6 @@ def evaluate(
     A folder that cannot be replaced is refused before any work, and it is replaced only once
     everything is computed: a failed evaluation leaves it as it was.
     """
-    from uwmarl_cli._atomic import check_replaceable_dir
 
     check_replaceable_dir(output / EVALUATE_DIR)
     return write(output, compute(options, progress))

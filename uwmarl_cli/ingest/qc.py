@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from uwmarl_cli.errors import ConfigError, read_toml
 from uwmarl_cli.ingest.options import DEFAULT_LIMITS, QcLimits
 from uwmarl_cli.ingest.samples import qc_column, vehicle_runs
 
@@ -47,7 +48,6 @@ def load_qc_limits(path: Path) -> tuple[tuple[str, QcLimits], ...]:
     Each table is a variable's column (`[temperature_c]`, `[do_mg_l]`) holding `QcLimits`'s keys;
     a variable with default limits may give only the keys it changes, any other must give all.
     """
-    from uwmarl_cli.errors import ConfigError, read_toml
 
     doc = read_toml(path, "QC limits file")
     limits = dict(DEFAULT_LIMITS)
@@ -75,7 +75,6 @@ def load_qc_limits(path: Path) -> tuple[tuple[str, QcLimits], ...]:
 
 def _limit(path: Path, column: str, key: str, value: object) -> Any:
     """One limit checked: a span is two finite numbers, any other limit a finite number ≥ 0."""
-    from uwmarl_cli.errors import ConfigError
 
     def finite(v: object) -> bool:
         return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
