@@ -44,14 +44,14 @@ from uwmarl_cli.cluster import (
 from uwmarl_cli.grid import GridOptions, grid_campaign, load_grid
 from uwmarl_cli.ingest import IngestOptions, ingest, read_file
 from uwmarl_cli.marl import run_batch
-from uwmarl_cli.marl.options import SweepConfig
+from uwmarl_cli.marl.options import SweepOptions
 from uwmarl_cli.marl.sweep import planned_runs, rescaled_raw, reward_map, run_sweep
 from uwmarl_cli.marl.train import grid_survey
 
 T = TypeVar("T")
 CORES = numba.config.NUMBA_NUM_THREADS
 #: 32 runs a seed: 3125 seeds are 10⁵ runs.
-STUDY = SweepConfig(
+STUDY = SweepOptions(
     agents=(1, 2, 5), a_half=(100.0, 200.0), t_half=(100.0, 200.0), seeds=3125, steps=500, jobs=CORES
 )
 IDLE_S = 5.0

@@ -17,7 +17,7 @@ from benchmarks._timing import best_of
 from tests.marl.reference import reference_run
 from uwmarl_cli.marl import RunSpec, run_batch
 from uwmarl_cli.marl.comms import Survey
-from uwmarl_cli.marl.options import Comms, SweepConfig
+from uwmarl_cli.marl.options import Comms, SweepOptions
 from uwmarl_cli.marl.params import RESCALED
 from uwmarl_cli.marl.sweep import planned_runs, rescaled_raw
 
@@ -113,7 +113,7 @@ def run() -> None:
         ratios.append(f"{k} vehicles {cpu_k['surface'] / cpu_k['ideal']:.2f} ×")
     print(f"comms surface vs ideal by team size (CPU time): {', '.join(ratios)}")
 
-    config = SweepConfig()
+    config = SweepOptions()
     planned = planned_runs(config)
     rewards[RESCALED] = rescaled_raw(rewards["raw"], rewards["expanded"])
     start, start_cpu = time.perf_counter(), time.process_time()

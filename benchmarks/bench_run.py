@@ -7,7 +7,7 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-from uwmarl_cli.marl.options import SweepConfig
+from uwmarl_cli.marl.options import SweepOptions
 from uwmarl_cli.run import RunOptions, StageOutcome, run_pipeline, sample_sites
 
 
@@ -34,7 +34,7 @@ def run() -> None:
     cases = (
         ("demo, first run", "demo", RunOptions()),
         ("demo, second run (unchanged inputs)", "demo", RunOptions()),
-        ("--sweep, first run (default study)", "sweep", RunOptions(sweep=SweepConfig())),
+        ("--sweep, first run (default study)", "sweep", RunOptions(sweep=SweepOptions())),
     )
     with tempfile.TemporaryDirectory() as tmp:
         for label, folder, options in cases:

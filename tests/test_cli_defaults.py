@@ -20,7 +20,7 @@ from uwmarl_cli.cli import app
 from uwmarl_cli.evaluate import EvaluateOptions
 from uwmarl_cli.grid import GridOptions
 from uwmarl_cli.ingest import IngestOptions
-from uwmarl_cli.marl.options import SweepConfig, TrainConfig
+from uwmarl_cli.marl.options import SweepOptions, TrainOptions
 from uwmarl_cli.plan.options import PlanOptions
 
 #: The command's options: each the library options its flags fill, and flags named otherwise there
@@ -28,15 +28,15 @@ from uwmarl_cli.plan.options import PlanOptions
 COMMANDS: dict[str, tuple[tuple[Any, dict[str, str]], ...]] = {
     "ingest": ((IngestOptions(), {"time_offset": "time_offset_s"}),),
     "grid": ((GridOptions(), {}),),
-    "train": ((TrainConfig(), {"surface_every": "surface_every_s"}),),
-    "sweep": ((SweepConfig(), {}),),
+    "train": ((TrainOptions(), {"surface_every": "surface_every_s"}),),
+    "sweep": ((SweepOptions(), {}),),
     "plan": ((PlanOptions(), {"surface_every": "surface_every_s"}),),
     "evaluate": ((EvaluateOptions(), {}),),
     "run": (
         (IngestOptions(), {"time_offset": "time_offset_s"}),
         (GridOptions(), {}),
-        (TrainConfig(), {"surface_every": "surface_every_s"}),
-        (SweepConfig(), {"sweep_seeds": "seeds", "sweep_steps": "steps"}),
+        (TrainOptions(), {"surface_every": "surface_every_s"}),
+        (SweepOptions(), {"sweep_seeds": "seeds", "sweep_steps": "steps"}),
         (PlanOptions(), {"surface_every": "surface_every_s"}),
     ),
 }
@@ -57,7 +57,7 @@ def _pairs(command: str) -> list[tuple[str, object, object]]:
         fields = {f.name for f in dataclasses.fields(options)}
         for param in params:
             name = renamed.get(param.name, param.name)
-            if command == "run" and isinstance(options, SweepConfig) and param.name not in renamed:
+            if command == "run" and isinstance(options, SweepOptions) and param.name not in renamed:
                 continue
             if param.param_type_name == "option" and name in fields and param.default is not None:
                 field_default = getattr(options, name)

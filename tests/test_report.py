@@ -20,7 +20,7 @@ from uwmarl_cli.cli import app
 from uwmarl_cli.grid import GridOptions, grid_campaign
 from uwmarl_cli.ingest import ingest
 from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR
-from uwmarl_cli.marl.options import SweepConfig, TrainConfig
+from uwmarl_cli.marl.options import SweepOptions, TrainOptions
 from uwmarl_cli.marl.sweep import sweep
 from uwmarl_cli.plan.options import PlanOptions
 from uwmarl_cli.report import build_report
@@ -112,8 +112,8 @@ def season(tmp_path_factory: pytest.TempPathFactory) -> Path:
         shutil.copytree(SAMPLE_CAMPAIGN_DIR / name, logs)
         sites.append(Site(name, (logs,), SAMPLE_FLEET))
     options = RunOptions(
-        train=TrainConfig(steps=300, comms="underwater", surface_every_s=30.0),
-        sweep=SweepConfig(
+        train=TrainOptions(steps=300, comms="underwater", surface_every_s=30.0),
+        sweep=SweepOptions(
             agents=(1, 5), a_half=(50.0, 200.0), t_half=(50.0, 200.0), seeds=2, steps=400,
             comms="underwater", surface_every=(20.0, 60.0),
         ),
@@ -364,7 +364,7 @@ def test_a_study_without_a_communication_constraint_has_no_cost_section(
 ) -> None:
     copy = tmp_path / "ideal"
     shutil.copytree(campaign, copy)
-    sweep(copy, SweepConfig(agents=(1, 5), a_half=(200.0,), t_half=(200.0,), seeds=1, steps=200))
+    sweep(copy, SweepOptions(agents=(1, 5), a_half=(200.0,), t_half=(200.0,), seeds=1, steps=200))
     text = build_report(copy).read_text(encoding="utf-8")
     assert 'id="comms-cost"' not in text and "What the communication constraint" not in text
     assert "Cost of the communication constraint" not in text

@@ -14,15 +14,15 @@ from common import sealed_manifest
 from uwmarl_cli import grid, ingest, manifest, report
 from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR, SAMPLES
 from uwmarl_cli.marl import sweep, train
-from uwmarl_cli.marl.options import SweepConfig, TrainConfig
+from uwmarl_cli.marl.options import SweepOptions, TrainOptions
 from uwmarl_cli.plan import stage as plan
 from uwmarl_cli.plan.options import PlanOptions
 from uwmarl_cli.run import SAMPLE_FLEET, RunOptions, Site, is_current, run_pipeline
 
 # Short learning runs and a tiny study: reuse depends on manifests and hashes, not on how long a stage learned.
 OPTIONS = RunOptions(
-    train=TrainConfig(steps=200),
-    sweep=SweepConfig(agents=(1, 2), a_half=(200.0,), t_half=(200.0,), seeds=2, steps=200),
+    train=TrainOptions(steps=200),
+    sweep=SweepOptions(agents=(1, 2), a_half=(200.0,), t_half=(200.0,), seeds=2, steps=200),
     plan=PlanOptions(steps=200),
 )
 

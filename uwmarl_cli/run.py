@@ -36,7 +36,7 @@ if TYPE_CHECKING:
     from uwmarl_cli.cluster import Scheduler
     from uwmarl_cli.grid import GridOptions
     from uwmarl_cli.ingest import IngestOptions
-    from uwmarl_cli.marl.options import SweepConfig, TrainConfig
+    from uwmarl_cli.marl.options import SweepOptions, TrainOptions
     from uwmarl_cli.plan.options import PlanOptions
 
 #: The example fleet of the two BlueROV2s that recorded the bundled sample campaign.
@@ -68,10 +68,10 @@ def _default_grid() -> GridOptions:
     return GridOptions()
 
 
-def _default_train() -> TrainConfig:
-    from uwmarl_cli.marl.options import TrainConfig
+def _default_train() -> TrainOptions:
+    from uwmarl_cli.marl.options import TrainOptions
 
-    return TrainConfig()
+    return TrainOptions()
 
 
 def _default_plan() -> PlanOptions:
@@ -90,8 +90,8 @@ class RunOptions:
 
     ingest: IngestOptions = field(default_factory=_default_ingest)
     grid: GridOptions = field(default_factory=_default_grid)
-    train: TrainConfig = field(default_factory=_default_train)
-    sweep: SweepConfig | None = None
+    train: TrainOptions = field(default_factory=_default_train)
+    sweep: SweepOptions | None = None
     plan: PlanOptions = field(default_factory=_default_plan)
     scheduler: Scheduler | None = None
 

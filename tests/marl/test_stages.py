@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 from uwmarl_cli.cli import app
 from uwmarl_cli.grid import load_grid
 from uwmarl_cli.marl.findings import NOT_REPRODUCED, NOT_TESTABLE, REPRODUCED, findings
-from uwmarl_cli.marl.options import SweepConfig
+from uwmarl_cli.marl.options import SweepOptions
 from uwmarl_cli.marl.sweep import planned_runs, planned_studies
 from uwmarl_cli.marl.train import Convergence, correlation, tv_distance
 
@@ -172,7 +172,7 @@ def test_sweep_writes_the_runs_table_figures_and_findings(cli: CliRunner, campai
     assert result.exit_code == 0, result.output
     out = campaign / "sweep"
     table = pd.read_parquet(out / "runs.parquet")
-    config = SweepConfig(agents=(1, 5), a_half=(50.0, 200.0), t_half=(50.0, 200.0), seeds=3, steps=800)
+    config = SweepOptions(agents=(1, 5), a_half=(50.0, 200.0), t_half=(50.0, 200.0), seeds=3, steps=800)
     assert len(table) == len(planned_runs(config)) == len(planned_studies(config))
     assert table["study"].tolist() == planned_studies(config)
     assert int((table["study"] == "main").sum()) == 2 * (4 + 3) * 3
@@ -190,7 +190,7 @@ def test_sweep_writes_the_runs_table_figures_and_findings(cli: CliRunner, campai
     assert len(pd.read_csv(out / "runs.csv")) == len(table)
     assert np.load(out / "visits.npy").sum() == (table["agents"] * 800).sum()
     recorded = json.loads((out / "manifest.json").read_text())["parameters"]
-    assert SweepConfig.from_parameters(recorded) == config
+    assert SweepOptions.from_parameters(recorded) == config
     text = (out / "findings.md").read_text()
     assert text.count("| **") == 7  # one table row per finding, verdict in bold
     assert text.count("- Verdict: **") == 7  # and one section each
@@ -252,7 +252,7 @@ def _table(raw_steps: float, expanded_steps: float) -> pd.DataFrame:
 
 @pytest.mark.parametrize(("raw", "expanded", "verdict"), [(900, 300, REPRODUCED), (300, 900, NOT_REPRODUCED)])
 def test_expanded_reward_verdict_follows_the_table(raw: float, expanded: float, verdict: str) -> None:
-    config = SweepConfig(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=4)
+    config = SweepOptions(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=4)
     first = findings(_table(raw, expanded), config)[0]
     assert "expanded" in first.claim and first.verdict == verdict
     # Censored medians are an actual run's value: of base + 0 … 3, base + 1.
@@ -261,7 +261,7 @@ def test_expanded_reward_verdict_follows_the_table(raw: float, expanded: float, 
 
 
 def test_never_converged_runs_count_as_more_than_the_steps_in_the_medians() -> None:
-    config = SweepConfig(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=4, steps=5000)
+    config = SweepOptions(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=4, steps=5000)
     table = _table(900, 300)
     table.loc[table["reward"] == "raw", "value_steps"] = pd.NA  # raw never settles
     first = findings(table, config)[0]
@@ -274,7 +274,7 @@ def test_never_converged_runs_count_as_more_than_the_steps_in_the_medians() -> N
 
 
 def test_findings_without_the_needed_runs_say_not_testable() -> None:
-    config = SweepConfig(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=4)
+    config = SweepOptions(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=4)
     by_claim = {f.claim: f for f in findings(_table(500, 400), config)}
     assert (
         by_claim["tHalf = 50 is bad: the most visited state is not the highest-variance one."].verdict
@@ -393,8 +393,8 @@ def test_sweep_refuses_hours_of_work_unless_allowed(cli: CliRunner, campaign: Pa
     assert "h at 20 M agent-steps/s" in result.stderr and "pass --allow-long" in result.stderr
     assert not (campaign / "sweep").exists()
     with pytest.raises(Exception, match="steps = 1000000000: need 1 to 10,000,000 steps"):
-        SweepConfig(steps=10**9)
-    assert SweepConfig(seeds=100000, allow_long=True).seeds == 100000
+        SweepOptions(steps=10**9)
+    assert SweepOptions(seeds=100000, allow_long=True).seeds == 100000
     bad = cli.invoke(app, ["sweep", str(campaign), "--gamma", "0.9,1.5"])
     assert bad.exit_code == 1 and "error: --gamma 1.5: need 0 <= gamma < 1" in bad.stderr
 
@@ -448,25 +448,25 @@ def test_sweep_with_underwater_comms_writes_the_study_its_figures_and_costs(
     assert "## What the communication constraint (underwater) costs on this data" in text
     assert text.count("| underwater every ") == 4
     recorded = json.loads((out / "manifest.json").read_text())["parameters"]
-    assert SweepConfig.from_parameters(recorded).surface_every == (10.0, 100.0)
+    assert SweepOptions.from_parameters(recorded).surface_every == (10.0, 100.0)
 
 
 def test_train_and_sweep_record_exactly_their_expected_manifest(cli: CliRunner, campaign: Path) -> None:
     from uwmarl_cli.marl import sweep as sweep_stage
     from uwmarl_cli.marl import train as train_stage
 
-    config = train_stage.TrainConfig(agents=2, steps=120, seed=4, start="logs")
+    config = train_stage.TrainOptions(agents=2, steps=120, seed=4, start="logs")
     train_stage.train(campaign, config)
     recorded = sealed_manifest(campaign / "train")
     assert recorded == json.loads(json.dumps(train_stage.expected_manifest(campaign, config)))
     assert "samples.parquet" in {i["path"] for i in recorded["inputs"]}
-    swept = SweepConfig(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=1, steps=150, jobs=1)
+    swept = SweepOptions(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=1, steps=150, jobs=1)
     sweep_stage.sweep(campaign, swept)
     recorded = sealed_manifest(campaign / "sweep")
     assert recorded == json.loads(json.dumps(sweep_stage.expected_manifest(campaign, swept)))
     # Threads do not change results, so they are no part of what a sweep records.
     assert sweep_stage.expected_manifest(campaign, swept) == sweep_stage.expected_manifest(
-        campaign, SweepConfig(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=1, steps=150, jobs=2)
+        campaign, SweepOptions(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=1, steps=150, jobs=2)
     )
 
 
@@ -493,11 +493,11 @@ def test_compared_panels_share_one_colour_scale_and_legends_stay_inside(campaign
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     from uwmarl_cli.marl.figures import policy_figure, steps_figure, visit_maps_figure
-    from uwmarl_cli.marl.options import TrainConfig
+    from uwmarl_cli.marl.options import TrainOptions
     from uwmarl_cli.marl.train import learn
 
     maps = load_grid(campaign)
-    result = learn(maps, TrainConfig(agents=2, steps=300), (0, 5))
+    result = learn(maps, TrainOptions(agents=2, steps=300), (0, 5))
     fig = policy_figure(result)
     limits = {im.get_clim() for ax in fig.axes for im in ax.images}
     assert len(limits) == 1  # early and final Q on one scale

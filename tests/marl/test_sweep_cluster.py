@@ -22,12 +22,12 @@ from uwmarl_cli.grid import GridOptions, grid_campaign
 from uwmarl_cli.ingest import ingest
 from uwmarl_cli.marl.comms import Survey
 from uwmarl_cli.marl.engine import BatchResult, concat_batches, run_batch
-from uwmarl_cli.marl.options import Comms, SweepConfig
+from uwmarl_cli.marl.options import Comms, SweepOptions
 from uwmarl_cli.marl.params import RunSpec
 from uwmarl_cli.marl.sweep import AGENT_STEP_S, planned_runs, sweep
 
 #: A sweep of several chunks on two workers, with the underwater comms study; a few seconds of work.
-CONFIG = SweepConfig(
+CONFIG = SweepOptions(
     agents=(1, 3),
     a_half=(100.0, 200.0),
     t_half=(100.0, 200.0),

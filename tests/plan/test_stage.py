@@ -235,13 +235,13 @@ def test_cli_plan_summarises_and_reports_errors(planned: tuple[Path, Path], cli:
 
 
 def test_phase1_visits_come_from_the_train_stage_when_it_exists(tmp_path: Path) -> None:
-    from uwmarl_cli.marl.options import TrainConfig
+    from uwmarl_cli.marl.options import TrainOptions
     from uwmarl_cli.marl.train import train
 
     campaign = _campaign(tmp_path)
     fleet = tmp_path / "fleet.toml"
     fleet.write_text(FLEET, encoding="utf-8")
-    trained = train(campaign, TrainConfig(agents=2, steps=300, seed=5))
+    trained = train(campaign, TrainOptions(agents=2, steps=300, seed=5))
     plan_campaign(campaign, fleet, PlanOptions(planner="paper", steps=200))
     doc = json.loads((campaign / "plan" / "assignment.json").read_text())
     assert doc["phase1_visits_from"] == "train/"
@@ -386,7 +386,7 @@ def test_the_bundled_example_fleet_is_valid() -> None:
 def test_plan_records_its_expected_manifest_relearns_past_a_stale_train_and_refuses_a_stale_grid(
     tmp_path: Path, cli: CliRunner
 ) -> None:
-    from uwmarl_cli.marl.options import TrainConfig
+    from uwmarl_cli.marl.options import TrainOptions
     from uwmarl_cli.marl.train import train
     from uwmarl_cli.plan.stage import expected_manifest
 
@@ -398,7 +398,7 @@ def test_plan_records_its_expected_manifest_relearns_past_a_stale_train_and_refu
         plan_campaign(campaign, fleet, options)
         recorded = sealed_manifest(campaign / "plan")
         assert recorded == json.loads(json.dumps(expected_manifest(campaign, fleet, options)))
-        train(campaign, TrainConfig(agents=2, steps=200, seed=5))
+        train(campaign, TrainOptions(agents=2, steps=200, seed=5))
     assert "train/cells.parquet" in {i["path"] for i in recorded["inputs"]}
 
     # The grid is made again with other options: train/ learned on a grid that is gone, so the plan

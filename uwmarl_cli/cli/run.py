@@ -13,7 +13,7 @@ from uwmarl_cli.cli._memory import return_freed_memory
 from uwmarl_cli.cli.ingest import given_flags, ingest_options, takes_ingest_flags
 from uwmarl_cli.errors import ConfigError, OptionError, check_choice
 from uwmarl_cli.grid.options import GridOptions
-from uwmarl_cli.marl.options import COMMS_MODES, SweepConfig, TrainConfig
+from uwmarl_cli.marl.options import COMMS_MODES, SweepOptions, TrainOptions
 from uwmarl_cli.marl.params import REWARD_KINDS
 from uwmarl_cli.plan.options import ASSIGN_MODES, PLANNER_NAMES, PlanOptions
 
@@ -24,8 +24,8 @@ if TYPE_CHECKING:
 #: The defaults the flags below show and fall back to: the library's own (one flag may fill
 #: several stages' options: `--steps` is train's and each plan region's, which agree).
 _GRID = GridOptions()
-_TRAIN = TrainConfig()
-_SWEEP = SweepConfig()
+_TRAIN = TrainOptions()
+_SWEEP = SweepOptions()
 _PLAN = PlanOptions()
 
 
@@ -127,7 +127,7 @@ def run(
             min_samples=min_samples,
             variable=ingest.variables[0].column,
         ),
-        train=TrainConfig(
+        train=TrainOptions(
             agents=agents, steps=steps, seed=seed, reward=kind, comms=sharing, surface_every_s=surface_every
         ),
         sweep=_study(sweep_seeds, sweep_steps, sharing) if sweep else None,
@@ -155,11 +155,11 @@ def run(
     typer.echo(f"report: {result.report}")
 
 
-def _study(seeds: int, steps: int, comms: CommsMode) -> SweepConfig:
+def _study(seeds: int, steps: int, comms: CommsMode) -> SweepOptions:
     """The study's configuration, its seeds and steps refused as `--sweep-seeds` and `--sweep-steps`
     (`--steps` is train's and plan's)."""
     try:
-        return SweepConfig(seeds=seeds, steps=steps, comms=comms)
+        return SweepOptions(seeds=seeds, steps=steps, comms=comms)
     except OptionError as exc:
         field = {"seeds": "sweep_seeds", "steps": "sweep_steps"}.get(exc.field, exc.field)
         raise OptionError(field, exc.value, exc.problem) from None

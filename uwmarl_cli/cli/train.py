@@ -17,12 +17,12 @@ from uwmarl_cli.cli._common import (
     switch_as_flag,
 )
 from uwmarl_cli.errors import ConfigError, check_choice
-from uwmarl_cli.marl.options import COMMS_MODES, SweepConfig, TrainConfig
+from uwmarl_cli.marl.options import COMMS_MODES, SweepOptions, TrainOptions
 from uwmarl_cli.marl.params import ACTIONS, DECAY_UNITS, REWARD_KINDS, UNOBSERVED_FILLS
 
 #: The defaults the flags below show and fall back to: the library's own.
-_TRAIN = TrainConfig()
-_SWEEP = SweepConfig()
+_TRAIN = TrainOptions()
+_SWEEP = SweepOptions()
 
 _Campaign = Annotated[Path, typer.Argument(help="Campaign folder holding grid/ (run `uwmarl grid` first).")]
 _Reward = Annotated[str, typer.Option(help="raw (the cell variance) or expanded (100 ** sqrt variance).")]
@@ -79,7 +79,7 @@ def train(
     from uwmarl_cli.marl.train import train as train_stage
 
     with switch_as_flag("set allow_long", "pass --allow-long"):
-        config = TrainConfig(
+        config = TrainOptions(
             agents=agents,
             t_half=t_half,
             a_half=a_half,
@@ -170,7 +170,7 @@ def sweep(
     from uwmarl_cli.marl.sweep import sweep as sweep_stage
 
     with switch_as_flag("set allow_long", "pass --allow-long"):
-        config = SweepConfig(
+        config = SweepOptions(
             agents=_counts(agents, "--agents"),
             a_half=_positive(a_half, "--a-half"),
             t_half=_positive(t_half, "--t-half"),

@@ -4,7 +4,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from uwmarl_cli.marl.engine import BatchResult, random_starts, run_batch
-    from uwmarl_cli.marl.options import COMMS_MODES, Comms, CommsMode, SweepConfig, TrainConfig
+    from uwmarl_cli.marl.options import COMMS_MODES, Comms, CommsMode, SweepOptions, TrainOptions
     from uwmarl_cli.marl.params import ACTIONS, GAMMA, VALUE_TOL, WINDOW, RunSpec, Schedule, radioactive_decay
 else:
     from uwmarl_cli._lazy import exports
@@ -22,8 +22,8 @@ __all__ = [
     "CommsMode",
     "RunSpec",
     "Schedule",
-    "SweepConfig",
-    "TrainConfig",
+    "SweepOptions",
+    "TrainOptions",
     "radioactive_decay",
     "random_starts",
     "run_batch",

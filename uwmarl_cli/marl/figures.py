@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 
     from uwmarl_cli.grid import GridMaps, GridSpec
     from uwmarl_cli.marl.engine import BatchResult
-    from uwmarl_cli.marl.options import SweepConfig
+    from uwmarl_cli.marl.options import SweepOptions
     from uwmarl_cli.marl.sweep import SweepResult
     from uwmarl_cli.marl.train import TrainResult
 
@@ -344,7 +344,7 @@ def visit_maps_figure(
     return fig
 
 
-def sweep_figures(result: SweepResult, maps: GridMaps, config: SweepConfig) -> list[tuple[str, Figure]]:
+def sweep_figures(result: SweepResult, maps: GridMaps, config: SweepOptions) -> list[tuple[str, Figure]]:
     """The paper's parameter-study figures (Fig. 4c, 5a, 5b, 5c), raw vs expanded, visit heatmaps (main study)."""
     from uwmarl_cli.marl.findings import study_rows
 
@@ -467,7 +467,7 @@ def sweep_figures(result: SweepResult, maps: GridMaps, config: SweepConfig) -> l
     return figures
 
 
-def comms_figures(table: pd.DataFrame, example: BatchResult, config: SweepConfig) -> list[tuple[str, Figure]]:
+def comms_figures(table: pd.DataFrame, example: BatchResult, config: SweepOptions) -> list[tuple[str, Figure]]:
     """Steps and mission time to convergence vs surfacing interval and vs vehicles; one time breakdown."""
     where = f"tHalf = {config.ref_t_half:g}, aHalf = {config.ref_a_half:g}, expanded reward"
     minutes = table.assign(

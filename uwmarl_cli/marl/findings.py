@@ -23,7 +23,7 @@ from uwmarl_cli.marl.params import PAPER_VISITS_HALF, RESCALED, T_MIN
 if TYPE_CHECKING:
     import pandas as pd
 
-    from uwmarl_cli.marl.options import SweepConfig
+    from uwmarl_cli.marl.options import SweepOptions
     from uwmarl_cli.marl.sweep import SweepResult
 
 REPRODUCED = "reproduced"
@@ -153,7 +153,7 @@ def _faster(c: Columns, slow: str, fast: str, column: str) -> float:
         return float(a - b)
 
 
-def _f1_expanded(table: pd.DataFrame, config: SweepConfig) -> Finding:
+def _f1_expanded(table: pd.DataFrame, config: SweepOptions) -> Finding:
     """F1: one agent, value convergence, raw vs expanded, with the raw rescaled to the expanded span.
 
     When most runs' values never settle on either reward, policy convergence stands in, and the
@@ -199,7 +199,7 @@ def _f1_expanded(table: pd.DataFrame, config: SweepConfig) -> Finding:
     return Finding(claim, ours, verdict, setting, depends)
 
 
-def _f2_half_lives(table: pd.DataFrame, config: SweepConfig) -> list[Finding]:
+def _f2_half_lives(table: pd.DataFrame, config: SweepOptions) -> list[Finding]:
     """F2: one agent, lower half-lives need fewer steps — with the policy loss beside the steps."""
     main = study_rows(table, "main", config.ref_gamma)
     c = columns(main[(main["agents"] == 1) & (main["reward"] == "expanded")])
@@ -262,7 +262,7 @@ def _f3_verdict(c: Columns, steps: int) -> tuple[str, str]:
     )
 
 
-def _f3_agents(table: pd.DataFrame, config: SweepConfig) -> Finding:
+def _f3_agents(table: pd.DataFrame, config: SweepOptions) -> Finding:
     """F3: steps fall sharply from 1 to ~20 agents and little after; controls: decay per update, γ = 0.99."""
     claim = "Steps to convergence fall sharply from 1 to ~20 agents and little after."
     t_ref, a_ref = config.ref_t_half, config.ref_a_half
@@ -289,7 +289,7 @@ def _f3_agents(table: pd.DataFrame, config: SweepConfig) -> Finding:
     return Finding(claim, ours, verdict, setting, "; ".join(controls) or "no controls in the table")
 
 
-def _f4_visits(table: pd.DataFrame, config: SweepConfig) -> Finding:
+def _f4_visits(table: pd.DataFrame, config: SweepOptions) -> Finding:
     """F4: at tHalf = aHalf = 100, one agent's visits resemble the reward more than five agents' do."""
 
     claim = "With one agent the visit heatmap resembles the reward heatmap more than with five."
@@ -334,7 +334,7 @@ def _f4_visits(table: pd.DataFrame, config: SweepConfig) -> Finding:
     return Finding(claim, ours, verdict, setting, depends)
 
 
-def _f5_t_half_50(table: pd.DataFrame, config: SweepConfig) -> Finding:
+def _f5_t_half_50(table: pd.DataFrame, config: SweepOptions) -> Finding:
     """F5: with one agent at aHalf = 100, tHalf = 50 does not make the top-reward cell the most visited."""
 
     claim = "tHalf = 50 is bad: the most visited state is not the highest-variance one."
@@ -365,7 +365,7 @@ def _f5_t_half_50(table: pd.DataFrame, config: SweepConfig) -> Finding:
     return Finding(claim, ours, REPRODUCED if hit50 < 0.5 and lo > 0 else NOT_REPRODUCED, setting)
 
 
-def _f6_pick(table: pd.DataFrame, config: SweepConfig) -> Finding:
+def _f6_pick(table: pd.DataFrame, config: SweepOptions) -> Finding:
     """The paper's pick: fewer than 10 agents, half-lives around 200."""
     claim = "The paper's pick: fewer than 10 agents, aHalf and tHalf around 200."
     setting = "one agent for the half-lives; the reference half-lives for the agents"
@@ -393,7 +393,7 @@ def _f6_pick(table: pd.DataFrame, config: SweepConfig) -> Finding:
     return Finding(claim, ours, REPRODUCED if ok else NOT_REPRODUCED, setting)
 
 
-def findings(table: pd.DataFrame, config: SweepConfig) -> list[Finding]:
+def findings(table: pd.DataFrame, config: SweepOptions) -> list[Finding]:
     """Evaluate every finding of the paper on the sweep's table, each at its setting with its controls."""
     return [
         _f1_expanded(table, config),
@@ -430,7 +430,7 @@ def findings_table(found: list[Finding]) -> list[str]:
     return lines
 
 
-def findings_markdown(result: SweepResult, config: SweepConfig) -> str:
+def findings_markdown(result: SweepResult, config: SweepOptions) -> str:
     """The sweep's `findings.md`: setup, the findings table, context, and the comms cost if studied."""
     table = result.table
     never = int(table["policy_steps"].isna().sum())
@@ -464,7 +464,7 @@ def findings_markdown(result: SweepResult, config: SweepConfig) -> str:
     return "\n".join(lines)
 
 
-def comms_cost(table: pd.DataFrame, config: SweepConfig) -> list[str]:
+def comms_cost(table: pd.DataFrame, config: SweepOptions) -> list[str]:
     """What the communication constraint costs: per setting and vehicle count, against ideal."""
     lines = [
         f"## What the communication constraint ({config.comms}) costs on this data",

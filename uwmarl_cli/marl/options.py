@@ -105,7 +105,7 @@ TRAIN_WORK_LIMIT = 2e8
 
 
 @dataclass(frozen=True)
-class TrainConfig:
+class TrainOptions:
     """The parameters of one `train` run (the paper's pick by default: aHalf = tHalf = 200)."""
 
     agents: int = 5
@@ -177,7 +177,7 @@ MAIN, RESCALED_CONTROL, UPDATE_CONTROL, GAMMA_CONTROL, PAPER_VISITS = (
 
 
 @dataclass(frozen=True)
-class SweepConfig:
+class SweepOptions:
     """The grid of parameters and seeds a sweep runs (defaults: the paper's study, ≤ 60 s on 4 × 4)."""
 
     agents: tuple[int, ...] = (1, 2, 5, 10, 20, 50)
@@ -229,7 +229,7 @@ class SweepConfig:
                 RunSpec(agents=k, t_half=t, a_half=a, seed=0, gamma=g, decay_per=self.decay_per)
 
     @classmethod
-    def from_parameters(cls, parameters: Mapping[str, Any]) -> SweepConfig:
+    def from_parameters(cls, parameters: Mapping[str, Any]) -> SweepOptions:
         """Rebuild the config a sweep recorded in its manifest's `parameters` (JSON lists → tuples)."""
         try:
             return cls(
@@ -273,7 +273,7 @@ def _closest(values: tuple[float, ...], target: float) -> float:
     return min(values, key=lambda v: (abs(v - target), v))
 
 
-def _combos(config: SweepConfig) -> list[tuple[int, float, float]]:
+def _combos(config: SweepOptions) -> list[tuple[int, float, float]]:
     """(agents, tHalf, aHalf) of the main study."""
     combos = []
     for agents in sorted(set(config.agents)):
@@ -284,7 +284,7 @@ def _combos(config: SweepConfig) -> list[tuple[int, float, float]]:
     return combos
 
 
-def _control_agents(config: SweepConfig) -> list[tuple[int, str]]:
+def _control_agents(config: SweepOptions) -> list[tuple[int, str]]:
     """(agents, study) of the control runs, per seed."""
     ones = [(1, RESCALED_CONTROL) for _ in itertools.product(set(config.t_half), set(config.a_half))]
     counts = sorted(set(config.agents))

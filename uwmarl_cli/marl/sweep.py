@@ -33,7 +33,7 @@ from uwmarl_cli.marl.options import (
     RESCALED_CONTROL,
     UPDATE_CONTROL,
     Comms,
-    SweepConfig,
+    SweepOptions,
     _combos,
 )
 from uwmarl_cli.marl.params import (
@@ -77,17 +77,17 @@ class SweepResult:
     findings: tuple[Finding, ...] = ()
 
 
-def planned_runs(config: SweepConfig) -> list[RunSpec]:
+def planned_runs(config: SweepOptions) -> list[RunSpec]:
     """Every run of the sweep, in table order (`planned_studies` names each one's study)."""
     return [spec for spec, _ in _planned(config)]
 
 
-def planned_studies(config: SweepConfig) -> list[str]:
+def planned_studies(config: SweepOptions) -> list[str]:
     """The study of every planned run, in table order."""
     return [study for _, study in _planned(config)]
 
 
-def _planned(config: SweepConfig) -> list[tuple[RunSpec, str]]:
+def _planned(config: SweepOptions) -> list[tuple[RunSpec, str]]:
     """Every run of the sweep with the study it belongs to: the main one first, then the controls."""
     g0, decay = config.ref_gamma, config.decay_per
     seeds = range(config.seeds)
@@ -139,7 +139,7 @@ def rescaled_raw(raw: np.ndarray, expanded: np.ndarray) -> np.ndarray:
 
 
 def run_sweep(
-    maps: GridMaps, config: SweepConfig, progress: Callable[[int], None] | None = None
+    maps: GridMaps, config: SweepOptions, progress: Callable[[int], None] | None = None
 ) -> SweepResult:
     """Run every planned run on `maps` (here, or in chunks on `config.scheduler`) and tabulate convergence and visits."""
     with connect(config.scheduler) as cluster:
@@ -147,7 +147,7 @@ def run_sweep(
 
 
 def _run_sweep(
-    maps: GridMaps, config: SweepConfig, progress: Callable[[int], None] | None, cluster: Cluster | None
+    maps: GridMaps, config: SweepOptions, progress: Callable[[int], None] | None, cluster: Cluster | None
 ) -> SweepResult:
     from uwmarl_cli.marl.findings import findings, verdict_lines
 
@@ -178,7 +178,7 @@ def _run_sweep(
 def _batch(
     rewards: dict[str, np.ndarray],
     runs: list[RunSpec],
-    config: SweepConfig,
+    config: SweepOptions,
     common: dict[str, Any],
     comms: Comms,
     cluster: Cluster | None,
@@ -201,7 +201,7 @@ def _batch(
     return concat_batches(map_chunks(learn, chunks, cluster=cluster, progress=finished))
 
 
-def study_intervals(config: SweepConfig, slot_s: float) -> tuple[float | None, ...]:
+def study_intervals(config: SweepOptions, slot_s: float) -> tuple[float | None, ...]:
     """The surfacing intervals of the comms study (None: the mode has none)."""
     if config.comms != "underwater":
         return (None,)
@@ -209,7 +209,7 @@ def study_intervals(config: SweepConfig, slot_s: float) -> tuple[float | None, .
 
 
 def _comms_study(
-    rewards: dict[str, np.ndarray], config: SweepConfig, common: dict[str, Any], cluster: Cluster | None
+    rewards: dict[str, np.ndarray], config: SweepOptions, common: dict[str, Any], cluster: Cluster | None
 ) -> tuple[pd.DataFrame, BatchResult]:
     """At the reference half-lives and expanded reward: every agent count and seed, ideal and each interval."""
     import pandas as pd
@@ -259,7 +259,7 @@ def _comms_study(
 
 
 def _table(
-    batch: BatchResult, rewards: dict[str, np.ndarray], config: SweepConfig, studies: list[str]
+    batch: BatchResult, rewards: dict[str, np.ndarray], config: SweepOptions, studies: list[str]
 ) -> pd.DataFrame:
     import pandas as pd
 
@@ -304,7 +304,7 @@ def _table(
     return table
 
 
-def expected_manifest(campaign: Path, config: SweepConfig) -> dict[str, Any]:
+def expected_manifest(campaign: Path, config: SweepOptions) -> dict[str, Any]:
     """The manifest `sweep` records for `config` on the campaign's current grid.
 
     A run reuses `CAMPAIGN/sweep/` exactly when its manifest equals this.
@@ -322,12 +322,12 @@ class SweepComputed:
     and its manifest."""
 
     result: SweepResult
-    config: SweepConfig
+    config: SweepOptions
     maps: GridMaps
     manifest: dict[str, Any]
 
 
-def compute(campaign: Path, config: SweepConfig, progress: Callable[[int], None] | None = None) -> SweepComputed:
+def compute(campaign: Path, config: SweepOptions, progress: Callable[[int], None] | None = None) -> SweepComputed:
     """Sweep on `CAMPAIGN/grid/` (here, or on `config.scheduler`), writing nothing.
 
     Where the runs ran is no part of the result: the scheduler is recorded nowhere, like `jobs`.
@@ -368,7 +368,7 @@ def write(folder: Path, computed: SweepComputed) -> None:
 
 def sweep(
     campaign: Path,
-    config: SweepConfig,
+    config: SweepOptions,
     progress: Callable[[int], None] | None = None,
 ) -> SweepResult:
     """Sweep on `CAMPAIGN/grid/` and write `CAMPAIGN/sweep/` (table, figures, findings.md): `compute`, then `write`."""

@@ -16,7 +16,7 @@ from uwmarl_cli._fields import decode_record, read_fields
 from uwmarl_cli.errors import ArtifactError, ConfigError, InputError, OptionError
 from uwmarl_cli.marl.comms import PARTS, Survey
 from uwmarl_cli.marl.engine import BatchResult, random_starts, run_batch
-from uwmarl_cli.marl.options import TrainConfig
+from uwmarl_cli.marl.options import TrainOptions
 from uwmarl_cli.marl.params import (
     ACTIONS,
     RunSpec,
@@ -37,7 +37,7 @@ CURVE = "learning_curve.csv"
 class TrainResult:
     """One learned run on a reward map, in grid shape (row 0 north, column 0 west)."""
 
-    config: TrainConfig
+    config: TrainOptions
     maps: GridMaps
     run: BatchResult
     snapshot_step: int  # the early policy snapshot: after a tenth of the run
@@ -149,7 +149,7 @@ def log_starts(samples_path: Path, spec: GridSpec) -> dict[str, int]:
     return cells
 
 
-def resolve_starts(config: TrainConfig, spec: GridSpec, samples_path: Path | None) -> tuple[int, ...]:
+def resolve_starts(config: TrainOptions, spec: GridSpec, samples_path: Path | None) -> tuple[int, ...]:
     """Return one start cell per agent: random (seeded), each vehicle's last logged cell, or given cells.
 
     With "logs", agent i starts where vehicle i (in name order, cycling) was last logged.
@@ -167,7 +167,7 @@ def resolve_starts(config: TrainConfig, spec: GridSpec, samples_path: Path | Non
     return cells
 
 
-def learn(maps: GridMaps, config: TrainConfig, starts: tuple[int, ...]) -> TrainResult:
+def learn(maps: GridMaps, config: TrainOptions, starts: tuple[int, ...]) -> TrainResult:
     """Run Phase-1 Q-learning once on `maps` from `starts` (one flat cell per agent)."""
     spec = RunSpec(
         agents=config.agents,
@@ -211,7 +211,7 @@ def learn(maps: GridMaps, config: TrainConfig, starts: tuple[int, ...]) -> Train
     )
 
 
-def agent_names(config: TrainConfig, campaign: Path) -> list[str]:
+def agent_names(config: TrainOptions, campaign: Path) -> list[str]:
     """Agents by number, and by the vehicle whose last logged cell each starts from when starting from logs."""
     if config.start != "logs":
         return [f"agent {k + 1}" for k in range(config.agents)]
@@ -246,7 +246,7 @@ def clock_summary(run: BatchResult, index: int, vehicles: list[str]) -> dict[str
     }
 
 
-def expected_manifest(campaign: Path, config: TrainConfig) -> dict[str, Any]:
+def expected_manifest(campaign: Path, config: TrainOptions) -> dict[str, Any]:
     """The manifest `train` records for `config` on the campaign's current inputs.
 
     A run reuses `CAMPAIGN/train/` exactly when its manifest equals this.
@@ -257,7 +257,7 @@ def expected_manifest(campaign: Path, config: TrainConfig) -> dict[str, Any]:
     return _manifest(campaign, config, resolve_starts(config, spec, campaign / layout.SAMPLES))
 
 
-def _manifest(campaign: Path, config: TrainConfig, starts: tuple[int, ...]) -> dict[str, Any]:
+def _manifest(campaign: Path, config: TrainOptions, starts: tuple[int, ...]) -> dict[str, Any]:
     """The train manifest once the start cells are known: the grid, and the samples when starting from them."""
     from uwmarl_cli.grid import grid_inputs
 
@@ -268,7 +268,7 @@ def _manifest(campaign: Path, config: TrainConfig, starts: tuple[int, ...]) -> d
     return manifest.build("train", {**params, "starts": list(starts)}, inputs, base=campaign)
 
 
-def train(campaign: Path, config: TrainConfig) -> TrainResult:
+def train(campaign: Path, config: TrainOptions) -> TrainResult:
     """Learn on `CAMPAIGN/grid/` and write `CAMPAIGN/train/` (tables, convergence, figures, manifest): `compute`, then `write`."""
     computed = compute(campaign, config)
     write(campaign / layout.TRAIN_DIR, computed)
@@ -284,7 +284,7 @@ class TrainComputed:
     agents: list[str]
 
 
-def compute(campaign: Path, config: TrainConfig) -> TrainComputed:
+def compute(campaign: Path, config: TrainOptions) -> TrainComputed:
     """Learn on the campaign's current grid, writing nothing."""
     from uwmarl_cli.grid import load_grid, require_current_grid
 

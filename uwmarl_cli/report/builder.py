@@ -288,12 +288,12 @@ def _sweep_section(campaign: Path) -> str:
     import pandas as pd
 
     from uwmarl_cli.marl.findings import findings
-    from uwmarl_cli.marl.options import SweepConfig
+    from uwmarl_cli.marl.options import SweepOptions
     from uwmarl_cli.marl.sweep import FINDINGS, TABLE
 
     stage = Fields(manifest.read(folder), folder / MANIFEST_NAME, "rerun `uwmarl sweep`")
     try:
-        config = SweepConfig.from_parameters(stage.obj("parameters").value)
+        config = SweepOptions.from_parameters(stage.obj("parameters").value)
     except ArtifactError as exc:
         raise ArtifactError(f"{stage.source}: {exc}") from None
     path = folder / f"{TABLE}.parquet"
