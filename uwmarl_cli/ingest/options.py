@@ -51,6 +51,8 @@ class QcLimits:
             "flat_fail_s": self.flat_fail_s,
             "flat_tolerance": self.flat_tolerance,
         }
+
+
 #: Water temperature from a Bar30-class sensor (0.01 °C resolution): a thermocline crossed at
 #: 1 m/s stays under the rate limit; a stuck sensor repeats its last value exactly.
 WATER_TEMPERATURE_LIMITS = QcLimits(

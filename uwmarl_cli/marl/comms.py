@@ -1,4 +1,4 @@
-"""Communications and the mission clock (docs/design.md §8, the paper's Algorithm 2): the settings and the time model.
+"""Communications and the mission clock (docs/design.md §8, the paper's Algorithm 2): the time model of `Comms` (`marl/options.py`).
 
 Three ways for vehicles to share Q-updates:
 

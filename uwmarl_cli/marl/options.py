@@ -34,7 +34,7 @@ from uwmarl_cli.marl.params import (
 if TYPE_CHECKING:
     from uwmarl_cli.cluster import Scheduler
 
-#: The three ways of sharing Q-updates above.
+#: The three ways of sharing Q-updates (`marl/comms.py` says how each one steps).
 CommsMode = Literal["ideal", "surface", "underwater"]
 COMMS_MODES: tuple[CommsMode, ...] = get_args(CommsMode)
 #: Ascent plus descent from a survey depth of about 1-2 m at a BlueROV2's ~0.3 m/s vertical
@@ -99,6 +99,7 @@ class Comms:
             "backoff_slots": self.backoff_slots,
         }
 
+
 #: One run records every agent's action at every step (a byte each): beyond this many
 #: agent-steps that table alone takes hundreds of MB, and the run minutes.
 TRAIN_WORK_LIMIT = 2e8
@@ -138,6 +139,7 @@ class TrainOptions:
             radioactive_decay(s.t_min, s.t_max, self.t_half, u),
             radioactive_decay(s.a_min, s.a_max, self.a_half, u),
         )
+
     def __post_init__(self) -> None:
         """Reject values the run cannot use, naming the field."""
         check_steps(self.steps, self.window)
@@ -161,6 +163,7 @@ class TrainOptions:
             self.allow_long,
             f"agents × steps = {self.agents} × {self.steps}",
         )
+
 
 PAPER_PICK = 200.0
 #: The discount of the γ control: far-sighted, ten times the default horizon.

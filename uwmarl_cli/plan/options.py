@@ -46,6 +46,8 @@ class Significant:
 
     def __str__(self) -> str:
         return SIGNIFICANT
+
+
 Criterion = RoiCriterion | Significant
 
 
@@ -74,6 +76,7 @@ def parse_criterion(text: str) -> Criterion:
     stat: Literal["variance", "mean"] = "variance" if match["stat"] == "variance" else "mean"
     op: Literal[">", "<"] = ">" if match["op"] == ">" else "<"
     return RoiCriterion(statistic=stat, op=op, value=value, percentile=percentile)
+
 
 #: The paper's pick for both half-lives (docs/design.md §6).
 HALF_LIFE = 200.0
