@@ -47,8 +47,9 @@ def reports_errors(func: Callable[P, R]) -> Callable[P, R]:
 
 
 #: Library fields whose command-line parameter has another name (`IngestOptions.variables` is `--variable`).
-_PARAMETERS = {
+PARAMETERS = {
     "variables": "variable",
+    "csv_columns": "csv_column",
     "time_offset_s": "time_offset",
     "timeout_s": "timeout",
     "max_time_s": "max_time",
@@ -57,12 +58,16 @@ _PARAMETERS = {
 }
 
 
+#: The library field each renamed command-line parameter fills (`time_offset` fills `time_offset_s`).
+FIELDS = {parameter: field for field, parameter in PARAMETERS.items()}
+
+
 def option_line(exc: OptionError) -> str:
     """A refused option as the running command's user gave it: by its flag (`--water 'salty': …`;
     a switch, which takes no value, `--strict: …`), or as the library says it when the command has none."""
     ctx = get_current_context(silent=True)
     options = {} if ctx is None else {p.name: p for p in ctx.command.params if isinstance(p, TyperOption)}
-    param = options.get(exc.field) or options.get(_PARAMETERS.get(exc.field, exc.field))
+    param = options.get(exc.field) or options.get(PARAMETERS.get(exc.field, exc.field))
     flags = [opt for opt in param.opts if opt.startswith("--")] if param is not None else []
     if param is None or not flags:
         return str(exc)

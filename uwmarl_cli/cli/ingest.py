@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from uwmarl_cli.cli._common import SchedulerOption
+from uwmarl_cli.cli._common import FIELDS, SchedulerOption
 from uwmarl_cli.cli._memory import return_freed_memory
 from uwmarl_cli.errors import ConfigError
 from uwmarl_cli.ingest.options import IngestOptions, parse_variable
@@ -136,18 +136,8 @@ def takes_ingest_flags(command: Callable[..., None]) -> Callable[..., None]:
     return wrapper
 
 
-#: The `IngestOptions` field each flag sets, where the names differ or the value is used as it is.
-_OPTION_FIELDS = {
-    "tolerance_s": "tolerance_s",
-    "water": "water",
-    "surface_pressure_hpa": "surface_pressure_hpa",
-    "position_topic": "position_topic",
-    "time_offset": "time_offset_s",
-    "csv_delimiter": "csv_delimiter",
-    "csv_time_format": "csv_time_format",
-    "csv_timezone": "csv_timezone",
-    "strict": "strict",
-}
+#: The flags whose value is an `IngestOptions` field as it is (the others are parsed first).
+_PARSED = ("variable", "csv_column", "qc_limits")
 
 
 def given_flags(ctx: typer.Context) -> list[str]:
@@ -174,7 +164,7 @@ def ingest_options(params: Mapping[str, Any], **extra: Any) -> IngestOptions:
             raise ConfigError(f"--csv-column {text!r}: expected KEY=NAME, e.g. time='GPS Time'")
         pairs.append((key.strip(), name.strip()))
     # A flag the command does not have keeps the library's default.
-    given = {field: params[name] for name, field in _OPTION_FIELDS.items() if name in params}
+    given = {FIELDS.get(name, name): params[name] for name in INGEST_FLAGS if name in params and name not in _PARSED}
     if given.get("csv_delimiter") == "tab":
         given["csv_delimiter"] = "\t"
     if params.get("qc_limits") is not None:
