@@ -40,7 +40,11 @@ def test_option_values_are_named_by_what_they_are() -> None:
     assert re.search(r"--seed N\s", shown)
     assert re.search(r"--mu X\s", shown)
     shown = CliRunner().invoke(app, ["train", "--help"], terminal_width=100).output
-    assert re.search(r"--decay-per step\|update\s", shown)  # an explicit placeholder wins
+    assert re.search(r"--decay-per step\|update\s", shown)  # a fixed choice: its choices
+    assert re.search(r"--reward raw\|expanded\s", shown)
+    assert re.search(r"--comms ideal\|surface\|underwater\s", shown)
+    shown = CliRunner().invoke(app, ["sweep", "--help"], terminal_width=100).output
+    assert re.search(r"--gamma G,G…\s", shown)  # an explicit placeholder wins
 
 
 def test_top_level_summaries_are_whole() -> None:

@@ -13,6 +13,23 @@ from typing import Any, get_args, get_origin
 
 from typer.core import TyperArgument, TyperCommand, TyperOption
 
+from uwmarl_cli.grid.options import PROJECTIONS
+from uwmarl_cli.ingest.options import WATER_DENSITY_KG_M3
+from uwmarl_cli.marl.options import COMMS_MODES
+from uwmarl_cli.marl.params import DECAY_UNITS, REWARD_KINDS, UNOBSERVED_FILLS
+from uwmarl_cli.plan.options import ASSIGN_MODES, PLANNER_NAMES
+
+#: Options that take one of fixed choices, as text the library checks: their placeholder is the choices.
+_CHOICES: dict[str, tuple[str, ...]] = {
+    "reward": REWARD_KINDS,
+    "comms": COMMS_MODES,
+    "decay_per": DECAY_UNITS,
+    "unobserved": UNOBSERVED_FILLS,
+    "planner": PLANNER_NAMES,
+    "assign": ASSIGN_MODES,
+    "water": tuple(WATER_DENSITY_KG_M3),
+    "projection": PROJECTIONS,
+}
 #: Placeholders of value types.
 _TYPE_PLACEHOLDERS: dict[Any, str] = {int: "N", float: "X", str: "TEXT"}
 #: Options whose value is better named by what it is than by its type.
@@ -28,12 +45,13 @@ def argument_placeholder(param: TyperArgument) -> str:
 
 
 def option_placeholder(param: TyperOption) -> str:
-    """The value of `--seed` → `N`, of `--output` → `DIR`, of a choice → `a|b`."""
+    """The value of `--seed` → `N`, of `--output` → `DIR`, of a choice → `a|b` (`--reward raw|expanded`)."""
     if param.name in _NAMED_PLACEHOLDERS:
         return _NAMED_PLACEHOLDERS[param.name]
     described = param.type_descriptor
-    if described.choices is not None:
-        return "|".join(str(getattr(choice, "value", choice)) for choice in described.choices)
+    choices = described.choices if described.choices is not None else _CHOICES.get(param.name or "")
+    if choices is not None:
+        return "|".join(str(getattr(choice, "value", choice)) for choice in choices)
     kind = described.annotation
     if get_origin(kind) is list:  # a repeated option: the placeholder of one value
         (kind,) = get_args(kind)

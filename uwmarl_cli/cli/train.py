@@ -36,14 +36,12 @@ _DecayPer = Annotated[
     str,
     typer.Option(
         help="Count half-lives in steps, or in agent updates (n per step for n agents).",
-        metavar="step|update",
     ),
 ]
 _Unobserved = Annotated[
     str,
     typer.Option(
         help="What cells without enough samples pay: zero, or the mean or max of the observed rewards.",
-        metavar="zero|mean|max",
     ),
 ]
 _AllowLong = Annotated[
