@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import math
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -166,6 +168,20 @@ def test_outputs_figures_and_manifest(run: tuple[Path, Path, str]) -> None:
     assert [i["path"] for i in stage["inputs"]] == ["tiny.toml"]
     assert "results.parquet" in stage["outputs"]
     assert (folder / "rmse_vs_budget.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_task_computes_on_one_thread_of_every_library_it_uses_loaded_or_not() -> None:
+    # threadpoolctl limits only what is loaded: a fresh process has loaded no scipy BLAS and no
+    # OpenMP when the limit begins, and would compute on every core (other bytes than a pool's).
+    probe = (
+        "from threadpoolctl import threadpool_info\n"
+        "from uwmarl_cli.evaluate.stage import _one_blas_thread\n"
+        "with _one_blas_thread():\n"
+        "    import scipy.linalg, sklearn.gaussian_process\n"
+        "    print(sorted({i['num_threads'] for i in threadpool_info()}))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[1]"
 
 
 def test_same_seeds_give_the_same_results_bytes_with_any_number_of_jobs(tmp_path: Path) -> None:

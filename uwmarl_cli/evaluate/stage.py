@@ -236,7 +236,14 @@ def _first_patch_s(world: World, flights: list[Flight]) -> float:
 
 def _one_blas_thread() -> Any:
     """Limit BLAS to one thread (a context manager; also applies at once): the tasks use the cores,
-    and on a busy machine threaded BLAS on the small matrices here spins more than it computes."""
+    and on a busy machine threaded BLAS on the small matrices here spins more than it computes.
+
+    threadpoolctl limits only the libraries already loaded, so the ones the tasks compute with
+    (scipy's BLAS, scikit-learn's OpenMP) are loaded first: a task's bytes must not depend on
+    whether the process had loaded them before.
+    """
+    import scipy.linalg  # noqa: F401
+    import sklearn.gaussian_process  # noqa: F401
     from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]  # scikit-learn's own dependency
 
     return threadpool_limits(1)
@@ -356,7 +363,6 @@ def evaluate(
     A folder that cannot be replaced is refused before any work, and it is replaced only once
     everything is computed: a failed evaluation leaves it as it was.
     """
-
     check_replaceable_dir(output / EVALUATE_DIR)
     return write(output, compute(options, progress))
 
