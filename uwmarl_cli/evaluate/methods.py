@@ -28,6 +28,7 @@ from uwmarl_cli.mission.model import (
     MAV_CMD_NAV_RETURN_TO_LAUNCH,
     MAV_CMD_NAV_WAYPOINT,
 )
+from uwmarl_cli.plan.options import PlanOptions
 from uwmarl_cli.planners import PLANNERS, PlannerInput, PlannerVehicle, Region, Route
 from uwmarl_cli.synth import latlon_to_local, local_to_latlon
 
@@ -191,7 +192,6 @@ def _uwmarl(scenario: Scenario, phase0: Phase0, budget_s: float, seed: int, fold
     The stage's computation, `plan.stage.compute`, and its mission writers: the same missions
     as `uwmarl plan` writes, without the figures and tables nobody reads here.
     """
-    from uwmarl_cli.plan.options import PlanOptions
     from uwmarl_cli.plan.stage import compute
 
     fleet = phase0.campaign.parent / "fleet.toml"

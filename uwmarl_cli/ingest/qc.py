@@ -48,7 +48,6 @@ def load_qc_limits(path: Path) -> tuple[tuple[str, QcLimits], ...]:
     Each table is a variable's column (`[temperature_c]`, `[do_mg_l]`) holding `QcLimits`'s keys;
     a variable with default limits may give only the keys it changes, any other must give all.
     """
-
     doc = read_toml(path, "QC limits file")
     limits = dict(DEFAULT_LIMITS)
     keys = [f.name for f in fields(QcLimits)]

@@ -1,4 +1,4 @@
-"""Communications and the mission clock (docs/design.md §8, the paper's Algorithm 2): the time model of `Comms` (`marl/options.py`).
+"""Communications and the mission clock (docs/design.md §8, the paper's Algorithm 2): the time model.
 
 Three ways for vehicles to share Q-updates:
 
@@ -16,7 +16,8 @@ Three ways for vehicles to share Q-updates:
 
 The clock counts integer milliseconds, so every vehicle's total is exactly the sum of its
 moving, sampling, surfacing (ascent + descent) and channel time (at the surface waiting for the
-others, for the token, for a free slot, back-off, and its own slots). See `docs/comms.md`.
+others, for the token, for a free slot, back-off, and its own slots). See `docs/comms.md`. The
+settings, `Comms`, are options and live in `marl/options.py`.
 """
 
 from __future__ import annotations

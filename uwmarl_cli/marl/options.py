@@ -218,8 +218,8 @@ class SweepOptions:
         for every in self.surface_every or (None,):
             Comms(self.comms, every)
         # Count the work before planning it: 10^5 seeds would build millions of run records first.
-        per_seed = len(self.gamma) * len(REWARD_KINDS) * sum(k for k, _, _ in _combos(self)) + sum(
-            k for k, _ in _control_agents(self)
+        per_seed = len(self.gamma) * len(REWARD_KINDS) * sum(k for k, _, _ in self.main_combos()) + sum(
+            k for k, _ in self.control_agents()
         )
         check_work(
             float(per_seed) * self.seeds * self.steps,
@@ -227,7 +227,7 @@ class SweepOptions:
             self.allow_long,
             f"seeds × steps = {self.seeds} × {self.steps}",
         )
-        for k, t, a in _combos(self):  # every setting a run can refuse, once
+        for k, t, a in self.main_combos():  # every setting a run can refuse, once
             for g in (*self.gamma, CONTROL_GAMMA):
                 RunSpec(agents=k, t_half=t, a_half=a, seed=0, gamma=g, decay_per=self.decay_per)
 
@@ -271,33 +271,31 @@ class SweepOptions:
         """The γ of the findings and of every control but the γ control."""
         return self.gamma[0]
 
+    def main_combos(self) -> list[tuple[int, float, float]]:
+        """(agents, tHalf, aHalf) of the main study: every count alone, each half-life varied against the other's pick."""
+        return [
+            (agents, t_half, a_half)
+            for agents in sorted(set(self.agents))
+            for t_half in sorted(set(self.t_half))
+            for a_half in sorted(set(self.a_half))
+            if agents == 1 or t_half == self.ref_t_half or a_half == self.ref_a_half
+        ]
+
+    def control_agents(self) -> list[tuple[int, str]]:
+        """(agents, study) of the control runs, per seed."""
+        ones = [(1, RESCALED_CONTROL) for _ in itertools.product(set(self.t_half), set(self.a_half))]
+        counts = sorted(set(self.agents))
+        return [
+            *ones,
+            *((k, UPDATE_CONTROL) for k in counts),
+            *((k, GAMMA_CONTROL) for k in counts),
+            (1, PAPER_VISITS),
+            (5, PAPER_VISITS),
+        ]
+
 
 def _closest(values: tuple[float, ...], target: float) -> float:
     return min(values, key=lambda v: (abs(v - target), v))
-
-
-def _combos(config: SweepOptions) -> list[tuple[int, float, float]]:
-    """(agents, tHalf, aHalf) of the main study."""
-    combos = []
-    for agents in sorted(set(config.agents)):
-        for t_half in sorted(set(config.t_half)):
-            for a_half in sorted(set(config.a_half)):
-                if agents == 1 or t_half == config.ref_t_half or a_half == config.ref_a_half:
-                    combos.append((agents, t_half, a_half))
-    return combos
-
-
-def _control_agents(config: SweepOptions) -> list[tuple[int, str]]:
-    """(agents, study) of the control runs, per seed."""
-    ones = [(1, RESCALED_CONTROL) for _ in itertools.product(set(config.t_half), set(config.a_half))]
-    counts = sorted(set(config.agents))
-    return [
-        *ones,
-        *((k, UPDATE_CONTROL) for k in counts),
-        *((k, GAMMA_CONTROL) for k in counts),
-        (1, PAPER_VISITS),
-        (5, PAPER_VISITS),
-    ]
 
 
 def _floats(value: Any) -> tuple[float, ...]:

@@ -34,7 +34,6 @@ from uwmarl_cli.marl.options import (
     UPDATE_CONTROL,
     Comms,
     SweepOptions,
-    _combos,
 )
 from uwmarl_cli.marl.params import (
     PAPER_VISITS_HALF,
@@ -95,7 +94,7 @@ def _planned(config: SweepOptions) -> list[tuple[RunSpec, str]]:
         (RunSpec(agents=k, t_half=t, a_half=a, seed=seed, reward=kind, gamma=g, decay_per=decay), MAIN)
         for g in config.gamma
         for kind in REWARD_KINDS
-        for k, t, a in _combos(config)
+        for k, t, a in config.main_combos()
         for seed in seeds
     ]
     out += [
