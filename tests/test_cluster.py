@@ -197,10 +197,10 @@ def test_scheduler_texts_parse_to_an_address_or_a_local_cluster() -> None:
     assert parse_scheduler(None) is None
     assert parse_scheduler("") is None
     assert parse_scheduler("tcp://10.0.0.5:8786") == Scheduler(
-        "tcp://10.0.0.5:8786", "--scheduler", "tcp://10.0.0.5:8786"
+        "tcp://10.0.0.5:8786", "`scheduler`", "tcp://10.0.0.5:8786"
     )
     assert parse_scheduler("tcp://lab-ws3.local:8786", "campaign.toml").address == "tcp://lab-ws3.local:8786"
-    assert parse_scheduler("local:3") == Scheduler("local:3", "--scheduler", local_workers=3)
+    assert parse_scheduler("local:3") == Scheduler("local:3", "`scheduler`", local_workers=3)
 
 
 @pytest.mark.parametrize(
@@ -208,12 +208,12 @@ def test_scheduler_texts_parse_to_an_address_or_a_local_cluster() -> None:
     [
         (
             "10.0.0.5:8786",
-            "--scheduler '10.0.0.5:8786': give tcp://HOST:PORT (a running `dask scheduler`) or local:N",
+            "`scheduler` '10.0.0.5:8786': give tcp://HOST:PORT (a running `dask scheduler`) or local:N",
         ),
-        ("tcp://10.0.0.5:99999", "--scheduler 'tcp://10.0.0.5:99999': give tcp://HOST:PORT"),
-        ("tcp://10.0.0.5", "--scheduler 'tcp://10.0.0.5': give tcp://HOST:PORT"),
-        ("local:0", "--scheduler 'local:0': local:N needs N >= 1 worker processes"),
-        ("local:two", "--scheduler 'local:two': local:N needs N >= 1 worker processes"),
+        ("tcp://10.0.0.5:99999", "`scheduler` 'tcp://10.0.0.5:99999': give tcp://HOST:PORT"),
+        ("tcp://10.0.0.5", "`scheduler` 'tcp://10.0.0.5': give tcp://HOST:PORT"),
+        ("local:0", "`scheduler` 'local:0': local:N needs N >= 1 worker processes"),
+        ("local:two", "`scheduler` 'local:two': local:N needs N >= 1 worker processes"),
     ],
 )
 def test_a_bad_scheduler_text_is_a_one_line_error(text: str, message: str) -> None:
@@ -359,7 +359,7 @@ def test_a_worker_with_another_uwmarl_is_named_before_any_work(processes: _Proce
     message = str(raised.value)
     assert "\n" not in message
     assert message.startswith(
-        f"--scheduler {processes.address}: every worker must run uwmarl {__version__} like this one"
+        f"`scheduler` {processes.address}: every worker must run uwmarl {__version__} like this one"
     )
     assert "old-ws (tcp://127.0.0.1:" in message
     assert message.endswith("has 9.9.9")
@@ -370,7 +370,7 @@ def test_a_scheduler_without_workers_is_a_one_line_error(processes: _Processes) 
     with pytest.raises(ClusterError) as raised, connect(parse_scheduler(processes.address), timeout_s=1.0):
         pytest.fail("connected to a cluster without workers")
     assert str(raised.value) == (
-        f"--scheduler {processes.address}: the scheduler has no worker after 1 s; "
+        f"`scheduler` {processes.address}: the scheduler has no worker after 1 s; "
         f"start one with `dask worker {processes.address}` on each machine"
     )
 
@@ -381,4 +381,4 @@ def test_an_unreachable_scheduler_is_a_one_line_error() -> None:
         pytest.fail("connected to nothing")
     message = str(raised.value)
     assert "\n" not in message
-    assert message.startswith(f"--scheduler {address}: no Dask scheduler answered within 1 s (")
+    assert message.startswith(f"`scheduler` {address}: no Dask scheduler answered within 1 s (")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import ast
 import inspect
 import pickle
+import re
 from pathlib import Path
 
 import pytest
@@ -13,6 +14,8 @@ from typer.testing import CliRunner
 import uwmarl_cli
 from uwmarl_cli import errors
 from uwmarl_cli.cli import app
+from uwmarl_cli.cli._common import in_flags
+from uwmarl_cli.ingest import ingest
 from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR
 from uwmarl_cli.mavlink.dataflash import FMT_ID, HEAD
 
@@ -52,6 +55,22 @@ def test_an_option_error_names_the_field_and_a_front_end_says_its_own_name() -> 
     back = pickle.loads(pickle.dumps(error))
     assert (back.field, back.value, back.problem) == ("water", "'salty'", "expected one of fresh, sea")
     assert back.named("ingest.water") == "ingest.water 'salty': expected one of fresh, sea"
+
+
+def test_a_file_diagnostic_names_the_fields_in_the_library_and_the_flags_on_the_command_line(
+    tmp_path: Path,
+) -> None:
+    survey = tmp_path / "s.csv"
+    survey.write_text("GPS Time,Latitude N,Longitude E,t\n1563285600,40.5,-74.5,12\n")
+    how = "map them with {} KEY=NAME (time, date, lat, lon, depth, vehicle) and {} COLUMN=NAME"
+    with pytest.raises(errors.NoDataError) as raised:
+        ingest([survey], tmp_path / "library")
+    assert str(raised.value).endswith(how.format("`csv_columns`", "`variables`"))
+    result = CliRunner().invoke(app, ["ingest", str(survey), "-o", str(tmp_path / "cli")])
+    assert result.exit_code == 1
+    assert result.stderr.rstrip("\n").endswith(how.format("--csv-column", "--variable"))
+    # A command that does not take the option, or no command at all, leaves the field as it is.
+    assert in_flags("give `csv_columns` and `no_such_field`") == "give `csv_columns` and `no_such_field`"
 
 
 def test_an_error_in_a_worker_process_is_one_error_line_under_jobs_2(tmp_path: Path) -> None:
@@ -108,3 +127,32 @@ def test_no_library_config_error_starts_with_a_flag_and_every_option_error_names
                 unnamed.append(where)
     assert not flagged, f"library errors that start with a flag: {flagged}"
     assert not unnamed, f"option errors whose field is not a name: {unnamed}"
+
+
+#: A flag as a command line writes it: `--time-offset`, not a range `3--5` or a rule `---`.
+_FLAG = re.compile(r"(?<![\w-])--[a-z][a-z-]*")
+#: A command a message tells the user to run (`uwmarl run --rebuild`) may show its flags.
+_COMMAND = re.compile(r"uwmarl [a-z]+[^`<)]*")
+
+
+def test_no_library_message_names_a_flag_outside_a_command_it_shows() -> None:
+    # A notebook user gave `time_offset_s`, a campaign file its key: the library writes the
+    # field in backquotes, and the command line (`cli._common.in_flags`) says it as its flag.
+    package = Path(uwmarl_cli.__file__).parent
+    found = []
+    for path in sorted(package.rglob("*.py")):
+        if package / "cli" in path.parents:
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        docstrings = {
+            id(node.body[0].value)
+            for node in ast.walk(tree)
+            if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef)
+            and node.body
+            and isinstance(node.body[0], ast.Expr)
+        }
+        for node in ast.walk(tree):
+            text = node.value if isinstance(node, ast.Constant) and id(node) not in docstrings else None
+            if isinstance(text, str) and _FLAG.search(_COMMAND.sub("", text)):
+                found.append(f"{path.relative_to(package)}:{node.lineno}: {text[:60]!r}")
+    assert not found, f"library messages that name a flag: {found}"

@@ -195,7 +195,7 @@ def test_errors_are_one_line_exit_1_and_write_nothing(
 def test_a_library_caller_is_told_the_fields_not_the_flags(campaign: Path) -> None:
     with pytest.raises(OptionError, match=r"^variable = lat_deg: a column the samples are placed by"):
         grid_campaign(campaign, GridOptions(variable="lat_deg"))
-    with pytest.raises(ConfigError, match=r"larger cells, or set allow_large \(at most 50,000 without it\)$"):
+    with pytest.raises(ConfigError, match=r"larger cells, or give `allow_large` \(at most 50,000 without it\)$"):
         grid_campaign(campaign, GridOptions(rows=100000))
     assert not (campaign / "grid").exists()
 

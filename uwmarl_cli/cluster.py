@@ -57,7 +57,7 @@ class Scheduler:
     """Where chunks run: a running Dask scheduler's `address`, or a LocalCluster of `local_workers` processes."""
 
     text: str  # as the user gave it
-    origin: str  # what gave it, for errors: "--scheduler", "campaign.toml [campaign] scheduler"
+    origin: str  # what gave it, for errors: "`scheduler`" (the option), "campaign.toml: campaign.scheduler"
     address: str | None = None  # tcp://HOST:PORT
     local_workers: int = 0
 
@@ -82,7 +82,7 @@ class _Failed:
     error: UwmarlError
 
 
-def parse_scheduler(text: str | None, origin: str = "--scheduler") -> Scheduler | None:
+def parse_scheduler(text: str | None, origin: str = "`scheduler`") -> Scheduler | None:
     """Parse `tcp://HOST:PORT` or `local:N`; None or "" is the local path (no cluster).
 
     Raises:

@@ -269,7 +269,7 @@ def _steps(site: Site, campaign: Path, options: RunOptions) -> list[_Step]:
               lambda: grid.grid_campaign(campaign, options.grid)),
         _Step("train", campaign / layout.TRAIN_DIR, lambda: train.expected_manifest(campaign, options.train),
               lambda: train.train(campaign, options.train)),
-        _Step("sweep", campaign / layout.SWEEP_DIR, _never, _never, "no --sweep") if sweep_config is None
+        _Step("sweep", campaign / layout.SWEEP_DIR, _never, _never, "no `sweep`") if sweep_config is None
         else _Step("sweep", campaign / layout.SWEEP_DIR, lambda: sweep.expected_manifest(campaign, sweep_config),
                    lambda: sweep.sweep(campaign, sweep_config)),
         _Step("plan", campaign / layout.PLAN_DIR, _never, _never, "no fleet file") if fleet is None

@@ -88,7 +88,7 @@ def test_missing_columns_are_named_with_the_header_and_how_to_map_them(tmp_path:
     with pytest.raises(
         NoDataError,
         match=r"no column for time, lat, lon, temperature_c; the header has GPS Time, Latitude N, "
-        r"Longitude E, t; map them with --csv-column",
+        r"Longitude E, t; map them with `csv_columns` KEY=NAME",
     ):
         ingest([tmp_path / "s.csv"], tmp_path / "c")
     options = IngestOptions(
@@ -222,7 +222,7 @@ def test_day_first_times_by_csv_time_format(tmp_path: Path) -> None:
         ingest([survey], tmp_path / "iso")
     with pytest.raises(
         InputError,
-        match=r"line 2: time '30/09/2021 15:46:09\.000' is not in --csv-time-format '%m/%d/%Y %H:%M:%S\.%f'",
+        match=r"line 2: time '30/09/2021 15:46:09\.000' is not in `csv_time_format` '%m/%d/%Y %H:%M:%S\.%f'",
     ):
         ingest([survey], tmp_path / "us", IngestOptions(csv_time_format="%m/%d/%Y %H:%M:%S.%f"))
 

@@ -82,11 +82,11 @@ def test_water_is_baro_instance_1_and_time_is_utc_through_gps_week(tmp_path: Pat
 
 def test_no_gps_time_is_refused_with_how_to_give_an_offset(tmp_path: Path, cli: Any) -> None:
     write_dataflash(tmp_path / "dive.BIN", FORMATS, _records(with_gps=False))
-    with pytest.raises(InputError, match=r"dive\.BIN: cannot put on UTC: .*--time-offset SECONDS"):
+    with pytest.raises(InputError, match=r"dive\.BIN: cannot put on UTC: .*as `time_offset_s` \(seconds since"):
         ingest([tmp_path / "dive.BIN"], tmp_path / "c")
     result = cli.invoke(app, ["ingest", str(tmp_path / "dive.BIN"), "-o", str(tmp_path / "c")])
     assert result.exit_code == 1
-    assert "--time-offset" in result.stderr and "Traceback" not in result.stderr
+    assert "as --time-offset (seconds since" in result.stderr and "Traceback" not in result.stderr
 
 
 def test_time_offset_places_a_log_without_gps_time(tmp_path: Path) -> None:

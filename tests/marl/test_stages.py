@@ -390,7 +390,7 @@ def test_sweep_refuses_hours_of_work_unless_allowed(cli: CliRunner, campaign: Pa
     result = cli.invoke(app, ["sweep", str(campaign), "--seeds", "100000"])
     assert result.exit_code == 1 and "Traceback" not in result.stderr
     assert "error: seeds × steps = 100000 × 5000:" in result.stderr
-    assert "h at 20 M agent-steps/s" in result.stderr and "pass --allow-long" in result.stderr
+    assert "h at 20 M agent-steps/s" in result.stderr and "give --allow-long to run it anyway" in result.stderr
     assert not (campaign / "sweep").exists()
     with pytest.raises(Exception, match="steps = 1000000000: need 1 to 10,000,000 steps"):
         SweepOptions(steps=10**9)

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import contextlib
 import functools
-from collections.abc import Callable, Iterator
+import re
+from collections.abc import Callable
 from typing import Annotated, ParamSpec, TypeVar
 
 import typer
@@ -35,7 +35,7 @@ def reports_errors(func: Callable[P, R]) -> Callable[P, R]:
         except OptionError as exc:
             raise fail(option_line(exc)) from None
         except UwmarlError as exc:
-            raise fail(str(exc)) from None
+            raise fail(in_flags(str(exc))) from None
         except MemoryError as exc:
             raise fail(f"out of memory ({exc}); ask for fewer steps, runs, agents or cells") from None
         except OSError as exc:
@@ -62,29 +62,39 @@ PARAMETERS = {
 FIELDS = {parameter: field for field, parameter in PARAMETERS.items()}
 
 
+def _option(field: str) -> TyperOption | None:
+    """The running command's option that fills the library field `field`, if it has one."""
+    ctx = get_current_context(silent=True)
+    if ctx is None:
+        return None
+    name = PARAMETERS.get(field, field)
+    return next((p for p in ctx.command.params if isinstance(p, TyperOption) and p.name in (field, name)), None)
+
+
+def flag_of(field: str) -> str | None:
+    """The running command's flag for the library field `field` (`variables`: `--variable`), if it has one."""
+    param = _option(field)
+    flags = [opt for opt in param.opts if opt.startswith("--")] if param is not None else []
+    return max(flags, key=len) if flags else None
+
+
 def option_line(exc: OptionError) -> str:
     """A refused option as the running command's user gave it: by its flag (`--water 'salty': …`;
     a switch, which takes no value, `--strict: …`), or as the library says it when the command has none."""
-    ctx = get_current_context(silent=True)
-    options = {} if ctx is None else {p.name: p for p in ctx.command.params if isinstance(p, TyperOption)}
-    param = options.get(exc.field) or options.get(PARAMETERS.get(exc.field, exc.field))
-    flags = [opt for opt in param.opts if opt.startswith("--")] if param is not None else []
-    if param is None or not flags:
-        return str(exc)
-    flag = max(flags, key=len)
-    return f"{flag}: {exc.problem}" if param.is_flag else exc.named(flag)
+    param, flag = _option(exc.field), flag_of(exc.field)
+    if param is None or flag is None:
+        return in_flags(str(exc))
+    return in_flags(f"{flag}: {exc.problem}" if param.is_flag else exc.named(flag))
 
 
-@contextlib.contextmanager
-def switch_as_flag(setting: str, flag: str) -> Iterator[None]:
-    """Say the way past a library limit as the command's flag: its errors' `setting`
-    (`set allow_long`) as `flag` (`pass --allow-long`)."""
-    try:
-        yield
-    except ConfigError as exc:
-        if setting not in str(exc):
-            raise
-        raise ConfigError(str(exc).replace(setting, flag)) from None
+#: A library message names an option by its field in backquotes: "map them with `csv_columns` KEY=NAME".
+_FIELD = re.compile(r"`([a-z][a-z0-9_]*)`")
+
+
+def in_flags(text: str) -> str:
+    """A library message as the running command's user says it: each `field` it names that the
+    command takes, as its flag (`csv_columns`: --csv-column); the others as the library wrote them."""
+    return _FIELD.sub(lambda m: flag_of(m.group(1)) or m.group(0), text)
 
 
 def os_error_line(exc: OSError) -> str:

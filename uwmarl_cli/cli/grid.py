@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from uwmarl_cli import layout
-from uwmarl_cli.cli._common import numbers, switch_as_flag
+from uwmarl_cli.cli._common import numbers
 from uwmarl_cli.errors import ConfigError
 from uwmarl_cli.grid.options import GridOptions
 
@@ -73,8 +73,7 @@ def grid(
         min_samples=min_samples,
         depth_layers=numbers(depth_layers, "--depth-layers") if depth_layers is not None else (),
     )
-    with switch_as_flag("set allow_large", "give --allow-large"):
-        computed = stage.compute(campaign, options, allow_large=allow_large, qc=_qc_flags(qc))
+    computed = stage.compute(campaign, options, allow_large=allow_large, qc=_qc_flags(qc))
     stage.write(campaign / layout.GRID_DIR, computed)
     result, spec = computed.result, computed.result.spec
     typer.echo(

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from uwmarl_cli.cli._common import FIELDS, SchedulerOption
+from uwmarl_cli.cli._common import FIELDS, SchedulerOption, in_flags
 from uwmarl_cli.cli._memory import return_freed_memory
 from uwmarl_cli.errors import ConfigError
 from uwmarl_cli.ingest.options import IngestOptions, parse_variable
@@ -231,9 +231,9 @@ def ingest(
     for column, flags in report["qc"].items():
         typer.echo(f"  {column} QC (QARTOD): " + ", ".join(f"{n} {flag}" for flag, n in flags.items()))
     for note in result.notes:
-        typer.echo(f"note: {note}", err=True)
+        typer.echo(f"note: {in_flags(note)}", err=True)
     for warning in result.warnings:
-        typer.echo(f"warning: {warning}", err=True)
+        typer.echo(f"warning: {in_flags(warning)}", err=True)
 
 
 def inspect(
@@ -284,12 +284,12 @@ def _show(summary: LogSummary) -> None:
         if info["depth_sources"]:
             typer.echo("    depth: " + ", ".join(f"{k} {v}" for k, v in info["depth_sources"].items()))
         for note in info["notes"]:
-            typer.echo(f"    missing: {note}")
+            typer.echo(f"    missing: {in_flags(note)}")
     for problem in summary.problems:
-        typer.echo(f"  missing: {problem}")
+        typer.echo(f"  missing: {in_flags(problem)}")
     for damage in summary.damage:
-        typer.echo(f"  {damage}")
+        typer.echo(f"  {in_flags(damage)}")
     for note in summary.notes:
-        typer.echo(f"  {note}")
+        typer.echo(f"  {in_flags(note)}")
     if summary.hints:
         typer.echo("  other variables (--variable): " + ", ".join(summary.hints))

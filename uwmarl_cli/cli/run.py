@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from uwmarl_cli.cli._common import SchedulerOption
+from uwmarl_cli.cli._common import SchedulerOption, in_flags
 from uwmarl_cli.cli._memory import return_freed_memory
 from uwmarl_cli.cli.ingest import given_flags, ingest_options, takes_ingest_flags
 from uwmarl_cli.errors import ConfigError, OptionError, check_choice
@@ -148,7 +148,7 @@ def run(
     def show(outcome: StageOutcome) -> None:
         typer.echo(
             f"{outcome.site}: {outcome.stage:<7} {outcome.status}"
-            + (f" ({outcome.note})" if outcome.note else "")
+            + (f" ({in_flags(outcome.note)})" if outcome.note else "")
         )
 
     result = run_pipeline(sites, output, options, on_stage=show, rebuild=rebuild)

@@ -14,7 +14,6 @@ from uwmarl_cli.cli._common import (
     SurfaceEveryOption,
     listed,
     numbers,
-    switch_as_flag,
 )
 from uwmarl_cli.errors import ConfigError, check_choice
 from uwmarl_cli.marl.options import COMMS_MODES, SweepOptions, TrainOptions
@@ -76,24 +75,23 @@ def train(
     """Learn where sampling pays with the paper's multi-agent Q-learning; write train/."""
     from uwmarl_cli.marl.train import train as train_stage
 
-    with switch_as_flag("set allow_long", "pass --allow-long"):
-        config = TrainOptions(
-            agents=agents,
-            t_half=t_half,
-            a_half=a_half,
-            steps=steps,
-            seed=seed,
-            reward=check_choice("reward", reward, REWARD_KINDS),
-            gamma=gamma,
-            start=start,
-            window=window,
-            layer=layer,
-            comms=check_choice("comms", comms, COMMS_MODES),
-            surface_every_s=surface_every,
-            decay_per=check_choice("decay_per", decay_per, DECAY_UNITS),
-            unobserved=check_choice("unobserved", unobserved, UNOBSERVED_FILLS),
-            allow_long=allow_long,
-        )
+    config = TrainOptions(
+        agents=agents,
+        t_half=t_half,
+        a_half=a_half,
+        steps=steps,
+        seed=seed,
+        reward=check_choice("reward", reward, REWARD_KINDS),
+        gamma=gamma,
+        start=start,
+        window=window,
+        layer=layer,
+        comms=check_choice("comms", comms, COMMS_MODES),
+        surface_every_s=surface_every,
+        decay_per=check_choice("decay_per", decay_per, DECAY_UNITS),
+        unobserved=check_choice("unobserved", unobserved, UNOBSERVED_FILLS),
+        allow_long=allow_long,
+    )
     result = train_stage(campaign, config)
     run = result.run
     converged, value, action = run.policy_steps[0], run.value_steps[0], run.action_steps[0]
@@ -167,24 +165,23 @@ def sweep(
     from uwmarl_cli.marl.sweep import planned_runs
     from uwmarl_cli.marl.sweep import sweep as sweep_stage
 
-    with switch_as_flag("set allow_long", "pass --allow-long"):
-        config = SweepOptions(
-            agents=_counts(agents, "--agents"),
-            a_half=_positive(a_half, "--a-half"),
-            t_half=_positive(t_half, "--t-half"),
-            seeds=seeds,
-            steps=steps,
-            gamma=numbers(gamma, "--gamma"),
-            window=window,
-            layer=layer,
-            jobs=jobs,
-            comms=check_choice("comms", comms, COMMS_MODES),
-            surface_every=_positive(surface_every, "--surface-every") if surface_every else (),
-            decay_per=check_choice("decay_per", decay_per, DECAY_UNITS),
-            unobserved=check_choice("unobserved", unobserved, UNOBSERVED_FILLS),
-            allow_long=allow_long,
-            scheduler=parse_scheduler(scheduler),
-        )
+    config = SweepOptions(
+        agents=_counts(agents, "--agents"),
+        a_half=_positive(a_half, "--a-half"),
+        t_half=_positive(t_half, "--t-half"),
+        seeds=seeds,
+        steps=steps,
+        gamma=numbers(gamma, "--gamma"),
+        window=window,
+        layer=layer,
+        jobs=jobs,
+        comms=check_choice("comms", comms, COMMS_MODES),
+        surface_every=_positive(surface_every, "--surface-every") if surface_every else (),
+        decay_per=check_choice("decay_per", decay_per, DECAY_UNITS),
+        unobserved=check_choice("unobserved", unobserved, UNOBSERVED_FILLS),
+        allow_long=allow_long,
+        scheduler=parse_scheduler(scheduler),
+    )
     with Progress(transient=True) as progress:
         task = progress.add_task("runs", total=len(planned_runs(config)))
         result = sweep_stage(campaign, config, progress=lambda n: progress.advance(task, n))

@@ -96,8 +96,8 @@ def compute(
         layers = f" x {len(result.maps)} layers" if len(result.maps) > 1 else ""
         raise ConfigError(
             f"a {result.spec.rows} x {result.spec.cols} grid{layers} is {cells:,} cells: drawing its maps would "
-            f"take about {cells * DRAW_S_PER_CELL / 60:,.0f} minutes; choose fewer or larger cells, or set "
-            f"allow_large (at most {LARGE_CELLS:,} without it)"
+            f"take about {cells * DRAW_S_PER_CELL / 60:,.0f} minutes; choose fewer or larger cells, or give "
+            f"`allow_large` (at most {LARGE_CELLS:,} without it)"
         )
     from uwmarl_cli.accuracy import resolution
 

@@ -87,7 +87,7 @@ def _to_utc_ns(
     bad = np.flatnonzero(present & ~parsed)
     if len(bad):
         expected = (
-            f"in --csv-time-format {time_format!r}"
+            f"in `csv_time_format` {time_format!r}"
             if time_format
             else "ISO 8601 nor a number since the Unix epoch"
         )
@@ -254,7 +254,7 @@ class CsvAdapter:
         if missing:
             problem = (
                 f"no column for {', '.join(missing)}; the header has {', '.join(header)}; "
-                "map them with --csv-column KEY=NAME (time, date, lat, lon, depth, vehicle) and --variable COLUMN=NAME"
+                "map them with `csv_columns` KEY=NAME (time, date, lat, lon, depth, vehicle) and `variables` COLUMN=NAME"
             )
             rows = sum(len(frame) for _, frame in _batches(path, delimiter, header, []))
             return FileResult(

@@ -183,7 +183,7 @@ class DataflashAdapter:
         holds = ", ".join(f"{k} {v}" for k, v in sorted(log.counts.items()))
         problems = (
             [
-                f"{vehicle}: {' and '.join(lacks)}; it holds {holds}; map a column with --variable COLUMN=MESSAGE.Column"
+                f"{vehicle}: {' and '.join(lacks)}; it holds {holds}; map a column with `variables` COLUMN=MESSAGE.Column"
             ]
             if lacks
             else []

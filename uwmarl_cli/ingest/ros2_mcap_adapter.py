@@ -195,8 +195,8 @@ def bag_result(
         lacks.append(f"no variable ({missing}: no {TEMPERATURE} topic)")
     problems = (
         [
-            f"{' and '.join(lacks)}; it holds {holds}; map them with --position-topic TOPIC "
-            "and --variable COLUMN=TOPIC:FIELD"
+            f"{' and '.join(lacks)}; it holds {holds}; map them with `position_topic` TOPIC "
+            "and `variables` COLUMN=TOPIC:FIELD"
         ]
         if lacks
         else []

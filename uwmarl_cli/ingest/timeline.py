@@ -50,8 +50,8 @@ _PROVENANCE = ("vehicle", "source_file", "position_source", "depth_source", "pos
 SEAM_NS = 50_000_000
 FORMAT_RANK = {"tlog": 0, "blueos-mcap": 1, "dataflash": 2, "ros2-mcap": 3, "csv": 4}
 _TIME_OFFSET_HELP = (
-    "its TimeUS counts from boot and it has no GPS week/ms; give the UTC time of boot with "
-    "--time-offset SECONDS (s since the Unix epoch), or ingest it with a tlog/MCAP of the same dive"
+    "its TimeUS counts from boot and it has no GPS week/ms; give the UTC time of boot as "
+    "`time_offset_s` (seconds since the Unix epoch), or ingest it with a tlog/MCAP of the same dive"
 )
 
 
@@ -82,7 +82,7 @@ def place_boot_clocks(results: Sequence[FileResult], time_offset_given: bool) ->
             given = (
                 ""
                 if not time_offset_given
-                else " --time-offset was given but applies only when no GPS time is present;"
+                else " `time_offset_s` was given but applies only when no GPS time is present;"
             )
             raise InputError(result.path, f"cannot put on UTC:{given} {_TIME_OFFSET_HELP}{ambiguous}")
         offset = int(np.median(offsets))

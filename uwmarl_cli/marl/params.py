@@ -146,5 +146,5 @@ def check_work(agent_steps: float, limit: float, allow_long: bool, field: str) -
         hours = agent_steps / AGENT_STEPS_PER_S / 3600.0
         raise ConfigError(
             f"{field}: {agent_steps:.3g} agent-steps, about {hours:.2g} h at {AGENT_STEPS_PER_S / 1e6:g} M "
-            f"agent-steps/s, above the limit of {limit:.3g}; set allow_long to run it anyway"
+            f"agent-steps/s, above the limit of {limit:.3g}; give `allow_long` to run it anyway"
         )

@@ -559,7 +559,7 @@ def _send_items(run: _Session, wire: list[Any]) -> str:
                     continue
                 # A vehicle that requires signing silently drops unsigned (or wrongly signed) messages.
                 hint = (
-                    "; if the vehicle requires MAVLink signing, pass its --signing-key"
+                    "; if the vehicle requires MAVLink signing, give its `signing_key`"
                     if highest < 0 and not cancelled
                     else ""
                 )
