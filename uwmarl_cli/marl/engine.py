@@ -232,6 +232,15 @@ def _store(out: np.ndarray, i: int, value: int) -> None:
     out[i] = value
 
 
+@njit(cache=True, error_model="numpy")
+def _copy_table(dst: np.ndarray, src: np.ndarray) -> None:
+    """dst[:] = src for two (cells, 4) tables, as a loop: numba's array assignment brings a
+    shape-checking error path that takes seconds to compile into every kernel."""
+    for s in range(src.shape[0]):
+        for a in range(4):
+            dst[s, a] = src[s, a]
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def _agent_step(
     q: np.ndarray,
@@ -299,7 +308,7 @@ def _advance(
                 # Nobody waits for anybody: the team's time is its slowest vehicle's.
                 conv_ms[i] = (t + 1) * sample_ms + moving[i, :k_run].max()
             if t + 1 == snap_at:
-                snap_q[i] = qi
+                _copy_table(snap_q[i], qi)
             if record_curve:
                 curve[i, t] = collected / k_run
 
@@ -345,7 +354,7 @@ def _advance_underwater(
         alphas = alpha_table[a_idx[i]]
         local = np.empty((k_run, n_cells, 4))
         for k in range(k_run):
-            local[k] = g
+            _copy_table(local[k], g)
         log_s = np.empty((k_run, period), dtype=np.int64)
         log_a = np.empty((k_run, period), dtype=np.int64)
         log_n = np.empty((k_run, period), dtype=np.int64)
@@ -387,13 +396,13 @@ def _advance_underwater(
             if surfacing:
                 if period > 1:
                     for k in range(k_run):
-                        local[k] = g
+                        _copy_table(local[k], g)
                 # The team's policy is the shared table's: it only changes at a surfacing.
                 _end_step(
                     g, policy[i], touched[:n_touched], t + 1, step_dq < value_tol[i], conv[i], rows, cols
                 )
             if t + 1 == snap_at:
-                snap_q[i] = g
+                _copy_table(snap_q[i], g)
             if record_curve:
                 curve[i, t] = collected / k_run
         team_ms = np.empty(steps, dtype=np.int64)
@@ -616,7 +625,7 @@ def surface_sim(
                 ):
                     last_change_ms = d
                 if team_step == learner.snap_at:
-                    learner.snap_q[:] = learner.g
+                    _copy_table(learner.snap_q, learner.g)
                 n_touched = 0
                 team_dq = 0.0
     if learner is not None:
