@@ -13,7 +13,8 @@ from common import sealed_manifest
 
 from uwmarl_cli import grid, ingest, manifest, report
 from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR, SAMPLES
-from uwmarl_cli.marl import sweep, train
+from uwmarl_cli.marl import stage as train
+from uwmarl_cli.marl import sweep
 from uwmarl_cli.marl.options import SweepOptions, TrainOptions
 from uwmarl_cli.plan import stage as plan
 from uwmarl_cli.plan.options import PlanOptions

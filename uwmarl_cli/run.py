@@ -256,7 +256,8 @@ def _never() -> Any:
 def _steps(site: Site, campaign: Path, options: RunOptions) -> list[_Step]:
     """The site's stages in order, those the options leave out marked as skipped."""
     from uwmarl_cli import grid, ingest, report
-    from uwmarl_cli.marl import sweep, train
+    from uwmarl_cli.marl import stage as train
+    from uwmarl_cli.marl import sweep
     from uwmarl_cli.plan import stage as plan
 
     fleet, names = site.fleet, site.vehicle_names

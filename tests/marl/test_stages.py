@@ -16,8 +16,9 @@ from uwmarl_cli.cli import app
 from uwmarl_cli.grid import load_grid
 from uwmarl_cli.marl.findings import NOT_REPRODUCED, NOT_TESTABLE, REPRODUCED, findings
 from uwmarl_cli.marl.options import SweepOptions
+from uwmarl_cli.marl.stage import Convergence
 from uwmarl_cli.marl.sweep import planned_runs, planned_studies
-from uwmarl_cli.marl.train import Convergence, correlation, tv_distance
+from uwmarl_cli.marl.train import correlation, tv_distance
 
 LAT0, LON0 = 40.0, -74.0
 TRAIN_OUTPUTS = {
@@ -452,10 +453,11 @@ def test_sweep_with_underwater_comms_writes_the_study_its_figures_and_costs(
 
 
 def test_train_and_sweep_record_exactly_their_expected_manifest(cli: CliRunner, campaign: Path) -> None:
+    from uwmarl_cli.marl import stage as train_stage
     from uwmarl_cli.marl import sweep as sweep_stage
-    from uwmarl_cli.marl import train as train_stage
+    from uwmarl_cli.marl.options import TrainOptions
 
-    config = train_stage.TrainOptions(agents=2, steps=120, seed=4, start="logs")
+    config = TrainOptions(agents=2, steps=120, seed=4, start="logs")
     train_stage.train(campaign, config)
     recorded = sealed_manifest(campaign / "train")
     assert recorded == json.loads(json.dumps(train_stage.expected_manifest(campaign, config)))

@@ -236,7 +236,7 @@ def test_cli_plan_summarises_and_reports_errors(planned: tuple[Path, Path], cli:
 
 def test_phase1_visits_come_from_the_train_stage_when_it_exists(tmp_path: Path) -> None:
     from uwmarl_cli.marl.options import TrainOptions
-    from uwmarl_cli.marl.train import train
+    from uwmarl_cli.marl.stage import train
 
     campaign = _campaign(tmp_path)
     fleet = tmp_path / "fleet.toml"
@@ -387,7 +387,7 @@ def test_plan_records_its_expected_manifest_relearns_past_a_stale_train_and_refu
     tmp_path: Path, cli: CliRunner
 ) -> None:
     from uwmarl_cli.marl.options import TrainOptions
-    from uwmarl_cli.marl.train import train
+    from uwmarl_cli.marl.stage import train
     from uwmarl_cli.plan.stage import expected_manifest
 
     campaign = _campaign(tmp_path)

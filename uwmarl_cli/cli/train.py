@@ -73,7 +73,7 @@ def train(
     allow_long: _AllowLong = _TRAIN.allow_long,
 ) -> None:
     """Learn where sampling pays with the paper's multi-agent Q-learning; write train/."""
-    from uwmarl_cli.marl.train import train as train_stage
+    from uwmarl_cli.marl.stage import train as train_stage
 
     config = TrainOptions(
         agents=agents,

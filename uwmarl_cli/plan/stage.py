@@ -43,7 +43,7 @@ from uwmarl_cli.marl.comms import Survey
 from uwmarl_cli.marl.engine import run_batch
 from uwmarl_cli.marl.options import Comms
 from uwmarl_cli.marl.params import MAX_AGENTS, RunSpec
-from uwmarl_cli.marl.train import CELLS as TRAIN_CELLS
+from uwmarl_cli.marl.stage import CELLS as TRAIN_CELLS
 from uwmarl_cli.mission import (
     Mission,
     MissionItem,

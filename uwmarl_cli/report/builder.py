@@ -228,7 +228,7 @@ def _train_section(campaign: Path) -> str:
     folder = campaign / layout.TRAIN_DIR
     if not folder.is_dir():
         return _missing("learning", "Phase 1 learning", "uwmarl train CAMPAIGN")
-    from uwmarl_cli.marl.train import CONVERGENCE, HINT, Convergence
+    from uwmarl_cli.marl.stage import CONVERGENCE, HINT, Convergence
 
     path = folder / CONVERGENCE
     record = Convergence.read(path)
