@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from html.parser import HTMLParser
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -19,14 +18,14 @@ from uwmarl_cli.grid import GridOptions, grid_campaign
 START_TIMEOUT_S = 60.0
 
 
-def sealed_manifest(folder: Path) -> dict[str, Any]:
+def sealed_manifest(folder: Path) -> manifest.Manifest:
     """`folder`'s manifest without `outputs`, once each file they vouch for is there with its hash."""
     recorded = manifest.read(folder)
-    outputs = recorded.pop("outputs")
+    outputs = recorded.outputs
     assert outputs, f"{folder}: the manifest vouches for no file"
     changed = [name for name, sha256 in outputs.items() if manifest.sha256_file(folder / name) != sha256]
     assert not changed, f"{folder}: {changed} differ from their recorded hashes"
-    return recorded
+    return recorded.unsealed()
 
 
 # --- report pages ---------------------------------------------------------------------------

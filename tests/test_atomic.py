@@ -11,7 +11,7 @@ import pytest
 
 from uwmarl_cli._atomic import locked, remove_leftovers, replace_dir, sha256_file, write_text
 from uwmarl_cli.errors import OutputError
-from uwmarl_cli.manifest import read, seal
+from uwmarl_cli.manifest import Manifest, read, seal
 
 
 def _mode(path: Path) -> int:
@@ -64,14 +64,14 @@ def _stage(tmp: Path, run: str) -> None:
     write_text(tmp / "map.png", f"map of {run}")
     (tmp / "figures").mkdir()
     write_text(tmp / "figures" / "a.png", f"figure of {run}")
-    seal(tmp, {"tool": "uwmarl", "stage": "grid", "run": run})
+    seal(tmp, Manifest("grid", {"run": run}))
 
 
 def test_files_put_beside_a_stages_outputs_are_carried_into_its_next_version(tmp_path: Path) -> None:
     stage = tmp_path / "grid"
     with replace_dir(stage) as tmp:
         _stage(tmp, "old")
-    assert read(stage)["outputs"] == {
+    assert read(stage).outputs == {
         "figures/a.png": sha256_file(stage / "figures" / "a.png"),
         "map.png": sha256_file(stage / "map.png"),
     }
@@ -82,7 +82,7 @@ def test_files_put_beside_a_stages_outputs_are_carried_into_its_next_version(tmp
     assert (stage / "map.png").read_text() == "map of new"
     assert (stage / "notes.txt").read_text() == "mine"
     assert (stage / "figures" / "annotated.png").read_text() == "my drawing"
-    assert set(read(stage)["outputs"]) == {"figures/a.png", "map.png"}  # vouching still for its own alone
+    assert set(read(stage).outputs or {}) == {"figures/a.png", "map.png"}  # vouching still for its own alone
     assert [p.name for p in tmp_path.iterdir()] == ["grid"]
 
 
@@ -97,7 +97,7 @@ def test_a_users_entry_in_the_way_of_a_new_output_stops_the_replacement(
     stage = tmp_path / "grid"
     with replace_dir(stage) as tmp:
         write_text(tmp / "map.png", "map of old")
-        seal(tmp, {"tool": "uwmarl", "stage": "grid"})
+        seal(tmp, Manifest("grid"))
     write_text(stage / mine, "mine")
     clash = f"{re.escape(mine)}: uwmarl did not write it and now writes a file of that name"
     with pytest.raises(OutputError, match=clash), replace_dir(stage) as tmp:

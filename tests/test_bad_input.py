@@ -155,7 +155,7 @@ def test_a_full_disk_is_one_line_and_leaves_nothing_half_written(cli: CliRunner,
     )
     # No temporary file is left, and what is there vouches for no output: nothing is trusted.
     assert sorted(p.name for p in out.iterdir()) == ["manifest.json"]
-    assert manifest.read(out)["outputs"] == {}
+    assert manifest.read(out).outputs == {}
     assert cli.invoke(app, ["grid", str(out)]).exit_code == 1
 
 
@@ -219,7 +219,7 @@ def test_a_damaged_manifest_names_the_way_out_and_rebuild_takes_it(cli: CliRunne
     computed = [line.split()[1] for line in rebuilt.stdout.splitlines() if line.endswith(" computed")]
     assert computed == ["ingest", "grid", "train", "report"]
     assert (out / layout.SAMPLES).read_bytes() == samples
-    assert manifest.read(out)["outputs"][layout.SAMPLES] == manifest.sha256_file(out / layout.SAMPLES)
+    assert (manifest.read(out).outputs or {})[layout.SAMPLES] == manifest.sha256_file(out / layout.SAMPLES)
     assert "reused" in cli.invoke(app, args).stdout
 
 
@@ -278,7 +278,7 @@ def test_a_reingest_killed_between_the_samples_and_the_report_is_refused_by_ever
     assert files_under(campaign) == before
     # A run recomputes the ingest and goes on.
     assert cli.invoke(app, ["run", str(LOG), str(other), "-o", str(campaign), *TRAIN]).exit_code == 0
-    assert manifest.read(campaign)["outputs"]
+    assert manifest.read(campaign).outputs
 
 
 @pytest.mark.parametrize("stage", ["grid", "plan"])

@@ -293,8 +293,7 @@ def test_the_grid_records_exactly_the_manifest_a_run_expects(campaign: Path, tmp
     region.write_text(json.dumps({"type": "Polygon", "coordinates": [notched_square(0.0001, 0.00004)]}))
     options = GridOptions(region_file=str(region), min_samples=3)
     grid_campaign(campaign, options)
-    assert sealed_manifest(campaign / "grid") == expected_manifest(campaign, options)
+    assert sealed_manifest(campaign / "grid") == expected_manifest(campaign, options).as_read()
     region.write_text(json.dumps({"type": "Polygon", "coordinates": [notched_square(0.0001, 0.00005)]}))
-    assert manifest.read(campaign / "grid") != expected_manifest(
-        campaign, options
-    )  # the region's bytes changed
+    # The region's bytes changed.
+    assert manifest.read(campaign / "grid").unsealed() != expected_manifest(campaign, options).as_read()

@@ -311,9 +311,9 @@ def test_the_report_records_exactly_the_manifest_a_run_expects(campaign: Path, t
     copy = tmp_path / "again"
     shutil.copytree(campaign, copy)
     build_report(copy)
-    assert sealed_manifest(copy / "report") == expected_manifest(copy)
+    assert sealed_manifest(copy / "report") == expected_manifest(copy).as_read()
     (copy / "grid" / "var.png").write_bytes(b"changed")
-    assert manifest.read(copy / "report") != expected_manifest(copy)
+    assert manifest.read(copy / "report").unsealed() != expected_manifest(copy).as_read()
 
 
 def test_the_mission_clock_of_train_shows_each_vehicles_time_as_convergence_json_records_it(

@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from pathlib import Path
-from typing import Any
 
 import pyarrow.parquet as pq
 import pytest
 from common import sealed_manifest
 
 from uwmarl_cli import grid, ingest, manifest, report
+from uwmarl_cli.errors import ArtifactError
 from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR, SAMPLES
 from uwmarl_cli.marl import stage as train
 from uwmarl_cli.marl import sweep
@@ -26,11 +27,6 @@ OPTIONS = RunOptions(
     sweep=SweepOptions(agents=(1, 2), a_half=(200.0,), t_half=(200.0,), seeds=2, steps=200),
     plan=PlanOptions(steps=200),
 )
-
-
-def as_written(expected: dict[str, Any]) -> dict[str, Any]:
-    """A manifest as its JSON file holds it (tuples become lists)."""
-    return dict(json.loads(manifest.dumps(expected)))
 
 
 def run(site: Site, out: Path) -> dict[str, str]:
@@ -63,21 +59,22 @@ def test_ingest_writes_exactly_its_expected_manifest_and_the_hashes_of_its_outpu
 ) -> None:
     site, out = lake
     recorded = manifest.read(out)
-    outputs = recorded.pop("outputs")
-    assert recorded == ingest.expected_manifest(site.inputs, OPTIONS.ingest, vehicle_names=site.vehicle_names)
+    outputs = recorded.outputs
+    expected = ingest.expected_manifest(site.inputs, OPTIONS.ingest, vehicle_names=site.vehicle_names)
+    assert recorded.unsealed() == expected.as_read()
     (named,) = site.vehicle_names
-    assert recorded["parameters"]["vehicles"] == {named.name: "sys1"}
+    assert recorded.parameters["vehicles"] == {named.name: "sys1"}
     assert outputs == {name: manifest.sha256_file(out / name) for name in (SAMPLES, "ingest.json")}
 
 
 def test_every_later_stage_writes_exactly_its_expected_manifest(lake: tuple[Site, Path]) -> None:
     site, out = lake
     assert OPTIONS.sweep is not None and site.fleet is not None
-    assert sealed_manifest(out / "grid") == as_written(grid.expected_manifest(out, OPTIONS.grid))
-    assert sealed_manifest(out / "train") == as_written(train.expected_manifest(out, OPTIONS.train))
-    assert sealed_manifest(out / "sweep") == as_written(sweep.expected_manifest(out, OPTIONS.sweep))
-    assert sealed_manifest(out / "plan") == as_written(plan.expected_manifest(out, site.fleet, OPTIONS.plan))
-    assert sealed_manifest(out / "report") == report.expected_manifest(out)
+    assert sealed_manifest(out / "grid") == grid.expected_manifest(out, OPTIONS.grid).as_read()
+    assert sealed_manifest(out / "train") == train.expected_manifest(out, OPTIONS.train).as_read()
+    assert sealed_manifest(out / "sweep") == sweep.expected_manifest(out, OPTIONS.sweep).as_read()
+    assert sealed_manifest(out / "plan") == plan.expected_manifest(out, site.fleet, OPTIONS.plan).as_read()
+    assert sealed_manifest(out / "report") == report.expected_manifest(out).as_read()
 
 
 def test_a_vehicle_renamed_in_the_campaign_file_makes_the_ingest_stale(lake: tuple[Site, Path]) -> None:
@@ -122,10 +119,24 @@ def test_a_manifest_left_by_an_interrupted_ingest_vouches_for_nothing(copy: tupl
     expected = ingest.expected_manifest(site.inputs, OPTIONS.ingest, vehicle_names=site.vehicle_names)
     assert is_current(out, expected)
     # Ingest writes this first and the hashes of what it wrote last.
-    manifest.write(out, {**manifest.read(out), "outputs": {}})
+    manifest.write(out, dataclasses.replace(manifest.read(out), outputs={}))
     assert not is_current(out, expected)
     assert run(site, out)["ingest"] == "computed"
     assert is_current(out, expected)
+
+
+def test_a_hand_edited_manifest_is_read_as_its_record_naming_the_key_and_its_stage_is_recomputed(
+    copy: tuple[Site, Path],
+) -> None:
+    site, out = copy
+    path = out / "grid" / "manifest.json"
+    doc = json.loads(path.read_text(encoding="utf-8"))
+    path.write_text(json.dumps({**doc, "inputs": [{**doc["inputs"][0], "bytes": "many"}]}), encoding="utf-8")
+    with pytest.raises(ArtifactError, match=r"grid/manifest\.json: inputs\[0\]\.bytes is \"many\"; expected a whole number"):
+        manifest.read(out / "grid")
+    done = run(site, out)
+    assert (done["ingest"], done["grid"]) == ("reused", "computed")
+    assert manifest.read(out / "grid").inputs[0].bytes == (out / SAMPLES).stat().st_size
 
 
 def test_a_damaged_mission_is_recomputed_and_notes_beside_it_are_kept(copy: tuple[Site, Path]) -> None:
@@ -140,5 +151,5 @@ def test_a_damaged_mission_is_recomputed_and_notes_beside_it_are_kept(copy: tupl
     assert mission.read_bytes() == original
     assert (out / "plan" / "deck-notes.txt").read_text() == "sys1 launched 14:05"
     # Outputs alone are vouched for: the notes do not make the plan stale on the next run.
-    assert "deck-notes.txt" not in manifest.read(out / "plan")["outputs"]
+    assert "deck-notes.txt" not in (manifest.read(out / "plan").outputs or {})
     assert run(site, out)["plan"] == "reused"

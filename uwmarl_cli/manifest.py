@@ -1,17 +1,82 @@
-"""Provenance: every artifact records the tool version, its parameters, its inputs' hashes and (`seal`) its own."""
+"""Provenance: every artifact records the tool version, its parameters, its inputs' hashes and (`seal`) its own.
+
+`manifest.json` is the typed record `Manifest`: the stages build it, `run` compares it with
+what a stage would record to reuse the stage's folder, and every reader gets it through `read`,
+which names the file and the key of a damaged or hand-edited manifest.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from uwmarl_cli import __version__
 from uwmarl_cli._atomic import MANIFEST_NAME, TOOL, manifest_damage, rebuild_message, sha256_file, write_text
+from uwmarl_cli._fields import OMIT_NONE, decode_record, encode_record
 from uwmarl_cli.errors import ArtifactError
 
-__all__ = ["build", "dumps", "read", "require_current", "require_vouched", "seal", "sha256_file", "write"]
+__all__ = [
+    "InputFile",
+    "Manifest",
+    "build",
+    "dumps",
+    "read",
+    "require_current",
+    "require_vouched",
+    "seal",
+    "sha256_file",
+    "write",
+]
+
+
+@dataclass(frozen=True)
+class InputFile:
+    """An input as a manifest records it: its path (relative to the campaign), SHA-256 and size."""
+
+    path: str
+    sha256: str
+    bytes: int
+
+
+@dataclass(frozen=True)
+class Manifest:
+    """`manifest.json`: the uwmarl version, stage and parameters that made a folder, the files it
+    was made from and, once sealed, the SHA-256 of each file it vouches for (`outputs`: relative
+    path → SHA-256; empty while a stage that writes in place is writing)."""
+
+    stage: str
+    parameters: dict[str, Any] = field(default_factory=dict)
+    inputs: tuple[InputFile, ...] = ()
+    version: str = __version__
+    tool: str = TOOL
+    outputs: dict[str, str] | None = field(default=None, metadata=OMIT_NONE)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The manifest as JSON-ready values (how a record that holds it writes it)."""
+        encoded: dict[str, Any] = encode_record(self)
+        return encoded
+
+    def to_json(self) -> str:
+        """The manifest as the one JSON form every artifact uses."""
+        return dumps(self.to_dict())
+
+    @classmethod
+    def from_json(cls, data: object, source: Path | str, hint: str) -> Manifest:
+        """Build a manifest from JSON `data` read from `source`, checking every key; `hint` says what to do."""
+        return decode_record(cls, data, source, hint)
+
+    def as_read(self) -> Manifest:
+        """This manifest as reading it back gives it (its parameters' tuples become lists): what a
+        folder's manifest is compared with."""
+        return Manifest.from_json(json.loads(self.to_json()), "a manifest", "")
+
+    def unsealed(self) -> Manifest:
+        """The manifest without the outputs it vouches for: what the stage would record before writing."""
+        return dataclasses.replace(self, outputs=None)
 
 
 def build(
@@ -19,7 +84,7 @@ def build(
     parameters: Mapping[str, Any],
     inputs: Iterable[Path],
     base: Path | None = None,
-) -> dict[str, Any]:
+) -> Manifest:
     """Return a manifest for `stage`: version, parameters and the SHA-256 of each input file.
 
     Input paths are recorded relative to `base` when given (so a moved campaign still matches),
@@ -28,18 +93,10 @@ def build(
     """
     inputs = list(inputs)
     require_vouched(inputs)
-    records: list[dict[str, Any]] = []
-    for p in inputs:
-        name = p.name if base is None else _relative(p, base)
-        records.append({"path": name, "sha256": sha256_file(p), "bytes": p.stat().st_size})
-    records.sort(key=lambda r: str(r["path"]))
-    return {
-        "tool": TOOL,
-        "version": __version__,
-        "stage": stage,
-        "parameters": dict(parameters),
-        "inputs": records,
-    }
+    records = [
+        InputFile(p.name if base is None else _relative(p, base), sha256_file(p), p.stat().st_size) for p in inputs
+    ]
+    return Manifest(stage, dict(parameters), tuple(sorted(records, key=lambda r: r.path)))
 
 
 def _relative(path: Path, base: Path) -> str:
@@ -54,12 +111,12 @@ def dumps(obj: Any) -> str:
     return json.dumps(obj, indent=2, sort_keys=True, allow_nan=False) + "\n"
 
 
-def write(folder: Path, manifest: Mapping[str, Any]) -> None:
+def write(folder: Path, manifest: Manifest) -> None:
     """Write `manifest.json` into `folder` atomically."""
-    write_text(folder / MANIFEST_NAME, dumps(manifest))
+    write_text(folder / MANIFEST_NAME, manifest.to_json())
 
 
-def seal(folder: Path, manifest: Mapping[str, Any]) -> None:
+def seal(folder: Path, manifest: Manifest) -> None:
     """Write `manifest.json` into a stage folder vouching for every file it holds by now.
 
     `outputs` maps each file's path relative to `folder` to its SHA-256: `uwmarl run` reuses the
@@ -70,11 +127,11 @@ def seal(folder: Path, manifest: Mapping[str, Any]) -> None:
         for p in sorted(folder.rglob("*"))
         if p.is_file() and p != folder / MANIFEST_NAME
     }
-    write(folder, {**manifest, "outputs": outputs})
+    write(folder, dataclasses.replace(manifest, outputs=outputs))
 
 
-def read(folder: Path) -> dict[str, Any]:
-    """Read a stage folder's manifest, or raise `ArtifactError` naming what is missing."""
+def read(folder: Path) -> Manifest:
+    """Read a stage folder's manifest, or raise `ArtifactError` naming what is missing or wrong."""
     path = folder / MANIFEST_NAME
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
@@ -88,7 +145,7 @@ def read(folder: Path) -> dict[str, Any]:
         raise ArtifactError(rebuild_message(folder))
     if data.get("tool") != TOOL:
         raise ArtifactError(f"{path}: not a uwmarl manifest")
-    return data
+    return Manifest.from_json(data, path, "`uwmarl run --rebuild` recomputes the campaign and writes a new one")
 
 
 def require_vouched(paths: Iterable[Path]) -> None:
@@ -106,8 +163,8 @@ def require_vouched(paths: Iterable[Path]) -> None:
             recorded = read(folder)
         except ArtifactError:
             continue  # not an artifact of ours: nothing vouches for it or against it
-        if recorded.get("outputs") == {}:
-            stage = recorded.get("stage", "the stage")
+        if recorded.outputs == {}:
+            stage = recorded.stage
             raise ArtifactError(
                 f"{path}: the last `uwmarl {stage}` into {folder} did not finish (its {MANIFEST_NAME} "
                 f"vouches for no output yet); run `uwmarl {stage}` or `uwmarl run` again"
@@ -123,8 +180,8 @@ def require_current(folder: Path, inputs: Iterable[Path], base: Path) -> None:
     inputs = list(inputs)
     require_vouched(inputs)
     recorded = read(folder)
-    hashes = {r.get("path"): r.get("sha256") for r in recorded.get("inputs", []) if isinstance(r, dict)}
-    rerun = f"rerun `uwmarl {recorded.get('stage', folder.name)} {base}`"
+    hashes = {r.path: r.sha256 for r in recorded.inputs}
+    rerun = f"rerun `uwmarl {recorded.stage} {base}`"
     for path in inputs:
         name = _relative(path, base)
         if not path.is_file():

@@ -15,16 +15,14 @@ changed parameter recomputes its stage and, through the changed hashes, the stag
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
-from uwmarl_cli import __version__, layout, manifest
+from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import (
     MANIFEST_NAME,
-    TOOL,
     changed_files,
     check_replaceable_dir,
     locked,
@@ -221,7 +219,7 @@ def _repair_manifests(output: Path, sites: Sequence[tuple[Site, Path]], options:
         folders += [(step.folder, step.name) for step in _steps(site, campaign, options) if not step.skipped]
     for folder, stage in folders:
         if folder.is_dir() and manifest_damage(folder) is not None:
-            manifest.write(folder, {"tool": TOOL, "version": __version__, "stage": stage, "outputs": {}})
+            manifest.write(folder, manifest.Manifest(stage, outputs={}))
 
 
 @dataclass(frozen=True)
@@ -230,7 +228,7 @@ class _Step:
 
     name: str
     folder: Path
-    expected: Callable[[], dict[str, Any]]
+    expected: Callable[[], manifest.Manifest]
     compute: Callable[[], object]
     skipped: str = ""  # why the options leave this stage out; empty when it runs
 
@@ -281,26 +279,22 @@ def _steps(site: Site, campaign: Path, options: RunOptions) -> list[_Step]:
     ]  # fmt: skip
 
 
-def is_current(folder: Path, expected: dict[str, Any]) -> bool:
+def is_current(folder: Path, expected: manifest.Manifest) -> bool:
     """True when `folder`'s manifest records exactly the version, stage, parameters and inputs of
     `expected`, and every output file it vouches for (its `outputs`, name → SHA-256) is unchanged."""
     try:
         recorded = manifest.read(folder)
     except ArtifactError:
         return False
-    # Through JSON, so tuples compare equal to the lists a manifest holds.
-    wanted = json.loads(manifest.dumps(expected))
-    if not all(recorded.get(key) == value for key, value in wanted.items()):
+    if recorded.unsealed() != expected.as_read():
         return False
-    return "outputs" not in recorded or _outputs_intact(folder, recorded["outputs"])
+    return recorded.outputs is None or _outputs_intact(folder, recorded.outputs)
 
 
-def _outputs_intact(folder: Path, outputs: object) -> bool:
+def _outputs_intact(folder: Path, outputs: dict[str, str]) -> bool:
     """Whether each file a manifest vouches for still has its recorded SHA-256.
 
     A manifest that vouches for nothing was left by an interrupted write: its outputs may be
     half old, half new, so nothing in the folder is trusted.
     """
-    if not isinstance(outputs, dict) or not outputs:
-        return False
-    return not changed_files(folder, ((str(name), str(sha256)) for name, sha256 in outputs.items()))
+    return bool(outputs) and not changed_files(folder, outputs.items())

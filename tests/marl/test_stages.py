@@ -460,12 +460,12 @@ def test_train_and_sweep_record_exactly_their_expected_manifest(cli: CliRunner, 
     config = TrainOptions(agents=2, steps=120, seed=4, start="logs")
     train_stage.train(campaign, config)
     recorded = sealed_manifest(campaign / "train")
-    assert recorded == json.loads(json.dumps(train_stage.expected_manifest(campaign, config)))
-    assert "samples.parquet" in {i["path"] for i in recorded["inputs"]}
+    assert recorded == train_stage.expected_manifest(campaign, config).as_read()
+    assert "samples.parquet" in {i.path for i in recorded.inputs}
     swept = SweepOptions(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=1, steps=150, jobs=1)
     sweep_stage.sweep(campaign, swept)
     recorded = sealed_manifest(campaign / "sweep")
-    assert recorded == json.loads(json.dumps(sweep_stage.expected_manifest(campaign, swept)))
+    assert recorded == sweep_stage.expected_manifest(campaign, swept).as_read()
     # Threads do not change results, so they are no part of what a sweep records.
     assert sweep_stage.expected_manifest(campaign, swept) == sweep_stage.expected_manifest(
         campaign, SweepOptions(agents=(1,), a_half=(200.0,), t_half=(200.0,), seeds=1, steps=150, jobs=2)

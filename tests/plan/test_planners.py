@@ -72,7 +72,7 @@ def test_each_vehicle_flies_one_checked_mission_over_the_grid_within_its_budget(
 ) -> None:
     campaign, doc = planned[name]
     assert doc.planner == name and doc.rois == () and doc.pairs == ()
-    assert manifest.read(campaign / "plan")["parameters"]["planner"] == name
+    assert manifest.read(campaign / "plan").parameters["planner"] == name
     assert {v.id: v.mission_time_s for v in doc.vehicles} == {"sys1": 300.0, "sys2": 3600.0}
     assert {r.vehicle for r in doc.routes} == {"sys1", "sys2"}
     for route in doc.routes:

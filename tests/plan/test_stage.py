@@ -397,9 +397,9 @@ def test_plan_records_its_expected_manifest_relearns_past_a_stale_train_and_refu
     for _ in ("without train/", "with train/"):
         plan_campaign(campaign, fleet, options)
         recorded = sealed_manifest(campaign / "plan")
-        assert recorded == json.loads(json.dumps(expected_manifest(campaign, fleet, options)))
+        assert recorded == expected_manifest(campaign, fleet, options).as_read()
         train(campaign, TrainOptions(agents=2, steps=200, seed=5))
-    assert "train/cells.parquet" in {i["path"] for i in recorded["inputs"]}
+    assert "train/cells.parquet" in {i.path for i in recorded.inputs}
 
     # The grid is made again with other options: train/ learned on a grid that is gone, so the plan
     # learns Phase 1 itself and says why.
@@ -408,8 +408,8 @@ def test_plan_records_its_expected_manifest_relearns_past_a_stale_train_and_refu
     assert relearned.exit_code == 0, relearned.output
     assert "Phase 1 from learned here (train/ was made from another grid)" in relearned.stdout
     recorded = sealed_manifest(campaign / "plan")
-    assert "train/cells.parquet" not in {i["path"] for i in recorded["inputs"]}
-    assert recorded == json.loads(json.dumps(expected_manifest(campaign, fleet, options)))
+    assert "train/cells.parquet" not in {i.path for i in recorded.inputs}
+    assert recorded == expected_manifest(campaign, fleet, options).as_read()
 
     samples = pd.read_parquet(campaign / layout.SAMPLES)
     samples["temperature_c"] += 0.5

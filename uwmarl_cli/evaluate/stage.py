@@ -39,6 +39,7 @@ from uwmarl_cli.evaluate.options import METHODS, EvaluateOptions
 from uwmarl_cli.evaluate.phase0 import survey_phase0
 from uwmarl_cli.evaluate.scenario import Scenario, load_scenario
 from uwmarl_cli.evaluate.world import World, draw_world, truth_grid
+from uwmarl_cli.manifest import Manifest
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -301,7 +302,7 @@ class EvaluateComputed:
     results: dict[tuple[str, int], SeedResult]
     table: pd.DataFrame  # one row per scenario, method, budget and seed, in COLUMNS
     summary: str  # the text of summary.md
-    manifest: dict[str, Any]
+    manifest: Manifest
 
 
 def compute(options: EvaluateOptions, progress: Callable[[str], None] | None = None) -> EvaluateComputed:
@@ -312,8 +313,9 @@ def compute(options: EvaluateOptions, progress: Callable[[str], None] | None = N
     from uwmarl_cli.evaluate.summary import summary_markdown
 
     scenarios = load_scenarios(options.scenarios)
-    stage = manifest.build("evaluate", options.parameters(), [_scenario_file(s) for s in scenarios])
-    stage["scenarios"] = {s.name: s.source for s in scenarios}
+    # Where each scenario came from (bundled, or the file given) beside the options that named it.
+    parameters = {**options.parameters(), "scenario_sources": {s.name: s.source for s in scenarios}}
+    stage = manifest.build("evaluate", parameters, [_scenario_file(s) for s in scenarios])
     with connect(options.scheduler):
         results = run_all(scenarios, options, progress)
     rows = [row for key in sorted(results) for row in results[key].rows]

@@ -15,6 +15,7 @@ from typing import Any
 from uwmarl_cli import manifest
 from uwmarl_cli._fields import Fields, decode_record, encode_record, read_fields
 from uwmarl_cli.grid.spec import GridSpec
+from uwmarl_cli.manifest import Manifest
 
 #: What a reader of a missing or damaged description is told to do.
 REGRID = "rerun `uwmarl grid`"
@@ -72,7 +73,7 @@ class GridFile:
     #: Per layer: None (all depths) or (top, bottom) in metres, bottom None for no bottom.
     layers: list[tuple[float, float | None] | None]
     samples: SampleCounts
-    manifest: dict[str, Any]
+    manifest: Manifest
     orientation: str = ORIENTATION
     excluded_cells: list[tuple[int, int]] = field(default_factory=list)
     highest_variance: list[HotCell] = field(default_factory=list)

@@ -20,6 +20,7 @@ from uwmarl_cli.grid.region import Region, bbox_region, read_region_geojson
 from uwmarl_cli.ingest import SCHEMA, read_samples, sample_columns
 from uwmarl_cli.ingest.qc import USABLE
 from uwmarl_cli.ingest.samples import qc_column
+from uwmarl_cli.manifest import Manifest
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -47,7 +48,7 @@ class GridComputed:
     samples: pd.DataFrame  # the samples the maps count, for the heatmaps' tracks
     excluded: int  # samples left out by their QARTOD flag
     qc: tuple[int, ...]
-    manifest: dict[str, Any]
+    manifest: Manifest
 
 
 def grid_campaign(
@@ -124,7 +125,7 @@ def write(folder: Path, computed: GridComputed, heatmaps: bool = True) -> None:
         manifest.seal(out, computed.manifest)
 
 
-def expected_manifest(campaign: Path, options: GridOptions, qc: tuple[int, ...] = USABLE) -> dict[str, Any]:
+def expected_manifest(campaign: Path, options: GridOptions, qc: tuple[int, ...] = USABLE) -> Manifest:
     """The manifest `grid_campaign` records for `options` and `qc` on the campaign's current inputs.
 
     A run reuses `CAMPAIGN/grid/` exactly when its manifest equals this.

@@ -14,18 +14,10 @@ from typing import Any
 
 from uwmarl_cli import manifest
 from uwmarl_cli._fields import OMIT_NONE, decode_record, encode_record, read_fields
+from uwmarl_cli.manifest import InputFile
 
 #: What a reader of a missing or damaged report is told to do.
 REREAD = "run `uwmarl ingest` first"
-
-
-@dataclass(frozen=True)
-class InputFile:
-    """A log the stage read, relative to the inputs' common folder, with its SHA-256 and size."""
-
-    path: str
-    sha256: str
-    bytes: int
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ from uwmarl_cli._atomic import (
 from uwmarl_cli._fields import encode_record
 from uwmarl_cli.cluster import Cluster, connect, map_chunks
 from uwmarl_cli.errors import ArtifactError, InputError, NoDataError, OptionError
-from uwmarl_cli.ingest.artifact import FileEntry, IngestReport, InputFile, SkippedFile, VehicleSummary
+from uwmarl_cli.ingest.artifact import FileEntry, IngestReport, SkippedFile, VehicleSummary
 from uwmarl_cli.ingest.mavlink_streams import source_message
 from uwmarl_cli.ingest.options import IngestOptions
 from uwmarl_cli.ingest.plausibility import drop_far_positions, plausible_samples, positions_in_range
@@ -41,6 +41,7 @@ from uwmarl_cli.ingest.samples import (
     vehicle_runs,
 )
 from uwmarl_cli.ingest.timeline import Piece, group_of, merge, place_boot_clocks
+from uwmarl_cli.manifest import Manifest
 
 #: The variable that is the vehicle's depth plus its altitude above the bottom.
 WATER_DEPTH = "water_depth_m"
@@ -310,7 +311,7 @@ class IngestComputed:
 
     samples: pd.DataFrame
     report: IngestReport
-    manifest: dict[str, Any]
+    manifest: Manifest
 
 
 def compute(
@@ -356,11 +357,11 @@ def compute(
     # What `expected_manifest` gives, on the files already sniffed (each input is sniffed once).
     stage_manifest = _stage_manifest(inputs, files, options, vehicle_names)
     report = IngestReport(
-        tool=stage_manifest["tool"],
-        version=stage_manifest["version"],
-        stage=stage_manifest["stage"],
-        parameters=stage_manifest["parameters"],
-        inputs=[InputFile(**record) for record in stage_manifest["inputs"]],
+        tool=stage_manifest.tool,
+        version=stage_manifest.version,
+        stage=stage_manifest.stage,
+        parameters=stage_manifest.parameters,
+        inputs=list(stage_manifest.inputs),
         variables=variables,
         samples=len(samples),
         vehicles=_vehicle_summary(samples, energy),
@@ -485,7 +486,7 @@ def write(output: Path, computed: IngestComputed) -> None:
     # The campaign root holds other stages' folders, so it cannot be swapped as a whole. The
     # manifest is replaced first by one that vouches for no output, and written last with the
     # hash of each file: an interrupted re-ingest never leaves new samples under an old manifest.
-    manifest.write(output, {**stage_manifest, "outputs": {}})
+    manifest.write(output, dataclasses.replace(stage_manifest, outputs={}))
     write_with(output / layout.SAMPLES, functools.partial(_write_parquet, computed.samples, stage_manifest))
     report_bytes = computed.report.to_json().encode()
     write_bytes(output / layout.INGEST_REPORT, report_bytes)
@@ -493,14 +494,14 @@ def write(output: Path, computed: IngestComputed) -> None:
         layout.SAMPLES: sha256_file(output / layout.SAMPLES),
         layout.INGEST_REPORT: hashlib.sha256(report_bytes).hexdigest(),
     }
-    manifest.write(output, {**stage_manifest, "outputs": outputs})
+    manifest.write(output, dataclasses.replace(stage_manifest, outputs=outputs))
 
 
 def expected_manifest(
     inputs: Sequence[Path],
     options: IngestOptions | None = None,
     vehicle_names: Mapping[Path, str] | None = None,
-) -> dict[str, Any]:
+) -> Manifest:
     """The manifest `ingest` records for `inputs` and `options` on the files as they are now.
 
     Input paths and the files a campaign file names are recorded relative to the inputs' common
@@ -515,7 +516,7 @@ def _stage_manifest(
     files: Sequence[Path],
     options: IngestOptions,
     vehicle_names: Mapping[Path, str] | None,
-) -> dict[str, Any]:
+) -> Manifest:
     """The ingest manifest of `files`, the logs `collect_logs(inputs)` found."""
     root = _common_root(inputs)
     named = sorted((Path(p).resolve(), v) for p, v in (vehicle_names or {}).items())
@@ -531,7 +532,7 @@ def _common_root(inputs: Sequence[Path]) -> Path:
     return Path(os.path.commonpath([d.resolve() for d in dirs]))
 
 
-def _write_parquet(samples: pd.DataFrame, stage_manifest: dict[str, Any], fh: BinaryIO) -> None:
+def _write_parquet(samples: pd.DataFrame, stage_manifest: Manifest, fh: BinaryIO) -> None:
     """Write the samples as zstd Parquet with the manifest in its metadata, one row group at a time.
 
     Row groups of pyarrow's default length give the bytes `pq.write_table` gives, while memory
@@ -544,7 +545,7 @@ def _write_parquet(samples: pd.DataFrame, stage_manifest: dict[str, Any], fh: Bi
 
     schema = pa.Schema.from_pandas(samples, preserve_index=False)
     schema = schema.with_metadata(
-        {**(schema.metadata or {}), b"uwmarl": manifest.dumps(stage_manifest).encode()}
+        {**(schema.metadata or {}), b"uwmarl": stage_manifest.to_json().encode()}
     )
     dictionary = [name for name in schema.names if name != "time_ns"]
     with pq.ParquetWriter(fh, schema, compression="zstd", use_dictionary=dictionary) as writer:

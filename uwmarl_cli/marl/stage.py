@@ -13,8 +13,9 @@ import numpy as np
 
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
-from uwmarl_cli._fields import decode_record, read_fields
+from uwmarl_cli._fields import decode_record, encode_record, read_fields
 from uwmarl_cli.errors import ArtifactError
+from uwmarl_cli.manifest import Manifest
 from uwmarl_cli.marl.comms import PARTS
 from uwmarl_cli.marl.engine import BatchResult
 from uwmarl_cli.marl.options import TrainOptions
@@ -59,7 +60,7 @@ def clock_summary(run: BatchResult, index: int, vehicles: list[str]) -> dict[str
     }
 
 
-def expected_manifest(campaign: Path, config: TrainOptions) -> dict[str, Any]:
+def expected_manifest(campaign: Path, config: TrainOptions) -> Manifest:
     """The manifest `train` records for `config` on the campaign's current inputs.
 
     A run reuses `CAMPAIGN/train/` exactly when its manifest equals this.
@@ -70,7 +71,7 @@ def expected_manifest(campaign: Path, config: TrainOptions) -> dict[str, Any]:
     return _manifest(campaign, config, resolve_starts(config, spec, campaign / layout.SAMPLES))
 
 
-def _manifest(campaign: Path, config: TrainOptions, starts: tuple[int, ...]) -> dict[str, Any]:
+def _manifest(campaign: Path, config: TrainOptions, starts: tuple[int, ...]) -> Manifest:
     """The train manifest once the start cells are known: the grid, and the samples when starting from them."""
     from uwmarl_cli.grid import grid_inputs
 
@@ -93,7 +94,7 @@ class TrainComputed:
     """What the train stage computed, ready to write: the run, its manifest and the agents' names."""
 
     result: TrainResult
-    manifest: dict[str, Any]
+    manifest: Manifest
     agents: list[str]
 
 
@@ -157,7 +158,7 @@ class Convergence:
     final_temperature: float
     final_learning_rate: float
     mission_clock: dict[str, Any]
-    manifest: dict[str, Any]
+    manifest: Manifest
     action_converged_at_step: int | None = None
     action_last_changed_at_step: int | None = None
     policy_loss: float | None = None
@@ -166,7 +167,7 @@ class Convergence:
 
     def to_json(self) -> str:
         """Serialise the way every artifact is: sorted keys, two-space indent."""
-        return manifest.dumps(asdict(self))
+        return manifest.dumps(encode_record(self))
 
     @classmethod
     def from_json(cls, text: str, source: Path) -> Convergence:
@@ -185,10 +186,10 @@ class Convergence:
 
 def convergence_summary(result: TrainResult) -> dict[str, Any]:
     """The run's convergence measures as JSON-ready values (null = never converged), without a manifest."""
-    return {k: v for k, v in asdict(convergence_record(result, {})).items() if k != "manifest"}
+    return {k: v for k, v in asdict(convergence_record(result, Manifest("train"))).items() if k != "manifest"}
 
 
-def convergence_record(result: TrainResult, stage: dict[str, Any]) -> Convergence:
+def convergence_record(result: TrainResult, stage: Manifest) -> Convergence:
     """The run's convergence measures and the manifest `stage` it was made under."""
     run, config = result.run, result.config
     spec = result.maps.spec

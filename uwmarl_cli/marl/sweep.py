@@ -24,6 +24,7 @@ import numpy as np
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import replace_dir, write_bytes, write_text
 from uwmarl_cli.cluster import Cluster, connect, map_chunks, split_chunks
+from uwmarl_cli.manifest import Manifest
 from uwmarl_cli.marl.engine import BatchResult, concat_batches, run_batch
 from uwmarl_cli.marl.options import (
     CONTROL_GAMMA,
@@ -303,7 +304,7 @@ def _table(
     return table
 
 
-def expected_manifest(campaign: Path, config: SweepOptions) -> dict[str, Any]:
+def expected_manifest(campaign: Path, config: SweepOptions) -> Manifest:
     """The manifest `sweep` records for `config` on the campaign's current grid.
 
     A run reuses `CAMPAIGN/sweep/` exactly when its manifest equals this.
@@ -323,7 +324,7 @@ class SweepComputed:
     result: SweepResult
     config: SweepOptions
     maps: GridMaps
-    manifest: dict[str, Any]
+    manifest: Manifest
 
 
 def compute(campaign: Path, config: SweepOptions, progress: Callable[[int], None] | None = None) -> SweepComputed:

@@ -15,6 +15,7 @@ from typing import Any
 
 from uwmarl_cli._fields import decode_record, encode_record, read_fields
 from uwmarl_cli.errors import ArtifactError
+from uwmarl_cli.manifest import Manifest
 
 _HINT = "rerun `uwmarl plan`"
 
@@ -214,7 +215,7 @@ class AssignmentFile:
     comms: CommsEntry
     phase1_visits_from: str
     warnings: tuple[str, ...]
-    manifest: dict[str, Any]
+    manifest: Manifest
 
     def to_json(self) -> dict[str, Any]:
         """The JSON-ready object (tuples as lists)."""

@@ -39,6 +39,7 @@ from uwmarl_cli.errors import ArtifactError, OptionError
 from uwmarl_cli.grid import GridMaps, GridSpec, grid_inputs, load_grid, require_current_grid
 from uwmarl_cli.ingest import read_samples
 from uwmarl_cli.ingest.artifact import IngestReport, VehicleSummary
+from uwmarl_cli.manifest import Manifest
 from uwmarl_cli.marl.comms import Survey
 from uwmarl_cli.marl.engine import run_batch
 from uwmarl_cli.marl.options import Comms
@@ -550,7 +551,7 @@ def _ingest_vehicles(path: Path) -> dict[str, VehicleSummary]:
     return IngestReport.read(path).vehicles if path.is_file() else {}
 
 
-def expected_manifest(campaign: Path, fleet: Path, options: PlanOptions) -> dict[str, Any]:
+def expected_manifest(campaign: Path, fleet: Path, options: PlanOptions) -> Manifest:
     """The manifest `plan_campaign` records for `fleet` and `options` on the campaign's current inputs.
 
     A run reuses `CAMPAIGN/plan/` exactly when its manifest equals this.
@@ -559,7 +560,7 @@ def expected_manifest(campaign: Path, fleet: Path, options: PlanOptions) -> dict
     return _manifest(campaign, fleet, options, _train_cells(campaign, options, spec))
 
 
-def _manifest(campaign: Path, fleet: Path, options: PlanOptions, train_cells: Path | None) -> dict[str, Any]:
+def _manifest(campaign: Path, fleet: Path, options: PlanOptions, train_cells: Path | None) -> Manifest:
     """The plan manifest once it is known whether the Phase-1 visits come from `train/`."""
     inputs = [campaign / layout.SAMPLES, *grid_inputs(campaign), fleet]
     if (campaign / layout.INGEST_REPORT).is_file():
@@ -585,7 +586,7 @@ def _train_stage(campaign: Path, options: PlanOptions, spec: GridSpec) -> tuple[
     path = campaign / layout.TRAIN_DIR / TRAIN_CELLS
     if not path.is_file():
         return None, "train/ is absent"
-    parameters = manifest.read(path.parent).get("parameters", {})
+    parameters = manifest.read(path.parent).parameters
     same = parameters.get("reward") == options.reward and parameters.get("layer", 0) == options.layer
     if not (same and pq.read_metadata(path).num_rows == spec.rows * spec.cols):
         return None, "train/ learned on another reward, layer or grid"
@@ -661,7 +662,7 @@ class _Entries:
     routes: tuple[art.RouteEntry, ...]
     comms: art.CommsEntry
     warnings: tuple[str, ...]
-    manifest: dict[str, Any]
+    manifest: Manifest
 
 
 def _shared_entries(
@@ -675,7 +676,7 @@ def _shared_entries(
     comms: Comms,
     teams: Sequence[TeamTime],
     warnings: list[str],
-    stage: dict[str, Any],
+    stage: Manifest,
 ) -> _Entries:
     """The cell tests, the vehicles as planned with, each mission and its clock, the comms and the manifest."""
     usable = {v.id: v.usable_energy_wh for v in vehicles}

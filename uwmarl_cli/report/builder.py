@@ -75,7 +75,7 @@ def _site_index(campaign: Path) -> str | None:
         recorded = manifest.read(campaign.parent)
     except ArtifactError:
         return None
-    sites = recorded.get("parameters", {}).get("sites", []) if recorded.get("stage") == "run" else []
+    sites = recorded.parameters.get("sites", []) if recorded.stage == "run" else []
     if campaign.resolve().name not in sites:
         return None
     return f"../../{layout.INDEX_HTML}"
@@ -232,7 +232,7 @@ def _train_section(campaign: Path) -> str:
 
     path = folder / CONVERGENCE
     record = Convergence.read(path)
-    params = Fields(record.manifest, path, HINT, "manifest").obj("parameters")
+    params = Fields(record.manifest.parameters, path, HINT, "manifest.parameters")
     steps_keys = ("policy_converged_at_step", "value_converged_at_step", "policy_last_changed_at_step")
     value_keys = ("visit_reward_correlation", "visit_reward_rank_correlation", "final_temperature",
                   "final_learning_rate")  # fmt: skip
@@ -291,11 +291,11 @@ def _sweep_section(campaign: Path) -> str:
     from uwmarl_cli.marl.options import SweepOptions
     from uwmarl_cli.marl.sweep import FINDINGS, TABLE
 
-    stage = Fields(manifest.read(folder), folder / MANIFEST_NAME, "rerun `uwmarl sweep`")
+    parameters = manifest.read(folder).parameters
     try:
-        config = SweepOptions.from_parameters(stage.obj("parameters").value)
+        config = SweepOptions.from_parameters(parameters)
     except ArtifactError as exc:
-        raise ArtifactError(f"{stage.source}: {exc}") from None
+        raise ArtifactError(f"{folder / MANIFEST_NAME}: {exc}") from None
     path = folder / f"{TABLE}.parquet"
     try:
         runs = pd.read_parquet(path)
@@ -437,12 +437,10 @@ def _route_clocks(doc: AssignmentFile) -> str:
 def _provenance_section(campaign: Path) -> str:
     parts = []
     for name, _, stage in stage_manifests(campaign):
-        inputs = [
-            (i.text("path"), i.whole("bytes"), i.text("sha256")) for i in stage.objs("inputs", required=False)
-        ]
-        params = manifest.dumps(stage.obj("parameters").value)
+        inputs = [(i.path, i.bytes, i.sha256) for i in stage.inputs]
+        params = manifest.dumps(stage.parameters)
         parts += [
-            f'<h3>{esc(name)} <span class="note">(uwmarl {esc(stage.text("version"))})</span></h3>',
+            f'<h3>{esc(name)} <span class="note">(uwmarl {esc(stage.version)})</span></h3>',
             table(f"inputs-{name}", ("input", "bytes", "SHA-256"), inputs),
             f"<details><summary>parameters</summary><pre>{esc(params)}</pre></details>",
         ]

@@ -12,9 +12,9 @@ import numpy as np
 
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import MANIFEST_NAME, changed_files
-from uwmarl_cli._fields import Fields
 from uwmarl_cli.errors import ArtifactError
 from uwmarl_cli.ingest.artifact import IngestReport
+from uwmarl_cli.manifest import Manifest
 from uwmarl_cli.units import cell_size, metres, percent
 
 if TYPE_CHECKING:
@@ -37,7 +37,7 @@ class Alert:
     text: str
 
 
-def stage_manifests(campaign: Path) -> list[tuple[str, Path, Fields]]:
+def stage_manifests(campaign: Path) -> list[tuple[str, Path, Manifest]]:
     """Each stage that has run, as (name, folder, its manifest), ingest first."""
     found = []
     for name, folder in (("ingest", campaign), *((n, campaign / n) for n in STAGE_DIRS)):
@@ -45,17 +45,16 @@ def stage_manifests(campaign: Path) -> list[tuple[str, Path, Fields]]:
             recorded = manifest.read(folder)
         except ArtifactError:
             continue
-        found.append((name, folder, Fields(recorded, folder / MANIFEST_NAME, f"rerun `uwmarl {name}`")))
+        found.append((name, folder, recorded))
     return found
 
 
-def stale_inputs(campaign: Path, name: str, stage: Fields) -> list[str]:
+def stale_inputs(campaign: Path, name: str, stage: Manifest) -> list[str]:
     """The inputs of stage `name` that changed since it ran (relative to the campaign)."""
     if name == "ingest":
         # Ingest records its logs relative to their own folder, which the report cannot see.
         return []
-    recorded = ((i.text("path"), i.text("sha256")) for i in stage.objs("inputs", required=False))
-    return changed_files(campaign, recorded)
+    return changed_files(campaign, ((i.path, i.sha256) for i in stage.inputs))
 
 
 def stale_alerts(campaign: Path) -> list[Alert]:

@@ -13,6 +13,7 @@ from typing import Any
 from uwmarl_cli import layout, manifest
 from uwmarl_cli._atomic import MANIFEST_NAME, replace_dir, write_text
 from uwmarl_cli.layout import REPORT_HTML
+from uwmarl_cli.manifest import Manifest
 from uwmarl_cli.report.builder import report_page
 from uwmarl_cli.report.checks import STAGE_DIRS
 from uwmarl_cli.report.summary import EVALUATE_DIR
@@ -28,7 +29,7 @@ class ReportComputed:
     """A campaign's report page and the manifest that vouches for what it read."""
 
     html: str
-    manifest: dict[str, Any]
+    manifest: Manifest
 
 
 def report_inputs(campaign: Path) -> list[Path]:
@@ -41,7 +42,7 @@ def report_inputs(campaign: Path) -> list[Path]:
     return files
 
 
-def expected_manifest(campaign: Path) -> dict[str, Any]:
+def expected_manifest(campaign: Path) -> Manifest:
     """The manifest the report records on the campaign's current artifacts."""
     return manifest.build("report", REPORT_PARAMETERS, report_inputs(campaign), base=campaign)
 
