@@ -1,8 +1,7 @@
 """The Phase-1 batch engine: many independent Q-learning runs at once, compiled with numba.
 
-Parallel across runs (each thread runs its share of a chunk's runs in a kernel that releases the
-GIL), never across the agents of one step: the agents of a run act one after another on the
-shared Q-table, each seeing the updates before it.
+Vectorised across runs (`prange` over runs), never across the agents of one step: the agents
+of a run act one after another on the shared Q-table, each seeing the updates before it.
 
 Exactness contract (the reference in the tests relies on it): run `i` draws one uniform per
 agent-step from `np.random.default_rng(seed)`, step-major then agent-minor, and turns it into
@@ -19,17 +18,15 @@ mode keeps the mission clock (`comms.MissionClock`).
 
 from __future__ import annotations
 
-import contextlib
 import itertools
 import math
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numba
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from uwmarl_cli.errors import ConfigError, check_choice
 from uwmarl_cli.marl.comms import MissionClock, Survey, backoff_key, backoff_uniform, underwater_clock
@@ -230,6 +227,12 @@ class Clock(NamedTuple):
 
 
 @njit(cache=True, error_model="numpy")
+def _store(out: np.ndarray, i: int, value: int) -> None:
+    """out[i] = value, as a call: numba's parallel loop drops a bare store into an array unpacked from a record."""
+    out[i] = value
+
+
+@njit(cache=True, error_model="numpy")
 def _copy_table(dst: np.ndarray, src: np.ndarray) -> None:
     """dst[:] = src for two (cells, 4) tables, as a loop: numba's array assignment brings a
     shape-checking error path that takes seconds to compile into every kernel."""
@@ -261,7 +264,7 @@ def _agent_step(
     return a, s_next, dq
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, parallel=True, error_model="numpy")
 def _advance(
     runs: Runs, sched: Schedules, rec: Recorders, clock: Clock, uniforms: np.ndarray, t0: int, n_steps: int
 ) -> None:
@@ -270,13 +273,14 @@ def _advance(
     The mission clock: `moving[i, k]` sums agent k's move times (none when a wall stops it);
     `conv_ms[i]` holds the mission time of the last policy change.
     """
+    # numba's parallel loops cannot read fields of a mixed record: unpack them once, here.
     q, pos, policy, visits, conv, rewards, reward_of_run, n_agents, gamma, value_tol, rows, cols = runs
     temperatures, alphas, t_idx, a_idx = sched
     curve, actions, snap_at, snap_q = rec
     move_ms, sample_ms, moving, conv_ms = clock.move_ms, clock.sample_ms, clock.moving, clock.conv_ms
     record_curve = curve.shape[1] > 0
     record_actions = actions.shape[1] > 0
-    for i in range(q.shape[0]):
+    for i in prange(q.shape[0]):
         qi = q[i]
         rew = rewards[reward_of_run[i]]
         k_run = n_agents[i]
@@ -309,7 +313,7 @@ def _advance(
                 curve[i, t] = collected / k_run
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, parallel=True, error_model="numpy")
 def _advance_underwater(
     runs: Runs, sched: Schedules, rec: Recorders, clock: Clock, uniforms: np.ndarray
 ) -> None:
@@ -321,6 +325,7 @@ def _advance_underwater(
     surface-step decision on the shared table; all dive with copies of it. With one cell per
     surfacing nothing is logged and every step is the ideal step, bit for bit.
     """
+    # numba's parallel loops cannot read fields of a mixed record: unpack them once, here.
     q, pos, policy, visits, conv, rewards, reward_of_run, n_agents, gammas, value_tol, rows, cols = runs
     temperatures, alpha_table, t_idx, a_idx = sched
     curve, actions, snap_at, snap_q = rec
@@ -341,7 +346,7 @@ def _advance_underwater(
     record_curve = curve.shape[1] > 0
     record_actions = actions.shape[1] > 0
     n_cells = q.shape[1]
-    for i in range(q.shape[0]):
+    for i in prange(q.shape[0]):
         g = q[i]
         rew = rewards[reward_of_run[i]]
         k_run = n_agents[i]
@@ -413,9 +418,9 @@ def _advance_underwater(
             total[i, :k_run],
             team_ms,
         )
-        surfacings[i] = surfaced
+        _store(surfacings, i, surfaced)
         n = conv[i, 0]
-        conv_ms[i] = 0 if n == 0 else team_ms[n - 1]
+        _store(conv_ms, i, 0 if n == 0 else team_ms[n - 1])
 
 
 class Vehicles(NamedTuple):
@@ -632,11 +637,12 @@ def surface_sim(
     return collisions, last_change_ms
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, parallel=True, error_model="numpy")
 def _advance_surface(
     runs: Runs, sched: Schedules, rec: Recorders, clock: Clock, uniforms: np.ndarray
 ) -> None:
-    """Run every run whole in `surface` mode: one `surface_sim` per run."""
+    """Run every run whole in `surface` mode: one `surface_sim` per run, in parallel over runs."""
+    # numba's parallel loops cannot read fields of a mixed record: unpack them once, here.
     q, pos, policy, visits, conv, rewards, reward_of_run, n_agents, gamma, value_tol, rows, cols = runs
     temperatures, alphas, t_idx, a_idx = sched
     curve, actions, snap_at, snap_q = rec
@@ -653,7 +659,7 @@ def _advance_surface(
     # Learning runs time their moves as they go: no per-run table of legs (a large allocation
     # per run, which threads contend for).
     no_legs = np.zeros((n_agents.max(), 0), dtype=np.int64)
-    for i in range(q.shape[0]):
+    for i in prange(q.shape[0]):
         k_run = n_agents[i]
         vehicles = Vehicles(
             np.full(k_run, steps, dtype=np.int64),
@@ -685,8 +691,8 @@ def _advance_surface(
             snap_q[i],
         )
         collided, changed_ms = surface_sim(vehicles, slot_ms, backoff, keys[i], learner)
-        collisions[i] = collided
-        conv_ms[i] = changed_ms
+        _store(collisions, i, collided)
+        _store(conv_ms, i, changed_ms)
         for t in range(curve.shape[1]):
             curve[i, t] /= k_run
 
@@ -796,45 +802,6 @@ class _Outputs:
     snap_q: np.ndarray
 
 
-#: The fields of each kernel record that hold one row per run; the others every run shares.
-_PER_RUN = {
-    Runs: ("q", "pos", "policy", "visits", "conv", "reward_of_run", "n_agents", "gamma", "value_tol"),
-    Schedules: ("t_idx", "a_idx"),
-    Recorders: ("curve", "actions", "snap_q"),
-    Clock: ("parts", "total", "moving", "conv_ms", "surfacings", "collisions", "keys"),
-}
-
-
-def _share(record: Any, lo: int, hi: int) -> Any:
-    """`record` for its runs lo … hi − 1: views of its per-run rows, so a kernel's writes land in `record`."""
-    per_run = _PER_RUN[type(record)]
-    return record._replace(**{name: getattr(record, name)[lo:hi] for name in per_run})
-
-
-@dataclass(frozen=True)
-class _Threads:
-    """The threads a batch runs its kernels on: each takes a contiguous share of a chunk's runs
-    (the kernels release the GIL, and no run reads another's rows)."""
-
-    count: int
-    pool: ThreadPoolExecutor | None  # None: one thread, this one
-
-    def run(self, kernel: Any, records: tuple[Any, ...], uniforms: np.ndarray, *args: int) -> None:
-        """`kernel(*records, uniforms, *args)`, on every thread's share of the runs at once."""
-        n_runs = uniforms.shape[0]
-        parts = min(self.count, n_runs)
-        if self.pool is None or parts == 1:
-            kernel(*records, uniforms, *args)
-            return
-        bounds = [(n_runs * p // parts, n_runs * (p + 1) // parts) for p in range(parts)]
-        futures = [
-            self.pool.submit(kernel, *(_share(r, lo, hi) for r in records), uniforms[lo:hi], *args)
-            for lo, hi in bounds
-        ]
-        for future in futures:
-            future.result()
-
-
 def _prepare(
     rewards: Mapping[str, np.ndarray],
     runs: Sequence[RunSpec],
@@ -942,8 +909,8 @@ def _tables(batch: _Batch, t0: int, n: int) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
-def _run_chunk(batch: _Batch, out: _Outputs, idx: np.ndarray, scratch: np.ndarray, threads: _Threads) -> None:
-    """Run the runs `idx` of `batch` to the end in its comms mode on `threads`, filling their rows of `out`.
+def _run_chunk(batch: _Batch, out: _Outputs, idx: np.ndarray, scratch: np.ndarray) -> None:
+    """Run the runs `idx` of `batch` to the end in its comms mode, filling their rows of `out`.
 
     The uniforms are drawn into `scratch` (a bigger array is made when a chunk needs more).
     """
@@ -1001,9 +968,9 @@ def _run_chunk(batch: _Batch, out: _Outputs, idx: np.ndarray, scratch: np.ndarra
         sched = Schedules(*_tables(batch, t0, n), t_idx, a_idx)
         if kernel is None:
             # The whole buffer, never a slice: one compiled layout for every block.
-            threads.run(_advance, (state, sched, rec, clock), uniforms, t0, n)
+            _advance(state, sched, rec, clock, uniforms, t0, n)
         else:
-            threads.run(kernel, (state, sched, rec, clock), uniforms)
+            kernel(state, sched, rec, clock, uniforms)
     if comms.mode == "ideal":
         # Nobody waits in the ideal mission: each vehicle's time is its cells and its moves.
         parts[:, :, 0] = clock.moving
@@ -1094,7 +1061,7 @@ def run_batch(
         rewards: reward grids by kind, all (rows, cols), NaN for unobserved cells.
         runs: the runs; each names its reward kind, agents, half-lives, γ, seed, starts.
         steps: steps per run (every agent acts once per step).
-        jobs: threads to run the compiled kernels on (default: numba's thread count, one on a cluster's worker).
+        jobs: threads for the compiled kernel (default: numba's default).
         progress: called with the number of runs just finished.
         comms: how agents share updates (default `ideal`: one synchronous table).
         survey: cell size, speed and sampling time for the mission clock (default 1 m cells).
@@ -1117,19 +1084,16 @@ def run_batch(
         snapshot_at,
         unobserved,
     )
-    # numba's thread count is the default: a cluster's worker sets it to one (`cluster`).
-    cores = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
-    count = numba.get_num_threads() if jobs is None else max(1, min(jobs, cores))
+    if jobs is not None:
+        numba.set_num_threads(max(1, min(jobs, numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
     out = _outputs(batch, record_curve, record_actions)
     # One buffer of uniforms for every chunk: a new one per chunk paid its page faults each time
     # (about 35 ms for a full 32 MiB buffer). Its pages are touched only as far as the draws fill it.
     scratch = np.empty(_UNIFORM_BUDGET)
-    with ThreadPoolExecutor(count) if count > 1 else contextlib.nullcontext() as pool:
-        threads = _Threads(count, pool)
-        for idx in _chunks(batch):
-            _run_chunk(batch, out, idx, scratch, threads)
-            if progress is not None:
-                progress(len(idx))
+    for idx in _chunks(batch):
+        _run_chunk(batch, out, idx, scratch)
+        if progress is not None:
+            progress(len(idx))
     return _assemble(batch, out, record_curve, record_actions)
 
 
