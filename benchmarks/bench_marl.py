@@ -37,12 +37,15 @@ def run() -> None:
     rewards = _rewards()
     runs = [RunSpec(agents=AGENTS, t_half=200, a_half=200, seed=s) for s in range(512)]
     run_batch(rewards, runs[:2], 10)  # compile (cached on disk after the first time)
+    # Best of three per thread count: the machine is shared, and one timing swings with the neighbours.
     rates, cpu_rates = {}, {}
     for jobs in (1, numba.config.NUMBA_NUM_THREADS):
-        start, start_cpu = time.perf_counter(), time.process_time()
-        run_batch(rewards, runs, STEPS, jobs=jobs)
-        rates[jobs] = len(runs) * STEPS * AGENTS / (time.perf_counter() - start)
-        cpu_rates[jobs] = len(runs) * STEPS * AGENTS / (time.process_time() - start_cpu)
+        for _ in range(3):
+            start, start_cpu = time.perf_counter(), time.process_time()
+            run_batch(rewards, runs, STEPS, jobs=jobs)
+            wall, cpu = time.perf_counter() - start, time.process_time() - start_cpu
+            rates[jobs] = max(rates.get(jobs, 0.0), len(runs) * STEPS * AGENTS / wall)
+            cpu_rates[jobs] = max(cpu_rates.get(jobs, 0.0), len(runs) * STEPS * AGENTS / cpu)
     engine_rate = max(rates.values())
 
     spec = runs[0]
@@ -66,8 +69,7 @@ def run() -> None:
     for jobs, rate in rates.items():
         print(
             f"engine    {rate / 1e6:8.1f} M agent-steps/s  ({jobs} thread(s), {len(runs)} runs × {STEPS} steps, "
-            f"{ROWS} × {COLS}, {AGENTS} agents, JIT excluded; {cpu_rates[jobs] / 1e6:.1f} M per CPU-second, "
-            "steadier on a shared machine)"
+            f"{ROWS} × {COLS}, {AGENTS} agents, JIT excluded, best of 3; {cpu_rates[jobs] / 1e6:.1f} M per CPU-second)"
         )
     print(f"reference {reference_rate / 1e6:8.2f} M agent-steps/s  (pure Python, one run, best of 3)")
     print(f"speed-up  {engine_rate / reference_rate:8.0f} ×")
