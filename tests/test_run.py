@@ -209,7 +209,7 @@ def test_logs_and_a_campaign_file_together_are_refused(cli: CliRunner, tmp_path:
             ["--surface-every", "0"],
             "error: --surface-every 0.0: need a number of seconds > 0 and at most a year",
         ),
-        (["--planner", "nope"], "error: --planner 'nope': choose one of paper, informative"),
+        (["--planner", "nope"], "error: --planner 'nope': expected one of paper, informative"),
         (["--sweep", "--sweep-steps", "0"], "error: --sweep-steps 0: need 1 to 10,000,000 steps"),
         (["--sweep", "--sweep-seeds", "0"], "error: --sweep-seeds 0: need at least 1"),
     ],

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from enum import StrEnum
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -117,13 +118,29 @@ def read_toml(path: Path, what: str) -> dict[str, Any]:
         raise InputError(path, f"not valid TOML ({exc})") from None
 
 
-#: A value among fixed choices (a `Literal` type's strings).
-Choice = TypeVar("Choice", bound=str)
+class Choice(StrEnum):
+    """A fixed choice of an option (`CommsMode`, `PlannerName`, …): a member is its text in every
+    file and message, and its repr is the text's, as a message quotes a value."""
+
+    def __repr__(self) -> str:
+        return repr(self.value)
 
 
-def check_choice(field: str, value: object, allowed: Sequence[Choice]) -> Choice:
-    """Return `value` as the one of `allowed` it equals (so typed as they are); refuse it for the option `field` otherwise."""
+C = TypeVar("C", bound=str)
+
+
+def check_choice(field: str, value: object, allowed: Sequence[C]) -> C:
+    """Return the one of `allowed` that `value` (a member or its text) equals, so typed as they are;
+    refuse it for the option `field` otherwise."""
     for choice in allowed:
         if value == choice:
             return choice
-    raise OptionError(field, repr(value), f"choose one of {', '.join(allowed)}")
+    shown = repr(str(value) if isinstance(value, str) else value)
+    raise OptionError(field, shown, f"expected one of {', '.join(allowed)}")
+
+
+def parse_choices(record: Any, choices: Mapping[str, Sequence[str]]) -> None:
+    """Set each field of the frozen dataclass `record` named in `choices` to the member of its
+    choices it names (a caller may give the text, `"surface"`); refuse any other value by field."""
+    for field, allowed in choices.items():
+        object.__setattr__(record, field, check_choice(field, getattr(record, field), allowed))

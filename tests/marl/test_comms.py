@@ -237,7 +237,7 @@ def test_backoff_stream_matches_the_plain_splitmix_and_is_uniform() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"mode": "radio"}, "comms = 'radio': choose one of ideal, surface, underwater"),
+        ({"mode": "radio"}, "comms = 'radio': expected one of ideal, surface, underwater"),
         ({"surface_every_s": 0.0}, "surface_every_s = 0.0: need a number of seconds > 0 and at most a year"),
         (
             {"surface_every_s": 1e300},

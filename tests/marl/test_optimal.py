@@ -112,7 +112,7 @@ def test_unobserved_cells_pay_zero_the_mean_or_the_max_of_the_observed() -> None
         assert result.curve is not None
         paid[fill] = float(result.curve[0, 0])  # both agents start on unobserved cells
     assert paid == {"zero": 0.0, "mean": 3.0, "max": 4.0}
-    with pytest.raises(ConfigError, match="unobserved = 'min': choose one of zero, mean, max"):
+    with pytest.raises(ConfigError, match="unobserved = 'min': expected one of zero, mean, max"):
         run_batch({"raw": reward}, [spec], steps=1, unobserved="min")
 
 
@@ -125,5 +125,5 @@ def test_decay_per_update_is_per_step_for_one_agent_and_faster_for_many() -> Non
 
     assert np.array_equal(q(1, "update"), q(1, "step"))
     assert not np.array_equal(q(4, "update"), q(4, "step"))
-    with pytest.raises(ConfigError, match="decay_per = 'day': choose one of step, update"):
+    with pytest.raises(ConfigError, match="decay_per = 'day': expected one of step, update"):
         RunSpec(agents=1, t_half=5, a_half=5, seed=0, decay_per="day")

@@ -343,7 +343,7 @@ def test_train_underwater_every_cell_learns_as_ideal_and_accounts_the_surfacing(
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--comms", "acoustic"], "error: --comms 'acoustic': choose one of ideal, surface, underwater"),
+        (["--comms", "acoustic"], "error: --comms 'acoustic': expected one of ideal, surface, underwater"),
         (["--seed", "-1"], "error: --seed -1: seeds are non-negative integers"),
         (["--agents", "20000"], "error: --agents 20000: need 1 to 10,000 agents"),
         (
@@ -355,8 +355,8 @@ def test_train_underwater_every_cell_learns_as_ideal_and_accounts_the_surfacing(
         (["--t-half", "inf"], "error: --t-half inf: half-lives must be finite and > 0"),
         (["--a-half", "nan"], "error: --a-half nan: half-lives must be finite and > 0"),
         (["--gamma", "nan"], "error: --gamma nan: need 0 <= gamma < 1"),
-        (["--decay-per", "day"], "error: --decay-per 'day': choose one of step, update"),
-        (["--unobserved", "min"], "error: --unobserved 'min': choose one of zero, mean, max"),
+        (["--decay-per", "day"], "error: --decay-per 'day': expected one of step, update"),
+        (["--unobserved", "min"], "error: --unobserved 'min': expected one of zero, mean, max"),
         (
             ["--agents", "1000", "--steps", "1000000"],
             "error: agents × steps = 1000 × 1000000: 1e+09 agent-steps, about 0.014 h",

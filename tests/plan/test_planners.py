@@ -150,12 +150,12 @@ def test_a_budget_short_of_the_way_there_and_back_is_refused_naming_the_vehicle(
 
 
 def test_an_unknown_planner_is_a_one_line_error(tmp_path: Path, cli: CliRunner) -> None:
-    with pytest.raises(ConfigError, match=r"^planner = 'nope': choose one of paper, informative"):
+    with pytest.raises(ConfigError, match=r"^planner = 'nope': expected one of paper, informative"):
         PlanOptions(planner="nope")  # type: ignore[arg-type]
     result = cli.invoke(app, ["plan", str(tmp_path), "--fleet", "f.toml", "--planner", "nope"])
     assert result.exit_code == 1
     assert result.output.strip().splitlines() == [
-        "error: --planner 'nope': choose one of paper, informative, greedy, lawnmower, random"
+        "error: --planner 'nope': expected one of paper, informative, greedy, lawnmower, random"
     ]
 
 

@@ -372,7 +372,7 @@ def test_plan_refuses_an_unknown_comms_mode(planned: tuple[Path, Path], cli: Cli
     campaign, fleet = planned
     bad = cli.invoke(app, ["plan", str(campaign), *PAPER, "--fleet", str(fleet), "--comms", "acoustic"])
     assert bad.exit_code == 1
-    assert "error: --comms 'acoustic': choose one of ideal, surface, underwater" in bad.stderr
+    assert "error: --comms 'acoustic': expected one of ideal, surface, underwater" in bad.stderr
 
 
 def test_the_bundled_example_fleet_is_valid() -> None:

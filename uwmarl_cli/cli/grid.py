@@ -9,8 +9,8 @@ import typer
 
 from uwmarl_cli import layout
 from uwmarl_cli.cli._common import numbers
-from uwmarl_cli.errors import ConfigError
-from uwmarl_cli.grid.options import GridOptions
+from uwmarl_cli.errors import ConfigError, check_choice
+from uwmarl_cli.grid.options import PROJECTIONS, GridOptions
 
 #: The defaults the flags below show and fall back to: the library's own.
 _GRID = GridOptions()
@@ -67,7 +67,7 @@ def grid(
         cell_size_m=cell_size_m,
         bbox=(box[0], box[1], box[2], box[3]) if box is not None else None,
         region_file=str(region) if region is not None else None,
-        projection=projection,
+        projection=check_choice("projection", projection, PROJECTIONS),
         variable=variable,
         ddof=ddof,
         min_samples=min_samples,

@@ -28,7 +28,7 @@ from uwmarl_cli.mission.model import (
     MAV_CMD_NAV_RETURN_TO_LAUNCH,
     MAV_CMD_NAV_WAYPOINT,
 )
-from uwmarl_cli.plan.options import PlanOptions
+from uwmarl_cli.plan.options import PlannerName, PlanOptions
 from uwmarl_cli.planners import PLANNERS, PlannerInput, PlannerVehicle, Region, Route
 from uwmarl_cli.synth import latlon_to_local, local_to_latlon
 
@@ -197,7 +197,7 @@ def _uwmarl(scenario: Scenario, phase0: Phase0, budget_s: float, seed: int, fold
     fleet = phase0.campaign.parent / "fleet.toml"
     write_text(fleet, fleet_toml(scenario, budget_s))
     worst = max(position_accuracy_m(scenario, v, budget_s) for v in scenario.vehicles)
-    options = PlanOptions(planner="paper", seed=seed, refine=_refine(phase0.campaign, worst))
+    options = PlanOptions(planner=PlannerName.PAPER, seed=seed, refine=_refine(phase0.campaign, worst))
     result = compute(phase0.campaign, fleet, options)
     folder.mkdir(parents=True, exist_ok=True)
     for sortie in result.sorties:

@@ -64,6 +64,7 @@ def survey_phase0(world: World, seed: int, folder: Path) -> Phase0:
     """Fly the Phase-0 survey of `world`, write its tlogs under `folder/logs`, ingest and grid into `folder/campaign`."""
     from uwmarl_cli.grid import GridOptions
     from uwmarl_cli.grid import stage as grid_stage
+    from uwmarl_cli.grid.options import Projection
     from uwmarl_cli.ingest import ingest, read_samples
 
     s = world.scenario
@@ -77,7 +78,7 @@ def survey_phase0(world: World, seed: int, folder: Path) -> Phase0:
     campaign = folder / "campaign"
     ingest([logs], campaign)
     (south, west), (north, east) = _corners(s)
-    options = GridOptions(rows=s.rows, cols=s.cols, bbox=(south, west, north, east), projection="aeqd")
+    options = GridOptions(rows=s.rows, cols=s.cols, bbox=(south, west, north, east), projection=Projection.AEQD)
     # The grid stage as it is, but for the heatmaps: nobody looks at them, the methods read the tables.
     grid_stage.write(campaign / layout.GRID_DIR, grid_stage.compute(campaign, options), heatmaps=False)
     samples = read_samples(campaign, ["lat_deg", "lon_deg", "temperature_c"])

@@ -7,7 +7,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from uwmarl_cli.errors import OptionError
+from uwmarl_cli.errors import Choice, OptionError, parse_choices
 
 #: The paper's grid: 4 x 4 cells over the surveyed area.
 DEFAULT_SHAPE = 4
@@ -16,7 +16,14 @@ DEFAULT_MIN_SAMPLES = 5
 #: Sample variance (n - 1 in the denominator): the cell's samples estimate the water around them.
 DEFAULT_DDOF = 1
 DEFAULT_VARIABLE = "temperature_c"
-PROJECTIONS = ("utm", "aeqd")
+class Projection(Choice):
+    """The metric plane a grid lies on: the region's UTM zone, or an azimuthal equidistant plane centred on it."""
+
+    UTM = "utm"
+    AEQD = "aeqd"
+
+
+PROJECTIONS = tuple(Projection)
 
 
 @dataclass(frozen=True)
@@ -28,7 +35,7 @@ class GridOptions:
     cell_size_m: float | None = None  # square cells of this size instead of a cell count
     bbox: tuple[float, float, float, float] | None = None  # LAT1, LON1, LAT2, LON2
     region_file: str | None = None  # a GeoJSON (Multi)Polygon
-    projection: str = "utm"  # "utm" (the region's zone) or "aeqd" (centred on the region)
+    projection: Projection = Projection.UTM
     variable: str = DEFAULT_VARIABLE
     ddof: int = DEFAULT_DDOF
     min_samples: int = DEFAULT_MIN_SAMPLES
@@ -50,10 +57,7 @@ class GridOptions:
                 ",".join(f"{v:g}" for v in self.bbox),
                 "give one region: a box or a region file, not both",
             )
-        if self.projection not in PROJECTIONS:
-            raise OptionError(
-                "projection", repr(self.projection), f"expected one of {', '.join(PROJECTIONS)}"
-            )
+        parse_choices(self, {"projection": PROJECTIONS})
         if self.ddof < 0:
             raise OptionError("ddof", str(self.ddof), "must be 0 or more")
         if self.min_samples < max(1, self.ddof + 1):

@@ -8,12 +8,19 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
 
-from uwmarl_cli.errors import OptionError
+from uwmarl_cli.errors import Choice, OptionError, parse_choices
 
 if TYPE_CHECKING:
     from uwmarl_cli.cluster import Scheduler
 
-WATER_DENSITY_KG_M3 = {"fresh": 997.0, "sea": 1025.0}
+class Water(Choice):
+    """The water a pressure reading is turned into depth in."""
+
+    FRESH = "fresh"
+    SEA = "sea"
+
+
+WATER_DENSITY_KG_M3 = {Water.FRESH: 997.0, Water.SEA: 1025.0}
 #: Bounds of the options (the first four: what the physical world allows).
 TOLERANCE_S_MAX = 3600.0
 #: Surface pressure: the lowest weather at sea level is ~870 hPa, a lake 4,000 m up ~620 hPa.
@@ -125,7 +132,7 @@ class IngestOptions:
 
     variables: tuple[Variable, ...] = (WATER_TEMPERATURE,)
     tolerance_s: float = 1.0
-    water: str = "fresh"
+    water: Water = Water.FRESH
     water_density_kg_m3: float | None = None  # overrides `water` when given
     surface_pressure_hpa: float | None = None
     jobs: int = 1
@@ -148,8 +155,7 @@ class IngestOptions:
     scheduler: Scheduler | None = field(default=None, compare=False)  # read the files on this Dask cluster
 
     def __post_init__(self) -> None:
-        if self.water not in WATER_DENSITY_KG_M3:
-            raise OptionError("water", repr(self.water), f"expected one of {', '.join(WATER_DENSITY_KG_M3)}")
+        parse_choices(self, {"water": tuple(Water)})
         if self.water_density_kg_m3 is not None and not 900.0 <= self.water_density_kg_m3 <= 1100.0:
             raise OptionError(
                 "water_density_kg_m3",

@@ -7,9 +7,9 @@ import itertools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Literal, get_args
+from typing import TYPE_CHECKING, Any
 
-from uwmarl_cli.errors import ArtifactError, ConfigError, OptionError, check_choice
+from uwmarl_cli.errors import ArtifactError, Choice, ConfigError, OptionError, check_choice, parse_choices
 from uwmarl_cli.marl.params import (
     DECAY_UNITS,
     GAMMA,
@@ -34,9 +34,16 @@ from uwmarl_cli.marl.params import (
 if TYPE_CHECKING:
     from uwmarl_cli.cluster import Scheduler
 
-#: The three ways of sharing Q-updates (`marl/comms.py` says how each one steps).
-CommsMode = Literal["ideal", "surface", "underwater"]
-COMMS_MODES: tuple[CommsMode, ...] = get_args(CommsMode)
+class CommsMode(Choice):
+    """The three ways of sharing Q-updates (`marl/comms.py` says how each one steps): one table
+    all see at once, a slotted surface radio, or local tables merged at each surfacing."""
+
+    IDEAL = "ideal"
+    SURFACE = "surface"
+    UNDERWATER = "underwater"
+
+
+COMMS_MODES = tuple(CommsMode)
 #: Ascent plus descent from a survey depth of about 1-2 m at a BlueROV2's ~0.3 m/s vertical
 #: speed, plus the few seconds a surface radio takes to link again.
 SURFACING_S = 10.0
@@ -56,7 +63,7 @@ def to_ms(seconds: float) -> int:
 class Comms:
     """How vehicles share updates and what surfacing and the radio cost (`None` interval: one slot)."""
 
-    mode: CommsMode = "ideal"
+    mode: CommsMode = CommsMode.IDEAL
     surface_every_s: float | None = None
     surfacing_s: float = SURFACING_S
     slot_s: float = SLOT_S
@@ -65,7 +72,7 @@ class Comms:
     def __post_init__(self) -> None:
         """Reject settings the simulation cannot use, naming the option (the mode as `comms`, as the
         configurations that hold it call it)."""
-        check_choice("comms", self.mode, COMMS_MODES)
+        object.__setattr__(self, "mode", check_choice("comms", self.mode, COMMS_MODES))
         # The clock counts whole milliseconds in 64 bits: a year bounds every interval it can use.
         if self.surface_every_s is not None and not (0 < self.surface_every_s <= _YEAR_S):
             raise OptionError(
@@ -114,15 +121,15 @@ class TrainOptions:
     a_half: float = 200.0
     steps: int = 3000
     seed: int = 0
-    reward: RewardKind = "expanded"
+    reward: RewardKind = RewardKind.EXPANDED
     gamma: float = GAMMA
     start: str = "random"  # "random", "logs", or cells "R,C;R,C" (row 0 north, col 0 west)
     window: int = WINDOW
     value_tol: float = VALUE_TOL
     layer: int = 0
-    comms: CommsMode = "ideal"
+    comms: CommsMode = CommsMode.IDEAL
     surface_every_s: float | None = None  # underwater: None = one survey slot
-    decay_per: DecayUnit = "step"
+    decay_per: DecayUnit = DecayUnit.STEP
     unobserved: UnobservedFill = UNOBSERVED
     allow_long: bool = field(default=False, compare=False)  # permission, not a parameter of the result
 
@@ -134,7 +141,7 @@ class TrainOptions:
     def schedule_at(self, t: int) -> tuple[float, float]:
         """Return (temperature, learning rate) at step index `t` (0 = first step)."""
         s = Schedule()
-        u = t * self.agents if self.decay_per == "update" else t
+        u = t * self.agents if self.decay_per == DecayUnit.UPDATE else t
         return (
             radioactive_decay(s.t_min, s.t_max, self.t_half, u),
             radioactive_decay(s.a_min, s.a_max, self.a_half, u),
@@ -153,10 +160,11 @@ class TrainOptions:
         check_gamma(self.gamma)
         if not (math.isfinite(self.value_tol) and self.value_tol > 0):
             raise OptionError("value_tol", str(self.value_tol), "need a finite tolerance > 0")
-        self.sharing  # noqa: B018  # parsed once here: a bad comms mode is refused at once
-        check_choice("reward", self.reward, REWARD_KINDS)
-        check_choice("decay_per", self.decay_per, DECAY_UNITS)
-        check_choice("unobserved", self.unobserved, UNOBSERVED_FILLS)
+        parse_choices(
+            self,
+            {"comms": COMMS_MODES, "reward": REWARD_KINDS, "decay_per": DECAY_UNITS, "unobserved": UNOBSERVED_FILLS},
+        )
+        self.sharing  # noqa: B018  # parsed once here: a bad interval is refused at once
         check_work(
             self.agents * self.steps,
             TRAIN_WORK_LIMIT,
@@ -193,9 +201,9 @@ class SweepOptions:
     value_tol: float = VALUE_TOL
     layer: int = 0
     jobs: int | None = None
-    comms: CommsMode = "ideal"
+    comms: CommsMode = CommsMode.IDEAL
     surface_every: tuple[float, ...] = ()  # underwater study, seconds; () = 1, 2, 5, 10, 20 survey slots
-    decay_per: DecayUnit = "step"
+    decay_per: DecayUnit = DecayUnit.STEP
     unobserved: UnobservedFill = UNOBSERVED
     allow_long: bool = field(default=False, compare=False)  # permission, not a parameter of the result
     scheduler: Scheduler | None = field(default=None, compare=False)  # where the runs run; None: here
@@ -213,8 +221,7 @@ class SweepOptions:
             check_gamma(g)
         if not (math.isfinite(self.value_tol) and self.value_tol > 0):
             raise OptionError("value_tol", str(self.value_tol), "need a finite tolerance > 0")
-        check_choice("decay_per", self.decay_per, DECAY_UNITS)
-        check_choice("unobserved", self.unobserved, UNOBSERVED_FILLS)
+        parse_choices(self, {"comms": COMMS_MODES, "decay_per": DECAY_UNITS, "unobserved": UNOBSERVED_FILLS})
         for every in self.surface_every or (None,):
             Comms(self.comms, every)
         # Count the work before planning it: 10^5 seeds would build millions of run records first.

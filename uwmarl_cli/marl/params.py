@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal, get_args
+from typing import Literal
 
-from uwmarl_cli.errors import ConfigError, OptionError, check_choice
+from uwmarl_cli.errors import Choice, ConfigError, OptionError, parse_choices
 
 #: Action indices, in the order every Q-table column uses (grid orientation: row 0 is north).
 ACTIONS = ("Left", "Right", "Up", "Down")
@@ -30,21 +30,42 @@ WINDOW = 100
 #: Value convergence: every |ΔQ| of a step below this fraction of the largest |reward|.
 VALUE_TOL = 1e-4
 
-#: What a cell with too few samples pays (its NaN reward would otherwise poison every
-#: Q-value): "zero", the "mean" or the "max" of the observed cells' rewards. The mean is the
-#: default: every observed cell pays >= 1 under the expanded reward, so 0 makes unknown water a
-#: wall agents learn to avoid, and the max makes it a goal they settle in; at the mean it is
-#: neither, and the map's observed structure decides where the agents go.
-UnobservedFill = Literal["zero", "mean", "max"]
-UNOBSERVED_FILLS: tuple[UnobservedFill, ...] = get_args(UnobservedFill)
-UNOBSERVED: UnobservedFill = "mean"
+class UnobservedFill(Choice):
+    """What a cell with too few samples pays (its NaN reward would otherwise poison every Q-value):
+    nothing, or the mean or the max of the observed cells' rewards.
 
-#: Half-lives count steps (every agent acts once per step) or agent updates (n per step).
-DecayUnit = Literal["step", "update"]
-DECAY_UNITS: tuple[DecayUnit, ...] = get_args(DecayUnit)
+    The mean is the default: every observed cell pays >= 1 under the expanded reward, so 0 makes
+    unknown water a wall agents learn to avoid, and the max makes it a goal they settle in; at the
+    mean it is neither, and the map's observed structure decides where the agents go.
+    """
 
-RewardKind = Literal["raw", "expanded"]
-REWARD_KINDS: tuple[RewardKind, ...] = get_args(RewardKind)
+    ZERO = "zero"
+    MEAN = "mean"
+    MAX = "max"
+
+
+UNOBSERVED_FILLS = tuple(UnobservedFill)
+UNOBSERVED = UnobservedFill.MEAN
+
+
+class DecayUnit(Choice):
+    """What the half-lives count: steps (every agent acts once per step) or agent updates (n per step)."""
+
+    STEP = "step"
+    UPDATE = "update"
+
+
+DECAY_UNITS = tuple(DecayUnit)
+
+
+class RewardKind(Choice):
+    """What a cell pays: its variance, or the paper's expansion of it, 100 ** sqrt(variance)."""
+
+    RAW = "raw"
+    EXPANDED = "expanded"
+
+
+REWARD_KINDS = tuple(RewardKind)
 #: The raw variance mapped linearly onto the expanded reward's span: a control that separates the
 #: expansion's scale from its √-exponential shape.
 RESCALED: Literal["rescaled"] = "rescaled"
@@ -94,10 +115,10 @@ class RunSpec:
     t_half: float
     a_half: float
     seed: int
-    reward: RewardKind | Literal["rescaled"] = "expanded"
+    reward: RewardKind | Literal["rescaled"] = RewardKind.EXPANDED
     gamma: float = GAMMA
     starts: tuple[int, ...] | None = None
-    decay_per: DecayUnit = "step"
+    decay_per: DecayUnit = DecayUnit.STEP
 
     def __post_init__(self) -> None:
         """Reject settings the engine cannot run, naming the parameter."""
@@ -106,10 +127,10 @@ class RunSpec:
         for name, half in (("t_half", self.t_half), ("a_half", self.a_half)):
             if not (math.isfinite(half) and half > 0):
                 raise OptionError(name, str(half), "half-lives must be finite and > 0")
-        check_choice("decay_per", self.decay_per, DECAY_UNITS)
+        parse_choices(self, {"decay_per": DECAY_UNITS})
         check_gamma(self.gamma)
-        if self.reward not in (*REWARD_KINDS, RESCALED):
-            raise OptionError("reward", repr(self.reward), f"choose one of {', '.join(REWARD_KINDS)}")
+        if self.reward != RESCALED:
+            parse_choices(self, {"reward": REWARD_KINDS})
         check_seed(self.seed)
         if self.starts is not None and len(self.starts) != self.agents:
             raise ConfigError(f"{len(self.starts)} start cells given for {self.agents} agents")

@@ -34,6 +34,7 @@ from uwmarl_cli.marl.options import (
     RESCALED_CONTROL,
     UPDATE_CONTROL,
     Comms,
+    CommsMode,
     SweepOptions,
 )
 from uwmarl_cli.marl.params import (
@@ -109,7 +110,7 @@ def _planned(config: SweepOptions) -> list[tuple[RunSpec, str]]:
     ]
     t_ref, a_ref = config.ref_t_half, config.ref_a_half
     controls: tuple[tuple[str, float, DecayUnit], ...] = (
-        (UPDATE_CONTROL, g0, "update"),
+        (UPDATE_CONTROL, g0, DecayUnit.UPDATE),
         (GAMMA_CONTROL, CONTROL_GAMMA, decay),
     )
     for study, gamma, per in controls:
@@ -226,7 +227,7 @@ def _comms_study(
         for k in sorted(set(config.agents))
         for seed in range(config.seeds)
     ]
-    settings: list[Comms] = [Comms("ideal")]
+    settings: list[Comms] = [Comms(CommsMode.IDEAL)]
     settings += [Comms(config.comms, every) for every in study_intervals(config, common["survey"].slot_s)]
     frames, example = [], None
     for comms in settings:

@@ -212,8 +212,8 @@ def assign_vehicles(
     return AssignmentReport(
         slots=tuple(int(k) for k in slots),
         pairs=pairs,
-        paper=outcome("paper", assign_paper(cost, feasible, slots)),
-        optimal=outcome("optimal", assign_optimal(cost, feasible, slots)),
+        paper=outcome(AssignMode.PAPER, assign_paper(cost, feasible, slots)),
+        optimal=outcome(AssignMode.OPTIMAL, assign_optimal(cost, feasible, slots)),
     )
 
 

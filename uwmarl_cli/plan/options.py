@@ -6,18 +6,34 @@ import functools
 import math
 import re
 from dataclasses import dataclass
-from typing import Any, Literal, get_args
+from typing import Any, Literal
 
-from uwmarl_cli.errors import ConfigError, OptionError, check_choice
-from uwmarl_cli.marl.options import Comms, CommsMode
+from uwmarl_cli.errors import Choice, ConfigError, OptionError, parse_choices
+from uwmarl_cli.marl.options import COMMS_MODES, Comms, CommsMode
 from uwmarl_cli.marl.params import REWARD_KINDS, RewardKind, check_seed
 
-#: `plan --planner`: the paper's Phase 1 + Phase 2, or one of the survey planners.
-PlannerName = Literal["paper", "informative", "greedy", "lawnmower", "random"]
-PLANNER_NAMES: tuple[PlannerName, ...] = get_args(PlannerName)
 
-AssignMode = Literal["paper", "optimal"]
-ASSIGN_MODES: tuple[AssignMode, ...] = ("paper", "optimal")
+class PlannerName(Choice):
+    """`plan --planner`: the paper's Phase 1 + Phase 2, or one of the survey planners."""
+
+    PAPER = "paper"
+    INFORMATIVE = "informative"
+    GREEDY = "greedy"
+    LAWNMOWER = "lawnmower"
+    RANDOM = "random"
+
+
+PLANNER_NAMES = tuple(PlannerName)
+
+
+class AssignMode(Choice):
+    """How vehicles are matched to regions: the paper's greedy rule, or the optimal matching."""
+
+    PAPER = "paper"
+    OPTIMAL = "optimal"
+
+
+ASSIGN_MODES = tuple(AssignMode)
 
 #: The criterion text of the significance test.
 SIGNIFICANT = "significant"
@@ -86,7 +102,7 @@ MAX_WEIGHT = 1000.0
 MAX_STEPS = 10_000_000
 #: The planner `plan` uses unless told otherwise: the evaluation's best on `river-200m` and
 #: `lake-500m` at equal mission time (README, plan section). `paper` reproduces the paper.
-DEFAULT_PLANNER: PlannerName = "informative"
+DEFAULT_PLANNER = PlannerName.INFORMATIVE
 
 
 @dataclass(frozen=True)
@@ -103,18 +119,20 @@ class PlanOptions:
     beta: float = 0.5
     psi: float = -0.5  # < 0: prefer vehicles with more energy
     refine: int = 2
-    assign: AssignMode = "paper"
+    assign: AssignMode = AssignMode.PAPER
     seed: int = 0
     connectivity: Literal[4, 8] = 4
-    reward: RewardKind = "expanded"
+    reward: RewardKind = RewardKind.EXPANDED
     steps: int = 3000  # Phase-1 steps per run
     layer: int = 0
-    comms: CommsMode = "ideal"
+    comms: CommsMode = CommsMode.IDEAL
     surface_every_s: float | None = None  # underwater: None = one survey slot of the region's grid
 
     def __post_init__(self) -> None:
         """Reject options that cannot plan, naming the field."""
-        check_choice("planner", self.planner, PLANNER_NAMES)
+        parse_choices(
+            self, {"planner": PLANNER_NAMES, "assign": ASSIGN_MODES, "reward": REWARD_KINDS, "comms": COMMS_MODES}
+        )
         self.criterion  # noqa: B018  # parsed once here: a bad criterion is refused at once
         if not (math.isfinite(self.roi_level) and 0.0 < self.roi_level < 1.0):
             raise OptionError("roi_level", str(self.roi_level), "need a false-discovery rate between 0 and 1")
@@ -128,10 +146,8 @@ class PlanOptions:
             raise ConfigError(f"mu = {self.mu}, beta = {self.beta}: need both >= 0 and not both 0")
         if not 1 <= self.refine <= 16:
             raise OptionError("refine", str(self.refine), "split each cell into k x k with 1 <= k <= 16")
-        check_choice("assign", self.assign, ASSIGN_MODES)
         if self.connectivity not in (4, 8):
             raise OptionError("connectivity", str(self.connectivity), "choose 4 or 8")
-        check_choice("reward", self.reward, REWARD_KINDS)
         check_seed(self.seed)
         if not 1 <= self.steps <= MAX_STEPS:
             raise OptionError("steps", str(self.steps), f"need 1 to {MAX_STEPS:,} Phase-1 steps")
