@@ -55,14 +55,9 @@ class Manifest:
     tool: str = TOOL
     outputs: dict[str, str] | None = field(default=None, metadata=OMIT_NONE)
 
-    def to_dict(self) -> dict[str, Any]:
-        """The manifest as JSON-ready values (how a record that holds it writes it)."""
-        encoded: dict[str, Any] = encode_record(self)
-        return encoded
-
     def to_json(self) -> str:
         """The manifest as the one JSON form every artifact uses."""
-        return dumps(self.to_dict())
+        return dumps(encode_record(self))
 
     @classmethod
     def from_json(cls, data: object, source: Path | str, hint: str) -> Manifest:

@@ -133,7 +133,22 @@ def test_the_same_seed_writes_the_same_missions(
 def test_the_shortest_budget_is_the_usable_energy_or_the_mission_time() -> None:
     from uwmarl_cli.plan.fleet import Vehicle
 
-    v = Vehicle("a", 1, 40.0, -74.0, 60.0, 100.0, 20.0, 0.5, 100.0, 6.0, 0.0, 1.0, 700, mission_time_s=3600.0)
+    v = Vehicle(
+        id="a",
+        sysid=1,
+        start_lat_deg=40.0,
+        start_lon_deg=-74.0,
+        energy_wh=60.0,
+        capacity_wh=100.0,
+        reserve_pct=20.0,
+        cruise_speed_m_s=0.5,
+        power_w=100.0,
+        time_per_cell_s=6.0,
+        reward_threshold=0.0,
+        sampling_depth_m=1.0,
+        max_mission_items=700,
+        mission_time_s=3600.0,
+    )
     assert budget_s(v) == pytest.approx(40.0 * 36.0)
     assert budget_s(Vehicle(**{**v.__dict__, "mission_time_s": 600.0})) == 600.0
 

@@ -115,14 +115,14 @@ _DEFAULT_KEYS = _VEHICLE_KEYS - {"sysid", "start_lat_deg", "start_lon_deg"}
 
 
 @dataclass(frozen=True)
-class VehicleSpec:
-    """One vehicle as the fleet file gives it; start and energy may still say "from the logs"."""
+class _Craft:
+    """What a vehicle is and can do, as its fleet table gives it: every key but its start and energy.
+
+    The mission keys default as in the fleet file, so a vehicle built in code need not name them.
+    """
 
     id: str
     sysid: int
-    start_lat_deg: float | None  # None: the last position in the logs
-    start_lon_deg: float | None
-    energy_wh: float | None  # None: from BATTERY_STATUS in the logs
     capacity_wh: float
     reserve_pct: float
     cruise_speed_m_s: float
@@ -131,11 +131,20 @@ class VehicleSpec:
     reward_threshold: float
     sampling_depth_m: float  # 0 for a surface vehicle
     max_mission_items: int
-    role: str  # ROLES
-    end: str  # ENDS
-    depth_rating_m: float
-    mission_time_s: float  # inf: no limit but energy
-    position_accuracy_m: float
+    role: str = "submerged"  # ROLES
+    end: str = "return"  # ENDS
+    depth_rating_m: float = DEPTH_RATING_M
+    mission_time_s: float = math.inf  # inf: no limit but energy
+    position_accuracy_m: float = POSITION_ACCURACY_M["submerged"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class VehicleSpec(_Craft):
+    """One vehicle as the fleet file gives it; start and energy may still say "from the logs"."""
+
+    start_lat_deg: float | None  # None: the last position in the logs
+    start_lon_deg: float | None
+    energy_wh: float | None  # None: from BATTERY_STATUS in the logs
 
     @property
     def start_from_logs(self) -> bool:
@@ -148,29 +157,13 @@ class VehicleSpec:
         return self.energy_wh is None
 
 
-@dataclass(frozen=True)
-class Vehicle:
+@dataclass(frozen=True, kw_only=True)
+class Vehicle(_Craft):
     """A vehicle ready to plan with: start and energy resolved to numbers."""
 
-    id: str
-    sysid: int
     start_lat_deg: float
     start_lon_deg: float
     energy_wh: float
-    capacity_wh: float
-    reserve_pct: float
-    cruise_speed_m_s: float
-    power_w: float
-    time_per_cell_s: float
-    reward_threshold: float
-    sampling_depth_m: float  # 0 for a surface vehicle
-    max_mission_items: int
-    # The mission keys default as in the fleet file, so a vehicle built in code need not name them.
-    role: str = "submerged"  # ROLES
-    end: str = "return"  # ENDS
-    depth_rating_m: float = DEPTH_RATING_M
-    mission_time_s: float = math.inf  # inf: no limit but energy
-    position_accuracy_m: float = POSITION_ACCURACY_M["submerged"]
 
     @property
     def usable_energy_wh(self) -> float:
