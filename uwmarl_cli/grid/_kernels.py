@@ -9,24 +9,27 @@ and filling temporaries; these loops touch each sample once or twice.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 
+class Lattice(NamedTuple):
+    """A grid's cells on its projected plane: the north-west corner, the cell size (m) and the shape."""
+
+    west: float
+    north: float
+    width: float
+    height: float
+    rows: int
+    cols: int
+
+
 @njit(cache=True, nogil=True)
-def cell_index(
-    x: np.ndarray,
-    y: np.ndarray,
-    west: float,
-    north: float,
-    width: float,
-    height: float,
-    rows: int,
-    cols: int,
-    tolerance: float,
-) -> np.ndarray:
+def cell_index(x: np.ndarray, y: np.ndarray, lattice: Lattice, tolerance: float) -> np.ndarray:
     """Flat cell (row * cols + col) of each point, -1 outside the closed lattice (or NaN)."""
+    west, north, width, height, rows, cols = lattice
     n = x.shape[0]
     out = np.empty(n, dtype=np.int64)
     tol_u = tolerance / width
@@ -79,22 +82,13 @@ def moments(
 
 
 @njit(cache=True, nogil=True)
-def mark_crossed_cells(
-    x: np.ndarray,
-    y: np.ndarray,
-    west: float,
-    north: float,
-    width: float,
-    height: float,
-    rows: int,
-    cols: int,
-    mask: np.ndarray,
-) -> None:
+def mark_crossed_cells(x: np.ndarray, y: np.ndarray, lattice: Lattice, mask: np.ndarray) -> None:
     """Set `mask[row * cols + col]` for every cell whose interior the polyline (x, y) passes through.
 
     Each segment is cut where it crosses the lattice's lines; the middle of each piece lies in
     the interior of exactly one cell, unless the piece runs along a line (it touches, not enters).
     """
+    west, north, width, height, rows, cols = lattice
     for i in range(x.shape[0] - 1):
         u0 = (x[i] - west) / width
         v0 = (north - y[i]) / height

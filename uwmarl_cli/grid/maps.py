@@ -196,9 +196,7 @@ def region_mask(spec: GridSpec, region: Region | None) -> np.ndarray:
     mask = region.contains(*spec.cell_center_latlon(row, col)).ravel()
     for ring in (ring for polygon in region.polygons for ring in polygon):
         x, y = _edges_xy(spec, ring)
-        mark_crossed_cells(
-            x, y, spec.west_m, spec.north_m, spec.cell_width_m, spec.cell_height_m, spec.rows, spec.cols, mask
-        )
+        mark_crossed_cells(x, y, spec.lattice, mask)
     return mask.reshape(spec.rows, spec.cols)
 
 

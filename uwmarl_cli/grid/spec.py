@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from uwmarl_cli._fields import Fields
-from uwmarl_cli.grid._kernels import cell_index
+from uwmarl_cli.grid._kernels import Lattice, cell_index
 
 if TYPE_CHECKING:
     from pyproj import Transformer
@@ -78,17 +78,21 @@ class GridSpec:
         """Return the flat cell index row * cols + col of each point, -1 outside the lattice."""
         x, y = np.broadcast_arrays(np.asarray(x_m, dtype=np.float64), np.asarray(y_m, dtype=np.float64))
         flat = cell_index(
-            np.ascontiguousarray(x).ravel(),
-            np.ascontiguousarray(y).ravel(),
-            self.west_m,
-            self.north_m,
-            self.cell_width_m,
-            self.cell_height_m,
-            self.rows,
-            self.cols,
-            EDGE_TOLERANCE_M,
+            np.ascontiguousarray(x).ravel(), np.ascontiguousarray(y).ravel(), self.lattice, EDGE_TOLERANCE_M
         )
         return flat.reshape(x.shape)
+
+    @property
+    def lattice(self) -> Lattice:
+        """The cells as the compiled kernels take them."""
+        return Lattice(
+            float(self.west_m),
+            float(self.north_m),
+            float(self.cell_width_m),
+            float(self.cell_height_m),
+            int(self.rows),
+            int(self.cols),
+        )
 
     def cell_center_xy(self, row: Any, col: Any) -> tuple[np.ndarray, np.ndarray]:
         """Return the projected (x, y) of the centre of each (row, col)."""
