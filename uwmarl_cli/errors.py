@@ -135,8 +135,7 @@ def check_choice(field: str, value: object, allowed: Sequence[C]) -> C:
     for choice in allowed:
         if value == choice:
             return choice
-    shown = repr(str(value) if isinstance(value, str) else value)
-    raise OptionError(field, shown, f"expected one of {', '.join(allowed)}")
+    raise OptionError(field, repr(value), f"expected one of {', '.join(allowed)}")
 
 
 def parse_choices(record: Any, choices: Mapping[str, Sequence[str]]) -> None:
