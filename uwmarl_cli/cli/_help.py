@@ -14,7 +14,7 @@ from typing import Any, get_args, get_origin
 from typer.core import TyperArgument, TyperCommand, TyperOption
 
 from uwmarl_cli.grid.options import PROJECTIONS
-from uwmarl_cli.ingest.options import WATER_DENSITY_KG_M3
+from uwmarl_cli.ingest.options import Water
 from uwmarl_cli.marl.options import COMMS_MODES
 from uwmarl_cli.marl.params import DECAY_UNITS, REWARD_KINDS, UNOBSERVED_FILLS
 from uwmarl_cli.plan.options import ASSIGN_MODES, PLANNER_NAMES
@@ -27,7 +27,7 @@ _CHOICES: dict[str, tuple[str, ...]] = {
     "unobserved": UNOBSERVED_FILLS,
     "planner": PLANNER_NAMES,
     "assign": ASSIGN_MODES,
-    "water": tuple(WATER_DENSITY_KG_M3),
+    "water": tuple(Water),
     "projection": PROJECTIONS,
 }
 #: Placeholders of value types.

@@ -10,7 +10,7 @@ import numpy as np
 
 from uwmarl_cli.errors import ConfigError, OptionError
 from uwmarl_cli.grid._kernels import mark_crossed_cells
-from uwmarl_cli.grid.options import DEFAULT_SHAPE, GridOptions
+from uwmarl_cli.grid.options import DEFAULT_SHAPE, GridOptions, Projection
 from uwmarl_cli.grid.region import Region
 from uwmarl_cli.grid.spec import GridSpec, aeqd_crs, project, project_bounds, utm_crs
 from uwmarl_cli.grid.stats import CellStats, cell_stats
@@ -142,7 +142,7 @@ def grid_crs(options: GridOptions, region: Region | None, lat_deg: np.ndarray, l
         center_lat = (float(lat_deg.min()) + float(lat_deg.max())) / 2.0
         center_lon = (float(lon_deg.min()) + float(lon_deg.max())) / 2.0
     return (
-        utm_crs(center_lat, center_lon) if options.projection == "utm" else aeqd_crs(center_lat, center_lon)
+        utm_crs(center_lat, center_lon) if options.projection == Projection.UTM else aeqd_crs(center_lat, center_lon)
     )
 
 

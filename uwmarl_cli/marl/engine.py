@@ -31,7 +31,7 @@ from numba import njit, prange
 from uwmarl_cli.errors import ConfigError, check_choice
 from uwmarl_cli.marl.comms import MissionClock, Survey, backoff_key, backoff_uniform, underwater_clock
 from uwmarl_cli.marl.optimal import policy_quality
-from uwmarl_cli.marl.options import Comms, to_ms
+from uwmarl_cli.marl.options import Comms, CommsMode, to_ms
 from uwmarl_cli.marl.params import (
     UNOBSERVED,
     UNOBSERVED_FILLS,
@@ -887,7 +887,7 @@ def _chunks(batch: _Batch) -> list[np.ndarray]:
     """
     runs, steps = batch.runs, batch.steps
     k_max = max(spec.agents for spec in runs)
-    whole = batch.comms.mode != "ideal"
+    whole = batch.comms.mode != CommsMode.IDEAL
     chunk_runs = max(1, min(_RUN_CHUNK, _UNIFORM_BUDGET // (steps * k_max))) if whole else _RUN_CHUNK
     order = sorted(range(len(runs)), key=lambda i: runs[i].agents)
     return [np.array(order[lo : lo + chunk_runs]) for lo in range(0, len(runs), chunk_runs)]
@@ -917,7 +917,7 @@ def _run_chunk(batch: _Batch, out: _Outputs, idx: np.ndarray, scratch: np.ndarra
     runs, steps, comms = batch.runs, batch.steps, batch.comms
     chunk = [runs[i] for i in idx]
     k_chunk = max(spec.agents for spec in chunk)
-    whole = comms.mode != "ideal"
+    whole = comms.mode != CommsMode.IDEAL
     block = steps if whole else max(1, min(steps, _UNIFORM_BUDGET // (len(chunk) * k_chunk)))
     gens = [np.random.default_rng(spec.seed) for spec in chunk]
     pos = np.zeros((len(chunk), k_chunk), dtype=np.int64)
@@ -953,12 +953,12 @@ def _run_chunk(batch: _Batch, out: _Outputs, idx: np.ndarray, scratch: np.ndarra
         surfacings=np.zeros(len(chunk), dtype=np.int64),
         collisions=np.zeros(len(chunk), dtype=np.int64),
         keys=np.array(
-            [backoff_key(spec.seed) for spec in chunk] if comms.mode == "surface" else [], dtype=np.uint64
+            [backoff_key(spec.seed) for spec in chunk] if comms.mode == CommsMode.SURFACE else [], dtype=np.uint64
         ),
     )
     t_idx = np.array([batch.t_keys.index((s.t_half, s.decay_scale)) for s in chunk], dtype=np.int64)
     a_idx = np.array([batch.a_keys.index((s.a_half, s.decay_scale)) for s in chunk], dtype=np.int64)
-    kernel = {"underwater": _advance_underwater, "surface": _advance_surface}.get(comms.mode)
+    kernel = {CommsMode.UNDERWATER: _advance_underwater, CommsMode.SURFACE: _advance_surface}.get(comms.mode)
     shape = (len(chunk), block, k_chunk)
     need = math.prod(shape)
     uniforms = (scratch[:need] if scratch.size >= need else np.empty(need)).reshape(shape)
@@ -971,7 +971,7 @@ def _run_chunk(batch: _Batch, out: _Outputs, idx: np.ndarray, scratch: np.ndarra
             _advance(state, sched, rec, clock, uniforms, t0, n)
         else:
             kernel(state, sched, rec, clock, uniforms)
-    if comms.mode == "ideal":
+    if comms.mode == CommsMode.IDEAL:
         # Nobody waits in the ideal mission: each vehicle's time is its cells and its moves.
         parts[:, :, 0] = clock.moving
         for row, spec in enumerate(chunk):

@@ -138,7 +138,7 @@ class RunSpec:
     @property
     def decay_scale(self) -> int:
         """Updates the half-lives count per step: 1 per step, or one per agent."""
-        return self.agents if self.decay_per == "update" else 1
+        return self.agents if self.decay_per == DecayUnit.UPDATE else 1
 
 
 def check_steps(steps: int, window: int) -> None:

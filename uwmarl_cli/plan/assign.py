@@ -84,7 +84,7 @@ class AssignmentReport:
 
     def chosen(self, mode: AssignMode) -> Assignment:
         """The assignment of `mode`."""
-        return self.paper if mode == "paper" else self.optimal
+        return self.paper if mode == AssignMode.PAPER else self.optimal
 
 
 def allot_slots(priority: Sequence[float], n_vehicles: int) -> np.ndarray:
@@ -223,7 +223,7 @@ def _why_assigned(
     members = np.flatnonzero(choice == i)
     rank = int(np.count_nonzero(cost[i, members] < cost[i, j])) + 1
     over = f"; one of {members.size} for {slots[i]} slot(s)" if members.size > slots[i] else ""
-    how = "lowest cost among the free feasible vehicles" if mode == "paper" else "minimum total cost"
+    how = "lowest cost among the free feasible vehicles" if mode == AssignMode.PAPER else "minimum total cost"
     return f"{how} (cost {cost[i, j]:.3f}, rank {rank} of {members.size} in the region){over}"
 
 

@@ -39,7 +39,7 @@ import numpy as np
 from uwmarl_cli.grid import GridMaps, GridSpec, cell_stats, expand_reward
 from uwmarl_cli.marl.comms import PARTS, Survey, backoff_key, underwater_clock
 from uwmarl_cli.marl.engine import Vehicles, surface_sim
-from uwmarl_cli.marl.options import Comms, to_ms
+from uwmarl_cli.marl.options import Comms, CommsMode, to_ms
 from uwmarl_cli.marl.params import ACTION_DCOL, ACTION_DROW
 from uwmarl_cli.plan.fleet import Vehicle
 
@@ -67,13 +67,13 @@ def route_clock(
     k_all = n_steps.size
     parts = np.zeros((k_all, 4), dtype=np.int64)
     total = np.zeros(k_all, dtype=np.int64)
-    if comms.mode == "ideal":
+    if comms.mode == CommsMode.IDEAL:
         for k in range(k_all):
             parts[k, 0] = lead_ms[k] + legs_ms[k, : n_steps[k]].sum()
             parts[k, 1] = n_steps[k] * sample_ms[k]
         total[:] = parts.sum(axis=1)
         return parts, total, 0, 0
-    if comms.mode == "underwater":
+    if comms.mode == CommsMode.UNDERWATER:
         surfacings = underwater_clock(
             legs_ms,
             n_steps,

@@ -61,6 +61,7 @@ from uwmarl_cli.plan.fleet import Vehicle, load_fleet, owns, resolve_fleet
 from uwmarl_cli.plan.options import (
     HALF_LIFE,
     AssignMode,
+    PlannerName,
     PlanOptions,
     Significant,
 )
@@ -149,7 +150,7 @@ def compute(campaign: Path, fleet_path: Path, options: PlanOptions) -> PlanResul
     spec = maps.spec
     # Only the paper's planner splits cells; a survey planner's waypoints are not tied to them.
     warnings = _resolution_warnings(
-        samples, vehicles, spec, options.refine if options.planner == "paper" else 1
+        samples, vehicles, spec, options.refine if options.planner == PlannerName.PAPER else 1
     )
     x, y, values = layer_samples(samples, maps)
     reward = maps.reward_raw if options.reward == "raw" else maps.reward_expanded
@@ -572,7 +573,7 @@ def _manifest(campaign: Path, fleet: Path, options: PlanOptions, train_cells: Pa
 
 def _train_cells(campaign: Path, options: PlanOptions, spec: GridSpec) -> Path | None:
     """`train/cells.parquet` when the plan takes its Phase-1 visits from it, else None (always for a survey planner)."""
-    return _train_stage(campaign, options, spec)[0] if options.planner == "paper" else None
+    return _train_stage(campaign, options, spec)[0] if options.planner == PlannerName.PAPER else None
 
 
 def _train_stage(campaign: Path, options: PlanOptions, spec: GridSpec) -> tuple[Path | None, str]:
