@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from html.parser import HTMLParser
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -13,6 +14,7 @@ import pytest
 from uwmarl_cli import layout, manifest
 from uwmarl_cli.errors import OptionError
 from uwmarl_cli.grid import GridOptions, grid_campaign
+from uwmarl_cli.plan.fleet import Vehicle
 
 #: Long enough for Dask worker processes to start on a busy machine.
 START_TIMEOUT_S = 60.0
@@ -150,6 +152,29 @@ def in_notched_square(samples: pd.DataFrame, span: float, notch: float) -> np.nd
     lat, lon = samples["lat_deg"].to_numpy(), samples["lon_deg"].to_numpy()
     square = (lat >= LAT0) & (lat <= LAT0 + span) & (lon >= LON0) & (lon <= LON0 + span)
     return square & ~((lat > LAT0 + span - notch) & (lon > LON0 + span - notch))
+
+
+# --- a planning vehicle ----------------------------------------------------------------------
+
+
+def plan_vehicle(vid: str, **changes: Any) -> Vehicle:
+    """A vehicle ready to plan with at (0, 0): 1 m/s, 360 W, 10 s a cell, 100 Wh of 100 and no
+    reserve, 100 mission items; `changes` replace any of its fields."""
+    fields: dict[str, Any] = {
+        "sysid": 1,
+        "start_lat_deg": 0.0,
+        "start_lon_deg": 0.0,
+        "energy_wh": 100.0,
+        "capacity_wh": 100.0,
+        "reserve_pct": 0.0,
+        "cruise_speed_m_s": 1.0,
+        "power_w": 360.0,
+        "time_per_cell_s": 10.0,
+        "reward_threshold": 0.0,
+        "sampling_depth_m": 1.0,
+        "max_mission_items": 100,
+    }
+    return Vehicle(id=vid, **{**fields, **changes})
 
 
 # --- a lawnmower survey and its fleet ---------------------------------------------------------

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from common import plan_vehicle
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -18,21 +19,7 @@ from uwmarl_cli.plan.fleet import Vehicle
 
 
 def _vehicle(vid: str, energy_wh: float, reserve_pct: float = 0.0) -> Vehicle:
-    return Vehicle(
-        id=vid,
-        sysid=1,
-        start_lat_deg=0.0,
-        start_lon_deg=0.0,
-        energy_wh=energy_wh,
-        capacity_wh=100.0,
-        reserve_pct=reserve_pct,
-        cruise_speed_m_s=1.0,
-        power_w=360.0,
-        time_per_cell_s=10.0,
-        reward_threshold=0.0,
-        sampling_depth_m=1.0,
-        max_mission_items=100,
-    )
+    return plan_vehicle(vid, energy_wh=energy_wh, reserve_pct=reserve_pct)
 
 
 @pytest.mark.parametrize(

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import shutil
 from pathlib import Path
 
 import pytest
-from common import survey_campaign, survey_fleet
+from common import plan_vehicle, survey_campaign, survey_fleet
 from mission.vehicle_peer import VehiclePeer
 from typer.testing import CliRunner
 
@@ -131,26 +132,11 @@ def test_the_same_seed_writes_the_same_missions(
 
 
 def test_the_shortest_budget_is_the_usable_energy_or_the_mission_time() -> None:
-    from uwmarl_cli.plan.fleet import Vehicle
-
-    v = Vehicle(
-        id="a",
-        sysid=1,
-        start_lat_deg=40.0,
-        start_lon_deg=-74.0,
-        energy_wh=60.0,
-        capacity_wh=100.0,
-        reserve_pct=20.0,
-        cruise_speed_m_s=0.5,
-        power_w=100.0,
-        time_per_cell_s=6.0,
-        reward_threshold=0.0,
-        sampling_depth_m=1.0,
-        max_mission_items=700,
-        mission_time_s=3600.0,
+    v = plan_vehicle(
+        "a", energy_wh=60.0, reserve_pct=20.0, cruise_speed_m_s=0.5, power_w=100.0, mission_time_s=3600.0
     )
     assert budget_s(v) == pytest.approx(40.0 * 36.0)
-    assert budget_s(Vehicle(**{**v.__dict__, "mission_time_s": 600.0})) == 600.0
+    assert budget_s(dataclasses.replace(v, mission_time_s=600.0)) == 600.0
 
 
 def test_a_budget_short_of_the_way_there_and_back_is_refused_naming_the_vehicle(tmp_path: Path) -> None:

@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from common import plan_vehicle
 
 from uwmarl_cli.grid import GridMaps, GridSpec, expand_reward
 from uwmarl_cli.marl.comms import Survey
@@ -51,15 +52,10 @@ def _maps(var: np.ndarray, cell_m: float = 10.0) -> GridMaps:
 
 def _vehicle(vid: str, usable_wh: float = 1e6, threshold: float = 0.0, items: int = 100) -> Vehicle:
     # 1 m/s at 3600 W: one Wh per metre and per second of hold; one second per cell.
-    return Vehicle(
-        id=vid,
-        sysid=1,
-        start_lat_deg=0.0,
-        start_lon_deg=0.0,
+    return plan_vehicle(
+        vid,
         energy_wh=usable_wh,
         capacity_wh=max(usable_wh, 1.0),
-        reserve_pct=0.0,
-        cruise_speed_m_s=1.0,
         power_w=3600.0,
         time_per_cell_s=1.0,
         reward_threshold=threshold,
