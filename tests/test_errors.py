@@ -57,7 +57,7 @@ def test_an_option_error_names_the_field_and_a_front_end_says_its_own_name() -> 
     assert back.named("ingest.water") == "ingest.water 'salty': expected one of fresh, sea"
 
 
-def test_a_file_diagnostic_names_the_fields_in_the_library_and_the_flags_on_the_command_line(
+def test_a_file_diagnostic_names_the_fields_in_the_library_the_flags_on_the_command_line_and_a_campaigns_keys(
     tmp_path: Path,
 ) -> None:
     survey = tmp_path / "s.csv"
@@ -71,6 +71,12 @@ def test_a_file_diagnostic_names_the_fields_in_the_library_and_the_flags_on_the_
     assert result.stderr.rstrip("\n").endswith(how.format("--csv-column", "--variable"))
     # A command that does not take the option, or no command at all, leaves the field as it is.
     assert in_flags("give `csv_columns` and `no_such_field`") == "give `csv_columns` and `no_such_field`"
+    # Options a campaign file gave are named by its keys, not by flags its user did not type.
+    (tmp_path / "campaign.toml").write_text("[ingest]\ntolerance_s = 1.0\n", encoding="utf-8")
+    command = ["run", "--campaign", str(tmp_path / "campaign.toml"), "-o", str(tmp_path / "run")]
+    result = CliRunner().invoke(app, command)
+    assert result.exit_code == 1
+    assert result.stderr.rstrip("\n").endswith(how.format("[csv]", "ingest.variables"))
 
 
 def test_an_error_in_a_worker_process_is_one_error_line_under_jobs_2(tmp_path: Path) -> None:

@@ -70,6 +70,12 @@ _INGEST_KEYS: dict[str, type | tuple[type, ...]] = {
     "strict": bool,
 }
 _TABLES = {"campaign", "ingest", "csv", "sites", "vehicles"}
+#: The key of this file that sets each `IngestOptions` field (`csv_columns`: the `[csv]` table).
+FIELD_KEYS = {
+    **{key: f"ingest.{key}" for key in _INGEST_KEYS if key != "variable"},
+    "csv_columns": "[csv]",
+    "scheduler": "campaign.scheduler",
+}
 
 
 @dataclass(frozen=True)

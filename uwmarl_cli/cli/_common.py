@@ -61,11 +61,16 @@ PARAMETERS = {
 #: The library field each renamed command-line parameter fills (`time_offset` fills `time_offset_s`).
 FIELDS = {parameter: field for field, parameter in PARAMETERS.items()}
 
+#: `ctx.meta` key: the library fields the running command took from a file, not from its flags,
+#: each with that file's key (`run --campaign`'s ingest options: `variables` is `ingest.variables`).
+FILE_KEYS = "uwmarl.file_keys"
+
 
 def _option(field: str) -> TyperOption | None:
-    """The running command's option that fills the library field `field`, if it has one."""
+    """The running command's option that fills the library field `field`, if it has one and the
+    field's value came from it."""
     ctx = get_current_context(silent=True)
-    if ctx is None:
+    if ctx is None or field in ctx.meta.get(FILE_KEYS, {}):
         return None
     name = PARAMETERS.get(field, field)
     return next((p for p in ctx.command.params if isinstance(p, TyperOption) and p.name in (field, name)), None)
@@ -93,8 +98,11 @@ _FIELD = re.compile(r"`([a-z][a-z0-9_]*)`")
 
 def in_flags(text: str) -> str:
     """A library message as the running command's user says it: each `field` it names that the
-    command takes, as its flag (`csv_columns`: --csv-column); the others as the library wrote them."""
-    return _FIELD.sub(lambda m: flag_of(m.group(1)) or m.group(0), text)
+    command takes, as its flag (`csv_columns`: --csv-column), or as the key of the file the command
+    took it from; the others as the library wrote them."""
+    ctx = get_current_context(silent=True)
+    keys = ctx.meta.get(FILE_KEYS, {}) if ctx is not None else {}
+    return _FIELD.sub(lambda m: keys.get(m.group(1)) or flag_of(m.group(1)) or m.group(0), text)
 
 
 def os_error_line(exc: OSError) -> str:

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from uwmarl_cli.cli._common import SchedulerOption, in_flags
+from uwmarl_cli.cli._common import FILE_KEYS, SchedulerOption, in_flags
 from uwmarl_cli.cli._memory import return_freed_memory
 from uwmarl_cli.cli.ingest import given_flags, ingest_options, takes_ingest_flags
 from uwmarl_cli.errors import ConfigError, OptionError, check_choice
@@ -98,6 +98,7 @@ def run(
 ) -> None:
     """Run ingest, grid, train, (sweep), plan and report, reusing stages whose inputs are unchanged."""
     return_freed_memory()
+    from uwmarl_cli.campaign import FIELD_KEYS
     from uwmarl_cli.cluster import parse_scheduler
     from uwmarl_cli.run import RunOptions, Site, campaign_sites, run_pipeline, sample_sites
 
@@ -111,6 +112,8 @@ def run(
         if inputs:
             raise ConfigError(f"--campaign {campaign}: give either a campaign file or logs, not both")
         sites, ingest = campaign_sites(campaign, fleet)
+        # A hint about an option the campaign file gave names its key there, not a flag.
+        ctx.meta[FILE_KEYS] = {f: k for f, k in FIELD_KEYS.items() if not (f == "scheduler" and scheduler)}
     elif inputs:
         # realpath, not resolve: a link loop at `output` is refused by the run, in one line.
         sites = (Site(Path(os.path.realpath(output)).name, tuple(inputs), fleet),)
