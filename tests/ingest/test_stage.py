@@ -128,3 +128,12 @@ def test_samples_parquet_keeps_a_dictionary_for_every_column_but_the_time(tmp_pa
     encodings = {chunks.column(i).path_in_schema: chunks.column(i).encodings for i in range(chunks.num_columns)}
     assert "RLE_DICTIONARY" not in encodings.pop("time_ns")
     assert all("RLE_DICTIONARY" in e for e in encodings.values()), encodings
+
+
+def test_a_settings_file_beside_the_logs_is_no_skipped_file_but_a_note_is(tmp_path: Path) -> None:
+    (tmp_path / "campaign.toml").write_text("[ingest]\ntolerance_s = 1.0\n", encoding="utf-8")
+    (tmp_path / "notes.txt").write_text("river high after rain", encoding="utf-8")
+    (tmp_path / "dive.tlog").write_bytes((SITE / "raritan-sys1-surface.tlog").read_bytes())
+    logs, skipped = collect_logs([tmp_path])
+    assert [p.name for p, _ in logs] == ["dive.tlog"]
+    assert [(s.path.name, s.reason) for s in skipped] == [("notes.txt", "not a log format uwmarl reads")]

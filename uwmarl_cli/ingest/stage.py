@@ -85,8 +85,9 @@ def collect_logs(paths: Sequence[Path]) -> tuple[list[tuple[Path, Adapter]], lis
 
     A file named on the command line must be a readable log; inside a folder, files that no
     adapter recognises (notes, videos), unreadable files and sub-folders, dangling links and
-    special files (FIFOs, devices) are skipped with their reason, and a sub-folder that holds a
-    uwmarl manifest (a campaign or stage folder, e.g. an earlier ingest's output) is left out.
+    special files (FIFOs, devices) are skipped with their reason; uwmarl's settings files (TOML) and
+    a sub-folder that holds a uwmarl manifest (a campaign or stage folder, e.g. an earlier
+    ingest's output) are left out.
     """
     chosen: dict[Path, tuple[Path, Adapter]] = {}
     skipped: list[Skipped] = []
@@ -104,7 +105,9 @@ def collect_logs(paths: Sequence[Path]) -> tuple[list[tuple[Path, Adapter]], lis
                 skipped.append(Skipped(found, exc.problem))
                 continue
             if adapter is None:
-                skipped.append(Skipped(found, NOT_A_LOG))
+                # uwmarl's own settings (a campaign, fleet or QC limits file) kept with the logs are no news.
+                if found.suffix.lower() != ".toml":
+                    skipped.append(Skipped(found, NOT_A_LOG))
             else:
                 # A file named twice (on its own and inside a folder given too) is read once.
                 chosen.setdefault(found.resolve(), (found, adapter))
