@@ -8,10 +8,13 @@ CHROMIUM := /usr/bin/chromium
 
 .PHONY: demo test bench lint clean
 
+# Bytecode is compiled on every core (pip compiles on one), once: a run may not write it
+# (PYTHONDONTWRITEBYTECODE), and the editable package gets none from pip.
 $(STAMP): pyproject.toml setup.py uwmarl_cli/mavlink/_cscan.c
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev,dask]'
+	$(BIN)/python -m pip install --quiet --no-compile -e '.[dev,dask]'
+	$(BIN)/python -m compileall -q -j 0 $$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])') uwmarl_cli
 	touch $(STAMP)
 
 demo: $(STAMP)
