@@ -13,6 +13,7 @@ import numpy as np
 from uwmarl_cli.figures import new_figure
 from uwmarl_cli.grid import GridMaps, GridSpec
 from uwmarl_cli.grid.figures import heatmap_layout, variable_unit
+from uwmarl_cli.marl.params import RewardKind
 from uwmarl_cli.plan.fleet import Vehicle
 from uwmarl_cli.plan.roi import Roi
 from uwmarl_cli.plan.route import Route, layer_samples
@@ -148,7 +149,7 @@ def final_map_figure(surface: FinalMap, maps: GridMaps, samples: pd.DataFrame) -
 def plan_figure(
     maps: GridMaps,
     reward: np.ndarray,
-    reward_kind: str,
+    reward_kind: RewardKind,
     rois: Sequence[Roi],
     routes: Sequence[Route],
     vehicles: Sequence[Vehicle],
@@ -169,7 +170,7 @@ def plan_figure(
         interpolation="nearest",
     )
     unit = f"({variable_unit(maps.variable)})²"
-    label = f"raw reward: variance {unit}" if reward_kind == "raw" else "expanded reward 100^√variance"
+    label = f"raw reward: variance {unit}" if reward_kind == RewardKind.RAW else "expanded reward 100^√variance"
     fig.colorbar(image, ax=ax, label=label, shrink=0.8, pad=0.14)
     for roi in rois:
         member = np.zeros(reward.shape, dtype=float)

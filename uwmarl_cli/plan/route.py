@@ -40,7 +40,7 @@ from uwmarl_cli.grid import GridMaps, GridSpec, cell_stats, expand_reward
 from uwmarl_cli.marl.comms import PARTS, Survey, backoff_key, underwater_clock
 from uwmarl_cli.marl.engine import Vehicles, surface_sim
 from uwmarl_cli.marl.options import Comms, CommsMode, to_ms
-from uwmarl_cli.marl.params import ACTION_DCOL, ACTION_DROW
+from uwmarl_cli.marl.params import ACTION_DCOL, ACTION_DROW, RewardKind
 from uwmarl_cli.plan.fleet import Vehicle
 
 if TYPE_CHECKING:
@@ -220,7 +220,7 @@ def surfacings(
     comes from the clock itself, run up to that surfacing. Empty unless `comms` is underwater.
     """
     found: list[list[tuple[int, float]]] = [[] for _ in routes]
-    if comms.mode != "underwater":
+    if comms.mode != CommsMode.UNDERWATER:
         return tuple(tuple(f) for f in found)
     lead, legs, n_steps, sample = _clock_arrays(routes, vehicles)
     period = comms.period_steps(survey.slot_s)
@@ -321,7 +321,7 @@ def refine_roi(
     x_m: np.ndarray,
     y_m: np.ndarray,
     values: np.ndarray,
-    reward_kind: str,
+    reward_kind: RewardKind,
 ) -> RoiGrid:
     """Grid one region `refine` times finer from the samples at projected (`x_m`, `y_m`)."""
     rows = np.array([r for r, _ in cells])
@@ -343,8 +343,8 @@ def refine_roi(
     shape = (spec.rows, spec.cols)
     count = stats.count.reshape(shape)
     var = np.where(count >= maps.min_samples, stats.var.reshape(shape), np.nan)
-    fine = var if reward_kind == "raw" else expand_reward(var)
-    parent_reward = maps.reward_raw if reward_kind == "raw" else maps.reward_expanded
+    fine = var if reward_kind == RewardKind.RAW else expand_reward(var)
+    parent_reward = maps.reward_raw if reward_kind == RewardKind.RAW else maps.reward_expanded
     grid_r, grid_c = np.indices(shape)
     parent_r, parent_c = grid_r // refine + r0, grid_c // refine + c0
     member = np.zeros((parent.rows, parent.cols), dtype=bool)

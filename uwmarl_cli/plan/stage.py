@@ -43,7 +43,7 @@ from uwmarl_cli.manifest import Manifest
 from uwmarl_cli.marl.comms import Survey
 from uwmarl_cli.marl.engine import run_batch
 from uwmarl_cli.marl.options import Comms
-from uwmarl_cli.marl.params import MAX_AGENTS, RunSpec
+from uwmarl_cli.marl.params import MAX_AGENTS, RewardKind, RunSpec
 from uwmarl_cli.marl.stage import CELLS as TRAIN_CELLS
 from uwmarl_cli.mission import (
     Mission,
@@ -153,7 +153,7 @@ def compute(campaign: Path, fleet_path: Path, options: PlanOptions) -> PlanResul
         samples, vehicles, spec, options.refine if options.planner == PlannerName.PAPER else 1
     )
     x, y, values = layer_samples(samples, maps)
-    reward = maps.reward_raw if options.reward == "raw" else maps.reward_expanded
+    reward = maps.reward_raw if options.reward == RewardKind.RAW else maps.reward_expanded
     criterion = options.criterion
     tests = None
     if isinstance(criterion, Significant):

@@ -254,11 +254,12 @@ def _train_section(campaign: Path) -> str:
 def _mission_clock(clock: Fields) -> str:
     """The run's mission clock: how the team shared updates, and each vehicle's time by part."""
     from uwmarl_cli.marl.comms import PARTS
+    from uwmarl_cli.marl.options import CommsMode
 
     sharing = mode = clock.text("comms")
-    if mode == "surface":
+    if mode == CommsMode.SURFACE:
         sharing += f" (slotted radio, {number(clock.number('slot_s'))} s slots)"
-    elif mode == "underwater":
+    elif mode == CommsMode.UNDERWATER:
         every = clock.maybe_number("surface_every_s")
         sharing += (
             f" (surfacing every {clock.whole('cells_between_surfacings')} cell(s)"
