@@ -44,6 +44,7 @@ LAYERS: dict[str, int] = {
     "planners": 8,
     "plan": 9,
     "evaluate": 10,
+    "precompile": 10,
     "report": 11,
     "run": 12,
     "cli": 13,
