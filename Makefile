@@ -9,13 +9,14 @@ CHROMIUM := /usr/bin/chromium
 .PHONY: demo test bench lint clean
 
 # Bytecode is compiled on every core (pip compiles on one), once: a run may not write it
-# (PYTHONDONTWRITEBYTECODE), and the editable package gets none from pip. The numba kernels
+# (PYTHONDONTWRITEBYTECODE), and the editable package gets none from pip; not of the libraries'
+# own tests nor of the MAVLink dialects uwmarl does not read (nearly half the source). The numba kernels
 # are compiled into their cache too, so no first run (or test process) compiles them.
 $(STAMP): pyproject.toml setup.py uwmarl_cli/mavlink/_cscan.c
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet --no-compile -e '.[dev,dask]'
-	$(BIN)/python -m compileall -q -j 0 $$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])') uwmarl_cli
+	$(BIN)/python -m compileall -q -j 0 -x '/tests?/|/pymavlink/dialects/v[12]0/(?!ardupilotmega)' $$($(BIN)/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])') uwmarl_cli
 	$(BIN)/python -m uwmarl_cli.precompile
 	touch $(STAMP)
 
