@@ -13,7 +13,8 @@ from uwmarl_cli.grid.options import GridOptions
 from uwmarl_cli.ingest import ingest
 from uwmarl_cli.layout import SAMPLE_CAMPAIGN_DIR
 from uwmarl_cli.marl import stage as train_stage
-from uwmarl_cli.marl.options import CommsMode, TrainOptions
+from uwmarl_cli.marl import sweep
+from uwmarl_cli.marl.options import CommsMode, SweepOptions, TrainOptions
 from uwmarl_cli.plan import stage as plan_stage
 from uwmarl_cli.plan.options import PlanOptions
 from uwmarl_cli.run import SAMPLE_FLEET
@@ -30,7 +31,7 @@ def signatures() -> dict[str, int]:
     }
 
 
-def test_after_the_precompile_grid_train_and_plan_in_every_comms_mode_compile_no_new_signature(
+def test_after_the_precompile_grid_train_sweep_and_plan_in_every_comms_mode_compile_no_new_signature(
     tmp_path: Path,
 ) -> None:
     for group in precompile.GROUPS.values():
@@ -42,6 +43,8 @@ def test_after_the_precompile_grid_train_and_plan_in_every_comms_mode_compile_no
     grid_campaign(campaign, GridOptions())
     for mode in CommsMode:
         train_stage.compute(campaign, TrainOptions(steps=60, comms=mode))
+        study = SweepOptions(agents=(1, 2), a_half=(50.0,), t_half=(50.0,), seeds=1, steps=60, comms=mode)
+        sweep.compute(campaign, study)
         plan_stage.compute(campaign, SAMPLE_FLEET, PlanOptions(planner="paper", steps=60, comms=mode))
     after = signatures()
     assert {k: n for k, n in after.items() if n != before.get(k, 0)} == {}
