@@ -21,12 +21,12 @@ from uwmarl_cli.run import SAMPLE_FLEET
 
 
 def signatures() -> dict[str, int]:
-    """Each of the package's compiled kernels, by module and name, with its count of compiled signatures."""
+    """Each of the package's compiled kernels, by its module and name, with its count of compiled signatures."""
     return {
-        f"{module.__name__}.{name}": len(value.signatures)
+        f"{value.py_func.__module__}.{value.py_func.__qualname__}": len(value.signatures)
         for module in list(sys.modules.values())
         if module is not None and module.__name__.startswith("uwmarl_cli")
-        for name, value in vars(module).items()
+        for value in vars(module).values()
         if isinstance(value, Dispatcher)
     }
 

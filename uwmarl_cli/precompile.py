@@ -49,10 +49,10 @@ def _learning(mode: CommsMode) -> Callable[[], None]:
             {spec.reward: reward}, [spec], 4, record_curve=True, record_actions=True, snapshot_at=2,
             comms=comms, survey=_SURVEY,
         )  # fmt: skip
-        legs = np.full((2, 3), 2_000, dtype=np.int64)
-        route_clock(
-            comms, 2, np.zeros(2, dtype=np.int64), legs, np.array([2, 3]), np.full(2, 6_000), np.uint64(1)
-        )
+        # Lead, legs and sampling in ms and cells per route, typed as `plan.route` builds them.
+        lead, legs = np.zeros(2, dtype=np.int64), np.full((2, 3), 2_000, dtype=np.int64)
+        cells, sample = np.array([2, 3], dtype=np.int64), np.full(2, 6_000, dtype=np.int64)
+        route_clock(comms, 2, lead, legs, cells, sample, np.uint64(1))
 
     return compile_mode
 
