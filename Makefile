@@ -28,8 +28,10 @@ $(CHROMIUM):
 	DEBIAN_FRONTEND=noninteractive apt-get update -q
 	DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium
 
+# A module is one unit of work for a worker (its module-scoped fixtures are built once), handed out
+# in the order conftest.py sorts them rather than by size.
 test: $(STAMP) $(CHROMIUM)
-	$(BIN)/python -m pytest -q -n auto
+	$(BIN)/python -m pytest -q -n auto --dist loadscope --no-loadscope-reorder
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks

@@ -43,7 +43,9 @@ def local2() -> Iterator[Cluster]:
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Run the modules that hold a slow end-to-end test first, each kept whole (its fixtures built
-    once), so the workers of `-n auto` end on short tests rather than on the README's walk-through."""
+    """Run the modules that hold a slow end-to-end test first, so the workers of `-n auto` end on
+    short tests rather than on the README's walk-through. `make test` keeps each module on one
+    worker (`--dist loadscope --no-loadscope-reorder`), so its module-scoped fixtures are built once,
+    and hands the modules out in this order."""
     slow = {getattr(item, "module", None) for item in items if item.get_closest_marker("slow") is not None}
     items.sort(key=lambda item: getattr(item, "module", None) not in slow)
