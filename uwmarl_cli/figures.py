@@ -47,9 +47,16 @@ def save_png(fig: Figure, path: Path, dpi: int = 120) -> None:
     """Render `fig` to PNG at `path` atomically, with no timestamp so reruns give the same bytes."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    FigureCanvasAgg(fig)
+    # The canvas renders the figure in one draw, its layout included; `savefig` draws it once more
+    # beforehand, without rendering, for a layout that drawing computes anyway: the same bytes.
+    canvas = FigureCanvasAgg(fig)
+    figure_dpi = fig.dpi
+    fig.set_dpi(dpi)
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    try:
+        canvas.print_png(buf, metadata={"Software": None})
+    finally:
+        fig.set_dpi(figure_dpi)
     write_bytes(path, buf.getvalue())
 
 
