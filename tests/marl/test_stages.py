@@ -10,11 +10,13 @@ import numpy as np
 import pandas as pd
 import pytest
 from common import sealed_manifest
+from hypothesis import given
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from uwmarl_cli.cli import app
 from uwmarl_cli.grid import load_grid
-from uwmarl_cli.marl.findings import NOT_REPRODUCED, NOT_TESTABLE, REPRODUCED, findings
+from uwmarl_cli.marl.findings import NOT_REPRODUCED, NOT_TESTABLE, REPRODUCED, average_ranks, findings
 from uwmarl_cli.marl.options import SweepOptions
 from uwmarl_cli.marl.stage import Convergence
 from uwmarl_cli.marl.sweep import planned_runs, planned_studies
@@ -299,6 +301,16 @@ def test_rank_correlation_follows_cell_order_where_pearson_follows_the_top_cell(
     assert pearson is not None and pearson > 0.9
     assert spearman == pytest.approx(0.5)
     assert correlation(np.ones((2, 2)), reward) is None
+
+
+@given(
+    st.lists(st.sampled_from([0.0, 1.0, 2.5, -3.0, np.inf, -np.inf, np.nan]) | st.floats(-1e3, 1e3), max_size=60)
+)
+def test_average_ranks_are_pandas_average_ranks_exactly(values: list[float]) -> None:
+    """Ties share their mean rank, infinities rank at the ends and a NaN stays unranked."""
+    x = np.array(values, dtype=np.float64)
+    expected = pd.Series(x, dtype=np.float64).rank().to_numpy()
+    assert np.array_equal(average_ranks(x), expected, equal_nan=True)
 
 
 @pytest.mark.parametrize(

@@ -133,10 +133,21 @@ def _ci(lo: float, hi: float, fmt: str = ".2f") -> str:
 
 def average_ranks(values: np.ndarray) -> np.ndarray:
     """Ranks from 1, ties sharing their mean rank, as `scipy.stats.rankdata` gives them without its import
-    time (a NaN is left unranked)."""
-    import pandas as pd
-
-    return pd.Series(values, dtype=np.float64).rank().to_numpy()
+    time (a NaN is left unranked). Each rank is a whole or half number, so exact."""
+    values = np.asarray(values, dtype=np.float64)
+    ranks = np.full(values.shape, np.nan)
+    ranked = ~np.isnan(values)
+    order = np.argsort(values[ranked], kind="stable")
+    ordered = values[ranked][order]
+    starts = np.flatnonzero(np.r_[True, ordered[1:] != ordered[:-1]])
+    ends = np.r_[starts[1:], ordered.size]
+    # Sorted positions starts..ends-1 hold one value: ranks starts+1..ends, whose mean is this.
+    mean_rank = (starts + 1 + ends) / 2.0
+    sorted_ranks = np.repeat(mean_rank, ends - starts)
+    inverse = np.empty_like(sorted_ranks)
+    inverse[order] = sorted_ranks
+    ranks[ranked] = inverse
+    return ranks
 
 
 def _spearman(x: np.ndarray, y: np.ndarray) -> float:
