@@ -137,8 +137,9 @@ def average_ranks(values: np.ndarray) -> np.ndarray:
     values = np.asarray(values, dtype=np.float64)
     ranks = np.full(values.shape, np.nan)
     ranked = ~np.isnan(values)
-    order = np.argsort(values[ranked], kind="stable")
-    ordered = values[ranked][order]
+    kept = values[ranked]
+    order = np.argsort(kept, kind="stable")
+    ordered = kept[order]
     starts = np.flatnonzero(np.r_[True, ordered[1:] != ordered[:-1]])
     ends = np.r_[starts[1:], ordered.size]
     # Sorted positions starts..ends-1 hold one value: ranks starts+1..ends, whose mean is this.
