@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 from common import survey_campaign, survey_fleet
 from matplotlib.figure import Figure
+from matplotlib.text import Annotation
 from mission.vehicle_peer import VehiclePeer
 from typer.testing import CliRunner
 
@@ -18,6 +20,7 @@ from uwmarl_cli.mavlink.upload import upload_file
 from uwmarl_cli.mission import read_mission
 from uwmarl_cli.plan.artifact import AssignmentFile
 from uwmarl_cli.plan.options import PlanOptions
+from uwmarl_cli.plan.route import Route
 from uwmarl_cli.plan.stage import plan_campaign
 
 #: These tests check the paper's method, which is not the default planner.
@@ -214,6 +217,16 @@ def test_the_plan_figures_keep_every_label_and_legend_on_the_page(tmp_path: Path
     assert any(t.startswith("RoI 3 has no vehicle: no energy") for t in texts)
     assert any("longitude" in t for t in texts) and any("latitude" in t for t in texts)
     assert _on_the_page(fig)
+    # A leg flown again keeps the one arrow it has: a route flown twice over draws its legs' arrows
+    # once, plus the leg from its last cell back to its first.
+    route = next(r for r in result.routes if len(r.cells) > 1)
+    twice = replace(route, cells=route.cells * 2, x_m=route.x_m * 2, y_m=route.y_m * 2)
+
+    def arrows(routes: list[Route]) -> int:
+        fig = plan_figure(result.maps, result.reward, "expanded", result.rois, routes, result.vehicles, {})
+        return sum(isinstance(a, Annotation) and a.arrow_patch is not None for a in fig.axes[0].texts)
+
+    assert arrows([twice]) == arrows([route]) + 1
     surface = final_map_figure(final_map(result.samples, result.maps), result.maps, result.samples)
     assert _on_the_page(surface)
     labels = [line.get_label() for line in surface.axes[0].get_lines()]

@@ -212,8 +212,10 @@ def plan_figure(
         target = f"RoI {route.roi}" if route.roi != WHOLE_GRID else "the whole grid"
         ax.plot(xs, ys, "-", color=colour, linewidth=1.2, path_effects=_outlined(), label=f"{route.vehicle} → {target} "
                 f"({len(route.cells)} waypoints, numbered in order)")  # fmt: skip
-        for xa, ya, xb, yb in zip(xs[:-1], ys[:-1], xs[1:], ys[1:], strict=True):
-            # One arrow head at the middle of each leg shows the direction of travel.
+        # One arrow head at the middle of each leg shows the direction of travel; a leg flown again
+        # (a long route revisits its cells) already has its arrow.
+        legs = dict.fromkeys(zip(xs[:-1].tolist(), ys[:-1].tolist(), xs[1:].tolist(), ys[1:].tolist(), strict=True))
+        for xa, ya, xb, yb in legs:
             if math.hypot(xb - xa, yb - ya) > 1e-9:
                 ax.annotate("", xy=((xa + 1.02 * xb) / 2.02, (ya + 1.02 * yb) / 2.02), xytext=((xa + xb) / 2, (ya + yb) / 2),
                             arrowprops={"arrowstyle": "-|>", "color": colour, "mutation_scale": 16, "lw": 0})  # fmt: skip
